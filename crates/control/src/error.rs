@@ -1,0 +1,69 @@
+//! The crate's error type.
+
+use thiserror::Error;
+
+/// Everything that can go wrong in this crate.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum ControlError {
+    /// Matrix dimensions do not fit together.
+    #[error("shape mismatch: {what}")]
+    Shape {
+        /// What was expected and what was given.
+        what: String,
+    },
+    /// A matrix holds NaN or infinity.
+    #[error("`{what}` has a non-finite entry")]
+    NonFinite {
+        /// Which argument.
+        what: &'static str,
+    },
+    /// `R` is not symmetric positive definite.
+    #[error("R is not positive definite")]
+    RNotPositiveDefinite,
+    /// `Q - N R^-1 N'` is not symmetric positive semidefinite.
+    #[error("Q - N R^-1 N' is not positive semidefinite (smallest eigenvalue {min_eigenvalue:e})")]
+    QNotPositiveSemidefinite {
+        /// Its smallest eigenvalue.
+        min_eigenvalue: f64,
+    },
+    /// `(A, B)` is not stabilizable: some unstable mode cannot be moved.
+    #[error("(A, B) is not stabilizable: mode {mode} cannot be moved")]
+    NotStabilizable {
+        /// The uncontrollable unstable eigenvalue, as text.
+        mode: String,
+    },
+    /// `(A, B)` is not controllable (pole placement needs it).
+    #[error("(A, B) is not controllable")]
+    NotControllable,
+    /// The requested poles are not closed under complex conjugation.
+    #[error("poles are not closed under complex conjugation")]
+    PolesNotConjugate,
+    /// An iteration hit its cap without converging.
+    #[error("{what} did not converge within {iterations} iterations")]
+    NoConvergence {
+        /// Which algorithm.
+        what: &'static str,
+        /// The cap.
+        iterations: usize,
+    },
+    /// The solution failed its own check (residual or achieved poles).
+    #[error("{what}: check failed ({detail})")]
+    Inaccurate {
+        /// Which result.
+        what: &'static str,
+        /// The figure that failed.
+        detail: String,
+    },
+    /// An argument is out of range.
+    #[error("invalid argument `{what}`: {reason}")]
+    InvalidArgument {
+        /// Which argument.
+        what: &'static str,
+        /// Why.
+        reason: String,
+    },
+    /// An error from the dynamics crate.
+    #[error(transparent)]
+    Dynamics(#[from] standstill_dynamics::DynamicsError),
+}

@@ -1,0 +1,26 @@
+//! # standstill-control
+//!
+//! Turns a model of `standstill-dynamics` into a controller and judges it:
+//!
+//! - gain synthesis: [`dare`]/[`dlqr`], [`care`]/[`lqr`] (python-control's conventions,
+//!   solved without LAPACK and checked by their residual), [`place`];
+//! - checks the daemon calls at start-up: [`is_controllable`], [`is_stabilizable`],
+//!   [`spectral_radius`], [`eigenvalues`];
+//! - the closed-loop simulator with actuator limits, its metrics, and the paper's design
+//!   method (genetic algorithm, pattern search) — see the modules re-exported below.
+#![forbid(unsafe_code)]
+
+mod analysis;
+mod error;
+mod place;
+mod riccati;
+
+pub use analysis::{
+    TimeDomain, eigenvalues, is_controllable, is_stabilizable, is_stable, spectral_radius,
+};
+pub use error::ControlError;
+pub use place::place;
+pub use riccati::{LqrSolution, RiccatiSolution, care, dare, dlqr, lqr};
+
+/// Complex numbers, as used for poles and eigenvalues.
+pub use num_complex::Complex64;

@@ -1,0 +1,3 @@
+//! `standstilld`. SKELETON: filled in by issue 4.
+
+fn main() {}

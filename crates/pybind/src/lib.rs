@@ -1,0 +1,1 @@
+//! Python bindings. SKELETON: filled in by issue 5.

@@ -1,0 +1,3 @@
+//! Home of the cross-crate tests (in `tests/tests/`) and, beside them, the Python tests
+//! (`tests/python/`). The library itself is empty.
+#![forbid(unsafe_code)]
