@@ -52,6 +52,12 @@ pub enum DynamicsError {
         /// Why.
         reason: String,
     },
+    /// The adaptive integrator's solution became NaN or infinite (a blow-up).
+    #[error("the state became non-finite at t = {t} s")]
+    NonFiniteState {
+        /// Time reached.
+        t: f64,
+    },
     /// The adaptive integrator's step fell below its floor.
     #[error("step size {h:e} s fell below the floor {h_min:e} s at t = {t} s")]
     StepTooSmall {

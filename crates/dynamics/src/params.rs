@@ -1,7 +1,11 @@
 //! Parameter sets: typed structs loaded from the TOML presets in `presets/`.
 //!
-//! SKELETON: field names and types are the agreed interface; the loading and range
-//! checks are filled in by the dynamics work (issue 2).
+//! A preset file has top-level `name`, `description` and `assumed`, and the tables
+//! `[bike]` (with `kind = "lateral"` or `kind = "vertical"`), `[motor]`, `[design]` and an
+//! optional `[dlqr]`. Unknown fields anywhere are rejected. The `[bike]` table is read in
+//! two steps (its `kind`, then the struct of that kind with `deny_unknown_fields`)
+//! because serde's internally tagged enums do not pass `deny_unknown_fields` on to the
+//! variant's fields reliably; the Rust types stay as they are.
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -112,7 +116,12 @@ pub struct DlqrParams {
 }
 
 /// One parameter set of the paper, as read from `presets/NAME.toml`.
+///
+/// Build one with [`Preset::from_toml_str`], [`Preset::load`] or [`builtin_preset`]:
+/// those validate every value. (The serde derives are there for writing presets out and
+/// for other formats; deserializing directly skips the range checks.)
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Preset {
     /// The preset's name (the file stem), e.g. `small-bike-lateral`.
     pub name: String,
@@ -135,22 +144,332 @@ impl Preset {
     ///
     /// # Errors
     /// [`DynamicsError::Preset`] naming the file, the field and the bound.
+    ///
+    /// # Example
+    /// ```
+    /// # use standstill_dynamics::{Preset, DynamicsError};
+    /// let text = include_str!("../../../presets/small-bike-lateral.toml");
+    /// let preset = Preset::from_toml_str(text, "small-bike-lateral.toml")?;
+    /// assert_eq!(preset.name, "small-bike-lateral");
+    ///
+    /// let bad = text.replace("pendulum_mass_kg = 6.6", "pendulum_mass_kg = -1.0");
+    /// let err = Preset::from_toml_str(&bad, "bad.toml").unwrap_err();
+    /// assert_eq!(err.to_string(), "bad.toml: field `bike.pendulum_mass_kg`: must be > 0, got -1");
+    /// # Ok::<(), DynamicsError>(())
+    /// ```
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, DynamicsError> {
-        let _ = (text, origin);
-        todo!("issue 2: parse and validate")
+        let err = |field: &str, reason: String| DynamicsError::Preset {
+            origin: origin.to_owned(),
+            field: field.to_owned(),
+            reason,
+        };
+        let document: toml::Table = toml::from_str(text).map_err(|e| {
+            err(
+                "(document)",
+                format!("not valid TOML: {}", one_line(e.message())),
+            )
+        })?;
+        let mut raw = document.clone();
+        let bike_value = raw
+            .remove("bike")
+            .ok_or_else(|| err("bike", "missing table".to_owned()))?;
+        let bike = parse_bike(bike_value).map_err(|(field, reason)| err(&field, reason))?;
+        let motor: MotorParams = take_table(&mut raw, "motor")
+            .map_err(|(field, reason)| err(&field, reason))?
+            .ok_or_else(|| err("motor", "missing table".to_owned()))?;
+        let design: DesignParams = take_table(&mut raw, "design")
+            .map_err(|(field, reason)| err(&field, reason))?
+            .ok_or_else(|| err("design", "missing table".to_owned()))?;
+        let dlqr: Option<DlqrParams> =
+            take_table(&mut raw, "dlqr").map_err(|(field, reason)| err(&field, reason))?;
+        let rest: RawPreset = toml::Value::Table(raw)
+            .try_into()
+            .map_err(|e: toml::de::Error| err("(top level)", one_line(e.message())))?;
+        let preset = Preset {
+            name: rest.name,
+            description: rest.description,
+            bike,
+            motor,
+            design,
+            dlqr,
+            assumed: rest.assumed,
+        };
+        preset
+            .validate(&document)
+            .map_err(|(field, reason)| err(&field, reason))?;
+        Ok(preset)
     }
 
     /// Reads and validates a preset file.
     ///
     /// # Errors
     /// [`DynamicsError::Io`] or [`DynamicsError::Preset`].
+    ///
+    /// # Example
+    /// ```
+    /// # use standstill_dynamics::{Preset, DynamicsError};
+    /// let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+    ///     .join("../../presets/large-bike-lateral.toml");
+    /// let preset = Preset::load(&path)?;
+    /// assert_eq!(preset.design.initial_roll_deg, 6.0);
+    /// # Ok::<(), DynamicsError>(())
+    /// ```
     pub fn load(path: &Path) -> Result<Self, DynamicsError> {
-        let _ = path;
-        todo!("issue 2: read file")
+        let text = std::fs::read_to_string(path).map_err(|source| DynamicsError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// Range checks of every value, and each `assumed` entry names a field of `document`.
+    fn validate(&self, document: &toml::Table) -> Result<(), (String, String)> {
+        if self.name.trim().is_empty() {
+            return Err(("name".into(), "must not be empty".into()));
+        }
+        match &self.bike {
+            BikeParams::Lateral(p) => p.check("bike")?,
+            BikeParams::Vertical(p) => p.check("bike")?,
+        }
+        self.motor.check("motor")?;
+        self.design.check("design")?;
+        if let Some(dlqr) = &self.dlqr {
+            dlqr.check("dlqr")?;
+        }
+        for (i, entry) in self.assumed.iter().enumerate() {
+            if !names_a_value(document, entry) {
+                return Err((
+                    format!("assumed[{i}]"),
+                    format!("`{entry}` does not name a field of this preset"),
+                ));
+            }
+        }
+        Ok(())
     }
 }
 
+/// The top-level values of a preset file (its tables are read one by one, so that an
+/// error names the table).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPreset {
+    name: String,
+    description: String,
+    assumed: Vec<String>,
+}
+
+/// Removes the table `key` from `document` and deserializes it (unknown fields rejected
+/// by the target type); `None` when it is absent.
+fn take_table<T: serde::de::DeserializeOwned>(
+    document: &mut toml::Table,
+    key: &str,
+) -> Result<Option<T>, (String, String)> {
+    match document.remove(key) {
+        None => Ok(None),
+        Some(value @ toml::Value::Table(_)) => value
+            .try_into()
+            .map(Some)
+            .map_err(|e: toml::de::Error| (key.to_owned(), one_line(e.message()))),
+        Some(_) => Err((key.to_owned(), "must be a table".to_owned())),
+    }
+}
+
+/// The `[bike]` table: its `kind`, then the parameters of that kind (unknown fields rejected).
+fn parse_bike(value: toml::Value) -> Result<BikeParams, (String, String)> {
+    let toml::Value::Table(mut table) = value else {
+        return Err(("bike".into(), "must be a table".into()));
+    };
+    let kind = match table.remove("kind") {
+        Some(toml::Value::String(kind)) => kind,
+        Some(_) => return Err(("bike.kind".into(), "must be a string".into())),
+        None => {
+            return Err((
+                "bike.kind".into(),
+                "missing; one of \"lateral\", \"vertical\"".into(),
+            ));
+        }
+    };
+    let reason = |e: toml::de::Error| ("bike".to_owned(), one_line(e.message()));
+    match kind.as_str() {
+        "lateral" => toml::Value::Table(table)
+            .try_into()
+            .map(BikeParams::Lateral)
+            .map_err(reason),
+        "vertical" => toml::Value::Table(table)
+            .try_into()
+            .map(BikeParams::Vertical)
+            .map_err(reason),
+        other => Err((
+            "bike.kind".into(),
+            format!("unknown kind `{other}`; one of \"lateral\", \"vertical\""),
+        )),
+    }
+}
+
+/// Whether the dotted `path` (`bike.gravity_m_s2`) names a value in `document`.
+fn names_a_value(document: &toml::Table, path: &str) -> bool {
+    let mut parts = path.split('.');
+    let Some(first) = parts.next() else {
+        return false;
+    };
+    let mut value = match document.get(first) {
+        Some(v) => v,
+        None => return false,
+    };
+    for part in parts {
+        value = match value.as_table().and_then(|t| t.get(part)) {
+            Some(v) => v,
+            None => return false,
+        };
+    }
+    // A table itself is not a value that could have been assumed.
+    !value.is_table()
+}
+
+fn one_line(message: &str) -> String {
+    message.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// `value` is finite and strictly positive.
+fn positive(section: &str, name: &str, value: f64) -> Result<(), (String, String)> {
+    let field = format!("{section}.{name}");
+    if !value.is_finite() {
+        return Err((field, format!("must be finite, got {value}")));
+    }
+    if value <= 0.0 {
+        return Err((field, format!("must be > 0, got {value}")));
+    }
+    Ok(())
+}
+
+/// `value` is finite and not negative.
+fn non_negative(section: &str, name: &str, value: f64) -> Result<(), (String, String)> {
+    let field = format!("{section}.{name}");
+    if !value.is_finite() {
+        return Err((field, format!("must be finite, got {value}")));
+    }
+    if value < 0.0 {
+        return Err((field, format!("must be >= 0, got {value}")));
+    }
+    Ok(())
+}
+
+/// `value` is finite.
+fn finite(section: &str, name: &str, value: f64) -> Result<(), (String, String)> {
+    if !value.is_finite() {
+        return Err((
+            format!("{section}.{name}"),
+            format!("must be finite, got {value}"),
+        ));
+    }
+    Ok(())
+}
+
+impl LateralParams {
+    fn check(&self, s: &str) -> Result<(), (String, String)> {
+        positive(s, "bike_mass_kg", self.bike_mass_kg)?;
+        positive(s, "bike_com_height_m", self.bike_com_height_m)?;
+        positive(s, "bike_roll_inertia_kg_m2", self.bike_roll_inertia_kg_m2)?;
+        positive(s, "pendulum_mass_kg", self.pendulum_mass_kg)?;
+        positive(s, "pendulum_hinge_height_m", self.pendulum_hinge_height_m)?;
+        positive(s, "pendulum_length_m", self.pendulum_length_m)?;
+        positive(
+            s,
+            "pendulum_inertia_xx_kg_m2",
+            self.pendulum_inertia_xx_kg_m2,
+        )?;
+        positive(
+            s,
+            "pendulum_inertia_yy_kg_m2",
+            self.pendulum_inertia_yy_kg_m2,
+        )?;
+        positive(
+            s,
+            "pendulum_inertia_zz_kg_m2",
+            self.pendulum_inertia_zz_kg_m2,
+        )?;
+        positive(s, "gravity_m_s2", self.gravity_m_s2)
+    }
+}
+
+impl VerticalParams {
+    fn check(&self, s: &str) -> Result<(), (String, String)> {
+        positive(s, "bike_mass_kg", self.bike_mass_kg)?;
+        positive(s, "bike_com_height_m", self.bike_com_height_m)?;
+        positive(s, "bike_inertia_com_kg_m2", self.bike_inertia_com_kg_m2)?;
+        positive(s, "pendulum_mass_kg", self.pendulum_mass_kg)?;
+        positive(s, "pendulum_hinge_height_m", self.pendulum_hinge_height_m)?;
+        positive(s, "pendulum_length_m", self.pendulum_length_m)?;
+        positive(s, "pendulum_inertia_kg_m2", self.pendulum_inertia_kg_m2)?;
+        positive(s, "gravity_m_s2", self.gravity_m_s2)
+    }
+}
+
+impl MotorParams {
+    fn check(&self, s: &str) -> Result<(), (String, String)> {
+        positive(s, "resistance_ohm", self.resistance_ohm)?;
+        positive(s, "inductance_h", self.inductance_h)?;
+        positive(s, "torque_constant_nm_per_a", self.torque_constant_nm_per_a)?;
+        positive(s, "voltage_limit_v", self.voltage_limit_v)
+    }
+}
+
+impl DesignParams {
+    fn check(&self, s: &str) -> Result<(), (String, String)> {
+        if self.poles.is_empty() {
+            return Err((format!("{s}.poles"), "must not be empty".into()));
+        }
+        for (i, &pole) in self.poles.iter().enumerate() {
+            finite(s, &format!("poles[{i}]"), pole)?;
+        }
+        positive(s, "torque_limit_nm", self.torque_limit_nm)?;
+        finite(s, "initial_roll_deg", self.initial_roll_deg)?;
+        finite(s, "initial_roll_rate_deg_s", self.initial_roll_rate_deg_s)
+    }
+}
+
+impl DlqrParams {
+    fn check(&self, s: &str) -> Result<(), (String, String)> {
+        if self.q_diag.len() != 5 {
+            return Err((
+                format!("{s}.q_diag"),
+                format!(
+                    "must have 5 entries (one per state of the motor model), got {}",
+                    self.q_diag.len()
+                ),
+            ));
+        }
+        for (i, &q) in self.q_diag.iter().enumerate() {
+            non_negative(s, &format!("q_diag[{i}]"), q)?;
+        }
+        positive(s, "r", self.r)?;
+        positive(s, "dt_s", self.dt_s)?;
+        finite(s, "initial_roll_rate_deg_s", self.initial_roll_rate_deg_s)
+    }
+}
+
+/// The preset files compiled into the crate, by name.
+const BUILTIN: [(&str, &str); 3] = [
+    (
+        "small-bike-lateral",
+        include_str!("../../../presets/small-bike-lateral.toml"),
+    ),
+    (
+        "small-bike-vertical",
+        include_str!("../../../presets/small-bike-vertical.toml"),
+    ),
+    (
+        "large-bike-lateral",
+        include_str!("../../../presets/large-bike-lateral.toml"),
+    ),
+];
+
 /// Names of the presets compiled into this crate.
+///
+/// # Example
+/// ```
+/// assert!(standstill_dynamics::preset_names().contains(&"small-bike-vertical"));
+/// ```
 pub fn preset_names() -> &'static [&'static str] {
     &[
         "small-bike-lateral",
@@ -163,7 +482,24 @@ pub fn preset_names() -> &'static [&'static str] {
 ///
 /// # Errors
 /// [`DynamicsError::UnknownPreset`] listing the known names.
+///
+/// # Example
+/// ```
+/// # use standstill_dynamics::{builtin_preset, BikeParams, DynamicsError};
+/// let preset = builtin_preset("small-bike-lateral")?;
+/// let BikeParams::Lateral(bike) = preset.bike else { panic!("a lateral bike") };
+/// assert_eq!(bike.pendulum_mass_kg, 6.6);
+/// assert!(builtin_preset("tandem").is_err());
+/// # Ok::<(), DynamicsError>(())
+/// ```
 pub fn builtin_preset(name: &str) -> Result<Preset, DynamicsError> {
-    let _ = name;
-    todo!("issue 2: include_str! the presets")
+    let (file, text) =
+        BUILTIN
+            .iter()
+            .find(|(n, _)| *n == name)
+            .ok_or_else(|| DynamicsError::UnknownPreset {
+                name: name.to_owned(),
+                known: preset_names().join(", "),
+            })?;
+    Preset::from_toml_str(text, &format!("presets/{file}.toml"))
 }
