@@ -12,6 +12,7 @@
 
 mod analysis;
 mod error;
+mod linalg;
 mod place;
 mod riccati;
 

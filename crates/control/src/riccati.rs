@@ -1,8 +1,40 @@
-//! Riccati equations and LQR gains. SKELETON: filled in by the linear-algebra work.
+//! Riccati equations and LQR gains, solved with nalgebra alone and checked by their
+//! residual.
+//!
+//! Both solvers first remove the cross term `N`: with `A~ = A - B R^-1 N'` and
+//! `Q~ = Q - N R^-1 N'` the equations become the ones without `N` (the standard change
+//! of input `u = v - R^-1 N' x`), and `Q~` must be positive semidefinite.
+//!
+//! - [`dare`]: the structured doubling algorithm (SDA; Chu, Fan and Lin, "A structure-
+//!   preserving doubling algorithm for continuous-time algebraic Riccati equations",
+//!   2005, and its discrete form), quadratically convergent to the stabilizing solution,
+//!   then Newton (Hewer) refinement in correction form: one Stein equation per step.
+//! - [`care`]: the matrix sign function of the Hamiltonian (Newton iteration with
+//!   determinant scaling; Roberts 1971, Byers 1987), the solution from the stable
+//!   invariant subspace by least squares, then Newton (Kleinman) refinement in
+//!   correction form: one Lyapunov equation per step.
+//!
+//! Every iteration has a cap; the result is symmetrized, its closed loop must be stable,
+//! and its relative residual must be below [`RESIDUAL_LIMIT`], or the call fails.
 
-use nalgebra::DMatrix;
+use nalgebra::{Cholesky, DMatrix, Dyn};
 
+use crate::analysis::{TimeDomain, check_pair, unstabilizable_mode};
+use crate::linalg::{
+    KRONECKER_MAX, check_finite, check_shape, check_symmetric, eigenvalues_unchecked, norm_1,
+    solve_lyapunov, solve_stein, symmetric_eigenvalues, symmetrize,
+};
 use crate::{Complex64, ControlError};
+
+/// The largest relative residual a returned solution may have.
+pub const RESIDUAL_LIMIT: f64 = 1e-8;
+/// Iteration cap of the structured doubling algorithm (each step doubles the horizon;
+/// 64 steps cover `2^64` steps of the Riccati difference equation).
+const SDA_MAX_ITERATIONS: usize = 64;
+/// Iteration cap of the Newton iteration for the matrix sign function.
+const SIGN_MAX_ITERATIONS: usize = 100;
+/// Newton refinement steps after the main method.
+const REFINEMENT_STEPS: usize = 2;
 
 /// A stabilizing solution of a Riccati equation, with its own check.
 #[derive(Debug, Clone, PartialEq)]
@@ -29,11 +61,290 @@ pub struct LqrSolution {
     pub residual: f64,
 }
 
+/// The checked problem with the cross term removed.
+struct Problem {
+    n: usize,
+    /// `A - B R^-1 N'`.
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+    /// `Q - N R^-1 N'`, symmetric positive semidefinite.
+    q: DMatrix<f64>,
+    /// `R`, symmetric positive definite.
+    r: DMatrix<f64>,
+    /// `B R^-1 B'`.
+    g: DMatrix<f64>,
+}
+
+/// Checks every argument and removes the cross term.
+fn prepare(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n_cross: Option<&DMatrix<f64>>,
+    domain: TimeDomain,
+) -> Result<Problem, ControlError> {
+    let n = check_pair(a, b)?;
+    let m = b.ncols();
+    check_shape(q, "Q", n, n)?;
+    check_shape(r, "R", m, m)?;
+    check_finite(q, "q")?;
+    check_finite(r, "r")?;
+    check_symmetric(q, "q")?;
+    check_symmetric(r, "r")?;
+    if let Some(nc) = n_cross {
+        check_shape(nc, "N", n, m)?;
+        check_finite(nc, "n")?;
+    }
+    let r = symmetrize(r);
+    let chol = Cholesky::new(r.clone()).ok_or(ControlError::RNotPositiveDefinite)?;
+    // R^-1 B' and, with N, R^-1 N'.
+    let r_inv_bt = chol.solve(&b.transpose());
+    let g = symmetrize(&(b * &r_inv_bt));
+    let (a_t, q_t) = match n_cross {
+        Some(nc) if nc.amax() > 0.0 => {
+            let r_inv_nt = chol.solve(&nc.transpose());
+            (a - b * &r_inv_nt, symmetrize(&(q - nc * &r_inv_nt)))
+        }
+        _ => (a.clone(), symmetrize(q)),
+    };
+    // Q~ must be PSD; the tolerance is relative to the terms it is made of.
+    let eig = symmetric_eigenvalues(&q_t, "symmetric eigenvalues of Q - N R^-1 N'")?;
+    let min_eigenvalue = eig.first().copied().unwrap_or(0.0);
+    let scale = q.norm() + (q - &q_t).norm();
+    if min_eigenvalue < -(100.0 * n as f64 * f64::EPSILON) * scale {
+        return Err(ControlError::QNotPositiveSemidefinite { min_eigenvalue });
+    }
+    if let Some(mode) = unstabilizable_mode(a, b, domain)? {
+        return Err(ControlError::NotStabilizable {
+            mode: format_complex(mode),
+        });
+    }
+    Ok(Problem {
+        n,
+        a: a_t,
+        b: b.clone(),
+        q: q_t,
+        r,
+        g,
+    })
+}
+
+fn format_complex(z: Complex64) -> String {
+    if z.im == 0.0 {
+        format!("{:e}", z.re)
+    } else {
+        format!("{:e} {} {:e}i", z.re, if z.im < 0.0 { "-" } else { "+" }, z.im.abs())
+    }
+}
+
+/// `(I + G H)^-1 X`, by LU; `None` if singular (cannot happen for PSD `G`, `H` in exact
+/// arithmetic, since the eigenvalues of `G H` are then real and non-negative).
+fn solve_i_plus_gh(
+    lu: &nalgebra::LU<f64, Dyn, Dyn>,
+    x: &DMatrix<f64>,
+) -> Option<DMatrix<f64>> {
+    let y = lu.solve(x)?;
+    y.iter().all(|v| v.is_finite()).then_some(y)
+}
+
+/// The structured doubling algorithm for `S = A'SA - A'SB(B'SB + R)^-1 B'SA + Q`
+/// (no cross term): `A_k -> 0`, `H_k -> S`.
+fn sda(p: &Problem) -> Result<(DMatrix<f64>, usize), ControlError> {
+    let n = p.n;
+    let identity = DMatrix::<f64>::identity(n, n);
+    let mut ak = p.a.clone();
+    let mut gk = p.g.clone();
+    let mut hk = p.q.clone();
+    for iteration in 1..=SDA_MAX_ITERATIONS {
+        let w = &identity + &gk * &hk;
+        let lu = w.lu();
+        let diverged = || ControlError::NotStabilizable {
+            mode: "(the doubling iteration diverged)".into(),
+        };
+        let w_inv_a = solve_i_plus_gh(&lu, &ak).ok_or_else(diverged)?;
+        let w_inv_g = solve_i_plus_gh(&lu, &gk).ok_or_else(diverged)?;
+        let a_next = &ak * &w_inv_a;
+        let g_next = symmetrize(&(&gk + &ak * w_inv_g * ak.transpose()));
+        let h_next = symmetrize(&(&hk + ak.transpose() * &hk * &w_inv_a));
+        if h_next.iter().chain(a_next.iter()).any(|v| !v.is_finite()) {
+            return Err(diverged());
+        }
+        let change = norm_1(&(&h_next - &hk));
+        let size = norm_1(&h_next);
+        ak = a_next;
+        gk = g_next;
+        hk = h_next;
+        // Converged when H stops moving; A_k then is (numerically) zero as well when the
+        // closed loop is stable, which the caller checks.
+        if change <= 1e-14 * size || size == 0.0 && ak.amax() == 0.0 {
+            return Ok((hk, iteration));
+        }
+    }
+    Err(ControlError::NoConvergence {
+        what: "structured doubling algorithm (DARE)",
+        iterations: SDA_MAX_ITERATIONS,
+    })
+}
+
+/// Spectral radius of `A~ - B K`.
+fn dare_spectral_radius(p: &Problem, k: &DMatrix<f64>) -> Result<f64, ControlError> {
+    Ok(eigenvalues_unchecked(&(&p.a - &p.b * k))?
+        .iter()
+        .map(|z| z.norm())
+        .fold(0.0, f64::max))
+}
+
+fn dare_not_psd() -> ControlError {
+    ControlError::Inaccurate {
+        what: "dare",
+        detail: "B'SB + R is not positive definite at the computed S".into(),
+    }
+}
+
+/// Newton (Hewer) refinement in correction form: with `A_c = A - B K`, the correction
+/// `X` solves `X = A_c' X A_c + Ric(S)`; `S + X` is the next Newton iterate. A step is
+/// kept only if it lowers the residual. Returns `S` and its gain.
+fn refine_dare(
+    p: &Problem,
+    mut s: DMatrix<f64>,
+) -> Result<(DMatrix<f64>, DMatrix<f64>), ControlError> {
+    let (mut res, mut scale, mut k) = dare_residual(p, &s).ok_or_else(dare_not_psd)?;
+    for _ in 0..REFINEMENT_STEPS {
+        let before = relative(res.norm(), scale);
+        if before == 0.0 {
+            break;
+        }
+        let ac = &p.a - &p.b * &k;
+        let Some(x) = solve_stein(&ac, &res) else {
+            break;
+        };
+        let candidate = symmetrize(&(&s + x));
+        let Some((res_c, scale_c, k_c)) = dare_residual(p, &candidate) else {
+            break;
+        };
+        if relative(res_c.norm(), scale_c) >= before {
+            break;
+        }
+        s = candidate;
+        res = res_c;
+        scale = scale_c;
+        k = k_c;
+    }
+    Ok((s, k))
+}
+
+/// Hewer's iteration `S_j = A_j' S_j A_j + Q + K_j' R K_j`, `A_j = A - B K_j`,
+/// `K_{j+1} = (B'S_jB + R)^-1 B'S_jA`, from the stabilizing gain of the same problem with
+/// `Q + I` (detectable, so the doubling algorithm gives its stabilizing solution).
+fn hewer_from_stabilizing_gain(
+    p: &Problem,
+) -> Result<(DMatrix<f64>, DMatrix<f64>, usize), ControlError> {
+    const HEWER_MAX_ITERATIONS: usize = 100;
+    let identity = DMatrix::<f64>::identity(p.n, p.n);
+    let regularized = Problem {
+        n: p.n,
+        a: p.a.clone(),
+        b: p.b.clone(),
+        q: &p.q + &identity * p.q.norm().max(1.0),
+        r: p.r.clone(),
+        g: p.g.clone(),
+    };
+    let (s_reg, mut iterations) = sda(&regularized)?;
+    let (_, _, mut k) = dare_residual(&regularized, &s_reg).ok_or_else(dare_not_psd)?;
+    let mut s_prev: Option<DMatrix<f64>> = None;
+    for _ in 0..HEWER_MAX_ITERATIONS {
+        iterations += 1;
+        let ac = &p.a - &p.b * &k;
+        let c = symmetrize(&(&p.q + k.transpose() * &p.r * &k));
+        let s = solve_stein(&ac, &c).ok_or(ControlError::NoConvergence {
+            what: "Hewer iteration (DARE): Stein equation",
+            iterations,
+        })?;
+        let (_, _, k_next) = dare_residual(p, &s).ok_or_else(dare_not_psd)?;
+        k = k_next;
+        if let Some(prev) = &s_prev {
+            if norm_1(&(&s - prev)) <= 1e-14 * norm_1(&s) {
+                let (s, k) = refine_dare(p, s)?;
+                return Ok((s, k, iterations));
+            }
+        }
+        s_prev = Some(s);
+    }
+    Err(ControlError::NoConvergence {
+        what: "Hewer iteration (DARE)",
+        iterations: HEWER_MAX_ITERATIONS,
+    })
+}
+
+/// The DARE residual (no cross term) and the sum of its terms' norms.
+fn dare_residual(p: &Problem, s: &DMatrix<f64>) -> Option<(DMatrix<f64>, f64, DMatrix<f64>)> {
+    let bt_s = p.b.transpose() * s;
+    let btsb_r = symmetrize(&(&bt_s * &p.b + &p.r));
+    let chol = Cholesky::new(btsb_r)?;
+    // K = (B'SB + R)^-1 B'SA
+    let k = chol.solve(&(&bt_s * &p.a));
+    let at_s_a = p.a.transpose() * s * &p.a;
+    let correction = symmetrize(&((bt_s * &p.a).transpose() * &k));
+    let residual = symmetrize(&(&at_s_a - s - &correction + &p.q));
+    let scale = at_s_a.norm() + s.norm() + correction.norm() + p.q.norm();
+    Some((residual, scale, k))
+}
+
+/// The relative residual of the DARE with the original `(A, B, Q, R, N)`.
+fn dare_relative_residual(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n_cross: Option<&DMatrix<f64>>,
+    s: &DMatrix<f64>,
+) -> f64 {
+    let at_s_b = a.transpose() * s * b;
+    let cross = match n_cross {
+        Some(nc) => &at_s_b + nc,
+        None => at_s_b,
+    };
+    let btsb_r = symmetrize(&(b.transpose() * s * b + r));
+    let Some(chol) = Cholesky::new(btsb_r) else {
+        return f64::INFINITY;
+    };
+    let correction = symmetrize(&(&cross * chol.solve(&cross.transpose())));
+    let at_s_a = a.transpose() * s * a;
+    let residual = &at_s_a - s - &correction + q;
+    let scale = at_s_a.norm() + s.norm() + correction.norm() + q.norm();
+    relative(residual.norm(), scale)
+}
+
+fn relative(residual: f64, scale: f64) -> f64 {
+    if scale > 0.0 {
+        residual / scale
+    } else if residual == 0.0 {
+        0.0
+    } else {
+        f64::INFINITY
+    }
+}
+
 /// Solves the discrete algebraic Riccati equation
 /// `A'SA - S - (A'SB + N)(B'SB + R)^-1(B'SA + N') + Q = 0`.
 ///
+/// Returns the stabilizing solution (all eigenvalues of `A - B K` inside the unit
+/// circle), by the structured doubling algorithm on the problem without cross term and
+/// two Newton (Hewer) refinement steps in correction form, each a Stein equation solved
+/// by its Kronecker form for up to 12 states and by the doubling Smith iteration above.
+/// `residual` is `||Ric(S)||_F / (||A'SA||_F + ||S||_F + ||(A'SB + N)(B'SB + R)^-1
+/// (B'SA + N')||_F + ||Q||_F)`.
+///
 /// # Errors
-/// See [`ControlError`].
+/// [`ControlError::Shape`], [`ControlError::NonFinite`],
+/// [`ControlError::InvalidArgument`] for a non-symmetric `Q` or `R`,
+/// [`ControlError::RNotPositiveDefinite`], [`ControlError::QNotPositiveSemidefinite`],
+/// [`ControlError::NotStabilizable`] (checked by the staircase before iterating, and
+/// when the iteration diverges), [`ControlError::NoConvergence`],
+/// [`ControlError::Inaccurate`] when no stabilizing solution is found (for example an
+/// unobservable mode of `(Q, A)` on the unit circle) or the residual exceeds
+/// [`RESIDUAL_LIMIT`].
 pub fn dare(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
@@ -41,11 +352,75 @@ pub fn dare(
     r: &DMatrix<f64>,
     n: Option<&DMatrix<f64>>,
 ) -> Result<RiccatiSolution, ControlError> {
-    let _ = (a, b, q, r, n);
-    todo!()
+    dare_with_gain(a, b, q, r, n).map(|(solution, _)| solution)
+}
+
+/// [`dare`], also returning the gain of the problem without cross term.
+fn dare_with_gain(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n_cross: Option<&DMatrix<f64>>,
+) -> Result<(RiccatiSolution, DMatrix<f64>), ControlError> {
+    let p = prepare(a, b, q, r, n_cross, TimeDomain::Discrete)?;
+    let (s0, mut iterations) = sda(&p)?;
+    let (mut s, mut k) = refine_dare(&p, s0)?;
+    // The doubling iteration is the Riccati difference equation started at S = 0; when
+    // (Q, A) is not detectable it converges to a solution that is not stabilizing. Then
+    // Newton's method is run from a stabilizing gain (Hewer: it converges to the
+    // stabilizing solution from any stabilizing start).
+    if dare_spectral_radius(&p, &k)? >= 1.0 {
+        let (s_newton, k_newton, newton_iterations) = hewer_from_stabilizing_gain(&p)?;
+        s = s_newton;
+        k = k_newton;
+        iterations += newton_iterations;
+    }
+    let rho = dare_spectral_radius(&p, &k)?;
+    if rho >= 1.0 {
+        return Err(ControlError::Inaccurate {
+            what: "dare",
+            detail: format!(
+                "no stabilizing solution: closed-loop spectral radius {rho} (is every mode of A \
+                 on the unit circle observable through Q?)"
+            ),
+        });
+    }
+    let residual = dare_relative_residual(a, b, q, r, n_cross, &s);
+    if !(residual <= RESIDUAL_LIMIT) {
+        return Err(ControlError::Inaccurate {
+            what: "dare",
+            detail: format!("relative residual {residual:e} exceeds {RESIDUAL_LIMIT:e}"),
+        });
+    }
+    Ok((
+        RiccatiSolution {
+            s,
+            residual,
+            iterations,
+        },
+        k,
+    ))
 }
 
 /// Discrete LQR: `K = (B'SB + R)^-1 (B'SA + N')`.
+///
+/// `S` from [`dare`]; the poles are the eigenvalues of `A - B K`, which minimizes
+/// `sum x'Qx + u'Ru + 2x'Nu` for `x[k+1] = A x[k] + B u[k]` (python-control's and
+/// MATLAB's convention).
+///
+/// # Example
+/// ```
+/// use standstill_control::dlqr;
+/// use nalgebra::DMatrix;
+/// // A discretized double integrator, dt = 0.1 s.
+/// let a = DMatrix::from_row_slice(2, 2, &[1.0, 0.1, 0.0, 1.0]);
+/// let b = DMatrix::from_row_slice(2, 1, &[0.005, 0.1]);
+/// let design = dlqr(&a, &b, &DMatrix::identity(2, 2), &DMatrix::identity(1, 1), None)?;
+/// assert!(design.residual < 1e-12);
+/// assert!(design.poles.iter().all(|p| p.norm() < 1.0));
+/// # Ok::<(), standstill_control::ControlError>(())
+/// ```
 ///
 /// # Errors
 /// See [`dare`].
@@ -56,15 +431,153 @@ pub fn dlqr(
     r: &DMatrix<f64>,
     n: Option<&DMatrix<f64>>,
 ) -> Result<LqrSolution, ControlError> {
-    let _ = (a, b, q, r, n);
-    todo!()
+    let (solution, _) = dare_with_gain(a, b, q, r, n)?;
+    let s = &solution.s;
+    let bt_s = b.transpose() * s;
+    let btsb_r = symmetrize(&(&bt_s * b + r));
+    let chol = Cholesky::new(btsb_r).ok_or(ControlError::Inaccurate {
+        what: "dlqr",
+        detail: "B'SB + R is not positive definite at the computed S".into(),
+    })?;
+    let mut rhs = bt_s * a;
+    if let Some(nc) = n {
+        rhs += nc.transpose();
+    }
+    let k = chol.solve(&rhs);
+    let poles = eigenvalues_unchecked(&(a - b * &k))?;
+    Ok(LqrSolution {
+        k,
+        s: solution.s,
+        poles,
+        residual: solution.residual,
+    })
+}
+
+/// The matrix sign function of the Hamiltonian of the problem without cross term, and
+/// from it the stabilizing CARE solution.
+fn care_sign(p: &Problem) -> Result<(DMatrix<f64>, usize), ControlError> {
+    let n = p.n;
+    let nn = 2 * n;
+    // H = [[A, -G], [-Q, -A']].
+    let mut z = DMatrix::<f64>::zeros(nn, nn);
+    z.view_mut((0, 0), (n, n)).copy_from(&p.a);
+    z.view_mut((0, n), (n, n)).copy_from(&(-&p.g));
+    z.view_mut((n, 0), (n, n)).copy_from(&(-&p.q));
+    z.view_mut((n, n), (n, n)).copy_from(&(-p.a.transpose()));
+    let singular = || ControlError::NotStabilizable {
+        mode: "(the Hamiltonian has an eigenvalue on the imaginary axis)".into(),
+    };
+    let mut iterations = 0;
+    let mut converged = false;
+    let mut scaling = true;
+    while iterations < SIGN_MAX_ITERATIONS {
+        iterations += 1;
+        let lu = z.clone().lu();
+        // ln|det Z| from the diagonal of U, which neither overflows nor underflows.
+        let ln_abs_det: f64 = lu.u().diagonal().iter().map(|u| u.abs().ln()).sum();
+        let z_inv = lu.try_inverse().ok_or_else(singular)?;
+        if z_inv.iter().any(|v| !v.is_finite()) || !ln_abs_det.is_finite() {
+            return Err(singular());
+        }
+        // Determinant scaling c = |det Z|^(-1/2n) speeds up the first steps; near the
+        // limit it is switched off, as it would spoil the quadratic convergence.
+        let c = if scaling {
+            (-ln_abs_det / nn as f64).exp()
+        } else {
+            1.0
+        };
+        let next = (&z * c + &z_inv * (1.0 / c)) * 0.5;
+        let change = norm_1(&(&next - &z));
+        let size = norm_1(&next);
+        z = next;
+        if change <= 1e-2 * size {
+            scaling = false;
+        }
+        if change <= 1e-12 * size {
+            converged = true;
+            break;
+        }
+    }
+    if !converged {
+        return Err(ControlError::NoConvergence {
+            what: "matrix sign function (CARE)",
+            iterations: SIGN_MAX_ITERATIONS,
+        });
+    }
+    // Two unscaled Newton steps to settle the last digits.
+    for _ in 0..2 {
+        let z_inv = z.clone().lu().try_inverse().ok_or_else(singular)?;
+        z = (&z + z_inv) * 0.5;
+    }
+    // (W + I) [I; S] = 0: [W12; W22 + I] S = -[W11 + I; W21], by least squares (QR).
+    let identity = DMatrix::<f64>::identity(n, n);
+    let mut lhs = DMatrix::<f64>::zeros(nn, n);
+    lhs.view_mut((0, 0), (n, n)).copy_from(&z.view((0, n), (n, n)));
+    lhs.view_mut((n, 0), (n, n))
+        .copy_from(&(z.view((n, n), (n, n)) + &identity));
+    let mut rhs = DMatrix::<f64>::zeros(nn, n);
+    rhs.view_mut((0, 0), (n, n))
+        .copy_from(&(-(z.view((0, 0), (n, n)) + &identity)));
+    rhs.view_mut((n, 0), (n, n))
+        .copy_from(&(-z.view((n, 0), (n, n))));
+    let qr = lhs.qr();
+    let qt_rhs = qr.q().transpose() * rhs;
+    let s = qr
+        .r()
+        .solve_upper_triangular(&qt_rhs)
+        .ok_or_else(singular)?;
+    if s.iter().any(|v| !v.is_finite()) {
+        return Err(singular());
+    }
+    Ok((symmetrize(&s), iterations))
+}
+
+/// The CARE residual without cross term, its scale, and `K = R^-1 B'S`.
+fn care_residual(p: &Problem, s: &DMatrix<f64>) -> (DMatrix<f64>, f64) {
+    let at_s = p.a.transpose() * s;
+    let sgs = symmetrize(&(s * &p.g * s));
+    let residual = symmetrize(&(&at_s + at_s.transpose() - &sgs + &p.q));
+    let scale = 2.0 * at_s.norm() + sgs.norm() + p.q.norm();
+    (residual, scale)
+}
+
+/// The relative residual of the CARE with the original `(A, B, Q, R, N)`.
+fn care_relative_residual(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n_cross: Option<&DMatrix<f64>>,
+    s: &DMatrix<f64>,
+) -> f64 {
+    let Some(chol) = Cholesky::new(symmetrize(r)) else {
+        return f64::INFINITY;
+    };
+    let sb = s * b;
+    let cross = match n_cross {
+        Some(nc) => &sb + nc,
+        None => sb,
+    };
+    let correction = symmetrize(&(&cross * chol.solve(&cross.transpose())));
+    let at_s = a.transpose() * s;
+    let residual = &at_s + at_s.transpose() - &correction + q;
+    let scale = 2.0 * at_s.norm() + correction.norm() + q.norm();
+    relative(residual.norm(), scale)
 }
 
 /// Solves the continuous algebraic Riccati equation
 /// `A'S + SA - (SB + N) R^-1 (B'S + N') + Q = 0`.
 ///
+/// Returns the stabilizing solution (all eigenvalues of `A - B K` in the open left
+/// half-plane), from the matrix sign function of the Hamiltonian `[[A~, -G], [-Q~,
+/// -A~']]` (`G = B R^-1 B'`; Newton iteration with determinant scaling), then two
+/// Newton (Kleinman) refinement steps in correction form, each a Lyapunov equation
+/// solved by its Kronecker form (for up to 12 states; above, the sign function's result
+/// is returned unrefined if its residual passes). `residual` is
+/// `||Ric(S)||_F / (2 ||A'S||_F + ||(SB + N) R^-1 (B'S + N')||_F + ||Q||_F)`.
+///
 /// # Errors
-/// See [`ControlError`].
+/// As [`dare`], with "the imaginary axis" in place of "the unit circle".
 pub fn care(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
@@ -72,11 +585,73 @@ pub fn care(
     r: &DMatrix<f64>,
     n: Option<&DMatrix<f64>>,
 ) -> Result<RiccatiSolution, ControlError> {
-    let _ = (a, b, q, r, n);
-    todo!()
+    let p = prepare(a, b, q, r, n, TimeDomain::Continuous)?;
+    let (mut s, iterations) = care_sign(&p)?;
+    let (mut res, mut scale) = care_residual(&p, &s);
+    for _ in 0..REFINEMENT_STEPS {
+        let before = relative(res.norm(), scale);
+        if before == 0.0 || p.n > KRONECKER_MAX {
+            break;
+        }
+        // Kleinman step in correction form: A_c = A - G S, A_c' X + X A_c + Ric(S) = 0.
+        let ac = &p.a - &p.g * &s;
+        let Some(x) = solve_lyapunov(&ac, &res) else {
+            break;
+        };
+        let candidate = symmetrize(&(&s + x));
+        let (res_c, scale_c) = care_residual(&p, &candidate);
+        if relative(res_c.norm(), scale_c) >= before {
+            break;
+        }
+        s = candidate;
+        res = res_c;
+        scale = scale_c;
+    }
+    let ac = &p.a - &p.g * &s;
+    let max_re = eigenvalues_unchecked(&ac)?
+        .iter()
+        .map(|z| z.re)
+        .fold(f64::NEG_INFINITY, f64::max);
+    if max_re >= 0.0 {
+        return Err(ControlError::Inaccurate {
+            what: "care",
+            detail: format!(
+                "no stabilizing solution: closed-loop eigenvalue with real part {max_re} (is \
+                 every mode of A on the imaginary axis observable through Q?)"
+            ),
+        });
+    }
+    let residual = care_relative_residual(a, b, q, r, n, &s);
+    if !(residual <= RESIDUAL_LIMIT) {
+        return Err(ControlError::Inaccurate {
+            what: "care",
+            detail: format!("relative residual {residual:e} exceeds {RESIDUAL_LIMIT:e}"),
+        });
+    }
+    Ok(RiccatiSolution {
+        s,
+        residual,
+        iterations,
+    })
 }
 
 /// Continuous LQR: `K = R^-1 (B'S + N')`.
+///
+/// `S` from [`care`]; the poles are the eigenvalues of `A - B K`, which minimizes
+/// `int x'Qx + u'Ru + 2x'Nu dt` for `x' = A x + B u`.
+///
+/// # Example
+/// ```
+/// use standstill_control::lqr;
+/// use nalgebra::DMatrix;
+/// // The double integrator with Q = I, R = 1: K = [1, sqrt(3)].
+/// let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);
+/// let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+/// let design = lqr(&a, &b, &DMatrix::identity(2, 2), &DMatrix::identity(1, 1), None)?;
+/// assert!((design.k[(0, 0)] - 1.0).abs() < 1e-12);
+/// assert!((design.k[(0, 1)] - 3f64.sqrt()).abs() < 1e-12);
+/// # Ok::<(), standstill_control::ControlError>(())
+/// ```
 ///
 /// # Errors
 /// See [`care`].
@@ -87,6 +662,18 @@ pub fn lqr(
     r: &DMatrix<f64>,
     n: Option<&DMatrix<f64>>,
 ) -> Result<LqrSolution, ControlError> {
-    let _ = (a, b, q, r, n);
-    todo!()
+    let solution = care(a, b, q, r, n)?;
+    let chol = Cholesky::new(symmetrize(r)).ok_or(ControlError::RNotPositiveDefinite)?;
+    let mut rhs = b.transpose() * &solution.s;
+    if let Some(nc) = n {
+        rhs += nc.transpose();
+    }
+    let k = chol.solve(&rhs);
+    let poles = eigenvalues_unchecked(&(a - b * &k))?;
+    Ok(LqrSolution {
+        k,
+        s: solution.s,
+        poles,
+        residual: solution.residual,
+    })
 }
