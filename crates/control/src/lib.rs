@@ -25,3 +25,23 @@ pub use riccati::{LqrSolution, RiccatiSolution, care, dare, dlqr, lqr};
 
 /// Complex numbers, as used for poles and eigenvalues.
 pub use num_complex::Complex64;
+
+// Closed-loop simulation, metrics, recovery, the paper's design method and claims.
+mod metrics;
+mod recover;
+mod sim;
+
+pub use metrics::{ActuatorKind, Metrics, trapz_samples, trapz_time};
+pub use recover::{
+    Disturbance, Outcome, RecoverableLimit, RecoveryCriteria, RecoverySearch, RecoveryStatus,
+    max_recoverable,
+};
+pub use sim::{
+    FeedbackTiming, MechanismLimits, SensorModel, SimResult, SimSettings, StateFeedback,
+    Termination, Trajectory, simulate,
+};
+mod optimize;
+pub use optimize::{
+    Bounds, GaSettings, GenerationStats, HybridResult, OptimResult, PatternSettings, StopReason,
+    genetic_algorithm, hybrid, no_progress, pattern_search,
+};

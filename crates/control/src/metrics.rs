@@ -1,0 +1,214 @@
+//! Metrics of a closed-loop run, and the paper's two cost functions.
+//!
+//! Every metric is computed from the recorded trajectory (the samples at the output
+//! period), in SI units: rad, rad/s, N m, V, J, s. States a model does not have (a test
+//! model with fewer than four states) read as zero.
+//!
+//! Definitions:
+//!
+//! - **peak** values are the largest absolute sample;
+//! - **overshoot** is how far the roll goes past zero to the side *opposite* the
+//!   initial deviation: the initial deviation's sign is that of the initial roll, or of
+//!   the initial roll rate where the roll starts at zero (the side the bicycle first
+//!   falls to), or of the first non-zero roll sample where both are zero;
+//!   `overshoot = max(0, max_k(-sign * roll_k))`;
+//! - **2 % settling time** of the roll: the band is 2 % of the peak |roll| of the run;
+//!   the settling time is the time of the first sample from which |roll| stays inside
+//!   the band up to the end; `None` when the last sample is outside it (not settled, or
+//!   the run ended early), `0` when the roll is identically zero;
+//! - **mechanical energy used**: `integral |torque * pendulum_rate| dt` (trapezoid over
+//!   time) — the work the motor puts into the pendulum, counting braking as spent too;
+//! - **cost 1** (the paper's genetic pole-placement target, "the area under the curve
+//!   of the bicycle angle and pendulum angular velocity"):
+//!   `integral |roll| dt + integral |pendulum_rate| dt`, trapezoid over *time* in rad*s
+//!   and rad; the paper calls it an area under the curves, which is a time integral;
+//! - **cost 2** (the paper's DLQR target, printed as MATLAB
+//!   `0.01*trapz(abs(xr)) + 30*max(abs(ndot)) + 65*max(abs(torque)) +
+//!   0.1*trapz(abs(ndot).*abs(torque))`): MATLAB's one-argument `trapz(y)` uses unit
+//!   spacing, so the two `trapz` terms are trapezoids over *samples* (one per output
+//!   period; the paper's controller period is 0.01 s, so `trapz` over samples is the time
+//!   integral divided by 0.01 s). Units are the model's SI units (rad, rad/s, N m): the
+//!   paper's model is written in them and the MATLAB signals it would apply `trapz` to
+//!   are the simulation's states. The value therefore depends on the output period;
+//!   evaluate it at the controller period.
+
+use nalgebra::SVector;
+use serde::{Deserialize, Serialize};
+use standstill_dynamics::state;
+
+use crate::sim::Trajectory;
+
+/// What the plant's input is, which tells the metrics where the torque is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ActuatorKind {
+    /// The input `u[0]` is the motor torque, N m (the 4-state torque models).
+    Torque,
+    /// The input `u[0]` is the motor voltage, V, and the torque is the state
+    /// [`state::MOTOR_TORQUE`] (the motor models).
+    MotorVoltage,
+}
+
+/// Metrics of one run; see the module docs for the definitions.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    /// Time of the last sample, s.
+    pub final_time_s: f64,
+    /// Peak |roll|, rad.
+    pub peak_roll_rad: f64,
+    /// Roll overshoot past zero on the side opposite the initial deviation, rad (>= 0).
+    pub overshoot_rad: f64,
+    /// 2 % settling time of the roll, s; `None` if not settled by the last sample.
+    pub settling_time_s: Option<f64>,
+    /// Peak |pendulum angle|, rad.
+    pub peak_pendulum_angle_rad: f64,
+    /// Peak |pendulum rate|, rad/s.
+    pub peak_pendulum_rate_rad_s: f64,
+    /// Peak |motor torque|, N m.
+    pub peak_torque_nm: f64,
+    /// Peak |voltage|, V (motor models only).
+    pub peak_voltage_v: Option<f64>,
+    /// Mechanical energy used, `integral |torque * pendulum_rate| dt`, J.
+    pub energy_j: f64,
+    /// The paper's first cost, `integral |roll| dt + integral |pendulum_rate| dt`.
+    pub cost_area: f64,
+    /// The paper's second cost (trapezoids over samples; see the module docs).
+    pub cost_dlqr: f64,
+}
+
+/// Trapezoidal integral of `y` over the times `t`.
+///
+/// # Example
+/// ```
+/// let area = standstill_control::trapz_time(&[0.0, 1.0, 3.0], &[0.0, 2.0, 2.0]);
+/// assert_eq!(area, 1.0 + 4.0);
+/// ```
+pub fn trapz_time(t: &[f64], y: &[f64]) -> f64 {
+    t.windows(2)
+        .zip(y.windows(2))
+        .map(|(tw, yw)| 0.5 * (yw[0] + yw[1]) * (tw[1] - tw[0]))
+        .sum()
+}
+
+/// Trapezoidal sum of `y` at unit spacing, MATLAB's one-argument `trapz(y)`.
+///
+/// # Example
+/// ```
+/// assert_eq!(standstill_control::trapz_samples(&[1.0, 3.0, 5.0]), 2.0 + 4.0);
+/// ```
+pub fn trapz_samples(y: &[f64]) -> f64 {
+    y.windows(2).map(|w| 0.5 * (w[0] + w[1])).sum()
+}
+
+fn comp<const N: usize>(x: &SVector<f64, N>, i: usize) -> f64 {
+    if i < N { x[i] } else { 0.0 }
+}
+
+fn peak(v: &[f64]) -> f64 {
+    v.iter().fold(0.0_f64, |m, a| m.max(a.abs()))
+}
+
+impl Metrics {
+    /// The metrics of a recorded trajectory.
+    ///
+    /// # Example
+    /// ```
+    /// # use standstill_control::{ActuatorKind, Metrics, Trajectory};
+    /// # use standstill_dynamics::nalgebra::SVector;
+    /// let mut run = Trajectory::<4, 1>::default();
+    /// for (k, roll) in [0.1, 0.05, -0.01, 0.0].into_iter().enumerate() {
+    ///     run.push(k as f64 * 0.5, SVector::<f64, 4>::new(roll, 0.0, 0.0, 0.0),
+    ///              SVector::<f64, 1>::new(0.0));
+    /// }
+    /// let m = Metrics::from_trajectory(&run, ActuatorKind::Torque);
+    /// assert_eq!(m.peak_roll_rad, 0.1);
+    /// assert_eq!(m.overshoot_rad, 0.01);
+    /// assert_eq!(m.settling_time_s, Some(1.5));
+    /// ```
+    pub fn from_trajectory<const NX: usize, const NU: usize>(
+        trajectory: &Trajectory<NX, NU>,
+        actuator: ActuatorKind,
+    ) -> Self {
+        let t = &trajectory.t_s;
+        let roll: Vec<f64> = trajectory.x.iter().map(|x| comp(x, state::ROLL)).collect();
+        let pend_angle: Vec<f64> = trajectory
+            .x
+            .iter()
+            .map(|x| comp(x, state::PENDULUM_ANGLE))
+            .collect();
+        let pend_rate: Vec<f64> = trajectory
+            .x
+            .iter()
+            .map(|x| comp(x, state::PENDULUM_RATE))
+            .collect();
+        let torque: Vec<f64> = match actuator {
+            ActuatorKind::Torque => trajectory.u.iter().map(|u| comp(u, 0)).collect(),
+            ActuatorKind::MotorVoltage => trajectory
+                .x
+                .iter()
+                .map(|x| comp(x, state::MOTOR_TORQUE))
+                .collect(),
+        };
+        let peak_voltage_v = match actuator {
+            ActuatorKind::Torque => None,
+            ActuatorKind::MotorVoltage => Some(
+                trajectory
+                    .u
+                    .iter()
+                    .fold(0.0_f64, |m, u| m.max(comp(u, 0).abs())),
+            ),
+        };
+
+        let peak_roll_rad = peak(&roll);
+        // The side of the initial deviation.
+        let side = trajectory
+            .x
+            .first()
+            .map(|x0| {
+                let r0 = comp(x0, state::ROLL);
+                let rr0 = comp(x0, state::ROLL_RATE);
+                if r0 != 0.0 {
+                    r0.signum()
+                } else if rr0 != 0.0 {
+                    rr0.signum()
+                } else {
+                    roll.iter().find(|r| **r != 0.0).map_or(0.0, |r| r.signum())
+                }
+            })
+            .unwrap_or(0.0);
+        let overshoot_rad = roll.iter().fold(0.0_f64, |m, r| m.max(-side * r));
+
+        let band = 0.02 * peak_roll_rad;
+        let settling_time_s = match roll.iter().rposition(|r| r.abs() > band) {
+            None => t.first().copied().or(Some(0.0)),
+            Some(j) if j + 1 < roll.len() => Some(t[j + 1]),
+            Some(_) => None,
+        };
+
+        let abs_roll: Vec<f64> = roll.iter().map(|v| v.abs()).collect();
+        let abs_rate: Vec<f64> = pend_rate.iter().map(|v| v.abs()).collect();
+        let power: Vec<f64> = torque
+            .iter()
+            .zip(&pend_rate)
+            .map(|(tq, w)| (tq * w).abs())
+            .collect();
+        let peak_torque_nm = peak(&torque);
+        let peak_pendulum_rate_rad_s = peak(&pend_rate);
+
+        Self {
+            final_time_s: t.last().copied().unwrap_or(0.0),
+            peak_roll_rad,
+            overshoot_rad,
+            settling_time_s,
+            peak_pendulum_angle_rad: peak(&pend_angle),
+            peak_pendulum_rate_rad_s,
+            peak_torque_nm,
+            peak_voltage_v,
+            energy_j: trapz_time(t, &power),
+            cost_area: trapz_time(t, &abs_roll) + trapz_time(t, &abs_rate),
+            cost_dlqr: 0.01 * trapz_samples(&abs_roll)
+                + 30.0 * peak_pendulum_rate_rad_s
+                + 65.0 * peak_torque_nm
+                + 0.1 * trapz_samples(&power),
+        }
+    }
+}
