@@ -177,7 +177,8 @@ fn bad_options_and_grids_are_errors() {
         change(&mut options);
         options
     };
-    let cases: [(fn(&mut DopriOptions), &str); 9] = [
+    type Edit = fn(&mut DopriOptions);
+    let cases: [(Edit, &str); 9] = [
         (|o| o.rtol = 0.0, "rtol"),
         (|o| o.rtol = f64::NAN, "rtol"),
         (|o| o.atol = -1e-9, "atol"),
