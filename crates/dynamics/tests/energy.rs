@@ -59,6 +59,7 @@ fn motor_state(x: Vector4<f64>) -> SVector<f64, 5> {
 fn lateral_bikes_conserve_energy_under_dopri5() {
     for name in ["small-bike-lateral", "large-bike-lateral"] {
         let drift = dopri_drift(&common::lateral(name), far_from_upright());
+        eprintln!("{name}: dopri5 max |E(t) - E(0)| / |E(0)| over 10 s = {drift:e}");
         assert!(drift < 1e-8, "{name}: dopri5 energy drift {drift:e}");
     }
 }
@@ -67,6 +68,7 @@ fn lateral_bikes_conserve_energy_under_dopri5() {
 fn lateral_bikes_conserve_energy_under_rk4_at_1_ms() {
     for name in ["small-bike-lateral", "large-bike-lateral"] {
         let drift = rk4_drift(&common::lateral(name), far_from_upright());
+        eprintln!("{name}: RK4 1 ms max |E(t) - E(0)| / |E(0)| over 10 s = {drift:e}");
         assert!(drift < 1e-6, "{name}: RK4 energy drift {drift:e}");
     }
 }
@@ -75,8 +77,10 @@ fn lateral_bikes_conserve_energy_under_rk4_at_1_ms() {
 fn vertical_bike_conserves_energy() {
     let bike = common::vertical("small-bike-vertical");
     let drift = dopri_drift(&bike, far_from_upright());
+    eprintln!("small-bike-vertical: dopri5 max relative energy drift over 10 s = {drift:e}");
     assert!(drift < 1e-8, "dopri5 energy drift {drift:e}");
     let drift = rk4_drift(&bike, far_from_upright());
+    eprintln!("small-bike-vertical: RK4 1 ms max relative energy drift over 10 s = {drift:e}");
     assert!(drift < 1e-6, "RK4 energy drift {drift:e}");
 }
 

@@ -37,6 +37,7 @@ fn check_order<M: Model<4, 1>>(model: &M, label: &str) {
         .iter()
         .map(|&n| (rk4_to(model, x0, t_end, n) - reference).abs().max())
         .collect();
+    eprintln!("{label}: RK4 errors at 1 s with 100, 200, 400 steps: {errors:?}");
     for pair in errors.windows(2) {
         let ratio = pair[0] / pair[1];
         assert!(
