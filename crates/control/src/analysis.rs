@@ -56,10 +56,7 @@ pub fn eigenvalues(a: &DMatrix<f64>) -> Result<Vec<Complex64>, ControlError> {
 /// # Errors
 /// As [`eigenvalues`].
 pub fn spectral_radius(a: &DMatrix<f64>) -> Result<f64, ControlError> {
-    Ok(eigenvalues(a)?
-        .iter()
-        .map(|z| z.norm())
-        .fold(0.0, f64::max))
+    Ok(eigenvalues(a)?.iter().map(|z| z.norm()).fold(0.0, f64::max))
 }
 
 /// Whether `A` is stable in the given time domain: every eigenvalue strictly in the open

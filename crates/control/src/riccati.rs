@@ -134,16 +134,18 @@ fn format_complex(z: Complex64) -> String {
     if z.im == 0.0 {
         format!("{:e}", z.re)
     } else {
-        format!("{:e} {} {:e}i", z.re, if z.im < 0.0 { "-" } else { "+" }, z.im.abs())
+        format!(
+            "{:e} {} {:e}i",
+            z.re,
+            if z.im < 0.0 { "-" } else { "+" },
+            z.im.abs()
+        )
     }
 }
 
 /// `(I + G H)^-1 X`, by LU; `None` if singular (cannot happen for PSD `G`, `H` in exact
 /// arithmetic, since the eigenvalues of `G H` are then real and non-negative).
-fn solve_i_plus_gh(
-    lu: &nalgebra::LU<f64, Dyn, Dyn>,
-    x: &DMatrix<f64>,
-) -> Option<DMatrix<f64>> {
+fn solve_i_plus_gh(lu: &nalgebra::LU<f64, Dyn, Dyn>, x: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let y = lu.solve(x)?;
     y.iter().all(|v| v.is_finite()).then_some(y)
 }
@@ -512,7 +514,8 @@ fn care_sign(p: &Problem) -> Result<(DMatrix<f64>, usize), ControlError> {
     // (W + I) [I; S] = 0: [W12; W22 + I] S = -[W11 + I; W21], by least squares (QR).
     let identity = DMatrix::<f64>::identity(n, n);
     let mut lhs = DMatrix::<f64>::zeros(nn, n);
-    lhs.view_mut((0, 0), (n, n)).copy_from(&z.view((0, n), (n, n)));
+    lhs.view_mut((0, 0), (n, n))
+        .copy_from(&z.view((0, n), (n, n)));
     lhs.view_mut((n, 0), (n, n))
         .copy_from(&(z.view((n, n), (n, n)) + &identity));
     let mut rhs = DMatrix::<f64>::zeros(nn, n);

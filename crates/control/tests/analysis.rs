@@ -3,8 +3,8 @@
 
 use nalgebra::DMatrix;
 use standstill_control::{
-    Complex64, ControlError, TimeDomain, eigenvalues, is_controllable, is_stabilizable,
-    is_stable, spectral_radius,
+    Complex64, ControlError, TimeDomain, eigenvalues, is_controllable, is_stabilizable, is_stable,
+    spectral_radius,
 };
 
 /// Whether every expected eigenvalue is matched by a distinct computed one within `tol`
@@ -116,11 +116,7 @@ fn eigenvalues_of_matrices_that_stall_an_uncapped_schur_iteration() {
 
 #[test]
 fn eigenvalues_with_a_huge_dynamic_range() {
-    let a = DMatrix::from_row_slice(
-        3,
-        3,
-        &[1e-8, 1e6, 0.0, 0.0, 1.0, 1e7, 0.0, 1e-9, 1e8],
-    );
+    let a = DMatrix::from_row_slice(3, 3, &[1e-8, 1e6, 0.0, 0.0, 1.0, 1e7, 0.0, 1e-9, 1e8]);
     let eig = eigenvalues(&a).unwrap();
     // Trace and determinant are the sum and product of the eigenvalues.
     let trace: Complex64 = eig.iter().sum();
@@ -131,11 +127,7 @@ fn eigenvalues_with_a_huge_dynamic_range() {
 #[test]
 fn controllability_of_textbook_pairs() {
     // A chain of integrators driven at its end: controllable.
-    let chain = DMatrix::from_row_slice(
-        3,
-        3,
-        &[0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-    );
+    let chain = DMatrix::from_row_slice(3, 3, &[0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
     let end = DMatrix::from_row_slice(3, 1, &[0.0, 0.0, 1.0]);
     let start = DMatrix::from_row_slice(3, 1, &[1.0, 0.0, 0.0]);
     assert!(is_controllable(&chain, &end).unwrap());
@@ -168,11 +160,7 @@ fn stabilizability_checks_the_uncontrollable_modes_only() {
     let b = DMatrix::from_row_slice(3, 1, &[1.0, 1.0, 0.0]);
     // Mode 3 (on its own, unreached) decides; modes 1 and 2 are reached.
     let a = |third: f64| {
-        DMatrix::from_row_slice(
-            3,
-            3,
-            &[3.0, 0.0, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0, third],
-        )
+        DMatrix::from_row_slice(3, 3, &[3.0, 0.0, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0, third])
     };
     assert!(is_stabilizable(&a(-0.5), &b, TimeDomain::Continuous).unwrap());
     assert!(!is_stabilizable(&a(0.5), &b, TimeDomain::Continuous).unwrap());
@@ -196,7 +184,10 @@ fn errors_for_bad_arguments() {
     ));
     let mut nan = DMatrix::<f64>::identity(3, 3);
     nan[(1, 2)] = f64::NAN;
-    assert!(matches!(eigenvalues(&nan), Err(ControlError::NonFinite { .. })));
+    assert!(matches!(
+        eigenvalues(&nan),
+        Err(ControlError::NonFinite { .. })
+    ));
     assert!(matches!(
         is_stable(&nan, TimeDomain::Continuous),
         Err(ControlError::NonFinite { .. })
@@ -211,7 +202,11 @@ fn errors_for_bad_arguments() {
         Err(ControlError::Shape { .. })
     ));
     assert!(matches!(
-        is_stabilizable(&DMatrix::identity(3, 3), &DMatrix::zeros(3, 0), TimeDomain::Discrete),
+        is_stabilizable(
+            &DMatrix::identity(3, 3),
+            &DMatrix::zeros(3, 0),
+            TimeDomain::Discrete
+        ),
         Err(ControlError::Shape { .. })
     ));
     let mut inf_b = b.clone();

@@ -104,7 +104,14 @@ fn a_zero_b_identity_cases() {
     // DARE: with A = 0 the future does not depend on x, so S = Q and K = 0.
     let q = m(2, 2, &[2.0, 0.5, 0.5, 1.0]);
     let r = m(2, 2, &[1.0, 0.2, 0.2, 3.0]);
-    let sol = dlqr(&DMatrix::zeros(2, 2), &DMatrix::identity(2, 2), &q, &r, None).unwrap();
+    let sol = dlqr(
+        &DMatrix::zeros(2, 2),
+        &DMatrix::identity(2, 2),
+        &q,
+        &r,
+        None,
+    )
+    .unwrap();
     assert!((&sol.s - &q).amax() < 1e-15);
     assert!(sol.k.amax() < 1e-15);
     // CARE: S R^-1 S = Q; for scalar q, r: s = sqrt(q r), k = sqrt(q / r).
@@ -385,9 +392,8 @@ fn every_error_case_returns_its_error() {
             Err(ControlError::InvalidArgument { what: "q", .. })
         ));
         // Q not PSD; and Q PSD but Q - N R^-1 N' not.
-        let indefinite = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&[
-            1.0, 1.0, -0.1, 1.0,
-        ]));
+        let indefinite =
+            DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&[1.0, 1.0, -0.1, 1.0]));
         assert!(matches!(
             solve(&a, &b, &indefinite, &r, None),
             Err(ControlError::QNotPositiveSemidefinite { .. })

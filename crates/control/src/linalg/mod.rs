@@ -164,7 +164,11 @@ pub(crate) fn eigenvalues_unchecked(a: &DMatrix<f64>) -> Result<Vec<Complex64>, 
     // diagonal): nalgebra's uncapped Schur then loops forever. A stalled run is retried on
     // an orthogonally similar matrix with another first Hessenberg vector, which changes
     // the shifts (not the eigenvalues, beyond rounding of order eps ||A||).
-    let attempts = [balanced.clone(), reflect(&balanced, 1.0), reflect(&balanced, 2.5)];
+    let attempts = [
+        balanced.clone(),
+        reflect(&balanced, 1.0),
+        reflect(&balanced, 2.5),
+    ];
     for m in attempts {
         if let Some(schur) = Schur::try_new(m, f64::EPSILON, cap) {
             let values: Vec<Complex64> = schur.complex_eigenvalues().iter().copied().collect();
@@ -184,7 +188,8 @@ pub(crate) fn eigenvalues_unchecked(a: &DMatrix<f64>) -> Result<Vec<Complex64>, 
 /// orthogonal similarity).
 fn reflect(m: &DMatrix<f64>, seed: f64) -> DMatrix<f64> {
     let n = m.nrows();
-    let v = nalgebra::DVector::from_iterator(n, (0..n).map(|i| (seed * (i + 1) as f64).cos() + 1.5));
+    let v =
+        nalgebra::DVector::from_iterator(n, (0..n).map(|i| (seed * (i + 1) as f64).cos() + 1.5));
     let p = DMatrix::<f64>::identity(n, n) - &v * v.transpose() * (2.0 / v.norm_squared());
     &p * m * &p
 }
@@ -256,7 +261,8 @@ pub(crate) fn staircase(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<Staircase,
         let basis = complete_orthonormal_basis(&basis_seed, rank)?;
         // A <- T' A T with T = diag(I_done, basis).
         let lower_rows = at.rows(done, rows).into_owned();
-        at.rows_mut(done, rows).copy_from(&(basis.transpose() * lower_rows));
+        at.rows_mut(done, rows)
+            .copy_from(&(basis.transpose() * lower_rows));
         let right_cols = at.columns(done, rows).into_owned();
         at.columns_mut(done, rows).copy_from(&(right_cols * &basis));
         done += rank;
