@@ -1,1 +1,44 @@
-//! Python bindings. SKELETON: filled in by issue 5.
+//! # standstill-py
+//!
+//! The Python module `standstill._core`: the models of `standstill-dynamics`, the
+//! solvers, simulator and optimizers of `standstill-control` and the log reader of
+//! `standstill-log`, with numpy arrays in and out. This crate alone knows about Python:
+//! it owns the conversions ([`convert`]), the mapping of errors to exceptions
+//! ([`errors`]) and the release of the GIL around long computations.
+//!
+//! Build it with maturin (`maturin develop`, or `pip install .` at the repository root);
+//! the package around it lives in `python/standstill`.
+#![forbid(unsafe_code)]
+
+pub mod convert;
+pub mod errors;
+mod linalg;
+mod models;
+mod plant;
+mod simulate;
+
+use pyo3::prelude::*;
+
+/// The compiled core of the `standstill` package.
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("SolverError", py.get_type::<errors::SolverError>())?;
+    m.add_class::<models::PyModel>()?;
+    m.add_class::<models::PyTrajectory>()?;
+    m.add_function(wrap_pyfunction!(models::presets, m)?)?;
+    m.add_function(wrap_pyfunction!(models::model, m)?)?;
+    m.add_function(wrap_pyfunction!(models::linear_model, m)?)?;
+    m.add_function(wrap_pyfunction!(linalg::dare, m)?)?;
+    m.add_function(wrap_pyfunction!(linalg::dlqr, m)?)?;
+    m.add_function(wrap_pyfunction!(linalg::care, m)?)?;
+    m.add_function(wrap_pyfunction!(linalg::lqr, m)?)?;
+    m.add_function(wrap_pyfunction!(linalg::place, m)?)?;
+    m.add_function(wrap_pyfunction!(linalg::c2d, m)?)?;
+    m.add_function(wrap_pyfunction!(linalg::expm, m)?)?;
+    m.add_function(wrap_pyfunction!(linalg::eigvals, m)?)?;
+    m.add_function(wrap_pyfunction!(linalg::is_controllable, m)?)?;
+    m.add_function(wrap_pyfunction!(linalg::is_stabilizable, m)?)?;
+    Ok(())
+}

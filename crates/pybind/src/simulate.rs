@@ -1,0 +1,168 @@
+//! Open-loop (or state-feedback) simulation of a `Model` on a fixed time grid.
+
+use nalgebra::{DMatrix, SMatrix, SVector};
+use numpy::ndarray::Array2;
+use standstill_dynamics::{DopriOptions, DopriStats, DynamicsError, Model, dopri5, rk4_step};
+
+use crate::plant::pad;
+
+/// Which integrator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// Fixed-step RK4, input held over each step.
+    Rk4,
+    /// Adaptive Dormand-Prince 5(4).
+    Dopri5,
+}
+
+/// The feed-forward input.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Feedforward {
+    /// No input.
+    Zero,
+    /// The same input at every time.
+    Constant(Vec<f64>),
+    /// One input per sample, row-major `(nu, n_samples)`, held until the next sample.
+    Samples(Array2<f64>),
+}
+
+/// Everything a simulation needs, owned, so that it runs without the GIL.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Request {
+    /// Initial state (`nx` entries).
+    pub x0: Vec<f64>,
+    /// Samples on the grid, the first at t = 0.
+    pub n_samples: usize,
+    /// Grid step, s.
+    pub dt_s: f64,
+    /// Feed-forward input.
+    pub feedforward: Feedforward,
+    /// Optional state feedback `u = u_ff - K x`, `K` of shape `(nu, nx)`.
+    pub gain: Option<DMatrix<f64>>,
+    /// Integrator.
+    pub method: Method,
+    /// Tolerances of the adaptive integrator.
+    pub rtol: f64,
+    /// Absolute tolerance.
+    pub atol: f64,
+}
+
+/// The sampled trajectory: states `(nx, n_samples)`, inputs `(nu, n_samples)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Output {
+    /// States, one column per sample.
+    pub x: Array2<f64>,
+    /// Inputs applied at each sample.
+    pub u: Array2<f64>,
+    /// Cost of the adaptive integration (`None` for RK4).
+    pub stats: Option<DopriStats>,
+}
+
+/// Why a simulation stopped.
+#[derive(Debug)]
+pub enum Failure {
+    /// The integrator's own error.
+    Dynamics(DynamicsError),
+    /// The state left the finite numbers.
+    Diverged {
+        /// Time of the first non-finite state, s.
+        t_s: f64,
+    },
+}
+
+/// Simulates `model` (real dimensions `nx`, `nu` within its fixed `NX`, `NU`).
+pub fn run<M, const NX: usize, const NU: usize>(
+    model: &M,
+    nx: usize,
+    nu: usize,
+    request: &Request,
+) -> Result<Output, Failure>
+where
+    M: Model<NX, NU>,
+{
+    let gain: SMatrix<f64, NU, NX> = match &request.gain {
+        Some(k) => SMatrix::from_fn(|i, j| if i < nu && j < nx { k[(i, j)] } else { 0.0 }),
+        None => SMatrix::zeros(),
+    };
+    let constant: SVector<f64, NU> = match &request.feedforward {
+        Feedforward::Constant(u) => pad(u),
+        _ => SVector::zeros(),
+    };
+    let feedforward = |k: usize| -> SVector<f64, NU> {
+        match &request.feedforward {
+            Feedforward::Samples(samples) => {
+                SVector::from_fn(|i, _| if i < nu { samples[[i, k]] } else { 0.0 })
+            }
+            _ => constant,
+        }
+    };
+    let n = request.n_samples;
+    let dt = request.dt_s;
+    let mut xs = Array2::<f64>::zeros((nx, n));
+    let mut us = Array2::<f64>::zeros((nu, n));
+    let mut store = |k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>| {
+        for i in 0..nx {
+            xs[[i, k]] = x[i];
+        }
+        for i in 0..nu {
+            us[[i, k]] = u[i];
+        }
+    };
+    let mut x: SVector<f64, NX> = pad(&request.x0);
+    let mut stats = None;
+    match request.method {
+        Method::Rk4 => {
+            for k in 0..n {
+                if !x.iter().all(|v| v.is_finite()) {
+                    return Err(Failure::Diverged { t_s: k as f64 * dt });
+                }
+                let u = feedforward(k) - gain * x;
+                store(k, &x, &u);
+                if k + 1 < n {
+                    x = rk4_step(model, &x, &u, dt);
+                }
+            }
+        }
+        Method::Dopri5 => {
+            let options = DopriOptions {
+                rtol: request.rtol,
+                atol: request.atol,
+                ..DopriOptions::default()
+            };
+            let mut total = DopriStats::default();
+            if matches!(request.feedforward, Feedforward::Samples(_)) {
+                // The input jumps at every sample: integrate interval by interval so
+                // that no step straddles a jump.
+                for k in 0..n {
+                    let u_ff = feedforward(k);
+                    store(k, &x, &(u_ff - gain * x));
+                    if k + 1 < n {
+                        let grid = [k as f64 * dt, (k + 1) as f64 * dt];
+                        let (states, step_stats) =
+                            dopri5(model, &x, |_, x| u_ff - gain * x, &grid, &options)
+                                .map_err(Failure::Dynamics)?;
+                        x = states[1];
+                        total.accepted += step_stats.accepted;
+                        total.rejected += step_stats.rejected;
+                        total.evaluations += step_stats.evaluations;
+                    }
+                }
+            } else {
+                let grid: Vec<f64> = (0..n).map(|k| k as f64 * dt).collect();
+                let (states, step_stats) =
+                    dopri5(model, &x, |_, x| constant - gain * x, &grid, &options)
+                        .map_err(Failure::Dynamics)?;
+                for (k, state) in states.iter().enumerate() {
+                    store(k, state, &(constant - gain * state));
+                }
+                total = step_stats;
+            }
+            stats = Some(total);
+        }
+    }
+    Ok(Output {
+        x: xs,
+        u: us,
+        stats,
+    })
+}
