@@ -2,10 +2,14 @@
 //!
 //! A preset file has top-level `name`, `description` and `assumed`, and the tables
 //! `[bike]` (with `kind = "lateral"` or `kind = "vertical"`), `[motor]`, `[design]` and an
-//! optional `[dlqr]`. Unknown fields anywhere are rejected. The `[bike]` table is read in
-//! two steps (its `kind`, then the struct of that kind with `deny_unknown_fields`)
-//! because serde's internally tagged enums do not pass `deny_unknown_fields` on to the
-//! variant's fields reliably; the Rust types stay as they are.
+//! optional `[dlqr]`. Unknown fields anywhere are rejected. [`Preset::from_toml_str`]
+//! reads each table on its own, and `[bike]` in two steps (its `kind`, then the struct
+//! of that kind, which has `deny_unknown_fields`), rather than through the derived
+//! `Deserialize` of the internally tagged [`BikeParams`]: serde buffers an internally
+//! tagged enum's content before choosing the variant, which loses the position and the
+//! table of an error, and `deny_unknown_fields` on such an enum itself is not applied
+//! to its variants. The tests check that an unknown field inside `[bike]` is rejected
+//! both ways.
 
 use serde::{Deserialize, Serialize};
 use std::path::Path;

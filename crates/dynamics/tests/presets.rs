@@ -341,3 +341,29 @@ fn structural_mistakes_are_errors_not_panics() {
         "{err}"
     );
 }
+
+/// The serde derives round-trip (for users that store presets in other formats), and a
+/// preset written back out as TOML reads back through the validating parser unchanged.
+#[test]
+fn presets_round_trip_through_serde() {
+    for name in preset_names() {
+        let preset = builtin_preset(name).unwrap();
+        let json = serde_json::to_string(&preset).unwrap();
+        let back: Preset = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, preset, "{name} via JSON");
+        let toml_text = toml::to_string(&preset).unwrap();
+        let back = Preset::from_toml_str(&toml_text, "written.toml").unwrap();
+        assert_eq!(back, preset, "{name} via TOML");
+    }
+}
+
+/// The derived `Deserialize` of an internally tagged enum: an unknown field inside the
+/// bicycle must still be rejected by it (not only by `Preset::from_toml_str`).
+#[test]
+fn derived_deserialize_rejects_unknown_bike_fields_too() {
+    let preset = builtin_preset("small-bike-lateral").unwrap();
+    let mut value = serde_json::to_value(&preset).unwrap();
+    value["bike"]["wheel_radius_m"] = serde_json::json!(0.3);
+    let result: Result<Preset, _> = serde_json::from_value(value);
+    assert!(result.is_err(), "unknown field accepted: {result:?}");
+}
