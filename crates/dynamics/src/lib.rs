@@ -13,6 +13,39 @@
 //! Around them: fixed-step [`rk4_step`] and adaptive [`dopri5`] integration,
 //! [`linearize`], and zero-order-hold discretization [`c2d`] by the matrix exponential.
 //! Parameters come from the TOML presets in `presets/` ([`Preset`]).
+//!
+//! Two places where the models depart from the paper's printed text, both derived and
+//! pinned by tests (`scripts/derive_models.py` derives every model from its Lagrangian
+//! with sympy): the lateral bike's potential energy is NOTES.md's corrected
+//! `g (M H + m_n h_n) cos x_r + m_n g L sin n sin x_r`, and the vertical bike's mass
+//! matrix has `M12 = g + b cos th2`, not the printed `a + b cos th2` (see [`VerticalBike`]).
+//!
+//! # Example
+//! ```
+//! use standstill_dynamics::{builtin_preset, c2d, linearize, rk4_step, BikeParams, LateralBike, WithMotor};
+//! use standstill_dynamics::nalgebra::{DMatrix, Vector1, Vector5};
+//!
+//! let preset = builtin_preset("small-bike-lateral")?;
+//! let BikeParams::Lateral(bike) = preset.bike else { unreachable!() };
+//! let plant = WithMotor::new(LateralBike::new(bike), preset.motor);
+//!
+//! // Simulate 0.1 s from a 20 deg/s roll rate with the motor off.
+//! let mut x = Vector5::new(0.0, 20f64.to_radians(), 0.0, 0.0, 0.0);
+//! for _ in 0..100 {
+//!     x = rk4_step(&plant, &x, &Vector1::new(0.0), 1e-3);
+//! }
+//! assert!(x[0] > 0.0);
+//!
+//! // The discrete plant the DLQR is designed on.
+//! let (a, b) = linearize(&plant, &Vector5::zeros(), &Vector1::new(0.0));
+//! let (ad, bd) = c2d(
+//!     &DMatrix::from_column_slice(5, 5, a.as_slice()),
+//!     &DMatrix::from_column_slice(5, 1, b.as_slice()),
+//!     0.01,
+//! )?;
+//! assert_eq!((ad.shape(), bd.shape()), ((5, 5), (5, 1)));
+//! # Ok::<(), standstill_dynamics::DynamicsError>(())
+//! ```
 #![forbid(unsafe_code)]
 
 mod discretize;
