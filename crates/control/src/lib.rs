@@ -45,3 +45,10 @@ pub use optimize::{
     Bounds, GaSettings, GenerationStats, HybridResult, OptimResult, PatternSettings, StopReason,
     genetic_algorithm, hybrid, no_progress, pattern_search,
 };
+mod design;
+pub use design::{
+    DesignEvaluation, DlqrDesign, DlqrDesignSettings, FELL_PENALTY, INFEASIBLE_PENALTY,
+    NOT_SETTLED_PENALTY, PendulumMechanism, PoleDesign, PoleDesignSettings, design_dlqr,
+    design_pendulum, dlqr_feedback, evaluate_dlqr_design, evaluate_dlqr_weights,
+    evaluate_pole_design, gain_row, pole_placement_feedback,
+};
