@@ -205,10 +205,16 @@ def build():
                         "energy": float(energy(*args[:4], *([0] * (len(args) - 4)))),
                     }
                 )
+            parameters = {k: v for k, v in bike.items() if k != "kind"}
+            if motor is not None:
+                parameters.update({f"motor.{k}": v for k, v in motor.items()})
             cases.append(
                 {
                     "preset": name,
                     "model": kind + ("" if motor is None else "+motor"),
+                    # The values derived with, so that a Rust test notices an edited
+                    # preset even where this script is not run.
+                    "parameters": parameters,
                     "points": points,
                 }
             )

@@ -50,6 +50,34 @@ fn check_case<M: Model<NX, 1>, const NX: usize>(model: &M, case: &Value) -> usiz
     points.len()
 }
 
+/// The fixture was derived with the presets as they are now (else rerun the script).
+#[test]
+fn the_fixture_was_derived_from_the_current_presets() {
+    let fixture: Value = serde_json::from_str(FIXTURE).unwrap();
+    for case in fixture["cases"].as_array().unwrap() {
+        let name = case["preset"].as_str().unwrap();
+        let preset = standstill_dynamics::builtin_preset(name).unwrap();
+        let mut current = match serde_json::to_value(preset.bike).unwrap() {
+            Value::Object(map) => map,
+            other => panic!("{other}"),
+        };
+        current.remove("kind");
+        if case["model"].as_str().unwrap().ends_with("+motor") {
+            let Value::Object(motor) = serde_json::to_value(preset.motor).unwrap() else {
+                panic!()
+            };
+            for (k, v) in motor {
+                current.insert(format!("motor.{k}"), v);
+            }
+        }
+        assert_eq!(
+            Value::Object(current),
+            case["parameters"],
+            "{name}: the fixture is stale; run `python3 scripts/derive_models.py`"
+        );
+    }
+}
+
 #[test]
 fn every_model_and_preset_matches_the_euler_lagrange_derivation() {
     let fixture: Value = serde_json::from_str(FIXTURE).unwrap();

@@ -330,6 +330,10 @@ fn structural_mistakes_are_errors_not_panics() {
     let (_, field, reason) = preset_error(&edited);
     assert_eq!(field, "assumed[0]");
     assert!(reason.contains("bike.gravity"), "{reason}");
+    // ... a value, not a whole table.
+    let edited = base.replacen("\"bike.gravity_m_s2\",", "\"bike\",", 1);
+    let (_, field, _) = preset_error(&edited);
+    assert_eq!(field, "assumed[0]");
     // A file that does not exist.
     let err = Preset::load(&preset_dir().join("no-such-bike.toml")).unwrap_err();
     assert!(matches!(err, DynamicsError::Io { .. }));
