@@ -31,9 +31,12 @@
 //!    sensitivity grows like `eps^(1/m)`) makes the call fail with
 //!    [`ControlError::Inaccurate`] rather than return a gain that does not do its job.
 
-use nalgebra::{DMatrix, DVector, Hessenberg};
+use nalgebra::{DMatrix, DVector};
 
-use crate::linalg::{check_finite, check_shape, check_square, eigenvalues_unchecked};
+use crate::linalg::{
+    ControllerHessenberg, check_finite, check_shape, check_square, controller_hessenberg,
+    eigenvalues_unchecked,
+};
 use crate::{Complex64, ControlError};
 
 /// One factor of the desired characteristic polynomial.
@@ -132,23 +135,10 @@ pub fn place(
     let factors = factors(poles)?;
 
     // 1. U' b = beta e1, H = U' A U upper Hessenberg.
-    let b_norm = b.norm();
-    if b_norm == 0.0 {
+    if b.norm() == 0.0 {
         return Err(ControlError::NotControllable);
     }
-    let b_col: DVector<f64> = b.column(0).into_owned();
-    let mut v = b_col.clone();
-    let beta = if b_col[0] >= 0.0 { -b_norm } else { b_norm };
-    v[0] -= beta;
-    let v_norm2 = v.norm_squared();
-    let reflector = if v_norm2 > 0.0 {
-        DMatrix::<f64>::identity(n, n) - &v * v.transpose() * (2.0 / v_norm2)
-    } else {
-        DMatrix::<f64>::identity(n, n)
-    };
-    let reflected = &reflector * a * &reflector;
-    let (q_hess, h) = Hessenberg::new(reflected).unpack();
-    let u = &reflector * &q_hess;
+    let ControllerHessenberg { h, u, beta } = controller_hessenberg(a, b);
 
     // 2. Controllability from the subdiagonal.
     let tol = 10.0 * n as f64 * f64::EPSILON * a.norm();

@@ -33,8 +33,13 @@ pub const RESIDUAL_LIMIT: f64 = 1e-8;
 const SDA_MAX_ITERATIONS: usize = 64;
 /// Iteration cap of the Newton iteration for the matrix sign function.
 const SIGN_MAX_ITERATIONS: usize = 100;
-/// Newton refinement steps after the main method.
+/// Newton refinement steps after the doubling algorithm.
 const REFINEMENT_STEPS: usize = 2;
+/// Newton refinement steps after the sign function (less accurate on its own).
+const CARE_REFINEMENT_STEPS: usize = 4;
+/// A relative residual at which refinement stops: within a few times the rounding of
+/// the residual's own evaluation (`~ n eps`), where Newton has nothing left to gain.
+const REFINED_ENOUGH: f64 = 1e-14;
 
 /// A stabilizing solution of a Riccati equation, with its own check.
 #[derive(Debug, Clone, PartialEq)]
@@ -108,12 +113,16 @@ fn prepare(
         }
         _ => (a.clone(), symmetrize(q)),
     };
-    // Q~ must be PSD; the tolerance is relative to the terms it is made of.
-    let eig = symmetric_eigenvalues(&q_t, "symmetric eigenvalues of Q - N R^-1 N'")?;
-    let min_eigenvalue = eig.first().copied().unwrap_or(0.0);
-    let scale = q.norm() + (q - &q_t).norm();
-    if min_eigenvalue < -(100.0 * n as f64 * f64::EPSILON) * scale {
-        return Err(ControlError::QNotPositiveSemidefinite { min_eigenvalue });
+    // Q~ must be PSD; the tolerance is relative to the terms it is made of. A successful
+    // Cholesky factorization proves definiteness cheaply; only otherwise (singular or
+    // indefinite) the symmetric eigenvalues decide.
+    if Cholesky::new(q_t.clone()).is_none() {
+        let eig = symmetric_eigenvalues(&q_t, "symmetric eigenvalues of Q - N R^-1 N'")?;
+        let min_eigenvalue = eig.first().copied().unwrap_or(0.0);
+        let scale = q.norm() + (q - &q_t).norm();
+        if min_eigenvalue < -(100.0 * n as f64 * f64::EPSILON) * scale {
+            return Err(ControlError::QNotPositiveSemidefinite { min_eigenvalue });
+        }
     }
     if let Some(mode) = unstabilizable_mode(a, b, domain)? {
         return Err(ControlError::NotStabilizable {
@@ -164,8 +173,13 @@ fn sda(p: &Problem) -> Result<(DMatrix<f64>, usize), ControlError> {
         let diverged = || ControlError::NotStabilizable {
             mode: "(the doubling iteration diverged)".into(),
         };
-        let w_inv_a = solve_i_plus_gh(&lu, &ak).ok_or_else(diverged)?;
-        let w_inv_g = solve_i_plus_gh(&lu, &gk).ok_or_else(diverged)?;
+        // One solve for both right-hand sides [A_k, G_k].
+        let mut rhs = DMatrix::<f64>::zeros(n, 2 * n);
+        rhs.columns_mut(0, n).copy_from(&ak);
+        rhs.columns_mut(n, n).copy_from(&gk);
+        let both = solve_i_plus_gh(&lu, &rhs).ok_or_else(diverged)?;
+        let w_inv_a = both.columns(0, n).into_owned();
+        let w_inv_g = both.columns(n, n);
         let a_next = &ak * &w_inv_a;
         let g_next = symmetrize(&(&gk + &ak * w_inv_g * ak.transpose()));
         let h_next = symmetrize(&(&hk + ak.transpose() * &hk * &w_inv_a));
@@ -189,12 +203,12 @@ fn sda(p: &Problem) -> Result<(DMatrix<f64>, usize), ControlError> {
     })
 }
 
-/// Spectral radius of `A~ - B K`.
-fn dare_spectral_radius(p: &Problem, k: &DMatrix<f64>) -> Result<f64, ControlError> {
-    Ok(eigenvalues_unchecked(&(&p.a - &p.b * k))?
-        .iter()
-        .map(|z| z.norm())
-        .fold(0.0, f64::max))
+/// Eigenvalues and spectral radius of `A~ - B K` (which is `A - B K_full` of the
+/// problem with cross term).
+fn dare_closed_loop(p: &Problem, k: &DMatrix<f64>) -> Result<(Vec<Complex64>, f64), ControlError> {
+    let poles = eigenvalues_unchecked(&(&p.a - &p.b * k))?;
+    let rho = poles.iter().map(|z| z.norm()).fold(0.0, f64::max);
+    Ok((poles, rho))
 }
 
 fn dare_not_psd() -> ControlError {
@@ -214,7 +228,7 @@ fn refine_dare(
     let (mut res, mut scale, mut k) = dare_residual(p, &s).ok_or_else(dare_not_psd)?;
     for _ in 0..REFINEMENT_STEPS {
         let before = relative(res.norm(), scale);
-        if before == 0.0 {
+        if before <= REFINED_ENOUGH {
             break;
         }
         let ac = &p.a - &p.b * &k;
@@ -357,14 +371,14 @@ pub fn dare(
     dare_with_gain(a, b, q, r, n).map(|(solution, _)| solution)
 }
 
-/// [`dare`], also returning the gain of the problem without cross term.
+/// [`dare`], also returning the closed-loop eigenvalues it checked.
 fn dare_with_gain(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     q: &DMatrix<f64>,
     r: &DMatrix<f64>,
     n_cross: Option<&DMatrix<f64>>,
-) -> Result<(RiccatiSolution, DMatrix<f64>), ControlError> {
+) -> Result<(RiccatiSolution, Vec<Complex64>), ControlError> {
     let p = prepare(a, b, q, r, n_cross, TimeDomain::Discrete)?;
     let (s0, mut iterations) = sda(&p)?;
     let (mut s, mut k) = refine_dare(&p, s0)?;
@@ -372,13 +386,14 @@ fn dare_with_gain(
     // (Q, A) is not detectable it converges to a solution that is not stabilizing. Then
     // Newton's method is run from a stabilizing gain (Hewer: it converges to the
     // stabilizing solution from any stabilizing start).
-    if dare_spectral_radius(&p, &k)? >= 1.0 {
+    let (mut poles, mut rho) = dare_closed_loop(&p, &k)?;
+    if rho >= 1.0 {
         let (s_newton, k_newton, newton_iterations) = hewer_from_stabilizing_gain(&p)?;
         s = s_newton;
         k = k_newton;
         iterations += newton_iterations;
+        (poles, rho) = dare_closed_loop(&p, &k)?;
     }
-    let rho = dare_spectral_radius(&p, &k)?;
     if rho >= 1.0 {
         return Err(ControlError::Inaccurate {
             what: "dare",
@@ -389,7 +404,7 @@ fn dare_with_gain(
         });
     }
     let residual = dare_relative_residual(a, b, q, r, n_cross, &s);
-    if !(residual <= RESIDUAL_LIMIT) {
+    if residual.is_nan() || residual > RESIDUAL_LIMIT {
         return Err(ControlError::Inaccurate {
             what: "dare",
             detail: format!("relative residual {residual:e} exceeds {RESIDUAL_LIMIT:e}"),
@@ -401,7 +416,7 @@ fn dare_with_gain(
             residual,
             iterations,
         },
-        k,
+        poles,
     ))
 }
 
@@ -433,7 +448,9 @@ pub fn dlqr(
     r: &DMatrix<f64>,
     n: Option<&DMatrix<f64>>,
 ) -> Result<LqrSolution, ControlError> {
-    let (solution, _) = dare_with_gain(a, b, q, r, n)?;
+    // The closed loop A - B K equals A~ - B K~ of the problem without cross term, whose
+    // eigenvalues the solver has computed for its stability check.
+    let (solution, poles) = dare_with_gain(a, b, q, r, n)?;
     let s = &solution.s;
     let bt_s = b.transpose() * s;
     let btsb_r = symmetrize(&(&bt_s * b + r));
@@ -446,7 +463,6 @@ pub fn dlqr(
         rhs += nc.transpose();
     }
     let k = chol.solve(&rhs);
-    let poles = eigenvalues_unchecked(&(a - b * &k))?;
     Ok(LqrSolution {
         k,
         s: solution.s,
@@ -573,8 +589,8 @@ fn care_relative_residual(
 ///
 /// Returns the stabilizing solution (all eigenvalues of `A - B K` in the open left
 /// half-plane), from the matrix sign function of the Hamiltonian `[[A~, -G], [-Q~,
-/// -A~']]` (`G = B R^-1 B'`; Newton iteration with determinant scaling), then two
-/// Newton (Kleinman) refinement steps in correction form, each a Lyapunov equation
+/// -A~']]` (`G = B R^-1 B'`; Newton iteration with determinant scaling), then up to
+/// four Newton (Kleinman) refinement steps in correction form, each a Lyapunov equation
 /// solved by its Kronecker form (for up to 12 states; above, the sign function's result
 /// is returned unrefined if its residual passes). `residual` is
 /// `||Ric(S)||_F / (2 ||A'S||_F + ||(SB + N) R^-1 (B'S + N')||_F + ||Q||_F)`.
@@ -591,9 +607,9 @@ pub fn care(
     let p = prepare(a, b, q, r, n, TimeDomain::Continuous)?;
     let (mut s, iterations) = care_sign(&p)?;
     let (mut res, mut scale) = care_residual(&p, &s);
-    for _ in 0..REFINEMENT_STEPS {
+    for _ in 0..CARE_REFINEMENT_STEPS {
         let before = relative(res.norm(), scale);
-        if before == 0.0 || p.n > KRONECKER_MAX {
+        if before <= REFINED_ENOUGH || p.n > KRONECKER_MAX {
             break;
         }
         // Kleinman step in correction form: A_c = A - G S, A_c' X + X A_c + Ric(S) = 0.
@@ -625,7 +641,7 @@ pub fn care(
         });
     }
     let residual = care_relative_residual(a, b, q, r, n, &s);
-    if !(residual <= RESIDUAL_LIMIT) {
+    if residual.is_nan() || residual > RESIDUAL_LIMIT {
         return Err(ControlError::Inaccurate {
             what: "care",
             detail: format!("relative residual {residual:e} exceeds {RESIDUAL_LIMIT:e}"),

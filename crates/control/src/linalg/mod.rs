@@ -2,9 +2,11 @@
 //! eigenvalue solver with balancing, the controllability staircase, Stein and Lyapunov
 //! solvers. Everything here is bounded: every iteration has a cap.
 
-use nalgebra::{DMatrix, SVD, Schur, SymmetricEigen};
+use nalgebra::{DMatrix, Hessenberg, SVD, Schur, SymmetricEigen};
 
 use crate::{Complex64, ControlError};
+
+mod hqr;
 
 /// Iteration cap of the Schur (QR) iteration, per eigenvalue (LAPACK uses 30).
 const SCHUR_ITERATIONS_PER_EIGENVALUE: usize = 60;
@@ -158,12 +160,17 @@ pub(crate) fn eigenvalues_unchecked(a: &DMatrix<f64>) -> Result<Vec<Complex64>, 
     }
     let mut balanced = a.clone();
     balance(&mut balanced);
+    // First the eigenvalue-only Francis iteration with exceptional shifts (fast, capped).
+    if let Some(values) = hqr::eigenvalues(&balanced) {
+        return Ok(values);
+    }
     let cap = SCHUR_ITERATIONS_PER_EIGENVALUE * n;
-    // Francis' shifts can stall for good on some matrices (a cyclic companion matrix
-    // whose eigenvalues all have the same modulus; a symmetric tridiagonal one with a zero
-    // diagonal): nalgebra's uncapped Schur then loops forever. A stalled run is retried on
-    // an orthogonally similar matrix with another first Hessenberg vector, which changes
-    // the shifts (not the eigenvalues, beyond rounding of order eps ||A||).
+    // Then nalgebra's Schur iteration, capped. Francis' shifts can stall for good on some
+    // matrices (a cyclic companion matrix whose eigenvalues all have the same modulus; a
+    // symmetric tridiagonal one with a zero diagonal): nalgebra's uncapped Schur then
+    // loops forever. A stalled run is retried on an orthogonally similar matrix with
+    // another first Hessenberg vector, which changes the shifts (not the eigenvalues,
+    // beyond rounding of order eps ||A||).
     let attempts = [
         balanced.clone(),
         reflect(&balanced, 1.0),
@@ -194,6 +201,50 @@ fn reflect(m: &DMatrix<f64>, seed: f64) -> DMatrix<f64> {
     &p * m * &p
 }
 
+/// The controller-Hessenberg form of a single-input pair: `H = U' A U` upper
+/// Hessenberg and `U' b = beta e1`, `U` orthogonal.
+pub(crate) struct ControllerHessenberg {
+    /// `U' A U`.
+    pub h: DMatrix<f64>,
+    /// `U`.
+    pub u: DMatrix<f64>,
+    /// `beta`, with `|beta| = ||b||`.
+    pub beta: f64,
+}
+
+/// Reduces `(A, b)` (`b` one nonzero column) to the controller-Hessenberg form: a
+/// Householder reflector `P` maps `b` to `beta e1`; nalgebra's Householder Hessenberg
+/// reduction of `P A P` acts on rows and columns `2..n` only, so its `Q` keeps `e1` and
+/// `U = P Q` does both jobs.
+pub(crate) fn controller_hessenberg(a: &DMatrix<f64>, b: &DMatrix<f64>) -> ControllerHessenberg {
+    let b_norm = b.norm();
+    let mut v = b.column(0).into_owned();
+    let beta = if v[0] >= 0.0 { -b_norm } else { b_norm };
+    v[0] -= beta;
+    let v_norm2 = v.norm_squared();
+    // P A P as two rank-one updates, without forming P.
+    let mut reflected = a.clone();
+    if v_norm2 > 0.0 {
+        let tau = 2.0 / v_norm2;
+        // P A = A - tau v (v' A)
+        let vt_a = a.tr_mul(&v).transpose();
+        reflected -= &v * (&vt_a * tau);
+        // (P A) P = (P A) - tau ((P A) v) v'
+        let pa_v = &reflected * &v;
+        reflected -= &pa_v * (v.transpose() * tau);
+    }
+    let (q, h) = Hessenberg::new(reflected).unpack();
+    let u = if v_norm2 > 0.0 {
+        // U = P Q = Q - tau v (v' Q)
+        let tau = 2.0 / v_norm2;
+        let vt_q = q.tr_mul(&v).transpose();
+        &q - &v * (vt_q * tau)
+    } else {
+        q
+    };
+    ControllerHessenberg { h, u, beta }
+}
+
 /// The result of the controllability staircase.
 pub(crate) struct Staircase {
     /// Dimension of the controllable subspace.
@@ -220,6 +271,19 @@ pub(crate) fn staircase(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<Staircase,
         });
     }
     let tol_factor = 10.0 * n as f64 * f64::EPSILON;
+    if b.ncols() == 1 {
+        // Single input: the staircase is the controller-Hessenberg form, each block one
+        // subdiagonal entry; the same relative rank decisions, without SVDs.
+        let form = controller_hessenberg(a, b);
+        let tol = tol_factor * norm_a;
+        let controllable_dim = (0..n - 1)
+            .find(|&i| form.h[(i + 1, i)].abs() <= tol)
+            .map_or(n, |i| i + 1);
+        return Ok(Staircase {
+            controllable_dim,
+            a_transformed: form.h,
+        });
+    }
     // The block whose column space is split off next, living on rows `done..n`.
     let mut block = b / norm_b;
     let block_tol = tol_factor;
