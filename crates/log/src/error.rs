@@ -22,4 +22,12 @@ pub enum LogError {
         /// What is wrong.
         reason: String,
     },
+    /// The mcap library failed to write the log (usually an I/O error underneath).
+    #[error("{path}: writing the MCAP log failed: {source}")]
+    Mcap {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: mcap::McapError,
+    },
 }

@@ -5,15 +5,43 @@
 //! logger thread uses and the reader the Python wheel uses. It lives apart from the
 //! daemon so that the wheel can read logs without linking iceoryx2.
 //!
-//! SKELETON: the record types and the API below are the agreed interface; the writer
-//! and the reader are filled in by issue 4.
+//! ## The file
+//!
+//! | channel | message encoding | schema (encoding) |
+//! |---|---|---|
+//! | [`CHANNEL_SENSOR`] `/sensor` | protobuf | `standstill.log.SensorSample` (protobuf) |
+//! | [`CHANNEL_COMMAND`] `/command` | protobuf | `standstill.log.MotorCommand` (protobuf) |
+//! | [`CHANNEL_CONTROLLER`] `/controller` | protobuf | `standstill.log.ControllerState` (protobuf) |
+//! | [`CHANNEL_TIMING`] `/timing` | protobuf | `standstill.log.Timing` (protobuf) |
+//! | [`CHANNEL_EVENTS`] `/events` | json | `standstill.log.Event` (jsonschema) |
+//!
+//! The protobuf schema data is [`FILE_DESCRIPTOR_SET`], compiled at build time from
+//! `proto/standstill_log.proto` by protox (no system `protoc`), so Foxglove and the
+//! official Python `mcap` reader with `mcap-protobuf-support` decode and plot every
+//! field by name. Chunks are zstd-compressed on the writing thread.
+//!
+//! ## Writing and reading
+//!
+//! [`LogWriter`] writes one message per tick on each per-tick channel
+//! ([`LogWriter::write_tick`]) and events ([`LogWriter::write_event`]);
+//! [`read_log`] decodes a log, whole or truncated, into columns ([`LogContents`]).
 #![forbid(unsafe_code)]
 
 mod error;
+mod reader;
 mod record;
+mod schema;
+mod writer;
 
 pub use error::LogError;
+pub use reader::{ChannelColumns, EventRecord, LogContents, Recovery, read_log, read_log_bytes};
 pub use record::{
     CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_EVENTS, CHANNEL_SENSOR, CHANNEL_TIMING,
     CommandRecord, ControllerRecord, SensorRecord, TickRecord, TimingRecord,
 };
+pub use schema::{
+    EVENT_JSON_SCHEMA, FILE_DESCRIPTOR_SET, MESSAGE_ENCODING_JSON, MESSAGE_ENCODING_PROTOBUF,
+    SCHEMA_COMMAND, SCHEMA_CONTROLLER, SCHEMA_ENCODING_JSONSCHEMA, SCHEMA_ENCODING_PROTOBUF,
+    SCHEMA_EVENT, SCHEMA_SENSOR, SCHEMA_TIMING, proto,
+};
+pub use writer::{Compression, LogSummary, LogWriter, WriterOptions};

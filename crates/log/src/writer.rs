@@ -1,0 +1,450 @@
+//! The MCAP writer the daemon's logger thread drives.
+
+use std::{
+    collections::BTreeMap,
+    fs::File,
+    io::BufWriter,
+    path::{Path, PathBuf},
+};
+
+use mcap::records::MessageHeader;
+use serde::Serialize;
+
+use crate::{
+    LogError,
+    record::{
+        CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_EVENTS, CHANNEL_SENSOR, CHANNEL_TIMING,
+        TickRecord,
+    },
+    schema::{
+        EVENT_JSON_SCHEMA, FILE_DESCRIPTOR_SET, MESSAGE_ENCODING_JSON, MESSAGE_ENCODING_PROTOBUF,
+        SCHEMA_COMMAND, SCHEMA_CONTROLLER, SCHEMA_ENCODING_JSONSCHEMA, SCHEMA_ENCODING_PROTOBUF,
+        SCHEMA_EVENT, SCHEMA_SENSOR, SCHEMA_TIMING, proto,
+    },
+};
+
+/// How the chunks of a log are compressed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum Compression {
+    /// zstd at its default level, single-threaded on the writing thread.
+    #[default]
+    Zstd,
+    /// No compression (largest files, least CPU).
+    None,
+}
+
+/// Settings of a [`LogWriter`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct WriterOptions {
+    /// Chunk compression.
+    pub compression: Compression,
+    /// Target uncompressed size of a chunk, bytes: a chunk is closed, compressed and
+    /// written once it holds this much. Smaller chunks lose less on a crash and cost a
+    /// little compression ratio.
+    pub chunk_size_bytes: u64,
+    /// Close the current chunk once it spans this much log time, ns, even when it is
+    /// not full, so that a killed daemon loses at most about this much of the log (only
+    /// whole chunks are recoverable). `None` closes chunks on size alone.
+    pub max_chunk_duration_ns: Option<u64>,
+}
+
+impl Default for WriterOptions {
+    /// zstd, 64 KiB chunks, at most 1 s of log per chunk. At 100 Hz a tick is about
+    /// 200 bytes before compression, so the 1 s bound is the one that closes chunks.
+    fn default() -> Self {
+        Self {
+            compression: Compression::Zstd,
+            chunk_size_bytes: 64 * 1024,
+            max_chunk_duration_ns: Some(1_000_000_000),
+        }
+    }
+}
+
+/// What a finished log holds.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LogSummary {
+    /// Messages written per channel name (all five channels are present, zero or not).
+    pub messages: BTreeMap<String, u64>,
+    /// Chunks in the file.
+    pub chunks: u64,
+    /// Size of the finished file, bytes.
+    pub bytes: u64,
+}
+
+/// The channels in a fixed order, to count messages without a map lookup per message.
+const CHANNEL_ORDER: [&str; 5] = [
+    CHANNEL_SENSOR,
+    CHANNEL_COMMAND,
+    CHANNEL_CONTROLLER,
+    CHANNEL_TIMING,
+    CHANNEL_EVENTS,
+];
+const SENSOR: usize = 0;
+const COMMAND: usize = 1;
+const CONTROLLER: usize = 2;
+const TIMING: usize = 3;
+const EVENTS: usize = 4;
+
+/// The `/events` message as written: borrowed, so writing one copies nothing.
+#[derive(Serialize)]
+struct EventMessage<'a> {
+    stamp_ns: u64,
+    kind: &'a str,
+    detail: &'a serde_json::Value,
+}
+
+/// Writes a standstilld MCAP log: the four per-tick protobuf channels ([`CHANNEL_SENSOR`],
+/// [`CHANNEL_COMMAND`], [`CHANNEL_CONTROLLER`], [`CHANNEL_TIMING`]) and the JSON
+/// [`CHANNEL_EVENTS`] channel.
+///
+/// Chunking and compression happen inside the calls of this writer, on the thread that
+/// makes them (the daemon's logger thread, never the control thread): zstd's own worker
+/// threads are turned off, because the mcap crate's default is one compression thread
+/// per physical core, and those would compete with the control thread for the CPU.
+///
+/// Per message, the writer encodes into one reused buffer; it allocates only when a
+/// chunk is opened or closed (inside mcap) and for events.
+///
+/// Dropping a writer without [`finish`](Self::finish) still finishes the file (mcap
+/// does so on drop) but loses any error; call `finish`.
+///
+/// # Example
+///
+/// ```
+/// use standstill_log::{LogWriter, TickRecord, WriterOptions, read_log};
+///
+/// # fn main() -> Result<(), standstill_log::LogError> {
+/// # let dir = std::env::temp_dir().join(format!("standstill-doc-w-{}", std::process::id()));
+/// # std::fs::create_dir_all(&dir).map_err(|e| standstill_log::LogError::Io { path: dir.display().to_string(), source: e })?;
+/// let path = dir.join("run.mcap");
+/// let mut writer = LogWriter::create(&path, &WriterOptions::default())?;
+/// writer.write_event(0, "startup", &serde_json::json!({"rate_hz": 100}))?;
+/// for tick in 0..100_u64 {
+///     let mut record = TickRecord::default();
+///     record.timing.tick = tick;
+///     record.timing.deadline_ns = 1_000_000_000 + tick * 10_000_000;
+///     record.sensor.roll_rad = 0.01 * tick as f64;
+///     writer.write_tick(&record)?;
+/// }
+/// let summary = writer.finish()?;
+/// assert_eq!(summary.messages["/sensor"], 100);
+/// assert_eq!(summary.messages["/events"], 1);
+/// # assert!(read_log(&path)?.recovery.complete);
+/// # std::fs::remove_dir_all(&dir).ok();
+/// # Ok(())
+/// # }
+/// ```
+pub struct LogWriter {
+    path: PathBuf,
+    writer: mcap::Writer<BufWriter<File>>,
+    channel_ids: [u16; 5],
+    messages: [u64; 5],
+    /// The encoded message, reused for every message.
+    scratch: Vec<u8>,
+    max_chunk_duration_ns: Option<u64>,
+    /// Log time of the first tick in the current chunk, if a chunk is open.
+    chunk_start_ns: Option<u64>,
+}
+
+impl std::fmt::Debug for LogWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LogWriter")
+            .field("path", &self.path)
+            .field("messages", &self.messages)
+            .finish_non_exhaustive()
+    }
+}
+
+impl LogWriter {
+    /// Creates (or truncates) the log file at `path` and writes its header, schemas
+    /// and channels.
+    ///
+    /// # Errors
+    ///
+    /// [`LogError::Io`] when the file cannot be created, [`LogError::Mcap`] when the
+    /// header cannot be written.
+    pub fn create(path: &Path, options: &WriterOptions) -> Result<LogWriter, LogError> {
+        let file = File::create(path).map_err(|source| LogError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let compression = match options.compression {
+            Compression::Zstd => Some(mcap::Compression::Zstd),
+            Compression::None => None,
+        };
+        let mcap_error = |source| LogError::Mcap {
+            path: path.display().to_string(),
+            source,
+        };
+        let mut writer = mcap::WriteOptions::new()
+            .compression(compression)
+            // Zero = no zstd worker threads: compress on the calling thread.
+            .compression_threads(0)
+            .chunk_size(Some(options.chunk_size_bytes.max(1)))
+            .library(concat!("standstill-log/", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(file))
+            .map_err(mcap_error)?;
+
+        let no_metadata = BTreeMap::new();
+        let mut channel_ids = [0_u16; 5];
+        for (slot, (topic, schema)) in [
+            (CHANNEL_SENSOR, SCHEMA_SENSOR),
+            (CHANNEL_COMMAND, SCHEMA_COMMAND),
+            (CHANNEL_CONTROLLER, SCHEMA_CONTROLLER),
+            (CHANNEL_TIMING, SCHEMA_TIMING),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let schema_id = writer
+                .add_schema(schema, SCHEMA_ENCODING_PROTOBUF, FILE_DESCRIPTOR_SET)
+                .map_err(mcap_error)?;
+            channel_ids[slot] = writer
+                .add_channel(schema_id, topic, MESSAGE_ENCODING_PROTOBUF, &no_metadata)
+                .map_err(mcap_error)?;
+        }
+        let event_schema = writer
+            .add_schema(
+                SCHEMA_EVENT,
+                SCHEMA_ENCODING_JSONSCHEMA,
+                EVENT_JSON_SCHEMA.as_bytes(),
+            )
+            .map_err(mcap_error)?;
+        channel_ids[EVENTS] = writer
+            .add_channel(
+                event_schema,
+                CHANNEL_EVENTS,
+                MESSAGE_ENCODING_JSON,
+                &no_metadata,
+            )
+            .map_err(mcap_error)?;
+
+        // Hand the header, schemas and channels to the OS now, so that a daemon killed
+        // before its first chunk closes leaves a file that reads as an (empty) log.
+        writer.flush().map_err(mcap_error)?;
+
+        Ok(LogWriter {
+            path: path.to_path_buf(),
+            writer,
+            channel_ids,
+            messages: [0; 5],
+            scratch: Vec::with_capacity(256),
+            max_chunk_duration_ns: options.max_chunk_duration_ns,
+            chunk_start_ns: None,
+        })
+    }
+
+    /// The file this writer writes.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Writes one message on each per-tick channel. Each message's log time is the
+    /// tick's deadline (`timing.deadline_ns`) and its MCAP sequence is the tick number
+    /// (`timing.tick`, modulo 2^32: MCAP sequences are 32-bit); the publish time is the
+    /// record's own stamp where it has one (`sensor.stamp_ns`, `command.stamp_ns`) and
+    /// the deadline otherwise.
+    ///
+    /// # Errors
+    ///
+    /// [`LogError::Mcap`] when writing fails (a full disk, for example).
+    pub fn write_tick(&mut self, record: &TickRecord) -> Result<(), LogError> {
+        let log_time = record.timing.deadline_ns;
+        // Truncation intended: MCAP's sequence field is 32 bits; the full tick number
+        // is in the message itself.
+        let sequence = record.timing.tick as u32;
+
+        let s = &record.sensor;
+        let sensor = proto::SensorSample {
+            seq: s.seq,
+            stamp_ns: s.stamp_ns,
+            roll_rad: Some(s.roll_rad),
+            roll_rate_rad_s: Some(s.roll_rate_rad_s),
+            pendulum_angle_rad: Some(s.pendulum_angle_rad),
+            pendulum_rate_rad_s: Some(s.pendulum_rate_rad_s),
+            motor_current_a: Some(s.motor_current_a),
+            status_flags: s.status_flags,
+        };
+        self.write_proto(SENSOR, &sensor, sequence, log_time, s.stamp_ns)?;
+
+        let c = &record.command;
+        let command = proto::MotorCommand {
+            seq: c.seq,
+            stamp_ns: c.stamp_ns,
+            voltage_v: Some(c.voltage_v),
+            mode: c.mode,
+        };
+        self.write_proto(COMMAND, &command, sequence, log_time, c.stamp_ns)?;
+
+        let k = &record.controller;
+        let [roll, roll_rate, pendulum_angle, pendulum_rate, motor_torque] = k.state;
+        let controller = proto::ControllerState {
+            tick: k.tick,
+            roll_rad: Some(roll),
+            roll_rate_rad_s: Some(roll_rate),
+            pendulum_angle_rad: Some(pendulum_angle),
+            pendulum_rate_rad_s: Some(pendulum_rate),
+            motor_torque_n_m: Some(motor_torque),
+            voltage_unsaturated_v: Some(k.voltage_unsaturated_v),
+            mode: k.mode,
+            sample_age_ticks: k.sample_age_ticks,
+        };
+        self.write_proto(CONTROLLER, &controller, sequence, log_time, log_time)?;
+
+        let t = &record.timing;
+        let timing = proto::Timing {
+            tick: t.tick,
+            deadline_ns: t.deadline_ns,
+            wake_latency_ns: t.wake_latency_ns,
+            compute_ns: t.compute_ns,
+            missed_ticks: t.missed_ticks,
+            dropped_records: t.dropped_records,
+        };
+        self.write_proto(TIMING, &timing, sequence, log_time, log_time)?;
+
+        self.close_chunk_if_old(log_time)
+    }
+
+    /// Writes one event on [`CHANNEL_EVENTS`] as the JSON object
+    /// `{"stamp_ns": stamp_ns, "kind": kind, "detail": detail}`, at log time `stamp_ns`.
+    ///
+    /// `kind` says what happened (the daemon uses `startup`, `mode`, `fault`,
+    /// `shutdown`); `detail` is any JSON value (the gains and the config at start-up,
+    /// the old and new mode with the reason, ...).
+    ///
+    /// # Errors
+    ///
+    /// [`LogError::Mcap`] when writing fails.
+    pub fn write_event(
+        &mut self,
+        stamp_ns: u64,
+        kind: &str,
+        detail: &serde_json::Value,
+    ) -> Result<(), LogError> {
+        self.scratch.clear();
+        let message = EventMessage {
+            stamp_ns,
+            kind,
+            detail,
+        };
+        serde_json::to_writer(&mut self.scratch, &message).map_err(|e| LogError::Format {
+            path: self.path.display().to_string(),
+            reason: format!("event {kind:?} cannot be serialized as JSON: {e}"),
+        })?;
+        // Truncation intended, as for ticks: the count of events modulo 2^32.
+        let sequence = self.messages[EVENTS] as u32;
+        self.write_scratch(EVENTS, sequence, stamp_ns, stamp_ns)
+    }
+
+    /// Closes the current chunk and hands everything written so far to the operating
+    /// system, so that it survives the process being killed. The writer does this by
+    /// itself every [`WriterOptions::max_chunk_duration_ns`]; call it at a shutdown
+    /// that cannot [`finish`](Self::finish).
+    ///
+    /// # Errors
+    ///
+    /// [`LogError::Mcap`] when writing fails.
+    pub fn flush(&mut self) -> Result<(), LogError> {
+        self.chunk_start_ns = None;
+        self.writer.flush().map_err(|source| LogError::Mcap {
+            path: self.path.display().to_string(),
+            source,
+        })
+    }
+
+    /// Closes the last chunk, writes the summary section (indexes and statistics) and
+    /// the footer, and syncs the file to disk.
+    ///
+    /// # Errors
+    ///
+    /// [`LogError::Mcap`] when the summary cannot be written, [`LogError::Io`] when
+    /// the file cannot be flushed or synced.
+    pub fn finish(mut self) -> Result<LogSummary, LogError> {
+        let path = self.path.display().to_string();
+        let summary = self.writer.finish().map_err(|source| LogError::Mcap {
+            path: path.clone(),
+            source,
+        })?;
+        let io_error = |source| LogError::Io {
+            path: path.clone(),
+            source,
+        };
+        let file = self
+            .writer
+            .into_inner()
+            .into_inner()
+            .map_err(|e| io_error(e.into_error()))?;
+        file.sync_all().map_err(io_error)?;
+        let bytes = file.metadata().map_err(io_error)?.len();
+        let chunks = summary
+            .stats
+            .map_or(summary.chunk_indexes.len() as u64, |s| {
+                u64::from(s.chunk_count)
+            });
+        Ok(LogSummary {
+            messages: CHANNEL_ORDER
+                .iter()
+                .zip(self.messages)
+                .map(|(name, count)| ((*name).to_string(), count))
+                .collect(),
+            chunks,
+            bytes,
+        })
+    }
+
+    fn write_proto(
+        &mut self,
+        slot: usize,
+        message: &impl prost::Message,
+        sequence: u32,
+        log_time: u64,
+        publish_time: u64,
+    ) -> Result<(), LogError> {
+        self.scratch.clear();
+        // Encoding into a Vec cannot run out of room, so this error is unreachable in
+        // practice; it is still reported rather than unwrapped.
+        message
+            .encode(&mut self.scratch)
+            .map_err(|e| LogError::Format {
+                path: self.path.display().to_string(),
+                reason: format!("{} message cannot be encoded: {e}", CHANNEL_ORDER[slot]),
+            })?;
+        self.write_scratch(slot, sequence, log_time, publish_time)
+    }
+
+    fn write_scratch(
+        &mut self,
+        slot: usize,
+        sequence: u32,
+        log_time: u64,
+        publish_time: u64,
+    ) -> Result<(), LogError> {
+        let header = MessageHeader {
+            channel_id: self.channel_ids[slot],
+            sequence,
+            log_time,
+            publish_time,
+        };
+        self.writer
+            .write_to_known_channel(&header, &self.scratch)
+            .map_err(|source| LogError::Mcap {
+                path: self.path.display().to_string(),
+                source,
+            })?;
+        self.messages[slot] += 1;
+        Ok(())
+    }
+
+    fn close_chunk_if_old(&mut self, log_time: u64) -> Result<(), LogError> {
+        let Some(max_duration) = self.max_chunk_duration_ns else {
+            return Ok(());
+        };
+        match self.chunk_start_ns {
+            None => self.chunk_start_ns = Some(log_time),
+            Some(start) if log_time.saturating_sub(start) >= max_duration => self.flush()?,
+            Some(_) => {}
+        }
+        Ok(())
+    }
+}

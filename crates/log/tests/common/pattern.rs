@@ -1,0 +1,107 @@
+//! The deterministic tick pattern shared by the tests and the `write_sample_log`
+//! example. `tests/python/test_log_mcap.py` recomputes the same numbers on its own (the
+//! formulas are plain IEEE arithmetic, correctly rounded in both languages), so the
+//! Python side checks the log against an independent computation, not against this
+//! crate's reader.
+
+use standstill_log::TickRecord;
+
+/// Log time of tick 0, ns: large enough that stamps exceed 2^32.
+pub const BASE_NS: u64 = 1_000_000_000_000;
+/// Tick period, ns (100 Hz).
+pub const PERIOD_NS: u64 = 10_000_000;
+
+/// Values that a lossy encoding would not keep: signed zero, extremes, a subnormal,
+/// infinities and NaN.
+fn special(i: u64) -> Option<f64> {
+    match i % 50 {
+        3 => Some(-0.0),
+        5 => Some(f64::MAX),
+        6 => Some(5e-324),
+        7 => Some(f64::INFINITY),
+        8 => Some(f64::NEG_INFINITY),
+        9 => Some(f64::NAN),
+        _ => None,
+    }
+}
+
+/// The record of tick `i`.
+pub fn tick_record(i: u64) -> TickRecord {
+    let x = i as f64;
+    let deadline_ns = BASE_NS + i * PERIOD_NS;
+    let mut r = TickRecord::default();
+
+    r.sensor.seq = i + 1_000;
+    r.sensor.stamp_ns = deadline_ns - 250_000 + (i % 13) * 1_000;
+    r.sensor.roll_rad = special(i).unwrap_or(0.001 * x - 0.25);
+    r.sensor.roll_rate_rad_s = x / 3.0 - 7.5;
+    r.sensor.pendulum_angle_rad = -x * 0.0625;
+    r.sensor.pendulum_rate_rad_s = (x + 0.5) / 7.0;
+    r.sensor.motor_current_a = 1.0 / (x + 1.0);
+    r.sensor.status_flags = if i % 17 == 0 {
+        u32::MAX
+    } else {
+        (i % 4) as u32
+    };
+
+    r.command.seq = i;
+    r.command.stamp_ns = deadline_ns + 40_000 + (i % 5) * 100;
+    r.command.voltage_v = 12.0 - x / 11.0;
+    r.command.mode = (i % 2) as u32;
+
+    r.controller.tick = i;
+    r.controller.state = [x * 0.5 - 3.0, x / 5.0, -x / 9.0, x * 1e-3, x / 3.0 * 1e-3];
+    r.controller.voltage_unsaturated_v = -(x * x) / 9.0;
+    r.controller.mode = (i % 3) as u32;
+    r.controller.sample_age_ticks = (i % 4) as u32;
+
+    r.timing.tick = i;
+    r.timing.deadline_ns = deadline_ns;
+    r.timing.wake_latency_ns = 20_000 + (i * 7_919) % 50_000;
+    r.timing.compute_ns = 3_000 + (i * 104_729) % 9_000;
+    r.timing.missed_ticks = u32::from(i % 10 == 9);
+    r.timing.dropped_records = if i % 50 == 49 { u64::MAX } else { i / 100 };
+    r
+}
+
+/// The events written with ticks `0..n`: `(tick index it follows, kind, detail)`.
+/// A `startup` before tick 0, a `mode` event every 25 ticks, a `shutdown` after the last.
+pub fn events(n: u64) -> Vec<(u64, &'static str, serde_json::Value)> {
+    let mut events = vec![(
+        0,
+        "startup",
+        serde_json::json!({"rate_hz": 100, "gains": [1.5, -2.25, 0.125, 3.0, -0.5]}),
+    )];
+    for i in (0..n).step_by(25) {
+        events.push((
+            i,
+            "mode",
+            serde_json::json!({"tick": i, "from": "waiting", "to": "balancing", "reason": format!("tick {i}")}),
+        ));
+    }
+    events.push((n, "shutdown", serde_json::json!({"ticks": n})));
+    events
+}
+
+/// Stamp of an event that follows tick `i`: the tick's deadline plus 1 µs.
+pub fn event_stamp_ns(i: u64) -> u64 {
+    BASE_NS + i * PERIOD_NS + 1_000
+}
+
+/// Writes `n` ticks of the pattern and its events, interleaved in time order.
+pub fn write_pattern(
+    writer: &mut standstill_log::LogWriter,
+    n: u64,
+) -> Result<(), standstill_log::LogError> {
+    let events = events(n);
+    let mut next_event = events.iter().peekable();
+    for i in 0..=n {
+        if i < n {
+            writer.write_tick(&tick_record(i))?;
+        }
+        while let Some((after, kind, detail)) = next_event.next_if(|e| e.0 <= i) {
+            writer.write_event(event_stamp_ns(*after), kind, detail)?;
+        }
+    }
+    Ok(())
+}

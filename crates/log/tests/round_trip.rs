@@ -1,0 +1,246 @@
+//! Write the deterministic pattern, read it back: every tick present once on every
+//! per-tick channel, every field equal bit for bit, every event back in order.
+
+mod common;
+
+use std::path::PathBuf;
+
+use common::pattern::{self, BASE_NS, PERIOD_NS, tick_record};
+use standstill_log::{
+    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_EVENTS, CHANNEL_SENSOR, CHANNEL_TIMING,
+    ChannelColumns, Compression, LogWriter, TickRecord, WriterOptions, read_log,
+};
+
+fn floats_bits(columns: &ChannelColumns, name: &str) -> Vec<u64> {
+    columns.fields[name].iter().map(|v| v.to_bits()).collect()
+}
+
+fn expected_bits(n: u64, f: impl Fn(&TickRecord) -> f64) -> Vec<u64> {
+    (0..n).map(|i| f(&tick_record(i)).to_bits()).collect()
+}
+
+fn expected_ints(n: u64, f: impl Fn(&TickRecord) -> u64) -> Vec<u64> {
+    (0..n).map(|i| f(&tick_record(i))).collect()
+}
+
+fn round_trip(name: &str, options: &WriterOptions, n: u64) {
+    let path: PathBuf = common::scratch_dir(name).join("log.mcap");
+    let mut writer = LogWriter::create(&path, options).expect("create");
+    pattern::write_pattern(&mut writer, n).expect("write");
+    let summary = writer.finish().expect("finish");
+    let events = pattern::events(n);
+    for channel in [
+        CHANNEL_SENSOR,
+        CHANNEL_COMMAND,
+        CHANNEL_CONTROLLER,
+        CHANNEL_TIMING,
+    ] {
+        assert_eq!(summary.messages[channel], n, "{channel} in the summary");
+    }
+    assert_eq!(summary.messages[CHANNEL_EVENTS], events.len() as u64);
+    assert_eq!(
+        summary.bytes,
+        std::fs::metadata(&path).expect("metadata").len()
+    );
+
+    let log = read_log(&path).expect("read");
+    assert!(log.recovery.complete, "{}", log.recovery);
+    assert_eq!(log.recovery.stop_reason, None);
+    assert_eq!(log.recovery.bytes_read, summary.bytes);
+    assert_eq!(log.recovery.bytes_total, summary.bytes);
+    assert_eq!(log.recovery.chunks, summary.chunks);
+    assert_eq!(log.recovery.messages, 4 * n + events.len() as u64);
+    assert_eq!(
+        log.channels.keys().collect::<Vec<_>>(),
+        [
+            CHANNEL_COMMAND,
+            CHANNEL_CONTROLLER,
+            CHANNEL_SENSOR,
+            CHANNEL_TIMING
+        ]
+    );
+
+    let deadlines: Vec<u64> = (0..n).map(|i| BASE_NS + i * PERIOD_NS).collect();
+    for (topic, columns) in &log.channels {
+        assert_eq!(columns.len(), n as usize, "{topic}: one message per tick");
+        assert_eq!(
+            columns.log_time_ns, deadlines,
+            "{topic}: log time = deadline"
+        );
+        for (field, values) in columns.fields.iter() {
+            assert_eq!(values.len(), n as usize, "{topic}.{field}");
+        }
+        for (field, values) in columns.integers.iter() {
+            assert_eq!(values.len(), n as usize, "{topic}.{field}");
+        }
+    }
+
+    let sensor = &log.channels[CHANNEL_SENSOR];
+    assert_eq!(sensor.fields.len(), 5);
+    assert_eq!(sensor.integers.len(), 3);
+    assert_eq!(
+        floats_bits(sensor, "roll_rad"),
+        expected_bits(n, |r| r.sensor.roll_rad)
+    );
+    assert_eq!(
+        floats_bits(sensor, "roll_rate_rad_s"),
+        expected_bits(n, |r| r.sensor.roll_rate_rad_s)
+    );
+    assert_eq!(
+        floats_bits(sensor, "pendulum_angle_rad"),
+        expected_bits(n, |r| r.sensor.pendulum_angle_rad)
+    );
+    assert_eq!(
+        floats_bits(sensor, "pendulum_rate_rad_s"),
+        expected_bits(n, |r| r.sensor.pendulum_rate_rad_s)
+    );
+    assert_eq!(
+        floats_bits(sensor, "motor_current_a"),
+        expected_bits(n, |r| r.sensor.motor_current_a)
+    );
+    assert_eq!(sensor.integers["seq"], expected_ints(n, |r| r.sensor.seq));
+    assert_eq!(
+        sensor.integers["stamp_ns"],
+        expected_ints(n, |r| r.sensor.stamp_ns)
+    );
+    assert_eq!(
+        sensor.integers["status_flags"],
+        expected_ints(n, |r| u64::from(r.sensor.status_flags))
+    );
+
+    let command = &log.channels[CHANNEL_COMMAND];
+    assert_eq!(command.fields.len(), 1);
+    assert_eq!(command.integers.len(), 3);
+    assert_eq!(
+        floats_bits(command, "voltage_v"),
+        expected_bits(n, |r| r.command.voltage_v)
+    );
+    assert_eq!(command.integers["seq"], expected_ints(n, |r| r.command.seq));
+    assert_eq!(
+        command.integers["stamp_ns"],
+        expected_ints(n, |r| r.command.stamp_ns)
+    );
+    assert_eq!(
+        command.integers["mode"],
+        expected_ints(n, |r| u64::from(r.command.mode))
+    );
+
+    let controller = &log.channels[CHANNEL_CONTROLLER];
+    assert_eq!(controller.fields.len(), 6);
+    assert_eq!(controller.integers.len(), 3);
+    for (k, name) in [
+        "roll_rad",
+        "roll_rate_rad_s",
+        "pendulum_angle_rad",
+        "pendulum_rate_rad_s",
+        "motor_torque_n_m",
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        assert_eq!(
+            floats_bits(controller, name),
+            expected_bits(n, |r| r.controller.state[k]),
+            "controller state {k} ({name})"
+        );
+    }
+    assert_eq!(
+        floats_bits(controller, "voltage_unsaturated_v"),
+        expected_bits(n, |r| r.controller.voltage_unsaturated_v)
+    );
+    assert_eq!(
+        controller.integers["tick"],
+        expected_ints(n, |r| r.controller.tick)
+    );
+    assert_eq!(
+        controller.integers["mode"],
+        expected_ints(n, |r| u64::from(r.controller.mode))
+    );
+    assert_eq!(
+        controller.integers["sample_age_ticks"],
+        expected_ints(n, |r| u64::from(r.controller.sample_age_ticks))
+    );
+
+    let timing = &log.channels[CHANNEL_TIMING];
+    assert!(timing.fields.is_empty());
+    assert_eq!(timing.integers.len(), 6);
+    assert_eq!(timing.integers["tick"], expected_ints(n, |r| r.timing.tick));
+    assert_eq!(
+        timing.integers["deadline_ns"],
+        expected_ints(n, |r| r.timing.deadline_ns)
+    );
+    assert_eq!(
+        timing.integers["wake_latency_ns"],
+        expected_ints(n, |r| r.timing.wake_latency_ns)
+    );
+    assert_eq!(
+        timing.integers["compute_ns"],
+        expected_ints(n, |r| r.timing.compute_ns)
+    );
+    assert_eq!(
+        timing.integers["missed_ticks"],
+        expected_ints(n, |r| u64::from(r.timing.missed_ticks))
+    );
+    assert_eq!(
+        timing.integers["dropped_records"],
+        expected_ints(n, |r| r.timing.dropped_records)
+    );
+
+    assert_eq!(log.events.len(), events.len());
+    for (read, (after, kind, detail)) in log.events.iter().zip(&events) {
+        assert_eq!(read.stamp_ns, pattern::event_stamp_ns(*after));
+        assert_eq!(read.kind, *kind);
+        let parsed: serde_json::Value = serde_json::from_str(&read.json).expect("event json");
+        assert_eq!(&parsed, detail);
+    }
+    std::fs::remove_dir_all(path.parent().expect("dir")).ok();
+}
+
+#[test]
+fn zstd_small_chunks_round_trip_bit_for_bit() {
+    let options = WriterOptions {
+        chunk_size_bytes: 2048,
+        ..WriterOptions::default()
+    };
+    round_trip("rt-zstd-small", &options, 1_000);
+}
+
+#[test]
+fn default_options_round_trip_bit_for_bit() {
+    round_trip("rt-default", &WriterOptions::default(), 3_000);
+}
+
+#[test]
+fn uncompressed_round_trip_bit_for_bit() {
+    let options = WriterOptions {
+        compression: Compression::None,
+        chunk_size_bytes: 10_000,
+        max_chunk_duration_ns: None,
+    };
+    round_trip("rt-none", &options, 500);
+}
+
+#[test]
+fn an_empty_log_reads_back_empty_and_complete() {
+    round_trip("rt-empty", &WriterOptions::default(), 0);
+}
+
+#[test]
+fn chunks_close_on_log_time_as_well_as_on_size() {
+    // 1 s of log time per chunk at 100 Hz: 1000 ticks span 10 s, so about 10 chunks,
+    // though 64 KiB would hold far more ticks than that.
+    let path = common::scratch_dir("rt-duration").join("log.mcap");
+    let mut writer = LogWriter::create(&path, &WriterOptions::default()).expect("create");
+    for i in 0..1_000 {
+        writer.write_tick(&tick_record(i)).expect("write");
+    }
+    let summary = writer.finish().expect("finish");
+    // `create` closes a first chunk holding the schemas and channels, so that they are
+    // on disk from the start. Then a chunk closes at the first tick 1 s after the
+    // chunk's first tick, so chunks hold ticks 0..=100, 101..=201, ...: 101 ticks each,
+    // 9 full ones and one of 91 ticks for 1000 ticks.
+    assert_eq!(summary.chunks, 1 + 10);
+    let log = read_log(&path).expect("read");
+    assert_eq!(log.recovery.chunks, 1 + 10);
+    std::fs::remove_dir_all(path.parent().expect("dir")).ok();
+}
