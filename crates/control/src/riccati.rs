@@ -15,9 +15,9 @@
 //!   correction form: one Lyapunov equation per step.
 //!
 //! Every iteration has a cap; the result is symmetrized, its closed loop must be stable,
-//! and its relative residual must be below [`RESIDUAL_LIMIT`], or the call fails.
+//! and its relative residual must be below `1e-8`, or the call fails.
 
-use nalgebra::{Cholesky, DMatrix, Dyn};
+use nalgebra::{Cholesky, DMatrix};
 
 use crate::analysis::{TimeDomain, check_pair, unstabilizable_mode};
 use crate::linalg::{
@@ -27,7 +27,7 @@ use crate::linalg::{
 use crate::{Complex64, ControlError};
 
 /// The largest relative residual a returned solution may have.
-pub const RESIDUAL_LIMIT: f64 = 1e-8;
+pub(crate) const RESIDUAL_LIMIT: f64 = 1e-8;
 /// Iteration cap of the structured doubling algorithm (each step doubles the horizon;
 /// 64 steps cover `2^64` steps of the Riccati difference equation).
 const SDA_MAX_ITERATIONS: usize = 64;
@@ -152,45 +152,62 @@ fn format_complex(z: Complex64) -> String {
     }
 }
 
-/// `(I + G H)^-1 X`, by LU; `None` if singular (cannot happen for PSD `G`, `H` in exact
-/// arithmetic, since the eigenvalues of `G H` are then real and non-negative).
-fn solve_i_plus_gh(lu: &nalgebra::LU<f64, Dyn, Dyn>, x: &DMatrix<f64>) -> Option<DMatrix<f64>> {
-    let y = lu.solve(x)?;
-    y.iter().all(|v| v.is_finite()).then_some(y)
-}
-
 /// The structured doubling algorithm for `S = A'SA - A'SB(B'SB + R)^-1 B'SA + Q`
 /// (no cross term): `A_k -> 0`, `H_k -> S`.
+/// `I + G_k H_k` is nonsingular in exact arithmetic (`G_k`, `H_k` are PSD, so the
+/// eigenvalues of `G_k H_k` are real and non-negative); a failed solve means divergence.
 fn sda(p: &Problem) -> Result<(DMatrix<f64>, usize), ControlError> {
     let n = p.n;
-    let identity = DMatrix::<f64>::identity(n, n);
+    let diverged = || ControlError::NotStabilizable {
+        mode: "(the doubling iteration diverged)".into(),
+    };
     let mut ak = p.a.clone();
     let mut gk = p.g.clone();
     let mut hk = p.q.clone();
+    // Work buffers, reused across iterations (the loop is the hot path of `dlqr`).
+    let mut w = DMatrix::<f64>::zeros(n, n);
+    let mut both = DMatrix::<f64>::zeros(n, 2 * n);
+    let mut akt = DMatrix::<f64>::zeros(n, n);
+    let mut tmp = DMatrix::<f64>::zeros(n, n);
+    let mut a_next = DMatrix::<f64>::zeros(n, n);
+    let mut g_next = DMatrix::<f64>::zeros(n, n);
+    let mut h_next = DMatrix::<f64>::zeros(n, n);
     for iteration in 1..=SDA_MAX_ITERATIONS {
-        let w = &identity + &gk * &hk;
-        let lu = w.lu();
-        let diverged = || ControlError::NotStabilizable {
-            mode: "(the doubling iteration diverged)".into(),
-        };
-        // One solve for both right-hand sides [A_k, G_k].
-        let mut rhs = DMatrix::<f64>::zeros(n, 2 * n);
-        rhs.columns_mut(0, n).copy_from(&ak);
-        rhs.columns_mut(n, n).copy_from(&gk);
-        let both = solve_i_plus_gh(&lu, &rhs).ok_or_else(diverged)?;
-        let w_inv_a = both.columns(0, n).into_owned();
+        // W = I + G_k H_k.
+        w.gemm(1.0, &gk, &hk, 0.0);
+        for i in 0..n {
+            w[(i, i)] += 1.0;
+        }
+        let lu = w.clone().lu();
+        // One solve for both right-hand sides: [W^-1 A_k, W^-1 G_k].
+        both.columns_mut(0, n).copy_from(&ak);
+        both.columns_mut(n, n).copy_from(&gk);
+        if !lu.solve_mut(&mut both) || both.iter().any(|v| !v.is_finite()) {
+            return Err(diverged());
+        }
+        let w_inv_a = both.columns(0, n);
         let w_inv_g = both.columns(n, n);
-        let a_next = &ak * &w_inv_a;
-        let g_next = symmetrize(&(&gk + &ak * w_inv_g * ak.transpose()));
-        let h_next = symmetrize(&(&hk + ak.transpose() * &hk * &w_inv_a));
+        // A_{k+1} = A_k W^-1 A_k.
+        a_next.gemm(1.0, &ak, &w_inv_a, 0.0);
+        // G_{k+1} = G_k + A_k W^-1 G_k A_k'.
+        ak.transpose_to(&mut akt);
+        tmp.gemm(1.0, &ak, &w_inv_g, 0.0);
+        g_next.copy_from(&gk);
+        g_next.gemm(1.0, &tmp, &akt, 1.0);
+        // H_{k+1} = H_k + A_k' H_k W^-1 A_k.
+        tmp.gemm(1.0, &hk, &w_inv_a, 0.0);
+        h_next.copy_from(&hk);
+        h_next.gemm_tr(1.0, &ak, &tmp, 1.0);
+        symmetrize_in_place(&mut g_next);
+        symmetrize_in_place(&mut h_next);
         if h_next.iter().chain(a_next.iter()).any(|v| !v.is_finite()) {
             return Err(diverged());
         }
-        let change = norm_1(&(&h_next - &hk));
+        let change = norm_1_of_difference(&h_next, &hk);
         let size = norm_1(&h_next);
-        ak = a_next;
-        gk = g_next;
-        hk = h_next;
+        std::mem::swap(&mut ak, &mut a_next);
+        std::mem::swap(&mut gk, &mut g_next);
+        std::mem::swap(&mut hk, &mut h_next);
         // Converged when H stops moving; A_k then is (numerically) zero as well when the
         // closed loop is stable, which the caller checks.
         if change <= 1e-14 * size || size == 0.0 && ak.amax() == 0.0 {
@@ -201,6 +218,31 @@ fn sda(p: &Problem) -> Result<(DMatrix<f64>, usize), ControlError> {
         what: "structured doubling algorithm (DARE)",
         iterations: SDA_MAX_ITERATIONS,
     })
+}
+
+/// `m <- (m + m') / 2` without allocating.
+fn symmetrize_in_place(m: &mut DMatrix<f64>) {
+    let n = m.nrows();
+    for j in 0..n {
+        for i in (j + 1)..n {
+            let mean = 0.5 * (m[(i, j)] + m[(j, i)]);
+            m[(i, j)] = mean;
+            m[(j, i)] = mean;
+        }
+    }
+}
+
+/// `||x - y||_1` without allocating.
+fn norm_1_of_difference(x: &DMatrix<f64>, y: &DMatrix<f64>) -> f64 {
+    x.column_iter()
+        .zip(y.column_iter())
+        .map(|(cx, cy)| {
+            cx.iter()
+                .zip(cy.iter())
+                .map(|(a, b)| (a - b).abs())
+                .sum::<f64>()
+        })
+        .fold(0.0, f64::max)
 }
 
 /// Eigenvalues and spectral radius of `A~ - B K` (which is `A - B K_full` of the
@@ -220,11 +262,11 @@ fn dare_not_psd() -> ControlError {
 
 /// Newton (Hewer) refinement in correction form: with `A_c = A - B K`, the correction
 /// `X` solves `X = A_c' X A_c + Ric(S)`; `S + X` is the next Newton iterate. A step is
-/// kept only if it lowers the residual. Returns `S` and its gain.
+/// kept only if it lowers the residual. Returns `S`, its gain and its relative residual.
 fn refine_dare(
     p: &Problem,
     mut s: DMatrix<f64>,
-) -> Result<(DMatrix<f64>, DMatrix<f64>), ControlError> {
+) -> Result<(DMatrix<f64>, DMatrix<f64>, f64), ControlError> {
     let (mut res, mut scale, mut k) = dare_residual(p, &s).ok_or_else(dare_not_psd)?;
     for _ in 0..REFINEMENT_STEPS {
         let before = relative(res.norm(), scale);
@@ -247,7 +289,7 @@ fn refine_dare(
         scale = scale_c;
         k = k_c;
     }
-    Ok((s, k))
+    Ok((s, k, relative(res.norm(), scale)))
 }
 
 /// Hewer's iteration `S_j = A_j' S_j A_j + Q + K_j' R K_j`, `A_j = A - B K_j`,
@@ -281,7 +323,7 @@ fn hewer_from_stabilizing_gain(
         k = k_next;
         if let Some(prev) = &s_prev {
             if norm_1(&(&s - prev)) <= 1e-14 * norm_1(&s) {
-                let (s, k) = refine_dare(p, s)?;
+                let (s, k, _) = refine_dare(p, s)?;
                 return Ok((s, k, iterations));
             }
         }
@@ -360,7 +402,7 @@ fn relative(residual: f64, scale: f64) -> f64 {
 /// when the iteration diverges), [`ControlError::NoConvergence`],
 /// [`ControlError::Inaccurate`] when no stabilizing solution is found (for example an
 /// unobservable mode of `(Q, A)` on the unit circle) or the residual exceeds
-/// [`RESIDUAL_LIMIT`].
+/// `1e-8`.
 pub fn dare(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
@@ -368,20 +410,21 @@ pub fn dare(
     r: &DMatrix<f64>,
     n: Option<&DMatrix<f64>>,
 ) -> Result<RiccatiSolution, ControlError> {
-    dare_with_gain(a, b, q, r, n).map(|(solution, _)| solution)
+    dare_with_gain(a, b, q, r, n).map(|(solution, _, _)| solution)
 }
 
-/// [`dare`], also returning the closed-loop eigenvalues it checked.
+/// [`dare`], also returning the closed-loop eigenvalues it checked and the gain of the
+/// problem without cross term.
 fn dare_with_gain(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     q: &DMatrix<f64>,
     r: &DMatrix<f64>,
     n_cross: Option<&DMatrix<f64>>,
-) -> Result<(RiccatiSolution, Vec<Complex64>), ControlError> {
+) -> Result<(RiccatiSolution, Vec<Complex64>, DMatrix<f64>), ControlError> {
     let p = prepare(a, b, q, r, n_cross, TimeDomain::Discrete)?;
     let (s0, mut iterations) = sda(&p)?;
-    let (mut s, mut k) = refine_dare(&p, s0)?;
+    let (mut s, mut k, mut residual_without_cross) = refine_dare(&p, s0)?;
     // The doubling iteration is the Riccati difference equation started at S = 0; when
     // (Q, A) is not detectable it converges to a solution that is not stabilizing. Then
     // Newton's method is run from a stabilizing gain (Hewer: it converges to the
@@ -391,6 +434,7 @@ fn dare_with_gain(
         let (s_newton, k_newton, newton_iterations) = hewer_from_stabilizing_gain(&p)?;
         s = s_newton;
         k = k_newton;
+        residual_without_cross = f64::NAN;
         iterations += newton_iterations;
         (poles, rho) = dare_closed_loop(&p, &k)?;
     }
@@ -403,7 +447,12 @@ fn dare_with_gain(
             ),
         });
     }
-    let residual = dare_relative_residual(a, b, q, r, n_cross, &s);
+    // Without cross term the problem solved is the one given, and its residual is known.
+    let residual = if n_cross.is_none() && !residual_without_cross.is_nan() {
+        residual_without_cross
+    } else {
+        dare_relative_residual(a, b, q, r, n_cross, &s)
+    };
     if residual.is_nan() || residual > RESIDUAL_LIMIT {
         return Err(ControlError::Inaccurate {
             what: "dare",
@@ -417,6 +466,7 @@ fn dare_with_gain(
             iterations,
         },
         poles,
+        k,
     ))
 }
 
@@ -450,19 +500,21 @@ pub fn dlqr(
 ) -> Result<LqrSolution, ControlError> {
     // The closed loop A - B K equals A~ - B K~ of the problem without cross term, whose
     // eigenvalues the solver has computed for its stability check.
-    let (solution, poles) = dare_with_gain(a, b, q, r, n)?;
-    let s = &solution.s;
-    let bt_s = b.transpose() * s;
-    let btsb_r = symmetrize(&(&bt_s * b + r));
-    let chol = Cholesky::new(btsb_r).ok_or(ControlError::Inaccurate {
-        what: "dlqr",
-        detail: "B'SB + R is not positive definite at the computed S".into(),
-    })?;
-    let mut rhs = bt_s * a;
-    if let Some(nc) = n {
-        rhs += nc.transpose();
-    }
-    let k = chol.solve(&rhs);
+    let (solution, poles, k_without_cross) = dare_with_gain(a, b, q, r, n)?;
+    let k = match n {
+        // Without cross term the solver's gain is the answer.
+        None => k_without_cross,
+        Some(nc) => {
+            let s = &solution.s;
+            let bt_s = b.transpose() * s;
+            let btsb_r = symmetrize(&(&bt_s * b + r));
+            let chol = Cholesky::new(btsb_r).ok_or(ControlError::Inaccurate {
+                what: "dlqr",
+                detail: "B'SB + R is not positive definite at the computed S".into(),
+            })?;
+            chol.solve(&(bt_s * a + nc.transpose()))
+        }
+    };
     Ok(LqrSolution {
         k,
         s: solution.s,
