@@ -12,6 +12,11 @@ use standstill_log::{
     WriterOptions, read_log,
 };
 
+/// A column's name and the pattern's value of it at tick `i`.
+type FloatColumn = (&'static str, fn(u64) -> f64);
+/// As [`FloatColumn`], for an integer column.
+type IntegerColumn = (&'static str, fn(u64) -> u64);
+
 /// Checks that every recovered column is a prefix of the pattern, exact to the bit.
 fn assert_exact_prefix(log: &LogContents, n: u64, context: &str) {
     for (topic, columns) in &log.channels {
@@ -26,26 +31,25 @@ fn assert_exact_prefix(log: &LogContents, n: u64, context: &str) {
         }
         // One f64 and one integer field per channel cover the decoding path; the
         // round-trip test checks every field.
-        let (float, integer): (Option<(&str, fn(u64) -> f64)>, (&str, fn(u64) -> u64)) =
-            match topic.as_str() {
-                CHANNEL_SENSOR => (
-                    Some(("roll_rad", |i| tick_record(i).sensor.roll_rad)),
-                    ("stamp_ns", |i| tick_record(i).sensor.stamp_ns),
-                ),
-                CHANNEL_COMMAND => (
-                    Some(("voltage_v", |i| tick_record(i).command.voltage_v)),
-                    ("seq", |i| tick_record(i).command.seq),
-                ),
-                CHANNEL_CONTROLLER => (
-                    Some(("motor_torque_n_m", |i| tick_record(i).controller.state[4])),
-                    ("tick", |i| tick_record(i).controller.tick),
-                ),
-                CHANNEL_TIMING => (
-                    None,
-                    ("dropped_records", |i| tick_record(i).timing.dropped_records),
-                ),
-                other => panic!("{context}: unexpected channel {other}"),
-            };
+        let (float, integer): (Option<FloatColumn>, IntegerColumn) = match topic.as_str() {
+            CHANNEL_SENSOR => (
+                Some(("roll_rad", |i| tick_record(i).sensor.roll_rad)),
+                ("stamp_ns", |i| tick_record(i).sensor.stamp_ns),
+            ),
+            CHANNEL_COMMAND => (
+                Some(("voltage_v", |i| tick_record(i).command.voltage_v)),
+                ("seq", |i| tick_record(i).command.seq),
+            ),
+            CHANNEL_CONTROLLER => (
+                Some(("motor_torque_n_m", |i| tick_record(i).controller.state[4])),
+                ("tick", |i| tick_record(i).controller.tick),
+            ),
+            CHANNEL_TIMING => (
+                None,
+                ("dropped_records", |i| tick_record(i).timing.dropped_records),
+            ),
+            other => panic!("{context}: unexpected channel {other}"),
+        };
         if let Some((name, expected)) = float {
             let got: Vec<u64> = columns.fields[name].iter().map(|v| v.to_bits()).collect();
             let want: Vec<u64> = (0..k).map(|i| expected(i).to_bits()).collect();

@@ -1,0 +1,91 @@
+//! How fast the logger thread can write ticks, and the wheel read them back.
+//!
+//! `cargo bench -p standstill-log --bench write`. A tick is four protobuf messages;
+//! the timed part includes encoding, chunking and zstd compression (on this thread),
+//! and the writes to the page cache, but not `finish` and its `fsync`.
+// criterion_group! generates an undocumented public function.
+#![allow(missing_docs)]
+
+#[path = "../tests/common/pattern.rs"]
+mod pattern;
+
+use std::{
+    hint::black_box,
+    path::PathBuf,
+    time::{Duration, Instant},
+};
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use standstill_log::{Compression, LogWriter, WriterOptions, read_log};
+
+fn scratch(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!(
+        "standstill-log-bench-{}-{name}.mcap",
+        std::process::id()
+    ))
+}
+
+fn write_ticks(c: &mut Criterion) {
+    // Ticks computed up front, so that the pattern's arithmetic is not timed.
+    let ticks: Vec<_> = (0..100_000).map(pattern::tick_record).collect();
+    let mut group = c.benchmark_group("write_tick");
+    group.throughput(Throughput::Elements(1));
+    for (name, compression) in [("zstd", Compression::Zstd), ("none", Compression::None)] {
+        let path = scratch(name);
+        let options = WriterOptions {
+            compression,
+            ..WriterOptions::default()
+        };
+        group.bench_function(name, |b| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                let mut left = iters;
+                while left > 0 {
+                    let batch = left.min(ticks.len() as u64);
+                    let Ok(mut writer) = LogWriter::create(&path, &options) else {
+                        panic!("cannot create {}", path.display());
+                    };
+                    let start = Instant::now();
+                    for tick in &ticks[..batch as usize] {
+                        if let Err(e) = writer.write_tick(black_box(tick)) {
+                            panic!("{e}");
+                        }
+                    }
+                    total += start.elapsed();
+                    if let Err(e) = writer.finish() {
+                        panic!("{e}");
+                    }
+                    left -= batch;
+                }
+                total
+            });
+        });
+        std::fs::remove_file(&path).ok();
+    }
+    group.finish();
+}
+
+fn read_ticks(c: &mut Criterion) {
+    let n = 10_000;
+    let path = scratch("read");
+    let result = LogWriter::create(&path, &WriterOptions::default()).and_then(|mut writer| {
+        pattern::write_pattern(&mut writer, n)?;
+        writer.finish()
+    });
+    if let Err(e) = result {
+        panic!("{e}");
+    }
+    let mut group = c.benchmark_group("read_log");
+    group.throughput(Throughput::Elements(n));
+    group.bench_function("10k_ticks", |b| {
+        b.iter(|| match read_log(black_box(&path)) {
+            Ok(log) => log.recovery.messages,
+            Err(e) => panic!("{e}"),
+        });
+    });
+    group.finish();
+    std::fs::remove_file(&path).ok();
+}
+
+criterion_group!(benches, write_ticks, read_ticks);
+criterion_main!(benches);
