@@ -1,3 +1,194 @@
-//! `standstilld`. SKELETON: filled in by issue 4.
+//! `standstilld`: the bicycle's control-loop daemon, its simulated motor driver, the
+//! demo and the configuration check. Exit status: 0 success, 1 run-time failure,
+//! 2 a bad configuration or unstable gains, 3 the demo's bicycle did not balance.
 
-fn main() {}
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use standstill_daemon::config::{Config, LoadedConfig};
+use standstill_daemon::demo::{DemoOptions, demo};
+use standstill_daemon::sim::{SimOptions, parse_fault, sim};
+use standstill_daemon::{DaemonError, gains, run};
+
+#[derive(Parser, Debug)]
+#[command(name = "standstilld", version, about = "Balances a standing bicycle with a lateral pendulum")]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+/// Overrides shared by `run` and `sim` (the demo uses them to give its children a
+/// service prefix of their own).
+#[derive(clap::Args, Debug)]
+struct Overrides {
+    /// The configuration file (TOML); the built-in default when absent.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override `ipc.service_prefix`.
+    #[arg(long)]
+    prefix: Option<String>,
+    /// Override `rate_hz`.
+    #[arg(long)]
+    rate_hz: Option<f64>,
+    /// Stop after this many seconds (a safety net; normally SIGTERM stops).
+    #[arg(long)]
+    stop_after_s: Option<f64>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// The daemon: read sensor samples, publish motor commands, log every tick.
+    Run {
+        #[command(flatten)]
+        overrides: Overrides,
+        /// Override `log.path`.
+        #[arg(long)]
+        log: Option<PathBuf>,
+    },
+    /// The simulated motor driver, with fault injection.
+    Sim {
+        #[command(flatten)]
+        overrides: Overrides,
+        /// Override `sim.initial_roll_rate_deg_s`: the push when the bicycle is let go.
+        #[arg(long)]
+        kick: Option<f64>,
+        /// A fault to inject (repeatable): dropout@T:D, nan@T[:D], freeze@T:D,
+        /// kick@T:DEG_PER_S, exit@T (T, D in seconds after the push).
+        #[arg(long = "fault")]
+        faults: Vec<String>,
+    },
+    /// The main job: sim and run as two processes, a push, a summary.
+    Demo {
+        /// Seconds to balance after the push.
+        #[arg(long, default_value_t = 10.0)]
+        duration: f64,
+        /// The push: initial roll rate, deg/s.
+        #[arg(long, default_value_t = 10.0)]
+        kick: f64,
+        /// Control-loop rate, Hz.
+        #[arg(long, default_value_t = 100.0)]
+        rate: f64,
+        /// Where to write the MCAP log.
+        #[arg(long, default_value = "standstill-demo.mcap")]
+        log: PathBuf,
+        /// Print the summary as one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// A configuration file for both processes.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// A fault for the simulator (repeatable; see `sim --help`).
+        #[arg(long = "fault")]
+        faults: Vec<String>,
+    },
+    /// Validate a configuration, synthesize the gains, print them with the closed-loop
+    /// eigenvalues.
+    Check {
+        /// The configuration file (TOML).
+        #[arg(long)]
+        config: PathBuf,
+    },
+}
+
+fn load(overrides: &Overrides) -> Result<LoadedConfig, DaemonError> {
+    let mut loaded = Config::load(overrides.config.as_deref())?;
+    if let Some(prefix) = &overrides.prefix {
+        loaded.config.ipc.service_prefix = prefix.clone();
+    }
+    if let Some(rate) = overrides.rate_hz {
+        loaded.config.rate_hz = rate;
+    }
+    Ok(loaded)
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match dispatch(cli.command) {
+        Ok(code) => code,
+        Err(error) => {
+            let code = match error.downcast_ref::<DaemonError>() {
+                Some(e) if e.is_config_error() => 2,
+                _ => 1,
+            };
+            eprintln!("standstilld: error: {error:#}");
+            ExitCode::from(code)
+        }
+    }
+}
+
+fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
+    match command {
+        Cmd::Run { overrides, log } => {
+            let mut loaded = load(&overrides)?;
+            if let Some(log) = log {
+                loaded.config.log.path = log;
+            }
+            loaded.config.validate(&loaded.origin)?;
+            run::run(&loaded, overrides.stop_after_s)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Sim {
+            overrides,
+            kick,
+            faults,
+        } => {
+            let mut loaded = load(&overrides)?;
+            if let Some(kick) = kick {
+                loaded.config.sim.initial_roll_rate_deg_s = kick;
+            }
+            loaded.config.validate(&loaded.origin)?;
+            let faults = faults
+                .iter()
+                .map(|s| parse_fault(s))
+                .collect::<Result<Vec<_>, _>>()?;
+            sim(
+                &loaded,
+                &SimOptions {
+                    faults,
+                    stop_after_s: overrides.stop_after_s,
+                },
+            )?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Demo {
+            duration,
+            kick,
+            rate,
+            log,
+            json,
+            config,
+            faults,
+        } => {
+            if !(duration.is_finite() && duration > 0.0 && duration <= 3600.0) {
+                anyhow::bail!("--duration {duration} must be in (0, 3600] s");
+            }
+            let options = DemoOptions {
+                config,
+                duration_s: duration,
+                kick_deg_s: kick,
+                rate_hz: rate,
+                log,
+                faults,
+            };
+            let summary = demo(&options)?;
+            if json {
+                println!("{}", serde_json::to_string(&summary)?);
+            } else {
+                print!("{}", summary.to_text());
+            }
+            Ok(if summary.balanced {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(3)
+            })
+        }
+        Cmd::Check { config } => {
+            let loaded = Config::load(Some(&config))?;
+            let synthesis = gains::synthesize(&loaded)?;
+            println!("{}: configuration is valid", loaded.origin);
+            println!("{}", synthesis.report());
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}

@@ -1,0 +1,530 @@
+//! The daemon's configuration: one TOML file (example: `deploy/standstilld.toml`).
+//!
+//! Every section has defaults, so an empty file is the default configuration; every
+//! key that is given is checked. Unknown keys are rejected by the parser (the message
+//! names the key and the line), values out of range by [`Config::validate`] (the
+//! message names the dotted key and the bound). `check` and `run` both go through
+//! [`Config::load`], so they report the same errors.
+
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+use crate::DaemonError;
+
+/// The whole configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// A built-in preset name (`small-bike-lateral`) or the path of a preset file
+    /// (ending in `.toml`, relative to the configuration file).
+    pub preset: String,
+    /// Control-loop rate, Hz (1 to 1000). The gains are synthesized for this rate.
+    pub rate_hz: f64,
+    /// How the gains are obtained.
+    pub gains: GainsConfig,
+    /// Safety limits.
+    pub limits: LimitsConfig,
+    /// Shared-memory service names.
+    pub ipc: IpcConfig,
+    /// The MCAP log.
+    pub log: LogConfig,
+    /// Real-time settings of the control thread.
+    pub realtime: RealtimeConfig,
+    /// The simulated motor driver (`standstilld sim`).
+    pub sim: SimConfig,
+}
+
+/// How the gains are obtained: LQR weights, or an explicit gain row.
+///
+/// The default weights follow Bryson's rule, `Q_ii = 1 / x_i,max^2` and
+/// `R = 1 / V_max^2`, from the largest deviations we accept while recovering from a
+/// 10 deg/s push (see [`BRYSON_MAX_DEVIATIONS`]). These apply when the `[gains]`
+/// section is absent; a `[gains]` section must give its own.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainsConfig {
+    /// Diagonal of the state weight `Q` for `[roll, roll_rate, pendulum_angle,
+    /// pendulum_rate, motor_torque]` (SI units: rad, rad/s, rad, rad/s, N m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub q_diag: Option<[f64; 5]>,
+    /// Input weight `R` on the voltage (1/V^2).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub r: Option<f64>,
+    /// An explicit gain row `K` (V per state unit); when given, `q_diag` and `r` must
+    /// not be. The control law is `V = -K x`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub k: Option<[f64; 5]>,
+}
+
+/// The largest deviations the default weights are derived from (Bryson's rule):
+/// roll 2 deg, roll rate 20 deg/s (twice the push), pendulum angle 30 deg, pendulum
+/// rate 300 deg/s (the paper's peak is near 330 deg/s), motor torque 6 N m (the paper's
+/// torque limit), and the voltage limit 30 V.
+pub const BRYSON_MAX_DEVIATIONS: ([f64; 5], f64) = (
+    [
+        2.0 * DEG,
+        20.0 * DEG,
+        30.0 * DEG,
+        300.0 * DEG,
+        6.0, // N m
+    ],
+    30.0, // V
+);
+
+const DEG: f64 = std::f64::consts::PI / 180.0;
+
+/// Bryson's rule: `Q_ii = 1/x_max,i^2`, `R = 1/u_max^2`.
+pub fn bryson_weights(max_state: &[f64; 5], max_input: f64) -> ([f64; 5], f64) {
+    let q = max_state.map(|x| 1.0 / (x * x));
+    (q, 1.0 / (max_input * max_input))
+}
+
+impl Default for GainsConfig {
+    fn default() -> Self {
+        let (q, r) = bryson_weights(&BRYSON_MAX_DEVIATIONS.0, BRYSON_MAX_DEVIATIONS.1);
+        Self {
+            q_diag: Some(q),
+            r: Some(r),
+            k: None,
+        }
+    }
+}
+
+/// Safety limits (see `controller` for the state machine that applies them).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LimitsConfig {
+    /// Largest |roll| before the controller gives up, deg.
+    pub max_roll_deg: f64,
+    /// Largest |pendulum angle| (the arm's mechanical stops), deg.
+    pub max_pendulum_angle_deg: f64,
+    /// Largest plausible |roll rate|; beyond is a sensor fault, deg/s.
+    pub max_roll_rate_deg_s: f64,
+    /// Largest plausible |pendulum rate|; beyond is a sensor fault, deg/s.
+    pub max_pendulum_rate_deg_s: f64,
+    /// Largest plausible |motor current|; beyond is a sensor fault, A.
+    pub max_motor_current_a: f64,
+    /// Ticks without a new sample (sequence number not advancing) that are tolerated;
+    /// one more is a stale-sensor fault.
+    pub stale_ticks: u32,
+    /// Consecutive new samples with bit-identical values that are tolerated; one more
+    /// is a frozen-sensor fault.
+    pub frozen_ticks: u32,
+    /// Consecutive ticks that overran their deadline before the safe state is entered.
+    pub max_consecutive_overruns: u32,
+    /// |roll| below which the bicycle counts as near upright, for starting and for
+    /// leaving the safe state, deg.
+    pub upright_roll_deg: f64,
+    /// |roll rate| below which the bicycle counts as held still, deg/s.
+    pub upright_roll_rate_deg_s: f64,
+}
+
+impl Default for LimitsConfig {
+    fn default() -> Self {
+        Self {
+            max_roll_deg: 15.0,
+            max_pendulum_angle_deg: 90.0,
+            max_roll_rate_deg_s: 500.0,
+            max_pendulum_rate_deg_s: 3000.0,
+            max_motor_current_a: 20.0,
+            stale_ticks: 5,
+            frozen_ticks: 10,
+            max_consecutive_overruns: 5,
+            upright_roll_deg: 2.0,
+            upright_roll_rate_deg_s: 20.0,
+        }
+    }
+}
+
+/// Shared-memory service names.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IpcConfig {
+    /// Prefix of the iceoryx2 service names (`<prefix>/sensor`, `<prefix>/command`).
+    pub service_prefix: String,
+}
+
+impl Default for IpcConfig {
+    fn default() -> Self {
+        Self {
+            service_prefix: "standstill".to_owned(),
+        }
+    }
+}
+
+/// The MCAP log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LogConfig {
+    /// Where `run` writes its log (relative to the working directory).
+    pub path: PathBuf,
+    /// Capacity of the queue from the loop to the logger thread, records.
+    pub queue_capacity: usize,
+}
+
+impl Default for LogConfig {
+    fn default() -> Self {
+        Self {
+            path: PathBuf::from("standstilld.mcap"),
+            queue_capacity: 8192,
+        }
+    }
+}
+
+/// Real-time settings of the control thread.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RealtimeConfig {
+    /// `SCHED_FIFO` priority (1 to 99); 0 keeps the normal scheduler.
+    pub priority: u32,
+    /// CPU to pin the control thread to; none leaves it free.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<usize>,
+    /// Lock all memory (`mlockall`) so that the loop never page-faults.
+    pub mlock: bool,
+}
+
+impl Default for RealtimeConfig {
+    fn default() -> Self {
+        Self {
+            priority: 80,
+            cpu: None,
+            mlock: true,
+        }
+    }
+}
+
+/// The simulated motor driver.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// Integration step of the plant (RK4, input held over the step), s.
+    pub step_s: f64,
+    /// Rate at which the simulator publishes sensor samples, Hz (at most 1/step_s).
+    pub sensor_rate_hz: f64,
+    /// The simulator zeroes the motor when no command has arrived for this long, s.
+    pub dead_man_s: f64,
+    /// Roll rate of the push the bicycle gets when it is let go, deg/s.
+    pub initial_roll_rate_deg_s: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            step_s: 0.001,
+            sensor_rate_hz: 1000.0,
+            dead_man_s: 0.05,
+            initial_roll_rate_deg_s: 10.0,
+        }
+    }
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            preset: "small-bike-lateral".to_owned(),
+            rate_hz: 100.0,
+            gains: GainsConfig::default(),
+            limits: LimitsConfig::default(),
+            ipc: IpcConfig::default(),
+            log: LogConfig::default(),
+            realtime: RealtimeConfig::default(),
+            sim: SimConfig::default(),
+        }
+    }
+}
+
+/// A configuration together with the file it came from (for messages and relative
+/// paths).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadedConfig {
+    /// The values.
+    pub config: Config,
+    /// The file, or `<built-in default>`.
+    pub origin: String,
+    /// The directory relative paths in the file are taken from.
+    pub base_dir: PathBuf,
+}
+
+impl Config {
+    /// Reads, parses and validates `path`; `None` gives the built-in default.
+    ///
+    /// # Errors
+    /// [`DaemonError::ConfigIo`], [`DaemonError::ConfigParse`] (naming the unknown or
+    /// mistyped key and its line) or [`DaemonError::ConfigValue`] (naming the key).
+    pub fn load(path: Option<&Path>) -> Result<LoadedConfig, DaemonError> {
+        let Some(path) = path else {
+            let config = Config::default();
+            let origin = "<built-in default>".to_owned();
+            config.validate(&origin)?;
+            return Ok(LoadedConfig {
+                config,
+                origin,
+                base_dir: PathBuf::from("."),
+            });
+        };
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| DaemonError::ConfigIo {
+            path: origin.clone(),
+            source,
+        })?;
+        let config = Self::from_toml_str(&text, &origin)?;
+        let base_dir = path
+            .parent()
+            .map(Path::to_path_buf)
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or_else(|| PathBuf::from("."));
+        Ok(LoadedConfig {
+            config,
+            origin,
+            base_dir,
+        })
+    }
+
+    /// Parses and validates TOML text; `origin` names the file in errors.
+    ///
+    /// # Errors
+    /// As [`Config::load`].
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, DaemonError> {
+        let config: Config = toml::from_str(text).map_err(|e| DaemonError::ConfigParse {
+            path: origin.to_owned(),
+            message: e.to_string().trim_end().to_owned(),
+        })?;
+        config.validate(origin)?;
+        Ok(config)
+    }
+
+    /// Checks every value against its range and the sections against each other.
+    ///
+    /// # Errors
+    /// [`DaemonError::ConfigValue`] naming the first offending key.
+    pub fn validate(&self, origin: &str) -> Result<(), DaemonError> {
+        let bad = |key: &str, reason: String| DaemonError::ConfigValue {
+            path: origin.to_owned(),
+            key: key.to_owned(),
+            reason,
+        };
+        let in_range = |key: &str, v: f64, lo: f64, hi: f64| {
+            if v.is_finite() && v >= lo && v <= hi {
+                Ok(())
+            } else {
+                Err(bad(key, format!("{v} is outside [{lo}, {hi}]")))
+            }
+        };
+        let positive = |key: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(bad(key, format!("{v} must be positive and finite")))
+            }
+        };
+        if self.preset.trim().is_empty() {
+            return Err(bad("preset", "must name a preset or a preset file".into()));
+        }
+        in_range("rate_hz", self.rate_hz, 1.0, 1000.0)?;
+
+        let g = &self.gains;
+        match (g.q_diag, g.r, g.k) {
+            (Some(q), Some(r), None) => {
+                for (i, qi) in q.iter().enumerate() {
+                    if !(qi.is_finite() && *qi >= 0.0) {
+                        return Err(bad(
+                            "gains.q_diag",
+                            format!("entry {i} is {qi}; Q must be positive semi-definite"),
+                        ));
+                    }
+                }
+                positive("gains.r", r)?;
+            }
+            (None, None, Some(k)) => {
+                if let Some(i) = k.iter().position(|v| !v.is_finite()) {
+                    return Err(bad("gains.k", format!("entry {i} is not finite")));
+                }
+            }
+            (_, _, Some(_)) => {
+                return Err(bad(
+                    "gains.k",
+                    "give either explicit gains `k` or the weights `q_diag` and `r`, not both"
+                        .into(),
+                ));
+            }
+            (Some(_), None, None) => {
+                return Err(bad("gains.r", "`q_diag` is given but `r` is missing".into()));
+            }
+            (None, Some(_), None) => {
+                return Err(bad(
+                    "gains.q_diag",
+                    "`r` is given but `q_diag` is missing".into(),
+                ));
+            }
+            (None, None, None) => {
+                return Err(bad(
+                    "gains",
+                    "give either `k` or both `q_diag` and `r`".into(),
+                ));
+            }
+        }
+
+        let l = &self.limits;
+        in_range("limits.max_roll_deg", l.max_roll_deg, 0.1, 45.0)?;
+        in_range(
+            "limits.max_pendulum_angle_deg",
+            l.max_pendulum_angle_deg,
+            1.0,
+            180.0,
+        )?;
+        positive("limits.max_roll_rate_deg_s", l.max_roll_rate_deg_s)?;
+        positive("limits.max_pendulum_rate_deg_s", l.max_pendulum_rate_deg_s)?;
+        positive("limits.max_motor_current_a", l.max_motor_current_a)?;
+        if l.stale_ticks == 0 || l.stale_ticks > 1000 {
+            return Err(bad(
+                "limits.stale_ticks",
+                format!("{} is outside [1, 1000]", l.stale_ticks),
+            ));
+        }
+        if l.frozen_ticks < 2 || l.frozen_ticks > 10_000 {
+            return Err(bad(
+                "limits.frozen_ticks",
+                format!("{} is outside [2, 10000]", l.frozen_ticks),
+            ));
+        }
+        if l.max_consecutive_overruns == 0 {
+            return Err(bad(
+                "limits.max_consecutive_overruns",
+                "must be at least 1".into(),
+            ));
+        }
+        in_range("limits.upright_roll_deg", l.upright_roll_deg, 0.0, l.max_roll_deg)?;
+        positive("limits.upright_roll_rate_deg_s", l.upright_roll_rate_deg_s)?;
+
+        let prefix = &self.ipc.service_prefix;
+        if prefix.is_empty()
+            || prefix.len() > 200
+            || !prefix
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "/_-.".contains(c))
+        {
+            return Err(bad(
+                "ipc.service_prefix",
+                format!("`{prefix}` must be 1-200 characters of [A-Za-z0-9/_.-]"),
+            ));
+        }
+        if self.log.path.as_os_str().is_empty() {
+            return Err(bad("log.path", "must not be empty".into()));
+        }
+        if !(16..=1 << 22).contains(&self.log.queue_capacity) {
+            return Err(bad(
+                "log.queue_capacity",
+                format!("{} is outside [16, 4194304]", self.log.queue_capacity),
+            ));
+        }
+        if self.realtime.priority > 99 {
+            return Err(bad(
+                "realtime.priority",
+                format!("{} is outside [0, 99]", self.realtime.priority),
+            ));
+        }
+        if let Some(cpu) = self.realtime.cpu
+            && cpu >= 1024
+        {
+            return Err(bad("realtime.cpu", format!("{cpu} is not a CPU number")));
+        }
+        let s = &self.sim;
+        in_range("sim.step_s", s.step_s, 1e-5, 0.01)?;
+        in_range("sim.sensor_rate_hz", s.sensor_rate_hz, 1.0, 1.0 / s.step_s)?;
+        in_range("sim.dead_man_s", s.dead_man_s, 0.001, 10.0)?;
+        in_range(
+            "sim.initial_roll_rate_deg_s",
+            s.initial_roll_rate_deg_s,
+            -500.0,
+            500.0,
+        )?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err_text(text: &str) -> String {
+        match Config::from_toml_str(text, "test.toml") {
+            Ok(_) => panic!("accepted a bad config: {text}"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn an_empty_file_is_the_default() {
+        let c = Config::from_toml_str("", "empty.toml").expect("empty config is valid");
+        assert_eq!(c, Config::default());
+    }
+
+    #[test]
+    fn the_shipped_example_is_the_default() {
+        // deploy/standstilld.toml spells out every default, so that the file documents
+        // what an empty configuration means.
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../deploy/standstilld.toml");
+        let loaded = Config::load(Some(Path::new(path))).expect("the example config loads");
+        assert_eq!(loaded.config, Config::default());
+    }
+
+    #[test]
+    fn the_paper_example_parses() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../deploy/standstilld-paper-weights.toml"
+        );
+        let loaded = Config::load(Some(Path::new(path))).expect("the paper config loads");
+        let q = loaded.config.gains.q_diag.expect("weights given");
+        assert_eq!(q[0], 5.9619e6);
+        assert_eq!(loaded.config.gains.r, Some(2.2404));
+    }
+
+    #[test]
+    fn bryson_rule_inverts_the_squared_deviation() {
+        let (q, r) = bryson_weights(&[0.5, 2.0, 1.0, 4.0, 0.1], 10.0);
+        for (qi, xi) in q.iter().zip([0.5, 2.0, 1.0, 4.0, 0.1]) {
+            assert!((qi * xi * xi - 1.0).abs() < 1e-12);
+        }
+        assert!((r - 0.01).abs() < 1e-15);
+    }
+
+    #[test]
+    fn unknown_keys_are_named() {
+        let e = err_text("rate_hz = 100.0\nrate_hertz = 5\n");
+        assert!(e.contains("rate_hertz"), "{e}");
+        assert!(e.contains("test.toml"), "{e}");
+        let e = err_text("[limits]\nmax_rol_deg = 3.0\n");
+        assert!(e.contains("max_rol_deg"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_values_are_named() {
+        let cases = [
+            ("rate_hz = 5000.0", "rate_hz"),
+            ("rate_hz = 0.0", "rate_hz"),
+            ("[limits]\nstale_ticks = 0", "limits.stale_ticks"),
+            ("[limits]\nmax_roll_deg = -1.0", "limits.max_roll_deg"),
+            ("[gains]\nq_diag = [1.0, 1.0, -1.0, 1.0, 1.0]\nr = 1.0", "gains.q_diag"),
+            ("[gains]\nq_diag = [1.0, 1.0, 1.0, 1.0, 1.0]\nr = 0.0", "gains.r"),
+            (
+                "[gains]\nq_diag = [1.0, 1.0, 1.0, 1.0, 1.0]\nr = 1.0\nk = [1.0, 1.0, 1.0, 1.0, 1.0]",
+                "gains.k",
+            ),
+            ("[ipc]\nservice_prefix = \"a b\"", "ipc.service_prefix"),
+            ("[realtime]\npriority = 120", "realtime.priority"),
+            ("[sim]\nsensor_rate_hz = 5000.0", "sim.sensor_rate_hz"),
+        ];
+        for (text, key) in cases {
+            let e = err_text(text);
+            assert!(e.contains(&format!("`{key}`")), "{text}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_wrong_type_is_named() {
+        let e = err_text("rate_hz = \"fast\"");
+        assert!(e.contains("rate_hz"), "{e}");
+    }
+}

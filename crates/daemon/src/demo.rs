@@ -1,0 +1,566 @@
+//! `standstilld demo`: the main job.
+//!
+//! Starts `standstilld run` and `standstilld sim` as two child processes of this same
+//! binary, talking over iceoryx2 on a service prefix of their own
+//! (`standstill-demo-<pid>-<time>`), lets the simulated bicycle go with a push, balances
+//! it for the duration, stops both with SIGTERM (the daemon first, so that its log ends
+//! balanced), reads the MCAP log back with `standstill_log::read_log` and summarizes
+//! it.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+use standstill_log::{LogContents, read_log};
+
+use crate::DaemonError;
+use crate::rt;
+
+/// The demo's options.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DemoOptions {
+    /// A configuration file for both children; `None` uses the built-in default.
+    pub config: Option<PathBuf>,
+    /// How long to balance after the push, s.
+    pub duration_s: f64,
+    /// The push: initial roll rate, deg/s.
+    pub kick_deg_s: f64,
+    /// Control-loop rate, Hz.
+    pub rate_hz: f64,
+    /// Where the MCAP log goes.
+    pub log: PathBuf,
+    /// Faults for the simulator (`--fault` specs, see `sim`).
+    pub faults: Vec<String>,
+}
+
+impl Default for DemoOptions {
+    fn default() -> Self {
+        Self {
+            config: None,
+            duration_s: 10.0,
+            kick_deg_s: 10.0,
+            rate_hz: 100.0,
+            log: PathBuf::from("standstill-demo.mcap"),
+            faults: Vec::new(),
+        }
+    }
+}
+
+/// p50, p99 and max of a set of durations, microseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct Percentiles {
+    /// Median, µs.
+    pub p50_us: f64,
+    /// 99th percentile, µs.
+    pub p99_us: f64,
+    /// Maximum, µs.
+    pub max_us: f64,
+}
+
+impl Percentiles {
+    /// Nearest-rank percentiles of `values_ns`.
+    pub fn of_ns(values_ns: &[u64]) -> Self {
+        if values_ns.is_empty() {
+            return Self::default();
+        }
+        let mut sorted = values_ns.to_vec();
+        sorted.sort_unstable();
+        let rank = |p: f64| {
+            let k = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+            sorted[k - 1] as f64 / 1000.0
+        };
+        Self {
+            p50_us: rank(0.50),
+            p99_us: rank(0.99),
+            max_us: sorted[sorted.len() - 1] as f64 / 1000.0,
+        }
+    }
+}
+
+/// A safe-state transition or an injected fault, as listed in the summary.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FaultEntry {
+    /// `daemon` (a mode change of `run`) or `sim` (an injected fault).
+    pub source: String,
+    /// Seconds after the push.
+    pub t_s: f64,
+    /// The reason kind (`stale_sample`, ...) or the fault kind (`dropout`, ...).
+    pub kind: String,
+    /// The message.
+    pub detail: String,
+}
+
+/// The demo's result.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DemoSummary {
+    /// Whether the bicycle balanced: final |roll| below 0.5 deg, never in the safe
+    /// state, both children well.
+    pub balanced: bool,
+    /// The log file.
+    pub log: String,
+    /// The control-loop rate, Hz.
+    pub rate_hz: f64,
+    /// The push, deg/s.
+    pub kick_deg_s: f64,
+    /// Seconds balanced after the push (wall clock, from the log).
+    pub duration_s: f64,
+    /// Ticks the daemon ran (records on `/timing`).
+    pub ticks: u64,
+    /// Deadlines skipped after overruns.
+    pub missed_deadlines: u64,
+    /// Records the daemon's logger queue dropped.
+    pub dropped_records: u64,
+    /// Records per per-tick channel, in the order `/sensor`, `/command`,
+    /// `/controller`, `/timing`.
+    pub channel_records: [u64; 4],
+    /// How late the loop woke after its deadlines.
+    pub wake_latency: Percentiles,
+    /// From wake to command published.
+    pub compute_time: Percentiles,
+    /// Largest |roll| after the push, deg.
+    pub peak_roll_deg: f64,
+    /// Roll at the last tick, deg.
+    pub final_roll_deg: f64,
+    /// Time after the push from which |roll| stays within 2 % of its peak, s; `None`
+    /// when it never does.
+    pub settling_time_s: Option<f64>,
+    /// Largest |pendulum rate| after the push, deg/s.
+    pub peak_pendulum_rate_deg_s: f64,
+    /// Largest |voltage| commanded, V.
+    pub peak_voltage_v: f64,
+    /// Safe-state transitions and injected faults, in time order.
+    pub faults: Vec<FaultEntry>,
+    /// The simulator's dead-man events (seconds after the push).
+    pub dead_man_events_s: Vec<f64>,
+    /// Exit status of `run` and `sim` (`None` when killed by a signal).
+    pub exit_codes: [Option<i32>; 2],
+}
+
+impl DemoSummary {
+    /// The summary as text, one figure per line.
+    pub fn to_text(&self) -> String {
+        let p = |x: &Percentiles| {
+            format!(
+                "p50 {:.1} us, p99 {:.1} us, max {:.1} us",
+                x.p50_us, x.p99_us, x.max_us
+            )
+        };
+        let mut out = String::new();
+        out.push_str(&format!(
+            "standstill demo: {} Hz, push {} deg/s, {:.1} s after the push\n",
+            self.rate_hz, self.kick_deg_s, self.duration_s
+        ));
+        out.push_str(&format!("  log             {}\n", self.log));
+        out.push_str(&format!(
+            "  ticks           {} (records per channel: sensor {}, command {}, controller {}, timing {})\n",
+            self.ticks,
+            self.channel_records[0],
+            self.channel_records[1],
+            self.channel_records[2],
+            self.channel_records[3]
+        ));
+        out.push_str(&format!("  missed deadlines {}\n", self.missed_deadlines));
+        out.push_str(&format!("  dropped records {}\n", self.dropped_records));
+        out.push_str(&format!("  wake latency    {}\n", p(&self.wake_latency)));
+        out.push_str(&format!("  compute time    {}\n", p(&self.compute_time)));
+        out.push_str(&format!("  peak roll       {:.3} deg\n", self.peak_roll_deg));
+        out.push_str(&format!("  final roll      {:.4} deg\n", self.final_roll_deg));
+        out.push_str(&match self.settling_time_s {
+            Some(t) => format!("  settling time   {t:.2} s (|roll| within 2 % of its peak)\n"),
+            None => "  settling time   not settled\n".to_owned(),
+        });
+        out.push_str(&format!(
+            "  peak pendulum rate {:.1} deg/s, peak voltage {:.2} V\n",
+            self.peak_pendulum_rate_deg_s, self.peak_voltage_v
+        ));
+        if self.faults.is_empty() {
+            out.push_str("  faults          none\n");
+        } else {
+            out.push_str("  faults\n");
+            for f in &self.faults {
+                out.push_str(&format!(
+                    "    t = {:7.3} s  {:6}  {:14} {}\n",
+                    f.t_s, f.source, f.kind, f.detail
+                ));
+            }
+        }
+        out.push_str(&format!(
+            "  result          {}\n",
+            if self.balanced {
+                "BALANCED"
+            } else {
+                "NOT BALANCED"
+            }
+        ));
+        out
+    }
+}
+
+/// An event line of the simulator's standard output.
+#[derive(Debug, Clone)]
+struct SimEvent {
+    event: String,
+    stamp_ns: u64,
+    t_s: f64,
+    json: serde_json::Value,
+}
+
+fn spawn(exe: &Path, args: &[String], capture_stdout: bool) -> Result<Child, DaemonError> {
+    let mut command = Command::new(exe);
+    command.args(args).stdin(Stdio::null()).stderr(Stdio::inherit());
+    command.stdout(if capture_stdout {
+        Stdio::piped()
+    } else {
+        Stdio::null()
+    });
+    command
+        .spawn()
+        .map_err(|e| DaemonError::Demo(format!("cannot start {} {args:?}: {e}", exe.display())))
+}
+
+/// Sends SIGTERM and waits up to `grace` for the exit; kills it after that.
+fn terminate(child: &mut Child, grace: Duration) -> Result<ExitStatus, DaemonError> {
+    if let Ok(Some(status)) = child.try_wait() {
+        return Ok(status);
+    }
+    let _ = rt::send_signal(child.id(), libc::SIGTERM);
+    let start = Instant::now();
+    loop {
+        match child.try_wait() {
+            Ok(Some(status)) => return Ok(status),
+            Ok(None) if start.elapsed() < grace => std::thread::sleep(Duration::from_millis(10)),
+            Ok(None) => {
+                let _ = child.kill();
+                let status = child
+                    .wait()
+                    .map_err(|e| DaemonError::Demo(format!("waiting for a child: {e}")))?;
+                return Err(DaemonError::Demo(format!(
+                    "a child did not stop within {grace:?} of SIGTERM and was killed ({status})"
+                )));
+            }
+            Err(e) => return Err(DaemonError::Demo(format!("waiting for a child: {e}"))),
+        }
+    }
+}
+
+/// Runs the demo and returns its summary.
+///
+/// # Errors
+/// A child that cannot start, fails early or does not stop; a log that cannot be
+/// read. A bicycle that falls is not an error: the summary says `balanced: false`.
+pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
+    let exe = std::env::current_exe()
+        .map_err(|e| DaemonError::Demo(format!("cannot find this executable: {e}")))?;
+    // Check the configuration here, so that a bad one fails before any child starts.
+    let loaded = crate::config::Config::load(options.config.as_deref())?;
+    let mut config = loaded.config.clone();
+    config.rate_hz = options.rate_hz;
+    config.sim.initial_roll_rate_deg_s = options.kick_deg_s;
+    config.validate(&loaded.origin)?;
+    for spec in &options.faults {
+        crate::sim::parse_fault(spec)?;
+    }
+
+    let unique = format!(
+        "standstill-demo-{}-{}",
+        std::process::id(),
+        rt::monotonic_ns() % 1_000_000_000_000
+    );
+    let log = options.log.clone();
+    if let Some(parent) = log.parent()
+        && !parent.as_os_str().is_empty()
+    {
+        std::fs::create_dir_all(parent).map_err(|source| DaemonError::Os {
+            context: format!("creating the directory of {}", log.display()),
+            source,
+        })?;
+    }
+    let safety_net_s = options.duration_s + 60.0;
+    let mut common = Vec::new();
+    if let Some(path) = &options.config {
+        common.push("--config".to_owned());
+        common.push(path.display().to_string());
+    }
+    common.extend([
+        "--prefix".to_owned(),
+        unique.clone(),
+        "--rate-hz".to_owned(),
+        options.rate_hz.to_string(),
+        "--stop-after-s".to_owned(),
+        safety_net_s.to_string(),
+    ]);
+    let mut run_args = vec!["run".to_owned()];
+    run_args.extend(common.iter().cloned());
+    run_args.extend(["--log".to_owned(), log.display().to_string()]);
+    let mut sim_args = vec!["sim".to_owned()];
+    sim_args.extend(common.iter().cloned());
+    sim_args.extend(["--kick".to_owned(), options.kick_deg_s.to_string()]);
+    for spec in &options.faults {
+        sim_args.extend(["--fault".to_owned(), spec.clone()]);
+    }
+
+    eprintln!("standstill demo: services under `{unique}`, log {}", log.display());
+    let mut run_child = spawn(&exe, &run_args, false)?;
+    let mut sim_child = match spawn(&exe, &sim_args, true) {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = terminate(&mut run_child, Duration::from_secs(5));
+            return Err(e);
+        }
+    };
+    let (events_tx, events_rx) = mpsc::channel::<SimEvent>();
+    let reader = sim_child.stdout.take().map(|stdout| {
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                let Ok(json) = serde_json::from_str::<serde_json::Value>(&line) else {
+                    continue;
+                };
+                let event = SimEvent {
+                    event: json["event"].as_str().unwrap_or("").to_owned(),
+                    stamp_ns: json["stamp_ns"].as_u64().unwrap_or(0),
+                    t_s: json["t_s"].as_f64().unwrap_or(0.0),
+                    json,
+                };
+                if events_tx.send(event).is_err() {
+                    break;
+                }
+            }
+        })
+    });
+
+    let result = supervise(options, &mut run_child, &mut sim_child, &events_rx);
+    // Whatever happened, stop both: the daemon first, then the driver.
+    let run_status = terminate(&mut run_child, Duration::from_secs(15));
+    let sim_status = terminate(&mut sim_child, Duration::from_secs(5));
+    if let Some(reader) = reader {
+        let _ = reader.join();
+    }
+    let mut sim_events: Vec<SimEvent> = result?;
+    sim_events.extend(events_rx.try_iter());
+    let run_status = run_status?;
+    let sim_status = sim_status?;
+    if !run_status.success() {
+        return Err(DaemonError::Demo(format!(
+            "`standstilld run` failed ({run_status}); see its messages above"
+        )));
+    }
+    let exit_fault = options.faults.iter().any(|f| f.starts_with("exit@"));
+    if !sim_status.success() && !exit_fault {
+        return Err(DaemonError::Demo(format!(
+            "`standstilld sim` failed ({sim_status}); see its messages above"
+        )));
+    }
+    let contents = read_log(&log)?;
+    Ok(summarize(
+        &contents,
+        &sim_events,
+        options,
+        &log,
+        [run_status.code(), sim_status.code()],
+    ))
+}
+
+/// Waits for the release, then for the duration, watching both children.
+fn supervise(
+    options: &DemoOptions,
+    run_child: &mut Child,
+    sim_child: &mut Child,
+    events: &mpsc::Receiver<SimEvent>,
+) -> Result<Vec<SimEvent>, DaemonError> {
+    let mut received = Vec::new();
+    let start_timeout = Duration::from_secs(30);
+    let started = Instant::now();
+    let mut released_at: Option<Instant> = None;
+    let sim_may_exit = options.faults.iter().any(|f| f.starts_with("exit@"));
+    loop {
+        while let Ok(event) = events.try_recv() {
+            if event.event == "released" && released_at.is_none() {
+                released_at = Some(Instant::now());
+            }
+            received.push(event);
+        }
+        if let Ok(Some(status)) = run_child.try_wait() {
+            return Err(DaemonError::Demo(format!(
+                "`standstilld run` exited early ({status}); see its messages above"
+            )));
+        }
+        if let Ok(Some(status)) = sim_child.try_wait()
+            && !(sim_may_exit && released_at.is_some())
+        {
+            return Err(DaemonError::Demo(format!(
+                "`standstilld sim` exited early ({status}); see its messages above"
+            )));
+        }
+        match released_at {
+            None if started.elapsed() > start_timeout => {
+                return Err(DaemonError::Demo(format!(
+                    "the daemon did not start balancing within {start_timeout:?}"
+                )));
+            }
+            Some(t) if t.elapsed().as_secs_f64() >= options.duration_s => return Ok(received),
+            _ => std::thread::sleep(Duration::from_millis(20)),
+        }
+    }
+}
+
+fn summarize(
+    contents: &LogContents,
+    sim_events: &[SimEvent],
+    options: &DemoOptions,
+    log: &Path,
+    exit_codes: [Option<i32>; 2],
+) -> DemoSummary {
+    let release = sim_events
+        .iter()
+        .find(|e| e.event == "released")
+        .map(|e| e.stamp_ns);
+    summarize_inner(contents, release, sim_events, options, log, exit_codes)
+}
+
+fn summarize_inner(
+    contents: &LogContents,
+    release_stamp_ns: Option<u64>,
+    sim_events: &[SimEvent],
+    options: &DemoOptions,
+    log: &Path,
+    exit_codes: [Option<i32>; 2],
+) -> DemoSummary {
+    let empty = standstill_log::ChannelColumns::default();
+    let channel = |name: &str| contents.channels.get(name).unwrap_or(&empty);
+    let sensor = channel(standstill_log::CHANNEL_SENSOR);
+    let command = channel(standstill_log::CHANNEL_COMMAND);
+    let controller = channel(standstill_log::CHANNEL_CONTROLLER);
+    let timing = channel(standstill_log::CHANNEL_TIMING);
+    let ints = |c: &standstill_log::ChannelColumns, name: &str| -> Vec<u64> {
+        c.integers.get(name).cloned().unwrap_or_default()
+    };
+    let floats = |c: &standstill_log::ChannelColumns, name: &str| -> Vec<f64> {
+        c.fields.get(name).cloned().unwrap_or_default()
+    };
+
+    let deadlines = ints(timing, "deadline_ns");
+    let missed: u64 = ints(timing, "missed_ticks").iter().sum();
+    let dropped_in_records = ints(timing, "dropped_records").last().copied().unwrap_or(0);
+    let dropped_at_shutdown = contents
+        .events
+        .iter()
+        .find(|e| e.kind == "shutdown")
+        .and_then(|e| serde_json::from_str::<serde_json::Value>(&e.json).ok())
+        .and_then(|v| v["dropped_records"].as_u64())
+        .unwrap_or(dropped_in_records);
+    let release_ns = release_stamp_ns.or_else(|| deadlines.first().copied()).unwrap_or(0);
+    let t_of = |stamp_ns: u64| (stamp_ns as f64 - release_ns as f64) * 1e-9;
+
+    let roll = floats(sensor, "roll_rad");
+    let pendulum_rate = floats(sensor, "pendulum_rate_rad_s");
+    let voltage = floats(command, "voltage_v");
+    let after: Vec<usize> = (0..roll.len().min(deadlines.len()))
+        .filter(|&i| deadlines[i] >= release_ns)
+        .collect();
+    let peak_roll = after.iter().map(|&i| roll[i].abs()).fold(0.0, f64::max);
+    let final_roll = roll.last().copied().unwrap_or(f64::NAN);
+    let band = 0.02 * peak_roll;
+    let settling_time_s = match after.iter().rposition(|&i| !(roll[i].abs() <= band)) {
+        None => after.first().map(|&i| t_of(deadlines[i]).max(0.0)),
+        Some(k) if k + 1 < after.len() => Some(t_of(deadlines[after[k + 1]])),
+        Some(_) => None,
+    };
+    let peak_pendulum_rate = after
+        .iter()
+        .filter_map(|&i| pendulum_rate.get(i))
+        .map(|v| v.abs())
+        .fold(0.0, f64::max);
+    let peak_voltage = voltage.iter().map(|v| v.abs()).fold(0.0, f64::max);
+
+    let mut faults = Vec::new();
+    for event in &contents.events {
+        if event.kind != "mode" {
+            continue;
+        }
+        let Ok(detail) = serde_json::from_str::<serde_json::Value>(&event.json) else {
+            continue;
+        };
+        if detail["to"] == "safe" {
+            faults.push(FaultEntry {
+                source: "daemon".into(),
+                t_s: t_of(event.stamp_ns),
+                kind: detail["reason_kind"].as_str().unwrap_or("").to_owned(),
+                detail: detail["reason"].as_str().unwrap_or("").to_owned(),
+            });
+        }
+    }
+    let mut dead_man_events_s = Vec::new();
+    for event in sim_events {
+        match event.event.as_str() {
+            "fault" => faults.push(FaultEntry {
+                source: "sim".into(),
+                t_s: event.t_s,
+                kind: event.json["kind"].as_str().unwrap_or("").to_owned(),
+                detail: format!("injected at t = {} s", event.json["at_s"]),
+            }),
+            "fell" => faults.push(FaultEntry {
+                source: "sim".into(),
+                t_s: event.t_s,
+                kind: "fell".into(),
+                detail: "the bicycle lies on the ground".into(),
+            }),
+            "dead_man" => dead_man_events_s.push(t_of(event.stamp_ns)),
+            _ => {}
+        }
+    }
+    faults.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+    let duration_s = deadlines
+        .last()
+        .map(|&last| t_of(last).max(0.0))
+        .unwrap_or(0.0);
+    let went_safe = faults.iter().any(|f| f.source == "daemon");
+    let balanced = final_roll.is_finite()
+        && final_roll.abs() < 0.5f64.to_radians()
+        && !went_safe
+        && !roll.is_empty();
+
+    DemoSummary {
+        balanced,
+        log: log.display().to_string(),
+        rate_hz: options.rate_hz,
+        kick_deg_s: options.kick_deg_s,
+        duration_s,
+        ticks: timing.len() as u64,
+        missed_deadlines: missed,
+        dropped_records: dropped_at_shutdown,
+        channel_records: [
+            sensor.len() as u64,
+            command.len() as u64,
+            controller.len() as u64,
+            timing.len() as u64,
+        ],
+        wake_latency: Percentiles::of_ns(&ints(timing, "wake_latency_ns")),
+        compute_time: Percentiles::of_ns(&ints(timing, "compute_ns")),
+        peak_roll_deg: peak_roll.to_degrees(),
+        final_roll_deg: final_roll.to_degrees(),
+        settling_time_s,
+        peak_pendulum_rate_deg_s: peak_pendulum_rate.to_degrees(),
+        peak_voltage_v: peak_voltage,
+        faults,
+        dead_man_events_s,
+        exit_codes,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_rank_percentiles() {
+        let values: Vec<u64> = (1..=100).map(|v| v * 1000).collect();
+        let p = Percentiles::of_ns(&values);
+        assert_eq!((p.p50_us, p.p99_us, p.max_us), (50.0, 99.0, 100.0));
+        let p = Percentiles::of_ns(&[7000]);
+        assert_eq!((p.p50_us, p.p99_us, p.max_us), (7.0, 7.0, 7.0));
+        assert_eq!(Percentiles::of_ns(&[]), Percentiles::default());
+    }
+}

@@ -1,0 +1,224 @@
+//! The gains the loop uses: synthesized by `dlqr` on the linearized, discretized motor
+//! model of the configured preset, or given explicitly; checked for closed-loop
+//! stability either way.
+
+use nalgebra::{DMatrix, SVector};
+use standstill_control::{Complex64, dlqr, eigenvalues, spectral_radius};
+use standstill_dynamics::{LateralBike, Preset, WithMotor, builtin_preset, c2d, linearize};
+use std::path::Path;
+
+use crate::DaemonError;
+use crate::config::LoadedConfig;
+
+/// Where the gains came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GainSource {
+    /// `dlqr` from the configured weights.
+    Dlqr,
+    /// Given explicitly in the configuration.
+    Explicit,
+}
+
+/// The result of start-up synthesis: the gains and the evidence that they stabilize the
+/// linearized plant.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Synthesis {
+    /// The preset the plant came from.
+    pub preset: Preset,
+    /// The gain row `K` (the law is `V = -K x`).
+    pub gains: [f64; 5],
+    /// How `gains` was obtained.
+    pub source: GainSource,
+    /// The discrete plant `A` at the loop's period.
+    pub a_discrete: DMatrix<f64>,
+    /// The discrete plant `B` at the loop's period.
+    pub b_discrete: DMatrix<f64>,
+    /// Eigenvalues of `A - B K`.
+    pub closed_loop_eigenvalues: Vec<Complex64>,
+    /// Their largest modulus (< 1 for a stable loop).
+    pub spectral_radius: f64,
+    /// The loop's period, s.
+    pub dt_s: f64,
+}
+
+/// Loads the preset a configuration names: a built-in name, or a `.toml` path relative
+/// to the configuration file.
+///
+/// # Errors
+/// [`DaemonError::Preset`] naming the configuration file.
+pub fn load_preset(loaded: &LoadedConfig) -> Result<Preset, DaemonError> {
+    let name = loaded.config.preset.as_str();
+    let result = if name.ends_with(".toml") {
+        let path = Path::new(name);
+        let path = if path.is_absolute() {
+            path.to_path_buf()
+        } else {
+            loaded.base_dir.join(path)
+        };
+        Preset::load(&path)
+    } else {
+        builtin_preset(name)
+    };
+    result.map_err(|source| DaemonError::Preset {
+        path: loaded.origin.clone(),
+        source,
+    })
+}
+
+/// The motor-driven lateral bicycle of a preset (the only kind this daemon balances).
+///
+/// # Errors
+/// [`DaemonError::ConfigValue`] for a preset of another kind.
+pub fn plant(preset: &Preset, origin: &str) -> Result<WithMotor<LateralBike>, DaemonError> {
+    match preset.bike {
+        standstill_dynamics::BikeParams::Lateral(params) => {
+            Ok(WithMotor::new(LateralBike::new(params), preset.motor))
+        }
+        standstill_dynamics::BikeParams::Vertical(_) => Err(DaemonError::ConfigValue {
+            path: origin.to_owned(),
+            key: "preset".to_owned(),
+            reason: format!(
+                "preset `{}` is a vertical-pendulum bicycle; standstilld balances lateral-pendulum bicycles",
+                preset.name
+            ),
+        }),
+    }
+}
+
+/// Synthesizes (or takes) the gains for a configuration and checks the closed loop.
+///
+/// # Errors
+/// A bad preset, a failed `dlqr`, or [`DaemonError::UnstableClosedLoop`] when the
+/// spectral radius of `A - B K` is not below 1.
+pub fn synthesize(loaded: &LoadedConfig) -> Result<Synthesis, DaemonError> {
+    let config = &loaded.config;
+    let preset = load_preset(loaded)?;
+    let model = plant(&preset, &loaded.origin)?;
+    let dt_s = 1.0 / config.rate_hz;
+    let upright = SVector::<f64, 5>::zeros();
+    let (a, b) = linearize(&model, &upright, &SVector::<f64, 1>::zeros());
+    let a = DMatrix::from_column_slice(5, 5, a.as_slice());
+    let b = DMatrix::from_column_slice(5, 1, b.as_slice());
+    let (ad, bd) = c2d(&a, &b, dt_s).map_err(|e| DaemonError::Synthesis(format!("c2d: {e}")))?;
+
+    let (gains, source) = match (config.gains.k, config.gains.q_diag, config.gains.r) {
+        (Some(k), _, _) => (k, GainSource::Explicit),
+        (None, Some(q), Some(r)) => {
+            let q = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&q));
+            let r = DMatrix::from_element(1, 1, r);
+            let lqr = dlqr(&ad, &bd, &q, &r, None)
+                .map_err(|e| DaemonError::Synthesis(format!("dlqr: {e}")))?;
+            if lqr.k.nrows() != 1 || lqr.k.ncols() != 5 {
+                return Err(DaemonError::Synthesis(format!(
+                    "dlqr returned a {}x{} gain, expected 1x5",
+                    lqr.k.nrows(),
+                    lqr.k.ncols()
+                )));
+            }
+            let mut k = [0.0; 5];
+            for (i, ki) in k.iter_mut().enumerate() {
+                *ki = lqr.k[(0, i)];
+            }
+            (k, GainSource::Dlqr)
+        }
+        _ => {
+            return Err(DaemonError::ConfigValue {
+                path: loaded.origin.clone(),
+                key: "gains".to_owned(),
+                reason: "give either `k` or both `q_diag` and `r`".to_owned(),
+            });
+        }
+    };
+    let k = DMatrix::from_row_slice(1, 5, &gains);
+    let closed = &ad - &bd * &k;
+    let closed_loop_eigenvalues = eigenvalues(&closed)
+        .map_err(|e| DaemonError::Synthesis(format!("eigenvalues of A - B K: {e}")))?;
+    let rho = spectral_radius(&closed)
+        .map_err(|e| DaemonError::Synthesis(format!("spectral radius of A - B K: {e}")))?;
+    if !(rho < 1.0) {
+        return Err(DaemonError::UnstableClosedLoop {
+            spectral_radius: rho,
+            gains,
+        });
+    }
+    Ok(Synthesis {
+        preset,
+        gains,
+        source,
+        a_discrete: ad,
+        b_discrete: bd,
+        closed_loop_eigenvalues,
+        spectral_radius: rho,
+        dt_s,
+    })
+}
+
+impl Synthesis {
+    /// A human-readable report: gains, eigenvalues, spectral radius.
+    pub fn report(&self) -> String {
+        let source = match self.source {
+            GainSource::Dlqr => "dlqr from the configured weights",
+            GainSource::Explicit => "given explicitly",
+        };
+        let mut out = format!(
+            "preset {}; period {} s; gains ({source}):\n  K = [{}]  (V per rad, rad/s, rad, rad/s, N m)\nclosed-loop eigenvalues of A - B K:\n",
+            self.preset.name,
+            self.dt_s,
+            self.gains
+                .iter()
+                .map(|k| format!("{k:.6e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+        for z in &self.closed_loop_eigenvalues {
+            out.push_str(&format!(
+                "  {:+.6} {:+.6}i  |z| = {:.6}\n",
+                z.re,
+                z.im,
+                z.norm()
+            ));
+        }
+        out.push_str(&format!(
+            "spectral radius {:.6} < 1: the closed loop is stable",
+            self.spectral_radius
+        ));
+        out
+    }
+
+    /// The same as JSON, for the start-up event of the log.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "preset": self.preset.name,
+            "dt_s": self.dt_s,
+            "gains": self.gains,
+            "source": match self.source { GainSource::Dlqr => "dlqr", GainSource::Explicit => "explicit" },
+            "closed_loop_eigenvalues": self
+                .closed_loop_eigenvalues
+                .iter()
+                .map(|z| [z.re, z.im])
+                .collect::<Vec<_>>(),
+            "spectral_radius": self.spectral_radius,
+        })
+    }
+
+    /// The motor torque constant of the preset, N m/A.
+    pub fn torque_constant_nm_per_a(&self) -> f64 {
+        self.preset.motor.torque_constant_nm_per_a
+    }
+
+    /// The voltage limit of the preset's motor, V.
+    pub fn voltage_limit_v(&self) -> f64 {
+        self.preset.motor.voltage_limit_v
+    }
+}
+
+/// The state names of the model, for messages.
+pub fn state_names() -> [&'static str; 5] {
+    [
+        "roll",
+        "roll_rate",
+        "pendulum_angle",
+        "pendulum_rate",
+        "motor_torque",
+    ]
+}

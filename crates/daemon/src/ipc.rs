@@ -1,0 +1,130 @@
+//! Opening the contract's services with iceoryx2 (0.10), the same way on both sides.
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+use crate::DaemonError;
+use crate::contract::{
+    MotorCommand, SUBSCRIBER_BUFFER_SIZE, SensorSample, command_service_name,
+    sensor_service_name,
+};
+
+/// The iceoryx2 service flavour: inter-process, single-threaded ports.
+pub(crate) type IpcService = ipc::Service;
+/// A publisher of `T` on one of the contract's services.
+pub(crate) type Pub<T> = Publisher<IpcService, T, ()>;
+/// A subscriber of `T` on one of the contract's services.
+pub(crate) type Sub<T> = Subscriber<IpcService, T, ()>;
+
+/// A node of this process, after cleaning up what dead nodes left behind.
+pub(crate) struct Endpoint {
+    pub(crate) node: Node<IpcService>,
+    /// Dead nodes whose resources were removed at start-up.
+    pub(crate) dead_nodes_cleaned: u64,
+    /// Dead nodes that could not be removed (no permission, or being removed).
+    pub(crate) dead_nodes_failed: u64,
+}
+
+/// Creates this process's node. Signal handling stays with the daemon (its own
+/// SIGTERM/SIGINT flag), so iceoryx2 installs none.
+pub(crate) fn create_node(name: &str) -> Result<Endpoint, DaemonError> {
+    let node_name: NodeName = name
+        .try_into()
+        .map_err(|e| DaemonError::ipc(format!("node name `{name}`"), e))?;
+    let node = NodeBuilder::new()
+        .name(&node_name)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<IpcService>()
+        .map_err(|e| DaemonError::ipc("creating the node", e))?;
+    let cleanup = node.try_cleanup_dead_nodes();
+    Ok(Endpoint {
+        node,
+        dead_nodes_cleaned: cleanup.cleanups,
+        dead_nodes_failed: cleanup.failed_cleanups,
+    })
+}
+
+fn service_name(name: &str) -> Result<ServiceName, DaemonError> {
+    name.try_into()
+        .map_err(|e| DaemonError::ipc(format!("service name `{name}`"), e))
+}
+
+macro_rules! open_service {
+    ($node:expr, $name:expr, $payload:ty) => {{
+        let name = service_name(&$name)?;
+        $node
+            .service_builder(&name)
+            .publish_subscribe::<$payload>()
+            .enable_safe_overflow(true)
+            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER_SIZE)
+            .history_size(0)
+            .max_publishers(2)
+            .max_subscribers(4)
+            .max_nodes(8)
+            .open_or_create()
+            .map_err(|e| DaemonError::ipc(format!("opening service `{}`", $name), e))
+    }};
+}
+
+/// The sensor service's publisher (the driver side).
+pub(crate) fn sensor_publisher(
+    node: &Node<IpcService>,
+    prefix: &str,
+) -> Result<Pub<SensorSample>, DaemonError> {
+    let service = open_service!(node, sensor_service_name(prefix), SensorSample)?;
+    service
+        .publisher_builder()
+        .create()
+        .map_err(|e| DaemonError::ipc("creating the sensor publisher", e))
+}
+
+/// The sensor service's subscriber (the daemon side).
+pub(crate) fn sensor_subscriber(
+    node: &Node<IpcService>,
+    prefix: &str,
+) -> Result<Sub<SensorSample>, DaemonError> {
+    let service = open_service!(node, sensor_service_name(prefix), SensorSample)?;
+    service
+        .subscriber_builder()
+        .buffer_size(SUBSCRIBER_BUFFER_SIZE)
+        .create()
+        .map_err(|e| DaemonError::ipc("creating the sensor subscriber", e))
+}
+
+/// The command service's publisher (the daemon side).
+pub(crate) fn command_publisher(
+    node: &Node<IpcService>,
+    prefix: &str,
+) -> Result<Pub<MotorCommand>, DaemonError> {
+    let service = open_service!(node, command_service_name(prefix), MotorCommand)?;
+    service
+        .publisher_builder()
+        .create()
+        .map_err(|e| DaemonError::ipc("creating the command publisher", e))
+}
+
+/// The command service's subscriber (the driver side).
+pub(crate) fn command_subscriber(
+    node: &Node<IpcService>,
+    prefix: &str,
+) -> Result<Sub<MotorCommand>, DaemonError> {
+    let service = open_service!(node, command_service_name(prefix), MotorCommand)?;
+    service
+        .subscriber_builder()
+        .buffer_size(SUBSCRIBER_BUFFER_SIZE)
+        .create()
+        .map_err(|e| DaemonError::ipc("creating the command subscriber", e))
+}
+
+/// Takes every pending sample and returns the newest (the loop wants the latest
+/// measurement, not a backlog). A receive error counts as nothing received.
+pub(crate) fn drain_newest<T: Copy + core::fmt::Debug + ZeroCopySend>(
+    subscriber: &Sub<T>,
+) -> Option<T> {
+    let mut newest = None;
+    while let Ok(Some(sample)) = subscriber.receive() {
+        newest = Some(*sample);
+    }
+    newest
+}

@@ -1,0 +1,445 @@
+//! `standstilld run`: the fixed-rate control loop and its logger thread.
+//!
+//! The loop sleeps to absolute deadlines on `CLOCK_MONOTONIC`; each tick it takes the
+//! newest sensor sample, calls [`controller::step`], publishes the command and pushes
+//! one [`TickRecord`] into a bounded lock-free queue. A tick that overruns its period
+//! makes the loop skip the deadlines it missed (counted in the next record's
+//! `missed_ticks`) instead of running late ticks in a burst. The loop's path
+//! allocates nothing, takes no lock and does no file I/O; the logger thread drains the
+//! queue into the MCAP file and prints the mode changes.
+
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use standstill_log::{
+    CommandRecord, LogSummary, LogWriter, SensorRecord, TickRecord, TimingRecord, WriterOptions,
+};
+
+use crate::DaemonError;
+use crate::config::LoadedConfig;
+use crate::contract::{COMMAND_MODE_OFF, MotorCommand, SensorSample};
+use crate::controller::{self, ControllerParams, ControllerState, Mode, SafetyLimits, TickInput};
+use crate::gains::{self, Synthesis};
+use crate::ipc;
+use crate::notify::Notifier;
+use crate::rt;
+
+/// A mode change, handed from the loop to the logger thread (plain data, no
+/// allocation).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ModeChange {
+    /// The tick in which it happened.
+    pub tick: u64,
+    /// The tick's time, `CLOCK_MONOTONIC`, ns.
+    pub stamp_ns: u64,
+    /// The mode before the tick.
+    pub from: Mode,
+    /// The mode after it.
+    pub to: Mode,
+}
+
+impl ModeChange {
+    /// The JSON detail of the `mode` event.
+    pub fn to_json(&self) -> serde_json::Value {
+        let (reason_kind, reason) = match &self.to {
+            Mode::Safe(reason) => (
+                serde_json::Value::from(reason.kind()),
+                serde_json::Value::from(reason.to_string()),
+            ),
+            _ => (serde_json::Value::Null, serde_json::Value::Null),
+        };
+        serde_json::json!({
+            "tick": self.tick,
+            "from": self.from.name(),
+            "to": self.to.name(),
+            "reason_kind": reason_kind,
+            "reason": reason,
+        })
+    }
+}
+
+/// Counters of a finished run.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RunStats {
+    /// Ticks executed.
+    pub ticks: u64,
+    /// Deadlines skipped after overruns.
+    pub missed_ticks: u64,
+    /// Records the logger queue dropped.
+    pub dropped_records: u64,
+    /// Mode changes the event queue dropped.
+    pub dropped_mode_changes: u64,
+    /// Commands iceoryx2 refused to send.
+    pub publish_errors: u64,
+    /// What the log holds.
+    pub log: LogSummary,
+}
+
+/// The controller's parameters from a synthesis and the configured limits.
+pub fn controller_params(synthesis: &Synthesis, loaded: &LoadedConfig) -> ControllerParams {
+    ControllerParams {
+        gains: synthesis.gains,
+        torque_constant_nm_per_a: synthesis.torque_constant_nm_per_a(),
+        voltage_limit_v: synthesis.voltage_limit_v(),
+        limits: SafetyLimits::from_config(&loaded.config.limits),
+    }
+}
+
+/// The sensor record of a sample.
+pub fn sensor_record(s: &SensorSample) -> SensorRecord {
+    SensorRecord {
+        seq: s.seq,
+        stamp_ns: s.stamp_ns,
+        roll_rad: s.roll_rad,
+        roll_rate_rad_s: s.roll_rate_rad_s,
+        pendulum_angle_rad: s.pendulum_angle_rad,
+        pendulum_rate_rad_s: s.pendulum_rate_rad_s,
+        motor_current_a: s.motor_current_a,
+        status_flags: s.status_flags,
+    }
+}
+
+/// The command record of a command.
+pub fn command_record(c: &MotorCommand) -> CommandRecord {
+    CommandRecord {
+        seq: c.seq,
+        stamp_ns: c.stamp_ns,
+        voltage_v: c.voltage_v,
+        mode: c.mode,
+    }
+}
+
+/// The next deadline after `deadline` that is later than `now_ns`, and how many
+/// deadlines in between were missed. Never returns a deadline in the past, so an
+/// overrun is never followed by a burst of late ticks.
+pub fn next_deadline(deadline_ns: u64, period_ns: u64, now_ns: u64) -> (u64, u32) {
+    let next = deadline_ns + period_ns;
+    if now_ns < next {
+        return (next, 0);
+    }
+    let behind = (now_ns - deadline_ns) / period_ns; // >= 1
+    let missed = behind; // deadlines deadline+p .. deadline+behind*p are past
+    (
+        deadline_ns + (behind + 1) * period_ns,
+        u32::try_from(missed).unwrap_or(u32::MAX),
+    )
+}
+
+/// The consumer side of the logger thread: drains both queues into the writer.
+fn logger_thread(
+    mut writer: LogWriter,
+    mut ticks: rtrb::Consumer<TickRecord>,
+    mut modes: rtrb::Consumer<ModeChange>,
+    done: Arc<AtomicBool>,
+) -> (LogWriter, Option<standstill_log::LogError>) {
+    let mut first_error = None;
+    loop {
+        // Read the flag before draining, so that everything pushed before it was set
+        // is written.
+        let finished = done.load(Ordering::Acquire);
+        let mut idle = true;
+        while let Ok(change) = modes.pop() {
+            idle = false;
+            let detail = change.to_json();
+            match &change.to {
+                Mode::Safe(reason) => eprintln!(
+                    "standstilld: tick {}: {} -> safe: {reason}",
+                    change.tick,
+                    change.from.name()
+                ),
+                to => eprintln!(
+                    "standstilld: tick {}: {} -> {}",
+                    change.tick,
+                    change.from.name(),
+                    to.name()
+                ),
+            }
+            if let Err(e) = writer.write_event(change.stamp_ns, "mode", &detail) {
+                first_error.get_or_insert(e);
+            }
+        }
+        while let Ok(record) = ticks.pop() {
+            idle = false;
+            if let Err(e) = writer.write_tick(&record)
+                && first_error.is_none()
+            {
+                eprintln!("standstilld: writing the log failed: {e}");
+                first_error = Some(e);
+            }
+        }
+        if finished && idle {
+            return (writer, first_error);
+        }
+        if idle {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+}
+
+/// Runs the daemon until SIGTERM/SIGINT (or `stop_after_s`, a safety net for the demo).
+///
+/// # Errors
+/// A bad configuration or unstable gains (before anything starts), IPC set-up, the
+/// log file.
+pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats, DaemonError> {
+    let config = &loaded.config;
+    rt::install_termination_handlers().map_err(|source| DaemonError::Os {
+        context: "installing the SIGTERM/SIGINT handlers".into(),
+        source,
+    })?;
+    let stop = rt::termination_flag();
+
+    let synthesis = gains::synthesize(loaded)?;
+    eprintln!("standstilld: config {}", loaded.origin);
+    eprintln!("standstilld: {}", synthesis.report().replace('\n', "\nstandstilld: "));
+    let params = controller_params(&synthesis, loaded);
+
+    let endpoint = ipc::create_node("standstilld-run")?;
+    eprintln!(
+        "standstilld: cleaned up {} dead iceoryx2 node(s) at start-up ({} could not be)",
+        endpoint.dead_nodes_cleaned, endpoint.dead_nodes_failed
+    );
+    let prefix = &config.ipc.service_prefix;
+    let subscriber = ipc::sensor_subscriber(&endpoint.node, prefix)?;
+    let publisher = ipc::command_publisher(&endpoint.node, prefix)?;
+
+    let mut writer = LogWriter::create(&config.log.path, &WriterOptions::default())?;
+    let period_ns = (1e9 / config.rate_hz).round() as u64;
+
+    // Logger first, so that it keeps the normal scheduler when this thread switches
+    // to SCHED_FIFO (threads inherit the policy of their creator). Its first job is the
+    // start-up event, which waits for the real-time report.
+    let (mut tick_tx, tick_rx) = rtrb::RingBuffer::<TickRecord>::new(config.log.queue_capacity);
+    let (mut mode_tx, mode_rx) = rtrb::RingBuffer::<ModeChange>::new(256);
+    let (startup_tx, startup_rx) = std::sync::mpsc::channel::<serde_json::Value>();
+    let done = Arc::new(AtomicBool::new(false));
+    let logger = {
+        let done = Arc::clone(&done);
+        std::thread::Builder::new()
+            .name("standstilld-log".into())
+            .spawn(move || {
+                let mut first_error = None;
+                if let Ok(detail) = startup_rx.recv()
+                    && let Err(e) = writer.write_event(rt::monotonic_ns(), "startup", &detail)
+                {
+                    first_error = Some(e);
+                }
+                let (writer, error) = logger_thread(writer, tick_rx, mode_rx, done);
+                (writer, first_error.or(error))
+            })
+            .map_err(|source| DaemonError::Os {
+                context: "spawning the logger thread".into(),
+                source,
+            })?
+    };
+    let rt_report = rt::enable_realtime(
+        config.realtime.priority,
+        config.realtime.cpu,
+        config.realtime.mlock,
+    );
+    for warning in &rt_report.warnings {
+        eprintln!("standstilld: WARNING: {warning}");
+    }
+    if rt_report.sched_fifo || rt_report.mlocked {
+        eprintln!(
+            "standstilld: real-time: SCHED_FIFO {}, mlockall {}, pinned {}",
+            rt_report.sched_fifo, rt_report.mlocked, rt_report.pinned
+        );
+    }
+    let startup_detail = serde_json::json!({
+        "config_file": loaded.origin,
+        "config": serde_json::to_value(config).unwrap_or(serde_json::Value::Null),
+        "synthesis": synthesis.to_json(),
+        "period_ns": period_ns,
+        "service_prefix": prefix,
+        "dead_nodes_cleaned": endpoint.dead_nodes_cleaned,
+        "dead_nodes_failed": endpoint.dead_nodes_failed,
+        "realtime": {
+            "sched_fifo": rt_report.sched_fifo,
+            "mlocked": rt_report.mlocked,
+            "pinned": rt_report.pinned,
+            "warnings": rt_report.warnings,
+        },
+        "pid": std::process::id(),
+    });
+    let _ = startup_tx.send(startup_detail);
+
+    let notifier = Notifier::from_env();
+    let watchdog_interval_ns = notifier.watchdog_ping_interval_ns();
+    let mut last_watchdog_ns = 0u64;
+    let mut ready_sent = false;
+
+    let start_ns = rt::monotonic_ns();
+    let stop_at_ns = stop_after_s.map(|s| start_ns + (s * 1e9) as u64);
+    let mut deadline_ns = start_ns + period_ns;
+    let mut tick: u64 = 0;
+    let mut missed: u32 = 0;
+    let mut state = ControllerState::new();
+    let mut latest = SensorSample::default();
+    let mut ticks_run: u64 = 0;
+    let mut missed_total: u64 = 0;
+    let mut dropped: u64 = 0;
+    let mut dropped_modes: u64 = 0;
+    let mut publish_errors: u64 = 0;
+    eprintln!(
+        "standstilld: running at {} Hz on services `{prefix}/sensor` and `{prefix}/command`",
+        config.rate_hz
+    );
+
+    while !stop.load(Ordering::Relaxed) {
+        rt::sleep_until_ns(deadline_ns, stop);
+        let wake_ns = rt::monotonic_ns();
+        if stop.load(Ordering::Relaxed) || stop_at_ns.is_some_and(|t| wake_ns >= t) {
+            break;
+        }
+        if let Some(sample) = ipc::drain_newest(&subscriber) {
+            latest = sample;
+        }
+        let input = TickInput {
+            tick,
+            now_ns: wake_ns,
+            missed_ticks: missed,
+        };
+        let (next, command, controller_record) =
+            controller::step(&state, &latest, input, &params);
+        if publisher.send_copy(command).is_err() {
+            publish_errors += 1;
+        }
+        let done_ns = rt::monotonic_ns();
+
+        if next.mode != state.mode {
+            let change = ModeChange {
+                tick,
+                stamp_ns: wake_ns,
+                from: state.mode,
+                to: next.mode,
+            };
+            if mode_tx.push(change).is_err() {
+                dropped_modes += 1;
+            }
+            if next.mode == Mode::Balancing && !ready_sent {
+                // The sensor stream is healthy: fresh, valid, the bicycle upright.
+                notifier.notify("READY=1");
+                ready_sent = true;
+            }
+        }
+        state = next;
+
+        let record = TickRecord {
+            sensor: sensor_record(&latest),
+            command: command_record(&command),
+            controller: controller_record,
+            timing: TimingRecord {
+                tick,
+                deadline_ns,
+                wake_latency_ns: wake_ns.saturating_sub(deadline_ns),
+                compute_ns: done_ns.saturating_sub(wake_ns),
+                missed_ticks: missed,
+                dropped_records: dropped,
+            },
+        };
+        if tick_tx.push(record).is_err() {
+            dropped += 1;
+        }
+        ticks_run += 1;
+
+        if let Some(interval) = watchdog_interval_ns
+            && done_ns.saturating_sub(last_watchdog_ns) >= interval
+        {
+            notifier.notify("WATCHDOG=1");
+            last_watchdog_ns = done_ns;
+        }
+
+        let (next_deadline_ns, skipped) = next_deadline(deadline_ns, period_ns, rt::monotonic_ns());
+        missed = skipped;
+        missed_total += u64::from(skipped);
+        tick += 1 + u64::from(skipped);
+        deadline_ns = next_deadline_ns;
+    }
+
+    notifier.notify("STOPPING=1");
+    // Leave the motor off: a driver that is still listening stops at once rather than
+    // after its dead-man time.
+    let off = MotorCommand {
+        seq: tick,
+        stamp_ns: rt::monotonic_ns(),
+        voltage_v: 0.0,
+        mode: COMMAND_MODE_OFF,
+        reserved: 0,
+    };
+    let _ = publisher.send_copy(off);
+
+    done.store(true, Ordering::Release);
+    let (mut writer, log_error) = logger
+        .join()
+        .map_err(|_| DaemonError::Demo("the logger thread panicked".into()))?;
+    writer.write_event(
+        rt::monotonic_ns(),
+        "shutdown",
+        &serde_json::json!({
+            "ticks": ticks_run,
+            "missed_ticks": missed_total,
+            "dropped_records": dropped,
+            "dropped_mode_changes": dropped_modes,
+            "publish_errors": publish_errors,
+            "final_mode": state.mode.name(),
+        }),
+    )?;
+    let log = writer.finish()?;
+    if let Some(e) = log_error {
+        return Err(e.into());
+    }
+    eprintln!(
+        "standstilld: stopped after {ticks_run} ticks, {missed_total} missed, {dropped} records dropped; log {}",
+        Path::new(&config.log.path).display()
+    );
+    Ok(RunStats {
+        ticks: ticks_run,
+        missed_ticks: missed_total,
+        dropped_records: dropped,
+        dropped_mode_changes: dropped_modes,
+        publish_errors,
+        log,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_on_time_tick_moves_one_period() {
+        assert_eq!(next_deadline(1000, 100, 1050), (1100, 0));
+        assert_eq!(next_deadline(1000, 100, 1099), (1100, 0));
+    }
+
+    #[test]
+    fn an_overrun_skips_the_missed_deadlines() {
+        // Finished exactly at the next deadline: that one is missed.
+        assert_eq!(next_deadline(1000, 100, 1100), (1200, 1));
+        // 3.5 periods late: deadlines 1100, 1200, 1300 are past; 1400 is next.
+        assert_eq!(next_deadline(1000, 100, 1350), (1400, 3));
+        // The next deadline is always in the future and on the original grid.
+        for now in 1000..2000 {
+            let (d, missed) = next_deadline(1000, 100, now);
+            assert!(d > now && (d - 1000) % 100 == 0);
+            assert_eq!(u64::from(missed), (d - 1000) / 100 - 1);
+        }
+    }
+
+    #[test]
+    fn a_mode_change_names_its_reason() {
+        let change = ModeChange {
+            tick: 7,
+            stamp_ns: 1,
+            from: Mode::Balancing,
+            to: Mode::Safe(controller::SafeReason::StaleSample { age_ticks: 6 }),
+        };
+        let json = change.to_json();
+        assert_eq!(json["reason_kind"], "stale_sample");
+        assert_eq!(json["to"], "safe");
+        assert_eq!(json["tick"], 7);
+    }
+}

@@ -1,0 +1,496 @@
+//! `standstilld sim`: the simulated motor driver.
+//!
+//! It integrates the nonlinear `WithMotor<LateralBike>` of the configured preset in
+//! real time with RK4 (step `sim.step_s`, the voltage held over each step), publishes a
+//! [`SensorSample`] every `1 / sim.sensor_rate_hz`, and applies the newest
+//! [`MotorCommand`]. Like a real driver it zeroes the motor when no command has
+//! arrived for `sim.dead_man_s`.
+//!
+//! The bicycle starts upright and at rest, held by hand, until the first command in
+//! voltage mode arrives; then it is let go with a push of
+//! `sim.initial_roll_rate_deg_s` (the demo's `--kick`). Simulated time `t` (for the
+//! faults) counts from that moment.
+//!
+//! Events go to standard output as one JSON object per line (`{"event": "released",
+//! ...}`, `fault`, `dead_man`, `dead_man_cleared`, `fell`, `stop`), each with its
+//! `CLOCK_MONOTONIC` stamp and the simulated time, for the demo and the tests to read.
+//!
+//! # Fault grammar (`--fault SPEC`, repeatable)
+//!
+//! `SPEC = KIND "@" START [":" ARG]`, `START` in seconds of simulated time:
+//!
+//! | spec             | effect |
+//! |------------------|--------|
+//! | `dropout@T:D`    | no sample is published during `[T, T+D)` (the sequence number pauses) |
+//! | `nan@T[:D]`      | samples published during `[T, T+D)` carry a NaN roll rate; `D` defaults to two control periods, so the loop sees at least one |
+//! | `freeze@T:D`     | during `[T, T+D)` samples keep coming with advancing sequence numbers but repeat the values measured at `T` bit for bit (a stuck sensor behind a live driver) |
+//! | `kick@T:R`       | at `T` the roll rate changes by `R` deg/s (an external push) |
+//! | `exit@T`         | at `T` the driver exits (status 0), as if it crashed |
+
+use std::sync::atomic::Ordering;
+
+use nalgebra::SVector;
+use standstill_dynamics::{LateralBike, Model, WithMotor, rk4_step, state};
+
+use crate::DaemonError;
+use crate::config::LoadedConfig;
+use crate::contract::{
+    COMMAND_MODE_VOLTAGE, STATUS_DEAD_MAN_ACTIVE, STATUS_SIMULATED, SensorSample,
+};
+use crate::gains;
+use crate::ipc;
+use crate::rt;
+
+/// What a fault does.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FaultKind {
+    /// No samples for `duration_s`.
+    Dropout {
+        /// How long, s.
+        duration_s: f64,
+    },
+    /// NaN roll rate for `duration_s`.
+    Nan {
+        /// How long, s; `None` for two control periods.
+        duration_s: Option<f64>,
+    },
+    /// Values frozen for `duration_s`, sequence numbers advancing.
+    Freeze {
+        /// How long, s.
+        duration_s: f64,
+    },
+    /// A push: the roll rate changes by this much, deg/s.
+    Kick {
+        /// The change of roll rate, deg/s.
+        roll_rate_deg_s: f64,
+    },
+    /// The driver exits.
+    Exit,
+}
+
+/// One injected fault.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fault {
+    /// Simulated time at which it starts, s.
+    pub at_s: f64,
+    /// What it does.
+    pub kind: FaultKind,
+}
+
+impl Fault {
+    /// The fault's kind as a word (`dropout`, `nan`, `freeze`, `kick`, `exit`).
+    pub fn name(&self) -> &'static str {
+        match self.kind {
+            FaultKind::Dropout { .. } => "dropout",
+            FaultKind::Nan { .. } => "nan",
+            FaultKind::Freeze { .. } => "freeze",
+            FaultKind::Kick { .. } => "kick",
+            FaultKind::Exit => "exit",
+        }
+    }
+
+    /// The end of the fault's window, s (equal to the start for instantaneous ones).
+    fn end_s(&self, control_period_s: f64) -> f64 {
+        match self.kind {
+            FaultKind::Dropout { duration_s } | FaultKind::Freeze { duration_s } => {
+                self.at_s + duration_s
+            }
+            FaultKind::Nan { duration_s } => {
+                self.at_s + duration_s.unwrap_or(2.0 * control_period_s)
+            }
+            FaultKind::Kick { .. } | FaultKind::Exit => self.at_s,
+        }
+    }
+}
+
+/// Parses one `--fault` specification (grammar in the module docs).
+///
+/// # Errors
+/// [`DaemonError::FaultSpec`] saying what is wrong and the expected form.
+pub fn parse_fault(spec: &str) -> Result<Fault, DaemonError> {
+    let bad = |reason: &str| DaemonError::FaultSpec {
+        spec: spec.to_owned(),
+        reason: format!(
+            "{reason}; expected dropout@T:D, nan@T[:D], freeze@T:D, kick@T:DEG_PER_S or exit@T"
+        ),
+    };
+    let (kind, rest) = spec
+        .split_once('@')
+        .ok_or_else(|| bad("missing `@START`"))?;
+    let (start, arg) = match rest.split_once(':') {
+        Some((s, a)) => (s, Some(a)),
+        None => (rest, None),
+    };
+    let number = |text: &str, what: &str| -> Result<f64, DaemonError> {
+        text.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| bad(&format!("{what} `{text}` is not a finite number")))
+    };
+    let at_s = number(start, "start time")?;
+    if at_s < 0.0 {
+        return Err(bad("the start time must not be negative"));
+    }
+    let duration = |arg: Option<&str>| -> Result<f64, DaemonError> {
+        let text = arg.ok_or_else(|| bad("missing `:DURATION`"))?;
+        let d = number(text, "duration")?;
+        if d > 0.0 {
+            Ok(d)
+        } else {
+            Err(bad("the duration must be positive"))
+        }
+    };
+    let kind = match kind.trim() {
+        "dropout" => FaultKind::Dropout {
+            duration_s: duration(arg)?,
+        },
+        "nan" => FaultKind::Nan {
+            duration_s: match arg {
+                Some(_) => Some(duration(arg)?),
+                None => None,
+            },
+        },
+        "freeze" => FaultKind::Freeze {
+            duration_s: duration(arg)?,
+        },
+        "kick" => FaultKind::Kick {
+            roll_rate_deg_s: number(arg.ok_or_else(|| bad("missing `:DEG_PER_S`"))?, "roll rate")?,
+        },
+        "exit" => {
+            if arg.is_some() {
+                return Err(bad("`exit` takes no argument"));
+            }
+            FaultKind::Exit
+        }
+        other => return Err(bad(&format!("unknown fault kind `{other}`"))),
+    };
+    Ok(Fault { at_s, kind })
+}
+
+/// Options of `sim` besides the configuration.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SimOptions {
+    /// Faults to inject.
+    pub faults: Vec<Fault>,
+    /// Stop after this much wall time, s (a safety net when run by the demo).
+    pub stop_after_s: Option<f64>,
+}
+
+/// Prints one event line on standard output.
+fn emit(event: &str, stamp_ns: u64, t_s: f64, detail: serde_json::Value) {
+    let mut object = serde_json::json!({ "event": event, "stamp_ns": stamp_ns, "t_s": t_s });
+    if let (Some(map), serde_json::Value::Object(extra)) = (object.as_object_mut(), detail) {
+        map.extend(extra);
+    }
+    println!("{object}");
+}
+
+/// The sample the driver measures from the plant state `x`.
+fn measure(x: &SVector<f64, 5>, torque_constant: f64) -> [f64; 5] {
+    [
+        x[state::ROLL],
+        x[state::ROLL_RATE],
+        x[state::PENDULUM_ANGLE],
+        x[state::PENDULUM_RATE],
+        x[state::MOTOR_TORQUE] / torque_constant,
+    ]
+}
+
+/// Roll at which the bicycle lies on the ground and the simulation stops moving it.
+const ON_THE_GROUND_RAD: f64 = 80.0 * std::f64::consts::PI / 180.0;
+
+/// Runs the simulated driver until SIGTERM/SIGINT, an `exit` fault or `stop_after_s`.
+///
+/// # Errors
+/// A bad configuration, IPC set-up.
+pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonError> {
+    let config = &loaded.config;
+    rt::install_termination_handlers().map_err(|source| DaemonError::Os {
+        context: "installing the SIGTERM/SIGINT handlers".into(),
+        source,
+    })?;
+    let stop = rt::termination_flag();
+    let preset = gains::load_preset(loaded)?;
+    let model: WithMotor<LateralBike> = gains::plant(&preset, &loaded.origin)?;
+    let torque_constant = preset.motor.torque_constant_nm_per_a;
+    let voltage_limit = preset.motor.voltage_limit_v;
+
+    let endpoint = ipc::create_node("standstilld-sim")?;
+    eprintln!(
+        "standstilld sim: cleaned up {} dead iceoryx2 node(s) at start-up",
+        endpoint.dead_nodes_cleaned
+    );
+    let prefix = &config.ipc.service_prefix;
+    let publisher = ipc::sensor_publisher(&endpoint.node, prefix)?;
+    let subscriber = ipc::command_subscriber(&endpoint.node, prefix)?;
+
+    let step_s = config.sim.step_s;
+    let step_ns = (step_s * 1e9).round() as u64;
+    let publish_every = ((1.0 / config.sim.sensor_rate_hz) / step_s).round().max(1.0) as u64;
+    let dead_man_ns = (config.sim.dead_man_s * 1e9).round() as u64;
+    let control_period_s = 1.0 / config.rate_hz;
+    let kick_rad_s = config.sim.initial_roll_rate_deg_s.to_radians();
+
+    let start_ns = rt::monotonic_ns();
+    emit(
+        "start",
+        start_ns,
+        0.0,
+        serde_json::json!({
+            "preset": preset.name,
+            "service_prefix": prefix,
+            "step_s": step_s,
+            "sensor_rate_hz": config.sim.sensor_rate_hz,
+            "dead_man_s": config.sim.dead_man_s,
+            "faults": options.faults.iter().map(|f| f.name()).collect::<Vec<_>>(),
+        }),
+    );
+    let stop_at_ns = options
+        .stop_after_s
+        .map(|s| start_ns + (s * 1e9) as u64);
+
+    let mut x = SVector::<f64, 5>::zeros();
+    let mut held = true;
+    let mut on_ground = false;
+    let mut steps_since_release: u64 = 0;
+    let mut step_count: u64 = 0;
+    let mut seq: u64 = 0;
+    let mut voltage_v = 0.0;
+    let mut last_command_ns: Option<u64> = None;
+    let mut dead_man_active = false;
+    let mut started = vec![false; options.faults.len()];
+    let mut frozen: Option<[f64; 5]> = None;
+    let mut deadline_ns = start_ns + step_ns;
+
+    let exit_reason = loop {
+        rt::sleep_until_ns(deadline_ns, stop);
+        let now_ns = rt::monotonic_ns();
+        if stop.load(Ordering::Relaxed) {
+            break "signal";
+        }
+        if stop_at_ns.is_some_and(|t| now_ns >= t) {
+            break "stop_after";
+        }
+        // Steps due: one, plus any the process was too late for, so that simulated time
+        // keeps up with the wall clock.
+        let due = 1 + now_ns.saturating_sub(deadline_ns) / step_ns;
+        deadline_ns += due * step_ns;
+        let t_s = steps_since_release as f64 * step_s;
+
+        if let Some(command) = ipc::drain_newest(&subscriber) {
+            last_command_ns = Some(now_ns);
+            voltage_v = if command.mode == COMMAND_MODE_VOLTAGE && command.voltage_v.is_finite() {
+                command.voltage_v.clamp(-voltage_limit, voltage_limit)
+            } else {
+                0.0
+            };
+            if dead_man_active {
+                dead_man_active = false;
+                emit("dead_man_cleared", now_ns, t_s, serde_json::json!({}));
+            }
+            if held && command.mode == COMMAND_MODE_VOLTAGE {
+                held = false;
+                x[state::ROLL_RATE] = kick_rad_s;
+                emit(
+                    "released",
+                    now_ns,
+                    0.0,
+                    serde_json::json!({ "roll_rate_deg_s": config.sim.initial_roll_rate_deg_s }),
+                );
+            }
+        }
+        if let Some(last) = last_command_ns
+            && !dead_man_active
+            && now_ns.saturating_sub(last) > dead_man_ns
+        {
+            dead_man_active = true;
+            voltage_v = 0.0;
+            emit(
+                "dead_man",
+                now_ns,
+                t_s,
+                serde_json::json!({
+                    "last_command_stamp_ns": last,
+                    "since_last_command_s": (now_ns - last) as f64 * 1e-9,
+                    "voltage_v": voltage_v,
+                }),
+            );
+        }
+        if dead_man_active {
+            voltage_v = 0.0;
+        }
+
+        // Faults by simulated time.
+        let mut publish_blocked = false;
+        let mut nan_roll_rate = false;
+        let mut freeze_now = false;
+        for (fault, started) in options.faults.iter().zip(started.iter_mut()) {
+            if held || t_s < fault.at_s {
+                continue;
+            }
+            if !*started {
+                *started = true;
+                emit(
+                    "fault",
+                    now_ns,
+                    t_s,
+                    serde_json::json!({ "kind": fault.name(), "at_s": fault.at_s }),
+                );
+                match fault.kind {
+                    FaultKind::Kick { roll_rate_deg_s } => {
+                        x[state::ROLL_RATE] += roll_rate_deg_s.to_radians();
+                    }
+                    FaultKind::Exit => {
+                        emit("stop", now_ns, t_s, serde_json::json!({ "reason": "exit_fault" }));
+                        return Ok(());
+                    }
+                    _ => {}
+                }
+            }
+            if t_s < fault.end_s(control_period_s) {
+                match fault.kind {
+                    FaultKind::Dropout { .. } => publish_blocked = true,
+                    FaultKind::Nan { .. } => nan_roll_rate = true,
+                    FaultKind::Freeze { .. } => freeze_now = true,
+                    FaultKind::Kick { .. } | FaultKind::Exit => {}
+                }
+            }
+        }
+
+        if !held && !on_ground {
+            let u = SVector::<f64, 1>::new(voltage_v);
+            for _ in 0..due {
+                x = rk4_step(&model, &x, &u, step_s);
+            }
+            steps_since_release += due;
+            if !x.iter().all(|v| v.is_finite()) || x[state::ROLL].abs() >= ON_THE_GROUND_RAD {
+                on_ground = true;
+                let roll = if x[state::ROLL].is_finite() {
+                    x[state::ROLL].clamp(-ON_THE_GROUND_RAD, ON_THE_GROUND_RAD)
+                } else {
+                    ON_THE_GROUND_RAD
+                };
+                x = SVector::<f64, 5>::zeros();
+                x[state::ROLL] = roll;
+                emit("fell", now_ns, t_s, serde_json::json!({ "roll_deg": roll.to_degrees() }));
+            }
+        }
+
+        let previous_count = step_count;
+        step_count += due;
+        let publish = previous_count / publish_every != step_count / publish_every;
+        if publish && !publish_blocked {
+            let measured = measure(&x, torque_constant);
+            let values = if freeze_now {
+                *frozen.get_or_insert(measured)
+            } else {
+                frozen = None;
+                measured
+            };
+            seq += 1;
+            let mut status = STATUS_SIMULATED;
+            if dead_man_active {
+                status |= STATUS_DEAD_MAN_ACTIVE;
+            }
+            let sample = SensorSample {
+                seq,
+                stamp_ns: now_ns,
+                roll_rad: values[0],
+                roll_rate_rad_s: if nan_roll_rate { f64::NAN } else { values[1] },
+                pendulum_angle_rad: values[2],
+                pendulum_rate_rad_s: values[3],
+                motor_current_a: values[4],
+                status_flags: status,
+                reserved: 0,
+            };
+            // A failed send (no subscriber yet) is not an error for a driver.
+            let _ = publisher.send_copy(sample);
+        }
+    };
+    let t_s = steps_since_release as f64 * step_s;
+    emit(
+        "stop",
+        rt::monotonic_ns(),
+        t_s,
+        serde_json::json!({
+            "reason": exit_reason,
+            "roll_deg": x[state::ROLL].to_degrees(),
+            "voltage_v": voltage_v,
+            "samples": seq,
+            "energy_j": model.energy(&x),
+        }),
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_every_documented_form() {
+        assert_eq!(
+            parse_fault("dropout@2.0:0.5").ok(),
+            Some(Fault {
+                at_s: 2.0,
+                kind: FaultKind::Dropout { duration_s: 0.5 }
+            })
+        );
+        assert_eq!(
+            parse_fault("nan@3").ok(),
+            Some(Fault {
+                at_s: 3.0,
+                kind: FaultKind::Nan { duration_s: None }
+            })
+        );
+        assert_eq!(
+            parse_fault("nan@3:0.1").map(|f| f.kind).ok(),
+            Some(FaultKind::Nan {
+                duration_s: Some(0.1)
+            })
+        );
+        assert_eq!(
+            parse_fault("freeze@2.0:1.0").map(|f| f.kind).ok(),
+            Some(FaultKind::Freeze { duration_s: 1.0 })
+        );
+        assert_eq!(
+            parse_fault("kick@1.0:-20").map(|f| f.kind).ok(),
+            Some(FaultKind::Kick {
+                roll_rate_deg_s: -20.0
+            })
+        );
+        assert_eq!(parse_fault("exit@4.0").map(|f| f.kind).ok(), Some(FaultKind::Exit));
+    }
+
+    #[test]
+    fn rejects_malformed_specs_with_the_grammar() {
+        for spec in [
+            "dropout",
+            "dropout@2.0",
+            "dropout@2.0:0",
+            "freeze@x:1",
+            "kick@1.0",
+            "exit@1:2",
+            "boom@1",
+            "nan@-1",
+            "nan@inf",
+        ] {
+            match parse_fault(spec) {
+                Ok(f) => panic!("accepted `{spec}` as {f:?}"),
+                Err(e) => {
+                    let text = e.to_string();
+                    assert!(text.contains(spec) && text.contains("dropout@T:D"), "{text}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn windows_end_where_documented() {
+        let f = |s: &str| parse_fault(s).map(|f| f.end_s(0.01)).unwrap_or(f64::NAN);
+        assert_eq!(f("dropout@2.0:0.5"), 2.5);
+        assert_eq!(f("nan@3.0"), 3.02);
+        assert_eq!(f("kick@1.0:20"), 1.0);
+    }
+}

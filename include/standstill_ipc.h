@@ -1,0 +1,66 @@
+/*
+ * standstill_ipc.h - the shared-memory contract between standstilld and a motor driver.
+ *
+ * Mirrors crates/daemon/src/contract.rs (the reference; a test compiles this header and
+ * compares every size and offset with the Rust layout). Open the iceoryx2 (0.10)
+ * publish-subscribe services "<prefix>/sensor" (payload StandstillSensorSample, type
+ * name STANDSTILL_SENSOR_SAMPLE_TYPE_NAME; the driver publishes) and "<prefix>/command"
+ * (payload StandstillMotorCommand, type name STANDSTILL_MOTOR_COMMAND_TYPE_NAME; the
+ * driver subscribes), with safe overflow, no history and a subscriber buffer of
+ * STANDSTILL_SUBSCRIBER_BUFFER_SIZE. The default prefix is "standstill".
+ *
+ * Frame (ISO 8855): x forward along the rear-wheel ground line, y left, z up.
+ *   roll            rotation of the frame about +x (right-handed): positive = top of the
+ *                   bicycle moves right. Zero = upright.
+ *   pendulum angle  angle of the arm about its hinge relative to the bicycle frame (not
+ *                   to gravity), zero at the centre position, positive in the direction
+ *                   a positive motor torque drives it.
+ *   motor current   armature current; positive current = positive torque k_t * i.
+ *   voltage         armature voltage; positive voltage drives positive current.
+ * Timestamps are CLOCK_MONOTONIC in nanoseconds. Sequence numbers start at 1 (0 means
+ * "no sample") and advance by one per measured sample.
+ */
+#ifndef STANDSTILL_IPC_H
+#define STANDSTILL_IPC_H
+
+#include <stdint.h>
+
+#define STANDSTILL_SENSOR_SAMPLE_TYPE_NAME "standstill.SensorSample.v1"
+#define STANDSTILL_MOTOR_COMMAND_TYPE_NAME "standstill.MotorCommand.v1"
+#define STANDSTILL_SENSOR_SERVICE_SUFFIX "/sensor"
+#define STANDSTILL_COMMAND_SERVICE_SUFFIX "/command"
+#define STANDSTILL_SUBSCRIBER_BUFFER_SIZE 16
+
+/* SensorSample.status_flags */
+#define STANDSTILL_STATUS_SENSOR_FAULT (1u << 0)    /* values unusable */
+#define STANDSTILL_STATUS_MOTOR_FAULT (1u << 1)     /* power stage fault */
+#define STANDSTILL_STATUS_SIMULATED (1u << 2)       /* from `standstilld sim` */
+#define STANDSTILL_STATUS_DEAD_MAN_ACTIVE (1u << 3) /* driver zeroed the motor: no command */
+
+/* MotorCommand.mode */
+#define STANDSTILL_COMMAND_MODE_OFF 0u     /* zero volts whatever voltage_v says */
+#define STANDSTILL_COMMAND_MODE_VOLTAGE 1u /* apply voltage_v */
+
+/* One measurement from the driver. 64 bytes, 8-byte aligned, no implicit padding. */
+typedef struct StandstillSensorSample {
+    uint64_t seq;                /* sequence number, +1 per sample */
+    uint64_t stamp_ns;           /* measurement time, CLOCK_MONOTONIC, ns */
+    double roll_rad;             /* roll angle, rad */
+    double roll_rate_rad_s;      /* roll rate, rad/s */
+    double pendulum_angle_rad;   /* pendulum angle relative to the frame, rad */
+    double pendulum_rate_rad_s;  /* pendulum rate relative to the frame, rad/s */
+    double motor_current_a;      /* armature current, A */
+    uint32_t status_flags;       /* STANDSTILL_STATUS_* bits */
+    uint32_t reserved;           /* padding, always 0 */
+} StandstillSensorSample;
+
+/* One command from standstilld. 32 bytes, 8-byte aligned, no implicit padding. */
+typedef struct StandstillMotorCommand {
+    uint64_t seq;       /* the daemon's tick number */
+    uint64_t stamp_ns;  /* publication time, CLOCK_MONOTONIC, ns */
+    double voltage_v;   /* armature voltage, V, already saturated */
+    uint32_t mode;      /* STANDSTILL_COMMAND_MODE_* */
+    uint32_t reserved;  /* padding, always 0 */
+} StandstillMotorCommand;
+
+#endif /* STANDSTILL_IPC_H */
