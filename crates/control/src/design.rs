@@ -257,7 +257,7 @@ impl<P> PoleDesignSettings<P> {
         ];
         lower.extend([self.pole_bounds_per_s[0]; 4]);
         upper.extend([self.pole_bounds_per_s[1]; 4]);
-        if lower[..3].iter().any(|v| !(*v > 0.0)) || self.pole_bounds_per_s[1] >= 0.0 {
+        if lower[..3].iter().any(|v| v.is_nan() || *v <= 0.0) || self.pole_bounds_per_s[1] >= 0.0 {
             return Err(ControlError::InvalidArgument {
                 what: "bounds",
                 reason: "mechanism bounds must be positive and poles negative".into(),

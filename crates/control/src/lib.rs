@@ -52,3 +52,12 @@ pub use design::{
     design_pendulum, dlqr_feedback, evaluate_dlqr_design, evaluate_dlqr_weights,
     evaluate_pole_design, gain_row, pole_placement_feedback,
 };
+mod claims;
+pub use claims::{
+    ClaimRecord, ClaimsSettings, Figure, claims_table, paper_claims, printed_plant,
+    simulate_discrete_linear,
+};
+
+// Constrained control: MPC as a QP (clarabel), invariant ellipsoid, MPC-vs-DLQR comparison.
+mod constrained;
+pub use constrained::{Mpc, MpcPlan, MpcSettings, MpcStatus, MpcStep, StateBound};

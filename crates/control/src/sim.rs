@@ -294,7 +294,7 @@ fn check_settings<const NX: usize>(s: &SimSettings<NX>) -> Result<(), ControlErr
         });
     }
     if let Some(l) = s.input_limit
-        && !(l > 0.0 && !l.is_nan())
+        && (l <= 0.0 || l.is_nan())
     {
         return Err(ControlError::InvalidArgument {
             what: "input_limit",
@@ -317,7 +317,7 @@ fn check_settings<const NX: usize>(s: &SimSettings<NX>) -> Result<(), ControlErr
         ),
     ] {
         if let Some(l) = lim
-            && !(l > 0.0)
+            && (l <= 0.0 || l.is_nan())
         {
             return Err(ControlError::InvalidArgument {
                 what,

@@ -116,7 +116,7 @@ impl GaSettings {
                 format!("must be in [0, 1], got {}", self.mutation_shrink),
             );
         }
-        if !(self.function_tolerance >= 0.0) {
+        if self.function_tolerance.is_nan() || self.function_tolerance < 0.0 {
             return bad(
                 "function_tolerance",
                 format!("must be >= 0, got {}", self.function_tolerance),
