@@ -233,9 +233,11 @@ fn cross_term_equals_the_transformed_problem() {
     // Continuous.
     let with_n = lqr(&a, &b, &q, &r, Some(&n)).unwrap();
     let plain = lqr(&a_t, &b, &q_t, &r, None).unwrap();
-    assert!((&with_n.s - &plain.s).amax() < 1e-11 * plain.s.amax());
+    // Both residuals are ~1e-13; this CARE (A near I, slow closed loop) amplifies them
+    // about a hundredfold in S, hence 1e-10 here against 1e-12 for the DARE.
+    assert!((&with_n.s - &plain.s).amax() < 1e-10 * plain.s.amax());
     let k_expected = &plain.k + &r_inv * n.transpose();
-    assert!((&with_n.k - &k_expected).amax() < 1e-11 * with_n.k.amax());
+    assert!((&with_n.k - &k_expected).amax() < 1e-10 * with_n.k.amax());
     assert!(care_residual(&a, &b, &q, &r, &n, &with_n.s) < 1e-12);
 }
 
@@ -434,4 +436,78 @@ fn every_error_case_returns_its_error() {
     );
     let on_axis = care(&scalar(0.0), &scalar(1.0), &scalar(0.0), &scalar(1.0), None);
     assert!(on_axis.is_err(), "{on_axis:?}");
+}
+
+#[test]
+fn the_papers_printed_plant_with_the_papers_weights() {
+    // The discrete (A, B) printed in the paper (dt = 0.01 s, motor model) and its Q, R:
+    // Q spans eight decades, a hard but stabilizable case.
+    let a = m(
+        5,
+        5,
+        &[
+            1.0000, 0.0010, 0.0, 0.0, 0.0001, //
+            0.0223, 1.0011, -0.0517, -0.0037, 0.0211, //
+            -0.0051, 0.0, 1.0000, 0.0098, 0.0018, //
+            -1.0151, -0.0051, -0.0101, 0.9994, 0.3495, //
+            0.1528, 0.0005, 0.0149, -0.2851, 0.8060,
+        ],
+    );
+    let b = m(5, 1, &[0.0, 0.0006, 0.0, 0.0103, 0.0518]);
+    let q = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&[
+        5.9619e6, 2.4446, 3.4464, 7.8203e5, 9.7913e7,
+    ]));
+    let r = scalar(2.2404);
+    let d = dlqr(&a, &b, &q, &r, None).unwrap();
+    let res = dare_residual(&a, &b, &q, &r, &DMatrix::zeros(5, 1), &d.s);
+    eprintln!(
+        "printed plant: K = {}residual {res:e}, poles {:?}",
+        d.k, d.poles
+    );
+    assert!(res < 1e-12, "{res:e}");
+    assert!(d.poles.iter().all(|p| p.norm() < 1.0));
+}
+
+#[test]
+fn dlqr_on_the_discretized_motor_model_with_the_papers_weights() {
+    use standstill_dynamics::nalgebra::SVector;
+    use standstill_dynamics::{BikeParams, LateralBike, WithMotor, builtin_preset, c2d, linearize};
+    let preset = builtin_preset("small-bike-lateral").unwrap();
+    let BikeParams::Lateral(params) = preset.bike else {
+        panic!("small-bike-lateral is not a lateral-pendulum bike");
+    };
+    let model = WithMotor::new(LateralBike::new(params), preset.motor);
+    let (a, b) = linearize(&model, &SVector::zeros(), &SVector::zeros());
+    let a = DMatrix::from_column_slice(5, 5, a.as_slice());
+    let b = DMatrix::from_column_slice(5, 1, b.as_slice());
+    let (ad, bd) = c2d(&a, &b, 0.01).unwrap();
+    assert!(standstill_control::is_controllable(&ad, &bd).unwrap());
+    let q = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&[
+        5.9619e6, 2.4446, 3.4464, 7.8203e5, 9.7913e7,
+    ]));
+    let r = scalar(2.2404);
+    let d = dlqr(&ad, &bd, &q, &r, None).unwrap();
+    let res = dare_residual(&ad, &bd, &q, &r, &DMatrix::zeros(5, 1), &d.s);
+    assert!(res < 1e-12, "{res:e}");
+    assert!(d.poles.iter().all(|p| p.norm() < 1.0));
+}
+
+#[test]
+fn a_plant_that_stalls_an_uncapped_schur_iteration_still_terminates() {
+    // A cyclic shift (all eigenvalues of modulus 1.2, nalgebra issue 611's structure):
+    // the stabilizability check and the closed-loop check both need its eigenvalues.
+    let n = 11;
+    let mut a = DMatrix::<f64>::zeros(n, n);
+    a[(0, n - 1)] = 1.2f64.powi(n as i32);
+    for i in 1..n {
+        a[(i, i - 1)] = 1.0;
+    }
+    let mut b = DMatrix::<f64>::zeros(n, 1);
+    b[(0, 0)] = 1.0;
+    let q = DMatrix::identity(n, n);
+    let r = scalar(1.0);
+    let d = dlqr(&a, &b, &q, &r, None).unwrap();
+    let res = dare_residual(&a, &b, &q, &r, &DMatrix::zeros(n, 1), &d.s);
+    assert!(res < 1e-10, "{res:e}");
+    assert!(d.poles.iter().all(|p| p.norm() < 1.0));
 }
