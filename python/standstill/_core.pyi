@@ -1,6 +1,7 @@
 """Type stubs of the compiled module ``standstill._core``."""
 
-from typing import Any, Optional, Sequence, Union
+import os
+from typing import Any, Callable, Optional, Sequence, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -106,3 +107,136 @@ def expm(A: ArrayLike) -> FloatArray: ...
 def eigvals(A: ArrayLike) -> ComplexArray: ...
 def is_controllable(A: ArrayLike, B: ArrayLike) -> bool: ...
 def is_stabilizable(A: ArrayLike, B: ArrayLike, discrete: bool = False) -> bool: ...
+
+class ClosedLoopResult:
+    """The result of :func:`closed_loop`: trajectory, metrics, verdict."""
+
+    @property
+    def trajectory(self) -> Trajectory: ...
+    @property
+    def t(self) -> FloatArray: ...
+    @property
+    def x(self) -> FloatArray: ...
+    @property
+    def u(self) -> FloatArray: ...
+    @property
+    def metrics(self) -> dict[str, Optional[float]]: ...
+    @property
+    def recovered(self) -> bool: ...
+    @property
+    def outcome(self) -> str: ...
+    @property
+    def outcome_time_s(self) -> Optional[float]: ...
+    @property
+    def termination(self) -> str: ...
+
+def closed_loop(
+    model: Model,
+    K: ArrayLike,
+    x0: ArrayLike,
+    dt: Optional[float] = None,
+    duration: float = 5.0,
+    internal_step: float = 1e-3,
+    output_period: Optional[float] = None,
+    input_limit: Optional[float] = None,
+    noise_std: Optional[ArrayLike] = None,
+    noise_seed: int = 0,
+    delay_ticks: int = 0,
+    max_roll_deg: Optional[float] = 45.0,
+    max_pendulum_angle_deg: Optional[float] = None,
+    recovery: Optional[dict[str, float]] = None,
+) -> ClosedLoopResult: ...
+def max_recoverable(
+    model: Model,
+    K: ArrayLike,
+    direction: str = "roll_rate",
+    base: Optional[ArrayLike] = None,
+    dt: Optional[float] = None,
+    duration: float = 5.0,
+    internal_step: float = 1e-3,
+    output_period: Optional[float] = None,
+    input_limit: Optional[float] = None,
+    noise_std: Optional[ArrayLike] = None,
+    noise_seed: int = 0,
+    delay_ticks: int = 0,
+    max_roll_deg: Optional[float] = 45.0,
+    max_pendulum_angle_deg: Optional[float] = None,
+    recovery: Optional[dict[str, float]] = None,
+    search: Optional[dict[str, float]] = None,
+) -> dict[str, Any]: ...
+
+class DesignProblem:
+    """One of the paper's design problems, as an objective evaluated in Rust."""
+
+    @property
+    def variables(self) -> list[str]: ...
+    @property
+    def bounds(self) -> tuple[FloatArray, FloatArray]: ...
+    @property
+    def paper_design(self) -> FloatArray: ...
+    def __call__(self, x: ArrayLike) -> float: ...
+    def evaluate(self, x: ArrayLike) -> dict[str, Any]: ...
+
+class OptimizeResult:
+    """The result of an optimizer."""
+
+    @property
+    def x(self) -> FloatArray: ...
+    @property
+    def fun(self) -> float: ...
+    @property
+    def nfev(self) -> int: ...
+    @property
+    def stop(self) -> str: ...
+    @property
+    def history(self) -> dict[str, FloatArray]: ...
+
+Objective = Union[DesignProblem, Callable[[FloatArray], float]]
+Progress = Union[None, bool, Callable[[dict[str, float]], Optional[bool]]]
+
+def pole_design_problem(
+    preset: str = "small-bike-lateral", duration: float = 5.0, internal_step: float = 1e-3
+) -> DesignProblem: ...
+def dlqr_design_problem(duration: float = 5.0, internal_step: float = 1e-3) -> DesignProblem: ...
+def ga(
+    objective: Objective,
+    bounds: Optional[tuple[ArrayLike, ArrayLike]] = None,
+    settings: Optional[dict[str, Any]] = None,
+    progress: Progress = None,
+) -> OptimizeResult: ...
+def pattern_search(
+    objective: Objective,
+    x0: ArrayLike,
+    bounds: Optional[tuple[ArrayLike, ArrayLike]] = None,
+    settings: Optional[dict[str, Any]] = None,
+    progress: Progress = None,
+) -> OptimizeResult: ...
+def hybrid(
+    objective: Objective,
+    bounds: Optional[tuple[ArrayLike, ArrayLike]] = None,
+    ga_settings: Optional[dict[str, Any]] = None,
+    pattern_settings: Optional[dict[str, Any]] = None,
+    progress: Progress = None,
+) -> tuple[OptimizeResult, OptimizeResult]: ...
+def ga_settings() -> dict[str, Any]: ...
+def pattern_settings() -> dict[str, Any]: ...
+def paper_claims(quick: bool = True) -> list[dict[str, Any]]: ...
+
+class Log:
+    """A decoded standstilld MCAP log."""
+
+    @property
+    def channels(self) -> dict[str, dict[str, npt.NDArray[Any]]]: ...
+    @property
+    def events(self) -> list[dict[str, Any]]: ...
+    @property
+    def recovery(self) -> dict[str, Any]: ...
+    @property
+    def summary(self) -> str: ...
+    @property
+    def path(self) -> str: ...
+    def __getitem__(self, topic: str) -> dict[str, npt.NDArray[Any]]: ...
+    def keys(self) -> list[str]: ...
+    def to_pandas(self, channel: Optional[str] = None) -> Any: ...
+
+def read_log(path: Union[str, "os.PathLike[str]"]) -> Log: ...

@@ -10,11 +10,15 @@
 //! the package around it lives in `python/standstill`.
 #![forbid(unsafe_code)]
 
+mod closed_loop;
 pub mod convert;
 pub mod errors;
 mod linalg;
+mod log;
 mod models;
+mod optimize;
 mod plant;
+pub mod settings;
 mod simulate;
 
 use pyo3::prelude::*;
@@ -40,5 +44,20 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(linalg::eigvals, m)?)?;
     m.add_function(wrap_pyfunction!(linalg::is_controllable, m)?)?;
     m.add_function(wrap_pyfunction!(linalg::is_stabilizable, m)?)?;
+    m.add_class::<closed_loop::PyClosedLoop>()?;
+    m.add_function(wrap_pyfunction!(closed_loop::closed_loop, m)?)?;
+    m.add_function(wrap_pyfunction!(closed_loop::max_recoverable, m)?)?;
+    m.add_class::<optimize::PyDesignProblem>()?;
+    m.add_class::<optimize::PyOptimizeResult>()?;
+    m.add_function(wrap_pyfunction!(optimize::pole_design_problem, m)?)?;
+    m.add_function(wrap_pyfunction!(optimize::dlqr_design_problem, m)?)?;
+    m.add_function(wrap_pyfunction!(optimize::ga, m)?)?;
+    m.add_function(wrap_pyfunction!(optimize::pattern_search, m)?)?;
+    m.add_function(wrap_pyfunction!(optimize::hybrid, m)?)?;
+    m.add_function(wrap_pyfunction!(optimize::ga_settings, m)?)?;
+    m.add_function(wrap_pyfunction!(optimize::pattern_settings, m)?)?;
+    m.add_function(wrap_pyfunction!(optimize::paper_claims, m)?)?;
+    m.add_class::<log::PyLog>()?;
+    m.add_function(wrap_pyfunction!(log::read_log, m)?)?;
     Ok(())
 }
