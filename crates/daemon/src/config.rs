@@ -349,7 +349,10 @@ impl Config {
                 ));
             }
             (Some(_), None, None) => {
-                return Err(bad("gains.r", "`q_diag` is given but `r` is missing".into()));
+                return Err(bad(
+                    "gains.r",
+                    "`q_diag` is given but `r` is missing".into(),
+                ));
             }
             (None, Some(_), None) => {
                 return Err(bad(
@@ -394,7 +397,12 @@ impl Config {
                 "must be at least 1".into(),
             ));
         }
-        in_range("limits.upright_roll_deg", l.upright_roll_deg, 0.0, l.max_roll_deg)?;
+        in_range(
+            "limits.upright_roll_deg",
+            l.upright_roll_deg,
+            0.0,
+            l.max_roll_deg,
+        )?;
         positive("limits.upright_roll_rate_deg_s", l.upright_roll_rate_deg_s)?;
 
         let prefix = &self.ipc.service_prefix;
@@ -506,8 +514,14 @@ mod tests {
             ("rate_hz = 0.0", "rate_hz"),
             ("[limits]\nstale_ticks = 0", "limits.stale_ticks"),
             ("[limits]\nmax_roll_deg = -1.0", "limits.max_roll_deg"),
-            ("[gains]\nq_diag = [1.0, 1.0, -1.0, 1.0, 1.0]\nr = 1.0", "gains.q_diag"),
-            ("[gains]\nq_diag = [1.0, 1.0, 1.0, 1.0, 1.0]\nr = 0.0", "gains.r"),
+            (
+                "[gains]\nq_diag = [1.0, 1.0, -1.0, 1.0, 1.0]\nr = 1.0",
+                "gains.q_diag",
+            ),
+            (
+                "[gains]\nq_diag = [1.0, 1.0, 1.0, 1.0, 1.0]\nr = 0.0",
+                "gains.r",
+            ),
             (
                 "[gains]\nq_diag = [1.0, 1.0, 1.0, 1.0, 1.0]\nr = 1.0\nk = [1.0, 1.0, 1.0, 1.0, 1.0]",
                 "gains.k",

@@ -153,6 +153,9 @@ mod tests {
         // check; reading it is harmless.
         #[allow(unsafe_code)]
         let names = unsafe { (SensorSample::type_name(), MotorCommand::type_name()) };
-        assert_eq!(names, ("standstill.SensorSample.v1", "standstill.MotorCommand.v1"));
+        assert_eq!(
+            names,
+            ("standstill.SensorSample.v1", "standstill.MotorCommand.v1")
+        );
     }
 }

@@ -335,7 +335,11 @@ fn fault_condition(
             sample.roll_rate_rad_s,
             limits.max_roll_rate_rad_s,
         ),
-        (SensorField::PendulumAngle, sample.pendulum_angle_rad, f64::INFINITY),
+        (
+            SensorField::PendulumAngle,
+            sample.pendulum_angle_rad,
+            f64::INFINITY,
+        ),
         (
             SensorField::PendulumRate,
             sample.pendulum_rate_rad_s,
@@ -675,7 +679,10 @@ mod tests {
         let mut bad = sample(6);
         bad.pendulum_angle_rad = 91f64.to_radians();
         let (s, _) = balancing_then(bad);
-        assert!(matches!(s.mode, Mode::Safe(SafeReason::PendulumLimit { .. })));
+        assert!(matches!(
+            s.mode,
+            Mode::Safe(SafeReason::PendulumLimit { .. })
+        ));
         // Just inside both limits is fine.
         let mut ok = sample(6);
         ok.roll_rad = 14.9f64.to_radians();
@@ -763,9 +770,15 @@ mod tests {
         let mut samples: Vec<_> = (1..=5).map(sample).collect();
         samples.extend([nan, tilted, sample(8)]);
         let out = run(&samples);
-        assert!(matches!(out[5].0.mode, Mode::Safe(SafeReason::NonFinite { .. })));
+        assert!(matches!(
+            out[5].0.mode,
+            Mode::Safe(SafeReason::NonFinite { .. })
+        ));
         // Cleared, but not near upright: stays safe with the old reason, motor off.
-        assert!(matches!(out[6].0.mode, Mode::Safe(SafeReason::NonFinite { .. })));
+        assert!(matches!(
+            out[6].0.mode,
+            Mode::Safe(SafeReason::NonFinite { .. })
+        ));
         assert_eq!(out[6].1.mode, COMMAND_MODE_OFF);
         // Cleared and upright: balancing again.
         assert_eq!(out[7].0.mode, Mode::Balancing);
@@ -797,6 +810,9 @@ mod tests {
             missed_ticks: 0,
         };
         let (_, c, r) = step(&ControllerState::new(), &sample(1), tick, &params());
-        assert_eq!((c.seq, c.stamp_ns, c.reserved, r.tick), (42, 123_456, 0, 42));
+        assert_eq!(
+            (c.seq, c.stamp_ns, c.reserved, r.tick),
+            (42, 123_456, 0, 42)
+        );
     }
 }

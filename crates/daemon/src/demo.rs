@@ -166,8 +166,14 @@ impl DemoSummary {
         out.push_str(&format!("  dropped records {}\n", self.dropped_records));
         out.push_str(&format!("  wake latency    {}\n", p(&self.wake_latency)));
         out.push_str(&format!("  compute time    {}\n", p(&self.compute_time)));
-        out.push_str(&format!("  peak roll       {:.3} deg\n", self.peak_roll_deg));
-        out.push_str(&format!("  final roll      {:.4} deg\n", self.final_roll_deg));
+        out.push_str(&format!(
+            "  peak roll       {:.3} deg\n",
+            self.peak_roll_deg
+        ));
+        out.push_str(&format!(
+            "  final roll      {:.4} deg\n",
+            self.final_roll_deg
+        ));
         out.push_str(&match self.settling_time_s {
             Some(t) => format!("  settling time   {t:.2} s (|roll| within 2 % of its peak)\n"),
             None => "  settling time   not settled\n".to_owned(),
@@ -210,7 +216,10 @@ struct SimEvent {
 
 fn spawn(exe: &Path, args: &[String], capture_stdout: bool) -> Result<Child, DaemonError> {
     let mut command = Command::new(exe);
-    command.args(args).stdin(Stdio::null()).stderr(Stdio::inherit());
+    command
+        .args(args)
+        .stdin(Stdio::null())
+        .stderr(Stdio::inherit());
     command.stdout(if capture_stdout {
         Stdio::piped()
     } else {
@@ -302,7 +311,10 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
         sim_args.extend(["--fault".to_owned(), spec.clone()]);
     }
 
-    eprintln!("standstill demo: services under `{unique}`, log {}", log.display());
+    eprintln!(
+        "standstill demo: services under `{unique}`, log {}",
+        log.display()
+    );
     let mut run_child = spawn(&exe, &run_args, false)?;
     let mut sim_child = match spawn(&exe, &sim_args, true) {
         Ok(c) => c,
@@ -451,7 +463,9 @@ fn summarize_inner(
         .and_then(|e| serde_json::from_str::<serde_json::Value>(&e.json).ok())
         .and_then(|v| v["dropped_records"].as_u64())
         .unwrap_or(dropped_in_records);
-    let release_ns = release_stamp_ns.or_else(|| deadlines.first().copied()).unwrap_or(0);
+    let release_ns = release_stamp_ns
+        .or_else(|| deadlines.first().copied())
+        .unwrap_or(0);
     let t_of = |stamp_ns: u64| (stamp_ns as f64 - release_ns as f64) * 1e-9;
 
     let roll = floats(sensor, "roll_rad");

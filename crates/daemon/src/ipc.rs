@@ -6,8 +6,7 @@ use iceoryx2::prelude::*;
 
 use crate::DaemonError;
 use crate::contract::{
-    MotorCommand, SUBSCRIBER_BUFFER_SIZE, SensorSample, command_service_name,
-    sensor_service_name,
+    MotorCommand, SUBSCRIBER_BUFFER_SIZE, SensorSample, command_service_name, sensor_service_name,
 };
 
 /// The iceoryx2 service flavour: inter-process, single-threaded ports.
@@ -29,6 +28,9 @@ pub(crate) struct Endpoint {
 /// Creates this process's node. Signal handling stays with the daemon (its own
 /// SIGTERM/SIGINT flag), so iceoryx2 installs none.
 pub(crate) fn create_node(name: &str) -> Result<Endpoint, DaemonError> {
+    // iceoryx2 warns that it found no config file and uses its defaults, which is what
+    // standstilld wants; keep its errors.
+    set_log_level(LogLevel::Error);
     let node_name: NodeName = name
         .try_into()
         .map_err(|e| DaemonError::ipc(format!("node name `{name}`"), e))?;

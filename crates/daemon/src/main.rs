@@ -12,7 +12,11 @@ use standstill_daemon::sim::{SimOptions, parse_fault, sim};
 use standstill_daemon::{DaemonError, gains, run};
 
 #[derive(Parser, Debug)]
-#[command(name = "standstilld", version, about = "Balances a standing bicycle with a lateral pendulum")]
+#[command(
+    name = "standstilld",
+    version,
+    about = "Balances a standing bicycle with a lateral pendulum"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Cmd,

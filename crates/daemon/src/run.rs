@@ -193,7 +193,10 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
 
     let synthesis = gains::synthesize(loaded)?;
     eprintln!("standstilld: config {}", loaded.origin);
-    eprintln!("standstilld: {}", synthesis.report().replace('\n', "\nstandstilld: "));
+    eprintln!(
+        "standstilld: {}",
+        synthesis.report().replace('\n', "\nstandstilld: ")
+    );
     let params = controller_params(&synthesis, loaded);
 
     let endpoint = ipc::create_node("standstilld-run")?;
@@ -302,8 +305,7 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
             now_ns: wake_ns,
             missed_ticks: missed,
         };
-        let (next, command, controller_record) =
-            controller::step(&state, &latest, input, &params);
+        let (next, command, controller_record) = controller::step(&state, &latest, input, &params);
         if publisher.send_copy(command).is_err() {
             publish_errors += 1;
         }

@@ -227,7 +227,9 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
 
     let step_s = config.sim.step_s;
     let step_ns = (step_s * 1e9).round() as u64;
-    let publish_every = ((1.0 / config.sim.sensor_rate_hz) / step_s).round().max(1.0) as u64;
+    let publish_every = ((1.0 / config.sim.sensor_rate_hz) / step_s)
+        .round()
+        .max(1.0) as u64;
     let dead_man_ns = (config.sim.dead_man_s * 1e9).round() as u64;
     let control_period_s = 1.0 / config.rate_hz;
     let kick_rad_s = config.sim.initial_roll_rate_deg_s.to_radians();
@@ -246,9 +248,7 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
             "faults": options.faults.iter().map(|f| f.name()).collect::<Vec<_>>(),
         }),
     );
-    let stop_at_ns = options
-        .stop_after_s
-        .map(|s| start_ns + (s * 1e9) as u64);
+    let stop_at_ns = options.stop_after_s.map(|s| start_ns + (s * 1e9) as u64);
 
     let mut x = SVector::<f64, 5>::zeros();
     let mut held = true;
@@ -342,7 +342,12 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
                         x[state::ROLL_RATE] += roll_rate_deg_s.to_radians();
                     }
                     FaultKind::Exit => {
-                        emit("stop", now_ns, t_s, serde_json::json!({ "reason": "exit_fault" }));
+                        emit(
+                            "stop",
+                            now_ns,
+                            t_s,
+                            serde_json::json!({ "reason": "exit_fault" }),
+                        );
                         return Ok(());
                     }
                     _ => {}
@@ -373,7 +378,12 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
                 };
                 x = SVector::<f64, 5>::zeros();
                 x[state::ROLL] = roll;
-                emit("fell", now_ns, t_s, serde_json::json!({ "roll_deg": roll.to_degrees() }));
+                emit(
+                    "fell",
+                    now_ns,
+                    t_s,
+                    serde_json::json!({ "roll_deg": roll.to_degrees() }),
+                );
             }
         }
 
@@ -460,7 +470,10 @@ mod tests {
                 roll_rate_deg_s: -20.0
             })
         );
-        assert_eq!(parse_fault("exit@4.0").map(|f| f.kind).ok(), Some(FaultKind::Exit));
+        assert_eq!(
+            parse_fault("exit@4.0").map(|f| f.kind).ok(),
+            Some(FaultKind::Exit)
+        );
     }
 
     #[test]
@@ -480,7 +493,10 @@ mod tests {
                 Ok(f) => panic!("accepted `{spec}` as {f:?}"),
                 Err(e) => {
                     let text = e.to_string();
-                    assert!(text.contains(spec) && text.contains("dropout@T:D"), "{text}");
+                    assert!(
+                        text.contains(spec) && text.contains("dropout@T:D"),
+                        "{text}"
+                    );
                 }
             }
         }

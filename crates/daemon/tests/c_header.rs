@@ -78,9 +78,18 @@ fn the_c_header_matches_the_rust_layout() {
     let expected: Vec<(&str, String)> = vec![
         ("sensor.size", n(size_of::<SensorSample>())),
         ("sensor.align", n(align_of::<SensorSample>())),
-        ("StandstillSensorSample.seq", n(offset_of!(SensorSample, seq))),
-        ("StandstillSensorSample.stamp_ns", n(offset_of!(SensorSample, stamp_ns))),
-        ("StandstillSensorSample.roll_rad", n(offset_of!(SensorSample, roll_rad))),
+        (
+            "StandstillSensorSample.seq",
+            n(offset_of!(SensorSample, seq)),
+        ),
+        (
+            "StandstillSensorSample.stamp_ns",
+            n(offset_of!(SensorSample, stamp_ns)),
+        ),
+        (
+            "StandstillSensorSample.roll_rad",
+            n(offset_of!(SensorSample, roll_rad)),
+        ),
         (
             "StandstillSensorSample.roll_rate_rad_s",
             n(offset_of!(SensorSample, roll_rate_rad_s)),
@@ -101,14 +110,32 @@ fn the_c_header_matches_the_rust_layout() {
             "StandstillSensorSample.status_flags",
             n(offset_of!(SensorSample, status_flags)),
         ),
-        ("StandstillSensorSample.reserved", n(offset_of!(SensorSample, reserved))),
+        (
+            "StandstillSensorSample.reserved",
+            n(offset_of!(SensorSample, reserved)),
+        ),
         ("command.size", n(size_of::<MotorCommand>())),
         ("command.align", n(align_of::<MotorCommand>())),
-        ("StandstillMotorCommand.seq", n(offset_of!(MotorCommand, seq))),
-        ("StandstillMotorCommand.stamp_ns", n(offset_of!(MotorCommand, stamp_ns))),
-        ("StandstillMotorCommand.voltage_v", n(offset_of!(MotorCommand, voltage_v))),
-        ("StandstillMotorCommand.mode", n(offset_of!(MotorCommand, mode))),
-        ("StandstillMotorCommand.reserved", n(offset_of!(MotorCommand, reserved))),
+        (
+            "StandstillMotorCommand.seq",
+            n(offset_of!(MotorCommand, seq)),
+        ),
+        (
+            "StandstillMotorCommand.stamp_ns",
+            n(offset_of!(MotorCommand, stamp_ns)),
+        ),
+        (
+            "StandstillMotorCommand.voltage_v",
+            n(offset_of!(MotorCommand, voltage_v)),
+        ),
+        (
+            "StandstillMotorCommand.mode",
+            n(offset_of!(MotorCommand, mode)),
+        ),
+        (
+            "StandstillMotorCommand.reserved",
+            n(offset_of!(MotorCommand, reserved)),
+        ),
         ("flag.sensor_fault", STATUS_SENSOR_FAULT.to_string()),
         ("flag.motor_fault", STATUS_MOTOR_FAULT.to_string()),
         ("flag.simulated", STATUS_SIMULATED.to_string()),
@@ -120,7 +147,12 @@ fn the_c_header_matches_the_rust_layout() {
         ("suffix.command", command_service_name("").to_string()),
     ];
     for (key, rust) in &expected {
-        assert_eq!(c.get(*key), Some(rust), "{key}: C says {:?}, Rust {rust}", c.get(*key));
+        assert_eq!(
+            c.get(*key),
+            Some(rust),
+            "{key}: C says {:?}, Rust {rust}",
+            c.get(*key)
+        );
     }
     // The type names iceoryx2 checks when a C driver opens the services.
     use iceoryx2::prelude::ZeroCopySend;

@@ -7,7 +7,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use standstill_daemon::config::LimitsConfig;
 use standstill_daemon::contract::SensorSample;
-use standstill_daemon::controller::{ControllerParams, ControllerState, SafetyLimits, TickInput, step};
+use standstill_daemon::controller::{
+    ControllerParams, ControllerState, SafetyLimits, TickInput, step,
+};
 use standstill_daemon::run::{command_record, sensor_record};
 use standstill_log::{TickRecord, TimingRecord};
 
@@ -53,7 +55,11 @@ fn step_and_queue_push_allocate_nothing() {
     for tick in 0..1000u64 {
         // Every branch of the state machine: fresh samples, a NaN, stale repeats, a
         // full queue (nothing is consumed for a while).
-        let seq = if (300..320).contains(&tick) { 300 } else { tick + 1 };
+        let seq = if (300..320).contains(&tick) {
+            300
+        } else {
+            tick + 1
+        };
         let sample = SensorSample {
             seq,
             stamp_ns: tick * 10_000_000,
@@ -65,14 +71,22 @@ fn step_and_queue_push_allocate_nothing() {
             status_flags: 0,
             reserved: 0,
         };
-        let input = TickInput { tick, now_ns: tick * 10_000_000, missed_ticks: 0 };
+        let input = TickInput {
+            tick,
+            now_ns: tick * 10_000_000,
+            missed_ticks: 0,
+        };
         let (next, command, controller) = step(&state, &sample, input, &params);
         state = next;
         let record = TickRecord {
             sensor: sensor_record(&sample),
             command: command_record(&command),
             controller,
-            timing: TimingRecord { tick, dropped_records: dropped, ..Default::default() },
+            timing: TimingRecord {
+                tick,
+                dropped_records: dropped,
+                ..Default::default()
+            },
         };
         if producer.push(record).is_err() {
             dropped += 1;
@@ -82,7 +96,12 @@ fn step_and_queue_push_allocate_nothing() {
         }
     }
     let after = ALLOCATIONS.load(Ordering::SeqCst);
-    assert_eq!(after - before, 0, "the loop's path allocated {} times", after - before);
+    assert_eq!(
+        after - before,
+        0,
+        "the loop's path allocated {} times",
+        after - before
+    );
     assert!(dropped > 0, "the full-queue branch was exercised");
 
     // The counter works: a Vec allocates.

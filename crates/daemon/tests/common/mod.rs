@@ -1,0 +1,150 @@
+//! Helpers of the process tests: run the real `standstilld` binary, read its log.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use standstill_daemon::config::Config;
+use standstill_daemon::contract::SensorSample;
+use standstill_daemon::controller::{ControllerState, TickInput, step};
+use standstill_daemon::run::controller_params;
+use standstill_log::{ChannelColumns, LogContents};
+
+/// The binary under test.
+pub const BIN: &str = env!("CARGO_BIN_EXE_standstilld");
+
+/// A fresh directory for one test's files.
+pub fn scratch_dir(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("standstilld-test-{test}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("create a scratch dir");
+    dir
+}
+
+/// Runs `standstilld demo` with `args`; returns the process output and the parsed
+/// JSON summary.
+pub fn run_demo(log: &Path, args: &[&str]) -> (Output, serde_json::Value) {
+    let output = Command::new(BIN)
+        .arg("demo")
+        .arg("--json")
+        .arg("--log")
+        .arg(log)
+        .args(args)
+        .output()
+        .expect("start standstilld demo");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let summary = serde_json::from_str(stdout.trim()).unwrap_or_else(|e| {
+        panic!(
+            "demo printed no JSON summary ({e}); status {}; stdout {stdout}; stderr {}",
+            output.status,
+            String::from_utf8_lossy(&output.stderr)
+        )
+    });
+    (output, summary)
+}
+
+/// A column of a channel, or a panic naming it.
+pub fn floats<'a>(c: &'a ChannelColumns, name: &str) -> &'a [f64] {
+    c.fields
+        .get(name)
+        .unwrap_or_else(|| panic!("no field {name}"))
+}
+
+/// An integer column of a channel, or a panic naming it.
+pub fn ints<'a>(c: &'a ChannelColumns, name: &str) -> &'a [u64] {
+    c.integers
+        .get(name)
+        .unwrap_or_else(|| panic!("no field {name}"))
+}
+
+/// The channel `name` of a log.
+pub fn channel<'a>(log: &'a LogContents, name: &str) -> &'a ChannelColumns {
+    log.channels
+        .get(name)
+        .unwrap_or_else(|| panic!("no channel {name}"))
+}
+
+/// The sensor samples of a log, one per tick, as the loop saw them.
+pub fn samples(log: &LogContents) -> Vec<SensorSample> {
+    let s = channel(log, "/sensor");
+    (0..s.len())
+        .map(|i| SensorSample {
+            seq: ints(s, "seq")[i],
+            stamp_ns: ints(s, "stamp_ns")[i],
+            roll_rad: floats(s, "roll_rad")[i],
+            roll_rate_rad_s: floats(s, "roll_rate_rad_s")[i],
+            pendulum_angle_rad: floats(s, "pendulum_angle_rad")[i],
+            pendulum_rate_rad_s: floats(s, "pendulum_rate_rad_s")[i],
+            motor_current_a: floats(s, "motor_current_a")[i],
+            status_flags: ints(s, "status_flags")[i] as u32,
+            reserved: 0,
+        })
+        .collect()
+}
+
+/// The controller mode of every tick (0 waiting, 1 balancing, 2 safe).
+pub fn modes(log: &LogContents) -> Vec<u64> {
+    ints(channel(log, "/controller"), "mode").to_vec()
+}
+
+/// The `mode` events of the log as JSON.
+pub fn mode_events(log: &LogContents) -> Vec<serde_json::Value> {
+    log.events
+        .iter()
+        .filter(|e| e.kind == "mode")
+        .filter_map(|e| serde_json::from_str(&e.json).ok())
+        .collect()
+}
+
+/// Feeds the log's samples through the controller step with the default
+/// configuration's parameters; returns the voltages and modes it computes.
+pub fn replay(log: &LogContents) -> Vec<(f64, u32)> {
+    let loaded = Config::load(None).expect("default config");
+    let synthesis = standstill_daemon::gains::synthesize(&loaded).expect("default gains");
+    let params = controller_params(&synthesis, &loaded);
+    let timing = channel(log, "/timing");
+    let command = channel(log, "/command");
+    let mut state = ControllerState::new();
+    samples(log)
+        .iter()
+        .enumerate()
+        .map(|(i, sample)| {
+            let tick = TickInput {
+                tick: ints(timing, "tick")[i],
+                now_ns: ints(command, "stamp_ns")[i],
+                missed_ticks: ints(timing, "missed_ticks")[i] as u32,
+            };
+            let (next, cmd, _) = step(&state, sample, tick, &params);
+            state = next;
+            (cmd.voltage_v, cmd.mode)
+        })
+        .collect()
+}
+
+/// Checks the safe transition of a fault: the oracle tick (computed from the logged
+/// samples by the test) is the first tick in the safe mode, the tick before it was
+/// balancing, its command is zero volts with the motor off, and an event names the
+/// reason at that tick.
+pub fn assert_safe_at(log: &LogContents, oracle_index: usize, reason_kind: &str) {
+    let modes = modes(log);
+    let ticks = ints(channel(log, "/controller"), "tick");
+    let first_safe = modes.iter().position(|&m| m == 2);
+    assert_eq!(
+        first_safe,
+        Some(oracle_index),
+        "the safe state must start in the tick the condition is visible (tick {})",
+        ticks[oracle_index]
+    );
+    assert_eq!(modes[oracle_index - 1], 1, "balancing before the fault");
+    let command = channel(log, "/command");
+    assert_eq!(floats(command, "voltage_v")[oracle_index], 0.0);
+    assert_eq!(ints(command, "mode")[oracle_index], 0);
+    let events = mode_events(log);
+    let event = events
+        .iter()
+        .find(|e| e["to"] == "safe")
+        .unwrap_or_else(|| panic!("no safe transition event in {events:?}"));
+    assert_eq!(event["reason_kind"], reason_kind, "{event}");
+    assert_eq!(event["tick"].as_u64(), Some(ticks[oracle_index]), "{event}");
+    assert!(event["reason"].as_str().is_some_and(|r| !r.is_empty()));
+}

@@ -1,0 +1,103 @@
+//! The main job end to end: `standstilld demo` starts `sim` and `run` as two real
+//! processes over iceoryx2, and the bicycle balances from a 10 deg/s push.
+
+mod common;
+
+use common::*;
+use standstill_log::read_log;
+
+#[test]
+fn the_demo_balances_from_10_deg_s_and_logs_every_tick() {
+    let dir = scratch_dir("demo");
+    let log_path = dir.join("demo.mcap");
+    let (output, summary) = run_demo(&log_path, &["--duration", "10", "--kick", "10"]);
+    assert!(
+        output.status.success(),
+        "demo failed: {}; {summary}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert_eq!(summary["balanced"], true, "{summary}");
+    let final_roll_deg = summary["final_roll_deg"].as_f64().unwrap_or(f64::NAN);
+    assert!(
+        final_roll_deg.abs() < 0.5,
+        "final roll {final_roll_deg} deg"
+    );
+    assert_eq!(
+        summary["faults"].as_array().map(Vec::len),
+        Some(0),
+        "{summary}"
+    );
+
+    // The log, read back independently of the demo's own summary.
+    let log = read_log(&log_path).expect("the demo's log reads back");
+    assert!(log.recovery.complete, "{}", log.recovery);
+    let timing = channel(&log, "/timing");
+    let ticks = timing.len();
+    assert!(ticks >= 900, "only {ticks} ticks in a 10 s run at 100 Hz");
+    assert_eq!(summary["ticks"].as_u64(), Some(ticks as u64));
+    for name in ["/sensor", "/command", "/controller"] {
+        assert_eq!(
+            channel(&log, name).len(),
+            ticks,
+            "{name}: one record per tick"
+        );
+    }
+    // None lost: the tick numbers cover the run, the gaps being exactly the ticks the
+    // loop reported as skipped, and the queue dropped nothing.
+    let tick = ints(timing, "tick");
+    let missed = ints(timing, "missed_ticks");
+    for i in 1..ticks {
+        assert_eq!(tick[i], tick[i - 1] + 1 + missed[i], "tick {i}");
+    }
+    assert_eq!(ints(timing, "dropped_records").last(), Some(&0));
+    assert_eq!(summary["dropped_records"].as_u64(), Some(0));
+
+    // The last logged roll is the final roll; it is inside the acceptance band and the
+    // controller never left balancing once it started.
+    let roll = floats(channel(&log, "/sensor"), "roll_rad");
+    assert!(roll[ticks - 1].to_degrees().abs() < 0.5);
+    let modes = modes(&log);
+    let first_balancing = modes.iter().position(|&m| m == 1).expect("balancing");
+    assert!(modes[first_balancing..].iter().all(|&m| m == 1));
+    // The push is visible: the bicycle rolled well away from upright before it was
+    // brought back.
+    let peak_roll_deg = roll
+        .iter()
+        .map(|r| r.abs().to_degrees())
+        .fold(0.0, f64::max);
+    assert!(peak_roll_deg > 1.0, "peak roll {peak_roll_deg} deg");
+
+    // The start-up event holds the gains; the shutdown event the counters.
+    let startup = log
+        .events
+        .iter()
+        .find(|e| e.kind == "startup")
+        .expect("startup event");
+    let startup: serde_json::Value = serde_json::from_str(&startup.json).expect("json");
+    assert_eq!(
+        startup["synthesis"]["gains"].as_array().map(Vec::len),
+        Some(5)
+    );
+    assert!(
+        startup["synthesis"]["spectral_radius"]
+            .as_f64()
+            .is_some_and(|r| r < 1.0)
+    );
+    assert!(log.events.iter().any(|e| e.kind == "shutdown"));
+
+    // Replay: the logged samples through the pure step give the logged commands, bit
+    // for bit.
+    let command = channel(&log, "/command");
+    let voltage = floats(command, "voltage_v");
+    let mode = ints(command, "mode");
+    for (i, (v, m)) in replay(&log).into_iter().enumerate() {
+        assert_eq!(
+            v.to_bits(),
+            voltage[i].to_bits(),
+            "tick {i}: {v} vs {}",
+            voltage[i]
+        );
+        assert_eq!(u64::from(m), mode[i], "tick {i}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

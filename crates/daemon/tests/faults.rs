@@ -1,0 +1,116 @@
+//! Every fault the simulator injects moves the daemon to its safe state in the tick
+//! the fault becomes visible in the samples, logged with its reason. The oracle for
+//! "the tick it becomes visible" is computed here from the logged samples and the
+//! configured limits, independently of the controller's code.
+
+mod common;
+
+use common::*;
+use standstill_daemon::config::LimitsConfig;
+use standstill_log::read_log;
+
+fn demo_with_fault(name: &str, fault: &str) -> standstill_log::LogContents {
+    let dir = scratch_dir(name);
+    let log_path = dir.join("fault.mcap");
+    let (output, summary) = run_demo(&log_path, &["--duration", "3", "--fault", fault]);
+    // The bicycle is not balanced after a fault that put the daemon in its safe state:
+    // exit status 3, and the summary lists the fault.
+    assert_eq!(output.status.code(), Some(3), "{summary}");
+    assert_eq!(summary["balanced"], false);
+    let kinds: Vec<&str> = summary["faults"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|f| f["kind"].as_str()).collect())
+        .unwrap_or_default();
+    let injected = fault.split('@').next().unwrap_or("");
+    assert!(kinds.contains(&injected), "{summary}");
+    let log = read_log(&log_path).expect("the log reads back");
+    let _ = std::fs::remove_dir_all(&dir);
+    log
+}
+
+/// The first tick at which the sample's sequence number has not advanced for more
+/// than `stale_ticks` ticks.
+fn first_stale_tick(log: &standstill_log::LogContents) -> usize {
+    let limit = LimitsConfig::default().stale_ticks as usize;
+    let seq = ints(channel(log, "/sensor"), "seq");
+    let mut age = 0;
+    for i in 1..seq.len() {
+        age = if seq[i] == seq[i - 1] { age + 1 } else { 0 };
+        if age > limit {
+            return i;
+        }
+    }
+    panic!("the samples never went stale");
+}
+
+#[test]
+fn a_sensor_dropout_goes_safe_when_the_samples_are_stale() {
+    let log = demo_with_fault("dropout", "dropout@1.0:0.5");
+    assert_safe_at(&log, first_stale_tick(&log), "stale_sample");
+}
+
+#[test]
+fn the_driver_exiting_goes_safe_when_the_samples_are_stale() {
+    let log = demo_with_fault("exit", "exit@1.0");
+    let index = first_stale_tick(&log);
+    assert_safe_at(&log, index, "stale_sample");
+    // And it stays safe: nothing new arrives after the driver is gone.
+    assert!(modes(&log)[index..].iter().all(|&m| m == 2));
+}
+
+#[test]
+fn a_nan_sample_goes_safe_in_its_own_tick() {
+    let log = demo_with_fault("nan", "nan@1.0");
+    let rate = floats(channel(&log, "/sensor"), "roll_rate_rad_s");
+    let index = rate
+        .iter()
+        .position(|r| r.is_nan())
+        .expect("the loop saw the NaN");
+    assert_safe_at(&log, index, "non_finite");
+}
+
+#[test]
+fn a_frozen_sensor_goes_safe_after_the_tolerated_repeats() {
+    let log = demo_with_fault("freeze", "freeze@1.0:1.0");
+    let limit = LimitsConfig::default().frozen_ticks;
+    let s = samples(&log);
+    let values = |i: usize| {
+        [
+            s[i].roll_rad.to_bits(),
+            s[i].roll_rate_rad_s.to_bits(),
+            s[i].pendulum_angle_rad.to_bits(),
+            s[i].pendulum_rate_rad_s.to_bits(),
+            s[i].motor_current_a.to_bits(),
+        ]
+    };
+    // New sequence numbers with values identical to the previous new sample's.
+    let mut repeats = 0;
+    let mut index = None;
+    for i in 1..s.len() {
+        if s[i].seq != s[i - 1].seq {
+            repeats = if values(i) == values(i - 1) {
+                repeats + 1
+            } else {
+                0
+            };
+        }
+        if repeats > limit {
+            index = Some(i);
+            break;
+        }
+    }
+    let index = index.expect("the loop saw the frozen values");
+    assert_safe_at(&log, index, "frozen_sensor");
+}
+
+#[test]
+fn a_push_beyond_recovery_goes_safe_at_the_roll_limit() {
+    let log = demo_with_fault("kick", "kick@1.0:200");
+    let limit_rad = LimitsConfig::default().max_roll_deg.to_radians();
+    let roll = floats(channel(&log, "/sensor"), "roll_rad");
+    let index = roll
+        .iter()
+        .position(|r| r.abs() > limit_rad)
+        .expect("the push tipped the bicycle past the limit");
+    assert_safe_at(&log, index, "roll_limit");
+}
