@@ -217,6 +217,20 @@ pub(crate) struct ControllerHessenberg {
 /// reduction of `P A P` acts on rows and columns `2..n` only, so its `Q` keeps `e1` and
 /// `U = P Q` does both jobs.
 pub(crate) fn controller_hessenberg(a: &DMatrix<f64>, b: &DMatrix<f64>) -> ControllerHessenberg {
+    let (h, u, beta) = controller_hessenberg_parts(a, b, true);
+    ControllerHessenberg {
+        h,
+        u: u.unwrap_or_else(|| DMatrix::identity(a.nrows(), a.nrows())),
+        beta,
+    }
+}
+
+/// [`controller_hessenberg`], with `U` only when `with_u` (the staircase needs `H` only).
+fn controller_hessenberg_parts(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    with_u: bool,
+) -> (DMatrix<f64>, Option<DMatrix<f64>>, f64) {
     let b_norm = b.norm();
     let mut v = b.column(0).into_owned();
     let beta = if v[0] >= 0.0 { -b_norm } else { b_norm };
@@ -233,7 +247,11 @@ pub(crate) fn controller_hessenberg(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Contr
         let pa_v = &reflected * &v;
         reflected -= &pa_v * (v.transpose() * tau);
     }
-    let (q, h) = Hessenberg::new(reflected).unpack();
+    let hessenberg = Hessenberg::new(reflected);
+    if !with_u {
+        return (hessenberg.unpack_h(), None, beta);
+    }
+    let (q, h) = hessenberg.unpack();
     let u = if v_norm2 > 0.0 {
         // U = P Q = Q - tau v (v' Q)
         let tau = 2.0 / v_norm2;
@@ -242,7 +260,7 @@ pub(crate) fn controller_hessenberg(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Contr
     } else {
         q
     };
-    ControllerHessenberg { h, u, beta }
+    (h, Some(u), beta)
 }
 
 /// The result of the controllability staircase.
@@ -274,14 +292,14 @@ pub(crate) fn staircase(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<Staircase,
     if b.ncols() == 1 {
         // Single input: the staircase is the controller-Hessenberg form, each block one
         // subdiagonal entry; the same relative rank decisions, without SVDs.
-        let form = controller_hessenberg(a, b);
+        let (h, _, _) = controller_hessenberg_parts(a, b, false);
         let tol = tol_factor * norm_a;
         let controllable_dim = (0..n - 1)
-            .find(|&i| form.h[(i + 1, i)].abs() <= tol)
+            .find(|&i| h[(i + 1, i)].abs() <= tol)
             .map_or(n, |i| i + 1);
         return Ok(Staircase {
             controllable_dim,
-            a_transformed: form.h,
+            a_transformed: h,
         });
     }
     // The block whose column space is split off next, living on rows `done..n`.
