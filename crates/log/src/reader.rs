@@ -3,6 +3,7 @@
 use std::{
     collections::{BTreeMap, HashMap},
     fmt,
+    io::{BufReader, Read},
     path::Path,
 };
 
@@ -132,8 +133,8 @@ pub struct LogContents {
 /// A log cut short (the daemon killed mid-write, so there is no footer or summary)
 /// reads up to its last whole chunk: [`Recovery::complete`] is then false and
 /// [`Recovery`] says how many messages and bytes were recovered and why reading
-/// stopped. The file is read record by record from the start; the summary section is
-/// not needed.
+/// stopped. The file is read record by record from the start (the summary section is
+/// not needed), so memory holds the columns and one chunk, not the whole file.
 ///
 /// # Errors
 ///
@@ -174,31 +175,48 @@ pub struct LogContents {
 /// # }
 /// ```
 pub fn read_log(path: &Path) -> Result<LogContents, LogError> {
-    let data = std::fs::read(path).map_err(|source| LogError::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
-    read_log_bytes(&data, &path.display().to_string())
+    let source = path.display().to_string();
+    let io_error = |source_error| LogError::Io {
+        path: source.clone(),
+        source: source_error,
+    };
+    let file = std::fs::File::open(path).map_err(io_error)?;
+    let bytes_total = file.metadata().map_err(io_error)?.len();
+    read_records(BufReader::new(file), bytes_total, &source)
 }
 
 /// [`read_log`] of a log already in memory; `source` names it in errors.
 ///
 /// # Errors
 ///
-/// As [`read_log`], without the I/O.
+/// As [`read_log`].
 pub fn read_log_bytes(data: &[u8], source: &str) -> Result<LogContents, LogError> {
+    read_records(data, data.len() as u64, source)
+}
+
+/// Reads `input` (of `bytes_total` bytes) one top-level record at a time, so memory
+/// holds the columns and one record (at most a chunk), not the file.
+fn read_records(
+    mut input: impl Read,
+    bytes_total: u64,
+    source: &str,
+) -> Result<LogContents, LogError> {
     let mut state = ReadState::default();
     let magic = mcap::MAGIC;
-    let bytes_total = data.len() as u64;
     let format_error = |reason: String| LogError::Format {
         path: source.to_string(),
         reason,
     };
+    let io_error = |source_error| LogError::Io {
+        path: source.to_string(),
+        source: source_error,
+    };
 
     // A file shorter than the magic that matches it as far as it goes is a log killed
     // before its first write reached the disk: nothing to recover, but not foreign.
-    let head = &data[..data.len().min(magic.len())];
-    if head != &magic[..head.len()] {
+    let mut head = [0_u8; 8];
+    let head_len = read_up_to(&mut input, &mut head).map_err(io_error)?;
+    if head[..head_len] != magic[..head_len] {
         return Err(format_error(
             "not an MCAP file: it does not start with the MCAP magic bytes".to_string(),
         ));
@@ -207,29 +225,31 @@ pub fn read_log_bytes(data: &[u8], source: &str) -> Result<LogContents, LogError
         complete: false,
         messages: 0,
         chunks: 0,
-        bytes_read: head.len() as u64,
+        bytes_read: head_len as u64,
         bytes_total,
         stop_reason: None,
     };
-    if head.len() < magic.len() {
+    if head_len < magic.len() {
         recovery.stop_reason = Some("the file ends inside the MCAP magic".to_string());
         return Ok(state.into_contents(recovery));
     }
 
-    let mut pos = magic.len();
+    let mut pos = magic.len() as u64;
+    let mut body = Vec::new();
     let stop_reason = loop {
-        let rest = &data[pos..];
-        if rest.is_empty() {
+        let mut opcode_and_length = [0_u8; 9];
+        let got = read_up_to(&mut input, &mut opcode_and_length).map_err(io_error)?;
+        if got == 0 {
             break format!("the file ends after byte {pos}, with no footer");
         }
-        if rest.len() < 9 {
+        if got < 9 {
             break format!("a record is cut at byte {pos} (within its 9-byte opcode and length)");
         }
-        let opcode = rest[0];
+        let opcode = opcode_and_length[0];
         let mut length_bytes = [0_u8; 8];
-        length_bytes.copy_from_slice(&rest[1..9]);
+        length_bytes.copy_from_slice(&opcode_and_length[1..9]);
         let length = u64::from_le_bytes(length_bytes);
-        let available = (rest.len() - 9) as u64;
+        let available = bytes_total.saturating_sub(pos + 9);
         if length > available {
             break format!(
                 "the {} record at byte {pos} is cut: it declares {length} bytes, {available} \
@@ -237,10 +257,22 @@ pub fn read_log_bytes(data: &[u8], source: &str) -> Result<LogContents, LogError
                 record_name(opcode)
             );
         }
-        // `length <= available`, a usize, so this does not truncate.
-        let body = &rest[9..9 + length as usize];
-        let end = pos + 9 + body.len();
-        let record = match mcap::parse_record(opcode, body) {
+        // `length <= available`, and `available` bytes fit in memory as the file does
+        // for `read_log_bytes`; for a file, a record larger than memory fails here.
+        let Ok(length) = usize::try_from(length) else {
+            break format!("the record at byte {pos} is larger than this machine's memory");
+        };
+        body.resize(length, 0);
+        let got = read_up_to(&mut input, &mut body).map_err(io_error)?;
+        if got < length {
+            // The file shrank while being read.
+            break format!(
+                "the {} record at byte {pos} is cut: it declares {length} bytes, {got} were read",
+                record_name(opcode)
+            );
+        }
+        let end = pos + 9 + length as u64;
+        let record = match mcap::parse_record(opcode, &body) {
             Ok(record) => record,
             Err(e) => {
                 break format!(
@@ -251,7 +283,9 @@ pub fn read_log_bytes(data: &[u8], source: &str) -> Result<LogContents, LogError
         };
         match record {
             Record::Footer(_) => {
-                if &data[end..] == magic {
+                let mut tail = [0_u8; 9];
+                let got = read_up_to(&mut input, &mut tail).map_err(io_error)?;
+                if tail[..got] == magic[..] {
                     recovery.complete = true;
                     recovery.bytes_read = bytes_total;
                     return Ok(state.into_contents(recovery));
@@ -281,10 +315,24 @@ pub fn read_log_bytes(data: &[u8], source: &str) -> Result<LogContents, LogError
                 .map_err(|reason| format_error(format!("at byte {pos}: {reason}")))?,
         }
         pos = end;
-        recovery.bytes_read = pos as u64;
+        recovery.bytes_read = pos;
     };
     recovery.stop_reason = Some(stop_reason);
     Ok(state.into_contents(recovery))
+}
+
+/// Fills as much of `buffer` as the input holds; fewer bytes only at its end.
+fn read_up_to(input: &mut impl Read, buffer: &mut [u8]) -> std::io::Result<usize> {
+    let mut filled = 0;
+    while filled < buffer.len() {
+        match input.read(&mut buffer[filled..]) {
+            Ok(0) => break,
+            Ok(n) => filled += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(filled)
 }
 
 fn record_name(opcode: u8) -> &'static str {

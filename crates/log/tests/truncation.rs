@@ -9,7 +9,7 @@ mod common;
 use common::pattern::{self, tick_record};
 use standstill_log::{
     CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_SENSOR, CHANNEL_TIMING, LogContents, LogWriter,
-    WriterOptions, read_log,
+    WriterOptions, read_log, read_log_bytes,
 };
 
 /// A column's name and the pattern's value of it at tick `i`.
@@ -128,10 +128,17 @@ fn a_log_cut_anywhere_reads_up_to_its_last_whole_chunk() {
 
     let cut_path = dir.join("cut.mcap");
     let mut previous_messages = 0;
-    for &cut in &cuts {
+    for (k, &cut) in cuts.iter().enumerate() {
         std::fs::write(&cut_path, &bytes[..cut]).expect("write cut");
         let log = read_log(&cut_path).unwrap_or_else(|e| panic!("cut at {cut}: {e}"));
         let context = format!("cut at {cut} of {len}");
+        if k % 4 == 0 {
+            // The in-memory reader is the same reader.
+            let from_memory = read_log_bytes(&bytes[..cut], "memory").expect("bytes");
+            // Debug text, not `==`: the pattern has NaNs, and NaN != NaN. f64's Debug
+            // form round-trips, so equal text is equal values, -0.0 included.
+            assert_eq!(format!("{from_memory:?}"), format!("{log:?}"), "{context}");
+        }
         let r = &log.recovery;
         assert!(!r.complete, "{context}: {r}");
         assert!(r.stop_reason.is_some(), "{context}");
