@@ -135,8 +135,9 @@ pub struct LogContents {
 /// [`Recovery`] says how many messages and bytes were recovered and why reading
 /// stopped. A tick's four messages can straddle a chunk boundary, so after a
 /// truncation the per-tick channels may differ in length by one tick (each is still an
-/// exact prefix of what was written). The file is read record by record from the start (the summary section is
-/// not needed), so memory holds the columns and one chunk, not the whole file.
+/// exact prefix of what was written). The file is read record by record from the
+/// start (the summary section is not needed), so memory holds the columns and one
+/// chunk, not the whole file.
 ///
 /// # Errors
 ///
