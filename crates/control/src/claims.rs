@@ -700,6 +700,39 @@ fn dlqr_records(
     });
 }
 
+/// The "largest recoverable initial roll rate" record of a DLQR on the motor model.
+fn dlqr_limit_record(
+    out: &mut Vec<ClaimRecord>,
+    plant: &str,
+    s: &DlqrDesignSettings,
+    feedback: Option<&crate::StateFeedback<5, 1>>,
+    search: &RecoverySearch,
+) -> Result<(), ControlError> {
+    let Some(fb) = feedback else {
+        return Ok(());
+    };
+    let model = s.model();
+    let lim = max_recoverable(
+        &model,
+        fb,
+        &SVector::<f64, 5>::zeros(),
+        Disturbance::RollRate,
+        &s.sim_settings(),
+        search,
+    )?;
+    let v = lim.recovered.to_degrees();
+    out.push(ClaimRecord {
+        claim: 4,
+        plant: plant.into(),
+        quantity: "largest recoverable initial roll rate under 30 V, deg/s (holds if >= 20)".into(),
+        paper: Figure::Text(">= 20".into()),
+        ours: Some(Figure::Number(v)),
+        holds: Some(v >= 20.0),
+        note: limit_note(&lim),
+    });
+    Ok(())
+}
+
 const PAPER_Q: [f64; 5] = [5.9619e6, 2.4446, 3.4464, 7.8203e5, 9.7913e7];
 const PAPER_R: f64 = 2.2404;
 
@@ -729,6 +762,7 @@ fn claim4(c: &ClaimsSettings, out: &mut Vec<ClaimRecord>) -> Result<(), ControlE
             note: format!("no controller: {}", why.clone().unwrap_or_default()),
         }),
     }
+    dlqr_limit_record(out, plant, &s, e.feedback.as_ref(), &c.roll_rate_search)?;
 
     // The paper's printed discrete plant, with the paper's weights.
     let (ap, bp) = printed_plant();
@@ -788,7 +822,7 @@ fn claim4(c: &ClaimsSettings, out: &mut Vec<ClaimRecord>) -> Result<(), ControlE
         ),
         None => out.push(ClaimRecord {
             claim: 4,
-            plant: plant_o,
+            plant: plant_o.clone(),
             quantity: "recovers from 20 deg/s initial roll rate under 30 V".into(),
             paper: Figure::Bool(true),
             ours: Some(Figure::Bool(false)),
@@ -796,6 +830,13 @@ fn claim4(c: &ClaimsSettings, out: &mut Vec<ClaimRecord>) -> Result<(), ControlE
             note: "the optimizer found no feasible design".into(),
         }),
     }
+    dlqr_limit_record(
+        out,
+        &plant_o,
+        &s,
+        d.evaluation.feedback.as_ref(),
+        &c.roll_rate_search,
+    )?;
     Ok(())
 }
 
