@@ -380,6 +380,18 @@ pub struct PoleDesign<P> {
 /// Design problems 1 and 2: the mechanism and the poles by the GA (then pattern search
 /// if set), minimizing the first cost under the torque limit.
 ///
+/// # Example
+/// ```
+/// # use standstill_control::{GaSettings, PoleDesignSettings, design_pendulum, no_progress};
+/// let mut settings = PoleDesignSettings::paper_lateral("small-bike-lateral")?;
+/// // A tiny search for the example; the defaults are the paper-sized GA.
+/// settings.ga = GaSettings { population: 6, generations: 2, elite_count: 1, ..GaSettings::default() };
+/// let design = design_pendulum(&settings, &mut no_progress)?;
+/// assert_eq!(design.ga.history.len(), 2);
+/// assert_eq!(design.evaluation.fitness, design.ga.f);
+/// # Ok::<(), standstill_control::ControlError>(())
+/// ```
+///
 /// # Errors
 /// Bad bounds or optimizer settings.
 pub fn design_pendulum<P, F>(
@@ -581,6 +593,18 @@ pub struct DlqrDesign {
 }
 
 /// Design problem 3: `Q` and `R` by GA + pattern search on the second cost.
+///
+/// # Example
+/// ```
+/// # use standstill_control::{DlqrDesignSettings, GaSettings, PatternSettings, design_dlqr,
+/// #     no_progress};
+/// let mut settings = DlqrDesignSettings::paper()?;
+/// settings.ga = GaSettings { population: 6, generations: 2, elite_count: 1, ..GaSettings::default() };
+/// settings.pattern = PatternSettings { max_evaluations: 12, ..PatternSettings::default() };
+/// let design = design_dlqr(&settings, &mut no_progress)?;
+/// assert!(design.pattern.f <= design.ga.f);
+/// # Ok::<(), standstill_control::ControlError>(())
+/// ```
 ///
 /// # Errors
 /// Bad bounds or optimizer settings.

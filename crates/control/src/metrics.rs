@@ -103,10 +103,6 @@ fn comp<const N: usize>(x: &SVector<f64, N>, i: usize) -> f64 {
     if i < N { x[i] } else { 0.0 }
 }
 
-fn peak(v: &[f64]) -> f64 {
-    v.iter().fold(0.0_f64, |m, a| m.max(a.abs()))
-}
-
 impl Metrics {
     /// The metrics of a recorded trajectory.
     ///
@@ -128,87 +124,92 @@ impl Metrics {
         trajectory: &Trajectory<NX, NU>,
         actuator: ActuatorKind,
     ) -> Self {
+        // One pass over the samples, no allocation: this runs once per fitness
+        // evaluation of the optimizers.
         let t = &trajectory.t_s;
-        let roll: Vec<f64> = trajectory.x.iter().map(|x| comp(x, state::ROLL)).collect();
-        let pend_angle: Vec<f64> = trajectory
-            .x
-            .iter()
-            .map(|x| comp(x, state::PENDULUM_ANGLE))
-            .collect();
-        let pend_rate: Vec<f64> = trajectory
-            .x
-            .iter()
-            .map(|x| comp(x, state::PENDULUM_RATE))
-            .collect();
-        let torque: Vec<f64> = match actuator {
-            ActuatorKind::Torque => trajectory.u.iter().map(|u| comp(u, 0)).collect(),
-            ActuatorKind::MotorVoltage => trajectory
-                .x
-                .iter()
-                .map(|x| comp(x, state::MOTOR_TORQUE))
-                .collect(),
+        let xs = &trajectory.x;
+        let us = &trajectory.u;
+        let roll = |k: usize| comp(&xs[k], state::ROLL);
+        let rate = |k: usize| comp(&xs[k], state::PENDULUM_RATE);
+        let torque = |k: usize| match actuator {
+            ActuatorKind::Torque => comp(&us[k], 0),
+            ActuatorKind::MotorVoltage => comp(&xs[k], state::MOTOR_TORQUE),
         };
-        let peak_voltage_v = match actuator {
-            ActuatorKind::Torque => None,
-            ActuatorKind::MotorVoltage => Some(
-                trajectory
-                    .u
-                    .iter()
-                    .fold(0.0_f64, |m, u| m.max(comp(u, 0).abs())),
-            ),
+        let n = t.len().min(xs.len()).min(us.len());
+
+        // The side of the initial deviation.
+        let side = if n == 0 {
+            0.0
+        } else {
+            let r0 = roll(0);
+            let rr0 = comp(&xs[0], state::ROLL_RATE);
+            if r0 != 0.0 {
+                r0.signum()
+            } else if rr0 != 0.0 {
+                rr0.signum()
+            } else {
+                (0..n)
+                    .map(roll)
+                    .find(|r| *r != 0.0)
+                    .map_or(0.0, f64::signum)
+            }
         };
 
-        let peak_roll_rad = peak(&roll);
-        // The side of the initial deviation.
-        let side = trajectory
-            .x
-            .first()
-            .map(|x0| {
-                let r0 = comp(x0, state::ROLL);
-                let rr0 = comp(x0, state::ROLL_RATE);
-                if r0 != 0.0 {
-                    r0.signum()
-                } else if rr0 != 0.0 {
-                    rr0.signum()
-                } else {
-                    roll.iter().find(|r| **r != 0.0).map_or(0.0, |r| r.signum())
-                }
-            })
-            .unwrap_or(0.0);
-        let overshoot_rad = roll.iter().fold(0.0_f64, |m, r| m.max(-side * r));
+        let mut peak_roll_rad = 0.0_f64;
+        let mut overshoot_rad = 0.0_f64;
+        let mut peak_pendulum_angle_rad = 0.0_f64;
+        let mut peak_pendulum_rate_rad_s = 0.0_f64;
+        let mut peak_torque_nm = 0.0_f64;
+        let mut peak_voltage = 0.0_f64;
+        let (mut energy_j, mut area_roll, mut area_rate) = (0.0, 0.0, 0.0);
+        let (mut sum_roll, mut sum_power) = (0.0, 0.0);
+        let mut prev: Option<(f64, f64, f64, f64)> = None; // t, |roll|, |rate|, power
+        for k in 0..n {
+            let (r, w, tq) = (roll(k), rate(k), torque(k));
+            peak_roll_rad = peak_roll_rad.max(r.abs());
+            overshoot_rad = overshoot_rad.max(-side * r);
+            peak_pendulum_angle_rad =
+                peak_pendulum_angle_rad.max(comp(&xs[k], state::PENDULUM_ANGLE).abs());
+            peak_pendulum_rate_rad_s = peak_pendulum_rate_rad_s.max(w.abs());
+            peak_torque_nm = peak_torque_nm.max(tq.abs());
+            peak_voltage = peak_voltage.max(comp(&us[k], 0).abs());
+            let power = (tq * w).abs();
+            if let Some((t0, r0, w0, p0)) = prev {
+                let dt = t[k] - t0;
+                area_roll += 0.5 * (r0 + r.abs()) * dt;
+                area_rate += 0.5 * (w0 + w.abs()) * dt;
+                energy_j += 0.5 * (p0 + power) * dt;
+                sum_roll += 0.5 * (r0 + r.abs());
+                sum_power += 0.5 * (p0 + power);
+            }
+            prev = Some((t[k], r.abs(), w.abs(), power));
+        }
 
         let band = 0.02 * peak_roll_rad;
-        let settling_time_s = match roll.iter().rposition(|r| r.abs() > band) {
+        let settling_time_s = match (0..n).rev().find(|&k| roll(k).abs() > band) {
             None => t.first().copied().or(Some(0.0)),
-            Some(j) if j + 1 < roll.len() => Some(t[j + 1]),
+            Some(j) if j + 1 < n => Some(t[j + 1]),
             Some(_) => None,
         };
 
-        let abs_roll: Vec<f64> = roll.iter().map(|v| v.abs()).collect();
-        let abs_rate: Vec<f64> = pend_rate.iter().map(|v| v.abs()).collect();
-        let power: Vec<f64> = torque
-            .iter()
-            .zip(&pend_rate)
-            .map(|(tq, w)| (tq * w).abs())
-            .collect();
-        let peak_torque_nm = peak(&torque);
-        let peak_pendulum_rate_rad_s = peak(&pend_rate);
-
         Self {
-            final_time_s: t.last().copied().unwrap_or(0.0),
+            final_time_s: if n == 0 { 0.0 } else { t[n - 1] },
             peak_roll_rad,
             overshoot_rad,
             settling_time_s,
-            peak_pendulum_angle_rad: peak(&pend_angle),
+            peak_pendulum_angle_rad,
             peak_pendulum_rate_rad_s,
             peak_torque_nm,
-            peak_voltage_v,
-            energy_j: trapz_time(t, &power),
-            cost_area: trapz_time(t, &abs_roll) + trapz_time(t, &abs_rate),
-            cost_dlqr: 0.01 * trapz_samples(&abs_roll)
+            peak_voltage_v: match actuator {
+                ActuatorKind::Torque => None,
+                ActuatorKind::MotorVoltage => Some(peak_voltage),
+            },
+            energy_j,
+            cost_area: area_roll + area_rate,
+            cost_dlqr: 0.01 * sum_roll
                 + 30.0 * peak_pendulum_rate_rad_s
                 + 65.0 * peak_torque_nm
-                + 0.1 * trapz_samples(&power),
+                + 0.1 * sum_power,
         }
     }
 }
