@@ -210,7 +210,14 @@ fn sda(p: &Problem) -> Result<(DMatrix<f64>, usize), ControlError> {
         std::mem::swap(&mut hk, &mut h_next);
         // Converged when H stops moving; A_k then is (numerically) zero as well when the
         // closed loop is stable, which the caller checks.
-        if change <= 1e-14 * size || size == 0.0 && ak.amax() == 0.0 {
+        // The next increment of H is A_{k+1}' H_{k+1} W^-1 A_{k+1}, of order
+        // ||A_{k+1}||^2 ||H||: once that is below the tolerance, the iteration is done
+        // without spending one more step to observe it.
+        let next_increment_bound = norm_1(&ak).powi(2);
+        if change <= 1e-14 * size
+            || next_increment_bound <= 1e-15
+            || size == 0.0 && ak.amax() == 0.0
+        {
             return Ok((hk, iteration));
         }
     }
