@@ -477,7 +477,10 @@ fn summarize_inner(
     let peak_roll = after.iter().map(|&i| roll[i].abs()).fold(0.0, f64::max);
     let final_roll = roll.last().copied().unwrap_or(f64::NAN);
     let band = 0.02 * peak_roll;
-    let settling_time_s = match after.iter().rposition(|&i| !(roll[i].abs() <= band)) {
+    let settling_time_s = match after
+        .iter()
+        .rposition(|&i| roll[i].abs() > band || roll[i].is_nan())
+    {
         None => after.first().map(|&i| t_of(deadlines[i]).max(0.0)),
         Some(k) if k + 1 < after.len() => Some(t_of(deadlines[after[k + 1]])),
         Some(_) => None,

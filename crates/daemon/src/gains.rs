@@ -135,7 +135,7 @@ pub fn synthesize(loaded: &LoadedConfig) -> Result<Synthesis, DaemonError> {
         .map_err(|e| DaemonError::Synthesis(format!("eigenvalues of A - B K: {e}")))?;
     let rho = spectral_radius(&closed)
         .map_err(|e| DaemonError::Synthesis(format!("spectral radius of A - B K: {e}")))?;
-    if !(rho < 1.0) {
+    if rho.is_nan() || rho >= 1.0 {
         return Err(DaemonError::UnstableClosedLoop {
             spectral_radius: rho,
             gains,
@@ -221,4 +221,68 @@ pub fn state_names() -> [&'static str; 5] {
         "pendulum_rate",
         "motor_torque",
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    fn loaded(text: &str) -> LoadedConfig {
+        LoadedConfig {
+            config: Config::from_toml_str(text, "test.toml").expect("valid config"),
+            origin: "test.toml".into(),
+            base_dir: ".".into(),
+        }
+    }
+
+    /// `||(A - B K)^n x0||` for a unit initial state, by plain iteration.
+    fn iterate_norm(s: &Synthesis, gains: &[f64; 5], steps: usize) -> f64 {
+        let k = DMatrix::from_row_slice(1, 5, gains);
+        let closed = &s.a_discrete - &s.b_discrete * k;
+        let mut x = nalgebra::DVector::from_element(5, 1.0);
+        for _ in 0..steps {
+            x = &closed * x;
+        }
+        x.norm()
+    }
+
+    #[test]
+    fn the_default_gains_make_the_discrete_loop_decay() {
+        let s = synthesize(&loaded("")).expect("the default config synthesizes");
+        assert_eq!(s.source, GainSource::Dlqr);
+        assert!(s.spectral_radius < 1.0);
+        // Independent of the eigenvalue solver: 10 s of the linear closed loop shrink
+        // a unit state by about rho^1000.
+        let norm = iterate_norm(&s, &s.gains, 1000);
+        assert!(norm < 1e-6, "|x| after 10 s = {norm}");
+        // The bicycle alone (K = 0) is unstable: the same iteration grows.
+        assert!(iterate_norm(&s, &[0.0; 5], 100) > 10.0);
+    }
+
+    #[test]
+    fn explicit_gains_that_do_not_stabilize_are_refused() {
+        let err = synthesize(&loaded("[gains]\nk = [0.0, 0.0, 0.0, 0.0, 0.0]"))
+            .expect_err("open loop is unstable");
+        match err {
+            DaemonError::UnstableClosedLoop {
+                spectral_radius, ..
+            } => assert!(spectral_radius >= 1.0),
+            other => panic!("wrong error {other}"),
+        }
+    }
+
+    #[test]
+    fn a_vertical_pendulum_preset_is_named_as_the_problem() {
+        let err = synthesize(&loaded("preset = \"small-bike-vertical\""))
+            .expect_err("not a lateral bike");
+        let text = err.to_string();
+        assert!(
+            text.contains("`preset`") && text.contains("vertical"),
+            "{text}"
+        );
+        assert!(err.is_config_error());
+        let err = synthesize(&loaded("preset = \"no-such-bike\"")).expect_err("unknown");
+        assert!(err.to_string().contains("no-such-bike"), "{err}");
+    }
 }
