@@ -141,3 +141,33 @@ fn small_design_runs_stay_in_bounds_and_report_their_best() {
         assert!((1e-3..=1e9).contains(q), "{q}");
     }
 }
+
+#[test]
+fn a_design_run_is_bit_identical_at_one_and_two_threads() {
+    let mut s = PoleDesignSettings::paper_lateral("small-bike-lateral").unwrap();
+    s.duration_s = 1.0;
+    s.ga = GaSettings {
+        population: 8,
+        generations: 3,
+        elite_count: 1,
+        seed: 5,
+        ..GaSettings::default()
+    };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| design_pendulum(&s, &mut no_progress).unwrap())
+    };
+    let (one, two) = (run(1), run(2));
+    let bits = |d: &standstill_control::PoleDesign<_>| -> Vec<u64> {
+        d.ga.x
+            .iter()
+            .chain(d.ga.history.iter().map(|h| &h.mean))
+            .map(|v: &f64| v.to_bits())
+            .collect()
+    };
+    assert_eq!(bits(&one), bits(&two));
+    assert_eq!(one.ga.f.to_bits(), two.ga.f.to_bits());
+}

@@ -407,3 +407,35 @@ fn max_recoverable_reports_none_and_max() {
     assert_eq!(max.status, RecoveryStatus::RecoversAtMax);
     assert_eq!(max.recovered, 0.25);
 }
+
+#[test]
+fn pendulum_limit_stops_the_run_and_output_period_thins_the_record() {
+    // pendulum_angle' = pendulum_rate, which stays 1 rad/s: the angle is t and crosses
+    // a 0.5 rad stop at t = 0.5 s.
+    let mut a = SMatrix::<f64, 4, 4>::zeros();
+    a[(2, 3)] = 1.0;
+    let plant = Linear {
+        a,
+        b: SMatrix::<f64, 4, 1>::zeros(),
+    };
+    let mut settings = SimSettings::<4>::torque_model(2.0, 1.0);
+    settings.output_period_s = Some(0.01);
+    let fb = StateFeedback::continuous(SMatrix::<f64, 1, 4>::zeros());
+    let x0 = SVector::<f64, 4>::new(0.0, 0.0, 0.0, 1.0);
+    let free = simulate(&plant, &fb, &x0, &settings).unwrap();
+    assert_eq!(free.termination, Termination::Completed);
+    assert_eq!(free.trajectory.len(), 201);
+    assert!((free.trajectory.t_s[200] - 2.0).abs() < 1e-12);
+    settings.limits.max_pendulum_angle_rad = Some(0.5);
+    let stopped = simulate(&plant, &fb, &x0, &settings).unwrap();
+    let Termination::PendulumLimit { t_s } = stopped.termination else {
+        panic!("{:?}", stopped.termination)
+    };
+    // Detected at the first step whose angle exceeds the stop (rounding may put it at 0.5).
+    assert!(t_s >= 0.5 - 1e-9 && t_s <= 0.5 + 1e-3 + 1e-12, "{t_s}");
+    assert!(matches!(stopped.outcome, Outcome::Fell { .. }));
+    // The violating sample is recorded even off the output grid.
+    assert_eq!(*stopped.trajectory.t_s.last().unwrap(), t_s);
+    settings.output_period_s = Some(0.0105);
+    assert!(simulate(&plant, &fb, &x0, &settings).is_err());
+}
