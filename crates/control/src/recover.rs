@@ -223,6 +223,8 @@ pub struct RecoverableLimit {
 /// [`simulate`] judged by the settings' [`RecoveryCriteria`]. The set of recoverable
 /// magnitudes need not be an interval; bisection finds one boundary of it, the first
 /// one above a recovered magnitude that the bracketing saw.
+/// The limit belongs to the settings: a longer horizon or looser
+/// [`RecoveryCriteria`] lets slower recoveries near the boundary count.
 ///
 /// # Example
 /// ```
