@@ -60,4 +60,8 @@ pub use claims::{
 
 // Constrained control: MPC as a QP (clarabel), invariant ellipsoid, MPC-vs-DLQR comparison.
 mod constrained;
-pub use constrained::{Mpc, MpcPlan, MpcSettings, MpcStatus, MpcStep, StateBound};
+pub use constrained::{
+    ClosedLoopRun, ComparisonSettings, ControllerComparison, InvariantEllipsoid, Mpc,
+    MpcDlqrComparison, MpcPlan, MpcSettings, MpcStatus, MpcStep, StateBound, WeightRule,
+    compare_mpc_dlqr, invariant_ellipsoid, run_dlqr, run_mpc, solve_stein,
+};

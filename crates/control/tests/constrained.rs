@@ -367,3 +367,212 @@ fn bad_arguments_are_errors() {
     ));
     let _ = &p.plant;
 }
+
+mod invariant {
+    use super::*;
+    use standstill_control::{
+        ComparisonSettings, WeightRule, invariant_ellipsoid, run_dlqr, run_mpc, solve_stein,
+    };
+    use standstill_dynamics::state;
+
+    /// A small deterministic generator for sample directions (xorshift), so that the
+    /// test needs no seed plumbing.
+    fn directions(n: usize, count: usize) -> Vec<DVector<f64>> {
+        let mut s: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut next = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        (0..count)
+            .map(|_| DVector::from_fn(n, |_, _| next()))
+            .collect()
+    }
+
+    #[test]
+    fn stein_matches_closed_form_and_series() {
+        let (p, residual) = solve_stein(
+            &DMatrix::from_element(1, 1, -0.8),
+            &DMatrix::from_element(1, 1, 2.0),
+        )
+        .expect("stein");
+        assert!((p[(0, 0)] - 2.0 / (1.0 - 0.64)).abs() < 1e-12);
+        assert!(residual < 1e-14);
+        // P = sum_k (A')^k Q A^k, summed until the terms vanish.
+        let a = DMatrix::from_row_slice(3, 3, &[0.5, 0.3, 0.0, -0.2, 0.6, 0.1, 0.0, 0.4, -0.7]);
+        let q = DMatrix::from_row_slice(3, 3, &[2.0, 0.5, 0.0, 0.5, 1.0, 0.2, 0.0, 0.2, 3.0]);
+        let mut series = DMatrix::zeros(3, 3);
+        let mut ak = DMatrix::identity(3, 3);
+        for _ in 0..400 {
+            series += ak.transpose() * &q * &ak;
+            ak = &a * ak;
+        }
+        let (p, residual) = solve_stein(&a, &q).expect("stein");
+        assert!((&p - &series).norm() < 1e-10 * series.norm());
+        assert!(residual < 1e-13);
+        assert!(matches!(
+            solve_stein(&DMatrix::from_element(1, 1, 1.5), &DMatrix::identity(1, 1)),
+            Err(ControlError::InvalidArgument { .. })
+        ));
+    }
+
+    #[test]
+    fn ellipsoid_of_the_bike_dlqr_is_certified() {
+        let p = bike();
+        let lqr = dlqr(&p.ad, &p.bd, &p.q, &p.r, None).expect("dlqr");
+        let qp = &p.q + lqr.k.transpose() * &p.r * &lqr.k;
+        let set = invariant_ellipsoid(&p.ad, &p.bd, &lqr.k, &qp, &[p.voltage_limit_v], &[])
+            .expect("ellipsoid");
+        assert!(set.lyapunov_residual < 1e-12, "{}", set.lyapunov_residual);
+        // With Q_p = Q + K'RK the Lyapunov matrix is the DARE solution.
+        assert!((&set.p - &lqr.s).norm() < 1e-7 * lqr.s.norm());
+        assert_eq!(set.binding_input, Some(0));
+
+        let acl = &p.ad - &p.bd * &lqr.k;
+        let mut largest_input: f64 = 0.0;
+        // Boundary points spread in the ellipsoid's own coordinates: with P = L L',
+        // x = sqrt(c) L^-T z / |z| has x'Px = c.
+        let chol = nalgebra::Cholesky::new(set.p.clone()).expect("P positive definite");
+        let lt = chol.l().transpose();
+        for z in directions(5, 300) {
+            let d = lt.solve_upper_triangular(&z).expect("triangular solve");
+            let x = &d * set.extent_along(&d).expect("extent");
+            assert!((set.value(&x).expect("value") - set.level).abs() < 1e-9 * set.level);
+            let u = (&lqr.k * &x)[0].abs();
+            assert!(
+                u <= p.voltage_limit_v * (1.0 + 1e-9),
+                "|Kx| = {u} on the boundary"
+            );
+            largest_input = largest_input.max(u);
+            // The linear loop from the boundary: x'Px never increases and the input
+            // never saturates.
+            let mut xk = x;
+            let mut v = set.value(&xk).expect("value");
+            for _ in 0..300 {
+                xk = &acl * &xk;
+                let next = set.value(&xk).expect("value");
+                assert!(
+                    next <= v * (1.0 + 1e-12) + 1e-300,
+                    "x'Px rose from {v} to {next}"
+                );
+                assert!((&lqr.k * &xk)[0].abs() <= p.voltage_limit_v * (1.0 + 1e-9));
+                v = next;
+            }
+            // The paper weights leave a slow mode, so only a strict decrease is asserted.
+            assert!(
+                v < 0.9 * set.level,
+                "the linear loop should approach the origin"
+            );
+        }
+        // The bound is tight: the direction P^-1 K' reaches |Kx| = u_max exactly.
+        let p_inv = set.p.clone().try_inverse().expect("P invertible");
+        let worst = &p_inv * lqr.k.transpose().column(0);
+        let x = &worst * set.extent_along(&worst).expect("extent");
+        assert!(((&lqr.k * &x)[0].abs() - p.voltage_limit_v).abs() < 1e-6 * p.voltage_limit_v);
+        assert!(largest_input > 0.5 * p.voltage_limit_v);
+
+        // The certified roll rate alone is sqrt(c / P_11).
+        let rate = set.extent_along_state(state::ROLL_RATE).expect("extent");
+        assert!((rate - (set.level / set.p[(1, 1)]).sqrt()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn state_boxes_shrink_the_ellipsoid_into_the_box() {
+        let p = bike();
+        let lqr = dlqr(&p.ad, &p.bd, &p.q, &p.r, None).expect("dlqr");
+        let qp = &p.q + lqr.k.transpose() * &p.r * &lqr.k;
+        let free = invariant_ellipsoid(&p.ad, &p.bd, &lqr.k, &qp, &[p.voltage_limit_v], &[])
+            .expect("ellipsoid");
+        // A box on the pendulum angle at a tenth of its extent in the free ellipsoid.
+        let limit = 0.1
+            * free
+                .extent_along_state(state::PENDULUM_ANGLE)
+                .expect("extent");
+        let p_inv = free.p.clone().try_inverse().expect("P invertible");
+        let reach = (free.level * p_inv[(2, 2)]).sqrt();
+        assert!(reach > limit);
+        let bounded = invariant_ellipsoid(
+            &p.ad,
+            &p.bd,
+            &lqr.k,
+            &qp,
+            &[p.voltage_limit_v],
+            &[StateBound {
+                state_index: state::PENDULUM_ANGLE,
+                limit,
+            }],
+        )
+        .expect("ellipsoid");
+        assert_eq!(bounded.binding_state, Some(state::PENDULUM_ANGLE));
+        assert!(bounded.level < free.level);
+        for d in directions(5, 300) {
+            let x = &d * bounded.extent_along(&d).expect("extent");
+            assert!(x[state::PENDULUM_ANGLE].abs() <= limit * (1.0 + 1e-9));
+            assert!((&lqr.k * &x)[0].abs() <= p.voltage_limit_v * (1.0 + 1e-9));
+        }
+    }
+
+    #[test]
+    fn bad_ellipsoid_arguments_are_errors() {
+        let p = bike();
+        let zero_gain = DMatrix::zeros(1, 5);
+        // The open loop is unstable (the bike falls): no Lyapunov matrix.
+        assert!(matches!(
+            invariant_ellipsoid(&p.ad, &p.bd, &zero_gain, &p.q, &[30.0], &[]),
+            Err(ControlError::InvalidArgument { .. })
+        ));
+        let lqr = dlqr(&p.ad, &p.bd, &p.q, &p.r, None).expect("dlqr");
+        assert!(matches!(
+            invariant_ellipsoid(&p.ad, &p.bd, &lqr.k, &p.q, &[0.0], &[]),
+            Err(ControlError::InvalidArgument { .. })
+        ));
+        assert!(matches!(
+            invariant_ellipsoid(&p.ad, &p.bd, &lqr.k.transpose(), &p.q, &[30.0], &[]),
+            Err(ControlError::Shape { .. })
+        ));
+    }
+
+    /// Empirical, not a proof: the certificate is for the linearized plant; here the
+    /// nonlinear motor-driven bike under the clipped DLQR is started at the certified
+    /// roll rate alone (and just inside it) and must recover.
+    #[test]
+    fn nonlinear_bike_recovers_from_the_certified_roll_rate() {
+        let preset = builtin_preset("small-bike-lateral").expect("preset");
+        for rule in [WeightRule::Paper, WeightRule::bryson_from_paper_figures()] {
+            let settings = ComparisonSettings::new(preset.clone(), rule.clone());
+            let p = bike();
+            let (q, r) = match &rule {
+                WeightRule::Paper => (p.q.clone(), p.r.clone()),
+                WeightRule::Bryson {
+                    state_maxima,
+                    voltage_max_v,
+                } => (
+                    DMatrix::from_diagonal(&DVector::from_iterator(
+                        5,
+                        state_maxima.iter().map(|m| 1.0 / (m * m)),
+                    )),
+                    DMatrix::from_element(1, 1, 1.0 / (voltage_max_v * voltage_max_v)),
+                ),
+            };
+            let lqr = dlqr(&p.ad, &p.bd, &q, &r, None).expect("dlqr");
+            let qp = &q + lqr.k.transpose() * &r * &lqr.k;
+            let set = invariant_ellipsoid(&p.ad, &p.bd, &lqr.k, &qp, &[p.voltage_limit_v], &[])
+                .expect("ellipsoid");
+            let certified = set.extent_along_state(state::ROLL_RATE).expect("extent");
+            for kick in [certified, 0.999 * certified, -certified] {
+                let run = run_dlqr(&settings, kick).expect("run");
+                assert!(run.recovered, "{rule:?}: kick {kick} rad/s: {run:?}");
+                // Inside the ellipsoid the linear loop never saturates; the nonlinear
+                // run stays close to that.
+                assert!(run.peak_voltage_v <= 1.05 * p.voltage_limit_v);
+                let mpc = run_mpc(&settings, kick).expect("run");
+                assert!(
+                    mpc.recovered,
+                    "{rule:?}: MPC from kick {kick} rad/s: {mpc:?}"
+                );
+                assert!(mpc.peak_voltage_v <= p.voltage_limit_v);
+            }
+        }
+    }
+}

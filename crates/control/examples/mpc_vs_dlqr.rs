@@ -1,0 +1,74 @@
+//! The clipped DLQR against the constrained MPC on the nonlinear motor-driven small bike
+//! (`small-bike-lateral`), with the paper's weights and with Bryson's rule, and the
+//! DLQR's certified invariant ellipsoid.
+//!
+//! `cargo run --release -p standstill-control --example mpc_vs_dlqr`
+
+use std::time::Instant;
+
+use standstill_control::{ClosedLoopRun, ComparisonSettings, WeightRule, compare_mpc_dlqr};
+use standstill_dynamics::builtin_preset;
+
+fn line(name: &str, run: &ClosedLoopRun) {
+    println!(
+        "  {name:<5} kick {:6.1} deg/s: peak roll {:6.2} deg, final roll {:7.4} deg, peak |V| {:5.1} V, \
+         peak pendulum rate {:6.1} deg/s, {}{}",
+        run.kick_rad_s.to_degrees(),
+        run.peak_roll_rad.to_degrees(),
+        run.final_roll_rad.to_degrees(),
+        run.peak_voltage_v,
+        run.peak_pendulum_rate_rad_s.to_degrees(),
+        if run.recovered {
+            "recovered"
+        } else {
+            "NOT recovered"
+        },
+        if run.fallback_ticks > 0 {
+            format!(" ({} fallback ticks)", run.fallback_ticks)
+        } else {
+            String::new()
+        },
+    );
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let preset = builtin_preset("small-bike-lateral")?;
+    for (label, rule) in [
+        ("paper's DLQR weights", WeightRule::Paper),
+        (
+            "Bryson's rule (roll 5 deg, roll rate 30 deg/s, pendulum 90 deg, 330 deg/s, 6 N m, 30 V)",
+            WeightRule::bryson_from_paper_figures(),
+        ),
+    ] {
+        let settings = ComparisonSettings::new(preset.clone(), rule);
+        let started = Instant::now();
+        let c = compare_mpc_dlqr(&settings)?;
+        println!("== {label} ==");
+        println!(
+            "  DLQR gain K = {:?}",
+            c.gain.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>()
+        );
+        println!("  study kick {:.1} deg/s:", c.study_kick_rad_s.to_degrees());
+        line("DLQR", &c.dlqr.study_run);
+        line("MPC", &c.mpc.study_run);
+        for (name, cmp) in [("DLQR", &c.dlqr), ("MPC", &c.mpc)] {
+            println!(
+                "  {name:<5} largest recovered kick {:.1} deg/s (smallest failed {})",
+                cmp.largest_recovered_kick_rad_s.to_degrees(),
+                cmp.smallest_failed_kick_rad_s
+                    .map(|v| format!("{:.1} deg/s", v.to_degrees()))
+                    .unwrap_or_else(|| "none up to the search limit".into())
+            );
+            line(name, &cmp.largest_run);
+        }
+        println!(
+            "  certified (linearized plant, no saturation inside): roll rate alone {:.2} deg/s, \
+             roll alone {:.3} deg, Lyapunov residual {:.1e}",
+            c.certified_roll_rate_rad_s.to_degrees(),
+            c.certified_roll_rad.to_degrees(),
+            c.ellipsoid.lyapunov_residual
+        );
+        println!("  ({:.1} s)", started.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
