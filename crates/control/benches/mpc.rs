@@ -9,8 +9,11 @@ use nalgebra::{DMatrix, DVector, Vector1, Vector5};
 use standstill_control::{Mpc, MpcSettings, StateBound};
 use standstill_dynamics::{BikeParams, LateralBike, WithMotor, builtin_preset, c2d, linearize};
 
+/// `(A, B, Q, R)` of a discrete design problem.
+type Problem = (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>);
+
 /// The small bike with motor, linearized upright, at 0.01 s; the paper's weights.
-fn plant() -> Option<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)> {
+fn plant() -> Option<Problem> {
     let preset = builtin_preset("small-bike-lateral").ok()?;
     let BikeParams::Lateral(params) = preset.bike else {
         return None;

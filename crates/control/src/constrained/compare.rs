@@ -277,13 +277,16 @@ fn design(settings: &ComparisonSettings) -> Result<Design, ControlError> {
     })
 }
 
+/// A control law of the loop: sampled state to (voltage, whether it is a fallback).
+type Law<'a> = dyn FnMut(&SVector<f64, 5>) -> Result<(f64, bool), ControlError> + 'a;
+
 /// The fixed loop: returns the run's figures. `law` maps the sampled state to a
 /// voltage and whether that voltage is a fallback.
 fn run(
     settings: &ComparisonSettings,
     d: &Design,
     kick_rad_s: f64,
-    law: &mut dyn FnMut(&SVector<f64, 5>) -> Result<(f64, bool), ControlError>,
+    law: &mut Law<'_>,
 ) -> Result<ClosedLoopRun, ControlError> {
     let mut x = Vector5::new(0.0, kick_rad_s, 0.0, 0.0, 0.0);
     let ticks = (settings.horizon_s / settings.controller_dt_s).round() as usize;

@@ -180,7 +180,8 @@ pub fn solve_stein(
     } else {
         0.0
     };
-    if !(residual <= STEIN_RESIDUAL_LIMIT) {
+    // NaN fails the check too.
+    if residual.is_nan() || residual > STEIN_RESIDUAL_LIMIT {
         return Err(ControlError::Inaccurate {
             what: "solve_stein",
             detail: format!("relative residual {residual:e} exceeds {STEIN_RESIDUAL_LIMIT:e}"),
@@ -284,7 +285,7 @@ pub fn invariant_ellipsoid(
     let mut binding_state = None;
     for (j, limit) in input_limit.iter().enumerate() {
         let row = k.row(j);
-        let gain_norm = (&row * &p_inv * row.transpose())[(0, 0)];
+        let gain_norm = (row * &p_inv * row.transpose())[(0, 0)];
         if gain_norm > 0.0 {
             let c = limit * limit / gain_norm;
             if c < level {
