@@ -6,8 +6,10 @@
 
 use std::time::Instant;
 
-use standstill_control::{ClosedLoopRun, ComparisonSettings, WeightRule, compare_mpc_dlqr};
-use standstill_dynamics::builtin_preset;
+use standstill_control::{
+    ClosedLoopRun, ComparisonSettings, StateBound, WeightRule, compare_mpc_dlqr,
+};
+use standstill_dynamics::{builtin_preset, state};
 
 fn line(name: &str, run: &ClosedLoopRun) {
     println!(
@@ -33,14 +35,48 @@ fn line(name: &str, run: &ClosedLoopRun) {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let preset = builtin_preset("small-bike-lateral")?;
-    for (label, rule) in [
-        ("paper's DLQR weights", WeightRule::Paper),
+    // The MPC's prediction model is the upright linearization; a box on the pendulum
+    // angle at 45 deg (where sin n / n = 0.90) keeps its plans where that model holds.
+    // It is run as a second MPC variant, not as a tuning of the first.
+    let pendulum_box = vec![StateBound {
+        state_index: state::PENDULUM_ANGLE,
+        limit: 45f64.to_radians(),
+    }];
+    for (label, rule, bounds, horizon_s) in [
         (
-            "Bryson's rule (roll 5 deg, roll rate 30 deg/s, pendulum 90 deg, 330 deg/s, 6 N m, 30 V)",
-            WeightRule::bryson_from_paper_figures(),
+            "paper's DLQR weights, MPC with the voltage box",
+            WeightRule::Paper,
+            vec![],
         ),
-    ] {
-        let settings = ComparisonSettings::new(preset.clone(), rule);
+        (
+            "Bryson's rule (roll 5 deg, roll rate 30 deg/s, pendulum 90 deg, 330 deg/s, 6 N m, \
+             30 V), MPC with the voltage box",
+            WeightRule::bryson_from_paper_figures(),
+            vec![],
+        ),
+        (
+            "paper's DLQR weights, MPC with the voltage box and |pendulum angle| <= 45 deg",
+            WeightRule::Paper,
+            pendulum_box.clone(),
+        ),
+        (
+            "Bryson's rule, MPC with the voltage box and |pendulum angle| <= 45 deg",
+            WeightRule::bryson_from_paper_figures(),
+            pendulum_box.clone(),
+        ),
+    ]
+    .into_iter()
+    .map(|(label, rule, bounds)| (label, rule, bounds, 5.0))
+    .chain(std::iter::once((
+        "paper's DLQR weights, MPC with the voltage box, 20 s horizon (its slow mode needs time \
+         to settle)",
+        WeightRule::Paper,
+        vec![],
+        20.0,
+    ))) {
+        let mut settings = ComparisonSettings::new(preset.clone(), rule);
+        settings.mpc_state_bounds = bounds;
+        settings.horizon_s = horizon_s;
         let started = Instant::now();
         let c = compare_mpc_dlqr(&settings)?;
         println!("== {label} ==");
@@ -60,6 +96,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     .unwrap_or_else(|| "none up to the search limit".into())
             );
             line(name, &cmp.largest_run);
+            if let Some(failed) = &cmp.failed_run {
+                line(name, failed);
+                match failed.fell_at_s {
+                    Some(t) => println!("        (fell at {t:.2} s)"),
+                    None => println!(
+                        "        (did not fall, but was not upright over the final window)"
+                    ),
+                }
+            }
         }
         println!(
             "  certified (linearized plant, no saturation inside): roll rate alone {:.2} deg/s, \

@@ -146,6 +146,9 @@ pub struct ControllerComparison {
     pub smallest_failed_kick_rad_s: Option<f64>,
     /// The run from the largest recovered kick.
     pub largest_run: ClosedLoopRun,
+    /// The run from the smallest failed kick (it says whether the bicycle fell or only
+    /// did not settle within the horizon).
+    pub failed_run: Option<ClosedLoopRun>,
 }
 
 /// The result of [`compare_mpc_dlqr`].
@@ -405,20 +408,24 @@ pub fn run_mpc(
     run_mpc_with(settings, &d, &mut mpc, kick_rad_s)
 }
 
+/// Largest recovered kick, smallest failed kick, and their runs.
+type KickSearch = (f64, Option<f64>, ClosedLoopRun, Option<ClosedLoopRun>);
+
 /// Bisection for the largest recovered kick in `[0, max_kick]`, assuming that recovery
 /// is monotone in the kick (the search checks its two ends, not the whole interval).
 fn largest_kick(
     settings: &ComparisonSettings,
     run_kick: &mut dyn FnMut(f64) -> Result<ClosedLoopRun, ControlError>,
-) -> Result<(f64, Option<f64>, ClosedLoopRun), ControlError> {
+) -> Result<KickSearch, ControlError> {
     let top = run_kick(settings.max_kick_rad_s)?;
     if top.recovered {
-        return Ok((settings.max_kick_rad_s, None, top));
+        return Ok((settings.max_kick_rad_s, None, top, None));
     }
     let mut lo_run = run_kick(0.0)?;
     if !lo_run.recovered {
-        return Ok((0.0, Some(0.0), lo_run));
+        return Ok((0.0, Some(0.0), lo_run.clone(), Some(lo_run)));
     }
+    let mut hi_run = top;
     let (mut lo, mut hi) = (0.0, settings.max_kick_rad_s);
     while hi - lo > settings.kick_tolerance_rad_s {
         let mid = 0.5 * (lo + hi);
@@ -428,9 +435,10 @@ fn largest_kick(
             lo_run = r;
         } else {
             hi = mid;
+            hi_run = r;
         }
     }
-    Ok((lo, Some(hi), lo_run))
+    Ok((lo, Some(hi), lo_run, Some(hi_run)))
 }
 
 /// Compares the clipped DLQR and the MPC on the nonlinear plant: the run from the
@@ -465,12 +473,12 @@ pub fn compare_mpc_dlqr(settings: &ComparisonSettings) -> Result<MpcDlqrComparis
         .to_radians();
 
     let dlqr_study = run_dlqr_with(settings, &d, &k, study_kick_rad_s)?;
-    let (dlqr_lo, dlqr_hi, dlqr_run) =
+    let (dlqr_lo, dlqr_hi, dlqr_run, dlqr_failed) =
         largest_kick(settings, &mut |kick| run_dlqr_with(settings, &d, &k, kick))?;
 
     let mut mpc = new_mpc(settings, &d)?;
     let mpc_study = run_mpc_with(settings, &d, &mut mpc, study_kick_rad_s)?;
-    let (mpc_lo, mpc_hi, mpc_run) = largest_kick(settings, &mut |kick| {
+    let (mpc_lo, mpc_hi, mpc_run, mpc_failed) = largest_kick(settings, &mut |kick| {
         run_mpc_with(settings, &d, &mut mpc, kick)
     })?;
 
@@ -486,12 +494,14 @@ pub fn compare_mpc_dlqr(settings: &ComparisonSettings) -> Result<MpcDlqrComparis
             largest_recovered_kick_rad_s: dlqr_lo,
             smallest_failed_kick_rad_s: dlqr_hi,
             largest_run: dlqr_run,
+            failed_run: dlqr_failed,
         },
         mpc: ControllerComparison {
             study_run: mpc_study,
             largest_recovered_kick_rad_s: mpc_lo,
             smallest_failed_kick_rad_s: mpc_hi,
             largest_run: mpc_run,
+            failed_run: mpc_failed,
         },
         ellipsoid,
         certified_roll_rate_rad_s,
