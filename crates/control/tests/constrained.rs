@@ -575,4 +575,31 @@ mod invariant {
             }
         }
     }
+
+    /// The comparison is self-consistent: the bisection's two ends behave as reported,
+    /// the MPC never exceeds the supply, and the certified kick (linear certificate) is
+    /// below the empirically recovered one of the DLQR.
+    #[test]
+    fn comparison_is_consistent() {
+        let preset = builtin_preset("small-bike-lateral").expect("preset");
+        let mut settings = ComparisonSettings::new(preset, WeightRule::bryson_from_paper_figures());
+        settings.kick_tolerance_rad_s = 1f64.to_radians();
+        settings.max_kick_rad_s = 60f64.to_radians();
+        let c = standstill_control::compare_mpc_dlqr(&settings).expect("comparison");
+        for (name, cmp) in [("DLQR", &c.dlqr), ("MPC", &c.mpc)] {
+            assert!(cmp.largest_run.recovered, "{name}");
+            let failed = cmp.failed_run.as_ref().expect("60 deg/s should fail");
+            assert!(!failed.recovered, "{name}");
+            let hi = cmp.smallest_failed_kick_rad_s.expect("a failed kick");
+            assert!(hi - cmp.largest_recovered_kick_rad_s <= settings.kick_tolerance_rad_s);
+            for run in [&cmp.study_run, &cmp.largest_run, failed] {
+                assert!(run.peak_voltage_v <= 30.0 + 1e-9, "{name}: {run:?}");
+            }
+        }
+        assert!(c.certified_roll_rate_rad_s <= c.dlqr.largest_recovered_kick_rad_s);
+        assert_eq!(
+            c.mpc.study_run.fallback_ticks, 0,
+            "voltage box only: always feasible"
+        );
+    }
 }
