@@ -182,6 +182,10 @@ pub struct Mpc {
     q_buf: Vec<f64>,
     /// The constraints' right-hand side, rewritten per call.
     b_buf: Vec<f64>,
+    /// Scratch for `H U` (cost evaluation).
+    hu_buf: DVector<f64>,
+    /// Scratch for `W x` (cost evaluation).
+    wx_buf: DVector<f64>,
 }
 
 impl std::fmt::Debug for Mpc {
@@ -454,6 +458,8 @@ impl Mpc {
             solver,
             q_buf,
             b_buf,
+            hu_buf: DVector::zeros(nun),
+            wx_buf: DVector::zeros(nx),
         })
     }
 
@@ -539,10 +545,18 @@ impl Mpc {
         u
     }
 
-    /// `J = U' H U + 2 x0' F' U + x0' W x0`.
-    fn cost(&self, x: &DVector<f64>, inputs: &DVector<f64>) -> f64 {
-        let hu = &self.h * inputs;
-        inputs.dot(&hu) + inputs.dot(&(&self.f2 * x)) + x.dot(&(&self.w * x))
+    /// `J = U' H U + 2 x0' F' U + x0' W x0`, with `2 F x0` the linear term already in
+    /// `q_buf` and the products written into scratch vectors (no allocation).
+    fn cost(&mut self, x: &DVector<f64>, inputs: &DVector<f64>) -> f64 {
+        self.hu_buf.gemv(1.0, &self.h, inputs, 0.0);
+        self.wx_buf.gemv(1.0, &self.w, x, 0.0);
+        let linear: f64 = self
+            .q_buf
+            .iter()
+            .zip(inputs.iter())
+            .map(|(q, u)| q * u)
+            .sum();
+        inputs.dot(&self.hu_buf) + linear + x.dot(&self.wx_buf)
     }
 
     /// The predicted states `[x_0, x_1, ..., x_N]` (columns of an `nx x (N+1)` matrix)
