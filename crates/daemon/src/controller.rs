@@ -454,8 +454,10 @@ pub fn step(
         (Mode::Balancing, Some(reason)) => Mode::Safe(reason),
         (Mode::Balancing, None) => Mode::Balancing,
         (Mode::Safe(_), None) if near_upright(sample, limits) => Mode::Balancing,
-        // Stay safe; keep the first reason unless a new condition replaces it.
+        // Stay safe. Keep the reason while the same kind of condition persists (its
+        // values change every tick, a new kind of condition is a new reason).
         (Mode::Safe(reason), None) => Mode::Safe(reason),
+        (Mode::Safe(old), Some(reason)) if old.kind() == reason.kind() => Mode::Safe(old),
         (Mode::Safe(_), Some(reason)) => Mode::Safe(reason),
     };
 
@@ -689,6 +691,30 @@ mod tests {
         ok.pendulum_angle_rad = -89.9f64.to_radians();
         let (s, _) = balancing_then(ok);
         assert_eq!(s.mode, Mode::Balancing);
+    }
+
+    #[test]
+    fn a_persisting_condition_keeps_its_first_reason() {
+        let mut samples: Vec<_> = (1..=5).map(sample).collect();
+        for (i, roll_deg) in [16.0, 17.0, 18.0].iter().enumerate() {
+            let mut s = sample(6 + i as u64);
+            s.roll_rad = f64::to_radians(*roll_deg);
+            samples.push(s);
+        }
+        let mut nan = sample(9);
+        nan.roll_rad = f64::NAN;
+        samples.push(nan);
+        let out = run(&samples);
+        let first = Mode::Safe(SafeReason::RollLimit {
+            roll_rad: 16f64.to_radians(),
+        });
+        // The mode (and so the logged transition) does not change while the roll stays
+        // beyond its limit; a different condition replaces the reason.
+        assert_eq!([out[5].0.mode, out[6].0.mode, out[7].0.mode], [first; 3]);
+        assert!(matches!(
+            out[8].0.mode,
+            Mode::Safe(SafeReason::NonFinite { .. })
+        ));
     }
 
     #[test]

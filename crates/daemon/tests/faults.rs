@@ -114,3 +114,33 @@ fn a_push_beyond_recovery_goes_safe_at_the_roll_limit() {
         .expect("the push tipped the bicycle past the limit");
     assert_safe_at(&log, index, "roll_limit");
 }
+
+#[test]
+fn a_push_within_reach_is_recovered_without_a_safe_transition() {
+    let dir = scratch_dir("small-kick");
+    let log_path = dir.join("kick.mcap");
+    let (output, summary) = run_demo(&log_path, &["--duration", "4", "--fault", "kick@1.0:5"]);
+    assert!(output.status.success(), "{summary}");
+    assert_eq!(summary["balanced"], true, "{summary}");
+    let log = read_log(&log_path).expect("the log reads back");
+    assert!(mode_events(&log).iter().all(|e| e["to"] != "safe"));
+    // The push shows in the logged roll rate: around t = 1 s after the release (about
+    // 100 ticks after balancing starts) one tick-to-tick jump of about 5 deg/s, far
+    // larger than any jump once the bicycle has settled again.
+    let rate = floats(channel(&log, "/sensor"), "roll_rate_rad_s");
+    let start = modes(&log).iter().position(|&m| m == 1).expect("balancing");
+    let largest_jump = |from: usize, to: usize| {
+        rate[from..to]
+            .windows(2)
+            .map(|w| (w[1] - w[0]).abs().to_degrees())
+            .fold(0.0, f64::max)
+    };
+    let at_kick = largest_jump(start + 50, start + 150);
+    let settled = largest_jump(start + 300, rate.len());
+    assert!(at_kick > 4.0, "largest jump near the kick {at_kick} deg/s");
+    assert!(
+        at_kick > 10.0 * settled,
+        "kick {at_kick}, settled {settled} deg/s"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
