@@ -113,6 +113,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             c.certified_roll_rad.to_degrees(),
             c.ellipsoid.lyapunov_residual
         );
+        println!(
+            "  certified (linearized plant): largest roll rate alone from which the loop never \
+             saturates {:.2} deg/s",
+            c.admissible_roll_rate_rad_s.to_degrees()
+        );
         println!("  ({:.1} s)", started.elapsed().as_secs_f64());
     }
     Ok(())

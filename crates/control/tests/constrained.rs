@@ -602,4 +602,56 @@ mod invariant {
             "voltage box only: always feasible"
         );
     }
+
+    /// The admissible extent is the exact largest non-saturating start of the linear
+    /// loop: from it no step saturates, from 1 % more some step does; it contains the
+    /// ellipsoid's extent. On the nonlinear bike it is checked empirically.
+    #[test]
+    fn admissible_roll_rate_is_maximal_for_the_linear_loop() {
+        let p = bike();
+        let preset = builtin_preset("small-bike-lateral").expect("preset");
+        let settings = ComparisonSettings::new(preset, WeightRule::bryson_from_paper_figures());
+        let WeightRule::Bryson {
+            state_maxima,
+            voltage_max_v,
+        } = settings.weights
+        else {
+            panic!("Bryson weights")
+        };
+        let q = DMatrix::from_diagonal(&DVector::from_iterator(
+            5,
+            state_maxima.iter().map(|m| 1.0 / (m * m)),
+        ));
+        let r = DMatrix::from_element(1, 1, 1.0 / (voltage_max_v * voltage_max_v));
+        let lqr = dlqr(&p.ad, &p.bd, &q, &r, None).expect("dlqr");
+        let qp = &q + lqr.k.transpose() * &r * &lqr.k;
+        let set = invariant_ellipsoid(&p.ad, &p.bd, &lqr.k, &qp, &[p.voltage_limit_v], &[])
+            .expect("ellipsoid");
+        let mut d = DVector::zeros(5);
+        d[state::ROLL_RATE] = 1.0;
+        let t = set.admissible_extent_along(&d, 100_000).expect("extent");
+        assert!(t >= set.extent_along(&d).expect("extent") * (1.0 - 1e-12));
+        let acl = &p.ad - &p.bd * &lqr.k;
+        let peak_input = |scale: f64| {
+            let mut x = &d * scale;
+            let mut peak: f64 = 0.0;
+            for _ in 0..3000 {
+                peak = peak.max((&lqr.k * &x)[0].abs());
+                x = &acl * x;
+            }
+            peak
+        };
+        assert!(peak_input(t) <= p.voltage_limit_v * (1.0 + 1e-9));
+        assert!(peak_input(1.01 * t) > p.voltage_limit_v);
+        // Empirical, on the nonlinear plant: report, and require recovery.
+        let run = run_dlqr(&settings, t).expect("run");
+        println!(
+            "admissible roll rate {:.2} deg/s, ellipsoid {:.2} deg/s, nonlinear run {run:?}",
+            t.to_degrees(),
+            set.extent_along_state(state::ROLL_RATE)
+                .expect("extent")
+                .to_degrees()
+        );
+        assert!(run.recovered, "{run:?}");
+    }
 }

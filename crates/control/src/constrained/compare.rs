@@ -169,6 +169,10 @@ pub struct MpcDlqrComparison {
     pub certified_roll_rate_rad_s: f64,
     /// The ellipsoid's largest roll angle alone, rad.
     pub certified_roll_rad: f64,
+    /// The largest roll rate alone from which the linearized loop never saturates (the
+    /// maximal output-admissible set along the roll rate; it contains the ellipsoid's),
+    /// rad/s.
+    pub admissible_roll_rate_rad_s: f64,
 }
 
 /// The discretized linear plant and weights of a comparison.
@@ -486,6 +490,11 @@ pub fn compare_mpc_dlqr(settings: &ComparisonSettings) -> Result<MpcDlqrComparis
     let ellipsoid = invariant_ellipsoid(&d.ad, &d.bd, &k, &qp, &[d.voltage_limit_v], &[])?;
     let certified_roll_rate_rad_s = ellipsoid.extent_along_state(state::ROLL_RATE)?;
     let certified_roll_rad = ellipsoid.extent_along_state(state::ROLL)?;
+    let mut roll_rate_direction = DVector::zeros(5);
+    roll_rate_direction[state::ROLL_RATE] = 1.0;
+    // 100 000 ticks (1000 s at 0.01 s) is far beyond any stable design's settling.
+    let admissible_roll_rate_rad_s =
+        ellipsoid.admissible_extent_along(&roll_rate_direction, 100_000)?;
     Ok(MpcDlqrComparison {
         study_kick_rad_s,
         gain: k,
@@ -506,5 +515,6 @@ pub fn compare_mpc_dlqr(settings: &ComparisonSettings) -> Result<MpcDlqrComparis
         ellipsoid,
         certified_roll_rate_rad_s,
         certified_roll_rad,
+        admissible_roll_rate_rad_s,
     })
 }

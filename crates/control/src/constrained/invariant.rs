@@ -17,6 +17,11 @@
 //! origin without the actuator ever saturating. State boxes `|x_i| <= l_i` are included
 //! the same way (`c <= l_i^2 / (P^-1)_ii`).
 //!
+//! Along a chosen direction the same argument gives a larger certified figure:
+//! [`InvariantEllipsoid::admissible_extent_along`] steps the linear loop until it has
+//! entered the ellipsoid and takes the largest `t` for which no step saturates (the
+//! extent of the maximal output-admissible set along that direction).
+//!
 //! The certificate holds for the **linear** (linearized, discretized) plant. On the
 //! nonlinear bicycle it is an estimate, checked by simulation in the tests.
 
@@ -46,6 +51,11 @@ pub struct InvariantEllipsoid {
     pub binding_input: Option<usize>,
     /// The state whose box fixes the level, if one does.
     pub binding_state: Option<usize>,
+    /// The closed loop `A - B K`.
+    closed_loop: DMatrix<f64>,
+    /// The limited outputs: the rows of `K`, then one unit row per state box, each
+    /// divided by its limit (so that the linear region is `|rows x| <= 1`).
+    scaled_rows: DMatrix<f64>,
 }
 
 impl InvariantEllipsoid {
@@ -88,6 +98,46 @@ impl InvariantEllipsoid {
             });
         }
         Ok((self.level / quad).sqrt())
+    }
+
+    /// The largest `t >= 0` such that the **linear** loop `x[k+1] = (A - B K) x[k]` from
+    /// `t d` never leaves the linear region (`|K x| <= u_max` and the state boxes) at any
+    /// step: the extent along `d` of the maximal output-admissible set, which contains
+    /// the ellipsoid and is certified the same way (on it the saturated loop is the
+    /// linear loop, which converges).
+    ///
+    /// Computed by stepping the loop from `d`: with `M_k` the largest scaled output seen
+    /// up to step `k`, `t = 1 / M_k` is the answer as soon as `t d` has been carried into
+    /// the ellipsoid by step `k` (from there on no output can exceed its limit). Stops
+    /// with an error after `max_steps` steps without that.
+    ///
+    /// # Errors
+    /// As [`InvariantEllipsoid::extent_along`]; [`ControlError::NoConvergence`] if the
+    /// trajectory has not entered the ellipsoid within `max_steps`.
+    pub fn admissible_extent_along(
+        &self,
+        direction: &DVector<f64>,
+        max_steps: usize,
+    ) -> Result<f64, ControlError> {
+        // Checks the length and that the direction is non-zero and finite.
+        self.extent_along(direction)?;
+        let mut x = direction.clone();
+        let mut largest_output: f64 = 0.0;
+        for _ in 0..=max_steps {
+            let outputs = &self.scaled_rows * &x;
+            largest_output = largest_output.max(outputs.amax());
+            if largest_output > 0.0 {
+                let t = 1.0 / largest_output;
+                if t * t * x.dot(&(&self.p * &x)) <= self.level {
+                    return Ok(t);
+                }
+            }
+            x = &self.closed_loop * x;
+        }
+        Err(ControlError::NoConvergence {
+            what: "admissible_extent_along",
+            iterations: max_steps,
+        })
     }
 
     /// The largest initial value of state `index` alone (others zero) inside the
@@ -309,11 +359,20 @@ pub fn invariant_ellipsoid(
             reason: "a zero gain with no state box leaves the ellipsoid unbounded".into(),
         });
     }
+    let mut scaled_rows = DMatrix::zeros(m + state_bounds.len(), n);
+    for (j, limit) in input_limit.iter().enumerate() {
+        scaled_rows.set_row(j, &(k.row(j) / *limit));
+    }
+    for (i, bound) in state_bounds.iter().enumerate() {
+        scaled_rows[(m + i, bound.state_index)] = 1.0 / bound.limit;
+    }
     Ok(InvariantEllipsoid {
         p,
         level,
         lyapunov_residual,
         binding_input,
         binding_state,
+        closed_loop: acl,
+        scaled_rows,
     })
 }
