@@ -268,6 +268,16 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
     let mut config = loaded.config.clone();
     config.rate_hz = options.rate_hz;
     config.sim.initial_roll_rate_deg_s = options.kick_deg_s;
+    // The simulated driver runs with the normal scheduler, so at high loop rates a few
+    // milliseconds of its scheduling delay would look like a stale sensor: the demo
+    // keeps the stale-sample tolerance at 50 ms or more whatever the rate. (A deployed
+    // daemon uses its configuration as written.)
+    let min_stale_ticks = (DEMO_MIN_STALE_S * config.rate_hz).ceil() as u32;
+    config.limits.stale_ticks = config.limits.stale_ticks.max(min_stale_ticks);
+    // A preset file named relative to the configuration stays the same file.
+    if config.preset.ends_with(".toml") && Path::new(&config.preset).is_relative() {
+        config.preset = loaded.base_dir.join(&config.preset).display().to_string();
+    }
     config.validate(&loaded.origin)?;
     for spec in &options.faults {
         crate::sim::parse_fault(spec)?;
@@ -278,6 +288,7 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
         std::process::id(),
         rt::monotonic_ns() % 1_000_000_000_000
     );
+    config.ipc.service_prefix = unique.clone();
     let log = options.log.clone();
     if let Some(parent) = log.parent()
         && !parent.as_os_str().is_empty()
@@ -287,26 +298,41 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
             source,
         })?;
     }
+    config.log.path = log.clone();
+    // Both children read the same effective configuration from one file.
+    let config_text = toml::to_string(&config)
+        .map_err(|e| DaemonError::Demo(format!("cannot write the demo's configuration: {e}")))?;
+    let config_path = std::env::temp_dir().join(format!("{unique}.toml"));
+    std::fs::write(&config_path, config_text).map_err(|source| DaemonError::Os {
+        context: format!("writing {}", config_path.display()),
+        source,
+    })?;
+    let result = demo_with_config(options, &exe, &config_path, &unique, &log);
+    let _ = std::fs::remove_file(&config_path);
+    result
+}
+
+/// Shortest stale-sample tolerance the demo uses, s.
+const DEMO_MIN_STALE_S: f64 = 0.05;
+
+fn demo_with_config(
+    options: &DemoOptions,
+    exe: &Path,
+    config_path: &Path,
+    unique: &str,
+    log: &Path,
+) -> Result<DemoSummary, DaemonError> {
     let safety_net_s = options.duration_s + 60.0;
-    let mut common = Vec::new();
-    if let Some(path) = &options.config {
-        common.push("--config".to_owned());
-        common.push(path.display().to_string());
-    }
-    common.extend([
-        "--prefix".to_owned(),
-        unique.clone(),
-        "--rate-hz".to_owned(),
-        options.rate_hz.to_string(),
+    let common = [
+        "--config".to_owned(),
+        config_path.display().to_string(),
         "--stop-after-s".to_owned(),
         safety_net_s.to_string(),
-    ]);
+    ];
     let mut run_args = vec!["run".to_owned()];
     run_args.extend(common.iter().cloned());
-    run_args.extend(["--log".to_owned(), log.display().to_string()]);
     let mut sim_args = vec!["sim".to_owned()];
     sim_args.extend(common.iter().cloned());
-    sim_args.extend(["--kick".to_owned(), options.kick_deg_s.to_string()]);
     for spec in &options.faults {
         sim_args.extend(["--fault".to_owned(), spec.clone()]);
     }
@@ -315,8 +341,8 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
         "standstill demo: services under `{unique}`, log {}",
         log.display()
     );
-    let mut run_child = spawn(&exe, &run_args, false)?;
-    let mut sim_child = match spawn(&exe, &sim_args, true) {
+    let mut run_child = spawn(exe, &run_args, false)?;
+    let mut sim_child = match spawn(exe, &sim_args, true) {
         Ok(c) => c,
         Err(e) => {
             let _ = terminate(&mut run_child, Duration::from_secs(5));
@@ -365,12 +391,12 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
             "`standstilld sim` failed ({sim_status}); see its messages above"
         )));
     }
-    let contents = read_log(&log)?;
+    let contents = read_log(log)?;
     Ok(summarize(
         &contents,
         &sim_events,
         options,
-        &log,
+        log,
         [run_status.code(), sim_status.code()],
     ))
 }
