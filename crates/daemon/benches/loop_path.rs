@@ -1,0 +1,91 @@
+//! Criterion benches of the loop's own work per tick: the controller step, and the
+//! step plus building the record and pushing it into the logger queue.
+//!
+//! `cargo bench -p standstill-daemon --bench loop_path -- --warm-up-time 1 --measurement-time 3`
+#![allow(missing_docs)]
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use standstill_daemon::config::LimitsConfig;
+use standstill_daemon::contract::SensorSample;
+use standstill_daemon::controller::{
+    ControllerParams, ControllerState, SafetyLimits, TickInput, step,
+};
+use standstill_daemon::run::{command_record, sensor_record};
+use standstill_log::{TickRecord, TimingRecord};
+
+fn params() -> ControllerParams {
+    ControllerParams {
+        gains: [-4134.3, -721.7, 1015.5, 124.1, 7.01],
+        torque_constant_nm_per_a: 5.5,
+        voltage_limit_v: 30.0,
+        limits: SafetyLimits::from_config(&LimitsConfig::default()),
+    }
+}
+
+fn sample(seq: u64) -> SensorSample {
+    SensorSample {
+        seq,
+        stamp_ns: seq * 1_000_000,
+        roll_rad: 0.01,
+        roll_rate_rad_s: 0.05 + seq as f64 * 1e-9,
+        pendulum_angle_rad: 0.1,
+        pendulum_rate_rad_s: -0.2,
+        motor_current_a: 0.3,
+        status_flags: 0,
+        reserved: 0,
+    }
+}
+
+fn benches(c: &mut Criterion) {
+    let p = params();
+    c.bench_function("controller step (balancing)", |b| {
+        let mut state = ControllerState::new();
+        let mut seq = 1u64;
+        b.iter(|| {
+            let tick = TickInput {
+                tick: seq,
+                now_ns: seq * 10_000_000,
+                missed_ticks: 0,
+            };
+            let (next, command, record) = step(&state, black_box(&sample(seq)), tick, &p);
+            state = next;
+            seq += 1;
+            black_box((command, record))
+        })
+    });
+    c.bench_function("step + record + queue push", |b| {
+        let (mut producer, mut consumer) = rtrb::RingBuffer::<TickRecord>::new(1024);
+        let mut state = ControllerState::new();
+        let mut seq = 1u64;
+        b.iter(|| {
+            let s = sample(seq);
+            let tick = TickInput {
+                tick: seq,
+                now_ns: seq * 10_000_000,
+                missed_ticks: 0,
+            };
+            let (next, command, controller) = step(&state, black_box(&s), tick, &p);
+            state = next;
+            let record = TickRecord {
+                sensor: sensor_record(&s),
+                command: command_record(&command),
+                controller,
+                timing: TimingRecord {
+                    tick: seq,
+                    ..Default::default()
+                },
+            };
+            let pushed = producer.push(record).is_ok();
+            // Keep the queue from filling: the logger's side, outside the measured path
+            // in the daemon, is cheap here.
+            let _ = consumer.pop();
+            seq += 1;
+            black_box(pushed)
+        })
+    });
+}
+
+criterion_group!(daemon, benches);
+criterion_main!(daemon);
