@@ -1,0 +1,101 @@
+"""read_log on a log the daemon's demo wrote, against the official mcap reader."""
+
+import os
+import pathlib
+import subprocess
+
+import numpy as np
+import pytest
+
+import standstill as ss
+
+mcap_reader = pytest.importorskip("mcap.reader")
+mcap_protobuf_decoder = pytest.importorskip("mcap_protobuf.decoder")
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+PER_TICK = ["/sensor", "/command", "/controller", "/timing"]
+
+
+def _standstilld():
+    candidates = [os.environ.get("STANDSTILLD"), REPO / "target" / "release" / "standstilld"]
+    target_dir = os.environ.get("CARGO_TARGET_DIR")
+    if target_dir:
+        candidates.append(pathlib.Path(target_dir) / "release" / "standstilld")
+    for c in candidates:
+        if c and pathlib.Path(c).is_file():
+            return str(c)
+    pytest.skip("standstilld is not built (cargo build --release -p standstill-daemon, "
+                "or set STANDSTILLD to the binary)")
+
+
+@pytest.fixture(scope="module")
+def demo_log(tmp_path_factory):
+    path = tmp_path_factory.mktemp("demo") / "demo.mcap"
+    done = subprocess.run([_standstilld(), "demo", "--duration", "2", "--log", str(path)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    return path
+
+
+def _official(path):
+    by_topic = {t: [] for t in PER_TICK}
+    with open(path, "rb") as stream:
+        reader = mcap_reader.make_reader(
+            stream, decoder_factories=[mcap_protobuf_decoder.DecoderFactory()])
+        for _, channel, message, decoded in reader.iter_decoded_messages(topics=PER_TICK):
+            by_topic[channel.topic].append((message.log_time, decoded))
+    return by_topic
+
+
+def test_every_tick_is_present_and_equal_to_the_official_reader(demo_log):
+    log = ss.read_log(demo_log)
+    assert log.recovery["complete"] and "complete log" in log.summary
+    official = _official(demo_log)
+    ticks = log["/controller"]["tick"]
+    # 2 s at the demo's 100 Hz: every tick from the first, none missing or repeated.
+    assert len(ticks) >= 190
+    np.testing.assert_array_equal(ticks, np.arange(ticks[0], ticks[0] + len(ticks)))
+    np.testing.assert_array_equal(log["/timing"]["tick"], ticks)
+    total = 0
+    for topic in PER_TICK:
+        ours = log[topic]
+        messages = official[topic]
+        assert len(ours["log_time_ns"]) == len(messages) == len(ticks), topic
+        np.testing.assert_array_equal(ours["log_time_ns"], [t for t, _ in messages])
+        for field in messages[0][1].DESCRIPTOR.fields:
+            expected = np.array([getattr(d, field.name) for _, d in messages])
+            column = ours[field.name]
+            # Bit-equal: the same doubles and integers as the protobuf decoder gives.
+            np.testing.assert_array_equal(column, expected, err_msg=f"{topic}.{field.name}")
+            assert column.dtype == (np.float64 if expected.dtype.kind == "f" else np.uint64)
+        total += len(messages)
+    assert log.recovery["messages"] == total + len(log.events)
+    kinds = [e["kind"] for e in log.events]
+    assert kinds[0] == "startup" and "shutdown" in kinds
+
+
+def test_truncated_log_reads_up_to_its_last_whole_chunk(demo_log, tmp_path):
+    data = demo_log.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    log = ss.read_log(cut)
+    full = ss.read_log(demo_log)
+    assert not log.recovery["complete"]
+    assert 0 < log.recovery["bytes_read"] < log.recovery["bytes_total"] == len(data) * 2 // 3
+    n = len(log["/controller"]["tick"])
+    assert 0 < n < len(full["/controller"]["tick"])
+    # What was recovered is a prefix of the whole log, value for value.
+    np.testing.assert_array_equal(log["/controller"]["roll_rad"], full["/controller"]["roll_rad"][:n])
+    assert "incomplete log" in log.summary
+
+
+def test_to_pandas(demo_log):
+    pandas = pytest.importorskip("pandas")
+    log = ss.read_log(demo_log)
+    frames = log.to_pandas()
+    assert set(frames) == set(log.keys())
+    df = log.to_pandas("/controller")
+    assert isinstance(df, pandas.DataFrame) and df.index.name == "log_time_ns"
+    np.testing.assert_array_equal(df["roll_rad"].to_numpy(), log["/controller"]["roll_rad"])
+    with pytest.raises(KeyError, match="no channel"):
+        log["/nope"]
