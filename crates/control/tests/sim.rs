@@ -432,7 +432,7 @@ fn pendulum_limit_stops_the_run_and_output_period_thins_the_record() {
         panic!("{:?}", stopped.termination)
     };
     // Detected at the first step whose angle exceeds the stop (rounding may put it at 0.5).
-    assert!(t_s >= 0.5 - 1e-9 && t_s <= 0.5 + 1e-3 + 1e-12, "{t_s}");
+    assert!((0.5 - 1e-9..=0.5 + 1e-3 + 1e-12).contains(&t_s), "{t_s}");
     assert!(matches!(stopped.outcome, Outcome::Fell { .. }));
     // The violating sample is recorded even off the output grid.
     assert_eq!(*stopped.trajectory.t_s.last().unwrap(), t_s);
