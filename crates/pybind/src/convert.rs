@@ -156,6 +156,12 @@ pub fn expect_square(m: &DMatrix<f64>, name: &str) -> PyResult<usize> {
     }
 }
 
+/// A pair of float64 matrices, e.g. `(A, B)`.
+pub type MatrixPair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
+
+/// A pair of float64 vectors, e.g. `(lower, upper)`.
+pub type VectorPair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
 /// A matrix as a C-ordered float64 ndarray (small: the copy into row order is free).
 pub fn matrix_to_py<'py>(py: Python<'py>, m: &DMatrix<f64>) -> Bound<'py, PyArray2<f64>> {
     Array2::from_shape_fn(m.shape(), |(i, j)| m[(i, j)]).into_pyarray(py)

@@ -7,7 +7,7 @@ use pyo3::prelude::*;
 use standstill_control::TimeDomain;
 
 use crate::convert::{
-    complex_to_py, complex_vector, expect_shape, expect_square, matrix, matrix_to_py,
+    MatrixPair, complex_to_py, complex_vector, expect_shape, expect_square, matrix, matrix_to_py,
     positive_scalar, shape_text,
 };
 use crate::errors::{control_error, dynamics_error, value_error};
@@ -324,7 +324,7 @@ pub fn c2d<'py>(
     A: &Bound<'py, PyAny>,
     B: &Bound<'py, PyAny>,
     dt: f64,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+) -> PyResult<MatrixPair<'py>> {
     let (a, b) = system_args(A, B)?;
     let dt = positive_scalar(dt, "dt")?;
     let (ad, bd) = standstill_dynamics::c2d(&a, &b, dt).map_err(dynamics_error)?;

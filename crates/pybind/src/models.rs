@@ -11,8 +11,8 @@ use standstill_dynamics::{
 };
 
 use crate::convert::{
-    finite_scalar, json_to_py, matrix, matrix_to_py, positive_scalar, real_array, shape_text,
-    vec_to_py, vector,
+    MatrixPair, finite_scalar, json_to_py, matrix, matrix_to_py, positive_scalar, real_array,
+    shape_text, vec_to_py, vector,
 };
 use crate::errors::{SolverError, dynamics_error, value_error};
 use crate::plant::{LINEAR_MAX_INPUTS, LINEAR_MAX_STATES, PaddedLinear, Plant, pad, with_plant};
@@ -118,7 +118,7 @@ pub(crate) fn sample_count(t_final: f64, dt: f64) -> PyResult<usize> {
     let dt = positive_scalar(dt, "dt")?;
     // A relative tolerance so that t_final = 10, dt = 0.001 gives 10001 samples.
     let steps = (t_final / dt * (1.0 + 1e-12)).floor();
-    if !(steps + 1.0 <= MAX_SAMPLES as f64) {
+    if steps.is_nan() || steps + 1.0 > MAX_SAMPLES as f64 {
         return Err(value_error(format!(
             "t_final / dt = {} steps is more than the limit of {MAX_SAMPLES} samples",
             t_final / dt
@@ -281,7 +281,7 @@ impl PyModel {
         py: Python<'py>,
         x: &Bound<'py, PyAny>,
         u: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+    ) -> PyResult<MatrixPair<'py>> {
         let x = self.state_arg(x, "x")?;
         let u = self.input_arg(u, "u")?;
         let (a, b) = self.jacobians_at(&x, &u);
@@ -307,7 +307,7 @@ impl PyModel {
         py: Python<'py>,
         x0: Option<&Bound<'py, PyAny>>,
         u0: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+    ) -> PyResult<MatrixPair<'py>> {
         let x0 = match x0 {
             Some(x0) => self.state_arg(x0, "x0")?,
             None => vec![0.0; self.nx],

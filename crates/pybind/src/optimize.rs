@@ -16,7 +16,7 @@ use standstill_control::{
 use standstill_dynamics::{LateralParams, VerticalParams, builtin_preset};
 
 use crate::closed_loop::{PyClosedLoop, run_data};
-use crate::convert::{json_to_py, positive_scalar, vec_to_py, vector};
+use crate::convert::{VectorPair, json_to_py, positive_scalar, vec_to_py, vector};
 use crate::errors::{control_error, value_error};
 use crate::models::PyModel;
 use crate::settings::{overlay, to_dict};
@@ -89,10 +89,7 @@ impl PyDesignProblem {
 
     /// The search box ``(lower, upper)``.
     #[getter]
-    fn bounds<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    fn bounds<'py>(&self, py: Python<'py>) -> PyResult<VectorPair<'py>> {
         let b = self.problem.bounds().map_err(control_error)?;
         Ok((vec_to_py(py, b.lower), vec_to_py(py, b.upper)))
     }
