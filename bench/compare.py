@@ -1,6 +1,9 @@
 """standstill against python-control and scipy, in one run.
 
-    .venv/bin/python bench/compare.py [--quick]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/compare.py [--quick]
+
+(One BLAS thread: on a busy machine numpy's threaded BLAS makes python-control's small
+dense solves up to 25x slower, which would flatter us.)
 
 Times each operation several times and prints the medians side by side with their
 ratio as a markdown table:
