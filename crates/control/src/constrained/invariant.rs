@@ -28,11 +28,9 @@
 use nalgebra::{Cholesky, DMatrix, DVector};
 
 use crate::constrained::mpc::StateBound;
+use crate::linalg::solve_stein as solve_stein_core;
 use crate::{ControlError, spectral_radius};
 
-/// Largest state dimension for the Kronecker solve of the Stein equation (`n^2 x n^2`
-/// system: 100 x 100 at `n = 10`).
-const MAX_STEIN_STATES: usize = 10;
 /// Largest accepted relative residual of the Stein solution.
 const STEIN_RESIDUAL_LIMIT: f64 = 1e-10;
 
@@ -159,8 +157,8 @@ impl InvariantEllipsoid {
 }
 
 /// Solves the Stein (discrete Lyapunov) equation `A' P A - P + Q = 0` for a Schur-stable
-/// `A` (spectral radius below 1) by its Kronecker form `(A' (x) A' - I) vec P = -vec Q`,
-/// and returns `P` (symmetrized) with its relative residual
+/// `A` (spectral radius below 1), by its Kronecker form for small `A` and the doubling
+/// Smith iteration above, and returns `P` (symmetrized) with its relative residual
 /// `||A'PA - P + Q||_F / (||A'PA||_F + ||P||_F + ||Q||_F)`.
 ///
 /// # Example
@@ -175,8 +173,7 @@ impl InvariantEllipsoid {
 ///
 /// # Errors
 /// [`ControlError::Shape`], [`ControlError::NonFinite`],
-/// [`ControlError::InvalidArgument`] for more than 10 states or an `A` that is not
-/// Schur stable, [`ControlError::Inaccurate`] if the solve fails or its residual exceeds
+/// [`ControlError::InvalidArgument`] for an `A` that is not Schur stable, [`ControlError::Inaccurate`] if the solve fails or its residual exceeds
 /// `1e-10`.
 pub fn solve_stein(
     a: &DMatrix<f64>,
@@ -198,12 +195,6 @@ pub fn solve_stein(
     if !q.iter().all(|v| v.is_finite()) {
         return Err(ControlError::NonFinite { what: "Q" });
     }
-    if n > MAX_STEIN_STATES {
-        return Err(ControlError::InvalidArgument {
-            what: "A",
-            reason: format!("the Kronecker solve is limited to {MAX_STEIN_STATES} states, got {n}"),
-        });
-    }
     let rho = spectral_radius(a)?;
     if rho >= 1.0 {
         return Err(ControlError::InvalidArgument {
@@ -211,18 +202,13 @@ pub fn solve_stein(
             reason: format!("must be Schur stable, spectral radius is {rho}"),
         });
     }
-    let at = a.transpose();
-    let mut lhs = at.kronecker(&at);
-    for i in 0..n * n {
-        lhs[(i, i)] -= 1.0;
-    }
-    let rhs = -DVector::from_column_slice(q.as_slice());
-    let vec_p = lhs.lu().solve(&rhs).ok_or(ControlError::Inaccurate {
+    // The crate's one Stein solver (Kronecker form for small n, doubling above); the
+    // residual below is this function's own check of its answer.
+    let p = solve_stein_core(a, q).ok_or(ControlError::Inaccurate {
         what: "solve_stein",
-        detail: "the Kronecker system is singular".into(),
+        detail: "the Stein equation could not be solved (singular or divergent)".into(),
     })?;
-    let p = DMatrix::from_column_slice(n, n, vec_p.as_slice());
-    let p = (&p + p.transpose()) * 0.5;
+    let at = a.transpose();
     let apa = &at * &p * a;
     let scale = apa.norm() + p.norm() + q.norm();
     let residual = if scale > 0.0 {
