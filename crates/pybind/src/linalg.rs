@@ -4,22 +4,13 @@ use nalgebra::DMatrix;
 use num_complex::Complex64;
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
-use standstill_control::TimeDomain;
+use standstill_control::{ControlError, LqrSolution, TimeDomain};
 
 use crate::convert::{
     MatrixPair, complex_to_py, complex_vector, expect_shape, expect_square, matrix, matrix_to_py,
     positive_scalar, shape_text,
 };
 use crate::errors::{control_error, dynamics_error, value_error};
-
-/// The checked `(A, B, Q, R, N)` of a Riccati problem.
-struct RiccatiArgs {
-    a: DMatrix<f64>,
-    b: DMatrix<f64>,
-    q: DMatrix<f64>,
-    r: DMatrix<f64>,
-    n: Option<DMatrix<f64>>,
-}
 
 /// `A` (n, n) and `B` (n, m), checked together.
 fn system_args(
@@ -38,13 +29,26 @@ fn system_args(
     Ok((a, b))
 }
 
-fn riccati_args(
+/// A solver of `standstill_control` with the `(A, B, Q, R, N)` arguments of a Riccati
+/// problem.
+type RiccatiSolver<T> = fn(
+    &DMatrix<f64>,
+    &DMatrix<f64>,
+    &DMatrix<f64>,
+    &DMatrix<f64>,
+    Option<&DMatrix<f64>>,
+) -> Result<T, ControlError>;
+
+/// Checks `(A, B, Q, R, N)` together and runs `solver` on them without the GIL.
+fn solve_riccati<T: Send>(
+    py: Python<'_>,
     a: &Bound<'_, PyAny>,
     b: &Bound<'_, PyAny>,
     q: &Bound<'_, PyAny>,
     r: &Bound<'_, PyAny>,
     n: Option<&Bound<'_, PyAny>>,
-) -> PyResult<RiccatiArgs> {
+    solver: RiccatiSolver<T>,
+) -> PyResult<T> {
     let (a, b) = system_args(a, b)?;
     let (nx, nu) = (a.nrows(), b.ncols());
     let q = matrix(q, "Q")?;
@@ -59,7 +63,8 @@ fn riccati_args(
         }
         None => None,
     };
-    Ok(RiccatiArgs { a, b, q, r, n })
+    py.detach(|| solver(&a, &b, &q, &r, n.as_ref()))
+        .map_err(control_error)
 }
 
 type Gains<'py> = (
@@ -67,6 +72,15 @@ type Gains<'py> = (
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray1<Complex64>>,
 );
+
+/// `(K, S, E)` in python-control's order.
+fn gains_to_py<'py>(py: Python<'py>, solution: LqrSolution) -> Gains<'py> {
+    (
+        matrix_to_py(py, &solution.k),
+        matrix_to_py(py, &solution.s),
+        complex_to_py(py, solution.poles),
+    )
+}
 
 /// Solves the discrete algebraic Riccati equation.
 ///
@@ -108,10 +122,7 @@ pub fn dare<'py>(
     R: &Bound<'py, PyAny>,
     N: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let args = riccati_args(A, B, Q, R, N)?;
-    let solution = py
-        .detach(|| standstill_control::dare(&args.a, &args.b, &args.q, &args.r, args.n.as_ref()))
-        .map_err(control_error)?;
+    let solution = solve_riccati(py, A, B, Q, R, N, standstill_control::dare)?;
     Ok(matrix_to_py(py, &solution.s))
 }
 
@@ -154,15 +165,8 @@ pub fn dlqr<'py>(
     R: &Bound<'py, PyAny>,
     N: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Gains<'py>> {
-    let args = riccati_args(A, B, Q, R, N)?;
-    let solution = py
-        .detach(|| standstill_control::dlqr(&args.a, &args.b, &args.q, &args.r, args.n.as_ref()))
-        .map_err(control_error)?;
-    Ok((
-        matrix_to_py(py, &solution.k),
-        matrix_to_py(py, &solution.s),
-        complex_to_py(py, solution.poles),
-    ))
+    let solution = solve_riccati(py, A, B, Q, R, N, standstill_control::dlqr)?;
+    Ok(gains_to_py(py, solution))
 }
 
 /// Solves the continuous algebraic Riccati equation.
@@ -199,10 +203,7 @@ pub fn care<'py>(
     R: &Bound<'py, PyAny>,
     N: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let args = riccati_args(A, B, Q, R, N)?;
-    let solution = py
-        .detach(|| standstill_control::care(&args.a, &args.b, &args.q, &args.r, args.n.as_ref()))
-        .map_err(control_error)?;
+    let solution = solve_riccati(py, A, B, Q, R, N, standstill_control::care)?;
     Ok(matrix_to_py(py, &solution.s))
 }
 
@@ -240,15 +241,8 @@ pub fn lqr<'py>(
     R: &Bound<'py, PyAny>,
     N: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Gains<'py>> {
-    let args = riccati_args(A, B, Q, R, N)?;
-    let solution = py
-        .detach(|| standstill_control::lqr(&args.a, &args.b, &args.q, &args.r, args.n.as_ref()))
-        .map_err(control_error)?;
-    Ok((
-        matrix_to_py(py, &solution.k),
-        matrix_to_py(py, &solution.s),
-        complex_to_py(py, solution.poles),
-    ))
+    let solution = solve_riccati(py, A, B, Q, R, N, standstill_control::lqr)?;
+    Ok(gains_to_py(py, solution))
 }
 
 /// Pole placement for a single-input system, as ``control.place``.

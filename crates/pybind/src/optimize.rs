@@ -9,9 +9,9 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use standstill_control::{
-    Bounds, ClaimsSettings, DlqrDesignSettings, GaSettings, GenerationStats, OptimResult,
-    PatternSettings, PoleDesignSettings, StopReason, evaluate_dlqr_design, evaluate_pole_design,
-    gain_row,
+    Bounds, ClaimsSettings, ControlError, DlqrDesignSettings, GaSettings, GenerationStats,
+    OptimResult, PatternSettings, PoleDesignSettings, StopReason, evaluate_dlqr_design,
+    evaluate_pole_design, gain_row,
 };
 use standstill_dynamics::{LateralParams, VerticalParams, builtin_preset};
 
@@ -38,7 +38,7 @@ impl Problem {
         }
     }
 
-    fn bounds(&self) -> Result<Bounds, standstill_control::ControlError> {
+    fn bounds(&self) -> Result<Bounds, ControlError> {
         match self {
             Problem::LateralPoles(s) => s.bounds(),
             Problem::VerticalPoles(s) => s.bounds(),
@@ -357,6 +357,24 @@ impl Run {
     fn take_error(&self) -> Option<PyErr> {
         self.error.lock().ok().and_then(|mut s| s.take())
     }
+
+    /// Runs `optimizer` on this run without the GIL, handing it the progress report of
+    /// each generation, then closes the bar. An exception from the objective or the
+    /// progress callable is what stopped the optimizer, so it is raised in place of the
+    /// optimizer's own result.
+    fn drive<T, O>(&self, py: Python<'_>, progress: &Progress, optimizer: O) -> PyResult<T>
+    where
+        T: Send,
+        O: Send
+            + FnOnce(&mut dyn FnMut(&GenerationStats) -> ControlFlow<()>) -> Result<T, ControlError>,
+    {
+        let result = py.detach(|| optimizer(&mut |s| progress.report(self, s)));
+        progress.close(py);
+        if let Some(e) = self.take_error() {
+            return Err(e);
+        }
+        result.map_err(control_error)
+    }
 }
 
 fn run_for(objective: &Bound<'_, PyAny>, bounds: Option<&Bound<'_, PyAny>>) -> PyResult<Run> {
@@ -600,17 +618,11 @@ pub fn ga(
     let run = run_for(objective, bounds)?;
     let settings = overlay(GaSettings::default(), settings, "settings")?;
     let progress = Progress::new(py, progress, Some(settings.generations), "GA")?;
-    let result = py.detach(|| {
+    let result = run.drive(py, &progress, |mut report| {
         let f = |x: &[f64]| run.value(x);
-        standstill_control::genetic_algorithm(&f, &run.bounds, &settings, &mut |s| {
-            progress.report(&run, s)
-        })
-    });
-    progress.close(py);
-    if let Some(e) = run.take_error() {
-        return Err(e);
-    }
-    Ok(result.map_err(control_error)?.into())
+        standstill_control::genetic_algorithm(&f, &run.bounds, &settings, &mut report)
+    })?;
+    Ok(result.into())
 }
 
 /// Minimizes ``objective`` by pattern search (compass polling) from ``x0``.
@@ -645,17 +657,11 @@ pub fn pattern_search(
     let x0 = vector(x0, "x0", Some(run.bounds.dim()))?;
     let settings = overlay(PatternSettings::default(), settings, "settings")?;
     let progress = Progress::new(py, progress, None, "pattern search")?;
-    let result = py.detach(|| {
+    let result = run.drive(py, &progress, |mut report| {
         let f = |x: &[f64]| run.value(x);
-        standstill_control::pattern_search(&f, &run.bounds, &x0, None, &settings, &mut |s| {
-            progress.report(&run, s)
-        })
-    });
-    progress.close(py);
-    if let Some(e) = run.take_error() {
-        return Err(e);
-    }
-    Ok(result.map_err(control_error)?.into())
+        standstill_control::pattern_search(&f, &run.bounds, &x0, None, &settings, &mut report)
+    })?;
+    Ok(result.into())
 }
 
 /// The paper's method: :func:`ga`, then :func:`pattern_search` from its best.
@@ -691,17 +697,10 @@ pub fn hybrid(
         "pattern_settings",
     )?;
     let progress = Progress::new(py, progress, None, "GA + pattern search")?;
-    let result = py.detach(|| {
+    let result = run.drive(py, &progress, |mut report| {
         let f = |x: &[f64]| run.value(x);
-        standstill_control::hybrid(&f, &run.bounds, &ga, &pattern, &mut |s| {
-            progress.report(&run, s)
-        })
-    });
-    progress.close(py);
-    if let Some(e) = run.take_error() {
-        return Err(e);
-    }
-    let result = result.map_err(control_error)?;
+        standstill_control::hybrid(&f, &run.bounds, &ga, &pattern, &mut report)
+    })?;
     Ok((result.ga.into(), result.pattern.into()))
 }
 
