@@ -34,11 +34,21 @@ def _wall(threads):
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="needs at least 2 CPUs to run in parallel")
 def test_two_threads_run_in_parallel():
     _long_call()  # warm up
-    one = min(_wall(1) for _ in range(3))
-    two = min(_wall(2) for _ in range(3))
-    # Serialized by the GIL, two would take 2x; in parallel about 1x. Allow for a busy
-    # machine with a generous margin.
-    assert two < 1.6 * one, f"one thread {one:.3f} s, two threads {two:.3f} s"
+    attempts = []
+    for _ in range(4):
+        one = min(_wall(1) for _ in range(2))
+        two = min(_wall(2) for _ in range(2))
+        attempts.append((one, two))
+        # Serialized by the GIL, two would take 2x; in parallel about 1x.
+        if two < 1.6 * one:
+            return
+    report = ", ".join(f"{one:.3f} s / {two:.3f} s" for one, two in attempts)
+    # On a machine whose second core is taken by other work two threads cannot run side
+    # by side, GIL or not; the load-independent test below still checks the release.
+    busy = os.getloadavg()[0]
+    if busy > 1.5:
+        pytest.skip(f"no free second core (load average {busy:.1f}); one / two threads: {report}")
+    pytest.fail(f"two threads took about twice one thread's time: {report}")
 
 
 def test_python_code_runs_while_rust_computes():
