@@ -221,6 +221,30 @@ impl<P: PendulumMechanism> PoleStudy<'_, P> {
         }
         design_pendulum(&s, &mut no_progress)
     }
+
+    /// [`Self::optimize`] and the plant label of its records: `model` names the preset
+    /// and the model, `kept` what a poles-only design keeps of the paper's.
+    fn ga_design(
+        &self,
+        params: &P,
+        poles_only: bool,
+        model: &str,
+        kept: &str,
+    ) -> Result<(crate::PoleDesign<P>, String), ControlError> {
+        let d = self.optimize(params, poles_only)?;
+        let what = if poles_only {
+            format!("our GA's poles, the paper's {kept}")
+        } else {
+            "our GA's mechanism and poles".to_string()
+        };
+        let plant = format!(
+            "{model}, {what} ({}, {}), {} N m",
+            mechanism_text(d.params.mechanism()),
+            poles_text(&d.poles),
+            self.settings.torque_limit_nm
+        );
+        Ok((d, plant))
+    }
 }
 
 fn limit_note(l: &crate::RecoverableLimit) -> String {
@@ -291,17 +315,12 @@ fn claim1(c: &ClaimsSettings, out: &mut Vec<ClaimRecord>) -> Result<(), ControlE
         note: limit_note(&lim),
     });
     for poles_only in [true, false] {
-        let d = study.optimize(&paper, poles_only)?;
-        let what = if poles_only {
-            "our GA's poles, the paper's mechanism"
-        } else {
-            "our GA's mechanism and poles"
-        };
-        let plant = format!(
-            "small-bike-lateral: LateralBike, {what} ({}, {}), {limit} N m",
-            mechanism_text(d.params.mechanism()),
-            poles_text(&d.poles)
-        );
+        let (d, plant) = study.ga_design(
+            &paper,
+            poles_only,
+            "small-bike-lateral: LateralBike",
+            "mechanism",
+        )?;
         push_pole_run_records(
             out,
             1,
@@ -451,44 +470,34 @@ fn claim2(c: &ClaimsSettings, out: &mut Vec<ClaimRecord>) -> Result<(), ControlE
             "small-bike-vertical: VerticalBike, the paper's pendulum and poles, hinge height {:.4} m ({label}), {limit} N m",
             hinge * factor
         );
-        match lim {
+        let (ours, holds, note) = match lim {
             Ok(lim) => {
                 let v = lim.recovered.to_degrees();
-                out.push(ClaimRecord {
-                    claim: 2,
-                    plant,
-                    quantity: "largest recoverable initial roll rate, deg/s (holds if in [3, 15))"
-                        .into(),
-                    paper: Figure::Text("in [3, 15)".into()),
-                    ours: Some(Figure::Number(v)),
-                    holds: Some((3.0..15.0).contains(&v)),
-                    note: limit_note(&lim),
-                });
+                (
+                    Some(Figure::Number(v)),
+                    (3.0..15.0).contains(&v),
+                    limit_note(&lim),
+                )
             }
-            Err(e) => out.push(ClaimRecord {
-                claim: 2,
-                plant,
-                quantity: "largest recoverable initial roll rate, deg/s (holds if in [3, 15))"
-                    .into(),
-                paper: Figure::Text("in [3, 15)".into()),
-                ours: None,
-                holds: Some(false),
-                note: format!("no controller: {e}"),
-            }),
-        }
+            Err(e) => (None, false, format!("no controller: {e}")),
+        };
+        out.push(ClaimRecord {
+            claim: 2,
+            plant,
+            quantity: "largest recoverable initial roll rate, deg/s (holds if in [3, 15))".into(),
+            paper: Figure::Text("in [3, 15)".into()),
+            ours,
+            holds: Some(holds),
+            note,
+        });
     }
     for poles_only in [true, false] {
-        let d = study.optimize(&paper, poles_only)?;
-        let what = if poles_only {
-            "our GA's poles, the paper's pendulum"
-        } else {
-            "our GA's mechanism and poles"
-        };
-        let plant = format!(
-            "small-bike-vertical: VerticalBike, {what} ({}, {}), {limit} N m",
-            mechanism_text(d.params.mechanism()),
-            poles_text(&d.poles)
-        );
+        let (d, plant) = study.ga_design(
+            &paper,
+            poles_only,
+            "small-bike-vertical: VerticalBike",
+            "pendulum",
+        )?;
         push_pole_run_records(
             out,
             2,
@@ -564,17 +573,12 @@ fn claim3(c: &ClaimsSettings, out: &mut Vec<ClaimRecord>) -> Result<(), ControlE
         note: "the handlebar is not modelled in this project; the paper quotes this figure from its reference [2]".into(),
     });
     for poles_only in [true, false] {
-        let d = study.optimize(&paper, poles_only)?;
-        let what = if poles_only {
-            "our GA's poles, the paper's mechanism"
-        } else {
-            "our GA's mechanism and poles"
-        };
-        let plant = format!(
-            "large-bike-lateral: LateralBike, {what} ({}, {}), {limit} N m",
-            mechanism_text(d.params.mechanism()),
-            poles_text(&d.poles)
-        );
+        let (d, plant) = study.ga_design(
+            &paper,
+            poles_only,
+            "large-bike-lateral: LateralBike",
+            "mechanism",
+        )?;
         let lim = study.max_recoverable(&d.params, &d.poles, Disturbance::Roll)?;
         out.push(ClaimRecord {
             claim: 3,

@@ -25,7 +25,7 @@
 
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 
-use crate::{LateralParams, Model};
+use crate::{LateralParams, Model, two_dof};
 
 /// The lateral-pendulum bicycle, torque input (4 states, 1 input).
 ///
@@ -191,32 +191,15 @@ impl Model<4, 1> for LateralBike {
             d * cos_2n * roll_rate * roll_rate + g.mgl * s * e.sin_roll,
             0.0,
         ];
-        // Only n enters M: d(q'')/dn = M^-1 (d rhs/dn - dM/dn q'').
-        let dm11 = d * sin_2n;
-        let dm12 = g.mlh * s;
-        let v1 = dr1[2] - (dm11 * e.roll_acc + dm12 * e.pendulum_acc);
-        let v2 = dr2[2] - dm12 * e.roll_acc;
-        let inv_det = 1.0 / e.det;
-        let solve = |r1: f64, r2: f64| {
-            (
-                (e.m22 * r1 - e.m12 * r2) * inv_det,
-                (e.m11 * r2 - e.m12 * r1) * inv_det,
-            )
-        };
-        let mut a = SMatrix::<f64, 4, 4>::zeros();
-        a[(0, 1)] = 1.0;
-        a[(2, 3)] = 1.0;
-        for j in [0usize, 1, 3] {
-            let (r, n) = solve(dr1[j], dr2[j]);
-            a[(1, j)] = r;
-            a[(3, j)] = n;
-        }
-        let (r, n) = solve(v1, v2);
-        a[(1, 2)] = r;
-        a[(3, 2)] = n;
-        let (r, n) = solve(0.0, 1.0);
-        let b = SMatrix::<f64, 4, 1>::new(0.0, r, 0.0, n);
-        (a, b)
+        // Only n enters M: dM11/dn = (Ixx'' - Iyy) sin 2n, dM12/dn = m_n L h_n sin n.
+        two_dof::jacobians(
+            [e.m11, e.m12, e.m22],
+            e.det,
+            [e.roll_acc, e.pendulum_acc],
+            dr1,
+            dr2,
+            [d * sin_2n, g.mlh * s],
+        )
     }
 
     fn energy(&self, x: &SVector<f64, 4>) -> f64 {

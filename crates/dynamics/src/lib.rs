@@ -56,6 +56,7 @@ mod linearize;
 mod model;
 mod motor;
 mod params;
+mod two_dof;
 mod vertical;
 
 pub use discretize::{c2d, expm};

@@ -27,7 +27,7 @@
 
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 
-use crate::{Model, VerticalParams};
+use crate::{Model, VerticalParams, two_dof};
 
 /// The vertical-pendulum bicycle, torque input (4 states, 1 input).
 ///
@@ -175,30 +175,14 @@ impl Model<4, 1> for VerticalBike {
             0.0,
         ];
         // Only th2 enters M: dM11/dth2 = -2 b sin th2, dM12/dth2 = -b sin th2.
-        let dm11 = -2.0 * g.b * e.s2;
-        let dm12 = -g.b * e.s2;
-        let v1 = dr1[2] - (dm11 * e.acc1 + dm12 * e.acc2);
-        let v2 = dr2[2] - dm12 * e.acc1;
-        let inv_det = 1.0 / e.det;
-        let solve = |r1: f64, r2: f64| {
-            (
-                (e.m22 * r1 - e.m12 * r2) * inv_det,
-                (e.m11 * r2 - e.m12 * r1) * inv_det,
-            )
-        };
-        let mut a = SMatrix::<f64, 4, 4>::zeros();
-        a[(0, 1)] = 1.0;
-        a[(2, 3)] = 1.0;
-        for k in [0usize, 1, 3] {
-            let (r1, r2) = solve(dr1[k], dr2[k]);
-            a[(1, k)] = r1;
-            a[(3, k)] = r2;
-        }
-        let (r1, r2) = solve(v1, v2);
-        a[(1, 2)] = r1;
-        a[(3, 2)] = r2;
-        let (r1, r2) = solve(0.0, 1.0);
-        (a, SMatrix::<f64, 4, 1>::new(0.0, r1, 0.0, r2))
+        two_dof::jacobians(
+            [e.m11, e.m12, e.m22],
+            e.det,
+            [e.acc1, e.acc2],
+            dr1,
+            dr2,
+            [-2.0 * g.b * e.s2, -g.b * e.s2],
+        )
     }
 
     fn energy(&self, x: &SVector<f64, 4>) -> f64 {
