@@ -22,7 +22,7 @@
 use nalgebra::{DMatrix, SMatrix, SVector};
 use standstill_dynamics::{
     BikeParams, LateralBike, LateralParams, Model, MotorParams, VerticalBike, VerticalParams,
-    WithMotor, builtin_preset, c2d, linearize,
+    WithMotor, builtin_preset, linearize,
 };
 use std::ops::ControlFlow;
 
@@ -32,7 +32,7 @@ use crate::optimize::{
 };
 use crate::{
     Complex64, ControlError, MechanismLimits, Outcome, RecoveryCriteria, SimResult, SimSettings,
-    StateFeedback, dlqr, place, simulate,
+    StateFeedback, digital_lqr, place, simulate,
 };
 
 /// Fitness of a design for which no controller exists.
@@ -507,28 +507,22 @@ impl DlqrDesignSettings {
 /// `Q = diag(q_diag)` and `R = r`.
 ///
 /// # Errors
-/// Any error of [`c2d`] or [`dlqr`].
+/// Any error of [`digital_lqr`].
 pub fn dlqr_feedback<M: Model<5, 1>>(
     model: &M,
     q_diag: &[f64; 5],
     r: f64,
     dt_s: f64,
 ) -> Result<StateFeedback<5, 1>, ControlError> {
-    let (a, b) = linearize(
+    let lqr = digital_lqr(
         model,
         &SVector::<f64, 5>::zeros(),
         &SVector::<f64, 1>::zeros(),
-    );
-    let a = DMatrix::from_fn(5, 5, |i, j| a[(i, j)]);
-    let b = DMatrix::from_fn(5, 1, |i, j| b[(i, j)]);
-    let (ad, bd) = c2d(&a, &b, dt_s)?;
-    let q = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(q_diag));
-    let r = DMatrix::from_element(1, 1, r);
-    let solution = dlqr(&ad, &bd, &q, &r, None)?;
-    StateFeedback::from_dmatrix(
-        &solution.k,
-        crate::FeedbackTiming::Discrete { period_s: dt_s },
-    )
+        dt_s,
+        &SMatrix::<f64, 5, 5>::from_diagonal(&SVector::from(*q_diag)),
+        &SMatrix::<f64, 1, 1>::new(r),
+    )?;
+    Ok(StateFeedback::discrete(lqr.k, dt_s))
 }
 
 /// Scores one DLQR design `[log10 q1..q5, log10 r]`.

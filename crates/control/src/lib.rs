@@ -11,6 +11,7 @@
 #![forbid(unsafe_code)]
 
 mod analysis;
+mod digital;
 mod error;
 mod linalg;
 mod place;
@@ -19,6 +20,7 @@ mod riccati;
 pub use analysis::{
     TimeDomain, eigenvalues, is_controllable, is_stabilizable, is_stable, spectral_radius,
 };
+pub use digital::{DigitalLqr, bryson_weights, digital_lqr};
 pub use error::ControlError;
 pub use place::place;
 pub use riccati::{LqrSolution, RiccatiSolution, care, dare, dlqr, lqr};

@@ -12,9 +12,9 @@
 //! `[[Ad, Bd], [0, I]]` with `Ad = exp(A dt)` and `Bd = int_0^dt exp(A s) ds B`: the
 //! exact zero-order-hold map, also when `A` is singular.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, SMatrix, SVector};
 
-use crate::DynamicsError;
+use crate::{DynamicsError, Model};
 
 /// `theta_m` of Higham (2005), table 2.3: the largest `||A||_1` for which the degree-`m`
 /// Pade approximant has a backward error below `2^-53`.
@@ -259,4 +259,59 @@ pub fn c2d(
     let ad = e.view((0, 0), (n, n)).into_owned();
     let bd = e.view((0, n), (n, m)).into_owned();
     Ok((ad, bd))
+}
+
+/// [`c2d`] for fixed-size matrices: the sizes are checked by the compiler, the result
+/// has the same types as the model's Jacobians.
+///
+/// # Errors
+/// As [`c2d`], except that shapes cannot be wrong.
+pub fn c2d_fixed<const NX: usize, const NU: usize>(
+    a: &SMatrix<f64, NX, NX>,
+    b: &SMatrix<f64, NX, NU>,
+    dt: f64,
+) -> Result<(SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>), DynamicsError> {
+    let (ad, bd) = c2d(
+        &DMatrix::from_column_slice(NX, NX, a.as_slice()),
+        &DMatrix::from_column_slice(NX, NU, b.as_slice()),
+        dt,
+    )?;
+    Ok((
+        SMatrix::<f64, NX, NX>::from_column_slice(ad.as_slice()),
+        SMatrix::<f64, NX, NU>::from_column_slice(bd.as_slice()),
+    ))
+}
+
+/// The discrete plant a digital controller is designed on: `model` linearized at
+/// `(x0, u0)` ([`linearize`](crate::linearize)) and discretized by zero-order hold at
+/// period `dt` ([`c2d`]). This is the one path from a model to `(Ad, Bd)`; every gain
+/// synthesis of the workspace goes through it.
+///
+/// # Example
+/// ```
+/// # use standstill_dynamics::{builtin_preset, discrete_linearization, BikeParams, LateralBike, WithMotor};
+/// # use standstill_dynamics::nalgebra::{Vector1, Vector5};
+/// let preset = builtin_preset("small-bike-lateral")?;
+/// let BikeParams::Lateral(p) = preset.bike else { unreachable!() };
+/// let model = WithMotor::new(LateralBike::new(p), preset.motor);
+/// let (ad, bd) = discrete_linearization(&model, &Vector5::zeros(), &Vector1::zeros(), 0.01)?;
+/// // Upright is unstable: an eigenvalue outside the unit circle.
+/// assert!(ad.complex_eigenvalues().iter().any(|z| z.norm() > 1.0));
+/// assert!(bd[4] > 0.0); // the voltage drives the torque
+/// # Ok::<(), standstill_dynamics::DynamicsError>(())
+/// ```
+///
+/// # Errors
+/// As [`c2d`].
+pub fn discrete_linearization<M, const NX: usize, const NU: usize>(
+    model: &M,
+    x0: &SVector<f64, NX>,
+    u0: &SVector<f64, NU>,
+    dt: f64,
+) -> Result<(SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>), DynamicsError>
+where
+    M: Model<NX, NU> + ?Sized,
+{
+    let (a, b) = crate::linearize(model, x0, u0);
+    c2d_fixed(&a, &b, dt)
 }

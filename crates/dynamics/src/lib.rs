@@ -59,7 +59,7 @@ mod params;
 mod two_dof;
 mod vertical;
 
-pub use discretize::{c2d, expm};
+pub use discretize::{c2d, c2d_fixed, discrete_linearization, expm};
 pub use error::DynamicsError;
 pub use integrate::{DopriOptions, DopriStats, dopri5, rk4_step};
 pub use lateral::LateralBike;

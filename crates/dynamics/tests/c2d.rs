@@ -240,3 +240,43 @@ fn errors_are_reported_not_panics() {
         Err(DynamicsError::InvalidArgument { .. })
     ));
 }
+
+/// The one path from a model to its discrete plant gives the same matrices as the two
+/// steps by hand, and `Ad x0 + Bd u` is one held-input step of the linearization,
+/// integrated by a fine RK4 (an oracle independent of the matrix exponential).
+#[test]
+fn discrete_linearization_is_one_held_input_step_of_the_linear_model() {
+    use standstill_dynamics::nalgebra::{SVector, Vector1, Vector5};
+    use standstill_dynamics::{
+        BikeParams, LateralBike, WithMotor, builtin_preset, c2d_fixed, discrete_linearization,
+        linearize,
+    };
+    let preset = builtin_preset("small-bike-lateral").unwrap();
+    let BikeParams::Lateral(p) = preset.bike else {
+        panic!("lateral preset")
+    };
+    let model = WithMotor::new(LateralBike::new(p), preset.motor);
+    let dt = 0.01;
+    let (ad, bd) =
+        discrete_linearization(&model, &Vector5::zeros(), &Vector1::zeros(), dt).unwrap();
+    let (a, b) = linearize(&model, &Vector5::zeros(), &Vector1::zeros());
+    assert_eq!(c2d_fixed(&a, &b, dt).unwrap(), (ad, bd));
+
+    let x0 = Vector5::new(0.01, -0.2, 0.3, 1.0, 0.5);
+    let u = Vector1::new(2.0);
+    let f = |x: &SVector<f64, 5>| a * x + b * u;
+    let mut x = x0;
+    let n = 10_000;
+    let h = dt / n as f64;
+    for _ in 0..n {
+        let k1 = f(&x);
+        let k2 = f(&(x + k1 * (h / 2.0)));
+        let k3 = f(&(x + k2 * (h / 2.0)));
+        let k4 = f(&(x + k3 * h));
+        x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+    }
+    let discrete = ad * x0 + bd * u;
+    let err = (discrete - x).norm() / x.norm();
+    assert!(err < 1e-10, "relative error {err}");
+    assert!(discrete_linearization(&model, &Vector5::zeros(), &Vector1::zeros(), 0.0).is_err());
+}

@@ -14,14 +14,12 @@
 //! and over the last `final_window_s` (1 s) of the horizon every controller sample has
 //! `|roll| <= 0.5 deg` and `|roll rate| <= 2 deg/s`.
 
-use nalgebra::{DMatrix, DVector, SVector, Vector1, Vector5};
-use standstill_dynamics::{
-    BikeParams, LateralBike, Preset, WithMotor, c2d, linearize, rk4_step, state,
-};
+use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector1, Vector5};
+use standstill_dynamics::{BikeParams, LateralBike, Preset, WithMotor, rk4_step, state};
 
 use crate::constrained::invariant::{InvariantEllipsoid, invariant_ellipsoid};
 use crate::constrained::mpc::{Mpc, MpcSettings, StateBound};
-use crate::{ControlError, dlqr};
+use crate::{ControlError, bryson_weights, digital_lqr};
 
 /// Where the weights `Q` (diagonal) and `R` of both controllers come from.
 #[derive(Debug, Clone, PartialEq)]
@@ -183,6 +181,8 @@ struct Design {
     bd: DMatrix<f64>,
     q: DMatrix<f64>,
     r: DMatrix<f64>,
+    /// The DLQR gain on `(ad, bd)`, from [`digital_lqr`].
+    k: DMatrix<f64>,
     voltage_limit_v: f64,
     ticks_per_control: usize,
 }
@@ -224,12 +224,6 @@ fn design(settings: &ComparisonSettings) -> Result<Design, ControlError> {
         });
     }
     let plant = WithMotor::new(LateralBike::new(params), settings.preset.motor);
-    let (a, b) = linearize(&plant, &Vector5::zeros(), &Vector1::new(0.0));
-    let (ad, bd) = c2d(
-        &DMatrix::from_column_slice(5, 5, a.as_slice()),
-        &DMatrix::from_column_slice(5, 1, b.as_slice()),
-        settings.controller_dt_s,
-    )?;
     let (q_diag, r) = match &settings.weights {
         WeightRule::Paper => {
             let study = settings
@@ -257,28 +251,36 @@ fn design(settings: &ComparisonSettings) -> Result<Design, ControlError> {
             state_maxima,
             voltage_max_v,
         } => {
-            if let Some(bad) = state_maxima
-                .iter()
-                .chain(std::iter::once(voltage_max_v))
-                .find(|v| !(v.is_finite() && **v > 0.0))
-            {
-                return Err(ControlError::InvalidArgument {
-                    what: "weights",
-                    reason: format!("Bryson maxima must be positive and finite, got {bad}"),
+            if state_maxima.len() != 5 {
+                return Err(ControlError::Shape {
+                    what: format!(
+                        "Bryson state maxima: {} entries, need 5",
+                        state_maxima.len()
+                    ),
                 });
             }
-            (
-                state_maxima.iter().map(|m| 1.0 / (m * m)).collect(),
-                1.0 / (voltage_max_v * voltage_max_v),
-            )
+            let (q, r) = bryson_weights(state_maxima, &[*voltage_max_v])?;
+            (q, r[0])
         }
     };
+    let q = SMatrix::<f64, 5, 5>::from_diagonal(&SVector::from_column_slice(&q_diag));
+    let r = SMatrix::<f64, 1, 1>::new(r);
+    let lqr = digital_lqr(
+        &plant,
+        &Vector5::zeros(),
+        &Vector1::zeros(),
+        settings.controller_dt_s,
+        &q,
+        &r,
+    )?;
+    let dynamic = |m: &[f64], rows: usize, cols: usize| DMatrix::from_column_slice(rows, cols, m);
     Ok(Design {
         plant,
-        ad,
-        bd,
-        q: DMatrix::from_diagonal(&DVector::from_vec(q_diag)),
-        r: DMatrix::from_element(1, 1, r),
+        ad: dynamic(lqr.a.as_slice(), 5, 5),
+        bd: dynamic(lqr.b.as_slice(), 5, 1),
+        q: dynamic(q.as_slice(), 5, 5),
+        r: dynamic(r.as_slice(), 1, 1),
+        k: dynamic(lqr.k.as_slice(), 1, 5),
         voltage_limit_v: settings.preset.motor.voltage_limit_v,
         ticks_per_control,
     })
@@ -346,10 +348,6 @@ fn run(
     Ok(out)
 }
 
-fn dlqr_gain(d: &Design) -> Result<DMatrix<f64>, ControlError> {
-    Ok(dlqr(&d.ad, &d.bd, &d.q, &d.r, None)?.k)
-}
-
 fn run_dlqr_with(
     settings: &ComparisonSettings,
     d: &Design,
@@ -389,13 +387,13 @@ fn run_mpc_with(
 /// # Errors
 /// [`ControlError::InvalidArgument`] for bad settings (a preset that is not a lateral
 /// bike, non-positive periods, an integrator step that does not divide the controller
-/// period), and what [`crate::dlqr`] returns for the weights.
+/// period), and what [`digital_lqr`] returns for the weights.
 pub fn run_dlqr(
     settings: &ComparisonSettings,
     kick_rad_s: f64,
 ) -> Result<ClosedLoopRun, ControlError> {
     let d = design(settings)?;
-    let k = dlqr_gain(&d)?;
+    let k = d.k.clone();
     run_dlqr_with(settings, &d, &k, kick_rad_s)
 }
 
@@ -467,7 +465,7 @@ fn largest_kick(
 /// As [`run_dlqr`] and [`run_mpc`], and what [`invariant_ellipsoid`] returns.
 pub fn compare_mpc_dlqr(settings: &ComparisonSettings) -> Result<MpcDlqrComparison, ControlError> {
     let d = design(settings)?;
-    let k = dlqr_gain(&d)?;
+    let k = d.k.clone();
     let study_kick_rad_s = settings
         .preset
         .dlqr
