@@ -264,7 +264,7 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
     let exe = std::env::current_exe()
         .map_err(|e| DaemonError::Demo(format!("cannot find this executable: {e}")))?;
     // Check the configuration here, so that a bad one fails before any child starts.
-    let loaded = crate::config::Config::load(options.config.as_deref())?;
+    let loaded = standstill_controller::Config::load(options.config.as_deref())?;
     let mut config = loaded.config.clone();
     config.rate_hz = options.rate_hz;
     config.sim.initial_roll_rate_deg_s = options.kick_deg_s;
@@ -280,7 +280,7 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
     }
     config.validate(&loaded.origin)?;
     for spec in &options.faults {
-        crate::sim::parse_fault(spec)?;
+        crate::simulated_driver::parse_fault(spec)?;
     }
 
     let unique = format!(

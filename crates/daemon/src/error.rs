@@ -1,65 +1,23 @@
 //! The crate's error type.
 
+use standstill_controller::ControllerError;
 use thiserror::Error;
 
 /// Everything that can go wrong in the daemon, the simulator and the demo.
 #[derive(Debug, Error)]
 #[non_exhaustive]
 pub enum DaemonError {
-    /// The configuration file could not be read.
-    #[error("cannot read config {path}: {source}")]
-    ConfigIo {
-        /// The file.
-        path: String,
-        /// The cause.
-        source: std::io::Error,
-    },
-    /// The configuration is malformed (TOML syntax, an unknown key, a wrong type).
-    #[error("{path}: {message}")]
-    ConfigParse {
-        /// The file.
-        path: String,
-        /// The parser's message, which names the key and the line.
-        message: String,
-    },
-    /// A configuration value is out of its range or inconsistent with another.
-    #[error("{path}: key `{key}`: {reason}")]
-    ConfigValue {
-        /// The file.
-        path: String,
-        /// The offending key, dotted (`limits.stale_ticks`).
-        key: String,
-        /// What is wrong, with the bound.
-        reason: String,
-    },
-    /// The preset named by the configuration could not be loaded.
-    #[error("{path}: key `preset`: {source}")]
-    Preset {
-        /// The configuration file.
-        path: String,
-        /// The cause.
-        source: standstill_dynamics::DynamicsError,
-    },
-    /// The gains could not be synthesized.
-    #[error("gain synthesis failed: {0}")]
-    Synthesis(String),
-    /// The closed loop `A - B K` would not be stable.
-    #[error(
-        "the closed loop would be unstable: spectral radius of A - B K is {spectral_radius:.6} (must be < 1); gains K = {gains:?}"
-    )]
-    UnstableClosedLoop {
-        /// The largest eigenvalue modulus of the discrete closed loop.
-        spectral_radius: f64,
-        /// The gains that were checked.
-        gains: [f64; 5],
-    },
+    /// The configuration, the preset or the gains it gives (exit status 2 when
+    /// [`ControllerError::is_config_error`]).
+    #[error(transparent)]
+    Controller(#[from] ControllerError),
     /// An iceoryx2 operation failed.
-    #[error("iceoryx2: {context}: {message}")]
+    #[error("iceoryx2: {context}: {source}")]
     Ipc {
         /// What was being done.
         context: String,
-        /// iceoryx2's error.
-        message: String,
+        /// iceoryx2's error (each call has its own error type).
+        source: Box<dyn std::error::Error + Send + Sync + 'static>,
     },
     /// The MCAP log could not be written or read.
     #[error("log: {0}")]
@@ -83,29 +41,30 @@ pub enum DaemonError {
     /// A child process of the demo failed.
     #[error("demo: {0}")]
     Demo(String),
+    /// The logger thread panicked; the log may be incomplete.
+    #[error("the logger thread panicked; the log may be incomplete")]
+    LoggerPanicked,
 }
 
 impl DaemonError {
     /// Whether the error is the user's configuration (exit status 2) rather than a
     /// run-time failure.
     pub fn is_config_error(&self) -> bool {
-        matches!(
-            self,
-            Self::ConfigIo { .. }
-                | Self::ConfigParse { .. }
-                | Self::ConfigValue { .. }
-                | Self::Preset { .. }
-                | Self::Synthesis(_)
-                | Self::UnstableClosedLoop { .. }
-                | Self::FaultSpec { .. }
-        )
+        match self {
+            Self::Controller(e) => e.is_config_error(),
+            Self::FaultSpec { .. } => true,
+            _ => false,
+        }
     }
 
-    /// An [`DaemonError::Ipc`] from any displayable iceoryx2 error.
-    pub fn ipc(context: impl Into<String>, error: impl std::fmt::Debug) -> Self {
+    /// A [`DaemonError::Ipc`] from any of iceoryx2's error types.
+    pub fn ipc(
+        context: impl Into<String>,
+        error: impl std::error::Error + Send + Sync + 'static,
+    ) -> Self {
         Self::Ipc {
             context: context.into(),
-            message: format!("{error:?}"),
+            source: Box::new(error),
         }
     }
 }

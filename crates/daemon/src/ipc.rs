@@ -1,13 +1,38 @@
-//! Opening the contract's services with iceoryx2 (0.10), the same way on both sides.
+//! The transport of the contract: its iceoryx2 (0.10) services, opened the same way on
+//! both sides.
+//!
+//! | service                 | payload           | publisher          | subscriber         |
+//! |-------------------------|-------------------|--------------------|--------------------|
+//! | `<prefix>/sensor`       | [`SensorSample`]  | the motor driver   | `standstilld run`  |
+//! | `<prefix>/command`      | [`MotorCommand`]  | `standstilld run`  | the motor driver   |
+//!
+//! The payloads, their layout, frames and signs are `standstill_controller::contract`
+//! (mirrored for C in `include/standstill_ipc.h`). `<prefix>` is the configured service
+//! prefix (`standstill` by default); the demo and the tests use a unique one per run so
+//! that parallel instances never collide. Both services are publish-subscribe with safe
+//! overflow (the oldest unread sample is overwritten, so a reader always finds the
+//! newest), a subscriber buffer of [`SUBSCRIBER_BUFFER_SIZE`] and no history: a late
+//! joiner waits for the next sample.
 
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use standstill_controller::contract::{MotorCommand, SensorSample};
 
 use crate::DaemonError;
-use crate::contract::{
-    MotorCommand, SUBSCRIBER_BUFFER_SIZE, SensorSample, command_service_name, sensor_service_name,
-};
+
+/// Depth of each subscriber's buffer; with safe overflow the newest samples are kept.
+pub const SUBSCRIBER_BUFFER_SIZE: usize = 16;
+
+/// The name of the sensor service under `prefix` (`<prefix>/sensor`).
+pub fn sensor_service_name(prefix: &str) -> String {
+    format!("{}/sensor", prefix.trim_end_matches('/'))
+}
+
+/// The name of the command service under `prefix` (`<prefix>/command`).
+pub fn command_service_name(prefix: &str) -> String {
+    format!("{}/command", prefix.trim_end_matches('/'))
+}
 
 /// The iceoryx2 service flavour: inter-process, single-threaded ports.
 pub(crate) type IpcService = ipc::Service;
@@ -129,4 +154,27 @@ pub(crate) fn drain_newest<T: Copy + core::fmt::Debug + ZeroCopySend>(
         newest = Some(*sample);
     }
     newest
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn service_names_sit_under_the_prefix() {
+        assert_eq!(sensor_service_name("standstill"), "standstill/sensor");
+        assert_eq!(command_service_name("a/b/"), "a/b/command");
+    }
+
+    #[test]
+    fn type_names_are_the_documented_ones() {
+        // SAFETY: `type_name` is unsafe only because a wrong name breaks the IPC type
+        // check; reading it is harmless.
+        #[allow(unsafe_code)]
+        let names = unsafe { (SensorSample::type_name(), MotorCommand::type_name()) };
+        assert_eq!(
+            names,
+            ("standstill.SensorSample.v1", "standstill.MotorCommand.v1")
+        );
+    }
 }

@@ -1,26 +1,27 @@
 //! # standstill-daemon
 //!
-//! `standstilld`, the program that balances the bicycle:
+//! `standstilld`, the program that balances the bicycle. The controller it runs (the
+//! configuration, the gains, the pure step with its safety state machine, the
+//! contract's payloads) is `standstill-controller`; this crate adds what moves it:
 //!
-//! - [`contract`]: the shared-memory contract with the motor driver (iceoryx2 payloads
-//!   and service names), mirrored for C in `include/standstill_ipc.h`;
-//! - [`controller`]: the pure controller step with its safety state machine;
-//! - [`config`] and [`gains`]: the TOML configuration and the gains synthesized from it;
-//! - [`run`]: the fixed-rate loop around the step, with its logger thread;
-//! - [`sim`]: the simulated motor driver, with fault injection;
-//! - [`demo`]: the main job, `sim` and `run` as two processes, and its summary.
+//! - [`ipc`]: the contract's iceoryx2 services (names, buffer sizes), opened the same
+//!   way by both sides;
+//! - [`control_loop`]: `standstilld run`, the fixed-rate loop around the step;
+//! - [`logger`]: the logger thread that drains the loop's queues into the MCAP log;
+//! - [`simulated_driver`]: `standstilld sim`, the simulated motor driver, with fault
+//!   injection;
+//! - [`demo`]: the main job, `sim` and `run` as two processes, and its summary;
+//! - [`rt`] and [`notify`]: the real-time set-up, clocks and signals, and systemd's
+//!   notifications.
 #![deny(unsafe_code)]
 
-pub mod config;
-pub mod contract;
-pub mod controller;
+pub mod control_loop;
 pub mod demo;
 mod error;
-pub mod gains;
-mod ipc;
+pub mod ipc;
+pub mod logger;
 pub mod notify;
 pub mod rt;
-pub mod run;
-pub mod sim;
+pub mod simulated_driver;
 
 pub use error::DaemonError;

@@ -6,10 +6,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use standstill_daemon::config::{Config, LoadedConfig};
+use standstill_controller::{Config, ControllerError, LoadedConfig, gains};
 use standstill_daemon::demo::{DemoOptions, demo};
-use standstill_daemon::sim::{SimOptions, parse_fault, sim};
-use standstill_daemon::{DaemonError, gains, run};
+use standstill_daemon::simulated_driver::{SimOptions, parse_fault, sim};
+use standstill_daemon::{DaemonError, control_loop};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -111,12 +111,16 @@ fn main() -> ExitCode {
     match dispatch(cli.command) {
         Ok(code) => code,
         Err(error) => {
-            let code = match error.downcast_ref::<DaemonError>() {
-                Some(e) if e.is_config_error() => 2,
-                _ => 1,
-            };
-            eprintln!("standstilld: error: {error:#}");
-            ExitCode::from(code)
+            let config_error = error
+                .downcast_ref::<DaemonError>()
+                .is_some_and(DaemonError::is_config_error)
+                || error
+                    .downcast_ref::<ControllerError>()
+                    .is_some_and(ControllerError::is_config_error);
+            // Every error of the workspace names its cause in its own message, so the
+            // chain of sources is not printed again.
+            eprintln!("standstilld: error: {error}");
+            ExitCode::from(if config_error { 2 } else { 1 })
         }
     }
 }
@@ -129,7 +133,7 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
                 loaded.config.log.path = log;
             }
             loaded.config.validate(&loaded.origin)?;
-            run::run(&loaded, overrides.stop_after_s)?;
+            control_loop::run(&loaded, overrides.stop_after_s)?;
             Ok(ExitCode::SUCCESS)
         }
         Cmd::Sim {

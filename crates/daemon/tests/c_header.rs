@@ -6,7 +6,8 @@ use std::collections::BTreeMap;
 use std::mem::{align_of, offset_of, size_of};
 use std::process::Command;
 
-use standstill_daemon::contract::*;
+use standstill_controller::contract::*;
+use standstill_daemon::ipc::{SUBSCRIBER_BUFFER_SIZE, command_service_name, sensor_service_name};
 
 const PROGRAM: &str = r#"
 #include <stddef.h>

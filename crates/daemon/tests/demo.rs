@@ -85,19 +85,32 @@ fn the_demo_balances_from_10_deg_s_and_logs_every_tick() {
     );
     assert!(log.events.iter().any(|e| e.kind == "shutdown"));
 
-    // Replay: the logged samples through the pure step give the logged commands, bit
-    // for bit.
+    // Replay: the logged samples through the pure step, with the parameters the log
+    // records, give the logged commands, bit for bit.
     let command = channel(&log, "/command");
     let voltage = floats(command, "voltage_v");
     let mode = ints(command, "mode");
-    for (i, (v, m)) in replay(&log).into_iter().enumerate() {
+    let replayed = replay(&log);
+    assert_eq!(replayed.voltage_v.len(), voltage.len());
+    for (i, (v, m)) in replayed
+        .voltage_v
+        .iter()
+        .zip(&replayed.command_mode)
+        .enumerate()
+    {
         assert_eq!(
             v.to_bits(),
             voltage[i].to_bits(),
             "tick {i}: {v} vs {}",
             voltage[i]
         );
-        assert_eq!(u64::from(m), mode[i], "tick {i}");
+        assert_eq!(u64::from(*m), mode[i], "tick {i}");
     }
+    assert_eq!(replayed.mismatches, 0);
+    // The recorded gains are the ones the default configuration synthesizes.
+    let loaded = standstill_controller::Config::load(None).expect("default config");
+    let synthesized = standstill_controller::gains::synthesize(&loaded).expect("gains");
+    let logged = standstill_controller::logged_params(&log).expect("logged params");
+    assert_eq!(logged.gains, synthesized.gains);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -6,7 +6,7 @@
 mod common;
 
 use common::*;
-use standstill_daemon::config::LimitsConfig;
+use standstill_controller::config::LimitsConfig;
 use standstill_log::read_log;
 
 fn demo_with_fault(name: &str, fault: &str) -> standstill_log::LogContents {

@@ -5,12 +5,12 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use standstill_daemon::config::LimitsConfig;
-use standstill_daemon::contract::SensorSample;
-use standstill_daemon::controller::{
+use standstill_controller::config::LimitsConfig;
+use standstill_controller::contract::SensorSample;
+use standstill_controller::records::{command_record, sensor_record};
+use standstill_controller::step::{
     ControllerParams, ControllerState, SafetyLimits, TickInput, step,
 };
-use standstill_daemon::run::{command_record, sensor_record};
 use standstill_log::{TickRecord, TimingRecord};
 
 struct Counting;

@@ -4,10 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use standstill_daemon::config::Config;
-use standstill_daemon::contract::SensorSample;
-use standstill_daemon::controller::{ControllerState, TickInput, step};
-use standstill_daemon::run::controller_params;
+use standstill_controller::contract::SensorSample;
+use standstill_controller::{Replay, logged_inputs, logged_params};
 use standstill_log::{ChannelColumns, LogContents};
 
 /// The binary under test.
@@ -66,19 +64,10 @@ pub fn channel<'a>(log: &'a LogContents, name: &str) -> &'a ChannelColumns {
 
 /// The sensor samples of a log, one per tick, as the loop saw them.
 pub fn samples(log: &LogContents) -> Vec<SensorSample> {
-    let s = channel(log, "/sensor");
-    (0..s.len())
-        .map(|i| SensorSample {
-            seq: ints(s, "seq")[i],
-            stamp_ns: ints(s, "stamp_ns")[i],
-            roll_rad: floats(s, "roll_rad")[i],
-            roll_rate_rad_s: floats(s, "roll_rate_rad_s")[i],
-            pendulum_angle_rad: floats(s, "pendulum_angle_rad")[i],
-            pendulum_rate_rad_s: floats(s, "pendulum_rate_rad_s")[i],
-            motor_current_a: floats(s, "motor_current_a")[i],
-            status_flags: ints(s, "status_flags")[i] as u32,
-            reserved: 0,
-        })
+    logged_inputs(log)
+        .expect("the log has every channel a replay needs")
+        .into_iter()
+        .map(|(sample, _)| sample)
         .collect()
 }
 
@@ -96,29 +85,11 @@ pub fn mode_events(log: &LogContents) -> Vec<serde_json::Value> {
         .collect()
 }
 
-/// Feeds the log's samples through the controller step with the default
-/// configuration's parameters; returns the voltages and modes it computes.
-pub fn replay(log: &LogContents) -> Vec<(f64, u32)> {
-    let loaded = Config::load(None).expect("default config");
-    let synthesis = standstill_daemon::gains::synthesize(&loaded).expect("default gains");
-    let params = controller_params(&synthesis, &loaded);
-    let timing = channel(log, "/timing");
-    let command = channel(log, "/command");
-    let mut state = ControllerState::new();
-    samples(log)
-        .iter()
-        .enumerate()
-        .map(|(i, sample)| {
-            let tick = TickInput {
-                tick: ints(timing, "tick")[i],
-                now_ns: ints(command, "stamp_ns")[i],
-                missed_ticks: ints(timing, "missed_ticks")[i] as u32,
-            };
-            let (next, cmd, _) = step(&state, sample, tick, &params);
-            state = next;
-            (cmd.voltage_v, cmd.mode)
-        })
-        .collect()
+/// Feeds the log's samples through the controller step with the parameters the log
+/// records (its start-up event), as `standstill_controller::replay` does.
+pub fn replay(log: &LogContents) -> Replay {
+    let params = logged_params(log).expect("the log records its controller");
+    standstill_controller::replay(log, &params).expect("the log replays")
 }
 
 /// Checks the safe transition of a fault: the oracle tick (computed from the logged

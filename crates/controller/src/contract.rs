@@ -1,22 +1,13 @@
-//! The shared-memory contract between `standstilld run` and the motor driver.
+//! The payloads of the contract between `standstilld run` and the motor driver: what
+//! crosses the process boundary, as plain `#[repr(C)]` data.
 //!
-//! This module is the one place that defines what crosses the process boundary. A
-//! motor driver written in C or C++ with iceoryx2's bindings speaks it by including
-//! `include/standstill_ipc.h` (same layout, checked by a test) and opening the two
-//! publish-subscribe services named below with the same type names.
-//!
-//! # Services
-//!
-//! | service                 | payload           | publisher          | subscriber         |
-//! |-------------------------|-------------------|--------------------|--------------------|
-//! | `<prefix>/sensor`       | [`SensorSample`]  | the motor driver   | `standstilld run`  |
-//! | `<prefix>/command`      | [`MotorCommand`]  | `standstilld run`  | the motor driver   |
-//!
-//! `<prefix>` is the configured service prefix (`standstill` by default); the demo and
-//! the tests use a unique one per run so that parallel instances never collide. Both
-//! services are publish-subscribe with safe overflow (the oldest unread sample is
-//! overwritten, so a reader always finds the newest), a subscriber buffer of
-//! [`SUBSCRIBER_BUFFER_SIZE`] and no history: a late joiner waits for the next sample.
+//! This module is the one place that defines them. A motor driver written in C or C++
+//! includes `include/standstill_ipc.h` (same layout, checked by a test). The transport
+//! (the iceoryx2 services `<prefix>/sensor` and `<prefix>/command`, their buffer
+//! sizes) belongs to the daemon (`standstill-daemon`'s `ipc` module); with the cargo
+//! feature `ipc` these types also derive iceoryx2's `ZeroCopySend` under the type names
+//! `standstill.SensorSample.v1` and `standstill.MotorCommand.v1`, which the C side must
+//! use too.
 //!
 //! # Frames and signs
 //!
@@ -42,6 +33,7 @@
 //! one machine: the sensor sample's stamp is the time the values were measured, the
 //! command's the time it was published.
 
+#[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
 
 /// Status flag: the driver has detected a sensor fault; the values must not be used.
@@ -62,14 +54,15 @@ pub const COMMAND_MODE_OFF: u32 = 0;
 /// Command mode: apply `voltage_v` to the armature.
 pub const COMMAND_MODE_VOLTAGE: u32 = 1;
 
-/// Depth of each subscriber's buffer; with safe overflow the newest samples are kept.
-pub const SUBSCRIBER_BUFFER_SIZE: usize = 16;
-
 /// One measurement from the motor driver, published on `<prefix>/sensor`.
 ///
 /// 64 bytes, 8-byte aligned, no implicit padding (see `include/standstill_ipc.h`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("standstill.SensorSample.v1")]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("standstill.SensorSample.v1")
+)]
 #[repr(C)]
 pub struct SensorSample {
     /// Sequence number, incremented by one for every sample the driver measures,
@@ -98,8 +91,12 @@ pub struct SensorSample {
 /// One motor command from `standstilld run`, published on `<prefix>/command`.
 ///
 /// 32 bytes, 8-byte aligned, no implicit padding (see `include/standstill_ipc.h`).
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
-#[type_name("standstill.MotorCommand.v1")]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("standstill.MotorCommand.v1")
+)]
 #[repr(C)]
 pub struct MotorCommand {
     /// The daemon's tick number; it advances by one per tick (skipped ticks included).
@@ -112,16 +109,6 @@ pub struct MotorCommand {
     pub mode: u32,
     /// Explicit padding to the 8-byte alignment; always zero.
     pub reserved: u32,
-}
-
-/// The name of the sensor service under `prefix` (`<prefix>/sensor`).
-pub fn sensor_service_name(prefix: &str) -> String {
-    format!("{}/sensor", prefix.trim_end_matches('/'))
-}
-
-/// The name of the command service under `prefix` (`<prefix>/command`).
-pub fn command_service_name(prefix: &str) -> String {
-    format!("{}/command", prefix.trim_end_matches('/'))
 }
 
 #[cfg(test)]
@@ -138,24 +125,5 @@ mod tests {
         assert_eq!(align_of::<SensorSample>(), 8);
         assert_eq!(offset_of!(SensorSample, status_flags), 56);
         assert_eq!(offset_of!(MotorCommand, mode), 24);
-    }
-
-    #[test]
-    fn service_names_sit_under_the_prefix() {
-        assert_eq!(sensor_service_name("standstill"), "standstill/sensor");
-        assert_eq!(command_service_name("a/b/"), "a/b/command");
-    }
-
-    #[test]
-    fn type_names_are_the_documented_ones() {
-        use iceoryx2::prelude::ZeroCopySend as _;
-        // SAFETY: `type_name` is unsafe only because a wrong name breaks the IPC type
-        // check; reading it is harmless.
-        #[allow(unsafe_code)]
-        let names = unsafe { (SensorSample::type_name(), MotorCommand::type_name()) };
-        assert_eq!(
-            names,
-            ("standstill.SensorSample.v1", "standstill.MotorCommand.v1")
-        );
     }
 }

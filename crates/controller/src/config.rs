@@ -1,5 +1,10 @@
 //! The daemon's configuration: one TOML file (example: `deploy/standstilld.toml`).
 //!
+//! The whole file's schema lives here, beside the controller it configures, so that
+//! every reader of a configuration (the daemon, `standstilld check`, the wheel's
+//! `replay`) parses it the same way and rejects the same mistakes. The sections that
+//! only the daemon acts on (`ipc`, `log`, `realtime`, `sim`) are plain data here.
+//!
 //! Every section has defaults, so an empty file is the default configuration; every
 //! key that is given is checked. Unknown keys are rejected by the parser (the message
 //! names the key and the line), values out of range by [`Config::validate`] (the
@@ -7,9 +12,10 @@
 //! [`Config::load`], so they report the same errors.
 
 use serde::{Deserialize, Serialize};
+use standstill_control::bryson_weights;
 use std::path::{Path, PathBuf};
 
-use crate::DaemonError;
+use crate::ControllerError;
 
 /// The whole configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -73,24 +79,20 @@ pub const BRYSON_MAX_DEVIATIONS: ([f64; 5], f64) = (
 
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
-/// Bryson's rule: `Q_ii = 1/x_max,i^2`, `R = 1/u_max^2`.
-pub fn bryson_weights(max_state: &[f64; 5], max_input: f64) -> ([f64; 5], f64) {
-    let q = max_state.map(|x| 1.0 / (x * x));
-    (q, 1.0 / (max_input * max_input))
-}
-
 impl Default for GainsConfig {
     fn default() -> Self {
-        let (q, r) = bryson_weights(&BRYSON_MAX_DEVIATIONS.0, BRYSON_MAX_DEVIATIONS.1);
+        let (maxima, voltage) = BRYSON_MAX_DEVIATIONS;
+        let (q, r) = bryson_weights(&maxima, &[voltage])
+            .expect("the built-in maxima are positive and finite");
         Self {
-            q_diag: Some(q),
-            r: Some(r),
+            q_diag: q.try_into().ok(),
+            r: r.first().copied(),
             k: None,
         }
     }
 }
 
-/// Safety limits (see `controller` for the state machine that applies them).
+/// Safety limits (see [`crate::step`] for the state machine that applies them).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LimitsConfig {
@@ -250,9 +252,9 @@ impl Config {
     /// Reads, parses and validates `path`; `None` gives the built-in default.
     ///
     /// # Errors
-    /// [`DaemonError::ConfigIo`], [`DaemonError::ConfigParse`] (naming the unknown or
-    /// mistyped key and its line) or [`DaemonError::ConfigValue`] (naming the key).
-    pub fn load(path: Option<&Path>) -> Result<LoadedConfig, DaemonError> {
+    /// [`ControllerError::ConfigIo`], [`ControllerError::ConfigParse`] (naming the unknown or
+    /// mistyped key and its line) or [`ControllerError::ConfigValue`] (naming the key).
+    pub fn load(path: Option<&Path>) -> Result<LoadedConfig, ControllerError> {
         let Some(path) = path else {
             let config = Config::default();
             let origin = "<built-in default>".to_owned();
@@ -264,7 +266,7 @@ impl Config {
             });
         };
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| DaemonError::ConfigIo {
+        let text = std::fs::read_to_string(path).map_err(|source| ControllerError::ConfigIo {
             path: origin.clone(),
             source,
         })?;
@@ -285,11 +287,12 @@ impl Config {
     ///
     /// # Errors
     /// As [`Config::load`].
-    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, DaemonError> {
-        let config: Config = toml::from_str(text).map_err(|e| DaemonError::ConfigParse {
-            path: origin.to_owned(),
-            message: e.to_string().trim_end().to_owned(),
-        })?;
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ControllerError> {
+        let config: Config =
+            toml::from_str(text).map_err(|source| ControllerError::ConfigParse {
+                path: origin.to_owned(),
+                source,
+            })?;
         config.validate(origin)?;
         Ok(config)
     }
@@ -297,9 +300,9 @@ impl Config {
     /// Checks every value against its range and the sections against each other.
     ///
     /// # Errors
-    /// [`DaemonError::ConfigValue`] naming the first offending key.
-    pub fn validate(&self, origin: &str) -> Result<(), DaemonError> {
-        let bad = |key: &str, reason: String| DaemonError::ConfigValue {
+    /// [`ControllerError::ConfigValue`] naming the first offending key.
+    pub fn validate(&self, origin: &str) -> Result<(), ControllerError> {
+        let bad = |key: &str, reason: String| ControllerError::ConfigValue {
             path: origin.to_owned(),
             key: key.to_owned(),
             reason,
@@ -490,12 +493,13 @@ mod tests {
     }
 
     #[test]
-    fn bryson_rule_inverts_the_squared_deviation() {
-        let (q, r) = bryson_weights(&[0.5, 2.0, 1.0, 4.0, 0.1], 10.0);
-        for (qi, xi) in q.iter().zip([0.5, 2.0, 1.0, 4.0, 0.1]) {
+    fn the_default_weights_are_brysons_rule_of_the_stated_maxima() {
+        let g = GainsConfig::default();
+        let (q, r) = (g.q_diag.expect("default q"), g.r.expect("default r"));
+        for (qi, xi) in q.iter().zip(BRYSON_MAX_DEVIATIONS.0) {
             assert!((qi * xi * xi - 1.0).abs() < 1e-12);
         }
-        assert!((r - 0.01).abs() < 1e-15);
+        assert!((r * BRYSON_MAX_DEVIATIONS.1.powi(2) - 1.0).abs() < 1e-12);
     }
 
     #[test]

@@ -1,64 +1,26 @@
-//! `standstilld run`: the fixed-rate control loop and its logger thread.
+//! `standstilld run`: the fixed-rate control loop.
 //!
 //! The loop sleeps to absolute deadlines on `CLOCK_MONOTONIC`; each tick it takes the
-//! newest sensor sample, calls [`controller::step`], publishes the command and pushes
+//! newest sensor sample, calls [`step`], publishes the command and pushes
 //! one [`TickRecord`] into a bounded lock-free queue. A tick that overruns its period
 //! makes the loop skip the deadlines it missed (counted in the next record's
 //! `missed_ticks`) instead of running late ticks in a burst. The loop's path
-//! allocates nothing, takes no lock and does no file I/O; the logger thread drains the
-//! queue into the MCAP file and prints the mode changes.
+//! allocates nothing, takes no lock and does no file I/O; the [`logger`](crate::logger)
+//! thread drains the queue into the MCAP file and prints the mode changes.
 
 use std::path::Path;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
+use std::sync::atomic::Ordering;
 
-use standstill_log::{
-    CommandRecord, LogSummary, LogWriter, SensorRecord, TickRecord, TimingRecord, WriterOptions,
-};
+use standstill_controller::contract::{COMMAND_MODE_OFF, MotorCommand, SensorSample};
+use standstill_controller::records::{command_record, sensor_record};
+use standstill_controller::{ControllerState, LoadedConfig, Mode, TickInput, gains, step};
+use standstill_log::{LogSummary, LogWriter, TickRecord, TimingRecord, WriterOptions};
 
 use crate::DaemonError;
-use crate::config::LoadedConfig;
-use crate::contract::{COMMAND_MODE_OFF, MotorCommand, SensorSample};
-use crate::controller::{self, ControllerParams, ControllerState, Mode, SafetyLimits, TickInput};
-use crate::gains::{self, Synthesis};
 use crate::ipc;
+use crate::logger::{Logger, ModeChange};
 use crate::notify::Notifier;
 use crate::rt;
-
-/// A mode change, handed from the loop to the logger thread (plain data, no
-/// allocation).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ModeChange {
-    /// The tick in which it happened.
-    pub tick: u64,
-    /// The tick's time, `CLOCK_MONOTONIC`, ns.
-    pub stamp_ns: u64,
-    /// The mode before the tick.
-    pub from: Mode,
-    /// The mode after it.
-    pub to: Mode,
-}
-
-impl ModeChange {
-    /// The JSON detail of the `mode` event.
-    pub fn to_json(&self) -> serde_json::Value {
-        let (reason_kind, reason) = match &self.to {
-            Mode::Safe(reason) => (
-                serde_json::Value::from(reason.kind()),
-                serde_json::Value::from(reason.to_string()),
-            ),
-            _ => (serde_json::Value::Null, serde_json::Value::Null),
-        };
-        serde_json::json!({
-            "tick": self.tick,
-            "from": self.from.name(),
-            "to": self.to.name(),
-            "reason_kind": reason_kind,
-            "reason": reason,
-        })
-    }
-}
 
 /// Counters of a finished run.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -77,40 +39,6 @@ pub struct RunStats {
     pub log: LogSummary,
 }
 
-/// The controller's parameters from a synthesis and the configured limits.
-pub fn controller_params(synthesis: &Synthesis, loaded: &LoadedConfig) -> ControllerParams {
-    ControllerParams {
-        gains: synthesis.gains,
-        torque_constant_nm_per_a: synthesis.torque_constant_nm_per_a(),
-        voltage_limit_v: synthesis.voltage_limit_v(),
-        limits: SafetyLimits::from_config(&loaded.config.limits),
-    }
-}
-
-/// The sensor record of a sample.
-pub fn sensor_record(s: &SensorSample) -> SensorRecord {
-    SensorRecord {
-        seq: s.seq,
-        stamp_ns: s.stamp_ns,
-        roll_rad: s.roll_rad,
-        roll_rate_rad_s: s.roll_rate_rad_s,
-        pendulum_angle_rad: s.pendulum_angle_rad,
-        pendulum_rate_rad_s: s.pendulum_rate_rad_s,
-        motor_current_a: s.motor_current_a,
-        status_flags: s.status_flags,
-    }
-}
-
-/// The command record of a command.
-pub fn command_record(c: &MotorCommand) -> CommandRecord {
-    CommandRecord {
-        seq: c.seq,
-        stamp_ns: c.stamp_ns,
-        voltage_v: c.voltage_v,
-        mode: c.mode,
-    }
-}
-
 /// The next deadline after `deadline` that is later than `now_ns`, and how many
 /// deadlines in between were missed. Never returns a deadline in the past, so an
 /// overrun is never followed by a burst of late ticks.
@@ -125,57 +53,6 @@ pub fn next_deadline(deadline_ns: u64, period_ns: u64, now_ns: u64) -> (u64, u32
         deadline_ns + (behind + 1) * period_ns,
         u32::try_from(missed).unwrap_or(u32::MAX),
     )
-}
-
-/// The consumer side of the logger thread: drains both queues into the writer.
-fn logger_thread(
-    mut writer: LogWriter,
-    mut ticks: rtrb::Consumer<TickRecord>,
-    mut modes: rtrb::Consumer<ModeChange>,
-    done: Arc<AtomicBool>,
-) -> (LogWriter, Option<standstill_log::LogError>) {
-    let mut first_error = None;
-    loop {
-        // Read the flag before draining, so that everything pushed before it was set
-        // is written.
-        let finished = done.load(Ordering::Acquire);
-        let mut idle = true;
-        while let Ok(change) = modes.pop() {
-            idle = false;
-            let detail = change.to_json();
-            match &change.to {
-                Mode::Safe(reason) => eprintln!(
-                    "standstilld: tick {}: {} -> safe: {reason}",
-                    change.tick,
-                    change.from.name()
-                ),
-                to => eprintln!(
-                    "standstilld: tick {}: {} -> {}",
-                    change.tick,
-                    change.from.name(),
-                    to.name()
-                ),
-            }
-            if let Err(e) = writer.write_event(change.stamp_ns, "mode", &detail) {
-                first_error.get_or_insert(e);
-            }
-        }
-        while let Ok(record) = ticks.pop() {
-            idle = false;
-            if let Err(e) = writer.write_tick(&record)
-                && first_error.is_none()
-            {
-                eprintln!("standstilld: writing the log failed: {e}");
-                first_error = Some(e);
-            }
-        }
-        if finished && idle {
-            return (writer, first_error);
-        }
-        if idle {
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
 }
 
 /// Runs the daemon until SIGTERM/SIGINT (or `stop_after_s`, a safety net for the demo).
@@ -197,7 +74,7 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         "standstilld: {}",
         synthesis.report().replace('\n', "\nstandstilld: ")
     );
-    let params = controller_params(&synthesis, loaded);
+    let params = synthesis.controller_params(loaded);
 
     let endpoint = ipc::create_node("standstilld-run")?;
     eprintln!(
@@ -208,7 +85,7 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     let subscriber = ipc::sensor_subscriber(&endpoint.node, prefix)?;
     let publisher = ipc::command_publisher(&endpoint.node, prefix)?;
 
-    let mut writer = LogWriter::create(&config.log.path, &WriterOptions::default())?;
+    let writer = LogWriter::create(&config.log.path, &WriterOptions::default())?;
     let period_ns = (1e9 / config.rate_hz).round() as u64;
 
     // Logger first, so that it keeps the normal scheduler when this thread switches
@@ -217,26 +94,7 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     let (mut tick_tx, tick_rx) = rtrb::RingBuffer::<TickRecord>::new(config.log.queue_capacity);
     let (mut mode_tx, mode_rx) = rtrb::RingBuffer::<ModeChange>::new(256);
     let (startup_tx, startup_rx) = std::sync::mpsc::channel::<serde_json::Value>();
-    let done = Arc::new(AtomicBool::new(false));
-    let logger = {
-        let done = Arc::clone(&done);
-        std::thread::Builder::new()
-            .name("standstilld-log".into())
-            .spawn(move || {
-                let mut first_error = None;
-                if let Ok(detail) = startup_rx.recv()
-                    && let Err(e) = writer.write_event(rt::monotonic_ns(), "startup", &detail)
-                {
-                    first_error = Some(e);
-                }
-                let (writer, error) = logger_thread(writer, tick_rx, mode_rx, done);
-                (writer, first_error.or(error))
-            })
-            .map_err(|source| DaemonError::Os {
-                context: "spawning the logger thread".into(),
-                source,
-            })?
-    };
+    let logger = Logger::spawn(writer, tick_rx, mode_rx, startup_rx)?;
     let rt_report = rt::enable_realtime(
         config.realtime.priority,
         config.realtime.cpu,
@@ -255,6 +113,8 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         "config_file": loaded.origin,
         "config": serde_json::to_value(config).unwrap_or(serde_json::Value::Null),
         "synthesis": synthesis.to_json(),
+        // The exact parameters of the step, for a bit-exact replay of this log.
+        "controller": serde_json::to_value(params).unwrap_or(serde_json::Value::Null),
         "period_ns": period_ns,
         "service_prefix": prefix,
         "dead_nodes_cleaned": endpoint.dead_nodes_cleaned,
@@ -305,7 +165,7 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
             now_ns: wake_ns,
             missed_ticks: missed,
         };
-        let (next, command, controller_record) = controller::step(&state, &latest, input, &params);
+        let (next, command, controller_record) = step(&state, &latest, input, &params);
         if publisher.send_copy(command).is_err() {
             publish_errors += 1;
         }
@@ -373,10 +233,7 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     };
     let _ = publisher.send_copy(off);
 
-    done.store(true, Ordering::Release);
-    let (mut writer, log_error) = logger
-        .join()
-        .map_err(|_| DaemonError::Demo("the logger thread panicked".into()))?;
+    let (mut writer, log_error) = logger.finish()?;
     writer.write_event(
         rt::monotonic_ns(),
         "shutdown",
@@ -429,19 +286,5 @@ mod tests {
             assert!(d > now && (d - 1000) % 100 == 0);
             assert_eq!(u64::from(missed), (d - 1000) / 100 - 1);
         }
-    }
-
-    #[test]
-    fn a_mode_change_names_its_reason() {
-        let change = ModeChange {
-            tick: 7,
-            stamp_ns: 1,
-            from: Mode::Balancing,
-            to: Mode::Safe(controller::SafeReason::StaleSample { age_ticks: 6 }),
-        };
-        let json = change.to_json();
-        assert_eq!(json["reason_kind"], "stale_sample");
-        assert_eq!(json["to"], "safe");
-        assert_eq!(json["tick"], 7);
     }
 }

@@ -1,7 +1,7 @@
 //! The controller step: a pure function of (controller state, sample, tick) that
 //! returns the next state, the motor command and the record to log.
 //!
-//! Nothing here reads a clock, touches IPC or allocates; the loop in `run` passes the
+//! Nothing here reads a clock, touches IPC or allocates; the daemon's loop passes the
 //! time in and does the I/O. That is what makes a recorded log replayable through
 //! [`step`] with bit-identical commands.
 //!
@@ -23,6 +23,8 @@
 //! than `max_consecutive_overruns` consecutive ticks that overran their deadline.
 //! In `Waiting` and `Safe` the command is zero volts with mode off, starting with the
 //! tick in which the condition is seen.
+
+use serde::{Deserialize, Serialize};
 
 use crate::config::LimitsConfig;
 use crate::contract::{
@@ -185,7 +187,8 @@ impl Mode {
 }
 
 /// The limits the safety state machine applies, in SI units.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SafetyLimits {
     /// Largest |roll|, rad.
     pub max_roll_rad: f64,
@@ -228,7 +231,11 @@ impl SafetyLimits {
 }
 
 /// Everything [`step`] needs besides the state and the sample; fixed at start-up.
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// The daemon writes these to its log's start-up event (as `controller`), so that
+/// [`crate::replay`] runs a log through the very controller that produced it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ControllerParams {
     /// The gain row `K`, V per unit of `[roll, roll_rate, pendulum_angle,
     /// pendulum_rate, motor_torque]`.
@@ -397,9 +404,9 @@ fn near_upright(sample: &SensorSample, limits: &SafetyLimits) -> bool {
 ///
 /// # Example
 /// ```
-/// # use standstill_daemon::controller::*;
-/// # use standstill_daemon::contract::SensorSample;
-/// # use standstill_daemon::config::LimitsConfig;
+/// # use standstill_controller::step::*;
+/// # use standstill_controller::contract::SensorSample;
+/// # use standstill_controller::config::LimitsConfig;
 /// let params = ControllerParams {
 ///     gains: [-100.0, -10.0, 1.0, 0.1, 0.5],
 ///     torque_constant_nm_per_a: 5.5,

@@ -1,14 +1,15 @@
-//! The gains the loop uses: synthesized by `dlqr` on the linearized, discretized motor
-//! model of the configured preset, or given explicitly; checked for closed-loop
-//! stability either way.
+//! The gains the loop uses: synthesized by [`digital_lqr`] on the linearized,
+//! discretized motor model of the configured preset, or given explicitly; checked for
+//! closed-loop stability either way.
 
-use nalgebra::{DMatrix, SVector};
-use standstill_control::{Complex64, dlqr, eigenvalues, spectral_radius};
-use standstill_dynamics::{LateralBike, Preset, WithMotor, builtin_preset, c2d, linearize};
+use nalgebra::{DMatrix, SMatrix, SVector, Vector1, Vector5};
+use standstill_control::{Complex64, digital_lqr, eigenvalues, spectral_radius};
+use standstill_dynamics::{LateralBike, Preset, WithMotor, builtin_preset, discrete_linearization};
 use std::path::Path;
 
-use crate::DaemonError;
+use crate::ControllerError;
 use crate::config::LoadedConfig;
+use crate::step::{ControllerParams, SafetyLimits};
 
 /// Where the gains came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -45,8 +46,8 @@ pub struct Synthesis {
 /// to the configuration file.
 ///
 /// # Errors
-/// [`DaemonError::Preset`] naming the configuration file.
-pub fn load_preset(loaded: &LoadedConfig) -> Result<Preset, DaemonError> {
+/// [`ControllerError::Preset`] naming the configuration file.
+pub fn load_preset(loaded: &LoadedConfig) -> Result<Preset, ControllerError> {
     let name = loaded.config.preset.as_str();
     let result = if name.ends_with(".toml") {
         let path = Path::new(name);
@@ -59,7 +60,7 @@ pub fn load_preset(loaded: &LoadedConfig) -> Result<Preset, DaemonError> {
     } else {
         builtin_preset(name)
     };
-    result.map_err(|source| DaemonError::Preset {
+    result.map_err(|source| ControllerError::Preset {
         path: loaded.origin.clone(),
         source,
     })
@@ -68,13 +69,13 @@ pub fn load_preset(loaded: &LoadedConfig) -> Result<Preset, DaemonError> {
 /// The motor-driven lateral bicycle of a preset (the only kind this daemon balances).
 ///
 /// # Errors
-/// [`DaemonError::ConfigValue`] for a preset of another kind.
-pub fn plant(preset: &Preset, origin: &str) -> Result<WithMotor<LateralBike>, DaemonError> {
+/// [`ControllerError::ConfigValue`] for a preset of another kind.
+pub fn plant(preset: &Preset, origin: &str) -> Result<WithMotor<LateralBike>, ControllerError> {
     match preset.bike {
         standstill_dynamics::BikeParams::Lateral(params) => {
             Ok(WithMotor::new(LateralBike::new(params), preset.motor))
         }
-        standstill_dynamics::BikeParams::Vertical(_) => Err(DaemonError::ConfigValue {
+        standstill_dynamics::BikeParams::Vertical(_) => Err(ControllerError::ConfigValue {
             path: origin.to_owned(),
             key: "preset".to_owned(),
             reason: format!(
@@ -88,55 +89,51 @@ pub fn plant(preset: &Preset, origin: &str) -> Result<WithMotor<LateralBike>, Da
 /// Synthesizes (or takes) the gains for a configuration and checks the closed loop.
 ///
 /// # Errors
-/// A bad preset, a failed `dlqr`, or [`DaemonError::UnstableClosedLoop`] when the
+/// A bad preset, a failed `dlqr`, or [`ControllerError::UnstableClosedLoop`] when the
 /// spectral radius of `A - B K` is not below 1.
-pub fn synthesize(loaded: &LoadedConfig) -> Result<Synthesis, DaemonError> {
+pub fn synthesize(loaded: &LoadedConfig) -> Result<Synthesis, ControllerError> {
     let config = &loaded.config;
     let preset = load_preset(loaded)?;
     let model = plant(&preset, &loaded.origin)?;
     let dt_s = 1.0 / config.rate_hz;
-    let upright = SVector::<f64, 5>::zeros();
-    let (a, b) = linearize(&model, &upright, &SVector::<f64, 1>::zeros());
-    let a = DMatrix::from_column_slice(5, 5, a.as_slice());
-    let b = DMatrix::from_column_slice(5, 1, b.as_slice());
-    let (ad, bd) = c2d(&a, &b, dt_s).map_err(|e| DaemonError::Synthesis(format!("c2d: {e}")))?;
-
-    let (gains, source) = match (config.gains.k, config.gains.q_diag, config.gains.r) {
-        (Some(k), _, _) => (k, GainSource::Explicit),
+    let synthesis_error = |step| move |source| ControllerError::Synthesis { step, source };
+    let (ad, bd, gains, source) = match (config.gains.k, config.gains.q_diag, config.gains.r) {
+        (Some(k), _, _) => {
+            let (ad, bd) =
+                discrete_linearization(&model, &Vector5::zeros(), &Vector1::zeros(), dt_s)
+                    .map_err(|e| synthesis_error("c2d")(e.into()))?;
+            (ad, bd, k, GainSource::Explicit)
+        }
         (None, Some(q), Some(r)) => {
-            let q = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&q));
-            let r = DMatrix::from_element(1, 1, r);
-            let lqr = dlqr(&ad, &bd, &q, &r, None)
-                .map_err(|e| DaemonError::Synthesis(format!("dlqr: {e}")))?;
-            if lqr.k.nrows() != 1 || lqr.k.ncols() != 5 {
-                return Err(DaemonError::Synthesis(format!(
-                    "dlqr returned a {}x{} gain, expected 1x5",
-                    lqr.k.nrows(),
-                    lqr.k.ncols()
-                )));
-            }
-            let mut k = [0.0; 5];
-            for (i, ki) in k.iter_mut().enumerate() {
-                *ki = lqr.k[(0, i)];
-            }
-            (k, GainSource::Dlqr)
+            let lqr = digital_lqr(
+                &model,
+                &Vector5::zeros(),
+                &Vector1::zeros(),
+                dt_s,
+                &SMatrix::<f64, 5, 5>::from_diagonal(&SVector::from(q)),
+                &SMatrix::<f64, 1, 1>::new(r),
+            )
+            .map_err(synthesis_error("dlqr"))?;
+            let k: [f64; 5] = std::array::from_fn(|i| lqr.k[(0, i)]);
+            (lqr.a, lqr.b, k, GainSource::Dlqr)
         }
         _ => {
-            return Err(DaemonError::ConfigValue {
+            return Err(ControllerError::ConfigValue {
                 path: loaded.origin.clone(),
                 key: "gains".to_owned(),
                 reason: "give either `k` or both `q_diag` and `r`".to_owned(),
             });
         }
     };
+    let ad = DMatrix::from_column_slice(5, 5, ad.as_slice());
+    let bd = DMatrix::from_column_slice(5, 1, bd.as_slice());
     let k = DMatrix::from_row_slice(1, 5, &gains);
     let closed = &ad - &bd * &k;
-    let closed_loop_eigenvalues = eigenvalues(&closed)
-        .map_err(|e| DaemonError::Synthesis(format!("eigenvalues of A - B K: {e}")))?;
-    let rho = spectral_radius(&closed)
-        .map_err(|e| DaemonError::Synthesis(format!("spectral radius of A - B K: {e}")))?;
+    let closed_loop_eigenvalues =
+        eigenvalues(&closed).map_err(synthesis_error("eigenvalues of A - B K"))?;
+    let rho = spectral_radius(&closed).map_err(synthesis_error("spectral radius of A - B K"))?;
     if rho.is_nan() || rho >= 1.0 {
-        return Err(DaemonError::UnstableClosedLoop {
+        return Err(ControllerError::UnstableClosedLoop {
             spectral_radius: rho,
             gains,
         });
@@ -210,6 +207,17 @@ impl Synthesis {
     pub fn voltage_limit_v(&self) -> f64 {
         self.preset.motor.voltage_limit_v
     }
+
+    /// The controller's parameters: these gains, the preset's motor and the
+    /// configured limits.
+    pub fn controller_params(&self, loaded: &LoadedConfig) -> ControllerParams {
+        ControllerParams {
+            gains: self.gains,
+            torque_constant_nm_per_a: self.torque_constant_nm_per_a(),
+            voltage_limit_v: self.voltage_limit_v(),
+            limits: SafetyLimits::from_config(&loaded.config.limits),
+        }
+    }
 }
 
 /// The state names of the model, for messages.
@@ -261,11 +269,30 @@ mod tests {
     }
 
     #[test]
+    fn the_parameters_survive_the_log_as_json_bit_for_bit() {
+        // The start-up event records the parameters as JSON; a replay must get the very
+        // same bits back (serde_json's `float_roundtrip`).
+        let loaded = loaded("");
+        let params = synthesize(&loaded)
+            .expect("gains")
+            .controller_params(&loaded);
+        let text = serde_json::to_string(&params).expect("serializes");
+        let back: ControllerParams = serde_json::from_str(&text).expect("parses");
+        for (a, b) in params.gains.iter().zip(back.gains) {
+            assert_eq!(a.to_bits(), b.to_bits(), "{text}");
+        }
+        assert_eq!(back, params);
+        // A misspelt field is refused, not defaulted.
+        let bad = text.replace("voltage_limit_v", "voltage_limit");
+        assert!(serde_json::from_str::<ControllerParams>(&bad).is_err());
+    }
+
+    #[test]
     fn explicit_gains_that_do_not_stabilize_are_refused() {
         let err = synthesize(&loaded("[gains]\nk = [0.0, 0.0, 0.0, 0.0, 0.0]"))
             .expect_err("open loop is unstable");
         match err {
-            DaemonError::UnstableClosedLoop {
+            ControllerError::UnstableClosedLoop {
                 spectral_radius, ..
             } => assert!(spectral_radius >= 1.0),
             other => panic!("wrong error {other}"),

@@ -32,12 +32,12 @@ use std::sync::atomic::Ordering;
 use nalgebra::SVector;
 use standstill_dynamics::{LateralBike, Model, WithMotor, rk4_step, state};
 
-use crate::DaemonError;
-use crate::config::LoadedConfig;
-use crate::contract::{
+use standstill_controller::contract::{
     COMMAND_MODE_VOLTAGE, STATUS_DEAD_MAN_ACTIVE, STATUS_SIMULATED, SensorSample,
 };
-use crate::gains;
+use standstill_controller::{LoadedConfig, gains};
+
+use crate::DaemonError;
 use crate::ipc;
 use crate::rt;
 

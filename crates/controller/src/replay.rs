@@ -1,0 +1,202 @@
+//! Replaying a log: its samples through [`step`], tick by tick, as the daemon's loop
+//! fed them.
+//!
+//! A log holds, per tick, the sample the loop used (`/sensor`), the tick's number and
+//! skipped deadlines (`/timing`), and the command with the tick's time as its stamp
+//! (`/command`). That is every input of the pure [`step`], so the same parameters
+//! reproduce the logged commands bit for bit; other parameters show what another
+//! controller would have commanded on the same data (open loop: the recorded bicycle
+//! does not react to the new commands).
+//!
+//! The parameters of the controller that wrote a log are in its start-up event, under
+//! `controller` ([`logged_params`]).
+
+use standstill_log::{
+    CHANNEL_COMMAND, CHANNEL_SENSOR, CHANNEL_TIMING, ChannelColumns, LogContents, SensorRecord,
+};
+
+use crate::ControllerError;
+use crate::contract::SensorSample;
+use crate::records::sample_of_record;
+use crate::step::{ControllerParams, ControllerState, TickInput, step};
+
+/// The replay of a log: per tick, what the controller commands, beside what the log
+/// says was commanded.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Replay {
+    /// The tick numbers.
+    pub tick: Vec<u64>,
+    /// The commanded voltage, V (saturated).
+    pub voltage_v: Vec<f64>,
+    /// The voltage before saturation, V (0 when not balancing).
+    pub voltage_unsaturated_v: Vec<f64>,
+    /// The command mode (`COMMAND_MODE_OFF` or `COMMAND_MODE_VOLTAGE`).
+    pub command_mode: Vec<u32>,
+    /// The controller's safety mode ([`crate::Mode::code`]: 0 waiting, 1 balancing,
+    /// 2 safe).
+    pub mode: Vec<u32>,
+    /// The logged voltage, V.
+    pub logged_voltage_v: Vec<f64>,
+    /// The logged command mode.
+    pub logged_command_mode: Vec<u32>,
+    /// Ticks whose command differs from the logged one: another voltage (compared bit
+    /// for bit) or another mode.
+    pub mismatches: usize,
+    /// The index of the first such tick.
+    pub first_mismatch: Option<usize>,
+}
+
+/// The parameters of the controller that wrote `log`, from its start-up event.
+///
+/// # Errors
+/// [`ControllerError::Replay`] when the log has no start-up event or it holds no
+/// `controller` parameters (logs written before they were recorded).
+pub fn logged_params(log: &LogContents) -> Result<ControllerParams, ControllerError> {
+    let missing = |reason: String| ControllerError::Replay {
+        what: "the log's controller".into(),
+        reason,
+    };
+    let startup = log
+        .events
+        .iter()
+        .find(|e| e.kind == "startup")
+        .ok_or_else(|| missing("the log has no start-up event".into()))?;
+    let detail: serde_json::Value = serde_json::from_str(&startup.json)
+        .map_err(|e| missing(format!("its start-up event is not JSON: {e}")))?;
+    let controller = detail.get("controller").ok_or_else(|| {
+        missing(
+            "its start-up event records no `controller` parameters; give a configuration".into(),
+        )
+    })?;
+    serde_json::from_value(controller.clone())
+        .map_err(|e| missing(format!("its `controller` parameters do not parse: {e}")))
+}
+
+/// One channel of the log, or the error naming it.
+fn channel<'a>(log: &'a LogContents, name: &str) -> Result<&'a ChannelColumns, ControllerError> {
+    log.channels
+        .get(name)
+        .ok_or_else(|| ControllerError::Replay {
+            what: "the log".into(),
+            reason: format!("it has no channel {name}"),
+        })
+}
+
+/// A float column, or the error naming it.
+fn floats<'a>(
+    c: &'a ChannelColumns,
+    channel: &str,
+    field: &str,
+) -> Result<&'a [f64], ControllerError> {
+    c.fields
+        .get(field)
+        .map(Vec::as_slice)
+        .ok_or_else(|| ControllerError::Replay {
+            what: "the log".into(),
+            reason: format!("channel {channel} has no field {field}"),
+        })
+}
+
+/// An integer column, or the error naming it.
+fn ints<'a>(
+    c: &'a ChannelColumns,
+    channel: &str,
+    field: &str,
+) -> Result<&'a [u64], ControllerError> {
+    c.integers
+        .get(field)
+        .map(Vec::as_slice)
+        .ok_or_else(|| ControllerError::Replay {
+            what: "the log".into(),
+            reason: format!("channel {channel} has no field {field}"),
+        })
+}
+
+/// The inputs of every logged tick: the sample the loop used and the tick. A truncated
+/// log's channels may end a tick apart; the ticks that all of them hold are returned.
+///
+/// # Errors
+/// [`ControllerError::Replay`] naming a missing channel or field.
+pub fn logged_inputs(log: &LogContents) -> Result<Vec<(SensorSample, TickInput)>, ControllerError> {
+    let sensor = channel(log, CHANNEL_SENSOR)?;
+    let timing = channel(log, CHANNEL_TIMING)?;
+    let command = channel(log, CHANNEL_COMMAND)?;
+    let s = |f| floats(sensor, CHANNEL_SENSOR, f);
+    let (roll, roll_rate) = (s("roll_rad")?, s("roll_rate_rad_s")?);
+    let (angle, rate, current) = (
+        s("pendulum_angle_rad")?,
+        s("pendulum_rate_rad_s")?,
+        s("motor_current_a")?,
+    );
+    let (seq, stamp, flags) = (
+        ints(sensor, CHANNEL_SENSOR, "seq")?,
+        ints(sensor, CHANNEL_SENSOR, "stamp_ns")?,
+        ints(sensor, CHANNEL_SENSOR, "status_flags")?,
+    );
+    let tick = ints(timing, CHANNEL_TIMING, "tick")?;
+    let missed = ints(timing, CHANNEL_TIMING, "missed_ticks")?;
+    let now = ints(command, CHANNEL_COMMAND, "stamp_ns")?;
+    let n = sensor.len().min(timing.len()).min(command.len());
+    Ok((0..n)
+        .map(|i| {
+            let record = SensorRecord {
+                seq: seq[i],
+                stamp_ns: stamp[i],
+                roll_rad: roll[i],
+                roll_rate_rad_s: roll_rate[i],
+                pendulum_angle_rad: angle[i],
+                pendulum_rate_rad_s: rate[i],
+                motor_current_a: current[i],
+                // The log widens the 32-bit flags; a wider value cannot have been logged.
+                status_flags: u32::try_from(flags[i]).unwrap_or(u32::MAX),
+            };
+            let input = TickInput {
+                tick: tick[i],
+                now_ns: now[i],
+                missed_ticks: u32::try_from(missed[i]).unwrap_or(u32::MAX),
+            };
+            (sample_of_record(&record), input)
+        })
+        .collect())
+}
+
+/// Feeds the logged samples through [`step`] with `params`, from the start state, and
+/// compares the commands with the logged ones.
+///
+/// # Example
+/// ```no_run
+/// # use standstill_controller::{logged_params, replay};
+/// let log = standstill_log::read_log("standstill-demo.mcap".as_ref())?;
+/// let run = replay(&log, &logged_params(&log)?)?;
+/// assert_eq!(run.mismatches, 0); // the controller that wrote it, bit for bit
+/// # Ok::<(), standstill_controller::ControllerError>(())
+/// ```
+///
+/// # Errors
+/// As [`logged_inputs`].
+pub fn replay(log: &LogContents, params: &ControllerParams) -> Result<Replay, ControllerError> {
+    let inputs = logged_inputs(log)?;
+    let command = channel(log, CHANNEL_COMMAND)?;
+    let logged_voltage = floats(command, CHANNEL_COMMAND, "voltage_v")?;
+    let logged_mode = ints(command, CHANNEL_COMMAND, "mode")?;
+    let mut out = Replay::default();
+    let mut state = ControllerState::new();
+    for (i, (sample, input)) in inputs.iter().enumerate() {
+        let (next, cmd, record) = step(&state, sample, *input, params);
+        state = next;
+        let logged_v = logged_voltage[i];
+        let logged_m = u32::try_from(logged_mode[i]).unwrap_or(u32::MAX);
+        if cmd.voltage_v.to_bits() != logged_v.to_bits() || cmd.mode != logged_m {
+            out.mismatches += 1;
+            out.first_mismatch.get_or_insert(i);
+        }
+        out.tick.push(input.tick);
+        out.voltage_v.push(cmd.voltage_v);
+        out.voltage_unsaturated_v.push(record.voltage_unsaturated_v);
+        out.command_mode.push(cmd.mode);
+        out.mode.push(record.mode);
+        out.logged_voltage_v.push(logged_v);
+        out.logged_command_mode.push(logged_m);
+    }
+    Ok(out)
+}
