@@ -1,8 +1,9 @@
 /*
  * standstill_ipc.h - the shared-memory contract between standstilld and a motor driver.
  *
- * Mirrors crates/daemon/src/contract.rs (the reference; a test compiles this header and
- * compares every size and offset with the Rust layout). Open the iceoryx2 (0.10)
+ * Mirrors crates/controller/src/contract.rs (the payloads) and crates/daemon/src/ipc.rs
+ * (the services) (the reference; a test compiles this header and compares every size
+ * and offset with the Rust layout). Open the iceoryx2 (0.10)
  * publish-subscribe services "<prefix>/sensor" (payload StandstillSensorSample, type
  * name STANDSTILL_SENSOR_SAMPLE_TYPE_NAME; the driver publishes) and "<prefix>/command"
  * (payload StandstillMotorCommand, type name STANDSTILL_MOTOR_COMMAND_TYPE_NAME; the

@@ -22,6 +22,7 @@ from ._core import (
     Log,
     Model,
     OptimizeResult,
+    ReplayResult,
     SolverError,
     Trajectory,
     __version__,
@@ -49,6 +50,7 @@ from ._core import (
     pole_design_problem,
     presets,
     read_log,
+    replay,
 )
 
 __all__ = [
@@ -57,6 +59,7 @@ __all__ = [
     "Log",
     "Model",
     "OptimizeResult",
+    "ReplayResult",
     "SolverError",
     "Trajectory",
     "__version__",
@@ -84,4 +87,5 @@ __all__ = [
     "pole_design_problem",
     "presets",
     "read_log",
+    "replay",
 ]

@@ -1,9 +1,15 @@
-"""Shared helpers of the Python tests: random systems with fixed seeds, tolerances."""
+"""Shared helpers of the Python tests: random systems with fixed seeds, tolerances, the
+daemon's binary."""
+
+import os
+import pathlib
 
 import numpy as np
 import pytest
 
 import standstill as ss
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
 
 #: Relative agreement required against python-control / scipy.
 REL = 1e-9
@@ -75,3 +81,17 @@ def paper_models():
         for motor in (False, True):
             out[(name, motor)] = ss.model(name, motor=motor).linearize()
     return out
+
+
+@pytest.fixture(scope="session")
+def standstilld():
+    """The ``standstilld`` binary: ``$STANDSTILLD``, or the workspace's release build."""
+    candidates = [os.environ.get("STANDSTILLD"), REPO / "target" / "release" / "standstilld"]
+    target_dir = os.environ.get("CARGO_TARGET_DIR")
+    if target_dir:
+        candidates.append(pathlib.Path(target_dir) / "release" / "standstilld")
+    for c in candidates:
+        if c and pathlib.Path(c).is_file():
+            return str(c)
+    pytest.skip("standstilld is not built (cargo build --release -p standstill-daemon, "
+                "or set STANDSTILLD to the binary)")

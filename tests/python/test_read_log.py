@@ -1,7 +1,5 @@
 """read_log on a log the daemon's demo wrote, against the official mcap reader."""
 
-import os
-import pathlib
 import subprocess
 
 import numpy as np
@@ -12,26 +10,13 @@ import standstill as ss
 mcap_reader = pytest.importorskip("mcap.reader")
 mcap_protobuf_decoder = pytest.importorskip("mcap_protobuf.decoder")
 
-REPO = pathlib.Path(__file__).resolve().parents[2]
 PER_TICK = ["/sensor", "/command", "/controller", "/timing"]
 
 
-def _standstilld():
-    candidates = [os.environ.get("STANDSTILLD"), REPO / "target" / "release" / "standstilld"]
-    target_dir = os.environ.get("CARGO_TARGET_DIR")
-    if target_dir:
-        candidates.append(pathlib.Path(target_dir) / "release" / "standstilld")
-    for c in candidates:
-        if c and pathlib.Path(c).is_file():
-            return str(c)
-    pytest.skip("standstilld is not built (cargo build --release -p standstill-daemon, "
-                "or set STANDSTILLD to the binary)")
-
-
 @pytest.fixture(scope="module")
-def demo_log(tmp_path_factory):
+def demo_log(tmp_path_factory, standstilld):
     path = tmp_path_factory.mktemp("demo") / "demo.mcap"
-    done = subprocess.run([_standstilld(), "demo", "--duration", "2", "--log", str(path)],
+    done = subprocess.run([standstilld, "demo", "--duration", "2", "--log", str(path)],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
     return path

@@ -10,6 +10,7 @@ use pyo3::PyErr;
 use pyo3::create_exception;
 use pyo3::exceptions::{PyOSError, PyValueError};
 use standstill_control::ControlError;
+use standstill_controller::ControllerError;
 use standstill_dynamics::DynamicsError;
 use standstill_log::LogError;
 
@@ -60,6 +61,20 @@ pub fn control_error(error: ControlError) -> PyErr {
 pub fn log_error(error: LogError) -> PyErr {
     match error {
         LogError::Io { .. } => PyOSError::new_err(error.to_string()),
+        _ => PyValueError::new_err(error.to_string()),
+    }
+}
+
+/// The Python exception for an error of the deployed controller's crate: a file that
+/// cannot be read is an `OSError`; a bad configuration, preset or log a `ValueError`
+/// (naming the file and the key); gains that do not stabilize a [`SolverError`].
+pub fn controller_error(error: ControllerError) -> PyErr {
+    match error {
+        ControllerError::ConfigIo { .. } => PyOSError::new_err(error.to_string()),
+        ControllerError::Log(inner) => log_error(inner),
+        ControllerError::Synthesis { .. } | ControllerError::UnstableClosedLoop { .. } => {
+            SolverError::new_err(error.to_string())
+        }
         _ => PyValueError::new_err(error.to_string()),
     }
 }

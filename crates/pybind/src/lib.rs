@@ -1,8 +1,9 @@
 //! # standstill-py
 //!
 //! The Python module `standstill._core`: the models of `standstill-dynamics`, the
-//! solvers, simulator and optimizers of `standstill-control` and the log reader of
-//! `standstill-log`, with numpy arrays in and out. This crate alone knows about Python:
+//! solvers, simulator and optimizers of `standstill-control`, the log reader of
+//! `standstill-log` and the replay of a log through the deployed controller of
+//! `standstill-controller`, with numpy arrays in and out. This crate alone knows about Python:
 //! it owns the conversions ([`convert`]), the mapping of errors to exceptions
 //! ([`errors`]) and the release of the GIL around long computations.
 //!
@@ -18,6 +19,7 @@ mod log;
 mod models;
 mod optimize;
 mod plant;
+mod replay;
 pub mod settings;
 mod simulate;
 
@@ -59,5 +61,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(optimize::paper_claims, m)?)?;
     m.add_class::<log::PyLog>()?;
     m.add_function(wrap_pyfunction!(log::read_log, m)?)?;
+    m.add_class::<replay::PyReplay>()?;
+    m.add_function(wrap_pyfunction!(replay::replay, m)?)?;
     Ok(())
 }

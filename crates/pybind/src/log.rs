@@ -27,6 +27,11 @@ pub struct PyLog {
 }
 
 impl PyLog {
+    /// The file it was read from.
+    pub(crate) fn file(&self) -> &str {
+        &self.path
+    }
+
     fn from_contents(py: Python<'_>, contents: LogContents, path: String) -> PyResult<Self> {
         let channels = PyDict::new(py);
         for (topic, columns) in contents.channels {
