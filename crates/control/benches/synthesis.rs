@@ -7,30 +7,23 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::DMatrix;
 use standstill_control::{Complex64, TimeDomain, dlqr, eigenvalues, is_stabilizable, place};
 
-/// The discrete (A, B) printed in the paper's implementation section (motor model,
-/// dt = 0.01 s), entry for entry as printed ("-0.0000" as 0).
-fn papers_printed_plant() -> (DMatrix<f64>, DMatrix<f64>) {
-    let a = DMatrix::from_row_slice(
-        5,
-        5,
-        &[
-            1.0000, 0.0010, 0.0, 0.0, 0.0001, //
-            0.0223, 1.0011, -0.0517, -0.0037, 0.0211, //
-            -0.0051, 0.0, 1.0000, 0.0098, 0.0018, //
-            -1.0151, -0.0051, -0.0101, 0.9994, 0.3495, //
-            0.1528, 0.0005, 0.0149, -0.2851, 0.8060,
-        ],
-    );
-    let b = DMatrix::from_row_slice(5, 1, &[0.0, 0.0006, 0.0, 0.0103, 0.0518]);
-    (a, b)
-}
-
-/// The paper's DLQR weights.
-fn papers_weights() -> (DMatrix<f64>, DMatrix<f64>) {
-    let q = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&[
-        5.9619e6, 2.4446, 3.4464, 7.8203e5, 9.7913e7,
-    ]));
-    (q, DMatrix::from_element(1, 1, 2.2404))
+/// The paper's DLQR study as the preset holds it: its printed discrete (A, B) of the
+/// motor model (dt = 0.01 s) and its weights Q, R.
+fn papers_dlqr_study() -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+    use standstill_dynamics::builtin_preset;
+    let Some(study) = builtin_preset("small-bike-lateral")
+        .ok()
+        .and_then(|p| p.dlqr)
+    else {
+        panic!("the built-in preset small-bike-lateral has no DLQR study");
+    };
+    let Some(plant) = &study.printed_plant else {
+        panic!("the preset's DLQR study has no printed plant");
+    };
+    let a = DMatrix::from_fn(5, 5, |i, j| plant.a[i][j]);
+    let b = DMatrix::from_column_slice(5, 1, &plant.b);
+    let q = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&study.q_diag));
+    (a, b, q, DMatrix::from_element(1, 1, study.r))
 }
 
 /// The small lateral bike linearized upright, from the dynamics crate.
@@ -62,8 +55,7 @@ fn lateral_bike() -> (DMatrix<f64>, DMatrix<f64>, Vec<Complex64>) {
 }
 
 fn bench_dlqr(c: &mut Criterion) {
-    let (a, b) = papers_printed_plant();
-    let (q, r) = papers_weights();
+    let (a, b, q, r) = papers_dlqr_study();
     c.bench_function("dlqr 5 states 1 input (paper's printed plant)", |bench| {
         bench.iter(|| {
             dlqr(
@@ -86,7 +78,7 @@ fn bench_place(c: &mut Criterion) {
 }
 
 fn bench_checks(c: &mut Criterion) {
-    let (a, b) = papers_printed_plant();
+    let (a, b, _, _) = papers_dlqr_study();
     c.bench_function("eigenvalues 5x5 (paper's printed plant)", |bench| {
         bench.iter(|| eigenvalues(black_box(&a)))
     });

@@ -21,8 +21,8 @@
 
 use nalgebra::{DMatrix, SMatrix, SVector};
 use standstill_dynamics::{
-    BikeParams, LateralBike, LateralParams, Model, MotorParams, VerticalBike, VerticalParams,
-    WithMotor, builtin_preset, linearize,
+    BikeParams, LateralBike, LateralParams, Model, MotorParams, Preset, VerticalBike,
+    VerticalParams, WithMotor, builtin_preset, linearize,
 };
 use std::ops::ControlFlow;
 
@@ -162,32 +162,35 @@ fn paper_pole_settings<P>(
     }
 }
 
-fn preset_bike(name: &str) -> Result<(BikeParams, standstill_dynamics::Preset), ControlError> {
-    let preset = builtin_preset(name)?;
-    Ok((preset.bike, preset))
-}
-
 impl PoleDesignSettings<LateralParams> {
     /// The paper's lateral-pendulum study on the built-in preset `preset`
-    /// (`small-bike-lateral` or `large-bike-lateral`): its initial condition and torque
+    /// (`small-bike-lateral` or `large-bike-lateral`); see
+    /// [`PoleDesignSettings::from_lateral_preset`].
+    ///
+    /// # Errors
+    /// An unknown preset, or one that is not a lateral bicycle.
+    pub fn paper_lateral(preset: &str) -> Result<Self, ControlError> {
+        Self::from_lateral_preset(&builtin_preset(preset)?)
+    }
+
+    /// The paper's lateral-pendulum study on `preset`: its initial condition and torque
     /// limit, a 5 s horizon at 1 ms, the paper-sized GA. Our search ranges: mass
     /// 0.5-3x the preset's, length 0.05-0.40 m, hinge height 0.05-0.50 m, poles -40 to
     /// -1 1/s.
     ///
     /// # Errors
-    /// An unknown preset, or one that is not a lateral bicycle.
-    pub fn paper_lateral(preset: &str) -> Result<Self, ControlError> {
-        let (bike, p) = preset_bike(preset)?;
-        let BikeParams::Lateral(base) = bike else {
+    /// A preset that is not a lateral bicycle.
+    pub fn from_lateral_preset(preset: &Preset) -> Result<Self, ControlError> {
+        let BikeParams::Lateral(base) = preset.bike else {
             return Err(ControlError::InvalidArgument {
                 what: "preset",
-                reason: format!("`{preset}` is not a lateral-pendulum bicycle"),
+                reason: format!("`{}` is not a lateral-pendulum bicycle", preset.name),
             });
         };
         let m = base.pendulum_mass_kg;
         Ok(paper_pole_settings(
             base,
-            &p.design,
+            &preset.design,
             [0.5 * m, 3.0 * m],
             [0.05, 0.40],
             [0.05, 0.50],
@@ -196,23 +199,31 @@ impl PoleDesignSettings<LateralParams> {
 }
 
 impl PoleDesignSettings<VerticalParams> {
-    /// The paper's vertical-pendulum study on `small-bike-vertical`, as
-    /// [`PoleDesignSettings::paper_lateral`]; search ranges: mass 0.1-2 kg, length
-    /// 0.05-0.60 m, hinge height 0.05-0.60 m, poles -40 to -1 1/s.
+    /// The paper's vertical-pendulum study on `small-bike-vertical`; see
+    /// [`PoleDesignSettings::from_vertical_preset`].
     ///
     /// # Errors
     /// Only if the built-in preset failed to load (a bug).
     pub fn paper_vertical() -> Result<Self, ControlError> {
-        let (bike, p) = preset_bike("small-bike-vertical")?;
-        let BikeParams::Vertical(base) = bike else {
+        Self::from_vertical_preset(&builtin_preset("small-bike-vertical")?)
+    }
+
+    /// The paper's vertical-pendulum study on `preset`, as
+    /// [`PoleDesignSettings::from_lateral_preset`]; search ranges: mass 0.1-2 kg, length
+    /// 0.05-0.60 m, hinge height 0.05-0.60 m, poles -40 to -1 1/s.
+    ///
+    /// # Errors
+    /// A preset that is not a vertical bicycle.
+    pub fn from_vertical_preset(preset: &Preset) -> Result<Self, ControlError> {
+        let BikeParams::Vertical(base) = preset.bike else {
             return Err(ControlError::InvalidArgument {
                 what: "preset",
-                reason: "`small-bike-vertical` is not a vertical-pendulum bicycle".into(),
+                reason: format!("`{}` is not a vertical-pendulum bicycle", preset.name),
             });
         };
         Ok(paper_pole_settings(
             base,
-            &p.design,
+            &preset.design,
             [0.1, 2.0],
             [0.05, 0.60],
             [0.05, 0.60],
@@ -457,22 +468,33 @@ impl DlqrDesignSettings {
     /// # Errors
     /// Only if the built-in preset failed to load (a bug).
     pub fn paper() -> Result<Self, ControlError> {
-        let preset = builtin_preset("small-bike-lateral")?;
+        Self::from_preset(&builtin_preset("small-bike-lateral")?)
+    }
+
+    /// The paper's implementation study on `preset`: its bicycle, motor, period and
+    /// initial roll rate (its `[dlqr]` table), a 5 s horizon at 1 ms; `log10` of every
+    /// weight in [-3, 9].
+    ///
+    /// # Errors
+    /// A preset that is not a lateral bicycle or has no `[dlqr]` study.
+    pub fn from_preset(preset: &Preset) -> Result<Self, ControlError> {
         let BikeParams::Lateral(bike) = preset.bike else {
             return Err(ControlError::InvalidArgument {
                 what: "preset",
-                reason: "`small-bike-lateral` is not a lateral-pendulum bicycle".into(),
+                reason: format!("`{}` is not a lateral-pendulum bicycle", preset.name),
             });
         };
-        let (dt_s, rate) = preset
-            .dlqr
-            .as_ref()
-            .map_or((0.01, 20.0), |d| (d.dt_s, d.initial_roll_rate_deg_s));
+        let Some(study) = &preset.dlqr else {
+            return Err(ControlError::InvalidArgument {
+                what: "preset",
+                reason: format!("`{}` has no [dlqr] study", preset.name),
+            });
+        };
         Ok(Self {
             bike,
             motor: preset.motor,
-            dt_s,
-            initial_roll_rate_rad_s: rate.to_radians(),
+            dt_s: study.dt_s,
+            initial_roll_rate_rad_s: study.initial_roll_rate_deg_s.to_radians(),
             duration_s: 5.0,
             internal_step_s: 1e-3,
             limits: MechanismLimits::default(),

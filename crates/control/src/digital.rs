@@ -64,23 +64,42 @@ where
     M: Model<NX, NU> + ?Sized,
 {
     let (a, b) = discrete_linearization(model, x0, u0, dt_s)?;
-    let dynamic = |m: &[f64], rows: usize, cols: usize| DMatrix::from_column_slice(rows, cols, m);
-    let solution = dlqr(
-        &dynamic(a.as_slice(), NX, NX),
-        &dynamic(b.as_slice(), NX, NU),
-        &dynamic(q.as_slice(), NX, NX),
-        &dynamic(r.as_slice(), NU, NU),
-        None,
-    )?;
-    Ok(DigitalLqr {
-        a,
-        b,
-        k: SMatrix::from_column_slice(solution.k.as_slice()),
-        s: SMatrix::from_column_slice(solution.s.as_slice()),
-        poles: solution.poles,
-        residual: solution.residual,
-        dt_s,
-    })
+    DigitalLqr::on_plant(&a, &b, dt_s, q, r)
+}
+
+impl<const NX: usize, const NU: usize> DigitalLqr<NX, NU> {
+    /// The digital LQR of a discrete plant `(a, b)` given as it is (already sampled at
+    /// `dt_s`, e.g. a plant printed in a paper); [`digital_lqr`] is this on a model's
+    /// zero-order-hold discretization.
+    ///
+    /// # Errors
+    /// Any error of [`dlqr`].
+    pub fn on_plant(
+        a: &SMatrix<f64, NX, NX>,
+        b: &SMatrix<f64, NX, NU>,
+        dt_s: f64,
+        q: &SMatrix<f64, NX, NX>,
+        r: &SMatrix<f64, NU, NU>,
+    ) -> Result<Self, ControlError> {
+        let dynamic =
+            |m: &[f64], rows: usize, cols: usize| DMatrix::from_column_slice(rows, cols, m);
+        let solution = dlqr(
+            &dynamic(a.as_slice(), NX, NX),
+            &dynamic(b.as_slice(), NX, NU),
+            &dynamic(q.as_slice(), NX, NX),
+            &dynamic(r.as_slice(), NU, NU),
+            None,
+        )?;
+        Ok(Self {
+            a: *a,
+            b: *b,
+            k: SMatrix::from_column_slice(solution.k.as_slice()),
+            s: SMatrix::from_column_slice(solution.s.as_slice()),
+            poles: solution.poles,
+            residual: solution.residual,
+            dt_s,
+        })
+    }
 }
 
 /// Bryson's rule: `Q_ii = 1 / x_max,i^2` and `R_jj = 1 / u_max,j^2`, the diagonal

@@ -28,7 +28,7 @@ pub use riccati::{LqrSolution, RiccatiSolution, care, dare, dlqr, lqr};
 /// Complex numbers, as used for poles and eigenvalues.
 pub use num_complex::Complex64;
 
-// Closed-loop simulation, metrics, recovery, the paper's design method and claims.
+// Closed-loop simulation, metrics, recovery and the paper's design method.
 mod metrics;
 mod recover;
 mod sim;
@@ -53,11 +53,6 @@ pub use design::{
     NOT_SETTLED_PENALTY, PendulumMechanism, PoleDesign, PoleDesignSettings, design_dlqr,
     design_pendulum, dlqr_feedback, evaluate_dlqr_design, evaluate_dlqr_weights,
     evaluate_pole_design, gain_row, pole_placement_feedback,
-};
-mod claims;
-pub use claims::{
-    ClaimRecord, ClaimsSettings, Figure, claims_table, paper_claims, printed_plant,
-    simulate_discrete_linear,
 };
 
 // Constrained control: MPC as a QP (clarabel), invariant ellipsoid, MPC-vs-DLQR comparison.

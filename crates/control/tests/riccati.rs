@@ -438,26 +438,31 @@ fn every_error_case_returns_its_error() {
     assert!(on_axis.is_err(), "{on_axis:?}");
 }
 
+/// The paper's DLQR study as the preset holds it: the printed discrete (A, B) of the
+/// motor model (dt = 0.01 s), and the weights Q, R.
+fn papers_dlqr_study() -> (
+    standstill_dynamics::DlqrParams,
+    DMatrix<f64>,
+    DMatrix<f64>,
+    DMatrix<f64>,
+    DMatrix<f64>,
+) {
+    let study = standstill_dynamics::builtin_preset("small-bike-lateral")
+        .unwrap()
+        .dlqr
+        .unwrap();
+    let plant = study.printed_plant.clone().unwrap();
+    let a = DMatrix::from_fn(5, 5, |i, j| plant.a[i][j]);
+    let b = m(5, 1, &plant.b);
+    let q = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&study.q_diag));
+    let r = scalar(study.r);
+    (study, a, b, q, r)
+}
+
 #[test]
 fn the_papers_printed_plant_with_the_papers_weights() {
-    // The discrete (A, B) printed in the paper (dt = 0.01 s, motor model) and its Q, R:
     // Q spans eight decades, a hard but stabilizable case.
-    let a = m(
-        5,
-        5,
-        &[
-            1.0000, 0.0010, 0.0, 0.0, 0.0001, //
-            0.0223, 1.0011, -0.0517, -0.0037, 0.0211, //
-            -0.0051, 0.0, 1.0000, 0.0098, 0.0018, //
-            -1.0151, -0.0051, -0.0101, 0.9994, 0.3495, //
-            0.1528, 0.0005, 0.0149, -0.2851, 0.8060,
-        ],
-    );
-    let b = m(5, 1, &[0.0, 0.0006, 0.0, 0.0103, 0.0518]);
-    let q = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&[
-        5.9619e6, 2.4446, 3.4464, 7.8203e5, 9.7913e7,
-    ]));
-    let r = scalar(2.2404);
+    let (_, a, b, q, r) = papers_dlqr_study();
     let d = dlqr(&a, &b, &q, &r, None).unwrap();
     let res = dare_residual(&a, &b, &q, &r, &DMatrix::zeros(5, 1), &d.s);
     eprintln!(
@@ -480,12 +485,9 @@ fn dlqr_on_the_discretized_motor_model_with_the_papers_weights() {
     let (a, b) = linearize(&model, &SVector::zeros(), &SVector::zeros());
     let a = DMatrix::from_column_slice(5, 5, a.as_slice());
     let b = DMatrix::from_column_slice(5, 1, b.as_slice());
-    let (ad, bd) = c2d(&a, &b, 0.01).unwrap();
+    let (study, _, _, q, r) = papers_dlqr_study();
+    let (ad, bd) = c2d(&a, &b, study.dt_s).unwrap();
     assert!(standstill_control::is_controllable(&ad, &bd).unwrap());
-    let q = DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&[
-        5.9619e6, 2.4446, 3.4464, 7.8203e5, 9.7913e7,
-    ]));
-    let r = scalar(2.2404);
     let d = dlqr(&ad, &bd, &q, &r, None).unwrap();
     let res = dare_residual(&ad, &bd, &q, &r, &DMatrix::zeros(5, 1), &d.s);
     assert!(res < 1e-12, "{res:e}");

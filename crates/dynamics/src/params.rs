@@ -117,6 +117,21 @@ pub struct DlqrParams {
     pub dt_s: f64,
     /// Initial roll rate of the study, deg/s.
     pub initial_roll_rate_deg_s: f64,
+    /// The discrete plant the paper prints for this study, where it prints one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub printed_plant: Option<PrintedPlant>,
+}
+
+/// A discrete plant `x[k+1] = A x[k] + B u[k]` as the paper prints it (rounded to its
+/// printed digits), state `[x_r, x_r', n, n', U]`, input the motor voltage, at the
+/// study's `dt_s`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PrintedPlant {
+    /// `A`, row by row (5 rows of 5).
+    pub a: Vec<Vec<f64>>,
+    /// `B`, the single input's column (5 entries), 1/V in the state's units.
+    pub b: Vec<f64>,
 }
 
 /// One parameter set of the paper, as read from `presets/NAME.toml`.
@@ -448,7 +463,36 @@ impl DlqrParams {
         }
         positive(s, "r", self.r)?;
         positive(s, "dt_s", self.dt_s)?;
-        finite(s, "initial_roll_rate_deg_s", self.initial_roll_rate_deg_s)
+        finite(s, "initial_roll_rate_deg_s", self.initial_roll_rate_deg_s)?;
+        if let Some(plant) = &self.printed_plant {
+            plant.check(&format!("{s}.printed_plant"))?;
+        }
+        Ok(())
+    }
+}
+
+impl PrintedPlant {
+    fn check(&self, s: &str) -> Result<(), (String, String)> {
+        // The motor model has five states and one input; a plant of another shape
+        // cannot be the one the DLQR study is run on.
+        if self.a.len() != 5 || self.a.iter().any(|row| row.len() != 5) {
+            return Err((format!("{s}.a"), "must be 5 rows of 5 entries".into()));
+        }
+        if self.b.len() != 5 {
+            return Err((
+                format!("{s}.b"),
+                format!("must have 5 entries, got {}", self.b.len()),
+            ));
+        }
+        for (i, row) in self.a.iter().enumerate() {
+            for (j, &v) in row.iter().enumerate() {
+                finite(s, &format!("a[{i}][{j}]"), v)?;
+            }
+        }
+        for (i, &v) in self.b.iter().enumerate() {
+            finite(s, &format!("b[{i}]"), v)?;
+        }
+        Ok(())
     }
 }
 

@@ -371,3 +371,29 @@ fn derived_deserialize_rejects_unknown_bike_fields_too() {
     let result: Result<Preset, _> = serde_json::from_value(value);
     assert!(result.is_err(), "unknown field accepted: {result:?}");
 }
+
+#[test]
+fn the_printed_plant_is_read_and_its_shape_checked() {
+    let plant = builtin_preset("small-bike-lateral")
+        .unwrap()
+        .dlqr
+        .unwrap()
+        .printed_plant
+        .unwrap();
+    assert_eq!(plant.a[1], vec![0.0223, 1.0011, -0.0517, -0.0037, 0.0211]);
+    assert_eq!(plant.b, vec![0.0, 0.0006, 0.0, 0.0103, 0.0518]);
+    // A row too short, and a B of the wrong length: named by field, not a panic.
+    let short_row = text("small-bike-lateral").replace(
+        "[0.1528, 0.0005, 0.0149, -0.2851, 0.8060]",
+        "[0.1528, 0.0005, 0.0149, -0.2851]",
+    );
+    let (_, field, _) = preset_error(&short_row);
+    assert_eq!(field, "dlqr.printed_plant.a");
+    let long_b = text("small-bike-lateral").replace(
+        "b = [0.0000, 0.0006, 0.0000, 0.0103, 0.0518]",
+        "b = [0.0000, 0.0006, 0.0000, 0.0103, 0.0518, 1.0]",
+    );
+    let (_, field, reason) = preset_error(&long_b);
+    assert_eq!(field, "dlqr.printed_plant.b");
+    assert!(reason.contains("got 6"), "{reason}");
+}

@@ -9,11 +9,12 @@ use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use standstill_control::{
-    Bounds, ClaimsSettings, ControlError, DlqrDesignSettings, GaSettings, GenerationStats,
-    OptimResult, PatternSettings, PoleDesignSettings, StopReason, evaluate_dlqr_design,
-    evaluate_pole_design, gain_row,
+    Bounds, ControlError, DlqrDesignSettings, GaSettings, GenerationStats, OptimResult,
+    PatternSettings, PoleDesignSettings, StopReason, evaluate_dlqr_design, evaluate_pole_design,
+    gain_row,
 };
 use standstill_dynamics::{LateralParams, VerticalParams, builtin_preset};
+use standstill_paper::ClaimsSettings;
 
 use crate::closed_loop::{PyClosedLoop, run_data};
 use crate::convert::{VectorPair, json_to_py, positive_scalar, vec_to_py, vector};
@@ -750,7 +751,7 @@ pub fn paper_claims(py: Python<'_>, quick: bool) -> PyResult<Bound<'_, PyAny>> {
         ClaimsSettings::full()
     };
     let records = py
-        .detach(|| standstill_control::paper_claims(&settings))
+        .detach(|| standstill_paper::paper_claims(&settings))
         .map_err(control_error)?;
     let json = serde_json::to_value(&records).map_err(|e| value_error(e.to_string()))?;
     json_to_py(py, &json)

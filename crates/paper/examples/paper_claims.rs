@@ -1,11 +1,11 @@
 //! The paper's claims 1-4 on our models: prints a table and writes the records as JSON.
 //!
-//! `cargo run --release -p standstill-control --example paper_claims [-- [--reduced] [OUT.json]]`
+//! `cargo run --release -p standstill-paper --example paper_claims [-- [--reduced] [OUT.json]]`
 //! (default output `paper_claims.json` in the current directory).
 
 use std::process::ExitCode;
 
-use standstill_control::{ClaimsSettings, claims_table, paper_claims};
+use standstill_paper::{ClaimsSettings, claims_table, paper_claims};
 
 fn main() -> ExitCode {
     let mut reduced = false;

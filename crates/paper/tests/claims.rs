@@ -1,11 +1,12 @@
 //! The claims report runs with reduced settings and yields sound records for each claim.
 #![allow(clippy::unwrap_used)]
 
-use standstill_control::{
-    ActuatorKind, ClaimsSettings, Figure, Metrics, Termination, claims_table, paper_claims,
-    printed_plant, simulate_discrete_linear,
-};
+use standstill_control::{ActuatorKind, Metrics, Termination};
+use standstill_dynamics::builtin_preset;
 use standstill_dynamics::nalgebra::{SMatrix, SVector};
+use standstill_paper::{
+    ClaimsSettings, Figure, claims_table, paper_claims, printed_plant, simulate_discrete_linear,
+};
 
 #[test]
 fn reduced_claims_report_has_every_claim_with_finite_numbers() {
@@ -54,7 +55,7 @@ fn reduced_claims_report_has_every_claim_with_finite_numbers() {
 #[test]
 fn printed_plant_simulation_follows_the_recursion() {
     // Unsaturated, the sampled run is exactly x[k+1] = (A - B K) x[k], u[k] = -K x[k].
-    let (a, b) = printed_plant();
+    let (a, b) = printed_plant(&builtin_preset("small-bike-lateral").unwrap()).unwrap();
     let k = SMatrix::<f64, 1, 5>::new(2.0, 0.5, -1.0, 0.1, 0.2);
     let x0 = SVector::<f64, 5>::new(0.0, 0.35, 0.0, 0.0, 0.0);
     let (tr, term) = simulate_discrete_linear(&a, &b, &k, &x0, 0.01, 50, 1e9, 10.0);
