@@ -8,7 +8,8 @@
 
 use nalgebra::{DMatrix, SMatrix, SVector};
 use standstill_control::{
-    FeedbackTiming, SimSettings, StateFeedback, TimeDomain, dlqr, is_stable, simulate,
+    FeedbackTiming, RecoveryCriteria, SimSettings, StateFeedback, TimeDomain, dlqr, is_stable,
+    simulate, simulate_judged,
 };
 use standstill_dynamics::{
     BikeParams, DopriOptions, LateralBike, Model, WithMotor, builtin_preset, c2d, dopri5, linearize,
@@ -176,7 +177,14 @@ fn dlqr_on_the_discretized_model_balances_the_nonlinear_bike() {
     // 30 V limit.
     let x0 = SVector::<f64, 5>::from_column_slice(&[0.0, 10f64.to_radians(), 0.0, 0.0, 0.0]);
     let settings = SimSettings::<5>::motor_model(10.0, 30.0);
-    let run = simulate(&model, &feedback, &x0, &settings).expect("simulation");
+    let run = simulate_judged(
+        &model,
+        &feedback,
+        &x0,
+        &settings,
+        &RecoveryCriteria::default(),
+    )
+    .expect("simulation");
     assert!(run.outcome.is_recovered(), "outcome {:?}", run.outcome);
     let last = run.trajectory.x.last().expect("a sample");
     assert!(

@@ -8,9 +8,9 @@
 //!    searched in log10 space by the GA followed by pattern search, minimizing the
 //!    paper's second cost ([`crate::Metrics::cost_dlqr`]) under the 30 V limit.
 //!
-//! **Fitness.** A design is scored by one nonlinear closed-loop [`simulate`] from the
-//! study's initial condition: its cost if the run is [`Outcome::Recovered`];
-//! `NOT_SETTLED_PENALTY + cost` if it stayed within the limits without settling;
+//! **Fitness.** A design is scored by one nonlinear closed-loop [`simulate_judged`] from
+//! the study's initial condition, judged by the settings' `recovery` criteria: its cost
+//! if the run is [`Outcome::Recovered`]; `NOT_SETTLED_PENALTY + cost` if it stayed within the limits without settling;
 //! `FELL_PENALTY * (2 - t_fall / T)` if it fell (falling later scores better); and
 //! `INFEASIBLE_PENALTY` if no controller exists (pole placement or the Riccati solver
 //! fails, or the run blew up). Nothing panics on a bad design.
@@ -32,7 +32,7 @@ use crate::optimize::{
 };
 use crate::{
     Complex64, ControlError, MechanismLimits, Outcome, RecoveryCriteria, SimResult, SimSettings,
-    StateFeedback, digital_lqr, place, simulate,
+    StateFeedback, digital_lqr, place, simulate_judged,
 };
 
 /// Fitness of a design for which no controller exists.
@@ -237,7 +237,6 @@ impl<P> PoleDesignSettings<P> {
         let mut s = SimSettings::torque_model(self.duration_s, self.torque_limit_nm);
         s.internal_step_s = self.internal_step_s;
         s.limits = self.limits;
-        s.recovery = self.recovery;
         s
     }
 
@@ -357,11 +356,12 @@ pub fn evaluate_pole_design<P: PendulumMechanism>(
         Ok(f) => f,
         Err(e) => return infeasible(e.to_string()),
     };
-    match simulate(
+    match simulate_judged(
         &bike,
         &feedback,
         &settings.initial_state(),
         &settings.sim_settings(),
+        &settings.recovery,
     ) {
         Ok(run) => DesignEvaluation {
             fitness: fitness_of(run.outcome, settings.duration_s, run.metrics.cost_area),
@@ -515,7 +515,6 @@ impl DlqrDesignSettings {
         let mut s = SimSettings::motor_model(self.duration_s, self.motor.voltage_limit_v);
         s.internal_step_s = self.internal_step_s;
         s.limits = self.limits;
-        s.recovery = self.recovery;
         s
     }
 
@@ -577,11 +576,12 @@ pub fn evaluate_dlqr_weights(
         Ok(f) => f,
         Err(e) => return infeasible(e.to_string()),
     };
-    match simulate(
+    match simulate_judged(
         &model,
         &feedback,
         &settings.initial_state(),
         &settings.sim_settings(),
+        &settings.recovery,
     ) {
         Ok(run) => DesignEvaluation {
             fitness: fitness_of(run.outcome, settings.duration_s, run.metrics.cost_dlqr),

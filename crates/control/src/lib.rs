@@ -1,62 +1,86 @@
 //! # standstill-control
 //!
-//! Turns a model of `standstill-dynamics` into a controller and judges it:
+//! Turns a model of `standstill-dynamics` into a controller and judges it. The crate
+//! root re-exports, by group:
 //!
-//! - gain synthesis: [`dare`]/[`dlqr`], [`care`]/[`lqr`] (python-control's conventions,
-//!   solved without LAPACK and checked by their residual), [`place`];
-//! - checks the daemon calls at start-up: [`is_controllable`], [`is_stabilizable`],
-//!   [`spectral_radius`], [`eigenvalues`];
-//! - the closed-loop simulator with actuator limits, its metrics, and the paper's design
-//!   method (genetic algorithm, pattern search) — see the modules re-exported below.
+//! - **synthesis**: [`dare`]/[`dlqr`], [`care`]/[`lqr`] (python-control's conventions,
+//!   solved without LAPACK and checked by their residual), [`place`], and the one path
+//!   from a model to its discrete gain, [`digital_lqr`] (with [`bryson_weights`]);
+//! - **analysis**: the checks the daemon calls at start-up, [`is_controllable`],
+//!   [`is_stabilizable`], [`spectral_radius`], [`eigenvalues`];
+//! - **simulation**: [`simulate`], the nonlinear closed loop with actuator limits, sensor
+//!   noise and delay, returning the trajectory and how the run ended ([`SimRun`]);
+//! - **metrics and recovery**: [`Metrics`] of a run, the recovered/fell verdict
+//!   ([`RecoveryCriteria`], [`Outcome`], [`SimResult::judge`], [`simulate_judged`]) and
+//!   the largest recoverable disturbance ([`max_recoverable`]);
+//! - **design and optimizers**: the genetic algorithm, pattern search and their hybrid,
+//!   and the paper's design problems on them ([`design_pendulum`], [`design_dlqr`]);
+//! - **constrained control**: MPC as a QP, the invariant ellipsoid, and the MPC-vs-DLQR
+//!   comparison.
+//!
+//! The paper's claims are reproduced in the `standstill-paper` crate, on these tools.
+//!
+//! **Module dependencies** run one way, each module using only those before it:
+//! `error` → `linalg` → `analysis` → `riccati`, `place` → `digital` → `sim` → `metrics`
+//! → `recover` → `optimize` → `design` → `constrained` (which uses `riccati`,
+//! `digital` and `analysis` only). In particular the simulator knows nothing of how its
+//! runs are scored or judged.
 #![forbid(unsafe_code)]
 
 mod analysis;
+mod constrained;
+mod design;
 mod digital;
 mod error;
 mod linalg;
+mod metrics;
+mod optimize;
 mod place;
+mod recover;
 mod riccati;
+mod sim;
 
-pub use analysis::{
-    TimeDomain, eigenvalues, is_controllable, is_stabilizable, is_stable, spectral_radius,
-};
-pub use digital::{DigitalLqr, bryson_weights, digital_lqr};
 pub use error::ControlError;
-pub use place::place;
-pub use riccati::{LqrSolution, RiccatiSolution, care, dare, dlqr, lqr};
 
 /// Complex numbers, as used for poles and eigenvalues.
 pub use num_complex::Complex64;
 
-// Closed-loop simulation, metrics, recovery and the paper's design method.
-mod metrics;
-mod recover;
-mod sim;
+// Synthesis: Riccati equations, LQR, pole placement, model to digital LQR.
+pub use digital::{DigitalLqr, bryson_weights, digital_lqr};
+pub use place::place;
+pub use riccati::{LqrSolution, RiccatiSolution, care, dare, dlqr, lqr};
 
-pub use metrics::{ActuatorKind, Metrics, trapz_samples, trapz_time};
-pub use recover::{
-    Disturbance, Outcome, RecoverableLimit, RecoveryCriteria, RecoverySearch, RecoveryStatus,
-    max_recoverable,
+// Analysis: controllability, stabilizability, stability, eigenvalues.
+pub use analysis::{
+    TimeDomain, eigenvalues, is_controllable, is_stabilizable, is_stable, spectral_radius,
 };
+
+// Simulation: the closed loop and what a run records.
 pub use sim::{
-    FeedbackTiming, MechanismLimits, SensorModel, SimResult, SimSettings, StateFeedback,
+    ActuatorKind, FeedbackTiming, MechanismLimits, SensorModel, SimRun, SimSettings, StateFeedback,
     Termination, Trajectory, simulate,
 };
-mod optimize;
-pub use optimize::{
-    Bounds, GaSettings, GenerationStats, HybridResult, OptimResult, PatternSettings, StopReason,
-    genetic_algorithm, hybrid, no_progress, pattern_search,
+
+// Metrics and recovery: scoring a run, judging it, the largest recoverable disturbance.
+pub use metrics::{Metrics, trapz_samples, trapz_time};
+pub use recover::{
+    Disturbance, Outcome, RecoverableLimit, RecoveryCriteria, RecoverySearch, RecoveryStatus,
+    SimResult, max_recoverable, simulate_judged,
 };
-mod design;
+
+// Design and optimizers: GA, pattern search, and the paper's design problems on them.
 pub use design::{
     DesignEvaluation, DlqrDesign, DlqrDesignSettings, FELL_PENALTY, INFEASIBLE_PENALTY,
     NOT_SETTLED_PENALTY, PendulumMechanism, PoleDesign, PoleDesignSettings, design_dlqr,
     design_pendulum, dlqr_feedback, evaluate_dlqr_design, evaluate_dlqr_weights,
     evaluate_pole_design, gain_row, pole_placement_feedback,
 };
+pub use optimize::{
+    Bounds, GaSettings, GenerationStats, HybridResult, OptimResult, PatternSettings, StopReason,
+    genetic_algorithm, hybrid, no_progress, pattern_search,
+};
 
 // Constrained control: MPC as a QP (clarabel), invariant ellipsoid, MPC-vs-DLQR comparison.
-mod constrained;
 pub use constrained::{
     ClosedLoopRun, ComparisonSettings, ControllerComparison, InvariantEllipsoid, Mpc,
     MpcDlqrComparison, MpcPlan, MpcSettings, MpcStatus, MpcStep, StateBound, WeightRule,

@@ -36,17 +36,7 @@ use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 use standstill_dynamics::state;
 
-use crate::sim::Trajectory;
-
-/// What the plant's input is, which tells the metrics where the torque is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum ActuatorKind {
-    /// The input `u[0]` is the motor torque, N m (the 4-state torque models).
-    Torque,
-    /// The input `u[0]` is the motor voltage, V, and the torque is the state
-    /// [`state::MOTOR_TORQUE`] (the motor models).
-    MotorVoltage,
-}
+use crate::sim::{ActuatorKind, SimRun, Trajectory};
 
 /// Metrics of one run; see the module docs for the definitions.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -104,7 +94,12 @@ fn comp<const N: usize>(x: &SVector<f64, N>, i: usize) -> f64 {
 }
 
 impl Metrics {
-    /// The metrics of a recorded trajectory.
+    /// The metrics of a run of [`crate::simulate`], by the actuator it ran with.
+    pub fn of_run<const NX: usize, const NU: usize>(run: &SimRun<NX, NU>) -> Self {
+        Self::from_trajectory(&run.trajectory, run.actuator)
+    }
+
+    /// The metrics of a recorded trajectory whose input is `actuator`.
     ///
     /// # Example
     /// ```

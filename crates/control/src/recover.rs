@@ -6,13 +6,18 @@
 //! final [`RecoveryCriteria::final_window_s`] of the horizon every recorded sample has
 //! `|roll| <= roll_tolerance_rad` and `|roll_rate| <= roll_rate_tolerance_rad_s`: it has
 //! converged to upright. The defaults are 0.5 deg and 2 deg/s over the last 1 s.
+//!
+//! A run of [`crate::simulate`] is judged afterwards: [`SimResult::judge`] scores it
+//! ([`Metrics`]) and gives the verdict ([`Outcome`]); [`simulate_judged`] does both in
+//! one call, the common case.
 
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 use standstill_dynamics::{Model, state};
 
 use crate::ControlError;
-use crate::sim::{SimSettings, StateFeedback, Termination, Trajectory, simulate};
+use crate::metrics::Metrics;
+use crate::sim::{SimRun, SimSettings, StateFeedback, Termination, Trajectory, simulate};
 
 /// When a completed run counts as converged to upright.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -141,6 +146,56 @@ impl RecoveryCriteria {
     }
 }
 
+/// A judged run: the run of [`simulate`], its metrics and its verdict.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimResult<const NX: usize, const NU: usize> {
+    /// The recorded trajectory.
+    pub trajectory: Trajectory<NX, NU>,
+    /// Why the run ended.
+    pub termination: Termination,
+    /// Metrics of the recorded trajectory.
+    pub metrics: Metrics,
+    /// Recovered or not, by the criteria it was judged with.
+    pub outcome: Outcome,
+}
+
+impl<const NX: usize, const NU: usize> SimResult<NX, NU> {
+    /// Scores `run` and judges it by `criteria`.
+    pub fn judge(run: SimRun<NX, NU>, criteria: &RecoveryCriteria) -> Self {
+        let metrics = Metrics::of_run(&run);
+        let outcome = criteria.judge(&run.trajectory, run.termination);
+        Self {
+            trajectory: run.trajectory,
+            termination: run.termination,
+            metrics,
+            outcome,
+        }
+    }
+}
+
+/// [`simulate`], then [`SimResult::judge`] by `criteria`.
+///
+/// # Errors
+/// Bad `settings` or `criteria` ([`SimSettings::validate`],
+/// [`RecoveryCriteria::validate`]), or any error of [`simulate`].
+pub fn simulate_judged<M, const NX: usize, const NU: usize>(
+    model: &M,
+    feedback: &StateFeedback<NX, NU>,
+    x0: &SVector<f64, NX>,
+    settings: &SimSettings<NX>,
+    criteria: &RecoveryCriteria,
+) -> Result<SimResult<NX, NU>, ControlError>
+where
+    M: Model<NX, NU> + ?Sized,
+{
+    // The settings first, then the criteria: the order in which a bad value is reported
+    // is the one from before the judging left the simulator.
+    settings.validate()?;
+    criteria.validate()?;
+    let run = simulate(model, feedback, x0, settings)?;
+    Ok(SimResult::judge(run, criteria))
+}
+
 /// Which initial condition [`max_recoverable`] grows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Disturbance {
@@ -228,7 +283,7 @@ pub struct RecoverableLimit {
 ///
 /// # Example
 /// ```
-/// # use standstill_control::{max_recoverable, Disturbance, RecoverySearch, RecoveryStatus,
+/// # use standstill_control::{max_recoverable, Disturbance, RecoveryCriteria, RecoverySearch, RecoveryStatus,
 /// #     SimSettings, StateFeedback};
 /// # use standstill_dynamics::{Model, nalgebra::{SMatrix, SVector}};
 /// // roll' = roll + u, |u| <= 1, u = -3 roll: recovers iff |roll0| < 1.
@@ -256,6 +311,7 @@ pub struct RecoverableLimit {
 ///     &SVector::<f64, 2>::zeros(),
 ///     Disturbance::Roll,
 ///     &settings,
+///     &RecoveryCriteria::default(),
 ///     &search,
 /// )?;
 /// assert_eq!(limit.status, RecoveryStatus::Converged);
@@ -272,6 +328,7 @@ pub fn max_recoverable<M, const NX: usize, const NU: usize>(
     base: &SVector<f64, NX>,
     direction: Disturbance,
     settings: &SimSettings<NX>,
+    criteria: &RecoveryCriteria,
     search: &RecoverySearch,
 ) -> Result<RecoverableLimit, ControlError>
 where
@@ -299,14 +356,17 @@ where
             ),
         });
     }
+    settings.validate()?;
+    criteria.validate()?;
     // A cell, so that the probe closure and the loops below can both see the count.
     let count = std::cell::Cell::new(0usize);
     let recovers = |magnitude: f64| -> Result<bool, ControlError> {
         let mut x0 = *base;
         x0[idx] += magnitude;
         count.set(count.get() + 1);
-        Ok(simulate(model, feedback, &x0, settings)?
-            .outcome
+        let run = simulate(model, feedback, &x0, settings)?;
+        Ok(criteria
+            .judge(&run.trajectory, run.termination)
             .is_recovered())
     };
 

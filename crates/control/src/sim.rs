@@ -5,6 +5,11 @@
 //!
 //! The loop allocates nothing per step: the plant state, the held command and the delay
 //! line are fixed-size or allocated once per run; only the output trajectory grows.
+//!
+//! [`simulate`] only runs: it returns the trajectory and how the run ended. Scoring it
+//! ([`crate::Metrics::of_run`]) and judging it ([`crate::SimResult::judge`],
+//! [`crate::simulate_judged`]) are done afterwards, by the modules that depend on this
+//! one, so that this module depends on neither.
 
 use nalgebra::{SMatrix, SVector};
 use rand::SeedableRng;
@@ -12,9 +17,19 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use standstill_dynamics::{Model, rk4_step, state};
 
+use serde::{Deserialize, Serialize};
+
 use crate::ControlError;
-use crate::metrics::{ActuatorKind, Metrics};
-use crate::recover::{Outcome, RecoveryCriteria};
+
+/// What the plant's input is, which tells the metrics where the torque is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ActuatorKind {
+    /// The input `u[0]` is the motor torque, N m (the 4-state torque models).
+    Torque,
+    /// The input `u[0]` is the motor voltage, V, and the torque is the state
+    /// [`state::MOTOR_TORQUE`] (the motor models).
+    MotorVoltage,
+}
 
 /// When the state-feedback law `u = -K x` is evaluated.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -147,8 +162,6 @@ pub struct SimSettings<const NX: usize> {
     pub sensor: SensorModel<NX>,
     /// Mechanism limits that end the run early.
     pub limits: MechanismLimits,
-    /// When a completed run counts as recovered.
-    pub recovery: RecoveryCriteria,
 }
 
 impl<const NX: usize> SimSettings<NX> {
@@ -164,7 +177,6 @@ impl<const NX: usize> SimSettings<NX> {
             actuator: ActuatorKind::Torque,
             sensor: SensorModel::default(),
             limits: MechanismLimits::default(),
-            recovery: RecoveryCriteria::default(),
         }
     }
 
@@ -241,17 +253,15 @@ pub enum Termination {
     },
 }
 
-/// The result of [`simulate`].
+/// The result of [`simulate`]: what happened, not yet scored or judged.
 #[derive(Debug, Clone, PartialEq)]
-pub struct SimResult<const NX: usize, const NU: usize> {
+pub struct SimRun<const NX: usize, const NU: usize> {
     /// The recorded trajectory.
     pub trajectory: Trajectory<NX, NU>,
     /// Why the run ended.
     pub termination: Termination,
-    /// Metrics of the recorded trajectory.
-    pub metrics: Metrics,
-    /// Recovered or not, by [`SimSettings::recovery`].
-    pub outcome: Outcome,
+    /// What the input was ([`SimSettings::actuator`]), for scoring the run.
+    pub actuator: ActuatorKind,
 }
 
 /// How many whole `step`s make `period`, or an error naming `what`.
@@ -277,6 +287,17 @@ fn saturate<const NU: usize>(u: SVector<f64, NU>, limit: Option<f64>) -> SVector
     match limit {
         Some(l) => u.map(|v| v.clamp(-l, l)),
         None => u,
+    }
+}
+
+impl<const NX: usize> SimSettings<NX> {
+    /// The checks [`simulate`] makes of its settings, for callers that must report a bad
+    /// setting before anything else (e.g. before their own arguments).
+    ///
+    /// # Errors
+    /// [`ControlError::InvalidArgument`] naming the setting.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        check_settings(self)
     }
 }
 
@@ -325,7 +346,7 @@ fn check_settings<const NX: usize>(s: &SimSettings<NX>) -> Result<(), ControlErr
             });
         }
     }
-    s.recovery.validate()
+    Ok(())
 }
 
 /// Runs the closed loop from `x0` over `settings.duration_s`.
@@ -362,8 +383,8 @@ fn check_settings<const NX: usize>(s: &SimSettings<NX>) -> Result<(), ControlErr
 ///     &SimSettings::torque_model(5.0, 10.0),
 /// )?;
 /// assert_eq!(run.termination, Termination::Completed);
-/// assert!(run.outcome.is_recovered());
 /// assert_eq!(run.trajectory.len(), 501);
+/// assert!(run.trajectory.x.last().is_some_and(|x| x[0].abs() < 1e-3));
 /// # Ok::<(), standstill_control::ControlError>(())
 /// ```
 ///
@@ -376,7 +397,7 @@ pub fn simulate<M, const NX: usize, const NU: usize>(
     feedback: &StateFeedback<NX, NU>,
     x0: &SVector<f64, NX>,
     settings: &SimSettings<NX>,
-) -> Result<SimResult<NX, NU>, ControlError>
+) -> Result<SimRun<NX, NU>, ControlError>
 where
     M: Model<NX, NU> + ?Sized,
 {
@@ -463,12 +484,9 @@ where
         x = rk4_step(model, &x, &u, h);
     }
 
-    let metrics = Metrics::from_trajectory(&trajectory, settings.actuator);
-    let outcome = settings.recovery.judge(&trajectory, termination);
-    Ok(SimResult {
+    Ok(SimRun {
         trajectory,
         termination,
-        metrics,
-        outcome,
+        actuator: settings.actuator,
     })
 }

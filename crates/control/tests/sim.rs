@@ -3,8 +3,9 @@
 
 use nalgebra::{SMatrix, SVector};
 use standstill_control::{
-    ActuatorKind, ControlError, Disturbance, Metrics, Outcome, RecoverySearch, RecoveryStatus,
-    SensorModel, SimSettings, StateFeedback, Termination, Trajectory, max_recoverable, simulate,
+    ActuatorKind, ControlError, Disturbance, Metrics, Outcome, RecoveryCriteria, RecoverySearch,
+    RecoveryStatus, SensorModel, SimResult, SimSettings, StateFeedback, Termination, Trajectory,
+    max_recoverable, simulate, simulate_judged,
 };
 use standstill_dynamics::Model;
 
@@ -125,7 +126,7 @@ fn saturation_is_respected_and_binds() {
     assert!(peak <= 0.5);
     // The unsaturated law would ask -30 * 0.05 - 0 = -1.5 at t = 0: the limit binds.
     assert_eq!(run.trajectory.u[0][0], -0.5);
-    assert_eq!(run.metrics.peak_torque_nm, peak);
+    assert_eq!(Metrics::of_run(&run).peak_torque_nm, peak);
 }
 
 #[test]
@@ -243,7 +244,8 @@ fn roll_limit_stops_the_run() {
     };
     let t_cross = 50.0_f64.acosh() / 3.0;
     assert!(t_s >= t_cross && t_s < t_cross + 1e-3 + 1e-12, "{t_s}");
-    assert!(matches!(run.outcome, Outcome::Fell { .. }));
+    let judged = SimResult::judge(run.clone(), &RecoveryCriteria::default());
+    assert!(matches!(judged.outcome, Outcome::Fell { .. }));
     assert!(run.trajectory.x.last().unwrap()[0] > 0.5);
 }
 
@@ -365,6 +367,7 @@ fn max_recoverable_brackets_the_analytic_limit() {
             &SVector::<f64, 2>::zeros(),
             Disturbance::Roll,
             &settings,
+            &RecoveryCriteria::default(),
             &search,
         )
         .unwrap();
@@ -386,6 +389,7 @@ fn max_recoverable_reports_none_and_max() {
     settings.limits.max_roll_rad = Some(0.7);
     let fb = StateFeedback::continuous(SMatrix::<f64, 1, 2>::new(6.0, 0.0));
     let base = SVector::<f64, 2>::zeros();
+    let criteria = RecoveryCriteria::default();
     let above = RecoverySearch {
         initial_guess: 0.4,
         max_magnitude: 0.69,
@@ -393,7 +397,16 @@ fn max_recoverable_reports_none_and_max() {
         tolerance: 1e-6,
         max_simulations: 100,
     };
-    let none = max_recoverable(&model, &fb, &base, Disturbance::Roll, &settings, &above).unwrap();
+    let none = max_recoverable(
+        &model,
+        &fb,
+        &base,
+        Disturbance::Roll,
+        &settings,
+        &criteria,
+        &above,
+    )
+    .unwrap();
     assert_eq!(none.status, RecoveryStatus::NoneRecovers);
     assert_eq!(none.recovered, 0.0);
     let below = RecoverySearch {
@@ -403,7 +416,16 @@ fn max_recoverable_reports_none_and_max() {
         tolerance: 1e-6,
         max_simulations: 100,
     };
-    let max = max_recoverable(&model, &fb, &base, Disturbance::Roll, &settings, &below).unwrap();
+    let max = max_recoverable(
+        &model,
+        &fb,
+        &base,
+        Disturbance::Roll,
+        &settings,
+        &criteria,
+        &below,
+    )
+    .unwrap();
     assert_eq!(max.status, RecoveryStatus::RecoversAtMax);
     assert_eq!(max.recovered, 0.25);
 }
@@ -433,9 +455,48 @@ fn pendulum_limit_stops_the_run_and_output_period_thins_the_record() {
     };
     // Detected at the first step whose angle exceeds the stop (rounding may put it at 0.5).
     assert!((0.5 - 1e-9..=0.5 + 1e-3 + 1e-12).contains(&t_s), "{t_s}");
-    assert!(matches!(stopped.outcome, Outcome::Fell { .. }));
+    let verdict = RecoveryCriteria::default().judge(&stopped.trajectory, stopped.termination);
+    assert!(matches!(verdict, Outcome::Fell { .. }));
     // The violating sample is recorded even off the output grid.
     assert_eq!(*stopped.trajectory.t_s.last().unwrap(), t_s);
     settings.output_period_s = Some(0.0105);
     assert!(simulate(&plant, &fb, &x0, &settings).is_err());
+}
+
+#[test]
+fn judging_is_applied_after_the_run_and_checks_its_criteria() {
+    // The inverted pendulum under a stabilizing digital law recovers; the judged run is
+    // the plain run plus its metrics and verdict.
+    let (plant, _, _) = inverted_pendulum(3.0, 0.01);
+    let k = SMatrix::<f64, 1, 2>::new(30.0, 8.0);
+    let fb = StateFeedback::discrete(k, 0.01);
+    let x0 = SVector::<f64, 2>::new(0.05, 0.0);
+    let settings = unlimited(5.0);
+    let criteria = RecoveryCriteria::default();
+    let run = simulate(&plant, &fb, &x0, &settings).unwrap();
+    assert_eq!(run.actuator, ActuatorKind::Torque);
+    let judged = simulate_judged(&plant, &fb, &x0, &settings, &criteria).unwrap();
+    assert_eq!(judged, SimResult::judge(run.clone(), &criteria));
+    assert_eq!(judged.trajectory, run.trajectory);
+    assert_eq!(judged.metrics, Metrics::of_run(&run));
+    assert_eq!(judged.outcome, Outcome::Recovered);
+    // A criterion the run could not meet turns the same run into "not settled".
+    let strict = RecoveryCriteria {
+        roll_tolerance_rad: 0.0,
+        roll_rate_tolerance_rad_s: 0.0,
+        ..criteria
+    };
+    assert_eq!(SimResult::judge(run, &strict).outcome, Outcome::NotSettled);
+    // Bad criteria are an error of the judging call, before anything runs.
+    let bad = RecoveryCriteria {
+        final_window_s: f64::NAN,
+        ..criteria
+    };
+    assert!(matches!(
+        simulate_judged(&plant, &fb, &x0, &settings, &bad),
+        Err(ControlError::InvalidArgument {
+            what: "recovery.final_window_s",
+            ..
+        })
+    ));
 }

@@ -130,6 +130,7 @@ impl Claim4 {
             &SVector::<f64, 5>::zeros(),
             Disturbance::RollRate,
             &s.sim_settings(),
+            &s.recovery,
             search,
         )?;
         let v = lim.recovered.to_degrees();

@@ -78,6 +78,7 @@ impl<'a, P: PendulumMechanism> PoleStudy<'a, P> {
             &SVector::<f64, 4>::zeros(),
             direction,
             &self.settings.sim_settings(),
+            &self.settings.recovery,
             search,
         )
     }

@@ -62,7 +62,6 @@ impl LoopArgs {
                 delay_ticks: self.delay_ticks,
             },
             limits: self.limits,
-            recovery: self.recovery,
         }
     }
 }
@@ -360,11 +359,12 @@ pub fn closed_loop(
         .detach(|| {
             with_plant!(plant, |m, NX, NU| {
                 let x0: SVector<f64, NX> = pad(&x0);
-                standstill_control::simulate(
+                standstill_control::simulate_judged(
                     m,
                     &args.feedback::<NX, NU>(),
                     &x0,
                     &args.settings::<NX>(),
+                    &args.recovery,
                 )
                 .map(|run| run_data(&run))
             })
@@ -465,6 +465,7 @@ pub fn max_recoverable<'py>(
                     &pad::<NX>(&base),
                     direction,
                     &args.settings::<NX>(),
+                    &args.recovery,
                     &search,
                 )
             })
