@@ -68,7 +68,7 @@ pub use model::{Model, state};
 pub use motor::WithMotor;
 pub use params::{
     BikeParams, DesignParams, DlqrParams, GRAVITY_M_S2, LateralParams, MotorParams, Preset,
-    PrintedPlant, VerticalParams, builtin_preset, preset_names,
+    PrintedPlant, ReportedFigures, VerticalParams, builtin_preset, preset_names,
 };
 pub use vertical::VerticalBike;
 

@@ -103,6 +103,32 @@ pub struct DesignParams {
     pub initial_roll_deg: f64,
     /// Initial roll rate of the study, deg/s.
     pub initial_roll_rate_deg_s: f64,
+    /// What the paper reports this design achieves, where it reports something.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reported: Option<ReportedFigures>,
+}
+
+/// Figures the paper reports a design reaches: the claims a reproduction compares its
+/// own figures with (not inputs of any model or design). Each is absent where the paper
+/// reports no such figure for the study.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReportedFigures {
+    /// Peak pendulum rate from the study's initial condition, deg/s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peak_pendulum_rate_deg_s: Option<f64>,
+    /// An initial roll rate the paper says the design does not recover from, deg/s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failing_roll_rate_deg_s: Option<f64>,
+    /// The largest initial roll the same bicycle balances by its handlebar, deg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub handlebar_max_roll_deg: Option<f64>,
+    /// The roll's 2 % settling time is at most this, s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settling_time_s: Option<f64>,
+    /// The roll's overshoot is below this, deg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_overshoot_deg: Option<f64>,
 }
 
 /// The paper's digital LQR on the motor model (its implementation section).
@@ -120,6 +146,9 @@ pub struct DlqrParams {
     /// The discrete plant the paper prints for this study, where it prints one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub printed_plant: Option<PrintedPlant>,
+    /// What the paper reports this controller achieves, where it reports something.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reported: Option<ReportedFigures>,
 }
 
 /// A discrete plant `x[k+1] = A x[k] + B u[k]` as the paper prints it (rounded to its
@@ -443,7 +472,28 @@ impl DesignParams {
         }
         positive(s, "torque_limit_nm", self.torque_limit_nm)?;
         finite(s, "initial_roll_deg", self.initial_roll_deg)?;
-        finite(s, "initial_roll_rate_deg_s", self.initial_roll_rate_deg_s)
+        finite(s, "initial_roll_rate_deg_s", self.initial_roll_rate_deg_s)?;
+        if let Some(reported) = &self.reported {
+            reported.check(&format!("{s}.reported"))?;
+        }
+        Ok(())
+    }
+}
+
+impl ReportedFigures {
+    fn check(&self, s: &str) -> Result<(), (String, String)> {
+        for (name, value) in [
+            ("peak_pendulum_rate_deg_s", self.peak_pendulum_rate_deg_s),
+            ("failing_roll_rate_deg_s", self.failing_roll_rate_deg_s),
+            ("handlebar_max_roll_deg", self.handlebar_max_roll_deg),
+            ("settling_time_s", self.settling_time_s),
+            ("max_overshoot_deg", self.max_overshoot_deg),
+        ] {
+            if let Some(v) = value {
+                positive(s, name, v)?;
+            }
+        }
+        Ok(())
     }
 }
 
@@ -466,6 +516,9 @@ impl DlqrParams {
         finite(s, "initial_roll_rate_deg_s", self.initial_roll_rate_deg_s)?;
         if let Some(plant) = &self.printed_plant {
             plant.check(&format!("{s}.printed_plant"))?;
+        }
+        if let Some(reported) = &self.reported {
+            reported.check(&format!("{s}.reported"))?;
         }
         Ok(())
     }

@@ -397,3 +397,42 @@ fn the_printed_plant_is_read_and_its_shape_checked() {
     assert_eq!(field, "dlqr.printed_plant.b");
     assert!(reason.contains("got 6"), "{reason}");
 }
+
+#[test]
+fn the_reported_figures_are_read_and_checked() {
+    let small = builtin_preset("small-bike-lateral").unwrap();
+    let design = small.design.reported.unwrap();
+    assert_eq!(design.peak_pendulum_rate_deg_s, Some(330.0));
+    assert_eq!(design.failing_roll_rate_deg_s, None);
+    let dlqr = small.dlqr.unwrap().reported.unwrap();
+    assert_eq!(
+        (dlqr.settling_time_s, dlqr.max_overshoot_deg),
+        (Some(3.0), Some(1.0))
+    );
+    let vertical = builtin_preset("small-bike-vertical")
+        .unwrap()
+        .design
+        .reported
+        .unwrap();
+    assert_eq!(
+        (
+            vertical.peak_pendulum_rate_deg_s,
+            vertical.failing_roll_rate_deg_s
+        ),
+        (Some(450.0), Some(15.0))
+    );
+    let large = builtin_preset("large-bike-lateral")
+        .unwrap()
+        .design
+        .reported
+        .unwrap();
+    assert_eq!(large.handlebar_max_roll_deg, Some(2.5));
+    // A reported figure must be positive, and is named by its field.
+    let bad = text("small-bike-vertical").replace(
+        "failing_roll_rate_deg_s = 15.0",
+        "failing_roll_rate_deg_s = -15.0",
+    );
+    let (_, field, reason) = preset_error(&bad);
+    assert_eq!(field, "design.reported.failing_roll_rate_deg_s");
+    assert!(reason.contains("> 0"), "{reason}");
+}

@@ -9,11 +9,10 @@ use standstill_control::{
 };
 use standstill_dynamics::Preset;
 
-use crate::presets::dlqr_study;
+use crate::presets::{dlqr_study, reported};
 use crate::printed::{printed_plant, simulate_discrete_linear};
 use crate::records::{ClaimRecord, Figure};
 use crate::settings::ClaimsSettings;
-use crate::statements::{DLQR_OVERSHOOT_DEG, DLQR_SETTLING_TIME_S};
 use crate::text::{limit_note, outcome_text};
 
 /// The study's kick and limit, as the records word them.
@@ -22,6 +21,10 @@ struct Claim4 {
     rate_deg_s: f64,
     /// Voltage limit, V.
     voltage_v: f64,
+    /// The paper's settling time: at most this, s.
+    settling_time_s: f64,
+    /// The paper's overshoot: below this, deg.
+    overshoot_deg: f64,
 }
 
 impl Claim4 {
@@ -52,16 +55,15 @@ impl Claim4 {
             holds: Some(rec),
             note: format!("{base}{extra}"),
         });
+        let (settle_max, over_max) = (self.settling_time_s, self.overshoot_deg);
         let settle = metrics.settling_time_s;
         out.push(ClaimRecord {
             claim: 4,
             plant: plant.into(),
-            quantity: format!(
-                "2 % settling time of the roll, s (holds if <= {DLQR_SETTLING_TIME_S})"
-            ),
-            paper: Figure::Text(format!("<= {DLQR_SETTLING_TIME_S}")),
+            quantity: format!("2 % settling time of the roll, s (holds if <= {settle_max})"),
+            paper: Figure::Text(format!("<= {settle_max}")),
             ours: settle.map(Figure::Number),
-            holds: Some(settle.is_some_and(|t| t <= DLQR_SETTLING_TIME_S)),
+            holds: Some(settle.is_some_and(|t| t <= settle_max)),
             note: if settle.is_none() {
                 format!("not settled: {base}")
             } else {
@@ -73,11 +75,11 @@ impl Claim4 {
             claim: 4,
             plant: plant.into(),
             quantity: format!(
-                "roll overshoot past zero, deg (holds if recovered and < {DLQR_OVERSHOOT_DEG})"
+                "roll overshoot past zero, deg (holds if recovered and < {over_max})"
             ),
-            paper: Figure::Text(format!("< {DLQR_OVERSHOOT_DEG}")),
+            paper: Figure::Text(format!("< {over_max}")),
             ours: Some(Figure::Number(over)),
-            holds: Some(rec && over < DLQR_OVERSHOOT_DEG),
+            holds: Some(rec && over < over_max),
             note: "overshoot: the excursion to the side opposite the initial fall".into(),
         });
         let peak = metrics.peak_roll_rad.to_degrees();
@@ -85,11 +87,11 @@ impl Claim4 {
             claim: 4,
             plant: plant.into(),
             quantity: format!(
-                "peak |roll|, deg (the other reading of the paper's \"overshoot\"; holds if recovered and < {DLQR_OVERSHOOT_DEG})"
+                "peak |roll|, deg (the other reading of the paper's \"overshoot\"; holds if recovered and < {over_max})"
             ),
-            paper: Figure::Text(format!("< {DLQR_OVERSHOOT_DEG}")),
+            paper: Figure::Text(format!("< {over_max}")),
             ours: Some(Figure::Number(peak)),
-            holds: Some(rec && peak < DLQR_OVERSHOOT_DEG),
+            holds: Some(rec && peak < over_max),
             note: format!(
                 "peak pendulum rate {:.1} deg/s, peak torque {:.2} N m, peak voltage {:.1} V",
                 metrics.peak_pendulum_rate_rad_s.to_degrees(),
@@ -172,9 +174,16 @@ pub(crate) fn claim4(
     s.internal_step_s = c.internal_step_s;
     s.ga = c.dlqr_ga.clone();
     s.pattern = c.pattern;
+    let figures = study.reported.as_ref();
     let claim = Claim4 {
         rate_deg_s: study.initial_roll_rate_deg_s,
         voltage_v: s.motor.voltage_limit_v,
+        settling_time_s: reported(preset, "dlqr", figures, "settling_time_s", |r| {
+            r.settling_time_s
+        })?,
+        overshoot_deg: reported(preset, "dlqr", figures, "max_overshoot_deg", |r| {
+            r.max_overshoot_deg
+        })?,
     };
 
     // The paper's weights on our motor model.

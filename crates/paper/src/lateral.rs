@@ -5,10 +5,9 @@ use standstill_control::{ControlError, Disturbance, PoleDesignSettings};
 use standstill_dynamics::{LateralParams, Preset};
 
 use crate::pole_study::{PoleStudy, RunRecords, push_pole_run_records};
-use crate::presets::four_poles;
+use crate::presets::{design_reported, four_poles};
 use crate::records::{ClaimRecord, Figure};
 use crate::settings::ClaimsSettings;
-use crate::statements::{HANDLEBAR_MAX_ROLL_DEG, LATERAL_PEAK_PENDULUM_RATE_DEG_S};
 use crate::text::{limit_note, outcome_text};
 
 /// Claim 1 on `preset` (the small lateral bike): it recovers from the preset's initial
@@ -26,6 +25,9 @@ pub(crate) fn claim1(
     // The paper claims recovery from its study's initial roll rate, so that rate is the
     // threshold of the largest recoverable one.
     let claimed_deg_s = preset.design.initial_roll_rate_deg_s;
+    let peak_rate_deg_s = design_reported(preset, "peak_pendulum_rate_deg_s", |r| {
+        r.peak_pendulum_rate_deg_s
+    })?;
     let limit = study.settings.torque_limit_nm;
     let model = format!("{}: LateralBike", preset.name);
     let plant = format!("{model}, the paper's mechanism and poles, {limit} N m");
@@ -40,7 +42,7 @@ pub(crate) fn claim1(
             params: &paper,
             poles: &poles,
             rate0,
-            paper_peak_rate_deg_s: LATERAL_PEAK_PENDULUM_RATE_DEG_S,
+            paper_peak_rate_deg_s: peak_rate_deg_s,
             judge_peak_rate: true,
         },
     );
@@ -65,7 +67,7 @@ pub(crate) fn claim1(
                 params: &d.params,
                 poles: &d.poles,
                 rate0,
-                paper_peak_rate_deg_s: LATERAL_PEAK_PENDULUM_RATE_DEG_S,
+                paper_peak_rate_deg_s: peak_rate_deg_s,
                 judge_peak_rate: false,
             },
         );
@@ -100,6 +102,9 @@ pub(crate) fn claim3(
     let paper = study.settings.base;
     let roll0 = study.settings.initial_roll_rad;
     let claimed_deg = preset.design.initial_roll_deg;
+    let handlebar_deg = design_reported(preset, "handlebar_max_roll_deg", |r| {
+        r.handlebar_max_roll_deg
+    })?;
     let limit = study.settings.torque_limit_nm;
     let model = format!("{}: LateralBike", preset.name);
     let plant = format!(
@@ -134,7 +139,7 @@ pub(crate) fn claim3(
         claim: 3,
         plant: "large bicycle balanced by its handlebar".into(),
         quantity: "largest recoverable initial roll with the handlebar, deg".into(),
-        paper: Figure::Number(HANDLEBAR_MAX_ROLL_DEG),
+        paper: Figure::Number(handlebar_deg),
         ours: None,
         holds: None,
         note: "the handlebar is not modelled in this project; the paper quotes this figure from its reference [2]".into(),

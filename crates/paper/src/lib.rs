@@ -8,9 +8,10 @@
 //! **One source of truth.** Every value the study feeds into a model or a design (the
 //! mechanisms, poles, torque limits, initial conditions, DLQR weights and period, the
 //! voltage limit and the paper's printed discrete plant) is read from the presets
-//! ([`PaperPresets`], `presets/*.toml`); [`paper_claims_on`] runs the study on edited
-//! ones. The figures the paper *claims* its designs reach (e.g. a peak pendulum rate
-//! of about 330 deg/s) are what is tested, and are kept in one place in this crate.
+//! ([`PaperPresets`], `presets/*.toml`), and so is every figure the paper *reports*
+//! its designs reach, which the study compares with (the presets' `reported` tables:
+//! peak pendulum rates, the failing roll rate, the handlebar's limit, the DLQR's
+//! settling time and overshoot). [`paper_claims_on`] runs the study on edited presets.
 //!
 //! Nothing here is tuned to make a claim hold: the paper's values go in, the figures
 //! that come out are reported, and `holds` compares them with the paper's statement by
@@ -37,7 +38,6 @@ mod presets;
 mod printed;
 mod records;
 mod settings;
-mod statements;
 mod study;
 mod table;
 mod text;

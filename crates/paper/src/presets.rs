@@ -1,7 +1,7 @@
 //! The presets the study reads every one of the paper's input values from.
 
 use standstill_control::ControlError;
-use standstill_dynamics::{DlqrParams, Preset, builtin_preset};
+use standstill_dynamics::{DlqrParams, Preset, ReportedFigures, builtin_preset};
 
 /// The three parameter sets of the paper the study runs on. [`PaperPresets::builtin`]
 /// is the paper's; edit a copy to run the study on other values.
@@ -57,4 +57,39 @@ pub(crate) fn dlqr_study(preset: &Preset) -> Result<&DlqrParams, ControlError> {
             what: "preset",
             reason: format!("`{}` has no [dlqr] study", preset.name),
         })
+}
+
+/// A figure the paper reports, which the study compares with: `field` of
+/// `reported` (the preset's `[table.reported]`), or an error naming it.
+pub(crate) fn reported(
+    preset: &Preset,
+    table: &str,
+    reported: Option<&ReportedFigures>,
+    field: &str,
+    pick: fn(&ReportedFigures) -> Option<f64>,
+) -> Result<f64, ControlError> {
+    reported
+        .and_then(pick)
+        .ok_or_else(|| ControlError::InvalidArgument {
+            what: "preset",
+            reason: format!(
+                "`{}` has no {table}.reported.{field}, a figure the study compares with",
+                preset.name
+            ),
+        })
+}
+
+/// [`reported`] from the preset's `[design.reported]`.
+pub(crate) fn design_reported(
+    preset: &Preset,
+    field: &str,
+    pick: fn(&ReportedFigures) -> Option<f64>,
+) -> Result<f64, ControlError> {
+    reported(
+        preset,
+        "design",
+        preset.design.reported.as_ref(),
+        field,
+        pick,
+    )
 }

@@ -5,10 +5,9 @@ use standstill_control::{ControlError, Disturbance, PendulumMechanism, PoleDesig
 use standstill_dynamics::{Preset, VerticalParams};
 
 use crate::pole_study::{PoleStudy, RunRecords, push_pole_run_records};
-use crate::presets::four_poles;
+use crate::presets::{design_reported, four_poles};
 use crate::records::{ClaimRecord, Figure};
 use crate::settings::ClaimsSettings;
-use crate::statements::{VERTICAL_FAILING_ROLL_RATE_DEG_S, VERTICAL_PEAK_PENDULUM_RATE_DEG_S};
 use crate::text::limit_note;
 
 /// Claim 2 on `preset` (the small vertical bike).
@@ -25,7 +24,12 @@ pub(crate) fn claim2(
     let hinge = paper.pendulum_hinge_height_m;
     let rate0 = study.settings.initial_roll_rate_rad_s;
     let stable_deg_s = preset.design.initial_roll_rate_deg_s;
-    let fails_deg_s = VERTICAL_FAILING_ROLL_RATE_DEG_S;
+    let fails_deg_s = design_reported(preset, "failing_roll_rate_deg_s", |r| {
+        r.failing_roll_rate_deg_s
+    })?;
+    let peak_rate_deg_s = design_reported(preset, "peak_pendulum_rate_deg_s", |r| {
+        r.peak_pendulum_rate_deg_s
+    })?;
     let model = format!("{}: VerticalBike", preset.name);
     let plant = format!(
         "{model}, the paper's pendulum and poles, hinge height {hinge} m and I2 assumed, {limit} N m"
@@ -39,7 +43,7 @@ pub(crate) fn claim2(
             params: &paper,
             poles: &poles,
             rate0,
-            paper_peak_rate_deg_s: VERTICAL_PEAK_PENDULUM_RATE_DEG_S,
+            paper_peak_rate_deg_s: peak_rate_deg_s,
             judge_peak_rate: true,
         },
     );
@@ -99,7 +103,7 @@ pub(crate) fn claim2(
                 params: &d.params,
                 poles: &d.poles,
                 rate0,
-                paper_peak_rate_deg_s: VERTICAL_PEAK_PENDULUM_RATE_DEG_S,
+                paper_peak_rate_deg_s: peak_rate_deg_s,
                 judge_peak_rate: false,
             },
         );

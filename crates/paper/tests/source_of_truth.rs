@@ -1,5 +1,6 @@
 //! The study reads every paper value from the presets: run on edited presets, its
-//! records carry the edited values, and its figures are those of the edited designs.
+//! records carry the edited values (inputs and reported figures alike), and its figures
+//! are those of the edited designs.
 #![allow(clippy::unwrap_used)]
 
 use standstill_control::{
@@ -33,6 +34,12 @@ fn edited() -> PaperPresets {
     small.design.poles = vec![-18.0, -14.0, -20.0, -10.0];
     small.design.torque_limit_nm = 5.0;
     small.design.initial_roll_rate_deg_s = 25.0;
+    small
+        .design
+        .reported
+        .as_mut()
+        .unwrap()
+        .peak_pendulum_rate_deg_s = Some(300.0);
     small.motor.voltage_limit_v = 24.0;
     let dlqr = small.dlqr.as_mut().unwrap();
     dlqr.q_diag[0] *= 2.0;
@@ -40,9 +47,21 @@ fn edited() -> PaperPresets {
     dlqr.dt_s = 0.02;
     dlqr.initial_roll_rate_deg_s = 18.0;
     dlqr.printed_plant.as_mut().unwrap().b[4] = 0.06;
+    let reported = dlqr.reported.as_mut().unwrap();
+    reported.settling_time_s = Some(2.5);
+    reported.max_overshoot_deg = Some(0.5);
     p.small_vertical.design.initial_roll_rate_deg_s = 4.0;
+    let vertical = p.small_vertical.design.reported.as_mut().unwrap();
+    vertical.failing_roll_rate_deg_s = Some(12.0);
+    vertical.peak_pendulum_rate_deg_s = Some(400.0);
     p.small_vertical.design.poles = vec![-21.0, -16.0, -23.0, -12.0];
     p.large_lateral.design.initial_roll_deg = 5.0;
+    p.large_lateral
+        .design
+        .reported
+        .as_mut()
+        .unwrap()
+        .handlebar_max_roll_deg = Some(2.0);
     p.large_lateral.design.poles = vec![-24.0, -18.0, -16.0, -13.0];
     p
 }
@@ -72,23 +91,33 @@ fn edited_presets_change_the_records_and_the_figures() {
     let run = evaluate_pole_design(&s1, &design).run.unwrap();
     let expected = run.metrics.peak_pendulum_rate_rad_s.to_degrees();
     assert_eq!(number(peak1.ours.as_ref()), expected);
+    assert_eq!(peak1.paper, Figure::Number(300.0));
     let builtin_peak = find(&builtin, 1, "the paper's mechanism", "peak pendulum rate");
     assert_ne!(number(builtin_peak.ours.as_ref()), expected);
 
-    // Claim 2: the edited stable rate bounds the claimed range.
+    // Claim 2: the edited stable and failing rates bound the claimed range.
     let hinge = find(
         &records,
         2,
         "(as assumed)",
         "largest recoverable initial roll rate",
     );
-    assert_eq!(hinge.paper, Figure::Text("in [4, 15)".into()));
+    assert_eq!(hinge.paper, Figure::Text("in [4, 12)".into()));
     find(
         &records,
         2,
         "the paper's pendulum",
         "recovers from 4.0 deg/s",
     );
+    let fails = find(
+        &records,
+        2,
+        "the paper's pendulum",
+        "recovers from 12 deg/s",
+    );
+    assert_eq!(fails.paper, Figure::Bool(false));
+    let peak2 = find(&records, 2, "the paper's pendulum", "peak pendulum rate");
+    assert_eq!(peak2.paper, Figure::Number(400.0));
 
     // Claim 3: the edited initial roll.
     find(
@@ -104,6 +133,8 @@ fn edited_presets_change_the_records_and_the_figures() {
         "largest recoverable initial roll",
     );
     assert_eq!(limit3.paper, Figure::Text(">= 5".into()));
+    let handlebar = find(&records, 3, "handlebar", "largest recoverable initial roll");
+    assert_eq!(handlebar.paper, Figure::Number(2.0));
 
     // Claim 4 on the motor model: the edited weights, period, kick and voltage limit.
     let model4 = "small-bike-lateral + DC motor: WithMotor<LateralBike>, the paper's Q and R, c2d + dlqr at 0.02 s";
@@ -123,6 +154,10 @@ fn edited_presets_change_the_records_and_the_figures() {
         "{}",
         rec4.note
     );
+    let settle = find(&records, 4, model4, "2 % settling time");
+    assert_eq!(settle.paper, Figure::Text("<= 2.5".into()));
+    let over = find(&records, 4, model4, "roll overshoot past zero");
+    assert_eq!(over.paper, Figure::Text("< 0.5".into()));
 
     // Claim 4 on the printed plant: the edited entry of B changes the peak roll.
     let (a, b) = printed_plant(&presets.small_lateral).unwrap();
@@ -169,6 +204,13 @@ fn the_builtin_records_print_the_presets_values() {
         study.initial_roll_rate_deg_s, small.motor.voltage_limit_v
     );
     assert_eq!(records.iter().filter(|r| r.quantity == quantity).count(), 3);
+    let reported = small.design.reported.as_ref().unwrap();
+    let peak = find(&records, 1, "the paper's mechanism", "peak pendulum rate");
+    let paper_peak = reported.peak_pendulum_rate_deg_s.unwrap();
+    assert_eq!(peak.paper, Figure::Number(paper_peak));
+    let settle = study.reported.as_ref().unwrap().settling_time_s.unwrap();
+    let settling = find(&records, 4, "the paper's Q and R", "2 % settling time");
+    assert_eq!(settling.paper, Figure::Text(format!("<= {settle}")));
     let large = find(
         &records,
         3,
