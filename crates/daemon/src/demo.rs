@@ -225,9 +225,10 @@ fn spawn(exe: &Path, args: &[String], capture_stdout: bool) -> Result<Child, Dae
     } else {
         Stdio::null()
     });
-    command
-        .spawn()
-        .map_err(|e| DaemonError::Demo(format!("cannot start {} {args:?}: {e}", exe.display())))
+    command.spawn().map_err(|source| DaemonError::Os {
+        context: format!("starting {} {args:?}", exe.display()),
+        source,
+    })
 }
 
 /// Sends SIGTERM and waits up to `grace` for the exit; kills it after that.
@@ -243,14 +244,20 @@ fn terminate(child: &mut Child, grace: Duration) -> Result<ExitStatus, DaemonErr
             Ok(None) if start.elapsed() < grace => std::thread::sleep(Duration::from_millis(10)),
             Ok(None) => {
                 let _ = child.kill();
-                let status = child
-                    .wait()
-                    .map_err(|e| DaemonError::Demo(format!("waiting for a child: {e}")))?;
+                let status = child.wait().map_err(|source| DaemonError::Os {
+                    context: "waiting for a child".into(),
+                    source,
+                })?;
                 return Err(DaemonError::Demo(format!(
                     "a child did not stop within {grace:?} of SIGTERM and was killed ({status})"
                 )));
             }
-            Err(e) => return Err(DaemonError::Demo(format!("waiting for a child: {e}"))),
+            Err(source) => {
+                return Err(DaemonError::Os {
+                    context: "waiting for a child".into(),
+                    source,
+                });
+            }
         }
     }
 }
@@ -261,8 +268,10 @@ fn terminate(child: &mut Child, grace: Duration) -> Result<ExitStatus, DaemonErr
 /// A child that cannot start, fails early or does not stop; a log that cannot be
 /// read. A bicycle that falls is not an error: the summary says `balanced: false`.
 pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
-    let exe = std::env::current_exe()
-        .map_err(|e| DaemonError::Demo(format!("cannot find this executable: {e}")))?;
+    let exe = std::env::current_exe().map_err(|source| DaemonError::Os {
+        context: "finding this executable".into(),
+        source,
+    })?;
     // Check the configuration here, so that a bad one fails before any child starts.
     let loaded = standstill_controller::Config::load(options.config.as_deref())?;
     let mut config = loaded.config.clone();
@@ -300,8 +309,7 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
     }
     config.log.path = log.clone();
     // Both children read the same effective configuration from one file.
-    let config_text = toml::to_string(&config)
-        .map_err(|e| DaemonError::Demo(format!("cannot write the demo's configuration: {e}")))?;
+    let config_text = toml::to_string(&config).map_err(DaemonError::DemoConfig)?;
     let config_path = std::env::temp_dir().join(format!("{unique}.toml"));
     std::fs::write(&config_path, config_text).map_err(|source| DaemonError::Os {
         context: format!("writing {}", config_path.display()),

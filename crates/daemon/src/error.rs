@@ -38,7 +38,10 @@ pub enum DaemonError {
         /// The cause.
         source: std::io::Error,
     },
-    /// A child process of the demo failed.
+    /// The demo's effective configuration could not be written as TOML.
+    #[error("cannot write the demo's configuration: {0}")]
+    DemoConfig(#[source] toml::ser::Error),
+    /// A child process of the demo failed (exited early or did not stop).
     #[error("demo: {0}")]
     Demo(String),
     /// The logger thread panicked; the log may be incomplete.

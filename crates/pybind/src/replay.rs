@@ -42,16 +42,27 @@ use crate::log::PyLog;
 ///     ``"log"`` (the parameters the log records) or the configuration file.
 #[pyclass(name = "ReplayResult", module = "standstill._core", frozen, get_all)]
 pub struct PyReplay {
+    /// The tick numbers (uint64).
     tick: Py<PyAny>,
+    /// The commanded (saturated) voltage, V (float64).
     voltage_v: Py<PyAny>,
+    /// The voltage before saturation, V (float64; 0 when not balancing).
     voltage_unsaturated_v: Py<PyAny>,
+    /// The command mode: 0 motor off, 1 voltage (uint32).
     command_mode: Py<PyAny>,
+    /// The controller's safety mode: 0 waiting, 1 balancing, 2 safe (uint32).
     mode: Py<PyAny>,
+    /// The voltage the log holds, V (float64).
     logged_voltage_v: Py<PyAny>,
+    /// The command mode the log holds (uint32).
     logged_command_mode: Py<PyAny>,
+    /// Ticks whose command differs from the logged one (voltage bit for bit, or mode).
     mismatches: usize,
+    /// The index of the first such tick, or None.
     first_mismatch: Option<usize>,
+    /// The controller that was run: gains, torque constant, voltage limit, limits (SI).
     params: Py<PyAny>,
+    /// "log" (the parameters the log records) or the configuration file.
     source: String,
 }
 
