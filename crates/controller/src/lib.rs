@@ -46,7 +46,7 @@ pub use config::{Config, LoadedConfig};
 pub use contract::{MotorCommand, SensorSample};
 pub use error::ControllerError;
 pub use gains::Synthesis;
-pub use replay::{Replay, logged_inputs, logged_params, replay};
+pub use replay::{Replay, ReplayedTick, logged_inputs, logged_params, replay, replay_ticks};
 pub use step::{
     ControllerParams, ControllerState, Mode, SafeReason, SafetyLimits, SensorField, TickInput, step,
 };

@@ -12,11 +12,12 @@
 //! `controller` ([`logged_params`]).
 
 use standstill_log::{
-    CHANNEL_COMMAND, CHANNEL_SENSOR, CHANNEL_TIMING, ChannelColumns, LogContents, SensorRecord,
+    CHANNEL_COMMAND, CHANNEL_SENSOR, CHANNEL_TIMING, ChannelColumns, ControllerRecord, LogContents,
+    SensorRecord,
 };
 
 use crate::ControllerError;
-use crate::contract::SensorSample;
+use crate::contract::{MotorCommand, SensorSample};
 use crate::records::sample_of_record;
 use crate::step::{ControllerParams, ControllerState, TickInput, step};
 
@@ -160,6 +161,44 @@ pub fn logged_inputs(log: &LogContents) -> Result<Vec<(SensorSample, TickInput)>
         .collect())
 }
 
+/// One replayed tick: its inputs from the log and what [`step`] made of them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReplayedTick {
+    /// The sample the loop used.
+    pub sample: SensorSample,
+    /// The tick as the loop ran it.
+    pub input: TickInput,
+    /// The command the step returns.
+    pub command: MotorCommand,
+    /// The controller record the step returns.
+    pub record: ControllerRecord,
+}
+
+/// Feeds the logged samples through [`step`] with `params`, from the start state: one
+/// [`ReplayedTick`] per logged tick (what a new log of the replay is written from).
+///
+/// # Errors
+/// As [`logged_inputs`].
+pub fn replay_ticks(
+    log: &LogContents,
+    params: &ControllerParams,
+) -> Result<Vec<ReplayedTick>, ControllerError> {
+    let mut state = ControllerState::new();
+    Ok(logged_inputs(log)?
+        .into_iter()
+        .map(|(sample, input)| {
+            let (next, command, record) = step(&state, &sample, input, params);
+            state = next;
+            ReplayedTick {
+                sample,
+                input,
+                command,
+                record,
+            }
+        })
+        .collect())
+}
+
 /// Feeds the logged samples through [`step`] with `params`, from the start state, and
 /// compares the commands with the logged ones.
 ///
@@ -175,26 +214,24 @@ pub fn logged_inputs(log: &LogContents) -> Result<Vec<(SensorSample, TickInput)>
 /// # Errors
 /// As [`logged_inputs`].
 pub fn replay(log: &LogContents, params: &ControllerParams) -> Result<Replay, ControllerError> {
-    let inputs = logged_inputs(log)?;
+    let ticks = replay_ticks(log, params)?;
     let command = channel(log, CHANNEL_COMMAND)?;
     let logged_voltage = floats(command, CHANNEL_COMMAND, "voltage_v")?;
     let logged_mode = ints(command, CHANNEL_COMMAND, "mode")?;
     let mut out = Replay::default();
-    let mut state = ControllerState::new();
-    for (i, (sample, input)) in inputs.iter().enumerate() {
-        let (next, cmd, record) = step(&state, sample, *input, params);
-        state = next;
+    for (i, t) in ticks.iter().enumerate() {
         let logged_v = logged_voltage[i];
         let logged_m = u32::try_from(logged_mode[i]).unwrap_or(u32::MAX);
-        if cmd.voltage_v.to_bits() != logged_v.to_bits() || cmd.mode != logged_m {
+        if t.command.voltage_v.to_bits() != logged_v.to_bits() || t.command.mode != logged_m {
             out.mismatches += 1;
             out.first_mismatch.get_or_insert(i);
         }
-        out.tick.push(input.tick);
-        out.voltage_v.push(cmd.voltage_v);
-        out.voltage_unsaturated_v.push(record.voltage_unsaturated_v);
-        out.command_mode.push(cmd.mode);
-        out.mode.push(record.mode);
+        out.tick.push(t.input.tick);
+        out.voltage_v.push(t.command.voltage_v);
+        out.voltage_unsaturated_v
+            .push(t.record.voltage_unsaturated_v);
+        out.command_mode.push(t.command.mode);
+        out.mode.push(t.record.mode);
         out.logged_voltage_v.push(logged_v);
         out.logged_command_mode.push(logged_m);
     }

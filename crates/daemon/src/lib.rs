@@ -11,6 +11,7 @@
 //! - [`simulated_driver`]: `standstilld sim`, the simulated motor driver, with fault
 //!   injection;
 //! - [`demo`]: the main job, `sim` and `run` as two processes, and its summary;
+//! - [`replay_log`]: `standstilld replay`, a log through its own or another controller;
 //! - [`rt`] and [`notify`]: the real-time set-up, clocks and signals, and systemd's
 //!   notifications.
 #![deny(unsafe_code)]
@@ -21,6 +22,7 @@ mod error;
 pub mod ipc;
 pub mod logger;
 pub mod notify;
+pub mod replay_log;
 pub mod rt;
 pub mod simulated_driver;
 

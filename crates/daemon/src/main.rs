@@ -1,6 +1,7 @@
 //! `standstilld`: the bicycle's control-loop daemon, its simulated motor driver, the
 //! demo and the configuration check. Exit status: 0 success, 1 run-time failure,
-//! 2 a bad configuration or unstable gains, 3 the demo's bicycle did not balance.
+//! 2 a bad configuration or unstable gains, 3 the demo's bicycle did not balance, 4 a
+//! replay of a log through its own controller did not reproduce its commands.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -8,6 +9,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use standstill_controller::{Config, ControllerError, LoadedConfig, gains};
 use standstill_daemon::demo::{DemoOptions, demo};
+use standstill_daemon::replay_log::{ReplayOptions, replay_log};
 use standstill_daemon::simulated_driver::{SimOptions, parse_fault, sim};
 use standstill_daemon::{DaemonError, control_loop};
 
@@ -85,6 +87,21 @@ enum Cmd {
         /// A fault for the simulator (repeatable; see `sim --help`).
         #[arg(long = "fault")]
         faults: Vec<String>,
+    },
+    /// Replay a log: its samples through the controller it records (every command must
+    /// match, bit for bit; exit 4 otherwise), or through another configuration's.
+    Replay {
+        /// The MCAP log.
+        log: PathBuf,
+        /// Run this configuration's controller instead of the log's own.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Write the replay as a new log here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print the report as one JSON object.
+        #[arg(long)]
+        json: bool,
     },
     /// Validate a configuration, synthesize the gains, print them with the closed-loop
     /// eigenvalues.
@@ -189,6 +206,24 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
                 ExitCode::SUCCESS
             } else {
                 ExitCode::from(3)
+            })
+        }
+        Cmd::Replay {
+            log,
+            config,
+            out,
+            json,
+        } => {
+            let report = replay_log(&ReplayOptions { log, config, out })?;
+            if json {
+                println!("{}", serde_json::to_string(&report)?);
+            } else {
+                print!("{}", report.to_text());
+            }
+            Ok(if report.controller != "log" || report.confirms_the_log() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(4)
             })
         }
         Cmd::Check { config } => {

@@ -1,0 +1,245 @@
+//! `standstilld replay`: a log's samples through a controller, checked against the
+//! logged commands, and optionally written as a new log.
+//!
+//! Without a configuration the controller is the one the log records (its start-up
+//! event), and every command must come out bit for bit as logged: anything else means
+//! the step is not what ran, and the command exits non-zero. With `--config` the gains
+//! are synthesized from that file, as `run` would, and the report says how much the
+//! commands differ. `--out` writes the replay as a log of its own (the logged samples
+//! and timing, the replayed commands and controller records, and the controller in its
+//! start-up event), which replays bit for bit in turn. The replay is open loop: the
+//! recorded bicycle does not react to another controller's commands.
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+use standstill_controller::records::{command_record, sensor_record};
+use standstill_controller::{
+    Config, ControllerParams, ReplayedTick, gains, logged_params, replay, replay_ticks,
+};
+use standstill_log::{
+    CHANNEL_TIMING, LogContents, LogSummary, LogWriter, TickRecord, TimingRecord, WriterOptions,
+    read_log,
+};
+
+use crate::DaemonError;
+use crate::rt;
+
+/// What to replay.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReplayOptions {
+    /// The log.
+    pub log: PathBuf,
+    /// Another controller's configuration; `None` replays the log's own.
+    pub config: Option<PathBuf>,
+    /// Where to write the replay as a log.
+    pub out: Option<PathBuf>,
+}
+
+/// The first tick whose command differs from the logged one.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Mismatch {
+    /// Its index in the log.
+    pub index: usize,
+    /// Its tick number.
+    pub tick: u64,
+    /// The logged voltage, V.
+    pub logged_voltage_v: f64,
+    /// The replayed voltage, V.
+    pub replayed_voltage_v: f64,
+}
+
+/// The outcome of a replay.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReplayReport {
+    /// The log replayed.
+    pub log: String,
+    /// `log` (its own controller) or the configuration file.
+    pub controller: String,
+    /// Whether the log was whole (a truncated one replays up to its last whole chunk).
+    pub log_complete: bool,
+    /// Ticks replayed.
+    pub ticks: usize,
+    /// Ticks whose command differs from the logged one (voltage bit for bit, or mode).
+    pub mismatches: usize,
+    /// The first of them.
+    pub first_mismatch: Option<Mismatch>,
+    /// The largest |replayed - logged| voltage, V.
+    pub max_voltage_difference_v: f64,
+    /// The log written with `--out`, and how many messages it holds.
+    pub written: Option<(String, u64)>,
+}
+
+impl ReplayReport {
+    /// Whether the replay confirms the log: its own controller, no mismatch.
+    pub fn confirms_the_log(&self) -> bool {
+        self.controller == "log" && self.mismatches == 0
+    }
+
+    /// The report as text, one fact a line.
+    pub fn to_text(&self) -> String {
+        let mut out = format!(
+            "standstilld replay: {} through the controller of {}\n  ticks           {}{}\n  mismatches      {}\n",
+            self.log,
+            if self.controller == "log" {
+                "the log".to_owned()
+            } else {
+                self.controller.clone()
+            },
+            self.ticks,
+            if self.log_complete {
+                ""
+            } else {
+                " (the log is truncated)"
+            },
+            self.mismatches
+        );
+        if let Some(m) = &self.first_mismatch {
+            out.push_str(&format!(
+                "  first mismatch  tick {} (index {}): logged {} V, replayed {} V\n",
+                m.tick, m.index, m.logged_voltage_v, m.replayed_voltage_v
+            ));
+        }
+        out.push_str(&format!(
+            "  max |dV|        {:.6} V\n",
+            self.max_voltage_difference_v
+        ));
+        if let Some((path, messages)) = &self.written {
+            out.push_str(&format!("  written         {path} ({messages} messages)\n"));
+        }
+        out.push_str(&format!(
+            "  result          {}\n",
+            match (self.controller == "log", self.mismatches) {
+                (true, 0) => "CONFIRMED: the logged commands, bit for bit",
+                (true, _) => "MISMATCH: the log's own controller does not reproduce it",
+                (false, 0) => "the other controller commands the same",
+                (false, _) => "the other controller commands differently",
+            }
+        ));
+        out
+    }
+}
+
+/// The logged timing of every tick, to carry over into a replay's log.
+fn logged_timing(log: &LogContents, ticks: usize) -> Result<Vec<TimingRecord>, DaemonError> {
+    let missing = |field: &str| {
+        DaemonError::Controller(standstill_controller::ControllerError::Replay {
+            what: "the log's timing".into(),
+            reason: format!("channel {CHANNEL_TIMING} has no field {field}"),
+        })
+    };
+    let timing = log
+        .channels
+        .get(CHANNEL_TIMING)
+        .ok_or_else(|| missing("(no channel)"))?;
+    let column = |field: &'static str| {
+        timing
+            .integers
+            .get(field)
+            .map(Vec::as_slice)
+            .ok_or_else(|| missing(field))
+    };
+    let (tick, deadline, wake, compute, missed, dropped) = (
+        column("tick")?,
+        column("deadline_ns")?,
+        column("wake_latency_ns")?,
+        column("compute_ns")?,
+        column("missed_ticks")?,
+        column("dropped_records")?,
+    );
+    Ok((0..ticks.min(timing.len()))
+        .map(|i| TimingRecord {
+            tick: tick[i],
+            deadline_ns: deadline[i],
+            wake_latency_ns: wake[i],
+            compute_ns: compute[i],
+            missed_ticks: u32::try_from(missed[i]).unwrap_or(u32::MAX),
+            dropped_records: dropped[i],
+        })
+        .collect())
+}
+
+/// Writes the replayed ticks as a log at `path`.
+fn write_replay(
+    path: &Path,
+    source: &ReplayOptions,
+    controller: &str,
+    params: &ControllerParams,
+    ticks: &[ReplayedTick],
+    timing: &[TimingRecord],
+) -> Result<LogSummary, DaemonError> {
+    let mut writer = LogWriter::create(path, &WriterOptions::default())?;
+    writer.write_event(
+        rt::monotonic_ns(),
+        "startup",
+        &serde_json::json!({
+            "replay_of": source.log.display().to_string(),
+            "config_file": controller,
+            "controller": serde_json::to_value(params).unwrap_or(serde_json::Value::Null),
+            "pid": std::process::id(),
+        }),
+    )?;
+    for (t, timing) in ticks.iter().zip(timing) {
+        writer.write_tick(&TickRecord {
+            sensor: sensor_record(&t.sample),
+            command: command_record(&t.command),
+            controller: t.record,
+            timing: *timing,
+        })?;
+    }
+    writer.write_event(
+        rt::monotonic_ns(),
+        "shutdown",
+        &serde_json::json!({ "ticks": ticks.len(), "replay": true }),
+    )?;
+    Ok(writer.finish()?)
+}
+
+/// Runs the replay.
+///
+/// # Errors
+/// A log that cannot be read or lacks what a replay needs (its controller, when no
+/// configuration is given), a bad configuration, a log that cannot be written.
+pub fn replay_log(options: &ReplayOptions) -> Result<ReplayReport, DaemonError> {
+    let log = read_log(&options.log)?;
+    let (params, controller) = match &options.config {
+        None => (logged_params(&log)?, "log".to_owned()),
+        Some(path) => {
+            let loaded = Config::load(Some(path))?;
+            let params = gains::synthesize(&loaded)?.controller_params(&loaded);
+            (params, loaded.origin)
+        }
+    };
+    let compared = replay(&log, &params)?;
+    let first_mismatch = compared.first_mismatch.map(|index| Mismatch {
+        index,
+        tick: compared.tick[index],
+        logged_voltage_v: compared.logged_voltage_v[index],
+        replayed_voltage_v: compared.voltage_v[index],
+    });
+    let max_voltage_difference_v = compared
+        .voltage_v
+        .iter()
+        .zip(&compared.logged_voltage_v)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let written = match &options.out {
+        None => None,
+        Some(path) => {
+            let ticks = replay_ticks(&log, &params)?;
+            let timing = logged_timing(&log, ticks.len())?;
+            let summary = write_replay(path, options, &controller, &params, &ticks, &timing)?;
+            Some((path.display().to_string(), summary.messages.values().sum()))
+        }
+    };
+    Ok(ReplayReport {
+        log: options.log.display().to_string(),
+        controller,
+        log_complete: log.recovery.complete,
+        ticks: compared.tick.len(),
+        mismatches: compared.mismatches,
+        first_mismatch,
+        max_voltage_difference_v,
+        written,
+    })
+}
