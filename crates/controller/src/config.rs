@@ -92,7 +92,7 @@ impl Default for GainsConfig {
     }
 }
 
-/// Safety limits (see [`crate::step`] for the state machine that applies them).
+/// Safety limits (see [`crate::step()`] for the state machine that applies them).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LimitsConfig {

@@ -10,7 +10,7 @@
 //!   file and the key);
 //! - [`gains`]: the gains synthesized from the configured preset and weights by the
 //!   control crate's `digital_lqr`, checked for closed-loop stability;
-//! - [`step`]: the pure controller step with its safety state machine;
+//! - [`step`](mod@step): the pure controller step with its safety state machine;
 //! - [`records`]: the payloads as the log records them;
 //! - [`replay`](mod@replay): a log's samples through the same step.
 //!

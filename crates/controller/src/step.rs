@@ -233,7 +233,7 @@ impl SafetyLimits {
 /// Everything [`step`] needs besides the state and the sample; fixed at start-up.
 ///
 /// The daemon writes these to its log's start-up event (as `controller`), so that
-/// [`crate::replay`] runs a log through the very controller that produced it.
+/// [`crate::replay()`] runs a log through the very controller that produced it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerParams {

@@ -1,7 +1,7 @@
 //! `standstilld run`: the fixed-rate control loop.
 //!
 //! The loop sleeps to absolute deadlines on `CLOCK_MONOTONIC`; each tick it takes the
-//! newest sensor sample, calls [`step`], publishes the command and pushes
+//! newest sensor sample, calls [`step()`], publishes the command and pushes
 //! one [`TickRecord`] into a bounded lock-free queue. A tick that overruns its period
 //! makes the loop skip the deadlines it missed (counted in the next record's
 //! `missed_ticks`) instead of running late ticks in a burst. The loop's path

@@ -3,7 +3,7 @@
 //! It integrates the nonlinear `WithMotor<LateralBike>` of the configured preset in
 //! real time with RK4 (step `sim.step_s`, the voltage held over each step), publishes a
 //! [`SensorSample`] every `1 / sim.sensor_rate_hz`, and applies the newest
-//! [`MotorCommand`]. Like a real driver it zeroes the motor when no command has
+//! `MotorCommand`. Like a real driver it zeroes the motor when no command has
 //! arrived for `sim.dead_man_s`.
 //!
 //! The bicycle starts upright and at rest, held by hand, until the first command in
