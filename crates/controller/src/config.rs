@@ -173,10 +173,25 @@ impl Default for LogConfig {
     }
 }
 
+/// Whether the real-time settings are a condition of running.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RealtimeMode {
+    /// Every setting asked for (`mlockall`, `SCHED_FIFO`, CPU pinning) must succeed, or
+    /// `run` exits with the reason before it commands anything: the choice for a bike.
+    Required,
+    /// A setting that fails is reported once, and the loop runs without it: the choice
+    /// for a development machine without the privileges.
+    #[default]
+    BestEffort,
+}
+
 /// Real-time settings of the control thread.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RealtimeConfig {
+    /// `required` or `best-effort` (see [`RealtimeMode`]).
+    pub mode: RealtimeMode,
     /// `SCHED_FIFO` priority (1 to 99); 0 keeps the normal scheduler.
     pub priority: u32,
     /// CPU to pin the control thread to; none leaves it free.
@@ -189,6 +204,7 @@ pub struct RealtimeConfig {
 impl Default for RealtimeConfig {
     fn default() -> Self {
         Self {
+            mode: RealtimeMode::BestEffort,
             priority: 80,
             cpu: None,
             mlock: true,
@@ -472,12 +488,18 @@ mod tests {
     }
 
     #[test]
-    fn the_shipped_example_is_the_default() {
+    fn the_shipped_example_is_the_default_but_requires_real_time() {
         // deploy/standstilld.toml spells out every default, so that the file documents
-        // what an empty configuration means.
+        // what an empty configuration means, except one deliberate choice for the bike:
+        // real time is required there.
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../deploy/standstilld.toml");
         let loaded = Config::load(Some(Path::new(path))).expect("the example config loads");
-        assert_eq!(loaded.config, Config::default());
+        assert_eq!(loaded.config.realtime.mode, RealtimeMode::Required);
+        let mut expected = Config::default();
+        expected.realtime.mode = RealtimeMode::Required;
+        assert_eq!(loaded.config, expected);
+        let e = err_text("[realtime]\nmode = \"sometimes\"");
+        assert!(e.contains("sometimes") && e.contains("best-effort"), "{e}");
     }
 
     #[test]

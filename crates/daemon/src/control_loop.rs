@@ -11,6 +11,7 @@
 use std::path::Path;
 use std::sync::atomic::Ordering;
 
+use standstill_controller::config::RealtimeMode;
 use standstill_controller::contract::{COMMAND_MODE_OFF, MotorCommand, SensorSample};
 use standstill_controller::records::{command_record, sensor_record};
 use standstill_controller::{ControllerState, LoadedConfig, Mode, TickInput, gains, step};
@@ -128,6 +129,23 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         "pid": std::process::id(),
     });
     let _ = startup_tx.send(startup_detail);
+    if config.realtime.mode == RealtimeMode::Required && !rt_report.warnings.is_empty() {
+        // Stop before the first command, and leave a whole log that says why (its
+        // start-up event holds the real-time report).
+        let (mut writer, _) = logger.finish()?;
+        writer.write_event(
+            rt::monotonic_ns(),
+            "shutdown",
+            &serde_json::json!({ "ticks": 0, "reason": "realtime.mode = required, not achieved" }),
+        )?;
+        writer.finish()?;
+        return Err(DaemonError::RealtimeRequired {
+            failures: rt_report.warnings,
+        });
+    }
+    // Touch the stack the loop will use while memory is locked, so that its first
+    // deep call does not page-fault.
+    rt::prefault_stack();
 
     let notifier = Notifier::from_env();
     let watchdog_interval_ns = notifier.watchdog_ping_interval_ns();

@@ -44,6 +44,15 @@ pub enum DaemonError {
     /// A child process of the demo failed (exited early or did not stop).
     #[error("demo: {0}")]
     Demo(String),
+    /// `realtime.mode = "required"` and a real-time setting could not be applied.
+    #[error(
+        "real time is required (realtime.mode = \"required\") but not achieved: {}",
+        failures.join("; ")
+    )]
+    RealtimeRequired {
+        /// What failed, one line per setting.
+        failures: Vec<String>,
+    },
     /// The logger thread panicked; the log may be incomplete.
     #[error("the logger thread panicked; the log may be incomplete")]
     LoggerPanicked,
@@ -55,7 +64,8 @@ impl DaemonError {
     pub fn is_config_error(&self) -> bool {
         match self {
             Self::Controller(e) => e.is_config_error(),
-            Self::FaultSpec { .. } => true,
+            // Restarting cannot help: the machine does not grant what the file requires.
+            Self::FaultSpec { .. } | Self::RealtimeRequired { .. } => true,
             _ => false,
         }
     }

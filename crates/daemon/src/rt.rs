@@ -112,6 +112,19 @@ pub fn enable_realtime(priority: u32, cpu: Option<usize>, mlock: bool) -> Realti
     report
 }
 
+/// How much of the stack [`prefault_stack`] touches: far more than the loop's deepest
+/// call (the step, IPC receive and send, a queue push) needs.
+pub const PREFAULT_STACK_BYTES: usize = 256 * 1024;
+
+/// Writes [`PREFAULT_STACK_BYTES`] of the calling thread's stack, so that those pages
+/// are resident (and, after `mlockall(MCL_FUTURE)`, locked) before the loop runs.
+#[inline(never)]
+pub fn prefault_stack() {
+    let mut buffer = [0u8; PREFAULT_STACK_BYTES];
+    // Through black_box the writes cannot be optimized away.
+    std::hint::black_box(&mut buffer);
+}
+
 static TERMINATION_REQUESTED: AtomicBool = AtomicBool::new(false);
 
 extern "C" fn on_termination_signal(_signal: libc::c_int) {

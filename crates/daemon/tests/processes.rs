@@ -149,3 +149,59 @@ fn gains_that_do_not_stabilize_exit_2() {
     assert!(String::from_utf8_lossy(&output.stdout).contains("given explicitly"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn required_real_time_that_fails_stops_before_any_command_and_best_effort_warns_once() {
+    // Pinning to a CPU this machine does not have fails everywhere, privileged or not.
+    let dir = scratch_dir("realtime");
+    let prefix = format!("standstill-test-rt-{}", std::process::id());
+    let write = |name: &str, mode: &str| {
+        let path = dir.join(name);
+        let log = dir.join(format!("{name}.mcap"));
+        std::fs::write(
+            &path,
+            format!(
+                "[realtime]\nmode = \"{mode}\"\ncpu = 1023\n[ipc]\nservice_prefix = \"{prefix}-{mode}\"\n[log]\npath = \"{}\"\n",
+                log.display()
+            ),
+        )
+        .expect("write");
+        (path, log)
+    };
+
+    let (required, required_log) = write("required.toml", "required");
+    expect_exit_2(
+        &["run", "--stop-after-s", "5"],
+        &required,
+        &["real time is required", "CPU 1023"],
+    );
+    // The log is whole and says why: the start-up event's real-time report, no tick.
+    let log = standstill_log::read_log(&required_log).expect("the log reads back");
+    assert!(log.recovery.complete, "{}", log.recovery);
+    assert_eq!(
+        channel(&log, "/command").len(),
+        0,
+        "no command was published"
+    );
+    let startup = log
+        .events
+        .iter()
+        .find(|e| e.kind == "startup")
+        .expect("startup event");
+    assert!(startup.json.contains("CPU 1023"), "{}", startup.json);
+
+    let (best_effort, _) = write("best-effort.toml", "best-effort");
+    let output = Command::new(BIN)
+        .args(["run", "--stop-after-s", "0.3", "--config"])
+        .arg(&best_effort)
+        .output()
+        .expect("run");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    assert_eq!(
+        stderr.matches("cannot pin the control thread").count(),
+        1,
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,157 @@
+//! The systemd files in `deploy/`: each unit verifies clean with `systemd-analyze verify`
+//! (pointed at the binary under test and the shipped configuration), its exposure by
+//! `systemd-analyze security --offline=yes` is at most 2.5, and the settings the daemon
+//! depends on are there (real time by resource limits, shared memory kept); the
+//! sysusers.d and tmpfiles.d entries create the user and the directories. The test
+//! command (`scripts/test`) installs systemd's tools when the machine lacks them.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use common::*;
+
+/// The repository's `deploy/` directory.
+fn deploy() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../deploy")
+}
+
+/// A copy of `unit` in `dir` whose binary and configuration paths point at the binary
+/// under test and the shipped configuration, so that `verify` can check them.
+fn localized(unit: &str, dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(deploy().join(unit)).expect("read the unit");
+    let config = deploy().join("standstilld.toml");
+    let text = text.replace("/usr/local/bin/standstilld", BIN).replace(
+        "/etc/standstill/standstilld.toml",
+        &config.display().to_string(),
+    );
+    let path = dir.join(unit);
+    std::fs::write(&path, text).expect("write the unit copy");
+    path
+}
+
+/// `systemd-analyze ARGS`; panics naming the missing tool.
+fn analyze(args: &[&str]) -> std::process::Output {
+    Command::new("systemd-analyze")
+        .args(args)
+        .output()
+        .expect("systemd-analyze (Debian's `systemd` package; scripts/test installs it)")
+}
+
+/// The overall exposure `systemd-analyze security --offline=yes` gives `unit`.
+fn exposure(unit: &Path) -> f64 {
+    let output = analyze(&["security", "--offline=yes", &unit.display().to_string()]);
+    let text = String::from_utf8_lossy(&output.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.contains("Overall exposure level"))
+        .unwrap_or_else(|| panic!("no exposure level in: {text}"));
+    line.split(':')
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("cannot read the exposure in `{line}`"))
+}
+
+/// The value of `key=` in a unit's text (the last one, as systemd reads it).
+fn setting<'a>(text: &'a str, key: &str) -> Option<&'a str> {
+    text.lines()
+        .filter_map(|l| l.trim().strip_prefix(key)?.strip_prefix('='))
+        .next_back()
+}
+
+#[test]
+fn the_units_verify_clean_and_are_hardened() {
+    let dir = scratch_dir("units");
+    for unit in ["standstilld.service", "standstill-sim.service"] {
+        let path = localized(unit, &dir);
+        let verify = analyze(&["verify", &path.display().to_string()]);
+        let stderr = String::from_utf8_lossy(&verify.stderr);
+        // A misspelt key is only a warning to systemd: any output is a failure here.
+        assert!(
+            verify.status.success() && stderr.trim().is_empty(),
+            "{unit}: systemd-analyze verify: {stderr}"
+        );
+        let score = exposure(&path);
+        assert!(score <= 2.5, "{unit}: exposure {score} > 2.5");
+
+        // iceoryx2's shared memory and node registry must stay shared with the driver.
+        let text = std::fs::read_to_string(&path).expect("read");
+        assert_eq!(setting(&text, "PrivateTmp"), Some("no"), "{unit}");
+        assert_eq!(setting(&text, "RemoveIPC"), Some("no"), "{unit}");
+        assert_eq!(setting(&text, "User"), Some("standstill"), "{unit}");
+    }
+
+    // The daemon gets SCHED_FIFO and mlockall by resource limits, so its configured
+    // priority must fit, and nothing may forbid real time.
+    let text = std::fs::read_to_string(deploy().join("standstilld.service")).expect("read");
+    assert_ne!(setting(&text, "RestrictRealtime"), Some("yes"));
+    assert_eq!(setting(&text, "LimitMEMLOCK"), Some("infinity"));
+    let rtprio: u32 = setting(&text, "LimitRTPRIO")
+        .and_then(|v| v.parse().ok())
+        .expect("LimitRTPRIO");
+    let loaded = standstill_controller::Config::load(Some(&deploy().join("standstilld.toml")))
+        .expect("the shipped configuration loads");
+    assert!(
+        loaded.config.realtime.priority <= rtprio,
+        "realtime.priority {} > LimitRTPRIO {rtprio}",
+        loaded.config.realtime.priority
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn sysusers_and_tmpfiles_create_the_user_and_the_directories() {
+    let root = scratch_dir("sysusers-root");
+    // An empty system image: sysusers takes its lock in `<root>/etc`.
+    std::fs::create_dir_all(root.join("etc")).expect("create etc");
+    let sysusers = deploy().join("sysusers.d/standstill.conf");
+    let output = Command::new("systemd-sysusers")
+        .arg(format!("--root={}", root.display()))
+        .arg(&sysusers)
+        .output()
+        .expect("systemd-sysusers (Debian's `systemd` package)");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let passwd = std::fs::read_to_string(root.join("etc/passwd")).expect("passwd written");
+    let user = passwd
+        .lines()
+        .find(|l| l.starts_with("standstill:"))
+        .unwrap_or_else(|| panic!("no standstill user in {passwd}"));
+    // name:password:uid:gid:gecos:home:shell
+    let fields: Vec<&str> = user.split(':').collect();
+    assert_eq!(fields.get(5), Some(&"/var/lib/standstill"), "{user}");
+    assert!(
+        fields
+            .get(6)
+            .is_some_and(|shell| shell.ends_with("nologin")),
+        "a system user without a login shell: {user}"
+    );
+
+    let tmpfiles = deploy().join("tmpfiles.d/standstill.conf");
+    let output = Command::new("systemd-tmpfiles")
+        .arg(format!("--root={}", root.display()))
+        .arg("--create")
+        .arg(&tmpfiles)
+        .output()
+        .expect("systemd-tmpfiles (Debian's `systemd` package)");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let state = root.join("var/lib/standstill");
+    assert!(state.is_dir(), "{} not created", state.display());
+    use std::os::unix::fs::PermissionsExt;
+    let mode = std::fs::metadata(&state)
+        .expect("stat")
+        .permissions()
+        .mode()
+        & 0o777;
+    assert_eq!(mode, 0o750);
+    let _ = std::fs::remove_dir_all(&root);
+}
