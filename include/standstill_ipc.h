@@ -8,7 +8,9 @@
  * name STANDSTILL_SENSOR_SAMPLE_TYPE_NAME; the driver publishes) and "<prefix>/command"
  * (payload StandstillMotorCommand, type name STANDSTILL_MOTOR_COMMAND_TYPE_NAME; the
  * driver subscribes), with safe overflow, no history and a subscriber buffer of
- * STANDSTILL_SUBSCRIBER_BUFFER_SIZE. The default prefix is "standstill".
+ * STANDSTILL_SUBSCRIBER_BUFFER_SIZE, and at most one publisher each: one driver and one
+ * daemon per bike (a second of either fails to create its publisher). The default
+ * prefix is "standstill".
  *
  * Frame (ISO 8855): x forward along the rear-wheel ground line, y left, z up.
  *   roll            rotation of the frame about +x (right-handed): positive = top of the

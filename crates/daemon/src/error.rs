@@ -19,6 +19,16 @@ pub enum DaemonError {
         /// iceoryx2's error (each call has its own error type).
         source: Box<dyn std::error::Error + Send + Sync + 'static>,
     },
+    /// Another process already publishes on a service that admits one publisher.
+    #[error(
+        "another {role} is already publishing on `{service}`: one daemon and one driver per bike (stop it, or give this one another ipc.service_prefix)"
+    )]
+    AlreadyRunning {
+        /// The service.
+        service: String,
+        /// Who publishes there (`standstilld run`, `motor driver`).
+        role: &'static str,
+    },
     /// The MCAP log could not be written or read.
     #[error("log: {0}")]
     Log(#[from] standstill_log::LogError),

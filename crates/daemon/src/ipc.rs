@@ -12,9 +12,11 @@
 //! that parallel instances never collide. Both services are publish-subscribe with safe
 //! overflow (the oldest unread sample is overwritten, so a reader always finds the
 //! newest), a subscriber buffer of [`SUBSCRIBER_BUFFER_SIZE`] and no history: a late
-//! joiner waits for the next sample.
+//! joiner waits for the next sample. Each admits one publisher: a second `run`, or a
+//! second driver, on the same prefix fails to start with
+//! [`DaemonError::AlreadyRunning`].
 
-use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use standstill_controller::contract::{MotorCommand, SensorSample};
@@ -86,12 +88,26 @@ macro_rules! open_service {
             .enable_safe_overflow(true)
             .subscriber_max_buffer_size(SUBSCRIBER_BUFFER_SIZE)
             .history_size(0)
-            .max_publishers(2)
+            // One driver publishes samples, one daemon commands: a second of either is
+            // refused when it creates its publisher (see `second_publisher`).
+            .max_publishers(1)
             .max_subscribers(4)
             .max_nodes(8)
             .open_or_create()
             .map_err(|e| DaemonError::ipc(format!("opening service `{}`", $name), e))
     }};
+}
+
+/// The error of a publisher that could not be created: a second publisher on a
+/// service that admits one is named as such (one daemon and one driver per bike).
+fn publisher_error(error: PublisherCreateError, service: &str, role: &'static str) -> DaemonError {
+    match error {
+        PublisherCreateError::ExceedsMaxSupportedPublishers => DaemonError::AlreadyRunning {
+            service: service.to_owned(),
+            role,
+        },
+        other => DaemonError::ipc(format!("creating the publisher of `{service}`"), other),
+    }
 }
 
 /// The sensor service's publisher (the driver side).
@@ -103,7 +119,7 @@ pub(crate) fn sensor_publisher(
     service
         .publisher_builder()
         .create()
-        .map_err(|e| DaemonError::ipc("creating the sensor publisher", e))
+        .map_err(|e| publisher_error(e, &sensor_service_name(prefix), "motor driver"))
 }
 
 /// The sensor service's subscriber (the daemon side).
@@ -128,7 +144,7 @@ pub(crate) fn command_publisher(
     service
         .publisher_builder()
         .create()
-        .map_err(|e| DaemonError::ipc("creating the command publisher", e))
+        .map_err(|e| publisher_error(e, &command_service_name(prefix), "standstilld run"))
 }
 
 /// The command service's subscriber (the driver side).

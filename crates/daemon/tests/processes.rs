@@ -205,3 +205,60 @@ fn required_real_time_that_fails_stops_before_any_command_and_best_effort_warns_
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_second_daemon_or_driver_on_the_same_services_refuses_to_start() {
+    let dir = scratch_dir("second");
+    let prefix = format!("standstill-test-second-{}", std::process::id());
+    let spawn = |args: &[&str]| {
+        Command::new(BIN)
+            .args(args)
+            .args(["--prefix", &prefix, "--stop-after-s", "30"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("start standstilld")
+    };
+    let log = dir.join("first.mcap");
+    let mut sim = spawn(&["sim"]);
+    let mut run = spawn(&["run", "--log", log.to_str().expect("utf-8 path")]);
+    // Let both create their publishers.
+    std::thread::sleep(Duration::from_millis(1500));
+    let second = |args: &[&str]| {
+        Command::new(BIN)
+            .args(args)
+            .args(["--prefix", &prefix, "--stop-after-s", "2"])
+            .output()
+            .expect("start the second")
+    };
+    let second_log = dir.join("second.mcap");
+    let out = second(&["run", "--log", second_log.to_str().expect("utf-8 path")]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("another standstilld run is already publishing")
+            && stderr.contains(&format!("{prefix}/command")),
+        "{stderr}"
+    );
+    assert!(
+        !second_log.exists(),
+        "the refused daemon must not start a log"
+    );
+    let out = second(&["sim"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("another motor driver is already publishing"),
+        "{stderr}"
+    );
+    // The first pair is undisturbed and stops cleanly.
+    for child in [&mut run, &mut sim] {
+        assert!(
+            child.try_wait().expect("poll").is_none(),
+            "the first pair died"
+        );
+        let _ = standstill_daemon::rt::send_signal(child.id(), libc::SIGTERM);
+        assert!(child.wait().expect("exit").success());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
