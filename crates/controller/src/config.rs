@@ -30,6 +30,8 @@ pub struct Config {
     pub gains: GainsConfig,
     /// Safety limits.
     pub limits: LimitsConfig,
+    /// How a person arms the controller.
+    pub arming: ArmingConfig,
     /// Shared-memory service names.
     pub ipc: IpcConfig,
     /// The MCAP log.
@@ -114,8 +116,8 @@ pub struct LimitsConfig {
     pub frozen_ticks: u32,
     /// Consecutive ticks that overran their deadline before the safe state is entered.
     pub max_consecutive_overruns: u32,
-    /// |roll| below which the bicycle counts as near upright, for starting and for
-    /// leaving the safe state, deg.
+    /// |roll| below which the bicycle counts as near upright: the engage envelope an
+    /// arm request must be in, deg.
     pub upright_roll_deg: f64,
     /// |roll rate| below which the bicycle counts as held still, deg/s.
     pub upright_roll_rate_deg_s: f64,
@@ -134,6 +136,25 @@ impl Default for LimitsConfig {
             max_consecutive_overruns: 5,
             upright_roll_deg: 2.0,
             upright_roll_rate_deg_s: 20.0,
+        }
+    }
+}
+
+/// How a person arms the controller: `standstilld arm` (over the daemon's arm service)
+/// and, when required, the arming switch on the bicycle reported by the driver
+/// (`STATUS_ARM_SWITCH`). Nothing engages without an arm request.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArmingConfig {
+    /// Engage only while the driver reports the switch closed; a switch that opens
+    /// while balancing is a fault that latches the safe state.
+    pub require_driver_switch: bool,
+}
+
+impl Default for ArmingConfig {
+    fn default() -> Self {
+        Self {
+            require_driver_switch: true,
         }
     }
 }
@@ -224,6 +245,9 @@ pub struct SimConfig {
     pub dead_man_s: f64,
     /// Roll rate of the push the bicycle gets when it is let go, deg/s.
     pub initial_roll_rate_deg_s: f64,
+    /// The simulated arming switch is closed (`STATUS_ARM_SWITCH` set), except during
+    /// a `switch@T:D` fault.
+    pub arm_switch: bool,
 }
 
 impl Default for SimConfig {
@@ -233,6 +257,7 @@ impl Default for SimConfig {
             sensor_rate_hz: 1000.0,
             dead_man_s: 0.05,
             initial_roll_rate_deg_s: 10.0,
+            arm_switch: true,
         }
     }
 }
@@ -244,6 +269,7 @@ impl Default for Config {
             rate_hz: 100.0,
             gains: GainsConfig::default(),
             limits: LimitsConfig::default(),
+            arming: ArmingConfig::default(),
             ipc: IpcConfig::default(),
             log: LogConfig::default(),
             realtime: RealtimeConfig::default(),

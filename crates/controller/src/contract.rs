@@ -45,6 +45,10 @@ pub const STATUS_SIMULATED: u32 = 1 << 2;
 /// Status flag: the driver has zeroed the motor because no command arrived within its
 /// dead-man time.
 pub const STATUS_DEAD_MAN_ACTIVE: u32 = 1 << 3;
+/// Status flag: the arming switch on the bicycle is closed. With
+/// `arming.require_driver_switch` the controller engages only while it is set, and a
+/// switch that opens while balancing is a fault that latches the safe state.
+pub const STATUS_ARM_SWITCH: u32 = 1 << 4;
 /// The flags that mean the values of a sample are unusable; any of them set moves the
 /// controller to its safe state.
 pub const STATUS_FAULT_MASK: u32 = STATUS_SENSOR_FAULT | STATUS_MOTOR_FAULT;
@@ -53,6 +57,70 @@ pub const STATUS_FAULT_MASK: u32 = STATUS_SENSOR_FAULT | STATUS_MOTOR_FAULT;
 pub const COMMAND_MODE_OFF: u32 = 0;
 /// Command mode: apply `voltage_v` to the armature.
 pub const COMMAND_MODE_VOLTAGE: u32 = 1;
+
+/// Arm request action: engage the controller (if the bicycle is inside the engage
+/// envelope and nothing is latched).
+pub const ARM_ACTION_ARM: u32 = 1;
+/// Arm request action: disengage (motor off) and clear a latched safe state.
+pub const ARM_ACTION_DISARM: u32 = 2;
+
+/// One operator's request to arm or disarm, published on `<prefix>/arm` by
+/// `standstilld arm` / `standstilld disarm` (or any local tool).
+///
+/// 24 bytes, 8-byte aligned, no implicit padding.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("standstill.ArmRequest.v1")
+)]
+#[repr(C)]
+pub struct ArmRequest {
+    /// The requester's identifier of this request (non-zero); the status service
+    /// echoes it with the result.
+    pub id: u64,
+    /// Time of the request, `CLOCK_MONOTONIC`, ns.
+    pub stamp_ns: u64,
+    /// [`ARM_ACTION_ARM`] or [`ARM_ACTION_DISARM`].
+    pub action: u32,
+    /// The requesting process.
+    pub pid: u32,
+}
+
+/// The daemon's state, published on `<prefix>/status` every tick, for
+/// `standstilld status` and any local tool.
+///
+/// 64 bytes, 8-byte aligned, no implicit padding.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("standstill.DaemonStatus.v1")
+)]
+#[repr(C)]
+pub struct DaemonStatus {
+    /// The tick this status is of.
+    pub tick: u64,
+    /// Its time, `CLOCK_MONOTONIC`, ns.
+    pub stamp_ns: u64,
+    /// The identifier of the last arm request handled (0 = none yet).
+    pub last_request_id: u64,
+    /// Ticks spent in the safe state since the start.
+    pub safe_ticks: u64,
+    /// Transitions into the safe state since the start.
+    pub faults: u64,
+    /// Deadlines skipped after overruns since the start.
+    pub missed_ticks: u64,
+    /// The mode code (`crate::Mode::code`: 0 disarmed, 1 balancing, 2 safe).
+    pub mode: u32,
+    /// The safe state's reason code (`crate::SafeReason::code`), or when not safe the
+    /// fault condition present (why an arm would be refused); 0 for none.
+    pub reason: u32,
+    /// The result code of the last arm request (`crate::RequestResult::code`).
+    pub last_request_result: u32,
+    /// The newest sample's status flags.
+    pub driver_flags: u32,
+}
 
 /// One measurement from the motor driver, published on `<prefix>/sensor`.
 ///
@@ -125,5 +193,7 @@ mod tests {
         assert_eq!(align_of::<SensorSample>(), 8);
         assert_eq!(offset_of!(SensorSample, status_flags), 56);
         assert_eq!(offset_of!(MotorCommand, mode), 24);
+        assert_eq!(size_of::<ArmRequest>(), 2 * 8 + 2 * 4);
+        assert_eq!(size_of::<DaemonStatus>(), 6 * 8 + 4 * 4);
     }
 }

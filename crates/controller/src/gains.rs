@@ -216,6 +216,7 @@ impl Synthesis {
             torque_constant_nm_per_a: self.torque_constant_nm_per_a(),
             voltage_limit_v: self.voltage_limit_v(),
             limits: SafetyLimits::from_config(&loaded.config.limits),
+            require_arm_switch: loaded.config.arming.require_driver_switch,
         }
     }
 }

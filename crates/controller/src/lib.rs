@@ -21,13 +21,16 @@
 //!
 //! # Example
 //! ```
-//! use standstill_controller::{Config, ControllerState, SensorSample, TickInput, gains, step};
+//! use standstill_controller::contract::STATUS_ARM_SWITCH;
+//! use standstill_controller::{ArmAction, Config, ControllerState, SensorSample, TickInput, gains, step};
 //!
 //! let loaded = Config::load(None)?; // the built-in default configuration
 //! let params = gains::synthesize(&loaded)?.controller_params(&loaded);
 //! let sample = SensorSample { seq: 1, roll_rad: 0.01, ..Default::default() };
-//! let (state, command, _record) =
-//!     step(&ControllerState::new(), &sample, TickInput::default(), &params);
+//! // A person arms (the default configuration also requires the arming switch).
+//! let sample = SensorSample { status_flags: STATUS_ARM_SWITCH, ..sample };
+//! let tick = TickInput { request: ArmAction::Arm, ..Default::default() };
+//! let (state, command, _record) = step(&ControllerState::new(), &sample, tick, &params);
 //! assert_eq!(state.mode.name(), "balancing");
 //! assert!(command.voltage_v.abs() <= params.voltage_limit_v);
 //! # Ok::<(), standstill_controller::ControllerError>(())
@@ -48,5 +51,6 @@ pub use error::ControllerError;
 pub use gains::Synthesis;
 pub use replay::{Replay, ReplayedTick, logged_inputs, logged_params, replay, replay_ticks};
 pub use step::{
-    ControllerParams, ControllerState, Mode, SafeReason, SafetyLimits, SensorField, TickInput, step,
+    ArmAction, ControllerParams, ControllerState, Mode, RequestResult, SafeReason, SafetyLimits,
+    SensorField, TickInput, step,
 };

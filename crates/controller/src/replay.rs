@@ -3,7 +3,8 @@
 //!
 //! A log holds, per tick, the sample the loop used (`/sensor`), the tick's number and
 //! skipped deadlines (`/timing`), and the command with the tick's time as its stamp
-//! (`/command`). That is every input of the pure [`step`], so the same parameters
+//! (`/command`), and the arm request handled in it (`/controller`, `request`). That is
+//! every input of the pure [`step`], so the same parameters
 //! reproduce the logged commands bit for bit; other parameters show what another
 //! controller would have commanded on the same data (open loop: the recorded bicycle
 //! does not react to the new commands).
@@ -12,14 +13,14 @@
 //! `controller` ([`logged_params`]).
 
 use standstill_log::{
-    CHANNEL_COMMAND, CHANNEL_SENSOR, CHANNEL_TIMING, ChannelColumns, ControllerRecord, LogContents,
-    SensorRecord,
+    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_SENSOR, CHANNEL_TIMING, ChannelColumns,
+    ControllerRecord, LogContents, SensorRecord,
 };
 
 use crate::ControllerError;
 use crate::contract::{MotorCommand, SensorSample};
 use crate::records::sample_of_record;
-use crate::step::{ControllerParams, ControllerState, TickInput, step};
+use crate::step::{ArmAction, ControllerParams, ControllerState, TickInput, step};
 
 /// The replay of a log: per tick, what the controller commands, beside what the log
 /// says was commanded.
@@ -137,6 +138,11 @@ pub fn logged_inputs(log: &LogContents) -> Result<Vec<(SensorSample, TickInput)>
     let tick = ints(timing, CHANNEL_TIMING, "tick")?;
     let missed = ints(timing, CHANNEL_TIMING, "missed_ticks")?;
     let now = ints(command, CHANNEL_COMMAND, "stamp_ns")?;
+    // The arm requests the loop handled; a log written before arming existed has none.
+    let requests = log
+        .channels
+        .get(CHANNEL_CONTROLLER)
+        .and_then(|c| c.integers.get("request"));
     let n = sensor.len().min(timing.len()).min(command.len());
     Ok((0..n)
         .map(|i| {
@@ -155,6 +161,11 @@ pub fn logged_inputs(log: &LogContents) -> Result<Vec<(SensorSample, TickInput)>
                 tick: tick[i],
                 now_ns: now[i],
                 missed_ticks: u32::try_from(missed[i]).unwrap_or(u32::MAX),
+                request: requests
+                    .and_then(|r| r.get(i))
+                    .map_or(ArmAction::None, |&code| {
+                        ArmAction::from_code(u32::try_from(code).unwrap_or(0))
+                    }),
             };
             (sample_of_record(&record), input)
         })

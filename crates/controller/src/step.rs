@@ -7,19 +7,27 @@
 //!
 //! # The safety state machine
 //!
+//! Nothing moves that a person did not arm, and a fault stays until a person clears it:
+//!
 //! ```text
-//!            fresh valid sample, near upright          any fault condition
-//!  Waiting ------------------------------------> Balancing ----------------> Safe(reason)
-//!                                                    ^                          |
-//!                                                    +--------------------------+
-//!                                            every condition cleared and near upright
+//!              arm: a sample, no fault condition,
+//!              switch closed (if required), near upright       any fault condition,
+//!  Waiting ----------------------------------------> Balancing ---------------------> Safe(reason)
+//!  (disarmed) <-------------------------------------          switch opened            |
+//!     ^                    disarm                                                      |
+//!     +--------------------------------------- disarm ---------------------------------+
 //! ```
+//!
+//! An arm request outside the engage envelope is refused with its reason
+//! ([`RequestResult`]) and changes nothing; an arm in `Safe` is refused (disarm first).
+//! The request and its result are logged every tick, so a replay feeds the same requests.
 //!
 //! The fault conditions, checked every tick in this order (the first one found is the
 //! reason): a stale sample (sequence number not advancing for more than
 //! `stale_ticks` ticks), a driver fault flag, a non-finite value, an implausible rate
 //! or current, roll beyond its limit, pendulum angle beyond its limit, a frozen sensor
-//! (bit-identical values on more than `frozen_ticks` consecutive new samples), and more
+//! (bit-identical values on more than `frozen_ticks` consecutive new samples while
+//! balancing; at rest, disarmed, identical readings are normal), and more
 //! than `max_consecutive_overruns` consecutive ticks that overran their deadline.
 //! In `Waiting` and `Safe` the command is zero volts with mode off, starting with the
 //! tick in which the condition is seen.
@@ -28,7 +36,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::LimitsConfig;
 use crate::contract::{
-    COMMAND_MODE_OFF, COMMAND_MODE_VOLTAGE, MotorCommand, STATUS_FAULT_MASK, SensorSample,
+    COMMAND_MODE_OFF, COMMAND_MODE_VOLTAGE, MotorCommand, STATUS_ARM_SWITCH, STATUS_FAULT_MASK,
+    SensorSample,
 };
 use standstill_log::ControllerRecord;
 
@@ -100,6 +109,9 @@ pub enum SafeReason {
         /// Consecutive repeats.
         repeated_samples: u32,
     },
+    /// The arming switch on the bicycle opened while balancing (with
+    /// `arming.require_driver_switch`).
+    ArmSwitchOpen,
     /// `consecutive` ticks in a row overran their deadline.
     Overruns {
         /// Consecutive overrun ticks.
@@ -119,7 +131,40 @@ impl SafeReason {
             Self::PendulumLimit { .. } => "pendulum_limit",
             Self::FrozenSensor { .. } => "frozen_sensor",
             Self::Overruns { .. } => "overruns",
+            Self::ArmSwitchOpen => "arm_switch_open",
         }
+    }
+
+    /// The number the status service publishes (1-9; 0 means "not safe").
+    pub fn code(&self) -> u32 {
+        match self {
+            Self::StaleSample { .. } => 1,
+            Self::DriverFault { .. } => 2,
+            Self::NonFinite { .. } => 3,
+            Self::OutOfRange { .. } => 4,
+            Self::RollLimit { .. } => 5,
+            Self::PendulumLimit { .. } => 6,
+            Self::FrozenSensor { .. } => 7,
+            Self::Overruns { .. } => 8,
+            Self::ArmSwitchOpen => 9,
+        }
+    }
+
+    /// The [`kind`](Self::kind) of a [`code`](Self::code), for tools that read the
+    /// status service.
+    pub fn kind_of_code(code: u32) -> Option<&'static str> {
+        Some(match code {
+            1 => "stale_sample",
+            2 => "driver_fault",
+            3 => "non_finite",
+            4 => "out_of_range",
+            5 => "roll_limit",
+            6 => "pendulum_limit",
+            7 => "frozen_sensor",
+            8 => "overruns",
+            9 => "arm_switch_open",
+            _ => return None,
+        })
     }
 }
 
@@ -151,6 +196,7 @@ impl std::fmt::Display for SafeReason {
             Self::Overruns { consecutive } => {
                 write!(f, "{consecutive} consecutive ticks overran their deadline")
             }
+            Self::ArmSwitchOpen => write!(f, "the arming switch opened while balancing"),
         }
     }
 }
@@ -158,12 +204,118 @@ impl std::fmt::Display for SafeReason {
 /// The safety mode.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Mode {
-    /// No usable sample yet, or the bicycle not yet near upright: motor off.
+    /// Disarmed, waiting for a person to arm: motor off. The start state, and where a
+    /// disarm leads from any mode.
     Waiting,
     /// Balancing: `V = -K x`.
     Balancing,
-    /// Safe state: motor off, for the reason given.
+    /// Safe state: motor off, for the reason given. Latched: only a disarm leaves it
+    /// (to `Waiting`), and only a new arm engages again.
     Safe(SafeReason),
+}
+
+/// What a person asks of the controller in a tick (from `standstilld arm` /
+/// `disarm`, over the daemon's arm service).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ArmAction {
+    /// Nothing asked.
+    #[default]
+    None,
+    /// Engage.
+    Arm,
+    /// Disengage, and clear a latched safe state.
+    Disarm,
+}
+
+impl ArmAction {
+    /// The number logged in `ControllerRecord::request` (0 none, 1 arm, 2 disarm: the
+    /// contract's `ARM_ACTION_*`).
+    pub fn code(self) -> u32 {
+        match self {
+            Self::None => 0,
+            Self::Arm => crate::contract::ARM_ACTION_ARM,
+            Self::Disarm => crate::contract::ARM_ACTION_DISARM,
+        }
+    }
+
+    /// The action of a logged or requested code; unknown codes ask nothing.
+    pub fn from_code(code: u32) -> Self {
+        match code {
+            crate::contract::ARM_ACTION_ARM => Self::Arm,
+            crate::contract::ARM_ACTION_DISARM => Self::Disarm,
+            _ => Self::None,
+        }
+    }
+}
+
+/// What became of an arm or disarm request.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RequestResult {
+    /// No request in this tick.
+    #[default]
+    None,
+    /// Done: armed (balancing) or disarmed (motor off).
+    Accepted,
+    /// Arm refused: no sample has arrived from the driver.
+    RefusedNoSample,
+    /// Arm refused: a fault condition is present (the status names it).
+    RefusedFault,
+    /// Arm refused: the bicycle is outside the engage envelope (not near upright, or
+    /// rolling too fast).
+    RefusedOutsideEnvelope,
+    /// Arm refused: the arming switch on the bicycle is open.
+    RefusedSwitchOpen,
+    /// Arm refused: a fault is latched; disarm first.
+    RefusedLatched,
+}
+
+impl RequestResult {
+    /// The number logged in `ControllerRecord::request_result` and published on the
+    /// status service.
+    pub fn code(self) -> u32 {
+        match self {
+            Self::None => 0,
+            Self::Accepted => 1,
+            Self::RefusedNoSample => 2,
+            Self::RefusedFault => 3,
+            Self::RefusedOutsideEnvelope => 4,
+            Self::RefusedSwitchOpen => 5,
+            Self::RefusedLatched => 6,
+        }
+    }
+
+    /// The result of a code (unknown codes read as `None`).
+    pub fn from_code(code: u32) -> Self {
+        match code {
+            1 => Self::Accepted,
+            2 => Self::RefusedNoSample,
+            3 => Self::RefusedFault,
+            4 => Self::RefusedOutsideEnvelope,
+            5 => Self::RefusedSwitchOpen,
+            6 => Self::RefusedLatched,
+            _ => Self::None,
+        }
+    }
+
+    /// Whether the request was refused.
+    pub fn is_refusal(self) -> bool {
+        !matches!(self, Self::None | Self::Accepted)
+    }
+
+    /// A sentence for the operator.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::None => "no request",
+            Self::Accepted => "accepted",
+            Self::RefusedNoSample => "refused: no sample from the motor driver yet",
+            Self::RefusedFault => "refused: a fault condition is present",
+            Self::RefusedOutsideEnvelope => {
+                "refused: the bicycle is outside the engage envelope (hold it upright and still)"
+            }
+            Self::RefusedSwitchOpen => "refused: the arming switch on the bicycle is open",
+            Self::RefusedLatched => "refused: a fault is latched; disarm first",
+        }
+    }
 }
 
 impl Mode {
@@ -246,6 +398,11 @@ pub struct ControllerParams {
     pub voltage_limit_v: f64,
     /// The safety limits.
     pub limits: SafetyLimits,
+    /// Engage only while the driver reports the arming switch closed
+    /// (`STATUS_ARM_SWITCH`), and go safe when it opens. (Absent in logs written
+    /// before arming existed: no switch required.)
+    #[serde(default)]
+    pub require_arm_switch: bool,
 }
 
 /// The controller's memory between ticks.
@@ -264,6 +421,10 @@ pub struct ControllerState {
     pub repeated_samples: u32,
     /// Consecutive ticks that overran their deadline.
     pub consecutive_overruns: u32,
+    /// The fault condition the last tick saw, whatever the mode (so a disarmed
+    /// controller can say why an arm would be refused, and the daemon when the sensor
+    /// stream is healthy).
+    pub condition: Option<SafeReason>,
 }
 
 impl Default for ControllerState {
@@ -282,6 +443,7 @@ impl ControllerState {
             sample_age_ticks: 0,
             repeated_samples: 0,
             consecutive_overruns: 0,
+            condition: None,
         }
     }
 }
@@ -295,6 +457,8 @@ pub struct TickInput {
     pub now_ns: u64,
     /// Ticks skipped before this one because the loop overran (0 normally).
     pub missed_ticks: u32,
+    /// An operator's arm or disarm request that arrived for this tick.
+    pub request: ArmAction,
 }
 
 /// The state vector the controller forms from a sample:
@@ -412,9 +576,11 @@ fn near_upright(sample: &SensorSample, limits: &SafetyLimits) -> bool {
 ///     torque_constant_nm_per_a: 5.5,
 ///     voltage_limit_v: 30.0,
 ///     limits: SafetyLimits::from_config(&LimitsConfig::default()),
+///     require_arm_switch: false,
 /// };
 /// let sample = SensorSample { seq: 1, roll_rad: 0.01, ..Default::default() };
-/// let tick = TickInput { tick: 0, now_ns: 0, missed_ticks: 0 };
+/// // A person arms in this tick (see the state machine above).
+/// let tick = TickInput { tick: 0, now_ns: 0, missed_ticks: 0, request: ArmAction::Arm };
 /// let (state, command, _) = step(&ControllerState::new(), &sample, tick, &params);
 /// assert_eq!(state.mode, Mode::Balancing);
 /// assert!((command.voltage_v - 1.0).abs() < 1e-12); // -K x = 100 * 0.01
@@ -433,7 +599,14 @@ pub fn step(
     let fresh = have_sample && state.last_seq != Some(sample.seq);
     if fresh {
         let bits = values_bits(sample);
-        next.repeated_samples = if state.last_seq.is_some() && bits == state.last_values_bits {
+        // Repeats count only while balancing: the motor is driven and a live gyro is
+        // noisy, so a sensor that repeats itself bit for bit then is stuck. Disarmed or
+        // safe, a bicycle held still with a quantized encoder reads the same values
+        // again and again, and that is no fault.
+        next.repeated_samples = if state.mode == Mode::Balancing
+            && state.last_seq.is_some()
+            && bits == state.last_values_bits
+        {
             state.repeated_samples.saturating_add(1)
         } else {
             0
@@ -455,18 +628,55 @@ pub fn step(
     } else {
         None
     };
-    next.mode = match (state.mode, condition) {
-        (Mode::Waiting, None) if have_sample && near_upright(sample, limits) => Mode::Balancing,
-        (Mode::Waiting, _) => Mode::Waiting,
-        (Mode::Balancing, Some(reason)) => Mode::Safe(reason),
-        (Mode::Balancing, None) => Mode::Balancing,
-        (Mode::Safe(_), None) if near_upright(sample, limits) => Mode::Balancing,
-        // Stay safe. Keep the reason while the same kind of condition persists (its
-        // values change every tick, a new kind of condition is a new reason).
-        (Mode::Safe(reason), None) => Mode::Safe(reason),
-        (Mode::Safe(old), Some(reason)) if old.kind() == reason.kind() => Mode::Safe(old),
-        (Mode::Safe(_), Some(reason)) => Mode::Safe(reason),
+    let switch_closed = !params.require_arm_switch || sample.status_flags & STATUS_ARM_SWITCH != 0;
+    let (mode, request_result) = match (state.mode, tick.request) {
+        // A disarm is always obeyed, and clears a latched fault.
+        (_, ArmAction::Disarm) => (Mode::Waiting, RequestResult::Accepted),
+        (Mode::Waiting, ArmAction::Arm) => {
+            let refusal = if !have_sample {
+                Some(RequestResult::RefusedNoSample)
+            } else if condition.is_some() {
+                Some(RequestResult::RefusedFault)
+            } else if !switch_closed {
+                Some(RequestResult::RefusedSwitchOpen)
+            } else if !near_upright(sample, limits) {
+                Some(RequestResult::RefusedOutsideEnvelope)
+            } else {
+                None
+            };
+            match refusal {
+                Some(refused) => (Mode::Waiting, refused),
+                None => (Mode::Balancing, RequestResult::Accepted),
+            }
+        }
+        // Nothing engages by itself.
+        (Mode::Waiting, ArmAction::None) => (Mode::Waiting, RequestResult::None),
+        (Mode::Balancing, request) => {
+            let fault = condition.or((!switch_closed).then_some(SafeReason::ArmSwitchOpen));
+            match (fault, request) {
+                (Some(reason), ArmAction::Arm) => (Mode::Safe(reason), RequestResult::RefusedFault),
+                (Some(reason), _) => (Mode::Safe(reason), RequestResult::None),
+                (None, ArmAction::Arm) => (Mode::Balancing, RequestResult::Accepted),
+                (None, _) => (Mode::Balancing, RequestResult::None),
+            }
+        }
+        // Latched. Keep the reason while the same kind of condition persists (its
+        // values change every tick); a new kind of condition is a new reason.
+        (Mode::Safe(old), request) => {
+            let reason = match condition {
+                Some(reason) if reason.kind() != old.kind() => reason,
+                _ => old,
+            };
+            let result = if request == ArmAction::Arm {
+                RequestResult::RefusedLatched
+            } else {
+                RequestResult::None
+            };
+            (Mode::Safe(reason), result)
+        }
     };
+    next.mode = mode;
+    next.condition = condition;
 
     let x = state_vector(sample, params.torque_constant_nm_per_a);
     let (voltage_unsaturated_v, voltage_v, mode) = if next.mode == Mode::Balancing {
@@ -493,6 +703,8 @@ pub fn step(
         voltage_unsaturated_v,
         mode: next.mode.code(),
         sample_age_ticks: next.sample_age_ticks,
+        request: tick.request.code(),
+        request_result: request_result.code(),
     };
     (next, command, record)
 }
@@ -508,6 +720,17 @@ mod tests {
             torque_constant_nm_per_a: 5.5,
             voltage_limit_v: 30.0,
             limits: SafetyLimits::from_config(&LimitsConfig::default()),
+            require_arm_switch: false,
+        }
+    }
+
+    /// A tick input that arms.
+    fn arm(tick: u64) -> TickInput {
+        TickInput {
+            tick,
+            now_ns: tick * 10_000_000,
+            missed_ticks: 0,
+            request: ArmAction::Arm,
         }
     }
 
@@ -526,9 +749,15 @@ mod tests {
         }
     }
 
-    /// Runs `samples` from the start state; returns the states and commands.
-    fn run(samples: &[SensorSample]) -> Vec<(ControllerState, MotorCommand, ControllerRecord)> {
-        let p = params();
+    type Tick = (ControllerState, MotorCommand, ControllerRecord);
+
+    /// Runs `samples` from the start state with `requests[i]` in tick `i` (none past the
+    /// end); returns the states, commands and records.
+    fn run_requests(
+        samples: &[SensorSample],
+        requests: &[ArmAction],
+        p: &ControllerParams,
+    ) -> Vec<Tick> {
         let mut state = ControllerState::new();
         let mut out = Vec::new();
         for (i, s) in samples.iter().enumerate() {
@@ -536,6 +765,28 @@ mod tests {
                 tick: i as u64,
                 now_ns: i as u64 * 10_000_000,
                 missed_ticks: 0,
+                request: requests.get(i).copied().unwrap_or_default(),
+            };
+            let r = step(&state, s, tick, p);
+            state = r.0;
+            out.push(r);
+        }
+        out
+    }
+
+    /// Runs `samples` from the start state, armed by a person in the first tick.
+    fn run(samples: &[SensorSample]) -> Vec<Tick> {
+        let p = params();
+        let mut state = ControllerState::new();
+        let mut out = Vec::new();
+        for (i, s) in samples.iter().enumerate() {
+            let tick = TickInput {
+                request: if i == 0 {
+                    ArmAction::Arm
+                } else {
+                    ArmAction::None
+                },
+                ..arm(i as u64)
             };
             let r = step(&state, s, tick, &p);
             state = r.0;
@@ -556,6 +807,10 @@ mod tests {
     #[test]
     fn waits_without_samples() {
         let out = run(&[SensorSample::default(); 10]);
+        assert_eq!(
+            RequestResult::from_code(out[0].2.request_result),
+            RequestResult::RefusedNoSample
+        );
         for (s, c, r) in out {
             assert_eq!(s.mode, Mode::Waiting);
             assert_eq!((c.voltage_v, c.mode), (0.0, COMMAND_MODE_OFF));
@@ -564,13 +819,50 @@ mod tests {
     }
 
     #[test]
-    fn waits_until_near_upright_then_balances_with_minus_k_x() {
+    fn nothing_engages_without_an_arm_request() {
+        // A healthy, upright bicycle for 2 s: the motor stays off.
+        let samples: Vec<_> = (1..=200).map(sample).collect();
+        for (s, c, r) in run_requests(&samples, &[], &params()) {
+            assert_eq!(s.mode, Mode::Waiting);
+            assert_eq!((c.voltage_v, c.mode), (0.0, COMMAND_MODE_OFF));
+            assert_eq!((r.request, r.request_result), (0, 0));
+        }
+    }
+
+    #[test]
+    fn an_arm_outside_the_envelope_is_refused_then_one_inside_balances_with_minus_k_x() {
         let mut tilted = sample(1);
         tilted.roll_rad = 5f64.to_radians(); // beyond upright_roll_deg = 2
-        let out = run(&[tilted, sample(2)]);
-        assert_eq!(out[0].0.mode, Mode::Waiting);
-        assert_eq!(out[1].0.mode, Mode::Balancing);
-        let s = sample(2);
+        let mut fast = sample(2);
+        fast.roll_rate_rad_s = 30f64.to_radians(); // beyond upright_roll_rate_deg_s = 20
+        let requests = [
+            ArmAction::Arm,
+            ArmAction::Arm,
+            ArmAction::None,
+            ArmAction::Arm,
+        ];
+        let out = run_requests(&[tilted, fast, sample(3), sample(4)], &requests, &params());
+        for (i, (s, c, r)) in out[..3].iter().enumerate() {
+            assert_eq!(s.mode, Mode::Waiting, "tick {i}");
+            assert_eq!(c.mode, COMMAND_MODE_OFF, "tick {i}");
+            let expected = if i < 2 {
+                RequestResult::RefusedOutsideEnvelope
+            } else {
+                RequestResult::None // back inside, but nobody asked: still off
+            };
+            assert_eq!(
+                RequestResult::from_code(r.request_result),
+                expected,
+                "tick {i}"
+            );
+        }
+        assert_eq!(out[3].0.mode, Mode::Balancing);
+        assert_eq!(
+            RequestResult::from_code(out[3].2.request_result),
+            RequestResult::Accepted
+        );
+        let out = [out[2], out[3]];
+        let s = sample(4);
         let p = params();
         let x = state_vector(&s, p.torque_constant_nm_per_a);
         // Independent evaluation of -K x in a different order of summation is not
@@ -590,7 +882,7 @@ mod tests {
             gains: [-2000.0, -200.0, 0.0, 0.0, 0.0],
             ..params()
         };
-        let (_, c, r) = step(&ControllerState::new(), &s, TickInput::default(), &p);
+        let (_, c, r) = step(&ControllerState::new(), &s, arm(0), &p);
         assert!(r.voltage_unsaturated_v > 30.0);
         assert_eq!(c.voltage_v, 30.0);
         let s2 = SensorSample {
@@ -599,7 +891,7 @@ mod tests {
             roll_rate_rad_s: -0.3,
             ..s
         };
-        let (_, c, _) = step(&ControllerState::new(), &s2, TickInput::default(), &p);
+        let (_, c, _) = step(&ControllerState::new(), &s2, arm(0), &p);
         assert_eq!(c.voltage_v, -30.0);
     }
 
@@ -771,6 +1063,11 @@ mod tests {
                     tick: seq,
                     now_ns: seq,
                     missed_ticks: missed,
+                    request: if seq == 1 {
+                        ArmAction::Arm
+                    } else {
+                        ArmAction::None
+                    },
                 },
                 &p,
             );
@@ -795,27 +1092,145 @@ mod tests {
     }
 
     #[test]
-    fn leaving_safe_needs_the_condition_cleared_and_upright() {
+    fn a_fault_latches_until_a_disarm_and_a_new_arm() {
         let mut nan = sample(6);
         nan.roll_rad = f64::NAN;
-        let mut tilted = sample(7);
-        tilted.roll_rad = 5f64.to_radians();
         let mut samples: Vec<_> = (1..=5).map(sample).collect();
-        samples.extend([nan, tilted, sample(8)]);
-        let out = run(&samples);
-        assert!(matches!(
-            out[5].0.mode,
-            Mode::Safe(SafeReason::NonFinite { .. })
-        ));
-        // Cleared, but not near upright: stays safe with the old reason, motor off.
-        assert!(matches!(
-            out[6].0.mode,
-            Mode::Safe(SafeReason::NonFinite { .. })
-        ));
-        assert_eq!(out[6].1.mode, COMMAND_MODE_OFF);
-        // Cleared and upright: balancing again.
-        assert_eq!(out[7].0.mode, Mode::Balancing);
-        assert_eq!(out[7].1.mode, COMMAND_MODE_VOLTAGE);
+        samples.extend([nan]);
+        samples.extend((7..=12).map(sample));
+        use ArmAction::{Arm, Disarm, None as No};
+        //              1    2   3   4   5   nan 7   8    9   10      11   12
+        let requests = [Arm, No, No, No, No, No, No, Arm, No, Disarm, No, Arm];
+        let out = run_requests(&samples, &requests, &params());
+        let safe = |m: &Mode| matches!(m, Mode::Safe(SafeReason::NonFinite { .. }));
+        assert!(safe(&out[5].0.mode));
+        // The condition cleared and the bicycle upright: still safe, motor off.
+        for (s, c, _) in &out[6..9] {
+            assert!(safe(&s.mode));
+            assert_eq!(c.mode, COMMAND_MODE_OFF);
+        }
+        // An arm while latched is refused.
+        assert_eq!(
+            RequestResult::from_code(out[7].2.request_result),
+            RequestResult::RefusedLatched
+        );
+        // A disarm clears it, to waiting (still off), and only a new arm engages.
+        assert_eq!(out[9].0.mode, Mode::Waiting);
+        assert_eq!(out[10].0.mode, Mode::Waiting);
+        assert_eq!(out[10].1.mode, COMMAND_MODE_OFF);
+        assert_eq!(out[11].0.mode, Mode::Balancing);
+        assert_eq!(out[11].1.mode, COMMAND_MODE_VOLTAGE);
+    }
+
+    #[test]
+    fn a_disarm_while_balancing_stops_the_motor_in_its_tick() {
+        use ArmAction::{Arm, Disarm, None as No};
+        let samples: Vec<_> = (1..=4).map(sample).collect();
+        let out = run_requests(&samples, &[Arm, No, Disarm, No], &params());
+        assert_eq!(out[1].0.mode, Mode::Balancing);
+        assert_eq!(out[2].0.mode, Mode::Waiting);
+        assert_eq!((out[2].1.voltage_v, out[2].1.mode), (0.0, COMMAND_MODE_OFF));
+        assert_eq!(out[2].2.request, crate::contract::ARM_ACTION_DISARM);
+        assert_eq!(out[3].0.mode, Mode::Waiting);
+    }
+
+    #[test]
+    fn the_arming_switch_gates_engaging_and_its_opening_latches() {
+        use crate::contract::STATUS_ARM_SWITCH;
+        use ArmAction::{Arm, None as No};
+        let p = ControllerParams {
+            require_arm_switch: true,
+            ..params()
+        };
+        let closed = |seq| {
+            let mut s = sample(seq);
+            s.status_flags |= STATUS_ARM_SWITCH;
+            s
+        };
+        // Open: refused. Closed: engages. Opened while balancing: safe, latched.
+        let samples = [sample(1), closed(2), closed(3), sample(4), closed(5)];
+        let out = run_requests(&samples, &[Arm, Arm, No, No, Arm], &p);
+        assert_eq!(
+            RequestResult::from_code(out[0].2.request_result),
+            RequestResult::RefusedSwitchOpen
+        );
+        assert_eq!(out[0].0.mode, Mode::Waiting);
+        assert_eq!(out[2].0.mode, Mode::Balancing);
+        assert_eq!(out[3].0.mode, Mode::Safe(SafeReason::ArmSwitchOpen));
+        assert_eq!(out[3].1.mode, COMMAND_MODE_OFF);
+        assert_eq!(out[4].0.mode, Mode::Safe(SafeReason::ArmSwitchOpen));
+        // Not required: the flag does not matter.
+        let out = run_requests(&[sample(1)], &[Arm], &params());
+        assert_eq!(out[0].0.mode, Mode::Balancing);
+    }
+
+    #[test]
+    fn an_arm_with_a_fault_present_is_refused() {
+        let mut bad = sample(1);
+        bad.status_flags |= STATUS_SENSOR_FAULT;
+        let out = run_requests(&[bad], &[ArmAction::Arm], &params());
+        assert_eq!(out[0].0.mode, Mode::Waiting);
+        assert_eq!(
+            RequestResult::from_code(out[0].2.request_result),
+            RequestResult::RefusedFault
+        );
+    }
+
+    #[test]
+    fn identical_samples_at_rest_are_not_a_frozen_sensor() {
+        // A bicycle held still, disarmed: a quantized encoder and a resting frame give
+        // the same values on every new sample. Arming then is accepted.
+        let frozen = params().limits.frozen_ticks as u64;
+        let at_rest = |seq| SensorSample {
+            seq,
+            stamp_ns: seq * 1_000_000,
+            ..sample(1)
+        };
+        let samples: Vec<_> = (1..=3 * frozen).map(at_rest).collect();
+        let mut requests = vec![ArmAction::None; samples.len()];
+        requests[samples.len() - 1] = ArmAction::Arm;
+        let out = run_requests(&samples, &requests, &params());
+        assert!(out.iter().all(|(s, _, _)| s.condition.is_none()));
+        assert_eq!(out[samples.len() - 1].0.mode, Mode::Balancing);
+    }
+
+    #[test]
+    fn codes_round_trip() {
+        for a in [ArmAction::None, ArmAction::Arm, ArmAction::Disarm] {
+            assert_eq!(ArmAction::from_code(a.code()), a);
+        }
+        for code in 0..=6 {
+            assert_eq!(RequestResult::from_code(code).code(), code);
+        }
+        assert!(
+            RequestResult::RefusedLatched.is_refusal() && !RequestResult::Accepted.is_refusal()
+        );
+        let reasons = [
+            SafeReason::StaleSample { age_ticks: 1 },
+            SafeReason::DriverFault { status_flags: 1 },
+            SafeReason::NonFinite {
+                field: SensorField::Roll,
+            },
+            SafeReason::OutOfRange {
+                field: SensorField::Roll,
+                value: 1.0,
+            },
+            SafeReason::RollLimit { roll_rad: 1.0 },
+            SafeReason::PendulumLimit {
+                pendulum_angle_rad: 1.0,
+            },
+            SafeReason::FrozenSensor {
+                repeated_samples: 1,
+            },
+            SafeReason::Overruns { consecutive: 1 },
+            SafeReason::ArmSwitchOpen,
+        ];
+        let codes: std::collections::BTreeSet<u32> = reasons.iter().map(SafeReason::code).collect();
+        assert_eq!(codes.len(), reasons.len(), "codes are distinct");
+        for r in reasons {
+            assert_eq!(SafeReason::kind_of_code(r.code()), Some(r.kind()));
+        }
+        assert_eq!(SafeReason::kind_of_code(0), None);
     }
 
     #[test]
@@ -828,10 +1243,10 @@ mod tests {
                 .iter()
                 .all(|(s, _, _)| matches!(s.mode, Mode::Safe(SafeReason::StaleSample { .. })))
         );
-        // A fresh sample clears it.
+        // A fresh sample does not clear it: the fault is latched.
         let last = out.last().map(|r| r.0).unwrap_or_default();
         let (s, _, r) = step(&last, &sample(30), TickInput::default(), &params());
-        assert_eq!(s.mode, Mode::Balancing);
+        assert!(matches!(s.mode, Mode::Safe(SafeReason::StaleSample { .. })));
         assert_eq!(r.sample_age_ticks, 0);
     }
 
@@ -841,6 +1256,7 @@ mod tests {
             tick: 42,
             now_ns: 123_456,
             missed_ticks: 0,
+            request: ArmAction::None,
         };
         let (_, c, r) = step(&ControllerState::new(), &sample(1), tick, &params());
         assert_eq!(

@@ -11,7 +11,7 @@ use standstill_controller::config::LimitsConfig;
 use standstill_controller::contract::SensorSample;
 use standstill_controller::records::{command_record, sensor_record};
 use standstill_controller::step::{
-    ControllerParams, ControllerState, SafetyLimits, TickInput, step,
+    ArmAction, ControllerParams, ControllerState, SafetyLimits, TickInput, step,
 };
 use standstill_log::{TickRecord, TimingRecord};
 
@@ -21,6 +21,7 @@ fn params() -> ControllerParams {
         torque_constant_nm_per_a: 5.5,
         voltage_limit_v: 30.0,
         limits: SafetyLimits::from_config(&LimitsConfig::default()),
+        require_arm_switch: false,
     }
 }
 
@@ -48,6 +49,12 @@ fn benches(c: &mut Criterion) {
                 tick: seq,
                 now_ns: seq * 10_000_000,
                 missed_ticks: 0,
+                // Armed in the first tick; balancing from then on.
+                request: if seq == 1 {
+                    ArmAction::Arm
+                } else {
+                    ArmAction::None
+                },
             };
             let (next, command, record) = step(&state, black_box(&sample(seq)), tick, &p);
             state = next;
@@ -65,6 +72,12 @@ fn benches(c: &mut Criterion) {
                 tick: seq,
                 now_ns: seq * 10_000_000,
                 missed_ticks: 0,
+                // Armed in the first tick; balancing from then on.
+                request: if seq == 1 {
+                    ArmAction::Arm
+                } else {
+                    ArmAction::None
+                },
             };
             let (next, command, controller) = step(&state, black_box(&s), tick, &p);
             state = next;

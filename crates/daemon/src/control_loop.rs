@@ -12,9 +12,11 @@ use std::path::Path;
 use std::sync::atomic::Ordering;
 
 use standstill_controller::config::RealtimeMode;
-use standstill_controller::contract::{COMMAND_MODE_OFF, MotorCommand, SensorSample};
+use standstill_controller::contract::{COMMAND_MODE_OFF, DaemonStatus, MotorCommand, SensorSample};
 use standstill_controller::records::{command_record, sensor_record};
-use standstill_controller::{ControllerState, LoadedConfig, Mode, TickInput, gains, step};
+use standstill_controller::{
+    ArmAction, ControllerState, LoadedConfig, Mode, TickInput, gains, step,
+};
 use standstill_log::{LogSummary, LogWriter, TickRecord, TimingRecord, WriterOptions};
 
 use crate::DaemonError;
@@ -85,6 +87,8 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     let prefix = &config.ipc.service_prefix;
     let subscriber = ipc::sensor_subscriber(&endpoint.node, prefix)?;
     let publisher = ipc::command_publisher(&endpoint.node, prefix)?;
+    let arm_requests = ipc::arm_subscriber(&endpoint.node, prefix)?;
+    let status_publisher = ipc::status_publisher(&endpoint.node, prefix)?;
 
     let writer = LogWriter::create(&config.log.path, &WriterOptions::default())?;
     let period_ns = (1e9 / config.rate_hz).round() as u64;
@@ -164,8 +168,9 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     let mut dropped: u64 = 0;
     let mut dropped_modes: u64 = 0;
     let mut publish_errors: u64 = 0;
+    let mut status = DaemonStatus::default();
     eprintln!(
-        "standstilld: running at {} Hz on services `{prefix}/sensor` and `{prefix}/command`",
+        "standstilld: running at {} Hz on services `{prefix}/sensor`, `{prefix}/command`, `{prefix}/arm` and `{prefix}/status`; disarmed until `standstilld arm`",
         config.rate_hz
     );
 
@@ -178,16 +183,52 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         if let Some(sample) = ipc::drain_newest(&subscriber) {
             latest = sample;
         }
+        // One arm request per tick, oldest first (see `ipc::receive_oldest`).
+        let request = ipc::receive_oldest(&arm_requests);
         let input = TickInput {
             tick,
             now_ns: wake_ns,
             missed_ticks: missed,
+            request: request.map_or(ArmAction::None, |r| ArmAction::from_code(r.action)),
         };
         let (next, command, controller_record) = step(&state, &latest, input, &params);
         if publisher.send_copy(command).is_err() {
             publish_errors += 1;
         }
         let done_ns = rt::monotonic_ns();
+
+        if matches!(next.mode, Mode::Safe(_)) {
+            status.safe_ticks += 1;
+            if !matches!(state.mode, Mode::Safe(_)) {
+                status.faults += 1;
+            }
+        }
+        if let Some(r) = request {
+            status.last_request_id = r.id;
+            status.last_request_result = controller_record.request_result;
+        }
+        status.tick = tick;
+        status.stamp_ns = wake_ns;
+        status.missed_ticks = missed_total;
+        status.mode = next.mode.code();
+        status.reason = match next.mode {
+            Mode::Safe(reason) => reason.code(),
+            _ => next.condition.map_or(0, |c| c.code()),
+        };
+        status.driver_flags = latest.status_flags;
+        if status_publisher.send_copy(status).is_err() {
+            publish_errors += 1;
+        }
+        if !ready_sent
+            && latest.seq != 0
+            && controller_record.sample_age_ticks == 0
+            && next.condition.is_none()
+        {
+            // The loop runs and the sensor stream is healthy (fresh, valid samples);
+            // balancing waits for a person to arm.
+            notifier.notify("READY=1");
+            ready_sent = true;
+        }
 
         if next.mode != state.mode {
             let change = ModeChange {
@@ -198,11 +239,6 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
             };
             if mode_tx.push(change).is_err() {
                 dropped_modes += 1;
-            }
-            if next.mode == Mode::Balancing && !ready_sent {
-                // The sensor stream is healthy: fresh, valid, the bicycle upright.
-                notifier.notify("READY=1");
-                ready_sent = true;
             }
         }
         state = next;

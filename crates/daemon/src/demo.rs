@@ -16,7 +16,10 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 use standstill_log::{LogContents, read_log};
 
+use standstill_controller::RequestResult;
+
 use crate::DaemonError;
+use crate::arming::{self, Action};
 use crate::rt;
 
 /// The demo's options.
@@ -377,7 +380,7 @@ fn demo_with_config(
         })
     });
 
-    let result = supervise(options, &mut run_child, &mut sim_child, &events_rx);
+    let result = supervise(options, unique, &mut run_child, &mut sim_child, &events_rx);
     // Whatever happened, stop both: the daemon first, then the driver.
     let run_status = terminate(&mut run_child, Duration::from_secs(15));
     let sim_status = terminate(&mut sim_child, Duration::from_secs(5));
@@ -409,9 +412,12 @@ fn demo_with_config(
     ))
 }
 
-/// Waits for the release, then for the duration, watching both children.
+/// Arms the daemon as a person would once both children are up (retrying while the
+/// daemon is not yet there or has no sample yet), waits for the release, then for the
+/// duration, watching both children.
 fn supervise(
     options: &DemoOptions,
+    prefix: &str,
     run_child: &mut Child,
     sim_child: &mut Child,
     events: &mpsc::Receiver<SimEvent>,
@@ -421,7 +427,24 @@ fn supervise(
     let started = Instant::now();
     let mut released_at: Option<Instant> = None;
     let sim_may_exit = options.faults.iter().any(|f| f.starts_with("exit@"));
+    let mut armed = false;
+    let mut last_refusal = None;
     loop {
+        if !armed {
+            match arming::request(prefix, Action::Arm, Duration::from_millis(200)) {
+                Ok((RequestResult::Accepted, _)) => {
+                    eprintln!("standstill demo: armed");
+                    armed = true;
+                }
+                Ok((refused, status)) => {
+                    last_refusal = Some(arming::describe(Action::Arm, refused, &status));
+                    std::thread::sleep(Duration::from_millis(50));
+                }
+                // The daemon is not up yet.
+                Err(DaemonError::NoDaemon { .. }) => {}
+                Err(e) => return Err(e),
+            }
+        }
         while let Ok(event) = events.try_recv() {
             if event.event == "released" && released_at.is_none() {
                 released_at = Some(Instant::now());
@@ -443,7 +466,8 @@ fn supervise(
         match released_at {
             None if started.elapsed() > start_timeout => {
                 return Err(DaemonError::Demo(format!(
-                    "the daemon did not start balancing within {start_timeout:?}"
+                    "the daemon did not start balancing within {start_timeout:?}{}",
+                    last_refusal.map_or(String::new(), |r| format!(" (last answer: {r})"))
                 )));
             }
             Some(t) if t.elapsed().as_secs_f64() >= options.duration_s => return Ok(received),

@@ -29,6 +29,16 @@ pub enum DaemonError {
         /// Who publishes there (`standstilld run`, `motor driver`).
         role: &'static str,
     },
+    /// No daemon answered on its status service in time.
+    #[error(
+        "no standstilld answered on `{service}` within {waited_ms} ms (is `standstilld run` running with this prefix?)"
+    )]
+    NoDaemon {
+        /// The status service.
+        service: String,
+        /// How long the tool waited, ms.
+        waited_ms: u64,
+    },
     /// The MCAP log could not be written or read.
     #[error("log: {0}")]
     Log(#[from] standstill_log::LogError),

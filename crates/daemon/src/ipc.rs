@@ -19,7 +19,7 @@
 use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use standstill_controller::contract::{MotorCommand, SensorSample};
+use standstill_controller::contract::{ArmRequest, DaemonStatus, MotorCommand, SensorSample};
 
 use crate::DaemonError;
 
@@ -35,6 +35,21 @@ pub fn sensor_service_name(prefix: &str) -> String {
 pub fn command_service_name(prefix: &str) -> String {
     format!("{}/command", prefix.trim_end_matches('/'))
 }
+
+/// The name of the arm service under `prefix` (`<prefix>/arm`): [`ArmRequest`]s from
+/// `standstilld arm` / `disarm` to the daemon.
+pub fn arm_service_name(prefix: &str) -> String {
+    format!("{}/arm", prefix.trim_end_matches('/'))
+}
+
+/// The name of the status service under `prefix` (`<prefix>/status`): the daemon's
+/// [`DaemonStatus`], every tick.
+pub fn status_service_name(prefix: &str) -> String {
+    format!("{}/status", prefix.trim_end_matches('/'))
+}
+
+/// How many tools may hold an arm publisher at once.
+pub const MAX_ARM_PUBLISHERS: usize = 4;
 
 /// The iceoryx2 service flavour: inter-process, single-threaded ports.
 pub(crate) type IpcService = ipc::Service;
@@ -80,7 +95,8 @@ fn service_name(name: &str) -> Result<ServiceName, DaemonError> {
 }
 
 macro_rules! open_service {
-    ($node:expr, $name:expr, $payload:ty) => {{
+    ($node:expr, $name:expr, $payload:ty) => {{ open_service!($node, $name, $payload, 1) }};
+    ($node:expr, $name:expr, $payload:ty, $max_publishers:expr) => {{
         let name = service_name(&$name)?;
         $node
             .service_builder(&name)
@@ -88,9 +104,10 @@ macro_rules! open_service {
             .enable_safe_overflow(true)
             .subscriber_max_buffer_size(SUBSCRIBER_BUFFER_SIZE)
             .history_size(0)
-            // One driver publishes samples, one daemon commands: a second of either is
-            // refused when it creates its publisher (see `second_publisher`).
-            .max_publishers(1)
+            // One driver publishes samples, one daemon commands and reports its status:
+            // a second of either is refused when it creates its publisher
+            // (`publisher_error`). Several operators' tools may ask to arm.
+            .max_publishers($max_publishers)
             .max_subscribers(4)
             .max_nodes(8)
             .open_or_create()
@@ -158,6 +175,78 @@ pub(crate) fn command_subscriber(
         .buffer_size(SUBSCRIBER_BUFFER_SIZE)
         .create()
         .map_err(|e| DaemonError::ipc("creating the command subscriber", e))
+}
+
+/// The arm service's publisher (an operator's tool).
+pub(crate) fn arm_publisher(
+    node: &Node<IpcService>,
+    prefix: &str,
+) -> Result<Pub<ArmRequest>, DaemonError> {
+    let service = open_service!(
+        node,
+        arm_service_name(prefix),
+        ArmRequest,
+        MAX_ARM_PUBLISHERS
+    )?;
+    service
+        .publisher_builder()
+        .create()
+        .map_err(|e| DaemonError::ipc("creating the arm publisher", e))
+}
+
+/// The arm service's subscriber (the daemon side).
+pub(crate) fn arm_subscriber(
+    node: &Node<IpcService>,
+    prefix: &str,
+) -> Result<Sub<ArmRequest>, DaemonError> {
+    let service = open_service!(
+        node,
+        arm_service_name(prefix),
+        ArmRequest,
+        MAX_ARM_PUBLISHERS
+    )?;
+    service
+        .subscriber_builder()
+        .buffer_size(SUBSCRIBER_BUFFER_SIZE)
+        .create()
+        .map_err(|e| DaemonError::ipc("creating the arm subscriber", e))
+}
+
+/// The status service's publisher (the daemon side; one per bike).
+pub(crate) fn status_publisher(
+    node: &Node<IpcService>,
+    prefix: &str,
+) -> Result<Pub<DaemonStatus>, DaemonError> {
+    let service = open_service!(node, status_service_name(prefix), DaemonStatus)?;
+    service
+        .publisher_builder()
+        .create()
+        .map_err(|e| publisher_error(e, &status_service_name(prefix), "standstilld run"))
+}
+
+/// The status service's subscriber (any tool).
+pub(crate) fn status_subscriber(
+    node: &Node<IpcService>,
+    prefix: &str,
+) -> Result<Sub<DaemonStatus>, DaemonError> {
+    let service = open_service!(node, status_service_name(prefix), DaemonStatus)?;
+    service
+        .subscriber_builder()
+        .buffer_size(SUBSCRIBER_BUFFER_SIZE)
+        .create()
+        .map_err(|e| DaemonError::ipc("creating the status subscriber", e))
+}
+
+/// The oldest pending sample, if any: the loop handles one arm request per tick, so
+/// that each gets its own tick, result and status (a person cannot ask faster than the
+/// loop runs). A receive error counts as nothing received.
+pub(crate) fn receive_oldest<T: Copy + core::fmt::Debug + ZeroCopySend>(
+    subscriber: &Sub<T>,
+) -> Option<T> {
+    match subscriber.receive() {
+        Ok(Some(sample)) => Some(*sample),
+        _ => None,
+    }
 }
 
 /// Takes every pending sample and returns the newest (the loop wants the latest

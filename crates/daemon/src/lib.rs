@@ -7,6 +7,7 @@
 //! - [`ipc`]: the contract's iceoryx2 services (names, buffer sizes), opened the same
 //!   way by both sides;
 //! - [`control_loop`]: `standstilld run`, the fixed-rate loop around the step;
+//! - [`arming`]: `standstilld arm`, `disarm` and `status`, the operator's side;
 //! - [`logger`]: the logger thread that drains the loop's queues into the MCAP log;
 //! - [`simulated_driver`]: `standstilld sim`, the simulated motor driver, with fault
 //!   injection;
@@ -16,6 +17,7 @@
 //!   notifications.
 #![deny(unsafe_code)]
 
+pub mod arming;
 pub mod control_loop;
 pub mod demo;
 mod error;

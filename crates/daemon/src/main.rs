@@ -1,13 +1,15 @@
 //! `standstilld`: the bicycle's control-loop daemon, its simulated motor driver, the
 //! demo and the configuration check. Exit status: 0 success, 1 run-time failure,
 //! 2 a bad configuration or unstable gains, 3 the demo's bicycle did not balance, 4 a
-//! replay of a log through its own controller did not reproduce its commands.
+//! replay of a log through its own controller did not reproduce its commands, 5 the
+//! daemon refused an arm request (the message says why).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use standstill_controller::{Config, ControllerError, LoadedConfig, gains};
+use standstill_daemon::arming::{self, Action, StatusReport};
 use standstill_daemon::demo::{DemoOptions, demo};
 use standstill_daemon::replay_log::{ReplayOptions, replay_log};
 use standstill_daemon::simulated_driver::{SimOptions, parse_fault, sim};
@@ -40,6 +42,36 @@ struct Overrides {
     /// Stop after this many seconds (a safety net; normally SIGTERM stops).
     #[arg(long)]
     stop_after_s: Option<f64>,
+}
+
+/// Which daemon a tool talks to.
+#[derive(clap::Args, Debug)]
+struct Target {
+    /// The daemon's configuration file, for its `ipc.service_prefix`.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// The service prefix (overrides the configuration's).
+    #[arg(long)]
+    prefix: Option<String>,
+    /// How long to wait for the daemon's answer, ms.
+    #[arg(long, default_value_t = 1000)]
+    timeout_ms: u64,
+}
+
+impl Target {
+    fn prefix(&self) -> Result<String, DaemonError> {
+        if let Some(prefix) = &self.prefix {
+            return Ok(prefix.clone());
+        }
+        Ok(Config::load(self.config.as_deref())?
+            .config
+            .ipc
+            .service_prefix)
+    }
+
+    fn timeout(&self) -> std::time::Duration {
+        std::time::Duration::from_millis(self.timeout_ms)
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -88,6 +120,25 @@ enum Cmd {
         #[arg(long = "fault")]
         faults: Vec<String>,
     },
+    /// Arm the running daemon: it engages if the bicycle is inside the engage envelope
+    /// and nothing is latched, and says why not otherwise (exit 5).
+    Arm {
+        #[command(flatten)]
+        target: Target,
+    },
+    /// Disarm the running daemon: motor off, a latched fault cleared.
+    Disarm {
+        #[command(flatten)]
+        target: Target,
+    },
+    /// Print the running daemon's mode, reason and counts.
+    Status {
+        #[command(flatten)]
+        target: Target,
+        /// Print it as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Replay a log: its samples through the controller it records (every command must
     /// match, bit for bit; exit 4 otherwise), or through another configuration's.
     Replay {
@@ -121,6 +172,17 @@ fn load(overrides: &Overrides) -> Result<LoadedConfig, DaemonError> {
         loaded.config.rate_hz = rate;
     }
     Ok(loaded)
+}
+
+/// `arm` / `disarm`: the request, the daemon's answer printed, exit 5 when refused.
+fn arm_or_disarm(action: Action, target: &Target) -> anyhow::Result<ExitCode> {
+    let (result, status) = arming::request(&target.prefix()?, action, target.timeout())?;
+    println!("{}", arming::describe(action, result, &status));
+    Ok(if result.is_refusal() {
+        ExitCode::from(5)
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 fn main() -> ExitCode {
@@ -207,6 +269,18 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
             } else {
                 ExitCode::from(3)
             })
+        }
+        Cmd::Arm { target } => arm_or_disarm(Action::Arm, &target),
+        Cmd::Disarm { target } => arm_or_disarm(Action::Disarm, &target),
+        Cmd::Status { target, json } => {
+            let status = arming::status(&target.prefix()?, target.timeout())?;
+            let report = StatusReport::of(&status);
+            if json {
+                println!("{}", serde_json::to_string(&report)?);
+            } else {
+                print!("{}", report.to_text());
+            }
+            Ok(ExitCode::SUCCESS)
         }
         Cmd::Replay {
             log,

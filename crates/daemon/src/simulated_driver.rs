@@ -25,6 +25,7 @@
 //! | `nan@T[:D]`      | samples published during `[T, T+D)` carry a NaN roll rate; `D` defaults to two control periods, so the loop sees at least one |
 //! | `freeze@T:D`     | during `[T, T+D)` samples keep coming with advancing sequence numbers but repeat the values measured at `T` bit for bit (a stuck sensor behind a live driver) |
 //! | `kick@T:R`       | at `T` the roll rate changes by `R` deg/s (an external push) |
+//! | `switch@T:D`     | the arming switch is open during `[T, T+D)` (`STATUS_ARM_SWITCH` cleared) |
 //! | `exit@T`         | at `T` the driver exits (status 0), as if it crashed |
 
 use std::sync::atomic::Ordering;
@@ -33,7 +34,7 @@ use nalgebra::SVector;
 use standstill_dynamics::{LateralBike, Model, WithMotor, rk4_step, state};
 
 use standstill_controller::contract::{
-    COMMAND_MODE_VOLTAGE, STATUS_DEAD_MAN_ACTIVE, STATUS_SIMULATED, SensorSample,
+    COMMAND_MODE_VOLTAGE, STATUS_ARM_SWITCH, STATUS_DEAD_MAN_ACTIVE, STATUS_SIMULATED, SensorSample,
 };
 use standstill_controller::{LoadedConfig, gains};
 
@@ -66,6 +67,11 @@ pub enum FaultKind {
     },
     /// The driver exits.
     Exit,
+    /// The arming switch is open for `duration_s` (a person opens it).
+    SwitchOpen {
+        /// How long, s.
+        duration_s: f64,
+    },
 }
 
 /// One injected fault.
@@ -86,15 +92,16 @@ impl Fault {
             FaultKind::Freeze { .. } => "freeze",
             FaultKind::Kick { .. } => "kick",
             FaultKind::Exit => "exit",
+            FaultKind::SwitchOpen { .. } => "switch",
         }
     }
 
     /// The end of the fault's window, s (equal to the start for instantaneous ones).
     fn end_s(&self, control_period_s: f64) -> f64 {
         match self.kind {
-            FaultKind::Dropout { duration_s } | FaultKind::Freeze { duration_s } => {
-                self.at_s + duration_s
-            }
+            FaultKind::Dropout { duration_s }
+            | FaultKind::Freeze { duration_s }
+            | FaultKind::SwitchOpen { duration_s } => self.at_s + duration_s,
             FaultKind::Nan { duration_s } => {
                 self.at_s + duration_s.unwrap_or(2.0 * control_period_s)
             }
@@ -111,7 +118,7 @@ pub fn parse_fault(spec: &str) -> Result<Fault, DaemonError> {
     let bad = |reason: &str| DaemonError::FaultSpec {
         spec: spec.to_owned(),
         reason: format!(
-            "{reason}; expected dropout@T:D, nan@T[:D], freeze@T:D, kick@T:DEG_PER_S or exit@T"
+            "{reason}; expected dropout@T:D, nan@T[:D], freeze@T:D, kick@T:DEG_PER_S, switch@T:D or exit@T"
         ),
     };
     let (kind, rest) = spec
@@ -156,6 +163,9 @@ pub fn parse_fault(spec: &str) -> Result<Fault, DaemonError> {
         },
         "kick" => FaultKind::Kick {
             roll_rate_deg_s: number(arg.ok_or_else(|| bad("missing `:DEG_PER_S`"))?, "roll rate")?,
+        },
+        "switch" => FaultKind::SwitchOpen {
+            duration_s: duration(arg)?,
         },
         "exit" => {
             if arg.is_some() {
@@ -325,6 +335,7 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
         let mut publish_blocked = false;
         let mut nan_roll_rate = false;
         let mut freeze_now = false;
+        let mut switch_open = false;
         for (fault, started) in options.faults.iter().zip(started.iter_mut()) {
             if held || t_s < fault.at_s {
                 continue;
@@ -358,6 +369,7 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
                     FaultKind::Dropout { .. } => publish_blocked = true,
                     FaultKind::Nan { .. } => nan_roll_rate = true,
                     FaultKind::Freeze { .. } => freeze_now = true,
+                    FaultKind::SwitchOpen { .. } => switch_open = true,
                     FaultKind::Kick { .. } | FaultKind::Exit => {}
                 }
             }
@@ -402,6 +414,9 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
             let mut status = STATUS_SIMULATED;
             if dead_man_active {
                 status |= STATUS_DEAD_MAN_ACTIVE;
+            }
+            if config.sim.arm_switch && !switch_open {
+                status |= STATUS_ARM_SWITCH;
             }
             let sample = SensorSample {
                 seq,

@@ -83,10 +83,13 @@ fn a_frozen_sensor_goes_safe_after_the_tolerated_repeats() {
             s[i].motor_current_a.to_bits(),
         ]
     };
-    // New sequence numbers with values identical to the previous new sample's.
+    // New sequence numbers with values identical to the previous new sample's, counted
+    // from the first balancing tick (held still before the release, the simulated
+    // bicycle repeats its values, and the controller does not count those).
+    let first_balancing = modes(&log).iter().position(|&m| m == 1).expect("balancing");
     let mut repeats = 0;
     let mut index = None;
-    for i in 1..s.len() {
+    for i in first_balancing + 1..s.len() {
         if s[i].seq != s[i - 1].seq {
             repeats = if values(i) == values(i - 1) {
                 repeats + 1

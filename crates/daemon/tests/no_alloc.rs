@@ -9,7 +9,7 @@ use standstill_controller::config::LimitsConfig;
 use standstill_controller::contract::SensorSample;
 use standstill_controller::records::{command_record, sensor_record};
 use standstill_controller::step::{
-    ControllerParams, ControllerState, SafetyLimits, TickInput, step,
+    ArmAction, ControllerParams, ControllerState, SafetyLimits, TickInput, step,
 };
 use standstill_log::{TickRecord, TimingRecord};
 
@@ -46,6 +46,7 @@ fn step_and_queue_push_allocate_nothing() {
         torque_constant_nm_per_a: 5.5,
         voltage_limit_v: 30.0,
         limits: SafetyLimits::from_config(&LimitsConfig::default()),
+        require_arm_switch: false,
     };
     let (mut producer, mut consumer) = rtrb::RingBuffer::<TickRecord>::new(64);
     let mut state = ControllerState::new();
@@ -53,8 +54,9 @@ fn step_and_queue_push_allocate_nothing() {
 
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     for tick in 0..1000u64 {
-        // Every branch of the state machine: fresh samples, a NaN, stale repeats, a
-        // full queue (nothing is consumed for a while).
+        // Every branch of the state machine: an arm, fresh samples, a NaN, stale
+        // repeats, refused arms while latched, a disarm and a re-arm, a full queue
+        // (nothing is consumed for a while).
         let seq = if (300..320).contains(&tick) {
             300
         } else {
@@ -71,10 +73,16 @@ fn step_and_queue_push_allocate_nothing() {
             status_flags: 0,
             reserved: 0,
         };
+        let request = match tick {
+            0 | 502 | 520 => ArmAction::Arm,
+            510 => ArmAction::Disarm,
+            _ => ArmAction::None,
+        };
         let input = TickInput {
             tick,
             now_ns: tick * 10_000_000,
             missed_ticks: 0,
+            request,
         };
         let (next, command, controller) = step(&state, &sample, input, &params);
         state = next;

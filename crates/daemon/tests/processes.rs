@@ -49,6 +49,8 @@ fn killing_run_makes_the_sim_zero_the_motor_within_its_dead_man_time() {
         }
         None
     };
+    // Nothing moves until a person arms.
+    arm(&prefix);
     let released = wait_for("released", Duration::from_secs(30));
     assert!(released.is_some(), "the daemon never started balancing");
     std::thread::sleep(Duration::from_millis(1500));

@@ -32,7 +32,7 @@ use crate::{
 /// |---|---|---|
 /// | `/sensor` | `roll_rad`, `roll_rate_rad_s`, `pendulum_angle_rad`, `pendulum_rate_rad_s`, `motor_current_a` | `seq`, `stamp_ns`, `status_flags` |
 /// | `/command` | `voltage_v` | `seq`, `stamp_ns`, `mode` |
-/// | `/controller` | `roll_rad`, `roll_rate_rad_s`, `pendulum_angle_rad`, `pendulum_rate_rad_s`, `motor_torque_n_m`, `voltage_unsaturated_v` | `tick`, `mode`, `sample_age_ticks` |
+/// | `/controller` | `roll_rad`, `roll_rate_rad_s`, `pendulum_angle_rad`, `pendulum_rate_rad_s`, `motor_torque_n_m`, `voltage_unsaturated_v` | `tick`, `mode`, `sample_age_ticks`, `request`, `request_result` |
 /// | `/timing` | (none) | `tick`, `deadline_ns`, `wake_latency_ns`, `compute_ns`, `missed_ticks`, `dropped_records` |
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ChannelColumns {
@@ -405,7 +405,13 @@ impl Kind {
                     "motor_torque_n_m",
                     "voltage_unsaturated_v",
                 ],
-                &["tick", "mode", "sample_age_ticks"],
+                &[
+                    "tick",
+                    "mode",
+                    "sample_age_ticks",
+                    "request",
+                    "request_result",
+                ],
             ),
             Kind::Timing => (
                 &[],
@@ -481,7 +487,13 @@ impl Builder {
                         m.motor_torque_n_m.unwrap_or_default(),
                         m.voltage_unsaturated_v.unwrap_or_default(),
                     ],
-                    &[m.tick, u64::from(m.mode), u64::from(m.sample_age_ticks)],
+                    &[
+                        m.tick,
+                        u64::from(m.mode),
+                        u64::from(m.sample_age_ticks),
+                        u64::from(m.request),
+                        u64::from(m.request_result),
+                    ],
                 )
             }
             Kind::Timing => {

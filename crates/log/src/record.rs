@@ -61,6 +61,11 @@ pub struct ControllerRecord {
     pub mode: u32,
     /// Ticks since the newest sample was new (0 = fresh).
     pub sample_age_ticks: u32,
+    /// The arm request handled in the tick (0 none, 1 arm, 2 disarm).
+    pub request: u32,
+    /// What became of it (0 none, 1 accepted, 2-6 refused: see the controller's
+    /// `RequestResult`).
+    pub request_result: u32,
 }
 
 /// Timing of the tick.

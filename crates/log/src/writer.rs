@@ -289,6 +289,8 @@ impl LogWriter {
             voltage_unsaturated_v: Some(k.voltage_unsaturated_v),
             mode: k.mode,
             sample_age_ticks: k.sample_age_ticks,
+            request: k.request,
+            request_result: k.request_result,
         };
         self.write_proto(CONTROLLER, &controller, sequence, log_time, log_time)?;
 

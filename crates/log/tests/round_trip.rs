@@ -127,7 +127,7 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
 
     let controller = &log.channels[CHANNEL_CONTROLLER];
     assert_eq!(controller.fields.len(), 6);
-    assert_eq!(controller.integers.len(), 3);
+    assert_eq!(controller.integers.len(), 5);
     for (k, name) in [
         "roll_rad",
         "roll_rate_rad_s",
@@ -159,6 +159,14 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
     assert_eq!(
         controller.integers["sample_age_ticks"],
         expected_ints(n, |r| u64::from(r.controller.sample_age_ticks))
+    );
+    assert_eq!(
+        controller.integers["request"],
+        expected_ints(n, |r| u64::from(r.controller.request))
+    );
+    assert_eq!(
+        controller.integers["request_result"],
+        expected_ints(n, |r| u64::from(r.controller.request_result))
     );
 
     let timing = &log.channels[CHANNEL_TIMING];

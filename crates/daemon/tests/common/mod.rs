@@ -41,6 +41,29 @@ pub fn run_demo(log: &Path, args: &[&str]) -> (Output, serde_json::Value) {
     (output, summary)
 }
 
+/// Arms the daemon on `prefix` as a person would (`standstilld arm`), retrying while it
+/// is not up yet or has no sample yet; panics after 20 s with its last answer.
+pub fn arm(prefix: &str) {
+    let start = std::time::Instant::now();
+    let mut last = String::new();
+    while start.elapsed() < std::time::Duration::from_secs(20) {
+        let output = Command::new(BIN)
+            .args(["arm", "--prefix", prefix, "--timeout-ms", "300"])
+            .output()
+            .expect("start standstilld arm");
+        if output.status.success() {
+            return;
+        }
+        last = format!(
+            "{} {}",
+            String::from_utf8_lossy(&output.stdout),
+            String::from_utf8_lossy(&output.stderr)
+        );
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    panic!("could not arm the daemon on {prefix}: {last}");
+}
+
 /// A column of a channel, or a panic naming it.
 pub fn floats<'a>(c: &'a ChannelColumns, name: &str) -> &'a [f64] {
     c.fields

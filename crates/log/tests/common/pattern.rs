@@ -54,6 +54,9 @@ pub fn tick_record(i: u64) -> TickRecord {
     r.controller.voltage_unsaturated_v = -(x * x) / 9.0;
     r.controller.mode = (i % 3) as u32;
     r.controller.sample_age_ticks = (i % 4) as u32;
+    // 0 most ticks: proto3 leaves zeros out, so both present and absent values are read.
+    r.controller.request = (i % 7 == 3) as u32 * (1 + (i % 2) as u32);
+    r.controller.request_result = (i % 7 == 3) as u32 * (1 + (i % 6) as u32);
 
     r.timing.tick = i;
     r.timing.deadline_ns = deadline_ns;

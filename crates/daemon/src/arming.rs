@@ -1,0 +1,194 @@
+//! The operator's side of arming: `standstilld arm`, `disarm` and `status`.
+//!
+//! A request is an [`ArmRequest`] published on `<prefix>/arm`; the daemon handles one
+//! per tick and reports the result on `<prefix>/status` ([`DaemonStatus`], every tick)
+//! under the request's identifier. So a tool subscribes to the status first, then
+//! publishes, then waits for the status that names its request.
+
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+use standstill_controller::contract::{
+    ARM_ACTION_ARM, ARM_ACTION_DISARM, ArmRequest, DaemonStatus, STATUS_ARM_SWITCH,
+};
+use standstill_controller::{Mode, RequestResult, SafeReason};
+
+use crate::DaemonError;
+use crate::ipc;
+use crate::rt;
+
+/// What the operator asks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Action {
+    /// Engage the controller.
+    Arm,
+    /// Stop the motor and clear a latched fault.
+    Disarm,
+}
+
+/// The daemon's status as a tool shows it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct StatusReport {
+    /// The tick of the status.
+    pub tick: u64,
+    /// `waiting` (disarmed), `balancing` or `safe`.
+    pub mode: &'static str,
+    /// The safe state's reason, or the fault condition present; `None` for none.
+    pub reason: Option<&'static str>,
+    /// Transitions into the safe state since the daemon started.
+    pub faults: u64,
+    /// Ticks in the safe state since the daemon started.
+    pub safe_ticks: u64,
+    /// Deadlines skipped since the daemon started.
+    pub missed_ticks: u64,
+    /// Whether the driver reports the arming switch closed.
+    pub arm_switch_closed: bool,
+    /// The driver's status flags.
+    pub driver_flags: u32,
+}
+
+impl StatusReport {
+    /// The report of a status sample.
+    pub fn of(status: &DaemonStatus) -> Self {
+        let mode = match status.mode {
+            1 => "balancing",
+            2 => "safe",
+            _ => "waiting",
+        };
+        Self {
+            tick: status.tick,
+            mode,
+            reason: SafeReason::kind_of_code(status.reason),
+            faults: status.faults,
+            safe_ticks: status.safe_ticks,
+            missed_ticks: status.missed_ticks,
+            arm_switch_closed: status.driver_flags & STATUS_ARM_SWITCH != 0,
+            driver_flags: status.driver_flags,
+        }
+    }
+
+    /// One line per fact.
+    pub fn to_text(&self) -> String {
+        format!(
+            "mode            {}{}\nreason          {}\nfaults          {} ({} ticks safe)\nmissed ticks    {}\narming switch   {}\ntick            {}\n",
+            self.mode,
+            if self.mode == "waiting" {
+                " (disarmed)"
+            } else {
+                ""
+            },
+            self.reason.unwrap_or("none"),
+            self.faults,
+            self.safe_ticks,
+            self.missed_ticks,
+            if self.arm_switch_closed {
+                "closed"
+            } else {
+                "open"
+            },
+            self.tick
+        )
+    }
+}
+
+/// The newest status the daemon on `prefix` publishes, waiting up to `timeout`.
+///
+/// # Errors
+/// IPC set-up, or [`DaemonError::NoDaemon`] when no status arrives in time.
+pub fn status(prefix: &str, timeout: Duration) -> Result<DaemonStatus, DaemonError> {
+    let endpoint = ipc::create_node("standstilld-status")?;
+    let subscriber = ipc::status_subscriber(&endpoint.node, prefix)?;
+    let start = Instant::now();
+    loop {
+        if let Some(status) = ipc::drain_newest(&subscriber) {
+            return Ok(status);
+        }
+        if start.elapsed() >= timeout {
+            return Err(no_daemon(prefix, timeout));
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+fn no_daemon(prefix: &str, timeout: Duration) -> DaemonError {
+    DaemonError::NoDaemon {
+        service: ipc::status_service_name(prefix),
+        waited_ms: u64::try_from(timeout.as_millis()).unwrap_or(u64::MAX),
+    }
+}
+
+/// Asks the daemon on `prefix` to arm or disarm, and waits up to `timeout` for its
+/// answer: the result and the status of the tick that handled the request.
+///
+/// # Errors
+/// IPC set-up, or [`DaemonError::NoDaemon`] when no answer arrives in time.
+pub fn request(
+    prefix: &str,
+    action: Action,
+    timeout: Duration,
+) -> Result<(RequestResult, DaemonStatus), DaemonError> {
+    let endpoint = ipc::create_node("standstilld-arm")?;
+    // Subscribe first: the answer is a status published after the request.
+    let subscriber = ipc::status_subscriber(&endpoint.node, prefix)?;
+    let publisher = ipc::arm_publisher(&endpoint.node, prefix)?;
+    let stamp_ns = rt::monotonic_ns();
+    // Unique enough among a handful of tools on one machine: the pid in the high bits,
+    // the time in the low ones, never 0.
+    let id = (u64::from(std::process::id()) << 40) | (stamp_ns & ((1 << 40) - 1)) | 1;
+    let message = ArmRequest {
+        id,
+        stamp_ns,
+        action: match action {
+            Action::Arm => ARM_ACTION_ARM,
+            Action::Disarm => ARM_ACTION_DISARM,
+        },
+        pid: std::process::id(),
+    };
+    publisher
+        .send_copy(message)
+        .map_err(|e| DaemonError::ipc("sending the arm request", e))?;
+    let start = Instant::now();
+    loop {
+        while let Ok(Some(sample)) = subscriber.receive() {
+            if sample.last_request_id == id {
+                return Ok((
+                    RequestResult::from_code(sample.last_request_result),
+                    *sample,
+                ));
+            }
+        }
+        if start.elapsed() >= timeout {
+            return Err(no_daemon(prefix, timeout));
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// A sentence for the result of `action`, with the fault condition the status names
+/// when an arm was refused for one.
+pub fn describe(action: Action, result: RequestResult, status: &DaemonStatus) -> String {
+    let verb = match action {
+        Action::Arm => "arm",
+        Action::Disarm => "disarm",
+    };
+    let mut text = format!("{verb}: {}", result.describe());
+    if result == RequestResult::RefusedFault
+        && let Some(kind) = SafeReason::kind_of_code(status.reason)
+    {
+        text.push_str(&format!(" ({kind})"));
+    }
+    if result == RequestResult::RefusedLatched
+        && let Some(kind) = SafeReason::kind_of_code(status.reason)
+    {
+        text.push_str(&format!(" (latched: {kind})"));
+    }
+    if result == RequestResult::Accepted {
+        let mode = match status.mode {
+            1 => Mode::Balancing.name(),
+            2 => "safe",
+            _ => Mode::Waiting.name(),
+        };
+        text.push_str(&format!("; now {mode}"));
+    }
+    text
+}
