@@ -42,6 +42,8 @@ fn write_ticks(c: &mut Criterion) {
                 let mut left = iters;
                 while left > 0 {
                     let batch = left.min(ticks.len() as u64);
+                    // A log is never overwritten: remove the previous batch's.
+                    std::fs::remove_file(&path).ok();
                     let Ok(mut writer) = LogWriter::create(&path, &options) else {
                         panic!("cannot create {}", path.display());
                     };

@@ -14,6 +14,14 @@ pub enum LogError {
         /// The cause.
         source: std::io::Error,
     },
+    /// The log file to create exists already: a log is never overwritten.
+    #[error(
+        "{path} exists already; a log is never overwritten (move it away or choose another name)"
+    )]
+    AlreadyExists {
+        /// The file.
+        path: String,
+    },
     /// The file is not a readable MCAP log of this schema.
     #[error("{path}: {reason}")]
     Format {

@@ -44,4 +44,4 @@ pub use schema::{
     SCHEMA_COMMAND, SCHEMA_CONTROLLER, SCHEMA_ENCODING_JSONSCHEMA, SCHEMA_ENCODING_PROTOBUF,
     SCHEMA_EVENT, SCHEMA_SENSOR, SCHEMA_TIMING, proto,
 };
-pub use writer::{Compression, LogSummary, LogWriter, WriterOptions};
+pub use writer::{Compression, FsyncPolicy, LogSummary, LogWriter, WriterOptions};

@@ -2,13 +2,13 @@
 
 use std::{
     collections::BTreeMap,
-    fs::File,
+    fs::{File, OpenOptions},
     io::BufWriter,
     path::{Path, PathBuf},
 };
 
 use mcap::records::MessageHeader;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::{
     LogError,
@@ -34,6 +34,25 @@ pub enum Compression {
     None,
 }
 
+/// When a [`LogWriter`] asks the operating system to put a closed chunk on the disk.
+///
+/// Every closed chunk is handed to the OS at once (the `BufWriter` is flushed), so it
+/// survives the process being killed either way; `fdatasync` makes it survive a power
+/// cut or a kernel crash too, at the price of a disk round trip per chunk on the
+/// writing thread (the logger thread, never the control thread; `BENCHMARKS.md` has the
+/// figures).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+#[non_exhaustive]
+pub enum FsyncPolicy {
+    /// `fdatasync` after every closed chunk (at most about a second of log at risk).
+    #[default]
+    Chunk,
+    /// Never `fdatasync` while writing (only [`LogWriter::finish`] syncs): what the OS
+    /// has not written back yet is lost on a power cut.
+    Never,
+}
+
 /// Settings of a [`LogWriter`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct WriterOptions {
@@ -47,19 +66,27 @@ pub struct WriterOptions {
     /// not full, so that a killed daemon loses at most about this much of the log (only
     /// whole chunks are recoverable). `None` closes chunks on size alone.
     pub max_chunk_duration_ns: Option<u64>,
+    /// Whether each closed chunk is also synced to the disk.
+    pub fsync: FsyncPolicy,
 }
 
 impl Default for WriterOptions {
-    /// zstd, 64 KiB chunks, at most 1 s of log per chunk. At 100 Hz a tick is about
-    /// 200 bytes before compression, so the 1 s bound is the one that closes chunks.
+    /// zstd, 64 KiB chunks, at most 1 s of log per chunk, `fdatasync` per chunk. At
+    /// 100 Hz a tick is about 200 bytes before compression, so the 1 s bound is the one
+    /// that closes chunks.
     fn default() -> Self {
         Self {
             compression: Compression::Zstd,
             chunk_size_bytes: 64 * 1024,
             max_chunk_duration_ns: Some(1_000_000_000),
+            fsync: FsyncPolicy::Chunk,
         }
     }
 }
+
+/// Bytes a message adds to a chunk before compression: the record's opcode (1) and
+/// length (8), channel id (2), sequence (4), log and publish times (8 + 8), the data.
+const MESSAGE_RECORD_OVERHEAD: u64 = 31;
 
 /// What a finished log holds.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -138,6 +165,17 @@ struct EventMessage<'a> {
 pub struct LogWriter {
     path: PathBuf,
     writer: mcap::Writer<BufWriter<File>>,
+    /// A second handle on the file (`dup`), to `fdatasync` it under mcap and the
+    /// `BufWriter`, which do not lend theirs out.
+    sync_handle: File,
+    fsync: FsyncPolicy,
+    chunk_size_bytes: u64,
+    /// Uncompressed bytes in the current chunk.
+    chunk_bytes: u64,
+    /// Chunks closed so far.
+    chunks_closed: u64,
+    /// Bytes handed to the OS so far (the file's size after the last flush).
+    bytes_flushed: u64,
     channel_ids: [u16; 5],
     messages: [u64; 5],
     /// The encoded message, reused for every message.
@@ -157,15 +195,50 @@ impl std::fmt::Debug for LogWriter {
 }
 
 impl LogWriter {
-    /// Creates (or truncates) the log file at `path` and writes its header, schemas
-    /// and channels.
+    /// Creates the log file at `path`, which must not exist yet (a log is never
+    /// overwritten), and writes its header, schemas and channels.
     ///
     /// # Errors
     ///
-    /// [`LogError::Io`] when the file cannot be created, [`LogError::Mcap`] when the
-    /// header cannot be written.
+    /// [`LogError::AlreadyExists`] when `path` exists, [`LogError::Io`] when the file
+    /// cannot be created, [`LogError::Mcap`] when the header cannot be written.
     pub fn create(path: &Path, options: &WriterOptions) -> Result<LogWriter, LogError> {
-        let file = File::create(path).map_err(|source| LogError::Io {
+        // create_new: O_CREAT | O_EXCL, so that the check and the creation are one step
+        // and a restarted daemon can never truncate the log of the run that crashed.
+        let file = OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(path)
+            .map_err(|source| {
+                if source.kind() == std::io::ErrorKind::AlreadyExists {
+                    LogError::AlreadyExists {
+                        path: path.display().to_string(),
+                    }
+                } else {
+                    LogError::Io {
+                        path: path.display().to_string(),
+                        source,
+                    }
+                }
+            })?;
+        Self::from_file(file, path, options)
+    }
+
+    /// Writes a log into a file the caller has opened (for writing, empty, at its
+    /// start); `path` names it in errors. [`create`](Self::create) is this with a file
+    /// that did not exist; this one exists for devices (`/dev/full` in the tests) and
+    /// for callers with their own way of opening files.
+    ///
+    /// # Errors
+    ///
+    /// [`LogError::Io`] when the file cannot be duplicated for syncing,
+    /// [`LogError::Mcap`] when the header cannot be written.
+    pub fn from_file(
+        file: File,
+        path: &Path,
+        options: &WriterOptions,
+    ) -> Result<LogWriter, LogError> {
+        let sync_handle = file.try_clone().map_err(|source| LogError::Io {
             path: path.display().to_string(),
             source,
         })?;
@@ -181,7 +254,10 @@ impl LogWriter {
             .compression(compression)
             // Zero = no zstd worker threads: compress on the calling thread.
             .compression_threads(0)
-            .chunk_size(Some(options.chunk_size_bytes.max(1)))
+            // This writer closes every chunk itself (`close_chunk_if_due`), so that it
+            // knows when one has been written and can flush and sync it; mcap's own
+            // size bound would close chunks silently, into the `BufWriter`.
+            .chunk_size(None)
             .library(concat!("standstill-log/", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::new(file))
             .map_err(mcap_error)?;
@@ -223,10 +299,24 @@ impl LogWriter {
         // Hand the header, schemas and channels to the OS now, so that a daemon killed
         // before its first chunk closes leaves a file that reads as an (empty) log.
         writer.flush().map_err(mcap_error)?;
+        let bytes_flushed =
+            sync_handle
+                .metadata()
+                .map(|m| m.len())
+                .map_err(|source| LogError::Io {
+                    path: path.display().to_string(),
+                    source,
+                })?;
 
         Ok(LogWriter {
             path: path.to_path_buf(),
             writer,
+            sync_handle,
+            fsync: options.fsync,
+            chunk_size_bytes: options.chunk_size_bytes.max(1),
+            chunk_bytes: 0,
+            chunks_closed: 0,
+            bytes_flushed,
             channel_ids,
             messages: [0; 5],
             scratch: Vec::with_capacity(256),
@@ -238,6 +328,19 @@ impl LogWriter {
     /// The file this writer writes.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// Bytes of the file handed to the operating system so far: its size after the
+    /// last closed chunk (the open chunk is not counted). A rotating caller compares
+    /// this with its size limit.
+    pub fn bytes_flushed(&self) -> u64 {
+        self.bytes_flushed
+    }
+
+    /// Chunks of messages closed (and flushed, and synced per [`FsyncPolicy`]) so far
+    /// (not counting the one `create` writes with the schemas and channels).
+    pub fn chunks_closed(&self) -> u64 {
+        self.chunks_closed
     }
 
     /// Writes one message on each per-tick channel. Each message's log time is the
@@ -303,7 +406,7 @@ impl LogWriter {
         };
         self.write_proto(TIMING, &timing, sequence, log_time, log_time)?;
 
-        self.close_chunk_if_old(log_time)
+        self.close_chunk_if_due(log_time)
     }
 
     /// Writes one event on [`CHANNEL_EVENTS`] as the JSON object
@@ -337,20 +440,39 @@ impl LogWriter {
         self.write_scratch(EVENTS, sequence, stamp_ns, stamp_ns)
     }
 
-    /// Closes the current chunk and hands everything written so far to the operating
-    /// system, so that it survives the process being killed. The writer does this by
-    /// itself every [`WriterOptions::max_chunk_duration_ns`]; call it at a shutdown
-    /// that cannot [`finish`](Self::finish).
+    /// Closes the current chunk, hands everything written so far to the operating
+    /// system (so that it survives the process being killed) and, with
+    /// [`FsyncPolicy::Chunk`], `fdatasync`s the file (so that it survives a power cut).
+    /// The writer does this by itself whenever a chunk reaches
+    /// [`WriterOptions::chunk_size_bytes`] or spans
+    /// [`WriterOptions::max_chunk_duration_ns`]; call it at a shutdown that cannot
+    /// [`finish`](Self::finish).
     ///
     /// # Errors
     ///
-    /// [`LogError::Mcap`] when writing fails.
+    /// [`LogError::Mcap`] when writing fails, [`LogError::Io`] when syncing fails.
     pub fn flush(&mut self) -> Result<(), LogError> {
         self.chunk_start_ns = None;
+        let had_chunk = self.chunk_bytes > 0;
+        self.chunk_bytes = 0;
+        // mcap's flush ends the open chunk (writing the chunk record and its message
+        // indexes) and then flushes the `BufWriter` into the file.
         self.writer.flush().map_err(|source| LogError::Mcap {
             path: self.path.display().to_string(),
             source,
-        })
+        })?;
+        let io_error = |source| LogError::Io {
+            path: self.path.display().to_string(),
+            source,
+        };
+        if self.fsync == FsyncPolicy::Chunk {
+            self.sync_handle.sync_data().map_err(io_error)?;
+        }
+        self.bytes_flushed = self.sync_handle.metadata().map_err(io_error)?.len();
+        if had_chunk {
+            self.chunks_closed += 1;
+        }
+        Ok(())
     }
 
     /// Closes the last chunk, writes the summary section (indexes and statistics) and
@@ -433,10 +555,16 @@ impl LogWriter {
                 source,
             })?;
         self.messages[slot] += 1;
+        self.chunk_bytes += MESSAGE_RECORD_OVERHEAD + self.scratch.len() as u64;
         Ok(())
     }
 
-    fn close_chunk_if_old(&mut self, log_time: u64) -> Result<(), LogError> {
+    /// Closes the chunk once it is full or old enough; called after each tick, so
+    /// that a tick's four messages share a chunk.
+    fn close_chunk_if_due(&mut self, log_time: u64) -> Result<(), LogError> {
+        if self.chunk_bytes >= self.chunk_size_bytes {
+            return self.flush();
+        }
         let Some(max_duration) = self.max_chunk_duration_ns else {
             return Ok(());
         };

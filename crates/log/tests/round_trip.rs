@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use common::pattern::{self, BASE_NS, PERIOD_NS, tick_record};
 use standstill_log::{
     CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_EVENTS, CHANNEL_SENSOR, CHANNEL_TIMING,
-    ChannelColumns, Compression, LogWriter, TickRecord, WriterOptions, read_log,
+    ChannelColumns, Compression, FsyncPolicy, LogWriter, TickRecord, WriterOptions, read_log,
 };
 
 fn floats_bits(columns: &ChannelColumns, name: &str) -> Vec<u64> {
@@ -216,6 +216,7 @@ fn uncompressed_round_trip_bit_for_bit() {
         compression: Compression::None,
         chunk_size_bytes: 10_000,
         max_chunk_duration_ns: None,
+        fsync: FsyncPolicy::Never,
     };
     round_trip("rt-none", &options, 500);
 }
