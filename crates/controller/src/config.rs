@@ -155,19 +155,54 @@ impl Default for IpcConfig {
 }
 
 /// The MCAP log.
+///
+/// Two modes. By default (`path` absent) `run` writes into the directory `dir`, one new
+/// file per run named by its wall-clock start in UTC
+/// (`standstilld-20261216T221530Z-<pid>.mcap`), rotated to a new file when it exceeds
+/// `max_file_bytes` or spans `max_age_s`, and the oldest `standstilld-*.mcap` files
+/// of `dir` are deleted while the directory holds more than `retention_bytes`. When
+/// `path` is given (`run --log PATH`, the demo, the tests), `run` writes that one file
+/// and nothing else: no rotation, no retention, `dir` is not used. Either way a log is
+/// never overwritten: an existing `path` is refused at start-up.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LogConfig {
-    /// Where `run` writes its log (relative to the working directory).
-    pub path: PathBuf,
+    /// One explicit log file (relative to the working directory); when given, `dir`
+    /// and the rotation keys do not apply. It must not exist.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub path: Option<PathBuf>,
+    /// The directory of the rotated logs (relative to the working directory; created
+    /// when missing).
+    pub dir: PathBuf,
+    /// Rotate to a new file once the current one holds more than this, bytes.
+    pub max_file_bytes: u64,
+    /// Rotate to a new file once the current one spans this much log time, s.
+    pub max_age_s: f64,
+    /// After opening a file, delete the oldest `standstilld-*.mcap` files of `dir`
+    /// until they total at most this, bytes (the file being written is never deleted);
+    /// 0 keeps everything.
+    pub retention_bytes: u64,
+    /// `chunk`: `fdatasync` every closed chunk (about once a second); `never`: only at
+    /// the end of a file.
+    pub fsync: standstill_log::FsyncPolicy,
     /// Capacity of the queue from the loop to the logger thread, records.
     pub queue_capacity: usize,
 }
 
+/// Smallest `log.max_file_bytes`: a few chunks, so that a file is more than its start-up
+/// event.
+pub const MIN_LOG_FILE_BYTES: u64 = 64 * 1024;
+
 impl Default for LogConfig {
     fn default() -> Self {
         Self {
-            path: PathBuf::from("standstilld.mcap"),
+            path: None,
+            dir: PathBuf::from("logs"),
+            // About 50 min at 100 Hz (~230 bytes per tick).
+            max_file_bytes: 64 * 1024 * 1024,
+            max_age_s: 3600.0,
+            retention_bytes: 4 * 1024 * 1024 * 1024,
+            fsync: standstill_log::FsyncPolicy::Chunk,
             queue_capacity: 8192,
         }
     }
@@ -436,8 +471,31 @@ impl Config {
                 format!("`{prefix}` must be 1-200 characters of [A-Za-z0-9/_.-]"),
             ));
         }
-        if self.log.path.as_os_str().is_empty() {
+        let log = &self.log;
+        if log.path.as_ref().is_some_and(|p| p.as_os_str().is_empty()) {
             return Err(bad("log.path", "must not be empty".into()));
+        }
+        if log.dir.as_os_str().is_empty() {
+            return Err(bad("log.dir", "must not be empty".into()));
+        }
+        if log.max_file_bytes < MIN_LOG_FILE_BYTES {
+            return Err(bad(
+                "log.max_file_bytes",
+                format!(
+                    "{} is below the minimum {MIN_LOG_FILE_BYTES}",
+                    log.max_file_bytes
+                ),
+            ));
+        }
+        in_range("log.max_age_s", log.max_age_s, 1.0, 1e7)?;
+        if log.retention_bytes != 0 && log.retention_bytes < log.max_file_bytes {
+            return Err(bad(
+                "log.retention_bytes",
+                format!(
+                    "{} is below log.max_file_bytes ({}); give at least that, or 0 to keep everything",
+                    log.retention_bytes, log.max_file_bytes
+                ),
+            ));
         }
         if !(16..=1 << 22).contains(&self.log.queue_capacity) {
             return Err(bad(
@@ -555,11 +613,36 @@ mod tests {
             ("[ipc]\nservice_prefix = \"a b\"", "ipc.service_prefix"),
             ("[realtime]\npriority = 120", "realtime.priority"),
             ("[sim]\nsensor_rate_hz = 5000.0", "sim.sensor_rate_hz"),
+            ("[log]\npath = \"\"", "log.path"),
+            ("[log]\ndir = \"\"", "log.dir"),
+            ("[log]\nmax_file_bytes = 1000", "log.max_file_bytes"),
+            ("[log]\nmax_age_s = 0.0", "log.max_age_s"),
+            (
+                "[log]\nmax_file_bytes = 1000000\nretention_bytes = 999999",
+                "log.retention_bytes",
+            ),
         ];
         for (text, key) in cases {
             let e = err_text(text);
             assert!(e.contains(&format!("`{key}`")), "{text}: {e}");
         }
+    }
+
+    #[test]
+    fn the_log_keys_parse() {
+        let c = Config::from_toml_str(
+            "[log]\npath = \"one.mcap\"\nfsync = \"never\"\nretention_bytes = 0\n",
+            "t.toml",
+        )
+        .expect("valid");
+        assert_eq!(c.log.path.as_deref(), Some(Path::new("one.mcap")));
+        assert_eq!(c.log.fsync, standstill_log::FsyncPolicy::Never);
+        assert_eq!(c.log.retention_bytes, 0);
+        let e = err_text("[log]\nfsync = \"always\"");
+        assert!(e.contains("always") && e.contains("chunk"), "{e}");
+        // A configuration written back (the demo does) reads back the same.
+        let text = toml::to_string(&c).expect("serializes");
+        assert_eq!(Config::from_toml_str(&text, "back.toml").expect("valid"), c);
     }
 
     #[test]

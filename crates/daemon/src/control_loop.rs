@@ -8,17 +8,17 @@
 //! allocates nothing, takes no lock and does no file I/O; the [`logger`](crate::logger)
 //! thread drains the queue into the MCAP file and prints the mode changes.
 
-use std::path::Path;
 use std::sync::atomic::Ordering;
 
 use standstill_controller::config::RealtimeMode;
 use standstill_controller::contract::{COMMAND_MODE_OFF, MotorCommand, SensorSample};
 use standstill_controller::records::{command_record, sensor_record};
 use standstill_controller::{ControllerState, LoadedConfig, Mode, TickInput, gains, step};
-use standstill_log::{LogSummary, LogWriter, TickRecord, TimingRecord, WriterOptions};
+use standstill_log::{LogSummary, TickRecord, TimingRecord, WriterOptions};
 
 use crate::DaemonError;
 use crate::ipc;
+use crate::log_files::{self, LogSink, LogTarget};
 use crate::logger::{Logger, ModeChange};
 use crate::notify::Notifier;
 use crate::rt;
@@ -63,6 +63,8 @@ pub fn next_deadline(deadline_ns: u64, period_ns: u64, now_ns: u64) -> (u64, u32
 /// log file.
 pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats, DaemonError> {
     let config = &loaded.config;
+    let wall_clock_start =
+        log_files::clock_reading_json(log_files::unix_now_ns(), rt::monotonic_ns());
     rt::install_termination_handlers().map_err(|source| DaemonError::Os {
         context: "installing the SIGTERM/SIGINT handlers".into(),
         source,
@@ -86,7 +88,17 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     let subscriber = ipc::sensor_subscriber(&endpoint.node, prefix)?;
     let publisher = ipc::command_publisher(&endpoint.node, prefix)?;
 
-    let writer = LogWriter::create(&config.log.path, &WriterOptions::default())?;
+    // Opened before anything runs: an unwritable log directory or an existing
+    // explicit file is an error at start-up (exit 1, the path in the message).
+    let log_options = WriterOptions {
+        fsync: config.log.fsync,
+        // Half a second per chunk, so that a SIGKILL loses less than a second of log
+        // even when it falls just before a chunk would close.
+        max_chunk_duration_ns: Some(500_000_000),
+        ..WriterOptions::default()
+    };
+    let sink = LogSink::open(LogTarget::from_config(&config.log), log_options)?;
+    eprintln!("standstilld: log {}", sink.path().display());
     let period_ns = (1e9 / config.rate_hz).round() as u64;
 
     // Logger first, so that it keeps the normal scheduler when this thread switches
@@ -95,7 +107,7 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     let (mut tick_tx, tick_rx) = rtrb::RingBuffer::<TickRecord>::new(config.log.queue_capacity);
     let (mut mode_tx, mode_rx) = rtrb::RingBuffer::<ModeChange>::new(256);
     let (startup_tx, startup_rx) = std::sync::mpsc::channel::<serde_json::Value>();
-    let logger = Logger::spawn(writer, tick_rx, mode_rx, startup_rx)?;
+    let logger = Logger::spawn(sink, tick_rx, mode_rx, startup_rx)?;
     let rt_report = rt::enable_realtime(
         config.realtime.priority,
         config.realtime.cpu,
@@ -127,18 +139,23 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
             "warnings": rt_report.warnings,
         },
         "pid": std::process::id(),
+        "host": log_files::host_name(),
+        "version": env!("CARGO_PKG_VERSION"),
+        "preset": serde_json::to_value(&synthesis.preset).unwrap_or(serde_json::Value::Null),
+        "wall_clock_start": wall_clock_start,
     });
     let _ = startup_tx.send(startup_detail);
     if config.realtime.mode == RealtimeMode::Required && !rt_report.warnings.is_empty() {
         // Stop before the first command, and leave a whole log that says why (its
         // start-up event holds the real-time report).
-        let (mut writer, _) = logger.finish()?;
-        writer.write_event(
+        let mut sink = logger.finish()?;
+        let log_io = sink.io_errors().to_json();
+        sink.write_event(
             rt::monotonic_ns(),
             "shutdown",
-            &serde_json::json!({ "ticks": 0, "reason": "realtime.mode = required, not achieved" }),
-        )?;
-        writer.finish()?;
+            &serde_json::json!({ "ticks": 0, "reason": "realtime.mode = required, not achieved", "log_io": log_io }),
+        );
+        sink.finish()?;
         return Err(DaemonError::RealtimeRequired {
             failures: rt_report.warnings,
         });
@@ -251,8 +268,18 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     };
     let _ = publisher.send_copy(off);
 
-    let (mut writer, log_error) = logger.finish()?;
-    writer.write_event(
+    let mut sink = logger.finish()?;
+    let log_io = sink.io_errors().clone();
+    if log_io.errors > 0 {
+        eprintln!(
+            "standstilld: the log lost {} records and {} events to write errors (first: {})",
+            log_io.dropped_records,
+            log_io.dropped_events,
+            log_io.first_error.as_deref().unwrap_or("")
+        );
+    }
+    let log_files = sink.files().to_vec();
+    sink.write_event(
         rt::monotonic_ns(),
         "shutdown",
         &serde_json::json!({
@@ -262,15 +289,18 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
             "dropped_mode_changes": dropped_modes,
             "publish_errors": publish_errors,
             "final_mode": state.mode.name(),
+            "log_io": log_io.to_json(),
         }),
-    )?;
-    let log = writer.finish()?;
-    if let Some(e) = log_error {
-        return Err(e.into());
-    }
+    );
+    // The footer is attempted even after write errors; the first one is returned.
+    let log = sink.finish()?;
     eprintln!(
         "standstilld: stopped after {ticks_run} ticks, {missed_total} missed, {dropped} records dropped; log {}",
-        Path::new(&config.log.path).display()
+        log_files
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     Ok(RunStats {
         ticks: ticks_run,

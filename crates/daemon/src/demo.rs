@@ -307,7 +307,8 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
             source,
         })?;
     }
-    config.log.path = log.clone();
+    rotate_previous_demo_log(&log)?;
+    config.log.path = Some(log.clone());
     // Both children read the same effective configuration from one file.
     let config_text = toml::to_string(&config).map_err(DaemonError::DemoConfig)?;
     let config_path = std::env::temp_dir().join(format!("{unique}.toml"));
@@ -318,6 +319,40 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
     let result = demo_with_config(options, &exe, &config_path, &unique, &log);
     let _ = std::fs::remove_file(&config_path);
     result
+}
+
+/// Where the demo moves the previous log at `log`: `NAME.prev.mcap` beside it.
+pub fn previous_log_path(log: &Path) -> PathBuf {
+    let stem = log
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    log.with_file_name(format!("{stem}.prev.mcap"))
+}
+
+/// `standstilld run` never overwrites a log, so a demo run again on the same `--log`
+/// (`scripts/demo` always writes `standstill-demo.mcap`) first moves its previous log
+/// aside to [`previous_log_path`], replacing the one before, and says so: the demo
+/// keeps its last two logs, explicitly.
+fn rotate_previous_demo_log(log: &Path) -> Result<(), DaemonError> {
+    if !log.exists() {
+        return Ok(());
+    }
+    let previous = previous_log_path(log);
+    std::fs::rename(log, &previous).map_err(|source| DaemonError::Os {
+        context: format!(
+            "moving the previous demo log {} to {}",
+            log.display(),
+            previous.display()
+        ),
+        source,
+    })?;
+    eprintln!(
+        "standstill demo: moved the previous log {} to {}",
+        log.display(),
+        previous.display()
+    );
+    Ok(())
 }
 
 /// Shortest stale-sample tolerance the demo uses, s.

@@ -8,6 +8,8 @@
 //!   way by both sides;
 //! - [`control_loop`]: `standstilld run`, the fixed-rate loop around the step;
 //! - [`logger`]: the logger thread that drains the loop's queues into the MCAP log;
+//! - [`log_files`]: where the log goes (one file, or a rotated directory with
+//!   retention) and what a write error costs;
 //! - [`simulated_driver`]: `standstilld sim`, the simulated motor driver, with fault
 //!   injection;
 //! - [`demo`]: the main job, `sim` and `run` as two processes, and its summary;
@@ -20,6 +22,7 @@ pub mod control_loop;
 pub mod demo;
 mod error;
 pub mod ipc;
+pub mod log_files;
 pub mod logger;
 pub mod notify;
 pub mod replay_log;

@@ -13,9 +13,10 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use standstill_controller::Mode;
-use standstill_log::{LogError, LogWriter, TickRecord};
+use standstill_log::TickRecord;
 
 use crate::DaemonError;
+use crate::log_files::{LogSink, clock_reading_json};
 use crate::rt;
 
 /// A mode change, handed from the loop to the logger thread (plain data, no
@@ -52,14 +53,13 @@ impl ModeChange {
     }
 }
 
-/// The consumer side of the logger thread: drains both queues into the writer.
+/// The consumer side of the logger thread: drains both queues into the sink.
 fn logger_thread(
-    mut writer: LogWriter,
-    mut ticks: rtrb::Consumer<TickRecord>,
-    mut modes: rtrb::Consumer<ModeChange>,
-    done: Arc<AtomicBool>,
-) -> (LogWriter, Option<standstill_log::LogError>) {
-    let mut first_error = None;
+    sink: &mut LogSink,
+    ticks: &mut rtrb::Consumer<TickRecord>,
+    modes: &mut rtrb::Consumer<ModeChange>,
+    done: &AtomicBool,
+) {
     loop {
         // Read the flag before draining, so that everything pushed before it was set
         // is written.
@@ -81,21 +81,14 @@ fn logger_thread(
                     to.name()
                 ),
             }
-            if let Err(e) = writer.write_event(change.stamp_ns, "mode", &detail) {
-                first_error.get_or_insert(e);
-            }
+            sink.write_event(change.stamp_ns, "mode", &detail);
         }
         while let Ok(record) = ticks.pop() {
             idle = false;
-            if let Err(e) = writer.write_tick(&record)
-                && first_error.is_none()
-            {
-                eprintln!("standstilld: writing the log failed: {e}");
-                first_error = Some(e);
-            }
+            sink.write_tick(&record);
         }
         if finished && idle {
-            return (writer, first_error);
+            return;
         }
         if idle {
             std::thread::sleep(Duration::from_millis(5));
@@ -103,15 +96,45 @@ fn logger_thread(
     }
 }
 
+/// Adds `first_tick` to the start-up detail: the first tick's number, its deadline
+/// (`CLOCK_MONOTONIC`) and that deadline in wall-clock time, mapped through the
+/// `wall_clock_start` reading of the detail (so no clock is read on the loop's path).
+fn with_first_tick(mut detail: serde_json::Value, first: Option<&TickRecord>) -> serde_json::Value {
+    let start = &detail["wall_clock_start"];
+    let first_tick = match (
+        first,
+        start["unix_ns"].as_u64(),
+        start["monotonic_ns"].as_u64(),
+    ) {
+        (Some(record), Some(unix_ns), Some(monotonic_ns)) => {
+            let deadline = record.timing.deadline_ns;
+            let unix = if deadline >= monotonic_ns {
+                unix_ns.saturating_add(deadline - monotonic_ns)
+            } else {
+                unix_ns.saturating_sub(monotonic_ns - deadline)
+            };
+            let mut reading = clock_reading_json(unix, deadline);
+            reading["tick"] = record.timing.tick.into();
+            reading
+        }
+        _ => serde_json::Value::Null,
+    };
+    if let Some(object) = detail.as_object_mut() {
+        object.insert("first_tick".into(), first_tick);
+    }
+    detail
+}
+
 /// The running logger thread.
 pub struct Logger {
-    handle: JoinHandle<(LogWriter, Option<LogError>)>,
+    handle: JoinHandle<LogSink>,
     done: Arc<AtomicBool>,
 }
 
 impl Logger {
-    /// Starts the thread on `writer`. Its first job is the start-up event, which it
-    /// waits for on `startup`; then it drains `ticks` and `modes`.
+    /// Starts the thread on `sink`. Its first job is the start-up event: it waits for
+    /// its detail on `startup`, then for the first tick (or the end of the run) to add
+    /// the first tick's wall-clock time; then it drains `ticks` and `modes`.
     ///
     /// Spawn it before the loop's thread switches to `SCHED_FIFO`: threads inherit the
     /// policy of their creator, and the logger must keep the normal scheduler.
@@ -119,9 +142,9 @@ impl Logger {
     /// # Errors
     /// [`DaemonError::Os`] when the thread cannot be spawned.
     pub fn spawn(
-        mut writer: LogWriter,
-        ticks: rtrb::Consumer<TickRecord>,
-        modes: rtrb::Consumer<ModeChange>,
+        mut sink: LogSink,
+        mut ticks: rtrb::Consumer<TickRecord>,
+        mut modes: rtrb::Consumer<ModeChange>,
         startup: std::sync::mpsc::Receiver<serde_json::Value>,
     ) -> Result<Self, DaemonError> {
         let done = Arc::new(AtomicBool::new(false));
@@ -130,14 +153,17 @@ impl Logger {
             std::thread::Builder::new()
                 .name("standstilld-log".into())
                 .spawn(move || {
-                    let mut first_error = None;
-                    if let Ok(detail) = startup.recv()
-                        && let Err(e) = writer.write_event(rt::monotonic_ns(), "startup", &detail)
-                    {
-                        first_error = Some(e);
+                    if let Ok(detail) = startup.recv() {
+                        // Mode changes wait in their queue meanwhile, so that the
+                        // start-up event stays the first message of the log.
+                        while ticks.is_empty() && !done.load(Ordering::Acquire) {
+                            std::thread::sleep(Duration::from_millis(1));
+                        }
+                        let detail = with_first_tick(detail, ticks.peek().ok());
+                        sink.write_startup(rt::monotonic_ns(), detail);
                     }
-                    let (writer, error) = logger_thread(writer, ticks, modes, done);
-                    (writer, first_error.or(error))
+                    logger_thread(&mut sink, &mut ticks, &mut modes, &done);
+                    sink
                 })
                 .map_err(|source| DaemonError::Os {
                     context: "spawning the logger thread".into(),
@@ -148,11 +174,11 @@ impl Logger {
     }
 
     /// Tells the thread that nothing more will be pushed, waits until it has written
-    /// everything, and returns the writer with the first write error, if any.
+    /// everything, and returns the sink (with its counts of what could not be written).
     ///
     /// # Errors
     /// [`DaemonError::LoggerPanicked`] when the thread panicked.
-    pub fn finish(self) -> Result<(LogWriter, Option<LogError>), DaemonError> {
+    pub fn finish(self) -> Result<LogSink, DaemonError> {
         self.done.store(true, Ordering::Release);
         self.handle.join().map_err(|_| DaemonError::LoggerPanicked)
     }

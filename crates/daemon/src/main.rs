@@ -48,7 +48,8 @@ enum Cmd {
     Run {
         #[command(flatten)]
         overrides: Overrides,
-        /// Override `log.path`.
+        /// Write the log to this one file (`log.path`; it must not exist) instead of a
+        /// new file in `log.dir`.
         #[arg(long)]
         log: Option<PathBuf>,
     },
@@ -147,7 +148,7 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
         Cmd::Run { overrides, log } => {
             let mut loaded = load(&overrides)?;
             if let Some(log) = log {
-                loaded.config.log.path = log;
+                loaded.config.log.path = Some(log);
             }
             loaded.config.validate(&loaded.origin)?;
             control_loop::run(&loaded, overrides.stop_after_s)?;
