@@ -25,6 +25,18 @@
 //! [`LogWriter`] writes one message per tick on each per-tick channel
 //! ([`LogWriter::write_tick`]) and events ([`LogWriter::write_event`]);
 //! [`read_log`] decodes a log, whole or truncated, into columns ([`LogContents`]).
+//!
+//! ## What survives
+//!
+//! [`LogWriter::create`] never overwrites: an existing file is
+//! [`LogError::AlreadyExists`]. The writer closes every chunk itself (on
+//! [`WriterOptions::chunk_size_bytes`] or [`WriterOptions::max_chunk_duration_ns`]),
+//! rather than letting mcap close chunks by size inside its `BufWriter`, so that each
+//! closed chunk is flushed to the OS at once and, with [`FsyncPolicy::Chunk`],
+//! `fdatasync`ed: a killed process loses only the open chunk, and [`read_log`] recovers
+//! the rest. A write error is returned from the call that hit it; after an I/O error
+//! mcap refuses further writes to that file (the daemon then counts what it drops and
+//! opens a new file).
 #![forbid(unsafe_code)]
 
 mod error;
