@@ -39,6 +39,7 @@
 #define STANDSTILL_STATUS_MOTOR_FAULT (1u << 1)     /* power stage fault */
 #define STANDSTILL_STATUS_SIMULATED (1u << 2)       /* from `standstilld sim` */
 #define STANDSTILL_STATUS_DEAD_MAN_ACTIVE (1u << 3) /* driver zeroed the motor: no command */
+#define STANDSTILL_STATUS_ARM_SWITCH      (1u << 4) /* the bicycle's arming switch is closed */
 
 /* MotorCommand.mode */
 #define STANDSTILL_COMMAND_MODE_OFF 0u     /* zero volts whatever voltage_v says */

@@ -37,6 +37,7 @@ int main(void) {
     printf("flag.motor_fault %u\n", STANDSTILL_STATUS_MOTOR_FAULT);
     printf("flag.simulated %u\n", STANDSTILL_STATUS_SIMULATED);
     printf("flag.dead_man %u\n", STANDSTILL_STATUS_DEAD_MAN_ACTIVE);
+    printf("flag.arm_switch %u\n", STANDSTILL_STATUS_ARM_SWITCH);
     printf("mode.off %u\n", STANDSTILL_COMMAND_MODE_OFF);
     printf("mode.voltage %u\n", STANDSTILL_COMMAND_MODE_VOLTAGE);
     printf("buffer %d\n", STANDSTILL_SUBSCRIBER_BUFFER_SIZE);
@@ -141,6 +142,7 @@ fn the_c_header_matches_the_rust_layout() {
         ("flag.motor_fault", STATUS_MOTOR_FAULT.to_string()),
         ("flag.simulated", STATUS_SIMULATED.to_string()),
         ("flag.dead_man", STATUS_DEAD_MAN_ACTIVE.to_string()),
+        ("flag.arm_switch", STATUS_ARM_SWITCH.to_string()),
         ("mode.off", COMMAND_MODE_OFF.to_string()),
         ("mode.voltage", COMMAND_MODE_VOLTAGE.to_string()),
         ("buffer", SUBSCRIBER_BUFFER_SIZE.to_string()),
