@@ -108,9 +108,10 @@ pub struct LimitsConfig {
     pub max_pendulum_rate_deg_s: f64,
     /// Largest plausible |motor current|; beyond is a sensor fault, A.
     pub max_motor_current_a: f64,
-    /// Ticks without a new sample (sequence number not advancing) that are tolerated;
-    /// one more is a stale-sensor fault.
-    pub stale_ticks: u32,
+    /// The oldest the newest sample may be, by its own `CLOCK_MONOTONIC` stamp against
+    /// the tick's time (the driver and the daemon share the clock), ms; older is a
+    /// stale-sensor fault, whatever the sequence number does.
+    pub max_sample_age_ms: f64,
     /// Consecutive new samples with bit-identical values that are tolerated; one more
     /// is a frozen-sensor fault.
     pub frozen_ticks: u32,
@@ -131,7 +132,7 @@ impl Default for LimitsConfig {
             max_roll_rate_deg_s: 500.0,
             max_pendulum_rate_deg_s: 3000.0,
             max_motor_current_a: 20.0,
-            stale_ticks: 5,
+            max_sample_age_ms: 50.0,
             frozen_ticks: 10,
             max_consecutive_overruns: 5,
             upright_roll_deg: 2.0,
@@ -459,12 +460,7 @@ impl Config {
         positive("limits.max_roll_rate_deg_s", l.max_roll_rate_deg_s)?;
         positive("limits.max_pendulum_rate_deg_s", l.max_pendulum_rate_deg_s)?;
         positive("limits.max_motor_current_a", l.max_motor_current_a)?;
-        if l.stale_ticks == 0 || l.stale_ticks > 1000 {
-            return Err(bad(
-                "limits.stale_ticks",
-                format!("{} is outside [1, 1000]", l.stale_ticks),
-            ));
-        }
+        in_range("limits.max_sample_age_ms", l.max_sample_age_ms, 1.0, 1000.0)?;
         if l.frozen_ticks < 2 || l.frozen_ticks > 10_000 {
             return Err(bad(
                 "limits.frozen_ticks",
@@ -622,7 +618,10 @@ mod tests {
         let cases = [
             ("rate_hz = 5000.0", "rate_hz"),
             ("rate_hz = 0.0", "rate_hz"),
-            ("[limits]\nstale_ticks = 0", "limits.stale_ticks"),
+            (
+                "[limits]\nmax_sample_age_ms = 0.0",
+                "limits.max_sample_age_ms",
+            ),
             ("[limits]\nmax_roll_deg = -1.0", "limits.max_roll_deg"),
             (
                 "[gains]\nq_diag = [1.0, 1.0, -1.0, 1.0, 1.0]\nr = 1.0",

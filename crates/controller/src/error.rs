@@ -28,7 +28,7 @@ pub enum ControllerError {
     ConfigValue {
         /// The file.
         path: String,
-        /// The offending key, dotted (`limits.stale_ticks`).
+        /// The offending key, dotted (`limits.max_sample_age_ms`).
         key: String,
         /// What is wrong, with the bound.
         reason: String,

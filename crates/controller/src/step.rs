@@ -23,8 +23,8 @@
 //! The request and its result are logged every tick, so a replay feeds the same requests.
 //!
 //! The fault conditions, checked every tick in this order (the first one found is the
-//! reason): a stale sample (sequence number not advancing for more than
-//! `stale_ticks` ticks), a driver fault flag, a non-finite value, an implausible rate
+//! reason): a stale sample (its own stamp older than `max_sample_age_ms` at the tick's
+//! time), a driver fault flag, a non-finite value, an implausible rate
 //! or current, roll beyond its limit, pendulum angle beyond its limit, a frozen sensor
 //! (bit-identical values on more than `frozen_ticks` consecutive new samples while
 //! balancing; at rest, disarmed, identical readings are normal), and more
@@ -72,10 +72,10 @@ impl SensorField {
 /// Why the controller is in its safe state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum SafeReason {
-    /// No new sample (sequence number not advancing) for `age_ticks` ticks.
+    /// The newest sample is older than the limit, by its own stamp.
     StaleSample {
-        /// Ticks since the last new sample.
-        age_ticks: u32,
+        /// Its age at the tick's time, ns.
+        age_ns: u64,
     },
     /// The driver set a fault flag.
     DriverFault {
@@ -171,9 +171,11 @@ impl SafeReason {
 impl std::fmt::Display for SafeReason {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Self::StaleSample { age_ticks } => {
-                write!(f, "stale sample: no new sample for {age_ticks} ticks")
-            }
+            Self::StaleSample { age_ns } => write!(
+                f,
+                "stale sample: the newest is {:.1} ms old",
+                *age_ns as f64 / 1e6
+            ),
             Self::DriverFault { status_flags } => {
                 write!(f, "driver fault flags {status_flags:#x}")
             }
@@ -352,8 +354,8 @@ pub struct SafetyLimits {
     pub max_pendulum_rate_rad_s: f64,
     /// Largest plausible |motor current|, A.
     pub max_motor_current_a: f64,
-    /// Ticks without a new sample tolerated.
-    pub stale_ticks: u32,
+    /// The oldest the newest sample may be, ns.
+    pub max_sample_age_ns: u64,
     /// Consecutive bit-identical new samples tolerated.
     pub frozen_ticks: u32,
     /// Consecutive overrun ticks before the safe state.
@@ -373,7 +375,7 @@ impl SafetyLimits {
             max_roll_rate_rad_s: limits.max_roll_rate_deg_s.to_radians(),
             max_pendulum_rate_rad_s: limits.max_pendulum_rate_deg_s.to_radians(),
             max_motor_current_a: limits.max_motor_current_a,
-            stale_ticks: limits.stale_ticks,
+            max_sample_age_ns: (limits.max_sample_age_ms * 1e6).round() as u64,
             frozen_ticks: limits.frozen_ticks,
             max_consecutive_overruns: limits.max_consecutive_overruns,
             upright_roll_rad: limits.upright_roll_deg.to_radians(),
@@ -487,12 +489,15 @@ fn values_bits(sample: &SensorSample) -> [u64; 5] {
 fn fault_condition(
     sample: &SensorSample,
     state: &ControllerState,
+    now_ns: u64,
     limits: &SafetyLimits,
 ) -> Option<SafeReason> {
-    if state.sample_age_ticks > limits.stale_ticks {
-        return Some(SafeReason::StaleSample {
-            age_ticks: state.sample_age_ticks,
-        });
+    // Age by the sample's own stamp: a driver that keeps publishing old measurements
+    // (a stuck acquisition behind a live sequence counter) is caught as well as one
+    // that stops. A stamp from the future (it cannot be, on one clock) counts as fresh.
+    let age_ns = now_ns.saturating_sub(sample.stamp_ns);
+    if age_ns > limits.max_sample_age_ns {
+        return Some(SafeReason::StaleSample { age_ns });
     }
     if sample.status_flags & STATUS_FAULT_MASK != 0 {
         return Some(SafeReason::DriverFault {
@@ -624,7 +629,7 @@ pub fn step(
     };
 
     let condition = if have_sample {
-        fault_condition(sample, &next, limits)
+        fault_condition(sample, &next, tick.now_ns, limits)
     } else {
         None
     };
@@ -738,7 +743,8 @@ mod tests {
     fn sample(seq: u64) -> SensorSample {
         SensorSample {
             seq,
-            stamp_ns: seq * 1_000_000,
+            // Measured at the time of the tick that uses it (tick = seq - 1, 10 ms each).
+            stamp_ns: seq.saturating_sub(1) * 10_000_000,
             roll_rad: 1e-3 * (seq as f64).sin(),
             roll_rate_rad_s: 1e-2 * (seq as f64).cos(),
             pendulum_angle_rad: 0.01,
@@ -897,25 +903,39 @@ mod tests {
 
     #[test]
     fn stale_samples_go_safe_in_the_tick_the_age_exceeds_the_limit() {
-        let stale_limit = params().limits.stale_ticks as usize;
+        // Sample 5 (stamped at tick 4) is repeated from tick 5 on: its age at tick i is
+        // (i - 4) * 10 ms; the first tick whose age exceeds the limit goes safe.
+        let limit_ns = params().limits.max_sample_age_ns;
+        let first_stale = 4 + (limit_ns / 10_000_000 + 1) as usize;
         let mut samples: Vec<_> = (1..=5).map(sample).collect();
-        samples.extend(std::iter::repeat_n(sample(5), stale_limit + 1));
+        samples.extend(std::iter::repeat_n(sample(5), first_stale + 1 - 5));
         let out = run(&samples);
-        // The last fresh sample is index 4; ages 1..=limit are tolerated.
-        for (s, c, _) in &out[5..5 + stale_limit] {
+        for (s, c, _) in &out[5..first_stale] {
             assert_eq!(s.mode, Mode::Balancing);
             assert_eq!(c.mode, COMMAND_MODE_VOLTAGE);
         }
-        let (s, c, r) = out[5 + stale_limit];
-        assert_eq!(
-            s.mode,
-            Mode::Safe(SafeReason::StaleSample {
-                age_ticks: stale_limit as u32 + 1
-            })
-        );
+        let (s, c, r) = out[first_stale];
+        let age_ns = (first_stale as u64 - 4) * 10_000_000;
+        assert!(age_ns > limit_ns && age_ns - 10_000_000 <= limit_ns);
+        assert_eq!(s.mode, Mode::Safe(SafeReason::StaleSample { age_ns }));
         assert_eq!((c.voltage_v, c.mode), (0.0, COMMAND_MODE_OFF));
         assert_eq!(r.mode, 2);
-        assert_eq!(r.sample_age_ticks, stale_limit as u32 + 1);
+        assert_eq!(r.sample_age_ticks, first_stale as u32 - 4);
+    }
+
+    #[test]
+    fn an_old_measurement_behind_a_live_sequence_number_is_stale() {
+        // New sequence numbers, but the driver's measurement time stopped: stale too.
+        let mut samples: Vec<_> = (1..=5).map(sample).collect();
+        samples.extend((6..=20).map(|seq| SensorSample {
+            stamp_ns: sample(5).stamp_ns,
+            ..sample(seq)
+        }));
+        let out = run(&samples);
+        assert!(matches!(
+            out.last().map(|t| t.0.mode),
+            Some(Mode::Safe(SafeReason::StaleSample { .. }))
+        ));
     }
 
     #[test]
@@ -1032,7 +1052,7 @@ mod tests {
         for seq in 6..=(6 + frozen as u64) {
             samples.push(SensorSample {
                 seq,
-                stamp_ns: seq * 1_000_000,
+                stamp_ns: sample(seq).stamp_ns,
                 ..sample(5)
             });
         }
@@ -1183,7 +1203,7 @@ mod tests {
         let frozen = params().limits.frozen_ticks as u64;
         let at_rest = |seq| SensorSample {
             seq,
-            stamp_ns: seq * 1_000_000,
+            stamp_ns: sample(seq).stamp_ns,
             ..sample(1)
         };
         let samples: Vec<_> = (1..=3 * frozen).map(at_rest).collect();
@@ -1206,7 +1226,7 @@ mod tests {
             RequestResult::RefusedLatched.is_refusal() && !RequestResult::Accepted.is_refusal()
         );
         let reasons = [
-            SafeReason::StaleSample { age_ticks: 1 },
+            SafeReason::StaleSample { age_ns: 1 },
             SafeReason::DriverFault { status_flags: 1 },
             SafeReason::NonFinite {
                 field: SensorField::Roll,

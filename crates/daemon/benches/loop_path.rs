@@ -28,7 +28,9 @@ fn params() -> ControllerParams {
 fn sample(seq: u64) -> SensorSample {
     SensorSample {
         seq,
-        stamp_ns: seq * 1_000_000,
+        // Measured at the tick that uses it: fresh, so the bench stays on the
+        // balancing path.
+        stamp_ns: seq * 10_000_000,
         roll_rad: 0.01,
         roll_rate_rad_s: 0.05 + seq as f64 * 1e-9,
         pendulum_angle_rad: 0.1,

@@ -280,12 +280,6 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
     let mut config = loaded.config.clone();
     config.rate_hz = options.rate_hz;
     config.sim.initial_roll_rate_deg_s = options.kick_deg_s;
-    // The simulated driver runs with the normal scheduler, so at high loop rates a few
-    // milliseconds of its scheduling delay would look like a stale sensor: the demo
-    // keeps the stale-sample tolerance at 50 ms or more whatever the rate. (A deployed
-    // daemon uses its configuration as written.)
-    let min_stale_ticks = (DEMO_MIN_STALE_S * config.rate_hz).ceil() as u32;
-    config.limits.stale_ticks = config.limits.stale_ticks.max(min_stale_ticks);
     // A preset file named relative to the configuration stays the same file.
     if config.preset.ends_with(".toml") && Path::new(&config.preset).is_relative() {
         config.preset = loaded.base_dir.join(&config.preset).display().to_string();
@@ -357,9 +351,6 @@ fn rotate_previous_demo_log(log: &Path) -> Result<(), DaemonError> {
     );
     Ok(())
 }
-
-/// Shortest stale-sample tolerance the demo uses, s.
-const DEMO_MIN_STALE_S: f64 = 0.05;
 
 fn demo_with_config(
     options: &DemoOptions,

@@ -194,7 +194,7 @@ mod tests {
             tick: 7,
             stamp_ns: 1,
             from: Mode::Balancing,
-            to: Mode::Safe(standstill_controller::SafeReason::StaleSample { age_ticks: 6 }),
+            to: Mode::Safe(standstill_controller::SafeReason::StaleSample { age_ns: 60_000_000 }),
         };
         let json = change.to_json();
         assert_eq!(json["reason_kind"], "stale_sample");

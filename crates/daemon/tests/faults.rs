@@ -28,19 +28,16 @@ fn demo_with_fault(name: &str, fault: &str) -> standstill_log::LogContents {
     log
 }
 
-/// The first tick at which the sample's sequence number has not advanced for more
-/// than `stale_ticks` ticks.
+/// The first tick whose sample, by its own stamp, is older than `max_sample_age_ms` at
+/// the tick's time (the command's stamp).
 fn first_stale_tick(log: &standstill_log::LogContents) -> usize {
-    let limit = LimitsConfig::default().stale_ticks as usize;
+    let limit_ns = (LimitsConfig::default().max_sample_age_ms * 1e6).round() as u64;
+    let measured = ints(channel(log, "/sensor"), "stamp_ns");
+    let now = ints(channel(log, "/command"), "stamp_ns");
     let seq = ints(channel(log, "/sensor"), "seq");
-    let mut age = 0;
-    for i in 1..seq.len() {
-        age = if seq[i] == seq[i - 1] { age + 1 } else { 0 };
-        if age > limit {
-            return i;
-        }
-    }
-    panic!("the samples never went stale");
+    (0..now.len())
+        .find(|&i| seq[i] != 0 && now[i].saturating_sub(measured[i]) > limit_ns)
+        .expect("the samples never went stale")
 }
 
 #[test]
