@@ -93,6 +93,9 @@ def expected_tick(i: int) -> dict[str, dict[str, float | int]]:
             "voltage_unsaturated_v": -(x * x) / 9.0,
             "mode": i % 3,
             "sample_age_ticks": i % 4,
+            # An arm request and its result on a few ticks, 0 (absent) elsewhere.
+            "request": (1 + i % 2) if i % 7 == 3 else 0,
+            "request_result": (1 + i % 6) if i % 7 == 3 else 0,
         },
         "/timing": {
             "tick": i,
