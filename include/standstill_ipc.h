@@ -29,7 +29,7 @@
 #include <stdint.h>
 
 #define STANDSTILL_SENSOR_SAMPLE_TYPE_NAME "standstill.SensorSample.v1"
-#define STANDSTILL_MOTOR_COMMAND_TYPE_NAME "standstill.MotorCommand.v1"
+#define STANDSTILL_MOTOR_COMMAND_TYPE_NAME "standstill.MotorCommand.v2"
 #define STANDSTILL_SENSOR_SERVICE_SUFFIX "/sensor"
 #define STANDSTILL_COMMAND_SERVICE_SUFFIX "/command"
 #define STANDSTILL_SUBSCRIBER_BUFFER_SIZE 16
@@ -58,10 +58,14 @@ typedef struct StandstillSensorSample {
     uint32_t reserved;           /* padding, always 0 */
 } StandstillSensorSample;
 
-/* One command from standstilld. 32 bytes, 8-byte aligned, no implicit padding. */
+/* One command from standstilld. 40 bytes, 8-byte aligned, no implicit padding.
+ * The driver's obligation: apply it only until valid_until_ns (CLOCK_MONOTONIC) and
+ * zero the motor after that unless a newer command has arrived (0 = no limit). A
+ * stalled or dead daemon so stops the motor within about two control periods. */
 typedef struct StandstillMotorCommand {
-    uint64_t seq;       /* the daemon's tick number */
-    uint64_t stamp_ns;  /* publication time, CLOCK_MONOTONIC, ns */
+    uint64_t seq;            /* the daemon's tick number */
+    uint64_t stamp_ns;       /* publication time, CLOCK_MONOTONIC, ns */
+    uint64_t valid_until_ns; /* zero the motor after this, CLOCK_MONOTONIC, ns (0 = none) */
     double voltage_v;   /* armature voltage, V, already saturated */
     uint32_t mode;      /* STANDSTILL_COMMAND_MODE_* */
     uint32_t reserved;  /* padding, always 0 */

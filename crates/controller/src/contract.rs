@@ -6,7 +6,7 @@
 //! (the iceoryx2 services `<prefix>/sensor` and `<prefix>/command`, their buffer
 //! sizes) belongs to the daemon (`standstill-daemon`'s `ipc` module); with the cargo
 //! feature `ipc` these types also derive iceoryx2's `ZeroCopySend` under the type names
-//! `standstill.SensorSample.v1` and `standstill.MotorCommand.v1`, which the C side must
+//! `standstill.SensorSample.v1` and `standstill.MotorCommand.v2`, which the C side must
 //! use too.
 //!
 //! # Frames and signs
@@ -158,12 +158,16 @@ pub struct SensorSample {
 
 /// One motor command from `standstilld run`, published on `<prefix>/command`.
 ///
-/// 32 bytes, 8-byte aligned, no implicit padding (see `include/standstill_ipc.h`).
+/// The driver must apply it only until `valid_until_ns` and zero the motor after that
+/// unless a newer command has arrived: a daemon that stalls or dies stops the motor
+/// within about two control periods, sooner than the driver's own dead-man time.
+///
+/// 40 bytes, 8-byte aligned, no implicit padding (see `include/standstill_ipc.h`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("standstill.MotorCommand.v1")
+    type_name("standstill.MotorCommand.v2")
 )]
 #[repr(C)]
 pub struct MotorCommand {
@@ -171,6 +175,9 @@ pub struct MotorCommand {
     pub seq: u64,
     /// Publication time, `CLOCK_MONOTONIC`, ns.
     pub stamp_ns: u64,
+    /// The command holds until this time, `CLOCK_MONOTONIC`, ns; after it the driver
+    /// zeroes the motor (0: no limit, for commands that switch the motor off).
+    pub valid_until_ns: u64,
     /// Armature voltage, V, already saturated to the motor's limit.
     pub voltage_v: f64,
     /// [`COMMAND_MODE_OFF`] or [`COMMAND_MODE_VOLTAGE`].
@@ -189,10 +196,11 @@ mod tests {
         // The sum of the field sizes equals the struct size: every byte is a named field,
         // so the C mirror cannot disagree about hidden padding.
         assert_eq!(size_of::<SensorSample>(), 2 * 8 + 5 * 8 + 2 * 4);
-        assert_eq!(size_of::<MotorCommand>(), 3 * 8 + 2 * 4);
+        assert_eq!(size_of::<MotorCommand>(), 4 * 8 + 2 * 4);
         assert_eq!(align_of::<SensorSample>(), 8);
         assert_eq!(offset_of!(SensorSample, status_flags), 56);
-        assert_eq!(offset_of!(MotorCommand, mode), 24);
+        assert_eq!(offset_of!(MotorCommand, valid_until_ns), 16);
+        assert_eq!(offset_of!(MotorCommand, mode), 32);
         assert_eq!(size_of::<ArmRequest>(), 2 * 8 + 2 * 4);
         assert_eq!(size_of::<DaemonStatus>(), 6 * 8 + 4 * 4);
     }

@@ -217,6 +217,8 @@ impl Synthesis {
             voltage_limit_v: self.voltage_limit_v(),
             limits: SafetyLimits::from_config(&loaded.config.limits),
             require_arm_switch: loaded.config.arming.require_driver_switch,
+            // Two periods: one late tick is tolerated, a stalled loop is not.
+            command_validity_ns: (2e9 / loaded.config.rate_hz).round() as u64,
         }
     }
 }

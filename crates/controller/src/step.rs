@@ -400,6 +400,11 @@ pub struct ControllerParams {
     pub voltage_limit_v: f64,
     /// The safety limits.
     pub limits: SafetyLimits,
+    /// How long a command stays valid after its tick, ns (the command's
+    /// `valid_until_ns` is the tick's time plus this). (Absent in logs written before
+    /// commands carried it: 0.)
+    #[serde(default)]
+    pub command_validity_ns: u64,
     /// Engage only while the driver reports the arming switch closed
     /// (`STATUS_ARM_SWITCH`), and go safe when it opens. (Absent in logs written
     /// before arming existed: no switch required.)
@@ -582,6 +587,7 @@ fn near_upright(sample: &SensorSample, limits: &SafetyLimits) -> bool {
 ///     voltage_limit_v: 30.0,
 ///     limits: SafetyLimits::from_config(&LimitsConfig::default()),
 ///     require_arm_switch: false,
+///     command_validity_ns: 20_000_000,
 /// };
 /// let sample = SensorSample { seq: 1, roll_rad: 0.01, ..Default::default() };
 /// // A person arms in this tick (see the state machine above).
@@ -698,6 +704,7 @@ pub fn step(
     let command = MotorCommand {
         seq: tick.tick,
         stamp_ns: tick.now_ns,
+        valid_until_ns: tick.now_ns.saturating_add(params.command_validity_ns),
         voltage_v,
         mode,
         reserved: 0,
@@ -726,6 +733,7 @@ mod tests {
             voltage_limit_v: 30.0,
             limits: SafetyLimits::from_config(&LimitsConfig::default()),
             require_arm_switch: false,
+            command_validity_ns: 20_000_000,
         }
     }
 
@@ -1283,5 +1291,6 @@ mod tests {
             (c.seq, c.stamp_ns, c.reserved, r.tick),
             (42, 123_456, 0, 42)
         );
+        assert_eq!(c.valid_until_ns, 123_456 + params().command_validity_ns);
     }
 }

@@ -22,6 +22,7 @@ fn params() -> ControllerParams {
         voltage_limit_v: 30.0,
         limits: SafetyLimits::from_config(&LimitsConfig::default()),
         require_arm_switch: false,
+        command_validity_ns: 20_000_000,
     }
 }
 

@@ -298,6 +298,7 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     let off = MotorCommand {
         seq: tick,
         stamp_ns: rt::monotonic_ns(),
+        valid_until_ns: 0,
         voltage_v: 0.0,
         mode: COMMAND_MODE_OFF,
         reserved: 0,

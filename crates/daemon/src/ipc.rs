@@ -279,7 +279,7 @@ mod tests {
         let names = unsafe { (SensorSample::type_name(), MotorCommand::type_name()) };
         assert_eq!(
             names,
-            ("standstill.SensorSample.v1", "standstill.MotorCommand.v1")
+            ("standstill.SensorSample.v1", "standstill.MotorCommand.v2")
         );
     }
 }

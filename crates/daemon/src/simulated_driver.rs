@@ -3,8 +3,9 @@
 //! It integrates the nonlinear `WithMotor<LateralBike>` of the configured preset in
 //! real time with RK4 (step `sim.step_s`, the voltage held over each step), publishes a
 //! [`SensorSample`] every `1 / sim.sensor_rate_hz`, and applies the newest
-//! `MotorCommand`. Like a real driver it zeroes the motor when no command has
-//! arrived for `sim.dead_man_s`.
+//! `MotorCommand`. Like a real driver it zeroes the motor once the newest command's
+//! `valid_until_ns` has passed (about two control periods), and, as a last resort,
+//! when no command has arrived for `sim.dead_man_s`.
 //!
 //! The bicycle starts upright and at rest, held by hand, until the first command in
 //! voltage mode arrives; then it is let go with a push of
@@ -12,7 +13,7 @@
 //! faults) counts from that moment.
 //!
 //! Events go to standard output as one JSON object per line (`{"event": "released",
-//! ...}`, `fault`, `dead_man`, `dead_man_cleared`, `fell`, `stop`), each with its
+//! ...}`, `fault`, `command_expired`, `dead_man`, `dead_man_cleared`, `fell`, `stop`), each with its
 //! `CLOCK_MONOTONIC` stamp and the simulated time, for the demo and the tests to read.
 //!
 //! # Fault grammar (`--fault SPEC`, repeatable)
@@ -269,6 +270,9 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
     let mut voltage_v = 0.0;
     let mut last_command_ns: Option<u64> = None;
     let mut dead_man_active = false;
+    // The newest command's own limit (`valid_until_ns`; 0 = none), and whether it ran out.
+    let mut valid_until_ns = 0u64;
+    let mut expired = false;
     let mut started = vec![false; options.faults.len()];
     let mut frozen: Option<[f64; 5]> = None;
     let mut deadline_ns = start_ns + step_ns;
@@ -290,6 +294,8 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
 
         if let Some(command) = ipc::drain_newest(&subscriber) {
             last_command_ns = Some(now_ns);
+            valid_until_ns = command.valid_until_ns;
+            expired = false;
             voltage_v = if command.mode == COMMAND_MODE_VOLTAGE && command.voltage_v.is_finite() {
                 command.voltage_v.clamp(-voltage_limit, voltage_limit)
             } else {
@@ -328,6 +334,23 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
             );
         }
         if dead_man_active {
+            voltage_v = 0.0;
+        }
+        // The driver's obligation: a command holds only until its `valid_until_ns`.
+        if valid_until_ns != 0 && now_ns > valid_until_ns {
+            if !expired {
+                expired = true;
+                emit(
+                    "command_expired",
+                    now_ns,
+                    t_s,
+                    serde_json::json!({
+                        "valid_until_ns": valid_until_ns,
+                        "since_last_command_s": last_command_ns
+                            .map_or(0.0, |last| now_ns.saturating_sub(last) as f64 * 1e-9),
+                    }),
+                );
+            }
             voltage_v = 0.0;
         }
 

@@ -30,6 +30,7 @@ int main(void) {
     printf("command.align %zu\n", _Alignof(StandstillMotorCommand));
     FIELD(StandstillMotorCommand, seq);
     FIELD(StandstillMotorCommand, stamp_ns);
+    FIELD(StandstillMotorCommand, valid_until_ns);
     FIELD(StandstillMotorCommand, voltage_v);
     FIELD(StandstillMotorCommand, mode);
     FIELD(StandstillMotorCommand, reserved);
@@ -125,6 +126,10 @@ fn the_c_header_matches_the_rust_layout() {
         (
             "StandstillMotorCommand.stamp_ns",
             n(offset_of!(MotorCommand, stamp_ns)),
+        ),
+        (
+            "StandstillMotorCommand.valid_until_ns",
+            n(offset_of!(MotorCommand, valid_until_ns)),
         ),
         (
             "StandstillMotorCommand.voltage_v",

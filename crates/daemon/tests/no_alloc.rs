@@ -47,6 +47,7 @@ fn step_and_queue_push_allocate_nothing() {
         voltage_limit_v: 30.0,
         limits: SafetyLimits::from_config(&LimitsConfig::default()),
         require_arm_switch: false,
+        command_validity_ns: 20_000_000,
     };
     let (mut producer, mut consumer) = rtrb::RingBuffer::<TickRecord>::new(64);
     let mut state = ControllerState::new();

@@ -59,8 +59,20 @@ fn killing_run_makes_the_sim_zero_the_motor_within_its_dead_man_time() {
 
     run.kill().expect("SIGKILL run"); // no clean shutdown, no last command
     let _ = run.wait();
-    let event = wait_for("dead_man", Duration::from_secs(5)).expect("the sim noticed");
+    // First the newest command runs out (its valid_until_ns: two 10 ms periods after its
+    // tick), long before the dead-man time.
+    let expired = wait_for("command_expired", Duration::from_secs(5)).expect("expired");
+    let since = expired["since_last_command_s"].as_f64().expect("since");
     let dead_man_s = SimConfig::default().dead_man_s;
+    assert!(
+        since <= 0.02 + 0.02,
+        "the command held {since} s after it arrived, beyond its 20 ms validity"
+    );
+    assert!(
+        since < dead_man_s,
+        "expired only after the dead-man time: {since} s"
+    );
+    let event = wait_for("dead_man", Duration::from_secs(5)).expect("the sim noticed");
     let step_s = SimConfig::default().step_s;
     let since = event["since_last_command_s"]
         .as_f64()
