@@ -8,6 +8,7 @@
 //! allocates nothing, takes no lock and does no file I/O; the [`logger`](crate::logger)
 //! thread drains the queue into the MCAP file and prints the mode changes.
 
+use std::io::Write as _;
 use std::sync::atomic::Ordering;
 
 use standstill_controller::config::RealtimeMode;
@@ -171,6 +172,7 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     let notifier = Notifier::from_env();
     let watchdog_interval_ns = notifier.watchdog_ping_interval_ns();
     let mut last_watchdog_ns = 0u64;
+    let mut last_status_ns = 0u64;
     let mut ready_sent = false;
 
     let start_ns = rt::monotonic_ns();
@@ -278,6 +280,29 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         }
         ticks_run += 1;
 
+        // A STATUS= line for `systemctl status` once a second, formatted on the stack.
+        if notifier.is_active() && done_ns.saturating_sub(last_status_ns) >= 1_000_000_000 {
+            last_status_ns = done_ns;
+            const LINE_BYTES: usize = 160;
+            let mut line = [0u8; LINE_BYTES];
+            let mut cursor: &mut [u8] = &mut line;
+            let reason = match next.mode {
+                Mode::Safe(reason) => reason.kind(),
+                _ => "",
+            };
+            let _ = write!(
+                cursor,
+                "STATUS={}{}{} tick {} faults {} missed {}",
+                next.mode.name(),
+                if reason.is_empty() { "" } else { ": " },
+                reason,
+                tick,
+                status.faults,
+                missed_total
+            );
+            let written = LINE_BYTES - cursor.len();
+            notifier.notify_bytes(&line[..written]);
+        }
         if let Some(interval) = watchdog_interval_ns
             && done_ns.saturating_sub(last_watchdog_ns) >= interval
         {

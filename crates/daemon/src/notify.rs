@@ -53,8 +53,14 @@ impl Notifier {
     /// Failures are ignored: the protocol has no answer, and the daemon must not stop
     /// because systemd is busy.
     pub fn notify(&self, message: &str) {
+        self.notify_bytes(message.as_bytes());
+    }
+
+    /// [`notify`](Self::notify) for a message formatted into a buffer of the caller's
+    /// (the loop formats `STATUS=` lines on its stack, without allocating).
+    pub fn notify_bytes(&self, message: &[u8]) {
         if let Some((socket, addr)) = &self.socket {
-            let _ = socket.send_to_addr(message.as_bytes(), addr);
+            let _ = socket.send_to_addr(message, addr);
         }
     }
 }

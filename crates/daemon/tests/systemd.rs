@@ -58,6 +58,19 @@ fn run_speaks_sd_notify_and_finishes_its_log_on_sigterm() {
         .count();
     // 2 s at one ping per 100 ms: about 20; allow for a loaded machine.
     assert!((10..=25).contains(&pings), "{pings} watchdog pings in 2 s");
+    // STATUS= lines for `systemctl status`: the mode (nobody armed: waiting) and the tick.
+    let statuses: Vec<&String> = messages
+        .iter()
+        .map(|(_, m)| m)
+        .filter(|m| m.starts_with("STATUS="))
+        .collect();
+    assert!(!statuses.is_empty(), "no STATUS= line in {messages:?}");
+    assert!(
+        statuses
+            .iter()
+            .all(|m| m.starts_with("STATUS=waiting tick ")),
+        "{statuses:?}"
+    );
 
     standstill_daemon::rt::send_signal(run.id(), libc::SIGTERM).expect("SIGTERM run");
     let status = run.wait().expect("run exits");
