@@ -96,6 +96,7 @@ def expected_tick(i: int) -> dict[str, dict[str, float | int]]:
             # An arm request and its result on a few ticks, 0 (absent) elsewhere.
             "request": (1 + i % 2) if i % 7 == 3 else 0,
             "request_result": (1 + i % 6) if i % 7 == 3 else 0,
+            "seq_regressions": U64_MAX if i % 50 == 48 else i // 30,
         },
         "/timing": {
             "tick": i,

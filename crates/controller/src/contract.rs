@@ -90,7 +90,7 @@ pub struct ArmRequest {
 /// The daemon's state, published on `<prefix>/status` every tick, for
 /// `standstilld status` and any local tool.
 ///
-/// 64 bytes, 8-byte aligned, no implicit padding.
+/// 72 bytes, 8-byte aligned, no implicit padding.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(
     feature = "ipc",
@@ -111,6 +111,8 @@ pub struct DaemonStatus {
     pub faults: u64,
     /// Deadlines skipped after overruns since the start.
     pub missed_ticks: u64,
+    /// New samples whose sequence number went back, since the start.
+    pub seq_regressions: u64,
     /// The mode code (`crate::Mode::code`: 0 disarmed, 1 balancing, 2 safe).
     pub mode: u32,
     /// The safe state's reason code (`crate::SafeReason::code`), or when not safe the
@@ -202,6 +204,6 @@ mod tests {
         assert_eq!(offset_of!(MotorCommand, valid_until_ns), 16);
         assert_eq!(offset_of!(MotorCommand, mode), 32);
         assert_eq!(size_of::<ArmRequest>(), 2 * 8 + 2 * 4);
-        assert_eq!(size_of::<DaemonStatus>(), 6 * 8 + 4 * 4);
+        assert_eq!(size_of::<DaemonStatus>(), 7 * 8 + 4 * 4);
     }
 }

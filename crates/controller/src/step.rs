@@ -428,6 +428,8 @@ pub struct ControllerState {
     pub repeated_samples: u32,
     /// Consecutive ticks that overran their deadline.
     pub consecutive_overruns: u32,
+    /// New samples whose sequence number was below the previous one, since the start.
+    pub seq_regressions: u64,
     /// The fault condition the last tick saw, whatever the mode (so a disarmed
     /// controller can say why an arm would be refused, and the daemon when the sensor
     /// stream is healthy).
@@ -450,6 +452,7 @@ impl ControllerState {
             sample_age_ticks: 0,
             repeated_samples: 0,
             consecutive_overruns: 0,
+            seq_regressions: 0,
             condition: None,
         }
     }
@@ -622,6 +625,13 @@ pub fn step(
         } else {
             0
         };
+        // A sequence number below the last one: the driver restarted, or a second
+        // publisher (refused by the transport, but a driver may reset its counter).
+        // Counted and logged; a jump forward is normal (the loop keeps the newest of
+        // several samples). The sample itself is judged like any other.
+        if state.last_seq.is_some_and(|last| sample.seq < last) {
+            next.seq_regressions = state.seq_regressions.saturating_add(1);
+        }
         next.last_values_bits = bits;
         next.last_seq = Some(sample.seq);
         next.sample_age_ticks = 0;
@@ -717,6 +727,7 @@ pub fn step(
         sample_age_ticks: next.sample_age_ticks,
         request: tick.request.code(),
         request_result: request_result.code(),
+        seq_regressions: next.seq_regressions,
     };
     (next, command, record)
 }
@@ -1220,6 +1231,23 @@ mod tests {
         let out = run_requests(&samples, &requests, &params());
         assert!(out.iter().all(|(s, _, _)| s.condition.is_none()));
         assert_eq!(out[samples.len() - 1].0.mode, Mode::Balancing);
+    }
+
+    #[test]
+    fn a_sequence_number_that_goes_back_is_counted_and_logged() {
+        let samples = [
+            sample(1),
+            sample(2),
+            sample(3),
+            sample(1),
+            sample(2),
+            sample(7),
+        ];
+        let out = run(&samples);
+        let counts: Vec<u64> = out.iter().map(|t| t.2.seq_regressions).collect();
+        // Back from 3 to 1 counts; 1 -> 2 and the jump 2 -> 7 do not.
+        assert_eq!(counts, [0, 0, 0, 1, 1, 1]);
+        assert!(out.iter().all(|t| t.0.mode == Mode::Balancing));
     }
 
     #[test]

@@ -41,6 +41,8 @@ pub struct StatusReport {
     pub safe_ticks: u64,
     /// Deadlines skipped since the daemon started.
     pub missed_ticks: u64,
+    /// Samples whose sequence number went back since the daemon started.
+    pub seq_regressions: u64,
     /// Whether the driver reports the arming switch closed.
     pub arm_switch_closed: bool,
     /// The driver's status flags.
@@ -62,6 +64,7 @@ impl StatusReport {
             faults: status.faults,
             safe_ticks: status.safe_ticks,
             missed_ticks: status.missed_ticks,
+            seq_regressions: status.seq_regressions,
             arm_switch_closed: status.driver_flags & STATUS_ARM_SWITCH != 0,
             driver_flags: status.driver_flags,
         }
@@ -70,7 +73,7 @@ impl StatusReport {
     /// One line per fact.
     pub fn to_text(&self) -> String {
         format!(
-            "mode            {}{}\nreason          {}\nfaults          {} ({} ticks safe)\nmissed ticks    {}\narming switch   {}\ntick            {}\n",
+            "mode            {}{}\nreason          {}\nfaults          {} ({} ticks safe)\nmissed ticks    {}\nseq regressions {}\narming switch   {}\ntick            {}\n",
             self.mode,
             if self.mode == "waiting" {
                 " (disarmed)"
@@ -81,6 +84,7 @@ impl StatusReport {
             self.faults,
             self.safe_ticks,
             self.missed_ticks,
+            self.seq_regressions,
             if self.arm_switch_closed {
                 "closed"
             } else {

@@ -229,6 +229,7 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         status.tick = tick;
         status.stamp_ns = wake_ns;
         status.missed_ticks = missed_total;
+        status.seq_regressions = next.seq_regressions;
         status.mode = next.mode.code();
         status.reason = match next.mode {
             Mode::Safe(reason) => reason.code(),

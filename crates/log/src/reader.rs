@@ -32,7 +32,7 @@ use crate::{
 /// |---|---|---|
 /// | `/sensor` | `roll_rad`, `roll_rate_rad_s`, `pendulum_angle_rad`, `pendulum_rate_rad_s`, `motor_current_a` | `seq`, `stamp_ns`, `status_flags` |
 /// | `/command` | `voltage_v` | `seq`, `stamp_ns`, `mode` |
-/// | `/controller` | `roll_rad`, `roll_rate_rad_s`, `pendulum_angle_rad`, `pendulum_rate_rad_s`, `motor_torque_n_m`, `voltage_unsaturated_v` | `tick`, `mode`, `sample_age_ticks`, `request`, `request_result` |
+/// | `/controller` | `roll_rad`, `roll_rate_rad_s`, `pendulum_angle_rad`, `pendulum_rate_rad_s`, `motor_torque_n_m`, `voltage_unsaturated_v` | `tick`, `mode`, `sample_age_ticks`, `request`, `request_result`, `seq_regressions` |
 /// | `/timing` | (none) | `tick`, `deadline_ns`, `wake_latency_ns`, `compute_ns`, `missed_ticks`, `dropped_records` |
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ChannelColumns {
@@ -411,6 +411,7 @@ impl Kind {
                     "sample_age_ticks",
                     "request",
                     "request_result",
+                    "seq_regressions",
                 ],
             ),
             Kind::Timing => (
@@ -493,6 +494,7 @@ impl Builder {
                         u64::from(m.sample_age_ticks),
                         u64::from(m.request),
                         u64::from(m.request_result),
+                        m.seq_regressions,
                     ],
                 )
             }

@@ -66,6 +66,8 @@ pub struct ControllerRecord {
     /// What became of it (0 none, 1 accepted, 2-6 refused: see the controller's
     /// `RequestResult`).
     pub request_result: u32,
+    /// New samples whose sequence number went back, since the start (cumulative).
+    pub seq_regressions: u64,
 }
 
 /// Timing of the tick.

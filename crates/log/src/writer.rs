@@ -394,6 +394,7 @@ impl LogWriter {
             sample_age_ticks: k.sample_age_ticks,
             request: k.request,
             request_result: k.request_result,
+            seq_regressions: k.seq_regressions,
         };
         self.write_proto(CONTROLLER, &controller, sequence, log_time, log_time)?;
 

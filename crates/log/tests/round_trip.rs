@@ -127,7 +127,7 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
 
     let controller = &log.channels[CHANNEL_CONTROLLER];
     assert_eq!(controller.fields.len(), 6);
-    assert_eq!(controller.integers.len(), 5);
+    assert_eq!(controller.integers.len(), 6);
     for (k, name) in [
         "roll_rad",
         "roll_rate_rad_s",
@@ -167,6 +167,10 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
     assert_eq!(
         controller.integers["request_result"],
         expected_ints(n, |r| u64::from(r.controller.request_result))
+    );
+    assert_eq!(
+        controller.integers["seq_regressions"],
+        expected_ints(n, |r| r.controller.seq_regressions)
     );
 
     let timing = &log.channels[CHANNEL_TIMING];

@@ -57,6 +57,8 @@ pub fn tick_record(i: u64) -> TickRecord {
     // 0 most ticks: proto3 leaves zeros out, so both present and absent values are read.
     r.controller.request = (i % 7 == 3) as u32 * (1 + (i % 2) as u32);
     r.controller.request_result = (i % 7 == 3) as u32 * (1 + (i % 6) as u32);
+    // Cumulative, the full width included.
+    r.controller.seq_regressions = if i % 50 == 48 { u64::MAX } else { i / 30 };
 
     r.timing.tick = i;
     r.timing.deadline_ns = deadline_ns;
