@@ -52,14 +52,9 @@ pub struct StatusReport {
 impl StatusReport {
     /// The report of a status sample.
     pub fn of(status: &DaemonStatus) -> Self {
-        let mode = match status.mode {
-            1 => "balancing",
-            2 => "safe",
-            _ => "waiting",
-        };
         Self {
             tick: status.tick,
-            mode,
+            mode: mode_name(status.mode),
             reason: SafeReason::kind_of_code(status.reason),
             faults: status.faults,
             safe_ticks: status.safe_ticks,
@@ -92,6 +87,15 @@ impl StatusReport {
             },
             self.tick
         )
+    }
+}
+
+/// The name of a status's mode code (`Mode::code`: 0 waiting, 1 balancing, 2 safe).
+fn mode_name(code: u32) -> &'static str {
+    match code {
+        1 => Mode::Balancing.name(),
+        2 => "safe",
+        _ => Mode::Waiting.name(),
     }
 }
 
@@ -187,12 +191,7 @@ pub fn describe(action: Action, result: RequestResult, status: &DaemonStatus) ->
         text.push_str(&format!(" (latched: {kind})"));
     }
     if result == RequestResult::Accepted {
-        let mode = match status.mode {
-            1 => Mode::Balancing.name(),
-            2 => "safe",
-            _ => Mode::Waiting.name(),
-        };
-        text.push_str(&format!("; now {mode}"));
+        text.push_str(&format!("; now {}", mode_name(status.mode)));
     }
     text
 }
