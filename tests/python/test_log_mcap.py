@@ -105,8 +105,44 @@ def expected_tick(i: int) -> dict[str, dict[str, float | int]]:
             "compute_ns": 3_000 + (i * 104_729) % 9_000,
             "missed_ticks": 1 if i % 10 == 9 else 0,
             "dropped_records": U64_MAX if i % 50 == 49 else i // 100,
+            "ipc_ns": 1_500 + (i * 613) % 4_000,
+            "controller_ns": U64_MAX if i % 50 == 47 else 40 + i % 23,
+            "sample_age_ns": (i % 11) * 90_000,
         },
     }
+
+
+STATS_EVERY = 100
+FIGURES = ("wake_latency", "ipc", "controller", "sample_age")
+
+
+def expected_stats(k: int) -> dict[str, object]:
+    """The ``/stats`` record written after tick ``(k + 1) * STATS_EVERY - 1``."""
+    first = k * STATS_EVERY
+    last = first + STATS_EVERY - 1
+
+    def figure(f: int) -> dict[str, int]:
+        p50 = 1_000 * (f + 1) + k
+        return {
+            "count": STATS_EVERY - f,
+            "p50_ns": p50,
+            "p99_ns": 10 * p50,
+            "p999_ns": 20 * p50,
+            "max_ns": U64_MAX if k % 5 == 4 else 30 * p50,
+        }
+
+    record: dict[str, object] = {
+        "window_start_ns": BASE_NS + first * PERIOD_NS,
+        "window_end_ns": BASE_NS + last * PERIOD_NS,
+        "ticks": STATS_EVERY,
+        "missed_ticks": k % 3,
+        "dropped_records": k,
+        "loop_allocations": k if k % 2 == 0 else 0,
+        "send_allocations": 2 * STATS_EVERY + k,
+    }
+    for f, name in enumerate(FIGURES):
+        record[name] = figure(f)
+    return record
 
 
 def expected_events(n: int) -> list[tuple[int, str, object]]:
@@ -204,7 +240,10 @@ def sample_official(sample_log):
 
 
 def test_schemas_and_encodings_are_what_foxglove_expects(sample_official):
-    assert set(sample_official) == set(PER_TICK) | {"/events"}
+    assert set(sample_official) == set(PER_TICK) | {"/events", "/stats"}
+    schema, channel, _, _ = sample_official["/stats"][0]
+    assert schema.name == "standstill.log.Stats"
+    assert (schema.encoding, channel.message_encoding) == ("protobuf", "protobuf")
     for topic, schema_name in PER_TICK.items():
         schema, channel, _, _ = sample_official[topic][0]
         assert schema.name == schema_name
@@ -241,6 +280,21 @@ def test_official_reader_decodes_every_tick_exactly(sample_official):
                     assert decoded.HasField(name), (topic, i, name)
 
 
+def test_official_reader_decodes_every_stats_record(sample_official):
+    messages = sample_official["/stats"]
+    assert len(messages) == SAMPLE_TICKS // STATS_EVERY
+    for k, (_, _, message, decoded) in enumerate(messages):
+        want = expected_stats(k)
+        assert message.log_time == want["window_end_ns"], k
+        assert message.sequence == k
+        for name, value in want.items():
+            if isinstance(value, dict):
+                got = getattr(decoded, name)
+                assert {f: getattr(got, f) for f in value} == value, (k, name)
+            else:
+                assert getattr(decoded, name) == value, (k, name)
+
+
 def test_official_reader_decodes_every_event(sample_official):
     events = [
         (decoded["stamp_ns"], decoded["kind"], decoded["detail"], message.log_time)
@@ -255,8 +309,8 @@ def test_the_file_has_a_summary_with_chunk_indexes(sample_log):
     with open(sample_log, "rb") as stream:
         summary = mcap_reader.make_reader(stream).get_summary()
     assert summary is not None
-    assert summary.statistics.message_count == 4 * SAMPLE_TICKS + len(
-        expected_events(SAMPLE_TICKS)
+    assert summary.statistics.message_count == (
+        4 * SAMPLE_TICKS + SAMPLE_TICKS // STATS_EVERY + len(expected_events(SAMPLE_TICKS))
     )
     assert len(summary.chunk_indexes) > 1
     assert {index.compression for index in summary.chunk_indexes} == {"zstd"}
@@ -294,6 +348,15 @@ def test_recorded_log_has_every_tick_on_every_channel(recorded_log):
             assert message.sequence == t["tick"] % 2**32, topic
     kinds = [decoded["kind"] for _, _, _, decoded in by_topic.get("/events", [])]
     assert "startup" in kinds, kinds
+    # The loop's timing once a second: the windows follow each other and count every
+    # tick up to the last full second.
+    stats = [d for _, _, _, d in by_topic.get("/stats", [])]
+    assert stats, "no /stats record"
+    for previous, current in zip(stats, stats[1:]):
+        assert current.window_start_ns > previous.window_end_ns
+    assert sum(s.ticks for s in stats) <= len(timing)
+    assert sum(s.ticks for s in stats) >= len(timing) - 2 * max(s.ticks for s in stats)
+    assert all(s.wake_latency.count == s.ticks for s in stats)
 
 
 # --- the wheel's reader, when it is built ---------------------------------------------
@@ -346,6 +409,17 @@ def _compare_wheel_with_official(path: Path) -> None:
                     topic,
                     name,
                 )
+    # /stats: the wheel flattens each figure's percentiles into `<figure>_<field>`.
+    stats = [d for _, _, _, d in official.get("/stats", [])]
+    scalars = ("window_start_ns", "window_end_ns", "ticks", "missed_ticks", "loop_allocations")
+    for name in scalars + ("send_allocations",):
+        want = np.array([getattr(d, name) for d in stats], np.uint64)
+        assert np.array_equal(_wheel_column(log, "/stats", name).astype(np.uint64), want), name
+    for figure in FIGURES:
+        for field in ("count", "p50_ns", "p99_ns", "p999_ns", "max_ns"):
+            want = np.array([getattr(getattr(d, figure), field) for d in stats], np.uint64)
+            column = _wheel_column(log, "/stats", f"{figure}_{field}").astype(np.uint64)
+            assert np.array_equal(column, want), (figure, field)
 
 
 def test_wheel_reader_agrees_with_official_reader_on_the_sample(sample_log):

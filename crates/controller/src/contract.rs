@@ -87,7 +87,8 @@ pub struct ArmRequest {
     pub pid: u32,
 }
 
-/// The daemon's state, published on `<prefix>/status` every tick, for
+/// The daemon's state after a tick, published on `<prefix>/status` (the newest, every
+/// millisecond), for
 /// `standstilld status` and any local tool.
 ///
 /// 72 bytes, 8-byte aligned, no implicit padding.

@@ -1,8 +1,9 @@
 //! The operator's side of arming: `standstilld arm`, `disarm` and `status`.
 //!
-//! A request is an [`ArmRequest`] published on `<prefix>/arm`; the daemon handles one
-//! per tick and reports the result on `<prefix>/status` ([`DaemonStatus`], every tick)
-//! under the request's identifier. So a tool subscribes to the status first, then
+//! A request is an [`ArmRequest`] published on `<prefix>/arm`; the daemon's operator
+//! thread hands it to the loop, which handles one per tick, and the result comes back
+//! on `<prefix>/status` ([`DaemonStatus`], the newest every millisecond) under the
+//! request's identifier. So a tool subscribes to the status first, then
 //! publishes, then waits for the status that names its request.
 
 use std::time::{Duration, Instant};

@@ -1,12 +1,25 @@
 //! `standstilld run`: the fixed-rate control loop.
 //!
 //! The loop sleeps to absolute deadlines on `CLOCK_MONOTONIC`; each tick it takes the
-//! newest sensor sample, calls [`step()`], publishes the command and pushes
-//! one [`TickRecord`] into a bounded lock-free queue. A tick that overruns its period
+//! newest sensor sample and at most one arm request, calls [`step()`], publishes the
+//! command, hands its status to the [`operator`](crate::operator) thread (which owns
+//! the arm and status services, so that a tool connecting never costs a tick) and
+//! pushes one [`TickRecord`] into a bounded lock-free queue. A tick that overruns its period
 //! makes the loop skip the deadlines it missed (counted in the next record's
 //! `missed_ticks`) instead of running late ticks in a burst. The loop's path
 //! allocates nothing, takes no lock and does no file I/O; the [`logger`](crate::logger)
 //! thread drains the queue into the MCAP file and prints the mode changes.
+//!
+//! Each tick is timed in parts (wake latency, IPC, the controller's step, the sample's
+//! age) into the fixed-size histograms of [`timing`](crate::timing); once a second
+//! their summary goes to the `/stats` channel, and at exit the whole run's is printed
+//! and written into the shutdown event. Under `standstilld`'s counting allocator the
+//! loop also counts its allocations, tick by tick, in two parts: its own (none, by
+//! design, once the driver is connected) and those inside iceoryx2's `send_copy`
+//! (iceoryx2 0.10 allocates a small reference-counted shared state for every loaned
+//! sample: one per tick). Both figures are in every summary. A driver that connects
+//! while the loop runs costs the tick that sees it iceoryx2's connection set-up; the
+//! loop connects to a driver that is already up before its first tick.
 
 use std::io::Write as _;
 use std::sync::atomic::Ordering;
@@ -17,14 +30,25 @@ use standstill_controller::records::{command_record, sensor_record};
 use standstill_controller::{
     ArmAction, ControllerState, LoadedConfig, Mode, TickInput, gains, step,
 };
-use standstill_log::{LogSummary, TickRecord, TimingRecord, WriterOptions};
+use standstill_log::{LogSummary, StatsRecord, TickRecord, TimingRecord, WriterOptions};
 
 use crate::DaemonError;
+use crate::alloc_count;
 use crate::ipc;
 use crate::log_files::{self, LogSink, LogTarget};
-use crate::logger::{Logger, ModeChange};
+use crate::logger::{Logger, LoggerQueues, ModeChange};
 use crate::notify::Notifier;
+use crate::operator::{Operator, OperatorQueues};
 use crate::rt;
+use crate::timing::{self, TickTiming, TimingWindow};
+
+/// How often the loop's timing summary goes to `/stats`, ns.
+const STATS_INTERVAL_NS: u64 = 1_000_000_000;
+
+/// The loop thread's allocations so far (0 when the process does not count them).
+fn allocations() -> u64 {
+    alloc_count::thread_allocations().unwrap_or(0)
+}
 
 /// Counters of a finished run.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -39,6 +63,15 @@ pub struct RunStats {
     pub dropped_mode_changes: u64,
     /// Commands iceoryx2 refused to send.
     pub publish_errors: u64,
+    /// The loop's timing over the whole run.
+    pub timing: StatsRecord,
+    /// Heap allocations of the loop's thread while it ran, outside iceoryx2's
+    /// `send_copy`, or `None` when the process does not count them (see
+    /// [`alloc_count`]).
+    pub loop_allocations: Option<u64>,
+    /// Heap allocations inside iceoryx2's `send_copy` (0.10 allocates the shared
+    /// state of every loaned sample), or `None` when not counted.
+    pub send_allocations: Option<u64>,
     /// What the log holds.
     pub log: LogSummary,
 }
@@ -90,8 +123,11 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     let prefix = &config.ipc.service_prefix;
     let subscriber = ipc::sensor_subscriber(&endpoint.node, prefix)?;
     let publisher = ipc::command_publisher(&endpoint.node, prefix)?;
-    let arm_requests = ipc::arm_subscriber(&endpoint.node, prefix)?;
-    let status_publisher = ipc::status_publisher(&endpoint.node, prefix)?;
+    let (operator, operator_queues) = Operator::spawn(prefix)?;
+    let OperatorQueues {
+        requests: mut arm_requests,
+        status: mut status_tx,
+    } = operator_queues;
 
     // Opened before anything runs: an unwritable log directory or an existing
     // explicit file is an error at start-up (exit 1, the path in the message).
@@ -109,10 +145,13 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     // Logger first, so that it keeps the normal scheduler when this thread switches
     // to SCHED_FIFO (threads inherit the policy of their creator). Its first job is the
     // start-up event, which waits for the real-time report.
-    let (mut tick_tx, tick_rx) = rtrb::RingBuffer::<TickRecord>::new(config.log.queue_capacity);
-    let (mut mode_tx, mode_rx) = rtrb::RingBuffer::<ModeChange>::new(256);
     let (startup_tx, startup_rx) = std::sync::mpsc::channel::<serde_json::Value>();
-    let logger = Logger::spawn(sink, tick_rx, mode_rx, startup_rx)?;
+    let (logger, queues) = Logger::spawn(sink, config.log.queue_capacity, startup_rx)?;
+    let LoggerQueues {
+        ticks: mut tick_tx,
+        modes: mut mode_tx,
+        stats: mut stats_tx,
+    } = queues;
     let rt_report = rt::enable_realtime(
         config.realtime.priority,
         config.realtime.cpu,
@@ -153,6 +192,7 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     if config.realtime.mode == RealtimeMode::Required && !rt_report.warnings.is_empty() {
         // Stop before the first command, and leave a whole log that says why (its
         // start-up event holds the real-time report).
+        operator.finish();
         let mut sink = logger.finish()?;
         let log_io = sink.io_errors().to_json();
         sink.write_event(
@@ -188,6 +228,15 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     let mut dropped_modes: u64 = 0;
     let mut publish_errors: u64 = 0;
     let mut status = DaemonStatus::default();
+    // Connect to a driver that is already up now, so that iceoryx2's connection
+    // set-up (it maps the other side's memory and allocates) is not in the first tick.
+    ipc::connect_now(&subscriber);
+    ipc::connect_now(&publisher);
+    // Boxed: 32 KiB each, allocated here rather than on the loop's path.
+    let mut window = Box::<TimingWindow>::default();
+    let mut whole_run = Box::<TimingWindow>::default();
+    let mut dropped_stats: u64 = 0;
+    let counting = alloc_count::thread_allocations().is_some();
     eprintln!(
         "standstilld: running at {} Hz on services `{prefix}/sensor`, `{prefix}/command`, `{prefix}/arm` and `{prefix}/status`; disarmed until `standstilld arm`",
         config.rate_hz
@@ -199,11 +248,14 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         if stop.load(Ordering::Relaxed) || stop_at_ns.is_some_and(|t| wake_ns >= t) {
             break;
         }
+        let allocations_at_wake = allocations();
         if let Some(sample) = ipc::drain_newest(&subscriber) {
             latest = sample;
         }
-        // One arm request per tick, oldest first (see `ipc::receive_oldest`).
-        let request = ipc::receive_oldest(&arm_requests);
+        // One arm request per tick, oldest first, so that each gets its own tick,
+        // result and status.
+        let request = arm_requests.pop().ok();
+        let received_ns = rt::monotonic_ns();
         let input = TickInput {
             tick,
             now_ns: wake_ns,
@@ -211,10 +263,13 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
             request: request.map_or(ArmAction::None, |r| ArmAction::from_code(r.action)),
         };
         let (next, command, controller_record) = step(&state, &latest, input, &params);
+        let stepped_ns = rt::monotonic_ns();
+        let allocations_before_send = allocations();
         if publisher.send_copy(command).is_err() {
             publish_errors += 1;
         }
         let done_ns = rt::monotonic_ns();
+        let send_allocations = allocations().saturating_sub(allocations_before_send);
 
         if matches!(next.mode, Mode::Safe(_)) {
             status.safe_ticks += 1;
@@ -236,9 +291,12 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
             _ => next.condition.map_or(0, |c| c.code()),
         };
         status.driver_flags = latest.status_flags;
-        if status_publisher.send_copy(status).is_err() {
-            publish_errors += 1;
-        }
+        // A full queue means the operator thread is behind; the next tick's status
+        // replaces this one anyway.
+        let _ = status_tx.push(status);
+        let sample_age_ns = (latest.seq != 0).then(|| wake_ns.saturating_sub(latest.stamp_ns));
+        let ipc_ns = received_ns.saturating_sub(wake_ns) + done_ns.saturating_sub(stepped_ns);
+        let controller_ns = stepped_ns.saturating_sub(received_ns);
         if !ready_sent
             && latest.seq != 0
             && controller_record.sample_age_ticks == 0
@@ -274,6 +332,9 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
                 compute_ns: done_ns.saturating_sub(wake_ns),
                 missed_ticks: missed,
                 dropped_records: dropped,
+                ipc_ns,
+                controller_ns,
+                sample_age_ns: sample_age_ns.unwrap_or(0),
             },
         };
         if tick_tx.push(record).is_err() {
@@ -311,6 +372,29 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
             last_watchdog_ns = done_ns;
         }
 
+        // Counted last, so that the whole tick (IPC, step, status, queues, systemd's
+        // notifications) is in the allocation count; the summary below belongs to the
+        // next tick's count.
+        window.record(&TickTiming {
+            wake_ns,
+            wake_latency_ns: wake_ns.saturating_sub(deadline_ns),
+            ipc_ns,
+            controller_ns,
+            sample_age_ns,
+            missed_ticks: missed,
+            allocations: allocations()
+                .saturating_sub(allocations_at_wake)
+                .saturating_sub(send_allocations),
+            send_allocations,
+        });
+        if wake_ns.saturating_sub(window.start_ns) >= STATS_INTERVAL_NS {
+            if stats_tx.push(window.summary(dropped)).is_err() {
+                dropped_stats += 1;
+            }
+            whole_run.merge(&window);
+            window.clear();
+        }
+
         let (next_deadline_ns, skipped) = next_deadline(deadline_ns, period_ns, rt::monotonic_ns());
         missed = skipped;
         missed_total += u64::from(skipped);
@@ -318,6 +402,8 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         deadline_ns = next_deadline_ns;
     }
 
+    whole_run.merge(&window);
+    let run_timing = whole_run.summary(dropped);
     notifier.notify("STOPPING=1");
     // Leave the motor off: a driver that is still listening stops at once rather than
     // after its dead-man time.
@@ -330,6 +416,8 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         reserved: 0,
     };
     let _ = publisher.send_copy(off);
+    // The operator thread publishes the last status (the final mode) before it stops.
+    let operator_counts = operator.finish();
 
     let mut sink = logger.finish()?;
     let log_io = sink.io_errors().clone();
@@ -353,6 +441,10 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
             "publish_errors": publish_errors,
             "final_mode": state.mode.name(),
             "log_io": log_io.to_json(),
+            "timing": timing::stats_json(&run_timing),
+            "allocation_counting": counting,
+            "dropped_stats": dropped_stats,
+            "operator": operator_counts.to_json(),
         }),
     );
     // The footer is attempted even after write errors; the first one is returned.
@@ -365,12 +457,26 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
             .collect::<Vec<_>>()
             .join(", ")
     );
+    for line in timing::report_lines(&run_timing) {
+        eprintln!("standstilld: {line}");
+    }
+    let loop_allocations = counting.then_some(run_timing.loop_allocations);
+    let send_allocations = counting.then_some(run_timing.send_allocations);
+    match (loop_allocations, send_allocations) {
+        (Some(ours), Some(sends)) => eprintln!(
+            "standstilld: loop allocations {ours} (outside iceoryx2's send), {sends} in iceoryx2's send_copy"
+        ),
+        _ => eprintln!("standstilld: loop allocations not counted"),
+    }
     Ok(RunStats {
         ticks: ticks_run,
         missed_ticks: missed_total,
         dropped_records: dropped,
         dropped_mode_changes: dropped_modes,
         publish_errors,
+        timing: run_timing,
+        loop_allocations,
+        send_allocations,
         log,
     })
 }

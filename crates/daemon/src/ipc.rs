@@ -43,7 +43,8 @@ pub fn arm_service_name(prefix: &str) -> String {
 }
 
 /// The name of the status service under `prefix` (`<prefix>/status`): the daemon's
-/// [`DaemonStatus`], every tick.
+/// [`DaemonStatus`], the loop's newest, published every millisecond by the daemon's
+/// operator thread.
 pub fn status_service_name(prefix: &str) -> String {
     format!("{}/status", prefix.trim_end_matches('/'))
 }
@@ -235,6 +236,13 @@ pub(crate) fn status_subscriber(
         .buffer_size(SUBSCRIBER_BUFFER_SIZE)
         .create()
         .map_err(|e| DaemonError::ipc("creating the status subscriber", e))
+}
+
+/// Sets up the port's connections to the other side's ports that exist now (iceoryx2
+/// otherwise does it inside the next `receive` or `send`, which maps their memory and
+/// allocates). A failure is left for that next call to report.
+pub(crate) fn connect_now(port: &impl iceoryx2::port::update_connections::UpdateConnections) {
+    let _ = port.update_connections();
 }
 
 /// The oldest pending sample, if any: the loop handles one arm request per tick, so

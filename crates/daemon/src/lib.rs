@@ -8,6 +8,8 @@
 //!   way by both sides;
 //! - [`control_loop`]: `standstilld run`, the fixed-rate loop around the step;
 //! - [`arming`]: `standstilld arm`, `disarm` and `status`, the operator's side;
+//! - [`operator`]: the daemon's thread that receives the arm requests and publishes
+//!   the status, so that the loop never handles an operator's connection;
 //! - [`logger`]: the logger thread that drains the loop's queues into the MCAP log;
 //! - [`log_files`]: where the log goes (one file, or a rotated directory with
 //!   retention) and what a write error costs;
@@ -16,9 +18,13 @@
 //! - [`demo`]: the main job, `sim` and `run` as two processes, and its summary;
 //! - [`replay_log`]: `standstilld replay`, a log through its own or another controller;
 //! - [`rt`] and [`notify`]: the real-time set-up, clocks and signals, and systemd's
-//!   notifications.
+//!   notifications;
+//! - [`timing`]: the loop's fixed-size timing histograms and its `/stats` summaries;
+//! - [`alloc_count`]: the counting allocator `standstilld` installs, so that the
+//!   running loop reports its own allocations.
 #![deny(unsafe_code)]
 
+pub mod alloc_count;
 pub mod arming;
 pub mod control_loop;
 pub mod demo;
@@ -27,8 +33,10 @@ pub mod ipc;
 pub mod log_files;
 pub mod logger;
 pub mod notify;
+pub mod operator;
 pub mod replay_log;
 pub mod rt;
 pub mod simulated_driver;
+pub mod timing;
 
 pub use error::DaemonError;

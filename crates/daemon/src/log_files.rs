@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use standstill_controller::config::LogConfig;
-use standstill_log::{LogError, LogSummary, LogWriter, TickRecord, WriterOptions};
+use standstill_log::{LogError, LogSummary, LogWriter, StatsRecord, TickRecord, WriterOptions};
 
 /// Prefix of the files of a log directory; retention only ever deletes files with it.
 pub const FILE_PREFIX: &str = "standstilld-";
@@ -63,7 +63,7 @@ impl LogTarget {
 pub struct IoErrorCounts {
     /// Tick records dropped because writing them failed.
     pub dropped_records: u64,
-    /// Events dropped because writing them failed.
+    /// Events and `/stats` records dropped because writing them failed.
     pub dropped_events: u64,
     /// Write, sync, rotation or retention errors in all.
     pub errors: u64,
@@ -198,6 +198,15 @@ impl LogSink {
     /// Writes one event; a failure is counted, never returned.
     pub fn write_event(&mut self, stamp_ns: u64, kind: &str, detail: &serde_json::Value) {
         if let Err(e) = self.writer.write_event(stamp_ns, kind, detail) {
+            self.counts.dropped_events += 1;
+            self.note_error(e);
+        }
+    }
+
+    /// Writes one `/stats` record; a failure is counted with the events, never
+    /// returned.
+    pub fn write_stats(&mut self, stats: &StatsRecord) {
+        if let Err(e) = self.writer.write_stats(stats) {
             self.counts.dropped_events += 1;
             self.note_error(e);
         }

@@ -1,10 +1,11 @@
 //! The logger thread: it drains the loop's queues into the MCAP log, so that the loop
 //! itself never touches a file.
 //!
-//! The loop hands over plain data through two bounded lock-free queues (rtrb): one
-//! [`TickRecord`] per tick, and a [`ModeChange`] per change of the safety mode. The
+//! The loop hands over plain data through three bounded lock-free queues (rtrb): one
+//! [`TickRecord`] per tick, a [`ModeChange`] per change of the safety mode, and a
+//! [`StatsRecord`] (the loop's timing) once a second. The
 //! thread writes the start-up event first (it waits for it, so that the log begins
-//! with the configuration and the gains), then drains both queues until the loop says
+//! with the configuration and the gains), then drains the queues until the loop says
 //! it is done, and hands the writer back for the shutdown event.
 
 use std::sync::Arc;
@@ -13,7 +14,7 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use standstill_controller::Mode;
-use standstill_log::TickRecord;
+use standstill_log::{StatsRecord, TickRecord};
 
 use crate::DaemonError;
 use crate::log_files::{LogSink, clock_reading_json};
@@ -53,13 +54,31 @@ impl ModeChange {
     }
 }
 
-/// The consumer side of the logger thread: drains both queues into the sink.
-fn logger_thread(
-    sink: &mut LogSink,
-    ticks: &mut rtrb::Consumer<TickRecord>,
-    modes: &mut rtrb::Consumer<ModeChange>,
-    done: &AtomicBool,
-) {
+/// The loop's side of the logger's queues.
+#[derive(Debug)]
+pub struct LoggerQueues {
+    /// One record per tick.
+    pub ticks: rtrb::Producer<TickRecord>,
+    /// One change per change of the safety mode.
+    pub modes: rtrb::Producer<ModeChange>,
+    /// The loop's timing, once a second.
+    pub stats: rtrb::Producer<StatsRecord>,
+}
+
+/// The logger's side of the queues.
+struct Consumers {
+    ticks: rtrb::Consumer<TickRecord>,
+    modes: rtrb::Consumer<ModeChange>,
+    stats: rtrb::Consumer<StatsRecord>,
+}
+
+/// The consumer side of the logger thread: drains the queues into the sink.
+fn logger_thread(sink: &mut LogSink, queues: &mut Consumers, done: &AtomicBool) {
+    let Consumers {
+        ticks,
+        modes,
+        stats,
+    } = queues;
     loop {
         // Read the flag before draining, so that everything pushed before it was set
         // is written.
@@ -86,6 +105,11 @@ fn logger_thread(
         while let Ok(record) = ticks.pop() {
             idle = false;
             sink.write_tick(&record);
+        }
+        // After the ticks, so that a window's summary follows its last tick.
+        while let Ok(record) = stats.pop() {
+            idle = false;
+            sink.write_stats(&record);
         }
         if finished && idle {
             return;
@@ -132,9 +156,10 @@ pub struct Logger {
 }
 
 impl Logger {
-    /// Starts the thread on `sink`. Its first job is the start-up event: it waits for
-    /// its detail on `startup`, then for the first tick (or the end of the run) to add
-    /// the first tick's wall-clock time; then it drains `ticks` and `modes`.
+    /// Starts the thread on `sink`, with queues of `tick_capacity` tick records, and
+    /// returns it with the loop's ends of the queues. Its first job is the start-up
+    /// event: it waits for its detail on `startup`, then for the first tick (or the end
+    /// of the run) to add the first tick's wall-clock time; then it drains the queues.
     ///
     /// Spawn it before the loop's thread switches to `SCHED_FIFO`: threads inherit the
     /// policy of their creator, and the logger must keep the normal scheduler.
@@ -143,10 +168,19 @@ impl Logger {
     /// [`DaemonError::Os`] when the thread cannot be spawned.
     pub fn spawn(
         mut sink: LogSink,
-        mut ticks: rtrb::Consumer<TickRecord>,
-        mut modes: rtrb::Consumer<ModeChange>,
+        tick_capacity: usize,
         startup: std::sync::mpsc::Receiver<serde_json::Value>,
-    ) -> Result<Self, DaemonError> {
+    ) -> Result<(Self, LoggerQueues), DaemonError> {
+        let (tick_tx, tick_rx) = rtrb::RingBuffer::<TickRecord>::new(tick_capacity);
+        let (mode_tx, mode_rx) = rtrb::RingBuffer::<ModeChange>::new(256);
+        // A minute of summaries: the logger never falls that far behind unless the
+        // disk hangs, and then the tick queue overflows first.
+        let (stats_tx, stats_rx) = rtrb::RingBuffer::<StatsRecord>::new(64);
+        let mut consumers = Consumers {
+            ticks: tick_rx,
+            modes: mode_rx,
+            stats: stats_rx,
+        };
         let done = Arc::new(AtomicBool::new(false));
         let handle = {
             let done = Arc::clone(&done);
@@ -156,13 +190,13 @@ impl Logger {
                     if let Ok(detail) = startup.recv() {
                         // Mode changes wait in their queue meanwhile, so that the
                         // start-up event stays the first message of the log.
-                        while ticks.is_empty() && !done.load(Ordering::Acquire) {
+                        while consumers.ticks.is_empty() && !done.load(Ordering::Acquire) {
                             std::thread::sleep(Duration::from_millis(1));
                         }
-                        let detail = with_first_tick(detail, ticks.peek().ok());
+                        let detail = with_first_tick(detail, consumers.ticks.peek().ok());
                         sink.write_startup(rt::monotonic_ns(), detail);
                     }
-                    logger_thread(&mut sink, &mut ticks, &mut modes, &done);
+                    logger_thread(&mut sink, &mut consumers, &done);
                     sink
                 })
                 .map_err(|source| DaemonError::Os {
@@ -170,7 +204,12 @@ impl Logger {
                     source,
                 })?
         };
-        Ok(Self { handle, done })
+        let queues = LoggerQueues {
+            ticks: tick_tx,
+            modes: mode_tx,
+            stats: stats_tx,
+        };
+        Ok((Self { handle, done }, queues))
     }
 
     /// Tells the thread that nothing more will be pushed, waits until it has written

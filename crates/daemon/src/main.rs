@@ -9,11 +9,16 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use standstill_controller::{Config, ControllerError, LoadedConfig, gains};
+use standstill_daemon::alloc_count::CountingAllocator;
 use standstill_daemon::arming::{self, Action, StatusReport};
 use standstill_daemon::demo::{DemoOptions, demo};
 use standstill_daemon::replay_log::{ReplayOptions, replay_log};
 use standstill_daemon::simulated_driver::{SimOptions, parse_fault, sim};
 use standstill_daemon::{DaemonError, control_loop};
+
+/// Counts each thread's allocations, so that the loop reports its own (none, by design).
+#[global_allocator]
+static ALLOCATOR: CountingAllocator = CountingAllocator;
 
 #[derive(Parser, Debug)]
 #[command(

@@ -147,6 +147,13 @@ fn logged_timing(log: &LogContents, ticks: usize) -> Result<Vec<TimingRecord>, D
         column("missed_ticks")?,
         column("dropped_records")?,
     );
+    // The recorded run's timing split (zeros in logs older than the split: the reader
+    // fills absent protobuf fields with 0).
+    let (ipc, controller, sample_age) = (
+        column("ipc_ns")?,
+        column("controller_ns")?,
+        column("sample_age_ns")?,
+    );
     Ok((0..ticks.min(timing.len()))
         .map(|i| TimingRecord {
             tick: tick[i],
@@ -155,6 +162,9 @@ fn logged_timing(log: &LogContents, ticks: usize) -> Result<Vec<TimingRecord>, D
             compute_ns: compute[i],
             missed_ticks: u32::try_from(missed[i]).unwrap_or(u32::MAX),
             dropped_records: dropped[i],
+            ipc_ns: ipc[i],
+            controller_ns: controller[i],
+            sample_age_ns: sample_age[i],
         })
         .collect())
 }

@@ -1,9 +1,23 @@
-//! The loop's pure part allocates nothing: `controller::step` and the push of a
-//! `TickRecord` into the logger queue, counted by a global allocator that counts every
-//! allocation of this test binary.
+//! The loop allocates nothing.
+//!
+//! - In a real process: `standstilld run` at 1 kHz beside the simulated driver for
+//!   thousands of ticks, armed, balancing, with operator tools connecting meanwhile. The
+//!   daemon's own counting allocator (see `alloc_count`) counts every allocation of the
+//!   loop's thread, tick by tick, IPC receive and send included; the test reads the
+//!   counts from the log's `/stats` records and shutdown event, and from the exit report.
+//! - In this test binary: `controller::step` and the push of a `TickRecord` into the
+//!   logger queue, through every branch of the state machine, counted by a global
+//!   allocator that counts every allocation of this binary.
+
+mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::io::Read as _;
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Duration;
+
+use common::{BIN, arm, channel, ints, scratch_dir};
 
 use standstill_controller::config::LimitsConfig;
 use standstill_controller::contract::SensorSample;
@@ -118,4 +132,134 @@ fn step_and_queue_push_allocate_nothing() {
     let v: Vec<u64> = Vec::with_capacity(16);
     assert!(ALLOCATIONS.load(Ordering::SeqCst) > probe);
     drop(v);
+}
+
+/// `key=value` of an exit-report line (`standstilld: timing <name> count=.. p50=..`).
+fn report_value(line: &str, key: &str) -> Option<u64> {
+    line.split_whitespace()
+        .find_map(|word| word.strip_prefix(&format!("{key}=")))
+        .and_then(|v| v.parse().ok())
+}
+
+#[test]
+fn the_running_daemon_allocates_nothing_in_thousands_of_ticks() {
+    let dir = scratch_dir("no-alloc-process");
+    let prefix = format!("standstill-test-noalloc-{}", std::process::id());
+    let log_path = dir.join("run.mcap");
+    let mut sim = Command::new(BIN)
+        .args([
+            "sim",
+            "--prefix",
+            &prefix,
+            "--rate-hz",
+            "1000",
+            "--stop-after-s",
+            "60",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start sim");
+    // The driver first, as on a bike: the loop connects to it before its first tick.
+    std::thread::sleep(Duration::from_millis(300));
+    let mut run = Command::new(BIN)
+        .args([
+            "run",
+            "--prefix",
+            &prefix,
+            "--rate-hz",
+            "1000",
+            "--stop-after-s",
+            "60",
+            "--log",
+        ])
+        .arg(&log_path)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start run");
+    arm(&prefix);
+    // Operator tools come and go while it balances: their connections are the
+    // operator thread's, not the loop's.
+    for _ in 0..3 {
+        std::thread::sleep(Duration::from_millis(1_000));
+        let status = Command::new(BIN)
+            .args(["status", "--prefix", &prefix, "--json"])
+            .output()
+            .expect("standstilld status");
+        assert!(status.status.success(), "status answered");
+    }
+    std::thread::sleep(Duration::from_millis(1_500));
+    let _ = standstill_daemon::rt::send_signal(run.id(), libc::SIGTERM);
+    let mut stderr = String::new();
+    run.stderr
+        .take()
+        .expect("stderr")
+        .read_to_string(&mut stderr)
+        .expect("read stderr");
+    assert!(run.wait().expect("run exits").success(), "{stderr}");
+    let _ = standstill_daemon::rt::send_signal(sim.id(), libc::SIGTERM);
+    let _ = sim.wait();
+
+    let log = standstill_log::read_log(&log_path).expect("log");
+    let ticks = channel(&log, "/timing").len() as u64;
+    assert!(ticks >= 3_000, "thousands of ticks: {ticks}");
+    let modes = ints(channel(&log, "/controller"), "mode");
+    assert!(
+        modes.iter().filter(|&&m| m == 1).count() > 2_000,
+        "balanced for most of the run"
+    );
+
+    // Every one-second window, the first included: nothing allocated outside iceoryx2's
+    // send, and at most one allocation per send (iceoryx2 0.10's sample state).
+    let stats = channel(&log, "/stats");
+    assert!(stats.len() >= 4, "{} /stats records", stats.len());
+    let window_ticks = ints(stats, "ticks");
+    for (k, &allocations) in ints(stats, "loop_allocations").iter().enumerate() {
+        assert_eq!(allocations, 0, "window {k}: the loop allocated");
+        assert!(
+            ints(stats, "send_allocations")[k] <= window_ticks[k],
+            "window {k}"
+        );
+        assert_eq!(ints(stats, "wake_latency_count")[k], window_ticks[k]);
+    }
+    assert!(window_ticks.iter().sum::<u64>() <= ticks);
+
+    let shutdown = log
+        .events
+        .iter()
+        .find(|e| e.kind == "shutdown")
+        .expect("shutdown event");
+    let detail: serde_json::Value = serde_json::from_str(&shutdown.json).expect("json");
+    let timing = &detail["timing"];
+    assert_eq!(detail["allocation_counting"], true);
+    assert_eq!(timing["ticks"].as_u64(), Some(ticks));
+    assert_eq!(timing["loop_allocations"].as_u64(), Some(0), "{timing}");
+    let sends = timing["send_allocations"]
+        .as_u64()
+        .expect("send_allocations");
+    assert!(sends <= ticks, "{sends} allocations in {ticks} sends");
+    assert!(detail["operator"]["statuses_published"].as_u64() > Some(0));
+
+    // The exit report says the same, in the format `bench/latency` reads.
+    assert!(
+        stderr.contains("loop allocations 0 (outside iceoryx2's send)"),
+        "{stderr}"
+    );
+    for name in ["wake_latency", "ipc", "controller", "sample_age"] {
+        let line = stderr
+            .lines()
+            .find(|l| l.contains(&format!("timing {name} ")))
+            .unwrap_or_else(|| panic!("no {name} line in {stderr}"));
+        let p50 = report_value(line, "p50").expect("p50");
+        let p99 = report_value(line, "p99").expect("p99");
+        let max = report_value(line, "max").expect("max");
+        assert!(p50 <= p99 && p99 <= max, "{line}");
+        assert_eq!(
+            report_value(line, "max"),
+            timing[name]["max_ns"].as_u64(),
+            "{line}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -13,6 +13,7 @@
 //! | [`CHANNEL_COMMAND`] `/command` | protobuf | `standstill.log.MotorCommand` (protobuf) |
 //! | [`CHANNEL_CONTROLLER`] `/controller` | protobuf | `standstill.log.ControllerState` (protobuf) |
 //! | [`CHANNEL_TIMING`] `/timing` | protobuf | `standstill.log.Timing` (protobuf) |
+//! | [`CHANNEL_STATS`] `/stats` | protobuf | `standstill.log.Stats` (protobuf), one a second |
 //! | [`CHANNEL_EVENTS`] `/events` | json | `standstill.log.Event` (jsonschema) |
 //!
 //! The protobuf schema data is [`FILE_DESCRIPTOR_SET`], compiled at build time from
@@ -23,7 +24,8 @@
 //! ## Writing and reading
 //!
 //! [`LogWriter`] writes one message per tick on each per-tick channel
-//! ([`LogWriter::write_tick`]) and events ([`LogWriter::write_event`]);
+//! ([`LogWriter::write_tick`]), the loop's timing summaries ([`LogWriter::write_stats`])
+//! and events ([`LogWriter::write_event`]);
 //! [`read_log`] decodes a log, whole or truncated, into columns ([`LogContents`]).
 //!
 //! ## What survives
@@ -48,12 +50,13 @@ mod writer;
 pub use error::LogError;
 pub use reader::{ChannelColumns, EventRecord, LogContents, Recovery, read_log, read_log_bytes};
 pub use record::{
-    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_EVENTS, CHANNEL_SENSOR, CHANNEL_TIMING,
-    CommandRecord, ControllerRecord, SensorRecord, TickRecord, TimingRecord,
+    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_EVENTS, CHANNEL_SENSOR, CHANNEL_STATS,
+    CHANNEL_TIMING, CommandRecord, ControllerRecord, Percentiles, SensorRecord, StatsRecord,
+    TickRecord, TimingRecord,
 };
 pub use schema::{
     EVENT_JSON_SCHEMA, FILE_DESCRIPTOR_SET, MESSAGE_ENCODING_JSON, MESSAGE_ENCODING_PROTOBUF,
     SCHEMA_COMMAND, SCHEMA_CONTROLLER, SCHEMA_ENCODING_JSONSCHEMA, SCHEMA_ENCODING_PROTOBUF,
-    SCHEMA_EVENT, SCHEMA_SENSOR, SCHEMA_TIMING, proto,
+    SCHEMA_EVENT, SCHEMA_SENSOR, SCHEMA_STATS, SCHEMA_TIMING, proto,
 };
 pub use writer::{Compression, FsyncPolicy, LogSummary, LogWriter, WriterOptions};

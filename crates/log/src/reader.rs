@@ -15,7 +15,7 @@ use crate::{
     LogError,
     schema::{
         MESSAGE_ENCODING_JSON, MESSAGE_ENCODING_PROTOBUF, SCHEMA_COMMAND, SCHEMA_CONTROLLER,
-        SCHEMA_EVENT, SCHEMA_SENSOR, SCHEMA_TIMING, proto,
+        SCHEMA_EVENT, SCHEMA_SENSOR, SCHEMA_STATS, SCHEMA_TIMING, proto,
     },
 };
 
@@ -119,7 +119,7 @@ impl fmt::Display for Recovery {
 #[derive(Debug, Clone, PartialEq)]
 pub struct LogContents {
     /// The protobuf channels of this schema, by topic (`/sensor`, `/command`,
-    /// `/controller`, `/timing`); a channel declared in the file is present even when
+    /// `/controller`, `/timing`, `/stats`); a channel declared in the file is present even when
     /// it has no message. Channels of other schemas are skipped.
     pub channels: BTreeMap<String, ChannelColumns>,
     /// The `/events` messages in file order.
@@ -367,6 +367,7 @@ enum Kind {
     Command,
     Controller,
     Timing,
+    Stats,
     Event,
 }
 
@@ -377,6 +378,7 @@ impl Kind {
             (SCHEMA_COMMAND, MESSAGE_ENCODING_PROTOBUF) => Some(Kind::Command),
             (SCHEMA_CONTROLLER, MESSAGE_ENCODING_PROTOBUF) => Some(Kind::Controller),
             (SCHEMA_TIMING, MESSAGE_ENCODING_PROTOBUF) => Some(Kind::Timing),
+            (SCHEMA_STATS, MESSAGE_ENCODING_PROTOBUF) => Some(Kind::Stats),
             (SCHEMA_EVENT, MESSAGE_ENCODING_JSON) => Some(Kind::Event),
             _ => None,
         }
@@ -423,11 +425,72 @@ impl Kind {
                     "compute_ns",
                     "missed_ticks",
                     "dropped_records",
+                    "ipc_ns",
+                    "controller_ns",
+                    "sample_age_ns",
                 ],
             ),
+            Kind::Stats => (&[], &STATS_COLUMNS),
             Kind::Event => (&[], &[]),
         }
     }
+}
+
+/// The integer columns of `/stats`: the window's counts, then `<figure>_<field>` for
+/// each figure's percentiles, flattened so that every channel reads as columns.
+const STATS_COLUMNS: [&str; 27] = [
+    "window_start_ns",
+    "window_end_ns",
+    "ticks",
+    "missed_ticks",
+    "dropped_records",
+    "loop_allocations",
+    "send_allocations",
+    "wake_latency_count",
+    "wake_latency_p50_ns",
+    "wake_latency_p99_ns",
+    "wake_latency_p999_ns",
+    "wake_latency_max_ns",
+    "ipc_count",
+    "ipc_p50_ns",
+    "ipc_p99_ns",
+    "ipc_p999_ns",
+    "ipc_max_ns",
+    "controller_count",
+    "controller_p50_ns",
+    "controller_p99_ns",
+    "controller_p999_ns",
+    "controller_max_ns",
+    "sample_age_count",
+    "sample_age_p50_ns",
+    "sample_age_p99_ns",
+    "sample_age_p999_ns",
+    "sample_age_max_ns",
+];
+
+/// One `/stats` message as a row in the order of [`STATS_COLUMNS`] (an absent
+/// figure reads as zeros).
+fn stats_columns(m: &proto::Stats) -> [u64; 27] {
+    const COUNTS: usize = 7;
+    let mut row = [0; 27];
+    row[..COUNTS].copy_from_slice(&[
+        m.window_start_ns,
+        m.window_end_ns,
+        m.ticks,
+        m.missed_ticks,
+        m.dropped_records,
+        m.loop_allocations,
+        m.send_allocations,
+    ]);
+    for (slot, figure) in [&m.wake_latency, &m.ipc, &m.controller, &m.sample_age]
+        .into_iter()
+        .enumerate()
+    {
+        let p = figure.unwrap_or_default();
+        row[COUNTS + 5 * slot..COUNTS + 5 + 5 * slot]
+            .copy_from_slice(&[p.count, p.p50_ns, p.p99_ns, p.p999_ns, p.max_ns]);
+    }
+    row
 }
 
 /// Columns of one protobuf channel while reading, indexed like `Kind::columns`.
@@ -456,6 +519,7 @@ impl Builder {
     fn push(&mut self, log_time_ns: u64, data: &[u8]) -> Result<(), prost::DecodeError> {
         // Absent doubles read as the protobuf default, 0; this crate's writer always
         // sends them.
+        let stats_row;
         let (floats, integers): (&[f64], &[u64]) = match self.kind {
             Kind::Sensor => {
                 let m = proto::SensorSample::decode(data)?;
@@ -509,8 +573,16 @@ impl Builder {
                         m.compute_ns,
                         u64::from(m.missed_ticks),
                         m.dropped_records,
+                        m.ipc_ns,
+                        m.controller_ns,
+                        m.sample_age_ns,
                     ],
                 )
+            }
+            Kind::Stats => {
+                let m = proto::Stats::decode(data)?;
+                stats_row = stats_columns(&m);
+                (&[], &stats_row)
             }
             // Events are not columns; `ReadState` routes them elsewhere.
             Kind::Event => (&[], &[]),

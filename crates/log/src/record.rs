@@ -9,6 +9,8 @@ pub const CHANNEL_COMMAND: &str = "/command";
 pub const CHANNEL_CONTROLLER: &str = "/controller";
 /// Channel of [`TimingRecord`]s (protobuf `standstill.log.Timing`).
 pub const CHANNEL_TIMING: &str = "/timing";
+/// Channel of [`StatsRecord`]s, one a second (protobuf `standstill.log.Stats`).
+pub const CHANNEL_STATS: &str = "/stats";
 /// Channel of low-rate events (JSON with a JSON schema): start-up info with the gains
 /// and the config, mode changes with their reasons, faults, shutdown.
 pub const CHANNEL_EVENTS: &str = "/events";
@@ -79,12 +81,67 @@ pub struct TimingRecord {
     pub deadline_ns: u64,
     /// How late the loop woke after its deadline, ns.
     pub wake_latency_ns: u64,
-    /// Time from wake to command published, ns.
+    /// Time from wake to command published, ns (receive, controller and the
+    /// command's send together).
     pub compute_ns: u64,
     /// Ticks skipped before this one because of an overrun.
     pub missed_ticks: u32,
     /// Records the logger queue has dropped so far (full queue).
     pub dropped_records: u64,
+    /// Time in iceoryx2 this tick: taking the newest sample and the arm request, and
+    /// publishing the command and the status, ns.
+    pub ipc_ns: u64,
+    /// Time in the controller's step alone, ns.
+    pub controller_ns: u64,
+    /// Age of the sample the tick used at wake (wake time minus the sample's own
+    /// stamp), ns; 0 before the first sample.
+    pub sample_age_ns: u64,
+}
+
+/// The distribution of one timing figure over a window of ticks: percentiles as the
+/// upper bounds of histogram buckets (the daemon's are about 3 % wide), the maximum
+/// exact.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Percentiles {
+    /// Values counted.
+    pub count: u64,
+    /// Median, ns.
+    pub p50_ns: u64,
+    /// 99th percentile, ns.
+    pub p99_ns: u64,
+    /// 99.9th percentile, ns.
+    pub p999_ns: u64,
+    /// Largest value, ns.
+    pub max_ns: u64,
+}
+
+/// The loop's timing over a window (a second, in the daemon), on [`CHANNEL_STATS`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StatsRecord {
+    /// Wake time of the window's first tick, `CLOCK_MONOTONIC`, ns.
+    pub window_start_ns: u64,
+    /// Wake time of its last tick, ns.
+    pub window_end_ns: u64,
+    /// Ticks run in the window.
+    pub ticks: u64,
+    /// Deadlines skipped in the window after overruns.
+    pub missed_ticks: u64,
+    /// Records the logger queue has dropped since the start.
+    pub dropped_records: u64,
+    /// How late the loop woke after its deadline.
+    pub wake_latency: Percentiles,
+    /// Time in iceoryx2 (receive and send).
+    pub ipc: Percentiles,
+    /// Time in the controller's step.
+    pub controller: Percentiles,
+    /// Age of the sample at wake.
+    pub sample_age: Percentiles,
+    /// Heap allocations the loop's thread made in the window, outside the IPC
+    /// library's send (0 when the daemon runs as designed).
+    pub loop_allocations: u64,
+    /// Heap allocations inside the IPC library's send in the window (iceoryx2 0.10
+    /// allocates one per sent sample).
+    pub send_allocations: u64,
 }
 
 /// Everything one tick logs; the loop pushes one of these to the logger queue.

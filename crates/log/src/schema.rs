@@ -36,6 +36,8 @@ pub const SCHEMA_COMMAND: &str = "standstill.log.MotorCommand";
 pub const SCHEMA_CONTROLLER: &str = "standstill.log.ControllerState";
 /// Schema name of the `/timing` channel.
 pub const SCHEMA_TIMING: &str = "standstill.log.Timing";
+/// Schema name of the `/stats` channel.
+pub const SCHEMA_STATS: &str = "standstill.log.Stats";
 /// Schema name of the `/events` channel (a JSON schema, not a protobuf message).
 pub const SCHEMA_EVENT: &str = "standstill.log.Event";
 

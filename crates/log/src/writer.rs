@@ -13,13 +13,13 @@ use serde::{Deserialize, Serialize};
 use crate::{
     LogError,
     record::{
-        CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_EVENTS, CHANNEL_SENSOR, CHANNEL_TIMING,
-        TickRecord,
+        CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_EVENTS, CHANNEL_SENSOR, CHANNEL_STATS,
+        CHANNEL_TIMING, Percentiles, StatsRecord, TickRecord,
     },
     schema::{
         EVENT_JSON_SCHEMA, FILE_DESCRIPTOR_SET, MESSAGE_ENCODING_JSON, MESSAGE_ENCODING_PROTOBUF,
         SCHEMA_COMMAND, SCHEMA_CONTROLLER, SCHEMA_ENCODING_JSONSCHEMA, SCHEMA_ENCODING_PROTOBUF,
-        SCHEMA_EVENT, SCHEMA_SENSOR, SCHEMA_TIMING, proto,
+        SCHEMA_EVENT, SCHEMA_SENSOR, SCHEMA_STATS, SCHEMA_TIMING, proto,
     },
 };
 
@@ -100,18 +100,21 @@ pub struct LogSummary {
 }
 
 /// The channels in a fixed order, to count messages without a map lookup per message.
-const CHANNEL_ORDER: [&str; 5] = [
+const CHANNEL_ORDER: [&str; CHANNELS] = [
     CHANNEL_SENSOR,
     CHANNEL_COMMAND,
     CHANNEL_CONTROLLER,
     CHANNEL_TIMING,
     CHANNEL_EVENTS,
+    CHANNEL_STATS,
 ];
+const CHANNELS: usize = 6;
 const SENSOR: usize = 0;
 const COMMAND: usize = 1;
 const CONTROLLER: usize = 2;
 const TIMING: usize = 3;
 const EVENTS: usize = 4;
+const STATS: usize = 5;
 
 /// The `/events` message as written: borrowed, so writing one copies nothing.
 #[derive(Serialize)]
@@ -122,8 +125,8 @@ struct EventMessage<'a> {
 }
 
 /// Writes a standstilld MCAP log: the four per-tick protobuf channels ([`CHANNEL_SENSOR`],
-/// [`CHANNEL_COMMAND`], [`CHANNEL_CONTROLLER`], [`CHANNEL_TIMING`]) and the JSON
-/// [`CHANNEL_EVENTS`] channel.
+/// [`CHANNEL_COMMAND`], [`CHANNEL_CONTROLLER`], [`CHANNEL_TIMING`]), the once-a-second
+/// [`CHANNEL_STATS`] and the JSON [`CHANNEL_EVENTS`] channel.
 ///
 /// Chunking and compression happen inside the calls of this writer, on the thread that
 /// makes them (the daemon's logger thread, never the control thread): zstd's own worker
@@ -176,8 +179,8 @@ pub struct LogWriter {
     chunks_closed: u64,
     /// Bytes handed to the OS so far (the file's size after the last flush).
     bytes_flushed: u64,
-    channel_ids: [u16; 5],
-    messages: [u64; 5],
+    channel_ids: [u16; CHANNELS],
+    messages: [u64; CHANNELS],
     /// The encoded message, reused for every message.
     scratch: Vec<u8>,
     max_chunk_duration_ns: Option<u64>,
@@ -263,16 +266,14 @@ impl LogWriter {
             .map_err(mcap_error)?;
 
         let no_metadata = BTreeMap::new();
-        let mut channel_ids = [0_u16; 5];
-        for (slot, (topic, schema)) in [
-            (CHANNEL_SENSOR, SCHEMA_SENSOR),
-            (CHANNEL_COMMAND, SCHEMA_COMMAND),
-            (CHANNEL_CONTROLLER, SCHEMA_CONTROLLER),
-            (CHANNEL_TIMING, SCHEMA_TIMING),
-        ]
-        .into_iter()
-        .enumerate()
-        {
+        let mut channel_ids = [0_u16; CHANNELS];
+        for (slot, topic, schema) in [
+            (SENSOR, CHANNEL_SENSOR, SCHEMA_SENSOR),
+            (COMMAND, CHANNEL_COMMAND, SCHEMA_COMMAND),
+            (CONTROLLER, CHANNEL_CONTROLLER, SCHEMA_CONTROLLER),
+            (TIMING, CHANNEL_TIMING, SCHEMA_TIMING),
+            (STATS, CHANNEL_STATS, SCHEMA_STATS),
+        ] {
             let schema_id = writer
                 .add_schema(schema, SCHEMA_ENCODING_PROTOBUF, FILE_DESCRIPTOR_SET)
                 .map_err(mcap_error)?;
@@ -318,7 +319,7 @@ impl LogWriter {
             chunks_closed: 0,
             bytes_flushed,
             channel_ids,
-            messages: [0; 5],
+            messages: [0; CHANNELS],
             scratch: Vec::with_capacity(256),
             max_chunk_duration_ns: options.max_chunk_duration_ns,
             chunk_start_ns: None,
@@ -406,10 +407,47 @@ impl LogWriter {
             compute_ns: t.compute_ns,
             missed_ticks: t.missed_ticks,
             dropped_records: t.dropped_records,
+            ipc_ns: t.ipc_ns,
+            controller_ns: t.controller_ns,
+            sample_age_ns: t.sample_age_ns,
         };
         self.write_proto(TIMING, &timing, sequence, log_time, log_time)?;
 
         self.close_chunk_if_due(log_time)
+    }
+
+    /// Writes one [`StatsRecord`] on [`CHANNEL_STATS`], at log time
+    /// `stats.window_end_ns`; its MCAP sequence counts the stats records (modulo
+    /// 2^32).
+    ///
+    /// # Errors
+    ///
+    /// [`LogError::Mcap`] when writing fails.
+    pub fn write_stats(&mut self, stats: &StatsRecord) -> Result<(), LogError> {
+        let percentiles = |p: &Percentiles| proto::Percentiles {
+            count: p.count,
+            p50_ns: p.p50_ns,
+            p99_ns: p.p99_ns,
+            p999_ns: p.p999_ns,
+            max_ns: p.max_ns,
+        };
+        let message = proto::Stats {
+            window_start_ns: stats.window_start_ns,
+            window_end_ns: stats.window_end_ns,
+            ticks: stats.ticks,
+            missed_ticks: stats.missed_ticks,
+            dropped_records: stats.dropped_records,
+            wake_latency: Some(percentiles(&stats.wake_latency)),
+            ipc: Some(percentiles(&stats.ipc)),
+            controller: Some(percentiles(&stats.controller)),
+            sample_age: Some(percentiles(&stats.sample_age)),
+            loop_allocations: stats.loop_allocations,
+            send_allocations: stats.send_allocations,
+        };
+        // Truncation intended, as for events.
+        let sequence = self.messages[STATS] as u32;
+        let log_time = stats.window_end_ns;
+        self.write_proto(STATS, &message, sequence, log_time, log_time)
     }
 
     /// Writes one event on [`CHANNEL_EVENTS`] as the JSON object

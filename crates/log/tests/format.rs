@@ -5,7 +5,7 @@ mod common;
 use prost::Message as _;
 use standstill_log::{
     FILE_DESCRIPTOR_SET, LogError, LogWriter, SCHEMA_COMMAND, SCHEMA_CONTROLLER, SCHEMA_SENSOR,
-    SCHEMA_TIMING, WriterOptions, read_log,
+    SCHEMA_STATS, SCHEMA_TIMING, WriterOptions, read_log,
 };
 
 #[test]
@@ -73,7 +73,7 @@ fn a_missing_file_is_an_io_error_naming_it() {
 }
 
 #[test]
-fn the_embedded_descriptor_set_describes_the_four_messages() {
+fn the_embedded_descriptor_set_describes_every_message() {
     let set = prost_types::FileDescriptorSet::decode(FILE_DESCRIPTOR_SET).expect("parses");
     assert_eq!(set.file.len(), 1, "one file, no imports");
     let file = &set.file[0];
@@ -90,7 +90,9 @@ fn the_embedded_descriptor_set_describes_the_four_messages() {
             SCHEMA_SENSOR,
             SCHEMA_COMMAND,
             SCHEMA_CONTROLLER,
-            SCHEMA_TIMING
+            SCHEMA_TIMING,
+            "standstill.log.Percentiles",
+            SCHEMA_STATS
         ]
     );
     let controller = &file.message_type[2];

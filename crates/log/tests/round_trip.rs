@@ -7,8 +7,9 @@ use std::path::PathBuf;
 
 use common::pattern::{self, BASE_NS, PERIOD_NS, tick_record};
 use standstill_log::{
-    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_EVENTS, CHANNEL_SENSOR, CHANNEL_TIMING,
-    ChannelColumns, Compression, FsyncPolicy, LogWriter, TickRecord, WriterOptions, read_log,
+    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_EVENTS, CHANNEL_SENSOR, CHANNEL_STATS,
+    CHANNEL_TIMING, ChannelColumns, Compression, FsyncPolicy, LogWriter, TickRecord, WriterOptions,
+    read_log,
 };
 
 fn floats_bits(columns: &ChannelColumns, name: &str) -> Vec<u64> {
@@ -38,6 +39,8 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
         assert_eq!(summary.messages[channel], n, "{channel} in the summary");
     }
     assert_eq!(summary.messages[CHANNEL_EVENTS], events.len() as u64);
+    let stats_records = n / pattern::STATS_EVERY;
+    assert_eq!(summary.messages[CHANNEL_STATS], stats_records);
     assert_eq!(
         summary.bytes,
         std::fs::metadata(&path).expect("metadata").len()
@@ -49,19 +52,23 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
     assert_eq!(log.recovery.bytes_read, summary.bytes);
     assert_eq!(log.recovery.bytes_total, summary.bytes);
     assert_eq!(log.recovery.chunks, summary.chunks);
-    assert_eq!(log.recovery.messages, 4 * n + events.len() as u64);
+    assert_eq!(
+        log.recovery.messages,
+        4 * n + stats_records + events.len() as u64
+    );
     assert_eq!(
         log.channels.keys().collect::<Vec<_>>(),
         [
             CHANNEL_COMMAND,
             CHANNEL_CONTROLLER,
             CHANNEL_SENSOR,
+            CHANNEL_STATS,
             CHANNEL_TIMING
         ]
     );
 
     let deadlines: Vec<u64> = (0..n).map(|i| BASE_NS + i * PERIOD_NS).collect();
-    for (topic, columns) in &log.channels {
+    for (topic, columns) in log.channels.iter().filter(|(t, _)| *t != CHANNEL_STATS) {
         assert_eq!(columns.len(), n as usize, "{topic}: one message per tick");
         assert_eq!(
             columns.log_time_ns, deadlines,
@@ -175,7 +182,7 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
 
     let timing = &log.channels[CHANNEL_TIMING];
     assert!(timing.fields.is_empty());
-    assert_eq!(timing.integers.len(), 6);
+    assert_eq!(timing.integers.len(), 9);
     assert_eq!(timing.integers["tick"], expected_ints(n, |r| r.timing.tick));
     assert_eq!(
         timing.integers["deadline_ns"],
@@ -197,6 +204,64 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
         timing.integers["dropped_records"],
         expected_ints(n, |r| r.timing.dropped_records)
     );
+    assert_eq!(
+        timing.integers["ipc_ns"],
+        expected_ints(n, |r| r.timing.ipc_ns)
+    );
+    assert_eq!(
+        timing.integers["controller_ns"],
+        expected_ints(n, |r| r.timing.controller_ns)
+    );
+    assert_eq!(
+        timing.integers["sample_age_ns"],
+        expected_ints(n, |r| r.timing.sample_age_ns)
+    );
+
+    let stats = &log.channels[CHANNEL_STATS];
+    assert!(stats.fields.is_empty());
+    assert_eq!(stats.len() as u64, stats_records);
+    let expected_stats: Vec<_> = (0..stats_records).map(pattern::stats_record).collect();
+    let column = |name: &str| stats.integers[name].clone();
+    let expect = |f: &dyn Fn(&standstill_log::StatsRecord) -> u64| -> Vec<u64> {
+        expected_stats.iter().map(f).collect()
+    };
+    assert_eq!(stats.log_time_ns, expect(&|s| s.window_end_ns));
+    assert_eq!(column("window_start_ns"), expect(&|s| s.window_start_ns));
+    assert_eq!(column("window_end_ns"), expect(&|s| s.window_end_ns));
+    assert_eq!(column("ticks"), expect(&|s| s.ticks));
+    assert_eq!(column("missed_ticks"), expect(&|s| s.missed_ticks));
+    assert_eq!(column("dropped_records"), expect(&|s| s.dropped_records));
+    assert_eq!(column("loop_allocations"), expect(&|s| s.loop_allocations));
+    assert_eq!(column("send_allocations"), expect(&|s| s.send_allocations));
+    type Figure = fn(&standstill_log::StatsRecord) -> standstill_log::Percentiles;
+    let figures: [(&str, Figure); 4] = [
+        ("wake_latency", |s| s.wake_latency),
+        ("ipc", |s| s.ipc),
+        ("controller", |s| s.controller),
+        ("sample_age", |s| s.sample_age),
+    ];
+    for (name, figure) in figures {
+        assert_eq!(
+            column(&format!("{name}_count")),
+            expect(&|s| figure(s).count)
+        );
+        assert_eq!(
+            column(&format!("{name}_p50_ns")),
+            expect(&|s| figure(s).p50_ns)
+        );
+        assert_eq!(
+            column(&format!("{name}_p99_ns")),
+            expect(&|s| figure(s).p99_ns)
+        );
+        assert_eq!(
+            column(&format!("{name}_p999_ns")),
+            expect(&|s| figure(s).p999_ns)
+        );
+        assert_eq!(
+            column(&format!("{name}_max_ns")),
+            expect(&|s| figure(s).max_ns)
+        );
+    }
 
     assert_eq!(log.events.len(), events.len());
     for (read, (after, kind, detail)) in log.events.iter().zip(&events) {

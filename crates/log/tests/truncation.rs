@@ -8,8 +8,8 @@ mod common;
 
 use common::pattern::{self, tick_record};
 use standstill_log::{
-    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_SENSOR, CHANNEL_TIMING, LogContents, LogWriter,
-    WriterOptions, read_log, read_log_bytes,
+    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_SENSOR, CHANNEL_STATS, CHANNEL_TIMING,
+    LogContents, LogWriter, WriterOptions, read_log, read_log_bytes,
 };
 
 /// A column's name and the pattern's value of it at tick `i`.
@@ -21,6 +21,24 @@ type IntegerColumn = (&'static str, fn(u64) -> u64);
 fn assert_exact_prefix(log: &LogContents, n: u64, context: &str) {
     for (topic, columns) in &log.channels {
         let k = columns.len() as u64;
+        if topic == CHANNEL_STATS {
+            assert!(
+                k <= n / pattern::STATS_EVERY,
+                "{context}: {k} stats records"
+            );
+            let want: Vec<u64> = (0..k)
+                .map(|j| pattern::stats_record(j).window_end_ns)
+                .collect();
+            assert_eq!(columns.log_time_ns, want, "{context}: /stats log time");
+            let want: Vec<u64> = (0..k)
+                .map(|j| pattern::stats_record(j).controller.max_ns)
+                .collect();
+            assert_eq!(
+                columns.integers["controller_max_ns"], want,
+                "{context}: /stats.controller_max_ns"
+            );
+            continue;
+        }
         assert!(k <= n, "{context}: {topic} has {k} > {n} messages");
         for (i, log_time) in columns.log_time_ns.iter().enumerate() {
             let r = tick_record(i as u64);
@@ -110,7 +128,10 @@ fn a_log_cut_anywhere_reads_up_to_its_last_whole_chunk() {
     assert!(ends.len() > 100, "small chunks: {} of them", ends.len());
     eprintln!("{} bytes in {} chunks", bytes.len(), ends.len());
     let total_messages: u64 = ends.iter().map(|e| e.1).sum();
-    assert_eq!(total_messages, 4 * n + pattern::events(n).len() as u64);
+    assert_eq!(
+        total_messages,
+        4 * n + n / pattern::STATS_EVERY + pattern::events(n).len() as u64
+    );
 
     // Every KiB, plus the edges: inside the magic, at and around record boundaries
     // near the start and the end, in the summary, just before the closing magic.
@@ -183,13 +204,15 @@ fn a_writer_that_dies_without_finishing_leaves_its_closed_chunks_readable() {
     // Chunks close 1 s of log time after their first tick: after ticks 100, 201 and
     // 302 (100 Hz). Ticks 0..=302 are on disk, 303..350 were in the open chunk.
     for (topic, columns) in &log.channels {
-        assert_eq!(columns.len(), 303, "{topic}: {r}");
+        // The stats records follow ticks 99, 199 and 299.
+        let expected = if topic == CHANNEL_STATS { 3 } else { 303 };
+        assert_eq!(columns.len(), expected, "{topic}: {r}");
     }
     // The startup event and the mode events of ticks 0, 25, ..., 300.
     assert_eq!(log.events.len(), 1 + 13, "{r}");
     assert_exact_prefix(&log, 350, "killed writer");
     let statement = r.to_string();
-    assert!(statement.contains("recovered 1226 messages"), "{statement}");
+    assert!(statement.contains("recovered 1229 messages"), "{statement}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -206,7 +229,7 @@ fn a_writer_killed_before_its_first_chunk_leaves_an_empty_readable_log() {
     assert!(!log.recovery.complete);
     assert_eq!(log.recovery.messages, 0);
     // The channels were declared in the first chunk, written by `create`.
-    assert_eq!(log.channels.len(), 4);
+    assert_eq!(log.channels.len(), 5);
     assert!(log.channels.values().all(|c| c.is_empty()));
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -4,7 +4,7 @@
 //! Python side checks the log against an independent computation, not against this
 //! crate's reader.
 
-use standstill_log::TickRecord;
+use standstill_log::{Percentiles, StatsRecord, TickRecord};
 
 /// Log time of tick 0, ns: large enough that stamps exceed 2^32.
 pub const BASE_NS: u64 = 1_000_000_000_000;
@@ -66,7 +66,43 @@ pub fn tick_record(i: u64) -> TickRecord {
     r.timing.compute_ns = 3_000 + (i * 104_729) % 9_000;
     r.timing.missed_ticks = u32::from(i % 10 == 9);
     r.timing.dropped_records = if i % 50 == 49 { u64::MAX } else { i / 100 };
+    r.timing.ipc_ns = 1_500 + (i * 613) % 4_000;
+    r.timing.controller_ns = if i % 50 == 47 { u64::MAX } else { 40 + i % 23 };
+    r.timing.sample_age_ns = (i % 11) * 90_000;
     r
+}
+
+/// Ticks per `/stats` record of the pattern: one after every 100th tick.
+pub const STATS_EVERY: u64 = 100;
+
+/// The `/stats` record written after tick `(k + 1) * STATS_EVERY - 1`.
+pub fn stats_record(k: u64) -> StatsRecord {
+    let first = k * STATS_EVERY;
+    let last = first + STATS_EVERY - 1;
+    let figure = |f: u64| {
+        let p50_ns = 1_000 * (f + 1) + k;
+        Percentiles {
+            count: STATS_EVERY - f,
+            p50_ns,
+            p99_ns: 10 * p50_ns,
+            p999_ns: 20 * p50_ns,
+            max_ns: if k % 5 == 4 { u64::MAX } else { 30 * p50_ns },
+        }
+    };
+    StatsRecord {
+        window_start_ns: BASE_NS + first * PERIOD_NS,
+        window_end_ns: BASE_NS + last * PERIOD_NS,
+        ticks: STATS_EVERY,
+        missed_ticks: k % 3,
+        dropped_records: k,
+        wake_latency: figure(0),
+        ipc: figure(1),
+        controller: figure(2),
+        sample_age: figure(3),
+        // 0 (absent on the wire) every other record.
+        loop_allocations: (k % 2 == 0) as u64 * k,
+        send_allocations: 2 * STATS_EVERY + k,
+    }
 }
 
 /// The events written with ticks `0..n`: `(tick index it follows, kind, detail)`.
@@ -93,7 +129,8 @@ pub fn event_stamp_ns(i: u64) -> u64 {
     BASE_NS + i * PERIOD_NS + 1_000
 }
 
-/// Writes `n` ticks of the pattern and its events, interleaved in time order.
+/// Writes `n` ticks of the pattern, its stats records and its events, interleaved in
+/// time order.
 pub fn write_pattern(
     writer: &mut standstill_log::LogWriter,
     n: u64,
@@ -103,6 +140,9 @@ pub fn write_pattern(
     for i in 0..=n {
         if i < n {
             writer.write_tick(&tick_record(i))?;
+            if i % STATS_EVERY == STATS_EVERY - 1 {
+                writer.write_stats(&stats_record(i / STATS_EVERY))?;
+            }
         }
         while let Some((after, kind, detail)) = next_event.next_if(|e| e.0 <= i) {
             writer.write_event(event_stamp_ns(*after), kind, detail)?;
