@@ -23,11 +23,12 @@ def demo_log(tmp_path_factory, standstilld):
 
 
 def _official(path):
-    by_topic = {t: [] for t in PER_TICK}
+    by_topic = {t: [] for t in PER_TICK + ["/stats"]}
     with open(path, "rb") as stream:
         reader = mcap_reader.make_reader(
             stream, decoder_factories=[mcap_protobuf_decoder.DecoderFactory()])
-        for _, channel, message, decoded in reader.iter_decoded_messages(topics=PER_TICK):
+        topics = PER_TICK + ["/stats"]
+        for _, channel, message, decoded in reader.iter_decoded_messages(topics=topics):
             by_topic[channel.topic].append((message.log_time, decoded))
     return by_topic
 
@@ -54,6 +55,18 @@ def test_every_tick_is_present_and_equal_to_the_official_reader(demo_log):
             np.testing.assert_array_equal(column, expected, err_msg=f"{topic}.{field.name}")
             assert column.dtype == (np.float64 if expected.dtype.kind == "f" else np.uint64)
         total += len(messages)
+    # /stats, one row a second, each figure's percentiles flattened.
+    stats = official["/stats"]
+    assert len(stats) >= 1
+    np.testing.assert_array_equal(log["/stats"]["log_time_ns"], [t for t, _ in stats])
+    np.testing.assert_array_equal(log["/stats"]["ticks"], [d.ticks for _, d in stats])
+    for figure in ("wake_latency", "ipc", "controller", "sample_age"):
+        for field in ("count", "p50_ns", "p99_ns", "p999_ns", "max_ns"):
+            np.testing.assert_array_equal(
+                log["/stats"][f"{figure}_{field}"],
+                [getattr(getattr(d, figure), field) for _, d in stats],
+                err_msg=f"{figure}_{field}")
+    total += len(stats)
     assert log.recovery["messages"] == total + len(log.events)
     kinds = [e["kind"] for e in log.events]
     assert kinds[0] == "startup" and "shutdown" in kinds
