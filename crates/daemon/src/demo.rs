@@ -123,6 +123,13 @@ pub struct DemoSummary {
     pub wake_latency: Percentiles,
     /// From wake to command published.
     pub compute_time: Percentiles,
+    /// The part of it in iceoryx2 (taking the sample, publishing the command).
+    pub ipc_time: Percentiles,
+    /// The part of it in the controller's step (with one clock read).
+    pub controller_time: Percentiles,
+    /// Heap allocations of the loop's thread outside iceoryx2's send, from the
+    /// shutdown event; `None` when the log does not say.
+    pub loop_allocations: Option<u64>,
     /// Largest |roll| after the push, deg.
     pub peak_roll_deg: f64,
     /// Roll at the last tick, deg.
@@ -169,6 +176,13 @@ impl DemoSummary {
         out.push_str(&format!("  dropped records {}\n", self.dropped_records));
         out.push_str(&format!("  wake latency    {}\n", p(&self.wake_latency)));
         out.push_str(&format!("  compute time    {}\n", p(&self.compute_time)));
+        out.push_str(&format!("    of it IPC     {}\n", p(&self.ipc_time)));
+        out.push_str(&format!("    controller    {}\n", p(&self.controller_time)));
+        if let Some(n) = self.loop_allocations {
+            out.push_str(&format!(
+                "  loop allocations {n} (outside iceoryx2's send)\n"
+            ));
+        }
         out.push_str(&format!(
             "  peak roll       {:.3} deg\n",
             self.peak_roll_deg
@@ -540,13 +554,19 @@ fn summarize_inner(
     let deadlines = ints(timing, "deadline_ns");
     let missed: u64 = ints(timing, "missed_ticks").iter().sum();
     let dropped_in_records = ints(timing, "dropped_records").last().copied().unwrap_or(0);
-    let dropped_at_shutdown = contents
+    let shutdown = contents
         .events
         .iter()
         .find(|e| e.kind == "shutdown")
-        .and_then(|e| serde_json::from_str::<serde_json::Value>(&e.json).ok())
+        .and_then(|e| serde_json::from_str::<serde_json::Value>(&e.json).ok());
+    let dropped_at_shutdown = shutdown
+        .as_ref()
         .and_then(|v| v["dropped_records"].as_u64())
         .unwrap_or(dropped_in_records);
+    let loop_allocations = shutdown
+        .as_ref()
+        .filter(|v| v["allocation_counting"] == true)
+        .and_then(|v| v["timing"]["loop_allocations"].as_u64());
     let release_ns = release_stamp_ns
         .or_else(|| deadlines.first().copied())
         .unwrap_or(0);
@@ -640,6 +660,9 @@ fn summarize_inner(
         ],
         wake_latency: Percentiles::of_ns(&ints(timing, "wake_latency_ns")),
         compute_time: Percentiles::of_ns(&ints(timing, "compute_ns")),
+        ipc_time: Percentiles::of_ns(&ints(timing, "ipc_ns")),
+        controller_time: Percentiles::of_ns(&ints(timing, "controller_ns")),
+        loop_allocations,
         peak_roll_deg: peak_roll.to_degrees(),
         final_roll_deg: final_roll.to_degrees(),
         settling_time_s,
