@@ -91,12 +91,14 @@ pub struct ArmRequest {
 /// millisecond), for
 /// `standstilld status` and any local tool.
 ///
-/// 72 bytes, 8-byte aligned, no implicit padding.
+/// 96 bytes, 8-byte aligned, no implicit padding. Version 2 added the log's health
+/// (`dropped_records`, `log_errors`, `log_lost`); iceoryx2 refuses to connect a v1 tool
+/// to a v2 daemon by the type name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("standstill.DaemonStatus.v1")
+    type_name("standstill.DaemonStatus.v2")
 )]
 #[repr(C)]
 pub struct DaemonStatus {
@@ -114,6 +116,13 @@ pub struct DaemonStatus {
     pub missed_ticks: u64,
     /// New samples whose sequence number went back, since the start.
     pub seq_regressions: u64,
+    /// Tick records the logger queue dropped (the logger fell behind), since the start.
+    pub dropped_records: u64,
+    /// Errors writing, syncing, rotating or pruning the log, since the start (a full
+    /// disk, an unwritable directory).
+    pub log_errors: u64,
+    /// Records, events and stats lost to those errors, since the start.
+    pub log_lost: u64,
     /// The mode code (`crate::Mode::code`: 0 disarmed, 1 balancing, 2 safe).
     pub mode: u32,
     /// The safe state's reason code (`crate::SafeReason::code`), or when not safe the
@@ -205,6 +214,6 @@ mod tests {
         assert_eq!(offset_of!(MotorCommand, valid_until_ns), 16);
         assert_eq!(offset_of!(MotorCommand, mode), 32);
         assert_eq!(size_of::<ArmRequest>(), 2 * 8 + 2 * 4);
-        assert_eq!(size_of::<DaemonStatus>(), 7 * 8 + 4 * 4);
+        assert_eq!(size_of::<DaemonStatus>(), 10 * 8 + 4 * 4);
     }
 }

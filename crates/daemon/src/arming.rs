@@ -44,6 +44,12 @@ pub struct StatusReport {
     pub missed_ticks: u64,
     /// Samples whose sequence number went back since the daemon started.
     pub seq_regressions: u64,
+    /// Tick records the logger queue dropped since the daemon started.
+    pub dropped_records: u64,
+    /// Errors writing the log (a full disk, an unwritable directory).
+    pub log_errors: u64,
+    /// Records, events and stats lost to those errors.
+    pub log_lost: u64,
     /// Whether the driver reports the arming switch closed.
     pub arm_switch_closed: bool,
     /// The driver's status flags.
@@ -61,6 +67,9 @@ impl StatusReport {
             safe_ticks: status.safe_ticks,
             missed_ticks: status.missed_ticks,
             seq_regressions: status.seq_regressions,
+            dropped_records: status.dropped_records,
+            log_errors: status.log_errors,
+            log_lost: status.log_lost,
             arm_switch_closed: status.driver_flags & STATUS_ARM_SWITCH != 0,
             driver_flags: status.driver_flags,
         }
@@ -69,7 +78,7 @@ impl StatusReport {
     /// One line per fact.
     pub fn to_text(&self) -> String {
         format!(
-            "mode            {}{}\nreason          {}\nfaults          {} ({} ticks safe)\nmissed ticks    {}\nseq regressions {}\narming switch   {}\ntick            {}\n",
+            "mode            {}{}\nreason          {}\nfaults          {} ({} ticks safe)\nmissed ticks    {}\nseq regressions {}\nlog             {}\narming switch   {}\ntick            {}\n",
             self.mode,
             if self.mode == "waiting" {
                 " (disarmed)"
@@ -81,6 +90,14 @@ impl StatusReport {
             self.safe_ticks,
             self.missed_ticks,
             self.seq_regressions,
+            if self.log_errors == 0 && self.dropped_records == 0 {
+                "ok".to_string()
+            } else {
+                format!(
+                    "{} write errors, {} records lost to them, {} dropped by a full queue",
+                    self.log_errors, self.log_lost, self.dropped_records
+                )
+            },
             if self.arm_switch_closed {
                 "closed"
             } else {

@@ -123,11 +123,6 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     let prefix = &config.ipc.service_prefix;
     let subscriber = ipc::sensor_subscriber(&endpoint.node, prefix)?;
     let publisher = ipc::command_publisher(&endpoint.node, prefix)?;
-    let (operator, operator_queues) = Operator::spawn(prefix)?;
-    let OperatorQueues {
-        requests: mut arm_requests,
-        status: mut status_tx,
-    } = operator_queues;
 
     // Opened before anything runs: an unwritable log directory or an existing
     // explicit file is an error at start-up (exit 1, the path in the message).
@@ -140,6 +135,13 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     };
     let sink = LogSink::open(LogTarget::from_config(&config.log), log_options)?;
     eprintln!("standstilld: log {}", sink.path().display());
+    // After the command publisher, so that a second daemon on the prefix has already
+    // been refused; the thread needs the sink's health for the status.
+    let (operator, operator_queues) = Operator::spawn(prefix, sink.health())?;
+    let OperatorQueues {
+        requests: mut arm_requests,
+        status: mut status_tx,
+    } = operator_queues;
     let period_ns = (1e9 / config.rate_hz).round() as u64;
 
     // Logger first, so that it keeps the normal scheduler when this thread switches
@@ -285,6 +287,7 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         status.stamp_ns = wake_ns;
         status.missed_ticks = missed_total;
         status.seq_regressions = next.seq_regressions;
+        status.dropped_records = dropped;
         status.mode = next.mode.code();
         status.reason = match next.mode {
             Mode::Safe(reason) => reason.code(),

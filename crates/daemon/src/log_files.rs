@@ -9,6 +9,8 @@
 //! file begins with the run's start-up event, so each one replays on its own.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use standstill_controller::config::LogConfig;
@@ -99,6 +101,35 @@ pub struct LogSink {
     retry_after_ns: u64,
     counts: IoErrorCounts,
     first_error: Option<LogError>,
+    health: Arc<LogHealth>,
+}
+
+/// The log's health for other threads (the operator thread puts it on the status
+/// service): the sink's error counts, mirrored in atomics.
+#[derive(Debug, Default)]
+pub struct LogHealth {
+    errors: AtomicU64,
+    lost: AtomicU64,
+}
+
+impl LogHealth {
+    /// Errors writing, syncing, rotating or pruning the log so far.
+    pub fn errors(&self) -> u64 {
+        self.errors.load(Ordering::Relaxed)
+    }
+
+    /// Records, events and stats lost to those errors so far.
+    pub fn lost(&self) -> u64 {
+        self.lost.load(Ordering::Relaxed)
+    }
+
+    fn publish(&self, counts: &IoErrorCounts) {
+        self.errors.store(counts.errors, Ordering::Relaxed);
+        self.lost.store(
+            counts.dropped_records + counts.dropped_events,
+            Ordering::Relaxed,
+        );
+    }
 }
 
 impl LogSink {
@@ -131,6 +162,7 @@ impl LogSink {
             retry_after_ns: 0,
             counts: IoErrorCounts::default(),
             first_error: None,
+            health: Arc::new(LogHealth::default()),
         };
         sink.enforce_retention();
         Ok(sink)
@@ -149,6 +181,11 @@ impl LogSink {
     /// What could not be written so far.
     pub fn io_errors(&self) -> &IoErrorCounts {
         &self.counts
+    }
+
+    /// The same counts, readable from other threads while the sink writes.
+    pub fn health(&self) -> Arc<LogHealth> {
+        Arc::clone(&self.health)
     }
 
     /// Writes the start-up event into the current file and keeps it for the top of
@@ -329,6 +366,7 @@ impl LogSink {
 
     fn note_error(&mut self, error: LogError) {
         self.counts.errors += 1;
+        self.health.publish(&self.counts);
         if matches!(error, LogError::Io { .. } | LogError::Mcap { .. }) {
             self.failed = true;
         }

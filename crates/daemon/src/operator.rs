@@ -24,6 +24,7 @@ use standstill_controller::contract::{ArmRequest, DaemonStatus};
 
 use crate::DaemonError;
 use crate::ipc;
+use crate::log_files::LogHealth;
 
 /// How often the thread moves requests in and the status out.
 pub const POLL_INTERVAL: Duration = Duration::from_millis(1);
@@ -77,6 +78,8 @@ pub struct Operator {
 impl Operator {
     /// Starts the thread on the services under `prefix` and waits until its ports are
     /// open, so that a second daemon on the same prefix fails here, before the loop.
+    /// Every status it publishes carries the log's health from `log` (the logger
+    /// thread's counts, which the loop does not see).
     ///
     /// Spawn it before the loop's thread switches to `SCHED_FIFO`, as the logger.
     ///
@@ -84,7 +87,7 @@ impl Operator {
     /// [`DaemonError::AlreadyRunning`] when another daemon publishes the status, any
     /// other IPC error of opening the ports, [`DaemonError::Os`] when the thread cannot
     /// be spawned.
-    pub fn spawn(prefix: &str) -> Result<(Self, OperatorQueues), DaemonError> {
+    pub fn spawn(prefix: &str, log: Arc<LogHealth>) -> Result<(Self, OperatorQueues), DaemonError> {
         let (mut request_tx, request_rx) = rtrb::RingBuffer::<ArmRequest>::new(REQUEST_QUEUE);
         let (status_tx, mut status_rx) = rtrb::RingBuffer::<DaemonStatus>::new(STATUS_QUEUE);
         let (opened_tx, opened_rx) = std::sync::mpsc::channel::<Result<(), DaemonError>>();
@@ -127,7 +130,9 @@ impl Operator {
                         while let Ok(s) = status_rx.pop() {
                             newest = Some(s);
                         }
-                        if let Some(s) = newest {
+                        if let Some(mut s) = newest {
+                            s.log_errors = log.errors();
+                            s.log_lost = log.lost();
                             if status.send_copy(s).is_ok() {
                                 counts.statuses_published += 1;
                             } else {

@@ -166,7 +166,8 @@ fn an_existing_log_or_an_unwritable_directory_stops_run_at_start() {
 /// A file-size limit (`ulimit -f`, with SIGXFSZ ignored so that the write fails with
 /// EFBIG instead of killing the process) stands in for a full disk: the writes fail
 /// mid-run on the logger thread, the loop keeps commanding (the simulator's dead-man
-/// never fires), stderr says so once, and the loss is counted at the stop.
+/// never fires), stderr says so once, the status service reports it while it runs,
+/// and the loss is counted at the stop.
 #[test]
 fn a_log_that_cannot_be_written_does_not_stop_the_loop() {
     if !Path::new("/bin/sh").exists() {
@@ -193,6 +194,16 @@ fn a_log_that_cannot_be_written_does_not_stop_the_loop() {
     arm(&prefix);
     assert!(wait_for(&events, "released", Duration::from_secs(30)));
     std::thread::sleep(Duration::from_secs(4));
+    // The status service says so while it runs.
+    let status = Command::new(BIN)
+        .args(["status", "--prefix", &prefix, "--json"])
+        .output()
+        .expect("standstilld status");
+    assert!(status.status.success());
+    let status: serde_json::Value = serde_json::from_slice(&status.stdout).expect("json");
+    assert!(status["log_errors"].as_u64() > Some(0), "{status}");
+    assert!(status["log_lost"].as_u64() > Some(0), "{status}");
+    assert_eq!(status["mode"], "balancing", "{status}");
     let pid = run.id();
     let _ = standstill_daemon::rt::send_signal(pid, libc::SIGTERM);
     let output = run.wait_with_output().expect("run exits");
