@@ -7,7 +7,9 @@
  * publish-subscribe services "<prefix>/sensor" (payload StandstillSensorSample, type
  * name STANDSTILL_SENSOR_SAMPLE_TYPE_NAME; the driver publishes) and "<prefix>/command"
  * (payload StandstillMotorCommand, type name STANDSTILL_MOTOR_COMMAND_TYPE_NAME; the
- * driver subscribes), with safe overflow, no history and a subscriber buffer of
+ * driver subscribes); a driver that gives raw measurements for the daemon's estimator
+ * publishes "<prefix>/raw" (StandstillRawSensorSample,
+ * STANDSTILL_RAW_SENSOR_SAMPLE_TYPE_NAME) instead of "<prefix>/sensor". All with safe overflow, no history and a subscriber buffer of
  * STANDSTILL_SUBSCRIBER_BUFFER_SIZE, and at most one publisher each: one driver and one
  * daemon per bike (a second of either fails to create its publisher). The default
  * prefix is "standstill".
@@ -29,8 +31,10 @@
 #include <stdint.h>
 
 #define STANDSTILL_SENSOR_SAMPLE_TYPE_NAME "standstill.SensorSample.v1"
+#define STANDSTILL_RAW_SENSOR_SAMPLE_TYPE_NAME "standstill.RawSensorSample.v1"
 #define STANDSTILL_MOTOR_COMMAND_TYPE_NAME "standstill.MotorCommand.v2"
 #define STANDSTILL_SENSOR_SERVICE_SUFFIX "/sensor"
+#define STANDSTILL_RAW_SERVICE_SUFFIX "/raw"
 #define STANDSTILL_COMMAND_SERVICE_SUFFIX "/command"
 #define STANDSTILL_SUBSCRIBER_BUFFER_SIZE 16
 
@@ -40,6 +44,9 @@
 #define STANDSTILL_STATUS_SIMULATED (1u << 2)       /* from `standstilld sim` */
 #define STANDSTILL_STATUS_DEAD_MAN_ACTIVE (1u << 3) /* driver zeroed the motor: no command */
 #define STANDSTILL_STATUS_ARM_SWITCH      (1u << 4) /* the bicycle's arming switch is closed */
+
+/* RawSensorSample.raw_flags */
+#define STANDSTILL_RAW_CURRENT_MEASURED (1u << 0) /* motor_current_a is valid */
 
 /* MotorCommand.mode */
 #define STANDSTILL_COMMAND_MODE_OFF 0u     /* zero volts whatever voltage_v says */
@@ -57,6 +64,25 @@ typedef struct StandstillSensorSample {
     uint32_t status_flags;       /* STANDSTILL_STATUS_* bits */
     uint32_t reserved;           /* padding, always 0 */
 } StandstillSensorSample;
+
+/* Raw measurements from the driver, for the daemon's estimator (sensors.mode = "raw"),
+ * on "<prefix>/raw". 104 bytes, 8-byte aligned, no implicit padding. The IMU is fixed to
+ * the frame on its centre plane, sensors.imu_height_m above the ground line, its axes
+ * along the body frame; the accelerometer gives the specific force (+g along z when
+ * upright and at rest). */
+typedef struct StandstillRawSensorSample {
+    uint64_t seq;                    /* sequence number, +1 per sample */
+    uint64_t stamp_ns;               /* encoder and current read, CLOCK_MONOTONIC, ns */
+    uint64_t imu_stamp_ns;           /* the IMU's sampling time, CLOCK_MONOTONIC, ns */
+    double gyro_rad_s[3];            /* angular rate of the frame, body x y z, rad/s */
+    double accel_m_s2[3];            /* specific force at the IMU, body x y z, m/s^2 */
+    double motor_current_a;          /* armature current, A (STANDSTILL_RAW_CURRENT_MEASURED) */
+    int64_t encoder_count;           /* pendulum encoder, zero at the centre position */
+    uint32_t encoder_counts_per_rev; /* counts per turn (4 x lines for quadrature) */
+    uint32_t status_flags;           /* STANDSTILL_STATUS_* bits */
+    uint32_t raw_flags;              /* STANDSTILL_RAW_* bits */
+    uint32_t reserved;               /* padding, always 0 */
+} StandstillRawSensorSample;
 
 /* One command from standstilld. 40 bytes, 8-byte aligned, no implicit padding.
  * The driver's obligation: apply it only until valid_until_ns (CLOCK_MONOTONIC) and

@@ -38,8 +38,107 @@ pub struct Config {
     pub log: LogConfig,
     /// Real-time settings of the control thread.
     pub realtime: RealtimeConfig,
+    /// What the driver measures, and how the daemon estimates the state from it.
+    pub sensors: SensorsConfig,
     /// The simulated motor driver (`standstilld sim`).
     pub sim: SimConfig,
+}
+
+/// Which sample the driver sends and the daemon reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SensorMode {
+    /// The exact state (`SensorSample` on `<prefix>/sensor`): the simulator's ideal
+    /// mode, or a driver that estimates on its own.
+    Ideal,
+    /// Raw measurements (`RawSensorSample` on `<prefix>/raw`): gyro, accelerometer,
+    /// encoder, current; the daemon estimates the state.
+    Raw,
+}
+
+/// The daemon's state estimator in raw mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EstimatorKind {
+    /// A steady-state Kalman filter on the linear model with a gyro-bias state.
+    Kalman,
+    /// Roll from a complementary filter of gyro and accelerometer, the pendulum rate
+    /// from the encoder's difference, the current measured or from the motor model.
+    Complementary,
+}
+
+/// The sensors a bike computer has, and the estimator. The figures default to a
+/// common MEMS IMU (Bosch BMI088: gyro noise 0.014 deg/s/sqrt(Hz), accelerometer 175
+/// ug/sqrt(Hz) at its +-6 g range, gyro +-2000 deg/s), a 1024-line quadrature encoder
+/// on the pendulum and a shunt current sense; the estimator assumes the same figures
+/// the simulator draws from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorsConfig {
+    /// `ideal` (exact state) or `raw` (measurements and the estimator).
+    pub mode: SensorMode,
+    /// The estimator of raw mode: `kalman` or `complementary`.
+    pub estimator: EstimatorKind,
+    /// Height of the IMU above the ground line, on the frame's centre plane, m.
+    pub imu_height_m: f64,
+    /// Gyro white-noise density, deg/s/sqrt(Hz).
+    pub gyro_noise_density_deg_s_rt_hz: f64,
+    /// Gyro bias random walk, deg/s/sqrt(s) (the estimator's bias model).
+    pub gyro_bias_walk_deg_s_rt_s: f64,
+    /// Gyro full-scale range, deg/s; a reading at or beyond it is saturated.
+    pub gyro_range_deg_s: f64,
+    /// Accelerometer white-noise density, micro-g/sqrt(Hz).
+    pub accel_noise_density_ug_rt_hz: f64,
+    /// Accelerometer full-scale range, g.
+    pub accel_range_g: f64,
+    /// Lines of the pendulum's quadrature encoder (4 counts a line).
+    pub encoder_lines: u32,
+    /// The driver measures the motor current.
+    pub current_measured: bool,
+    /// RMS noise of the current sense, A.
+    pub current_noise_a: f64,
+    /// Time constant of the complementary filter's crossover, s (long: the
+    /// accelerometer also feels the roll acceleration the pendulum causes, and a short
+    /// one feeds that back into the loop; the design checks the whole loop).
+    pub complementary_time_constant_s: f64,
+    /// The Kalman filter's trust in the model: RMS of the unmodelled roll
+    /// acceleration (wind, a hand, model error), rad/s^2.
+    pub model_roll_acc_noise_rad_s2: f64,
+    /// The same for the pendulum's acceleration (friction, cogging), rad/s^2.
+    pub model_pendulum_acc_noise_rad_s2: f64,
+    /// The estimator's innovation fault: the normalized innovation squared, averaged
+    /// over `innovation_window_s`, above this many times its expected value (the number
+    /// of measurements) latches the safe state.
+    pub innovation_limit: f64,
+    /// Averaging time of the innovation check, s.
+    pub innovation_window_s: f64,
+    /// Samples in a row with every IMU reading bit-for-bit unchanged that mean a stuck
+    /// IMU (a live MEMS sensor's noise never repeats exactly).
+    pub imu_stuck_samples: u32,
+}
+
+impl Default for SensorsConfig {
+    fn default() -> Self {
+        Self {
+            mode: SensorMode::Ideal,
+            estimator: EstimatorKind::Kalman,
+            imu_height_m: 0.5,
+            gyro_noise_density_deg_s_rt_hz: 0.014,
+            gyro_bias_walk_deg_s_rt_s: 0.01,
+            gyro_range_deg_s: 2000.0,
+            accel_noise_density_ug_rt_hz: 175.0,
+            accel_range_g: 6.0,
+            encoder_lines: 1024,
+            current_measured: true,
+            current_noise_a: 0.01,
+            complementary_time_constant_s: 2.0,
+            model_roll_acc_noise_rad_s2: 1.0,
+            model_pendulum_acc_noise_rad_s2: 5.0,
+            innovation_limit: 10.0,
+            innovation_window_s: 0.5,
+            imu_stuck_samples: 5,
+        }
+    }
 }
 
 /// How the gains are obtained: LQR weights, or an explicit gain row.
@@ -284,6 +383,20 @@ pub struct SimConfig {
     /// The simulated arming switch is closed (`STATUS_ARM_SWITCH` set), except during
     /// a `switch@T:D` fault.
     pub arm_switch: bool,
+    /// Raw mode: the gyro's bias at the start, deg/s (a BMI088 is within +-1 deg/s);
+    /// it then drifts as `sensors.gyro_bias_walk_deg_s_rt_s` says.
+    pub gyro_bias_deg_s: f64,
+    /// Raw mode: every noise figure of `[sensors]` multiplied by this (1 = the
+    /// datasheet's; the benchmarks also run 3).
+    pub noise_scale: f64,
+    /// Raw mode: offset of the current sense, A.
+    pub current_offset_a: f64,
+    /// Raw mode: how old the measurements are when the sample is published, ms.
+    pub sensor_delay_ms: f64,
+    /// Raw mode: the IMU's sampling instant varies uniformly by up to this, us.
+    pub sensor_jitter_us: f64,
+    /// Seed of the noise (the same seed, the same noise).
+    pub seed: u64,
 }
 
 impl Default for SimConfig {
@@ -294,6 +407,12 @@ impl Default for SimConfig {
             dead_man_s: 0.05,
             initial_roll_rate_deg_s: 10.0,
             arm_switch: true,
+            gyro_bias_deg_s: 0.5,
+            noise_scale: 1.0,
+            current_offset_a: 0.02,
+            sensor_delay_ms: 1.0,
+            sensor_jitter_us: 50.0,
+            seed: 1,
         }
     }
 }
@@ -309,6 +428,7 @@ impl Default for Config {
             ipc: IpcConfig::default(),
             log: LogConfig::default(),
             realtime: RealtimeConfig::default(),
+            sensors: SensorsConfig::default(),
             sim: SimConfig::default(),
         }
     }
@@ -536,6 +656,66 @@ impl Config {
         {
             return Err(bad("realtime.cpu", format!("{cpu} is not a CPU number")));
         }
+        let n = &self.sensors;
+        in_range("sensors.imu_height_m", n.imu_height_m, 0.0, 3.0)?;
+        in_range(
+            "sensors.gyro_noise_density_deg_s_rt_hz",
+            n.gyro_noise_density_deg_s_rt_hz,
+            1e-6,
+            10.0,
+        )?;
+        in_range(
+            "sensors.gyro_bias_walk_deg_s_rt_s",
+            n.gyro_bias_walk_deg_s_rt_s,
+            1e-9,
+            10.0,
+        )?;
+        in_range("sensors.gyro_range_deg_s", n.gyro_range_deg_s, 10.0, 1e5)?;
+        in_range(
+            "sensors.accel_noise_density_ug_rt_hz",
+            n.accel_noise_density_ug_rt_hz,
+            1e-3,
+            1e5,
+        )?;
+        in_range("sensors.accel_range_g", n.accel_range_g, 1.5, 1000.0)?;
+        if !(16..=1 << 24).contains(&n.encoder_lines) {
+            return Err(bad(
+                "sensors.encoder_lines",
+                format!("{} is outside [16, 16777216]", n.encoder_lines),
+            ));
+        }
+        in_range("sensors.current_noise_a", n.current_noise_a, 1e-6, 10.0)?;
+        in_range(
+            "sensors.complementary_time_constant_s",
+            n.complementary_time_constant_s,
+            0.01,
+            100.0,
+        )?;
+        in_range(
+            "sensors.model_roll_acc_noise_rad_s2",
+            n.model_roll_acc_noise_rad_s2,
+            1e-6,
+            1e4,
+        )?;
+        in_range(
+            "sensors.model_pendulum_acc_noise_rad_s2",
+            n.model_pendulum_acc_noise_rad_s2,
+            1e-6,
+            1e5,
+        )?;
+        in_range("sensors.innovation_limit", n.innovation_limit, 1.5, 1e6)?;
+        in_range(
+            "sensors.innovation_window_s",
+            n.innovation_window_s,
+            0.01,
+            60.0,
+        )?;
+        if !(2..=10_000).contains(&n.imu_stuck_samples) {
+            return Err(bad(
+                "sensors.imu_stuck_samples",
+                format!("{} is outside [2, 10000]", n.imu_stuck_samples),
+            ));
+        }
         let s = &self.sim;
         in_range("sim.step_s", s.step_s, 1e-5, 0.01)?;
         in_range("sim.sensor_rate_hz", s.sensor_rate_hz, 1.0, 1.0 / s.step_s)?;
@@ -546,6 +726,11 @@ impl Config {
             -500.0,
             500.0,
         )?;
+        in_range("sim.gyro_bias_deg_s", s.gyro_bias_deg_s, -100.0, 100.0)?;
+        in_range("sim.noise_scale", s.noise_scale, 0.0, 100.0)?;
+        in_range("sim.current_offset_a", s.current_offset_a, -10.0, 10.0)?;
+        in_range("sim.sensor_delay_ms", s.sensor_delay_ms, 0.0, 100.0)?;
+        in_range("sim.sensor_jitter_us", s.sensor_jitter_us, 0.0, 10_000.0)?;
         Ok(())
     }
 }

@@ -6,8 +6,13 @@
 //! (the iceoryx2 services `<prefix>/sensor` and `<prefix>/command`, their buffer
 //! sizes) belongs to the daemon (`standstill-daemon`'s `ipc` module); with the cargo
 //! feature `ipc` these types also derive iceoryx2's `ZeroCopySend` under the type names
-//! `standstill.SensorSample.v1` and `standstill.MotorCommand.v2`, which the C side must
-//! use too.
+//! `standstill.SensorSample.v1`, `standstill.RawSensorSample.v1` and
+//! `standstill.MotorCommand.v2`, which the C side must use too.
+//!
+//! A driver publishes either the exact state ([`SensorSample`], on `<prefix>/sensor`:
+//! the simulator's ideal mode, or a driver that estimates on its own) or its raw
+//! measurements ([`RawSensorSample`], on `<prefix>/raw`, for the daemon's estimator),
+//! as the daemon's `sensors.mode` says.
 //!
 //! # Frames and signs
 //!
@@ -168,6 +173,58 @@ pub struct SensorSample {
     pub reserved: u32,
 }
 
+/// Raw-sample flag: the driver measures the motor current; `motor_current_a` is valid.
+/// Without it the estimator takes the current from the motor model.
+pub const RAW_CURRENT_MEASURED: u32 = 1 << 0;
+
+/// One set of raw measurements from the motor driver, published on `<prefix>/raw`: what
+/// a bike computer's sensors give, for the daemon's estimator (`sensors.mode = "raw"`).
+///
+/// - The IMU is fixed to the frame on its centre plane, `sensors.imu_height_m` above the
+///   ground line, its axes along the body frame (ISO 8855: `x` forward, `y` left, `z`
+///   up; see the module docs). The gyro gives the frame's angular rate (roll rate about
+///   `x`, plus its bias and noise); the accelerometer gives the specific force at its
+///   point (acceleration minus gravity: `+g` along `z` when upright and at rest), which
+///   also holds the frame's own acceleration, so the pendulum's reaction shows in it.
+/// - The encoder counts the pendulum's angle relative to the frame, zero at the centre
+///   position, positive in the pendulum angle's direction; `encoder_counts_per_rev`
+///   counts per turn (4 per line of a quadrature encoder).
+/// - `motor_current_a` is the armature current when [`RAW_CURRENT_MEASURED`] is set.
+///
+/// 104 bytes, 8-byte aligned, no implicit padding (see `include/standstill_ipc.h`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(
+    feature = "ipc",
+    derive(ZeroCopySend),
+    type_name("standstill.RawSensorSample.v1")
+)]
+#[repr(C)]
+pub struct RawSensorSample {
+    /// Sequence number, as [`SensorSample::seq`].
+    pub seq: u64,
+    /// When the driver read the encoder and the current (and assembled the sample),
+    /// `CLOCK_MONOTONIC`, ns.
+    pub stamp_ns: u64,
+    /// When the IMU sampled, `CLOCK_MONOTONIC`, ns (its own data-ready time).
+    pub imu_stamp_ns: u64,
+    /// Angular rate of the frame in the body frame `[x, y, z]`, rad/s.
+    pub gyro_rad_s: [f64; 3],
+    /// Specific force at the IMU in the body frame `[x, y, z]`, m/s^2.
+    pub accel_m_s2: [f64; 3],
+    /// Armature current, A (valid with [`RAW_CURRENT_MEASURED`]).
+    pub motor_current_a: f64,
+    /// The pendulum encoder's count, zero at the centre position.
+    pub encoder_count: i64,
+    /// Encoder counts per revolution of the pendulum (4 x lines for quadrature).
+    pub encoder_counts_per_rev: u32,
+    /// Bit set of `STATUS_*` flags, as [`SensorSample::status_flags`].
+    pub status_flags: u32,
+    /// Bit set of `RAW_*` flags.
+    pub raw_flags: u32,
+    /// Explicit padding to the 8-byte alignment; always zero.
+    pub reserved: u32,
+}
+
 /// One motor command from `standstilld run`, published on `<prefix>/command`.
 ///
 /// The driver must apply it only until `valid_until_ns` and zero the motor after that
@@ -215,5 +272,9 @@ mod tests {
         assert_eq!(offset_of!(MotorCommand, mode), 32);
         assert_eq!(size_of::<ArmRequest>(), 2 * 8 + 2 * 4);
         assert_eq!(size_of::<DaemonStatus>(), 10 * 8 + 4 * 4);
+        assert_eq!(size_of::<RawSensorSample>(), 3 * 8 + 6 * 8 + 8 + 8 + 4 * 4);
+        assert_eq!(align_of::<RawSensorSample>(), 8);
+        assert_eq!(offset_of!(RawSensorSample, accel_m_s2), 48);
+        assert_eq!(offset_of!(RawSensorSample, encoder_count), 80);
     }
 }

@@ -40,6 +40,8 @@
 pub mod config;
 pub mod contract;
 mod error;
+pub mod estimator;
+pub mod estimator_design;
 pub mod gains;
 pub mod records;
 pub mod replay;

@@ -166,6 +166,7 @@ pub fn logged_inputs(log: &LogContents) -> Result<Vec<(SensorSample, TickInput)>
                     .map_or(ArmAction::None, |&code| {
                         ArmAction::from_code(u32::try_from(code).unwrap_or(0))
                     }),
+                estimator_fault: None,
             };
             (sample_of_record(&record), input)
         })

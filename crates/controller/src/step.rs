@@ -24,7 +24,8 @@
 //!
 //! The fault conditions, checked every tick in this order (the first one found is the
 //! reason): a stale sample (its own stamp older than `max_sample_age_ms` at the tick's
-//! time), a driver fault flag, a non-finite value, an implausible rate
+//! time), a driver fault flag, an estimator fault (raw mode: diverged, IMU stuck,
+//! saturated or non-finite), a non-finite value, an implausible rate
 //! or current, roll beyond its limit, pendulum angle beyond its limit, a frozen sensor
 //! (bit-identical values on more than `frozen_ticks` consecutive new samples while
 //! balancing; at rest, disarmed, identical readings are normal), and more
@@ -39,6 +40,7 @@ use crate::contract::{
     COMMAND_MODE_OFF, COMMAND_MODE_VOLTAGE, MotorCommand, STATUS_ARM_SWITCH, STATUS_FAULT_MASK,
     SensorSample,
 };
+use crate::estimator::EstimatorFault;
 use standstill_log::ControllerRecord;
 
 /// A sensor value, for naming the one that is bad.
@@ -117,6 +119,12 @@ pub enum SafeReason {
         /// Consecutive overrun ticks.
         consecutive: u32,
     },
+    /// Raw mode: the estimator cannot be trusted (it diverged, or the IMU is stuck,
+    /// saturated or gives non-finite values).
+    Estimator {
+        /// Why.
+        fault: EstimatorFault,
+    },
 }
 
 impl SafeReason {
@@ -132,10 +140,11 @@ impl SafeReason {
             Self::FrozenSensor { .. } => "frozen_sensor",
             Self::Overruns { .. } => "overruns",
             Self::ArmSwitchOpen => "arm_switch_open",
+            Self::Estimator { fault } => fault.kind(),
         }
     }
 
-    /// The number the status service publishes (1-9; 0 means "not safe").
+    /// The number the status service publishes (1-13; 0 means "not safe").
     pub fn code(&self) -> u32 {
         match self {
             Self::StaleSample { .. } => 1,
@@ -147,6 +156,12 @@ impl SafeReason {
             Self::FrozenSensor { .. } => 7,
             Self::Overruns { .. } => 8,
             Self::ArmSwitchOpen => 9,
+            Self::Estimator { fault } => match fault {
+                EstimatorFault::Diverged => 10,
+                EstimatorFault::ImuStuck => 11,
+                EstimatorFault::ImuSaturated => 12,
+                EstimatorFault::NonFinite => 13,
+            },
         }
     }
 
@@ -163,6 +178,10 @@ impl SafeReason {
             7 => "frozen_sensor",
             8 => "overruns",
             9 => "arm_switch_open",
+            10 => EstimatorFault::Diverged.kind(),
+            11 => EstimatorFault::ImuStuck.kind(),
+            12 => EstimatorFault::ImuSaturated.kind(),
+            13 => EstimatorFault::NonFinite.kind(),
             _ => return None,
         })
     }
@@ -199,6 +218,19 @@ impl std::fmt::Display for SafeReason {
                 write!(f, "{consecutive} consecutive ticks overran their deadline")
             }
             Self::ArmSwitchOpen => write!(f, "the arming switch opened while balancing"),
+            Self::Estimator { fault } => match fault {
+                EstimatorFault::Diverged => {
+                    write!(
+                        f,
+                        "the estimator diverged: its innovation is beyond its limit"
+                    )
+                }
+                EstimatorFault::ImuStuck => write!(f, "the IMU is stuck: its readings repeat"),
+                EstimatorFault::ImuSaturated => {
+                    write!(f, "the IMU is saturated: a reading at its full-scale range")
+                }
+                EstimatorFault::NonFinite => write!(f, "a raw sensor value is not finite"),
+            },
         }
     }
 }
@@ -469,6 +501,8 @@ pub struct TickInput {
     pub missed_ticks: u32,
     /// An operator's arm or disarm request that arrived for this tick.
     pub request: ArmAction,
+    /// Raw mode: the estimator's fault in this tick, if any (`None` in ideal mode).
+    pub estimator_fault: Option<EstimatorFault>,
 }
 
 /// The state vector the controller forms from a sample:
@@ -497,9 +531,10 @@ fn values_bits(sample: &SensorSample) -> [u64; 5] {
 fn fault_condition(
     sample: &SensorSample,
     state: &ControllerState,
-    now_ns: u64,
+    tick: &TickInput,
     limits: &SafetyLimits,
 ) -> Option<SafeReason> {
+    let now_ns = tick.now_ns;
     // Age by the sample's own stamp: a driver that keeps publishing old measurements
     // (a stuck acquisition behind a live sequence counter) is caught as well as one
     // that stops. A stamp from the future (it cannot be, on one clock) counts as fresh.
@@ -511,6 +546,9 @@ fn fault_condition(
         return Some(SafeReason::DriverFault {
             status_flags: sample.status_flags,
         });
+    }
+    if let Some(fault) = tick.estimator_fault {
+        return Some(SafeReason::Estimator { fault });
     }
     let fields = [
         (SensorField::Roll, sample.roll_rad, f64::INFINITY),
@@ -594,7 +632,7 @@ fn near_upright(sample: &SensorSample, limits: &SafetyLimits) -> bool {
 /// };
 /// let sample = SensorSample { seq: 1, roll_rad: 0.01, ..Default::default() };
 /// // A person arms in this tick (see the state machine above).
-/// let tick = TickInput { tick: 0, now_ns: 0, missed_ticks: 0, request: ArmAction::Arm };
+/// let tick = TickInput { request: ArmAction::Arm, ..Default::default() };
 /// let (state, command, _) = step(&ControllerState::new(), &sample, tick, &params);
 /// assert_eq!(state.mode, Mode::Balancing);
 /// assert!((command.voltage_v - 1.0).abs() < 1e-12); // -K x = 100 * 0.01
@@ -645,7 +683,7 @@ pub fn step(
     };
 
     let condition = if have_sample {
-        fault_condition(sample, &next, tick.now_ns, limits)
+        fault_condition(sample, &next, &tick, limits)
     } else {
         None
     };
@@ -755,6 +793,7 @@ mod tests {
             now_ns: tick * 10_000_000,
             missed_ticks: 0,
             request: ArmAction::Arm,
+            estimator_fault: None,
         }
     }
 
@@ -791,6 +830,7 @@ mod tests {
                 now_ns: i as u64 * 10_000_000,
                 missed_ticks: 0,
                 request: requests.get(i).copied().unwrap_or_default(),
+                estimator_fault: None,
             };
             let r = step(&state, s, tick, p);
             state = r.0;
@@ -1107,6 +1147,7 @@ mod tests {
                     } else {
                         ArmAction::None
                     },
+                    estimator_fault: None,
                 },
                 &p,
             );
@@ -1313,6 +1354,7 @@ mod tests {
             now_ns: 123_456,
             missed_ticks: 0,
             request: ArmAction::None,
+            estimator_fault: None,
         };
         let (_, c, r) = step(&ControllerState::new(), &sample(1), tick, &params());
         assert_eq!(

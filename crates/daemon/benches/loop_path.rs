@@ -58,6 +58,7 @@ fn benches(c: &mut Criterion) {
                 } else {
                     ArmAction::None
                 },
+                estimator_fault: None,
             };
             let (next, command, record) = step(&state, black_box(&sample(seq)), tick, &p);
             state = next;
@@ -81,6 +82,7 @@ fn benches(c: &mut Criterion) {
                 } else {
                     ArmAction::None
                 },
+                estimator_fault: None,
             };
             let (next, command, controller) = step(&state, black_box(&s), tick, &p);
             state = next;

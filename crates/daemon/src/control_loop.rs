@@ -263,6 +263,7 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
             now_ns: wake_ns,
             missed_ticks: missed,
             request: request.map_or(ArmAction::None, |r| ArmAction::from_code(r.action)),
+            estimator_fault: None,
         };
         let (next, command, controller_record) = step(&state, &latest, input, &params);
         let stepped_ns = rt::monotonic_ns();

@@ -4,6 +4,7 @@
 //! | service                 | payload           | publisher          | subscriber         |
 //! |-------------------------|-------------------|--------------------|--------------------|
 //! | `<prefix>/sensor`       | [`SensorSample`]  | the motor driver   | `standstilld run`  |
+//! | `<prefix>/raw`          | [`RawSensorSample`] | the motor driver (raw mode) | `standstilld run` |
 //! | `<prefix>/command`      | [`MotorCommand`]  | `standstilld run`  | the motor driver   |
 //!
 //! The payloads, their layout, frames and signs are `standstill_controller::contract`
@@ -19,7 +20,9 @@
 use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use standstill_controller::contract::{ArmRequest, DaemonStatus, MotorCommand, SensorSample};
+use standstill_controller::contract::{
+    ArmRequest, DaemonStatus, MotorCommand, RawSensorSample, SensorSample,
+};
 
 use crate::DaemonError;
 
@@ -29,6 +32,12 @@ pub const SUBSCRIBER_BUFFER_SIZE: usize = 16;
 /// The name of the sensor service under `prefix` (`<prefix>/sensor`).
 pub fn sensor_service_name(prefix: &str) -> String {
     format!("{}/sensor", prefix.trim_end_matches('/'))
+}
+
+/// The name of the raw-sensor service under `prefix` (`<prefix>/raw`): the driver's
+/// [`RawSensorSample`]s, for the daemon's estimator.
+pub fn raw_service_name(prefix: &str) -> String {
+    format!("{}/raw", prefix.trim_end_matches('/'))
 }
 
 /// The name of the command service under `prefix` (`<prefix>/command`).
@@ -151,6 +160,31 @@ pub(crate) fn sensor_subscriber(
         .buffer_size(SUBSCRIBER_BUFFER_SIZE)
         .create()
         .map_err(|e| DaemonError::ipc("creating the sensor subscriber", e))
+}
+
+/// The raw-sensor service's publisher (the driver side, in raw mode).
+pub(crate) fn raw_publisher(
+    node: &Node<IpcService>,
+    prefix: &str,
+) -> Result<Pub<RawSensorSample>, DaemonError> {
+    let service = open_service!(node, raw_service_name(prefix), RawSensorSample)?;
+    service
+        .publisher_builder()
+        .create()
+        .map_err(|e| publisher_error(e, &raw_service_name(prefix), "motor driver"))
+}
+
+/// The raw-sensor service's subscriber (the daemon side, in raw mode).
+pub(crate) fn raw_subscriber(
+    node: &Node<IpcService>,
+    prefix: &str,
+) -> Result<Sub<RawSensorSample>, DaemonError> {
+    let service = open_service!(node, raw_service_name(prefix), RawSensorSample)?;
+    service
+        .subscriber_builder()
+        .buffer_size(SUBSCRIBER_BUFFER_SIZE)
+        .create()
+        .map_err(|e| DaemonError::ipc("creating the raw-sensor subscriber", e))
 }
 
 /// The command service's publisher (the daemon side).

@@ -17,6 +17,9 @@
 //!   injection;
 //! - [`demo`]: the main job, `sim` and `run` as two processes, and its summary;
 //! - [`replay_log`]: `standstilld replay`, a log through its own or another controller;
+//! - [`raw_sensors`] and [`offline`]: the simulated bike computer's sensors, and the
+//!   closed loop of plant, sensors, estimator and step in one thread (the estimator's
+//!   tests and tables);
 //! - [`rt`] and [`notify`]: the real-time set-up, clocks and signals, and systemd's
 //!   notifications;
 //! - [`timing`]: the loop's fixed-size timing histograms and its `/stats` summaries;
@@ -33,7 +36,9 @@ pub mod ipc;
 pub mod log_files;
 pub mod logger;
 pub mod notify;
+pub mod offline;
 pub mod operator;
+pub mod raw_sensors;
 pub mod replay_log;
 pub mod rt;
 pub mod simulated_driver;

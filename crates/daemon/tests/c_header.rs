@@ -7,7 +7,9 @@ use std::mem::{align_of, offset_of, size_of};
 use std::process::Command;
 
 use standstill_controller::contract::*;
-use standstill_daemon::ipc::{SUBSCRIBER_BUFFER_SIZE, command_service_name, sensor_service_name};
+use standstill_daemon::ipc::{
+    SUBSCRIBER_BUFFER_SIZE, command_service_name, raw_service_name, sensor_service_name,
+};
 
 const PROGRAM: &str = r#"
 #include <stddef.h>
@@ -34,6 +36,22 @@ int main(void) {
     FIELD(StandstillMotorCommand, voltage_v);
     FIELD(StandstillMotorCommand, mode);
     FIELD(StandstillMotorCommand, reserved);
+    printf("raw.size %zu\n", sizeof(StandstillRawSensorSample));
+    printf("raw.align %zu\n", _Alignof(StandstillRawSensorSample));
+    FIELD(StandstillRawSensorSample, seq);
+    FIELD(StandstillRawSensorSample, stamp_ns);
+    FIELD(StandstillRawSensorSample, imu_stamp_ns);
+    FIELD(StandstillRawSensorSample, gyro_rad_s);
+    FIELD(StandstillRawSensorSample, accel_m_s2);
+    FIELD(StandstillRawSensorSample, motor_current_a);
+    FIELD(StandstillRawSensorSample, encoder_count);
+    FIELD(StandstillRawSensorSample, encoder_counts_per_rev);
+    FIELD(StandstillRawSensorSample, status_flags);
+    FIELD(StandstillRawSensorSample, raw_flags);
+    FIELD(StandstillRawSensorSample, reserved);
+    printf("flag.raw_current %u\n", STANDSTILL_RAW_CURRENT_MEASURED);
+    printf("name.raw %s\n", STANDSTILL_RAW_SENSOR_SAMPLE_TYPE_NAME);
+    printf("suffix.raw %s\n", STANDSTILL_RAW_SERVICE_SUFFIX);
     printf("flag.sensor_fault %u\n", STANDSTILL_STATUS_SENSOR_FAULT);
     printf("flag.motor_fault %u\n", STANDSTILL_STATUS_MOTOR_FAULT);
     printf("flag.simulated %u\n", STANDSTILL_STATUS_SIMULATED);
@@ -143,6 +161,54 @@ fn the_c_header_matches_the_rust_layout() {
             "StandstillMotorCommand.reserved",
             n(offset_of!(MotorCommand, reserved)),
         ),
+        ("raw.size", n(size_of::<RawSensorSample>())),
+        ("raw.align", n(align_of::<RawSensorSample>())),
+        (
+            "StandstillRawSensorSample.seq",
+            n(offset_of!(RawSensorSample, seq)),
+        ),
+        (
+            "StandstillRawSensorSample.stamp_ns",
+            n(offset_of!(RawSensorSample, stamp_ns)),
+        ),
+        (
+            "StandstillRawSensorSample.imu_stamp_ns",
+            n(offset_of!(RawSensorSample, imu_stamp_ns)),
+        ),
+        (
+            "StandstillRawSensorSample.gyro_rad_s",
+            n(offset_of!(RawSensorSample, gyro_rad_s)),
+        ),
+        (
+            "StandstillRawSensorSample.accel_m_s2",
+            n(offset_of!(RawSensorSample, accel_m_s2)),
+        ),
+        (
+            "StandstillRawSensorSample.motor_current_a",
+            n(offset_of!(RawSensorSample, motor_current_a)),
+        ),
+        (
+            "StandstillRawSensorSample.encoder_count",
+            n(offset_of!(RawSensorSample, encoder_count)),
+        ),
+        (
+            "StandstillRawSensorSample.encoder_counts_per_rev",
+            n(offset_of!(RawSensorSample, encoder_counts_per_rev)),
+        ),
+        (
+            "StandstillRawSensorSample.status_flags",
+            n(offset_of!(RawSensorSample, status_flags)),
+        ),
+        (
+            "StandstillRawSensorSample.raw_flags",
+            n(offset_of!(RawSensorSample, raw_flags)),
+        ),
+        (
+            "StandstillRawSensorSample.reserved",
+            n(offset_of!(RawSensorSample, reserved)),
+        ),
+        ("flag.raw_current", RAW_CURRENT_MEASURED.to_string()),
+        ("suffix.raw", raw_service_name("").to_string()),
         ("flag.sensor_fault", STATUS_SENSOR_FAULT.to_string()),
         ("flag.motor_fault", STATUS_MOTOR_FAULT.to_string()),
         ("flag.simulated", STATUS_SIMULATED.to_string()),
@@ -165,7 +231,14 @@ fn the_c_header_matches_the_rust_layout() {
     // The type names iceoryx2 checks when a C driver opens the services.
     use iceoryx2::prelude::ZeroCopySend;
     // SAFETY: reading the type names only.
-    let names = unsafe { (SensorSample::type_name(), MotorCommand::type_name()) };
+    let names = unsafe {
+        (
+            SensorSample::type_name(),
+            MotorCommand::type_name(),
+            RawSensorSample::type_name(),
+        )
+    };
     assert_eq!(c.get("name.sensor").map(String::as_str), Some(names.0));
     assert_eq!(c.get("name.command").map(String::as_str), Some(names.1));
+    assert_eq!(c.get("name.raw").map(String::as_str), Some(names.2));
 }

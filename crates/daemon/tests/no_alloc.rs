@@ -98,6 +98,7 @@ fn step_and_queue_push_allocate_nothing() {
             now_ns: tick * 10_000_000,
             missed_ticks: 0,
             request,
+            estimator_fault: None,
         };
         let (next, command, controller) = step(&state, &sample, input, &params);
         state = next;

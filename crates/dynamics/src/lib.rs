@@ -56,6 +56,7 @@ mod linearize;
 mod model;
 mod motor;
 mod params;
+pub mod sensors;
 mod two_dof;
 mod vertical;
 

@@ -1,0 +1,495 @@
+//! The state estimator of raw mode: from what a bike computer measures (a gyro and an
+//! accelerometer on the frame, an encoder on the pendulum, maybe a current sense) to
+//! the state `[roll, roll_rate, pendulum_angle, pendulum_rate, motor_torque]` the gain
+//! needs. Pure and allocation-free like [`crate::step()`]: the daemon calls
+//! [`estimate`] on each tick's newest [`RawSensorSample`], gives the step the
+//! [`SensorSample`] it forms ([`Estimate::as_sample`]), and tells the estimator the
+//! voltage it commanded ([`EstimatorState::commanded`]).
+//!
+//! # What the accelerometer feels
+//!
+//! Fixed on the frame at height `h` above the ground line, it measures the specific
+//! force of its point, which moves on a circle about that line:
+//! `f_y = g sin(roll) - h roll_acc` and `f_z = g cos(roll) - h roll_rate^2` (body frame;
+//! see the contract's frames). The pendulum's reaction reaches it through `roll_acc`,
+//! which the model gives as a linear function of the state: so the Kalman filter uses
+//! `f_y` as a linear measurement, while the complementary filter's `atan2(f_y, f_z)`
+//! carries `h roll_acc / g` as an error.
+//!
+//! # The two estimators
+//!
+//! - [`EstimatorKind::Kalman`]: a constant-gain extended Kalman filter. Its gain is the
+//!   steady-state Kalman gain of the discrete linear model at upright, augmented with
+//!   the gyro's bias (a random walk): state `z = [x; bias]`, measurements `y = [gyro_x,
+//!   f_y, encoder angle, current]` (the current's row unused when it is not measured, so
+//!   the model supplies it); the design is
+//!   [`crate::estimator_design::design_estimator`]. Each tick it predicts with the
+//!   nonlinear model (RK4, the previous tick's voltage held) and compares the
+//!   measurements with their nonlinear prediction (`g sin(roll) - h f(x, u)_roll_acc`
+//!   for the accelerometer), then updates with the gain `M = P C' (C P C' + R)^-1`.
+//!   A linear prediction would not do: in a hard recovery the pendulum swings at
+//!   several rad/s, its centrifugal reaction is far from the linearization, and the
+//!   innovations grow by orders of magnitude. Its normalized innovation squared
+//!   `nis = v' S^-1 v` (`S = C P C' + R`), averaged over `innovation_window_s`, has the
+//!   number of measurements as its expected value; above `innovation_limit` times that,
+//!   the filter no longer describes the bicycle and [`EstimatorFault::Diverged`] latches
+//!   the safe state.
+//! - [`EstimatorKind::Complementary`]: roll from the gyro integrated and pulled towards
+//!   the accelerometer's `atan2(f_y, f_z)` with time constant `tau` (proportional gain
+//!   `1/tau`, and an integral gain `1/(4 tau^2)` that estimates the gyro's bias:
+//!   critically damped), the pendulum rate from the encoder's difference over the
+//!   period, the current measured or predicted by the model. The accelerometer's
+//!   `h roll_acc / g` enters it as an error correlated with the control, which is why
+//!   its time constant must be long (2 s by default: below about 1.5 s, at
+//!   `imu_height_m = 0.5`, the whole loop is unstable, as the design's check shows). It has no statistical innovation, so no divergence
+//!   check; the IMU checks below apply to both.
+//!
+//! Both detect a stuck IMU (every gyro and accelerometer value bit-for-bit the same for
+//! `imu_stuck_samples` new samples: a live MEMS sensor's noise never repeats), a
+//! saturated one (a reading at or beyond its full-scale range) and non-finite values.
+
+use nalgebra::{SMatrix, SVector, Vector1};
+use serde::{Deserialize, Serialize};
+use standstill_dynamics::{Model, rk4_step};
+
+use crate::config::EstimatorKind;
+use crate::contract::{
+    COMMAND_MODE_VOLTAGE, MotorCommand, RAW_CURRENT_MEASURED, RawSensorSample, SensorSample,
+};
+
+/// States of the Kalman filter: the plant's five and the gyro's bias.
+pub const ESTIMATED_STATES: usize = 6;
+/// Measurements: gyro x, accelerometer y, encoder angle, motor current.
+pub const MEASUREMENTS: usize = 4;
+/// Index of the gyro's bias in the Kalman state.
+pub const BIAS: usize = 5;
+/// Indices of the measurements in `y` (and of the innovation).
+pub mod measurement {
+    /// The gyro's x axis (roll rate plus bias), rad/s.
+    pub const GYRO: usize = 0;
+    /// The accelerometer's y axis (specific force), m/s^2.
+    pub const ACCEL: usize = 1;
+    /// The encoder's angle, rad.
+    pub const ENCODER: usize = 2;
+    /// The motor current, A.
+    pub const CURRENT: usize = 3;
+}
+
+/// Why the estimate cannot be trusted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum EstimatorFault {
+    /// The Kalman filter's averaged normalized innovation exceeded its limit.
+    Diverged,
+    /// The IMU's readings repeated bit for bit.
+    ImuStuck,
+    /// An IMU reading at or beyond its full-scale range.
+    ImuSaturated,
+    /// A raw value is NaN or infinite, or the encoder's resolution is 0.
+    NonFinite,
+}
+
+impl EstimatorFault {
+    /// A short machine-readable name.
+    pub fn kind(self) -> &'static str {
+        match self {
+            Self::Diverged => "estimator_diverged",
+            Self::ImuStuck => "imu_stuck",
+            Self::ImuSaturated => "imu_saturated",
+            Self::NonFinite => "raw_non_finite",
+        }
+    }
+}
+
+/// Everything the estimator needs, fixed at start-up (and logged, so that a replay
+/// runs the same estimator). Matrices are row-major.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimatorParams {
+    /// Which estimator runs.
+    pub kind: EstimatorKind,
+    /// The loop's period, s.
+    pub dt_s: f64,
+    /// RK4 steps per period of the prediction.
+    pub prediction_substeps: u32,
+    /// Height of the IMU above the ground line, m.
+    pub imu_height_m: f64,
+    /// Gravity, m/s^2.
+    pub gravity_m_s2: f64,
+    /// Motor torque constant, N m/A.
+    pub torque_constant_nm_per_a: f64,
+    /// The augmented discrete model at upright, `z+ = A z + B u`, that the gain was
+    /// designed on (the filter itself predicts with the nonlinear model).
+    pub a: [[f64; ESTIMATED_STATES]; ESTIMATED_STATES],
+    /// Its input column.
+    pub b: [f64; ESTIMATED_STATES],
+    /// The linearized measurement model `y = C z + D u`.
+    pub c: [[f64; ESTIMATED_STATES]; MEASUREMENTS],
+    /// Its feed-through.
+    pub d: [f64; MEASUREMENTS],
+    /// The Kalman filter's measurement-update gain `M` (zero column for an unused
+    /// measurement).
+    pub gain: [[f64; MEASUREMENTS]; ESTIMATED_STATES],
+    /// `S^-1`, the inverse covariance of the innovation (zero rows and columns for an
+    /// unused measurement).
+    pub innovation_information: [[f64; MEASUREMENTS]; MEASUREMENTS],
+    /// The current is measured (else the model supplies it).
+    pub current_measured: bool,
+    /// The complementary filter's time constant, s.
+    pub complementary_time_constant_s: f64,
+    /// The divergence limit, in multiples of the expected innovation.
+    pub innovation_limit: f64,
+    /// Averaging time of the innovation check, s.
+    pub innovation_window_s: f64,
+    /// Repeats of the IMU's readings that mean it is stuck.
+    pub imu_stuck_samples: u32,
+    /// Gyro full-scale range, rad/s.
+    pub gyro_range_rad_s: f64,
+    /// Accelerometer full-scale range, m/s^2.
+    pub accel_range_m_s2: f64,
+}
+
+impl EstimatorParams {
+    /// Measurements in use (3 without a current sense, 4 with one).
+    pub fn measurements_used(&self) -> usize {
+        if self.current_measured {
+            MEASUREMENTS
+        } else {
+            MEASUREMENTS - 1
+        }
+    }
+}
+
+/// The estimator's memory between ticks.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EstimatorState {
+    /// The estimate `[roll, roll_rate, pendulum_angle, pendulum_rate, motor_torque,
+    /// gyro_bias]`.
+    pub z: [f64; ESTIMATED_STATES],
+    /// The voltage applied since the last tick, V.
+    pub voltage_v: f64,
+    /// The averaged normalized innovation squared.
+    pub nis_average: f64,
+    /// Sequence number of the newest raw sample used (0 before the first).
+    pub last_seq: u64,
+    /// The IMU's readings of the newest sample, as bits (for the stuck check).
+    pub last_imu_bits: [u64; 6],
+    /// New samples in a row with the same IMU readings.
+    pub stuck_samples: u32,
+    /// The encoder angle and stamp of the newest sample (for the complementary
+    /// filter's rate).
+    pub last_encoder: (f64, u64),
+}
+
+impl EstimatorState {
+    /// Records the voltage the tick commanded: the estimator's prediction uses it on
+    /// the next tick (0 when the motor is off).
+    pub fn commanded(&mut self, command: &MotorCommand) {
+        self.voltage_v = if command.mode == COMMAND_MODE_VOLTAGE {
+            command.voltage_v
+        } else {
+            0.0
+        };
+    }
+}
+
+/// What the estimator gives a tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Estimate {
+    /// The estimated state `[roll, roll_rate, pendulum_angle, pendulum_rate,
+    /// motor_torque]`.
+    pub state: [f64; 5],
+    /// The estimated gyro bias, rad/s.
+    pub gyro_bias_rad_s: f64,
+    /// The innovation `y - C z- - D u` (Kalman), or for the complementary filter the
+    /// accelerometer roll minus the estimate in its first entry; zeros for a tick
+    /// without a new sample.
+    pub innovation: [f64; MEASUREMENTS],
+    /// Normalized innovation squared of this tick (Kalman; 0 otherwise).
+    pub nis: f64,
+    /// Its running average.
+    pub nis_average: f64,
+    /// A fault that makes the estimate unusable.
+    pub fault: Option<EstimatorFault>,
+}
+
+impl Estimate {
+    /// The sample the step gets: the raw sample's sequence number, stamp and flags,
+    /// with the estimated state.
+    pub fn as_sample(&self, raw: &RawSensorSample, torque_constant_nm_per_a: f64) -> SensorSample {
+        SensorSample {
+            seq: raw.seq,
+            stamp_ns: raw.stamp_ns.min(raw.imu_stamp_ns.max(1)),
+            roll_rad: self.state[0],
+            roll_rate_rad_s: self.state[1],
+            pendulum_angle_rad: self.state[2],
+            pendulum_rate_rad_s: self.state[3],
+            motor_current_a: self.state[4] / torque_constant_nm_per_a,
+            status_flags: raw.status_flags,
+            reserved: 0,
+        }
+    }
+}
+
+/// The encoder's angle of a raw sample, rad.
+pub fn encoder_angle_rad(raw: &RawSensorSample) -> f64 {
+    raw.encoder_count as f64 * std::f64::consts::TAU / f64::from(raw.encoder_counts_per_rev)
+}
+
+/// One tick of the estimator on the newest raw sample, with `model` the plant the gain
+/// was designed for. A sample seen before (same sequence number) or none yet (`seq` 0)
+/// only advances the prediction.
+pub fn estimate<M: Model<5, 1> + ?Sized>(
+    params: &EstimatorParams,
+    model: &M,
+    state: &EstimatorState,
+    raw: &RawSensorSample,
+) -> (EstimatorState, Estimate) {
+    let mut next = *state;
+    let fresh = raw.seq != 0 && raw.seq != state.last_seq;
+    let mut innovation = [0.0; MEASUREMENTS];
+    let mut nis = 0.0;
+    let mut fault = None;
+
+    if fresh {
+        fault = imu_fault(params, state, raw, &mut next);
+    }
+    let first = state.last_seq == 0;
+    match (fresh, fault) {
+        (true, None) if first => next.z = initial_state(params, raw),
+        (true, None) => match params.kind {
+            EstimatorKind::Kalman => {
+                let (z, v, n) = kalman_update(params, model, state, raw);
+                next.z = z;
+                innovation = v;
+                nis = n;
+                let alpha = (params.dt_s / params.innovation_window_s).min(1.0);
+                next.nis_average = state.nis_average + alpha * (nis - state.nis_average);
+                let expected = params.measurements_used() as f64;
+                if next.nis_average > params.innovation_limit * expected {
+                    fault = Some(EstimatorFault::Diverged);
+                }
+            }
+            EstimatorKind::Complementary => {
+                let (z, e) = complementary_update(params, model, state, raw);
+                next.z = z;
+                innovation[0] = e;
+            }
+        },
+        // Nothing new, or a faulty sample: the model's prediction carries the estimate
+        // (the step goes safe on the fault or on the sample's age).
+        _ => next.z = predict(params, model, state),
+    }
+    if fresh {
+        next.last_seq = raw.seq;
+        next.last_encoder = (encoder_angle_rad(raw), raw.stamp_ns);
+        if first && fault.is_none() {
+            // Start the innovation average at its expected value.
+            next.nis_average = params.measurements_used() as f64;
+        }
+    }
+    let estimate = Estimate {
+        state: std::array::from_fn(|i| next.z[i]),
+        gyro_bias_rad_s: next.z[BIAS],
+        innovation,
+        nis,
+        nis_average: next.nis_average,
+        fault,
+    };
+    (next, estimate)
+}
+
+/// The IMU checks of a new sample (and the bookkeeping of the stuck check).
+fn imu_fault(
+    params: &EstimatorParams,
+    state: &EstimatorState,
+    raw: &RawSensorSample,
+    next: &mut EstimatorState,
+) -> Option<EstimatorFault> {
+    let imu = [
+        raw.gyro_rad_s[0],
+        raw.gyro_rad_s[1],
+        raw.gyro_rad_s[2],
+        raw.accel_m_s2[0],
+        raw.accel_m_s2[1],
+        raw.accel_m_s2[2],
+    ];
+    let current_bad = raw.raw_flags & RAW_CURRENT_MEASURED != 0 && !raw.motor_current_a.is_finite();
+    if imu.iter().any(|v| !v.is_finite()) || current_bad || raw.encoder_counts_per_rev == 0 {
+        return Some(EstimatorFault::NonFinite);
+    }
+    let bits = imu.map(f64::to_bits);
+    next.stuck_samples = if state.last_seq != 0 && bits == state.last_imu_bits {
+        state.stuck_samples + 1
+    } else {
+        0
+    };
+    next.last_imu_bits = bits;
+    if next.stuck_samples + 1 >= params.imu_stuck_samples {
+        return Some(EstimatorFault::ImuStuck);
+    }
+    let saturated = raw
+        .gyro_rad_s
+        .iter()
+        .any(|w| w.abs() >= params.gyro_range_rad_s)
+        || raw
+            .accel_m_s2
+            .iter()
+            .any(|a| a.abs() >= params.accel_range_m_s2);
+    saturated.then_some(EstimatorFault::ImuSaturated)
+}
+
+/// The state of the first sample: roll from the accelerometer's direction (the bicycle
+/// is near rest when the daemon starts), its rate from the gyro, the pendulum from the
+/// encoder, the torque from the current when measured, no bias.
+fn initial_state(params: &EstimatorParams, raw: &RawSensorSample) -> [f64; ESTIMATED_STATES] {
+    let torque = if params.current_measured && raw.raw_flags & RAW_CURRENT_MEASURED != 0 {
+        params.torque_constant_nm_per_a * raw.motor_current_a
+    } else {
+        0.0
+    };
+    [
+        raw.accel_m_s2[1].atan2(raw.accel_m_s2[2]),
+        raw.gyro_rad_s[0],
+        encoder_angle_rad(raw),
+        0.0,
+        torque,
+        0.0,
+    ]
+}
+
+/// The model's prediction over one period from the last tick's estimate, its voltage
+/// held (the bias carried over).
+fn predict<M: Model<5, 1> + ?Sized>(
+    params: &EstimatorParams,
+    model: &M,
+    state: &EstimatorState,
+) -> [f64; ESTIMATED_STATES] {
+    let mut x = SVector::<f64, 5>::from_fn(|i, _| state.z[i]);
+    let u = Vector1::new(state.voltage_v);
+    let substeps = params.prediction_substeps.max(1);
+    let h = params.dt_s / f64::from(substeps);
+    for _ in 0..substeps {
+        x = rk4_step(model, &x, &u, h);
+    }
+    [x[0], x[1], x[2], x[3], x[4], state.z[BIAS]]
+}
+
+/// The measurements' prediction at `z` with voltage `u`: the nonlinear accelerometer
+/// model, the others as the linear rows say.
+fn predicted_measurements<M: Model<5, 1> + ?Sized>(
+    params: &EstimatorParams,
+    model: &M,
+    z: &[f64; ESTIMATED_STATES],
+    u: f64,
+) -> [f64; MEASUREMENTS] {
+    let x = SVector::<f64, 5>::from_fn(|i, _| z[i]);
+    let roll_acc = model.f(&x, &Vector1::new(u))[1];
+    let current = if params.current_measured {
+        z[4] / params.torque_constant_nm_per_a
+    } else {
+        0.0
+    };
+    [
+        z[1] + z[BIAS],
+        params.gravity_m_s2 * z[0].sin() - params.imu_height_m * roll_acc,
+        z[2],
+        current,
+    ]
+}
+
+/// The measurements of a raw sample, in the order of [`measurement`] (the current 0
+/// when it is not used).
+fn measurements(params: &EstimatorParams, raw: &RawSensorSample) -> [f64; MEASUREMENTS] {
+    let current = if params.current_measured && raw.raw_flags & RAW_CURRENT_MEASURED != 0 {
+        raw.motor_current_a
+    } else {
+        0.0
+    };
+    [
+        raw.gyro_rad_s[0],
+        raw.accel_m_s2[1],
+        encoder_angle_rad(raw),
+        current,
+    ]
+}
+
+/// Predict and update: the new estimate, the innovation and its normalized square.
+fn kalman_update<M: Model<5, 1> + ?Sized>(
+    params: &EstimatorParams,
+    model: &M,
+    state: &EstimatorState,
+    raw: &RawSensorSample,
+) -> ([f64; ESTIMATED_STATES], [f64; MEASUREMENTS], f64) {
+    let prior_z = predict(params, model, state);
+    let prior = SVector::<f64, ESTIMATED_STATES>::from(prior_z);
+    let y = SVector::<f64, MEASUREMENTS>::from(measurements(params, raw));
+    let predicted = SVector::<f64, MEASUREMENTS>::from(predicted_measurements(
+        params,
+        model,
+        &prior_z,
+        state.voltage_v,
+    ));
+    let mut v = y - predicted;
+    if !params.current_measured {
+        v[measurement::CURRENT] = 0.0;
+    }
+    let m = SMatrix::<f64, ESTIMATED_STATES, MEASUREMENTS>::from_fn(|i, j| params.gain[i][j]);
+    let s_inv = SMatrix::<f64, MEASUREMENTS, MEASUREMENTS>::from_fn(|i, j| {
+        params.innovation_information[i][j]
+    });
+    let posterior = prior + m * v;
+    let nis = v.dot(&(s_inv * v));
+    (
+        std::array::from_fn(|i| posterior[i]),
+        std::array::from_fn(|i| v[i]),
+        nis,
+    )
+}
+
+/// The complementary filter's update: the new estimate and the accelerometer's roll
+/// minus the gyro's prediction.
+fn complementary_update<M: Model<5, 1> + ?Sized>(
+    params: &EstimatorParams,
+    model: &M,
+    state: &EstimatorState,
+    raw: &RawSensorSample,
+) -> ([f64; ESTIMATED_STATES], f64) {
+    let dt = params.dt_s;
+    let tau = params.complementary_time_constant_s;
+    let (kp, ki) = (1.0 / tau, 1.0 / (4.0 * tau * tau));
+    let [roll, _, _, pendulum_rate, _, bias] = state.z;
+    let rate = raw.gyro_rad_s[0] - bias;
+    let accel_roll = raw.accel_m_s2[1].atan2(raw.accel_m_s2[2]);
+    let error = accel_roll - (roll + rate * dt);
+    let roll = roll + rate * dt + kp * dt * error;
+    let bias = bias - ki * dt * error;
+
+    let angle = encoder_angle_rad(raw);
+    let (last_angle, last_stamp) = state.last_encoder;
+    let elapsed = raw.stamp_ns.saturating_sub(last_stamp) as f64 * 1e-9;
+    // The plain difference: any low-pass on it adds a lag that, with the gain's large
+    // pendulum-rate entry, destabilizes the loop (the design's whole-loop check shows
+    // it: a first-order filter of two periods gives a spectral radius above 1).
+    let pendulum_rate = if elapsed > 0.0 {
+        (angle - last_angle) / elapsed
+    } else {
+        pendulum_rate
+    };
+    let torque = if params.current_measured && raw.raw_flags & RAW_CURRENT_MEASURED != 0 {
+        params.torque_constant_nm_per_a * raw.motor_current_a
+    } else {
+        // The motor's part of the model, from the last estimate and voltage.
+        predict(params, model, state)[4]
+    };
+    (
+        [
+            roll,
+            raw.gyro_rad_s[0] - bias,
+            angle,
+            pendulum_rate,
+            torque,
+            bias,
+        ],
+        error,
+    )
+}
