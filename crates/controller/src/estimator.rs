@@ -89,6 +89,27 @@ pub enum EstimatorFault {
 }
 
 impl EstimatorFault {
+    /// The code the log's `/estimate` channel carries (1-4; 0 means none).
+    pub fn code(self) -> u32 {
+        match self {
+            Self::Diverged => 1,
+            Self::ImuStuck => 2,
+            Self::ImuSaturated => 3,
+            Self::NonFinite => 4,
+        }
+    }
+
+    /// The fault of a [`code`](Self::code); `None` for 0 or an unknown code.
+    pub fn from_code(code: u32) -> Option<Self> {
+        Some(match code {
+            1 => Self::Diverged,
+            2 => Self::ImuStuck,
+            3 => Self::ImuSaturated,
+            4 => Self::NonFinite,
+            _ => return None,
+        })
+    }
+
     /// A short machine-readable name.
     pub fn kind(self) -> &'static str {
         match self {

@@ -94,6 +94,7 @@ fn benches(c: &mut Criterion) {
                     tick: seq,
                     ..Default::default()
                 },
+                ..Default::default()
             };
             let pushed = producer.push(record).is_ok();
             // Keep the queue from filling: the logger's side, outside the measured path

@@ -26,7 +26,11 @@ use std::sync::atomic::Ordering;
 
 use standstill_controller::config::RealtimeMode;
 use standstill_controller::contract::{COMMAND_MODE_OFF, DaemonStatus, MotorCommand, SensorSample};
-use standstill_controller::records::{command_record, sensor_record};
+use standstill_controller::config::SensorMode;
+use standstill_controller::contract::RawSensorSample;
+use standstill_controller::estimator::{EstimatorState, estimate as run_estimator};
+use standstill_controller::estimator_design::design_estimator;
+use standstill_controller::records::{command_record, estimate_record, raw_record, sensor_record};
 use standstill_controller::{
     ArmAction, ControllerState, LoadedConfig, Mode, TickInput, gains, step,
 };
@@ -44,6 +48,14 @@ use crate::timing::{self, TickTiming, TimingWindow};
 
 /// How often the loop's timing summary goes to `/stats`, ns.
 const STATS_INTERVAL_NS: u64 = 1_000_000_000;
+
+/// The sensor subscriber of the configured `sensors.mode`.
+enum Sensors {
+    /// The exact state, on `<prefix>/sensor`.
+    Ideal(ipc::Sub<SensorSample>),
+    /// Raw measurements, on `<prefix>/raw`, for the estimator.
+    Raw(ipc::Sub<RawSensorSample>),
+}
 
 /// The loop thread's allocations so far (0 when the process does not count them).
 fn allocations() -> u64 {
@@ -114,6 +126,21 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         synthesis.report().replace('\n', "\nstandstilld: ")
     );
     let params = synthesis.controller_params(loaded);
+    // Raw mode: the estimator, designed and checked with the whole loop before anything
+    // starts (an unstable combination is a configuration error, exit 2).
+    let estimator = match config.sensors.mode {
+        SensorMode::Ideal => None,
+        SensorMode::Raw => {
+            let design = design_estimator(loaded, &synthesis)?;
+            eprintln!(
+                "standstilld: {}",
+                design.report().replace('\n', "\nstandstilld: ")
+            );
+            let model = gains::plant(&synthesis.preset, &loaded.origin)?;
+            Some((design, model))
+        }
+    };
+    let torque_constant = synthesis.torque_constant_nm_per_a();
 
     let endpoint = ipc::create_node("standstilld-run")?;
     eprintln!(
@@ -121,7 +148,10 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         endpoint.dead_nodes_cleaned, endpoint.dead_nodes_failed
     );
     let prefix = &config.ipc.service_prefix;
-    let subscriber = ipc::sensor_subscriber(&endpoint.node, prefix)?;
+    let sensors = match config.sensors.mode {
+        SensorMode::Ideal => Sensors::Ideal(ipc::sensor_subscriber(&endpoint.node, prefix)?),
+        SensorMode::Raw => Sensors::Raw(ipc::raw_subscriber(&endpoint.node, prefix)?),
+    };
     let publisher = ipc::command_publisher(&endpoint.node, prefix)?;
 
     // Opened before anything runs: an unwritable log directory or an existing
@@ -174,6 +204,16 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         "synthesis": synthesis.to_json(),
         // The exact parameters of the step, for a bit-exact replay of this log.
         "controller": serde_json::to_value(params).unwrap_or(serde_json::Value::Null),
+        "sensor_mode": serde_json::to_value(config.sensors.mode).unwrap_or(serde_json::Value::Null),
+        // Raw mode: the estimator's exact parameters and its design's evidence.
+        "estimator": estimator.as_ref().map(|(design, _)| serde_json::json!({
+            "params": serde_json::to_value(&design.params).unwrap_or(serde_json::Value::Null),
+            "noise_std": design.noise_std,
+            "posterior_std": design.posterior_std,
+            "estimator_eigenvalues": design.estimator_eigenvalues.iter().map(|z| [z.re, z.im]).collect::<Vec<_>>(),
+            "closed_loop_eigenvalues": design.closed_loop_eigenvalues.iter().map(|z| [z.re, z.im]).collect::<Vec<_>>(),
+            "spectral_radius": design.spectral_radius,
+        })),
         "period_ns": period_ns,
         "service_prefix": prefix,
         "dead_nodes_cleaned": endpoint.dead_nodes_cleaned,
@@ -224,6 +264,8 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     let mut missed: u32 = 0;
     let mut state = ControllerState::new();
     let mut latest = SensorSample::default();
+    let mut latest_raw = RawSensorSample::default();
+    let mut estimator_state = EstimatorState::default();
     let mut ticks_run: u64 = 0;
     let mut missed_total: u64 = 0;
     let mut dropped: u64 = 0;
@@ -232,7 +274,10 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     let mut status = DaemonStatus::default();
     // Connect to a driver that is already up now, so that iceoryx2's connection
     // set-up (it maps the other side's memory and allocates) is not in the first tick.
-    ipc::connect_now(&subscriber);
+    match &sensors {
+        Sensors::Ideal(subscriber) => ipc::connect_now(subscriber),
+        Sensors::Raw(subscriber) => ipc::connect_now(subscriber),
+    }
     ipc::connect_now(&publisher);
     // Boxed: 32 KiB each, allocated here rather than on the loop's path.
     let mut window = Box::<TimingWindow>::default();
@@ -251,21 +296,40 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
             break;
         }
         let allocations_at_wake = allocations();
-        if let Some(sample) = ipc::drain_newest(&subscriber) {
-            latest = sample;
+        match &sensors {
+            Sensors::Ideal(subscriber) => {
+                if let Some(sample) = ipc::drain_newest(subscriber) {
+                    latest = sample;
+                }
+            }
+            Sensors::Raw(subscriber) => {
+                if let Some(sample) = ipc::drain_newest(subscriber) {
+                    latest_raw = sample;
+                }
+            }
         }
         // One arm request per tick, oldest first, so that each gets its own tick,
         // result and status.
         let request = arm_requests.pop().ok();
         let received_ns = rt::monotonic_ns();
+        // Raw mode: the estimate becomes the sample the step sees (its sequence number,
+        // stamp and flags are the raw sample's).
+        let estimate = estimator.as_ref().map(|(design, model)| {
+            let (next, estimate) =
+                run_estimator(&design.params, model, &estimator_state, &latest_raw);
+            estimator_state = next;
+            latest = estimate.as_sample(&latest_raw, torque_constant);
+            estimate
+        });
         let input = TickInput {
             tick,
             now_ns: wake_ns,
             missed_ticks: missed,
             request: request.map_or(ArmAction::None, |r| ArmAction::from_code(r.action)),
-            estimator_fault: None,
+            estimator_fault: estimate.and_then(|e| e.fault),
         };
         let (next, command, controller_record) = step(&state, &latest, input, &params);
+        estimator_state.commanded(&command);
         let stepped_ns = rt::monotonic_ns();
         let allocations_before_send = allocations();
         if publisher.send_copy(command).is_err() {
@@ -327,6 +391,8 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
 
         let record = TickRecord {
             sensor: sensor_record(&latest),
+            raw: estimate.is_some().then(|| raw_record(&latest_raw)),
+            estimate: estimate.map(|e| estimate_record(tick, &e)),
             command: command_record(&command),
             controller: controller_record,
             timing: TimingRecord {

@@ -195,6 +195,8 @@ fn write_replay(
             command: command_record(&t.command),
             controller: t.record,
             timing: *timing,
+            raw: None,
+            estimate: None,
         })?;
     }
     writer.write_event(

@@ -111,6 +111,7 @@ fn step_and_queue_push_allocate_nothing() {
                 dropped_records: dropped,
                 ..Default::default()
             },
+            ..Default::default()
         };
         if producer.push(record).is_err() {
             dropped += 1;

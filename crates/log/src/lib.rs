@@ -13,6 +13,8 @@
 //! | [`CHANNEL_COMMAND`] `/command` | protobuf | `standstill.log.MotorCommand` (protobuf) |
 //! | [`CHANNEL_CONTROLLER`] `/controller` | protobuf | `standstill.log.ControllerState` (protobuf) |
 //! | [`CHANNEL_TIMING`] `/timing` | protobuf | `standstill.log.Timing` (protobuf) |
+//! | [`CHANNEL_RAW`] `/raw` | protobuf | `standstill.log.RawSensorSample` (protobuf), raw mode |
+//! | [`CHANNEL_ESTIMATE`] `/estimate` | protobuf | `standstill.log.Estimate` (protobuf), raw mode |
 //! | [`CHANNEL_STATS`] `/stats` | protobuf | `standstill.log.Stats` (protobuf), one a second |
 //! | [`CHANNEL_EVENTS`] `/events` | json | `standstill.log.Event` (jsonschema) |
 //!
@@ -50,13 +52,13 @@ mod writer;
 pub use error::LogError;
 pub use reader::{ChannelColumns, EventRecord, LogContents, Recovery, read_log, read_log_bytes};
 pub use record::{
-    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_EVENTS, CHANNEL_SENSOR, CHANNEL_STATS,
-    CHANNEL_TIMING, CommandRecord, ControllerRecord, Percentiles, SensorRecord, StatsRecord,
-    TickRecord, TimingRecord,
+    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_ESTIMATE, CHANNEL_EVENTS, CHANNEL_RAW,
+    CHANNEL_SENSOR, CHANNEL_STATS, CHANNEL_TIMING, CommandRecord, ControllerRecord, EstimateRecord,
+    Percentiles, RawRecord, SensorRecord, StatsRecord, TickRecord, TimingRecord,
 };
 pub use schema::{
     EVENT_JSON_SCHEMA, FILE_DESCRIPTOR_SET, MESSAGE_ENCODING_JSON, MESSAGE_ENCODING_PROTOBUF,
     SCHEMA_COMMAND, SCHEMA_CONTROLLER, SCHEMA_ENCODING_JSONSCHEMA, SCHEMA_ENCODING_PROTOBUF,
-    SCHEMA_EVENT, SCHEMA_SENSOR, SCHEMA_STATS, SCHEMA_TIMING, proto,
+    SCHEMA_ESTIMATE, SCHEMA_EVENT, SCHEMA_RAW, SCHEMA_SENSOR, SCHEMA_STATS, SCHEMA_TIMING, proto,
 };
 pub use writer::{Compression, FsyncPolicy, LogSummary, LogWriter, WriterOptions};

@@ -15,7 +15,8 @@ use crate::{
     LogError,
     schema::{
         MESSAGE_ENCODING_JSON, MESSAGE_ENCODING_PROTOBUF, SCHEMA_COMMAND, SCHEMA_CONTROLLER,
-        SCHEMA_EVENT, SCHEMA_SENSOR, SCHEMA_STATS, SCHEMA_TIMING, proto,
+        SCHEMA_ESTIMATE, SCHEMA_EVENT, SCHEMA_RAW, SCHEMA_SENSOR, SCHEMA_STATS, SCHEMA_TIMING,
+        proto,
     },
 };
 
@@ -119,7 +120,7 @@ impl fmt::Display for Recovery {
 #[derive(Debug, Clone, PartialEq)]
 pub struct LogContents {
     /// The protobuf channels of this schema, by topic (`/sensor`, `/command`,
-    /// `/controller`, `/timing`, `/stats`); a channel declared in the file is present even when
+    /// `/controller`, `/timing`, `/stats`, `/raw`, `/estimate`); a channel declared in the file is present even when
     /// it has no message. Channels of other schemas are skipped.
     pub channels: BTreeMap<String, ChannelColumns>,
     /// The `/events` messages in file order.
@@ -368,6 +369,8 @@ enum Kind {
     Controller,
     Timing,
     Stats,
+    Raw,
+    Estimate,
     Event,
 }
 
@@ -379,6 +382,8 @@ impl Kind {
             (SCHEMA_CONTROLLER, MESSAGE_ENCODING_PROTOBUF) => Some(Kind::Controller),
             (SCHEMA_TIMING, MESSAGE_ENCODING_PROTOBUF) => Some(Kind::Timing),
             (SCHEMA_STATS, MESSAGE_ENCODING_PROTOBUF) => Some(Kind::Stats),
+            (SCHEMA_RAW, MESSAGE_ENCODING_PROTOBUF) => Some(Kind::Raw),
+            (SCHEMA_ESTIMATE, MESSAGE_ENCODING_PROTOBUF) => Some(Kind::Estimate),
             (SCHEMA_EVENT, MESSAGE_ENCODING_JSON) => Some(Kind::Event),
             _ => None,
         }
@@ -431,6 +436,44 @@ impl Kind {
                 ],
             ),
             Kind::Stats => (&[], &STATS_COLUMNS),
+            Kind::Raw => (
+                &[
+                    "gyro_x_rad_s",
+                    "gyro_y_rad_s",
+                    "gyro_z_rad_s",
+                    "accel_x_m_s2",
+                    "accel_y_m_s2",
+                    "accel_z_m_s2",
+                    "motor_current_a",
+                    // An i64 in the message; as f64 it is exact to 2^53 counts.
+                    "encoder_count",
+                ],
+                &[
+                    "seq",
+                    "stamp_ns",
+                    "imu_stamp_ns",
+                    "encoder_counts_per_rev",
+                    "status_flags",
+                    "raw_flags",
+                ],
+            ),
+            Kind::Estimate => (
+                &[
+                    "roll_rad",
+                    "roll_rate_rad_s",
+                    "pendulum_angle_rad",
+                    "pendulum_rate_rad_s",
+                    "motor_torque_n_m",
+                    "gyro_bias_rad_s",
+                    "innovation_gyro",
+                    "innovation_accel",
+                    "innovation_encoder",
+                    "innovation_current",
+                    "nis",
+                    "nis_average",
+                ],
+                &["tick", "fault"],
+            ),
             Kind::Event => (&[], &[]),
         }
     }
@@ -520,6 +563,8 @@ impl Builder {
         // Absent doubles read as the protobuf default, 0; this crate's writer always
         // sends them.
         let stats_row;
+        let (raw_floats, raw_integers): ([f64; 8], [u64; 6]);
+        let (estimate_floats, estimate_integers): ([f64; 12], [u64; 2]);
         let (floats, integers): (&[f64], &[u64]) = match self.kind {
             Kind::Sensor => {
                 let m = proto::SensorSample::decode(data)?;
@@ -583,6 +628,47 @@ impl Builder {
                 let m = proto::Stats::decode(data)?;
                 stats_row = stats_columns(&m);
                 (&[], &stats_row)
+            }
+            Kind::Raw => {
+                let m = proto::RawSensorSample::decode(data)?;
+                raw_floats = [
+                    m.gyro_x_rad_s.unwrap_or_default(),
+                    m.gyro_y_rad_s.unwrap_or_default(),
+                    m.gyro_z_rad_s.unwrap_or_default(),
+                    m.accel_x_m_s2.unwrap_or_default(),
+                    m.accel_y_m_s2.unwrap_or_default(),
+                    m.accel_z_m_s2.unwrap_or_default(),
+                    m.motor_current_a.unwrap_or_default(),
+                    m.encoder_count as f64,
+                ];
+                raw_integers = [
+                    m.seq,
+                    m.stamp_ns,
+                    m.imu_stamp_ns,
+                    u64::from(m.encoder_counts_per_rev),
+                    u64::from(m.status_flags),
+                    u64::from(m.raw_flags),
+                ];
+                (&raw_floats, &raw_integers)
+            }
+            Kind::Estimate => {
+                let m = proto::Estimate::decode(data)?;
+                estimate_floats = [
+                    m.roll_rad.unwrap_or_default(),
+                    m.roll_rate_rad_s.unwrap_or_default(),
+                    m.pendulum_angle_rad.unwrap_or_default(),
+                    m.pendulum_rate_rad_s.unwrap_or_default(),
+                    m.motor_torque_n_m.unwrap_or_default(),
+                    m.gyro_bias_rad_s.unwrap_or_default(),
+                    m.innovation_gyro.unwrap_or_default(),
+                    m.innovation_accel.unwrap_or_default(),
+                    m.innovation_encoder.unwrap_or_default(),
+                    m.innovation_current.unwrap_or_default(),
+                    m.nis.unwrap_or_default(),
+                    m.nis_average.unwrap_or_default(),
+                ];
+                estimate_integers = [m.tick, u64::from(m.fault)];
+                (&estimate_floats, &estimate_integers)
             }
             // Events are not columns; `ReadState` routes them elsewhere.
             Kind::Event => (&[], &[]),

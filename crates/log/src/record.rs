@@ -9,6 +9,10 @@ pub const CHANNEL_COMMAND: &str = "/command";
 pub const CHANNEL_CONTROLLER: &str = "/controller";
 /// Channel of [`TimingRecord`]s (protobuf `standstill.log.Timing`).
 pub const CHANNEL_TIMING: &str = "/timing";
+/// Channel of [`RawRecord`]s, raw mode (protobuf `standstill.log.RawSensorSample`).
+pub const CHANNEL_RAW: &str = "/raw";
+/// Channel of [`EstimateRecord`]s, raw mode (protobuf `standstill.log.Estimate`).
+pub const CHANNEL_ESTIMATE: &str = "/estimate";
 /// Channel of [`StatsRecord`]s, one a second (protobuf `standstill.log.Stats`).
 pub const CHANNEL_STATS: &str = "/stats";
 /// Channel of low-rate events (JSON with a JSON schema): start-up info with the gains
@@ -144,6 +148,51 @@ pub struct StatsRecord {
     pub send_allocations: u64,
 }
 
+/// Raw mode: the raw measurements a tick used.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RawRecord {
+    /// The driver's sequence number.
+    pub seq: u64,
+    /// Encoder and current read, `CLOCK_MONOTONIC`, ns.
+    pub stamp_ns: u64,
+    /// The IMU's sampling time, ns.
+    pub imu_stamp_ns: u64,
+    /// Angular rate of the frame, body `[x, y, z]`, rad/s.
+    pub gyro_rad_s: [f64; 3],
+    /// Specific force at the IMU, body `[x, y, z]`, m/s^2.
+    pub accel_m_s2: [f64; 3],
+    /// Armature current, A.
+    pub motor_current_a: f64,
+    /// The pendulum encoder's count.
+    pub encoder_count: i64,
+    /// Its counts per revolution.
+    pub encoder_counts_per_rev: u32,
+    /// The driver's status flags.
+    pub status_flags: u32,
+    /// The raw flags.
+    pub raw_flags: u32,
+}
+
+/// Raw mode: the estimator's output in a tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EstimateRecord {
+    /// Tick number.
+    pub tick: u64,
+    /// The estimated state `[roll, roll_rate, pendulum_angle, pendulum_rate,
+    /// motor_torque]`.
+    pub state: [f64; 5],
+    /// The estimated gyro bias, rad/s.
+    pub gyro_bias_rad_s: f64,
+    /// The innovation of `[gyro, accelerometer, encoder, current]`.
+    pub innovation: [f64; 4],
+    /// The normalized innovation squared.
+    pub nis: f64,
+    /// Its running average.
+    pub nis_average: f64,
+    /// The estimator's fault code (0 none; see the controller's `EstimatorFault`).
+    pub fault: u32,
+}
+
 /// Everything one tick logs; the loop pushes one of these to the logger queue.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TickRecord {
@@ -155,4 +204,8 @@ pub struct TickRecord {
     pub controller: ControllerRecord,
     /// The timing.
     pub timing: TimingRecord,
+    /// Raw mode: the raw sample (on `/raw`).
+    pub raw: Option<RawRecord>,
+    /// Raw mode: the estimate (on `/estimate`).
+    pub estimate: Option<EstimateRecord>,
 }

@@ -36,6 +36,10 @@ pub const SCHEMA_COMMAND: &str = "standstill.log.MotorCommand";
 pub const SCHEMA_CONTROLLER: &str = "standstill.log.ControllerState";
 /// Schema name of the `/timing` channel.
 pub const SCHEMA_TIMING: &str = "standstill.log.Timing";
+/// Schema name of the `/raw` channel.
+pub const SCHEMA_RAW: &str = "standstill.log.RawSensorSample";
+/// Schema name of the `/estimate` channel.
+pub const SCHEMA_ESTIMATE: &str = "standstill.log.Estimate";
 /// Schema name of the `/stats` channel.
 pub const SCHEMA_STATS: &str = "standstill.log.Stats";
 /// Schema name of the `/events` channel (a JSON schema, not a protobuf message).

@@ -13,13 +13,14 @@ use serde::{Deserialize, Serialize};
 use crate::{
     LogError,
     record::{
-        CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_EVENTS, CHANNEL_SENSOR, CHANNEL_STATS,
-        CHANNEL_TIMING, Percentiles, StatsRecord, TickRecord,
+        CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_ESTIMATE, CHANNEL_EVENTS, CHANNEL_RAW,
+        CHANNEL_SENSOR, CHANNEL_STATS, CHANNEL_TIMING, Percentiles, StatsRecord, TickRecord,
     },
     schema::{
         EVENT_JSON_SCHEMA, FILE_DESCRIPTOR_SET, MESSAGE_ENCODING_JSON, MESSAGE_ENCODING_PROTOBUF,
         SCHEMA_COMMAND, SCHEMA_CONTROLLER, SCHEMA_ENCODING_JSONSCHEMA, SCHEMA_ENCODING_PROTOBUF,
-        SCHEMA_EVENT, SCHEMA_SENSOR, SCHEMA_STATS, SCHEMA_TIMING, proto,
+        SCHEMA_ESTIMATE, SCHEMA_EVENT, SCHEMA_RAW, SCHEMA_SENSOR, SCHEMA_STATS, SCHEMA_TIMING,
+        proto,
     },
 };
 
@@ -107,14 +108,18 @@ const CHANNEL_ORDER: [&str; CHANNELS] = [
     CHANNEL_TIMING,
     CHANNEL_EVENTS,
     CHANNEL_STATS,
+    CHANNEL_RAW,
+    CHANNEL_ESTIMATE,
 ];
-const CHANNELS: usize = 6;
+const CHANNELS: usize = 8;
 const SENSOR: usize = 0;
 const COMMAND: usize = 1;
 const CONTROLLER: usize = 2;
 const TIMING: usize = 3;
 const EVENTS: usize = 4;
 const STATS: usize = 5;
+const RAW: usize = 6;
+const ESTIMATE: usize = 7;
 
 /// The `/events` message as written: borrowed, so writing one copies nothing.
 #[derive(Serialize)]
@@ -273,6 +278,8 @@ impl LogWriter {
             (CONTROLLER, CHANNEL_CONTROLLER, SCHEMA_CONTROLLER),
             (TIMING, CHANNEL_TIMING, SCHEMA_TIMING),
             (STATS, CHANNEL_STATS, SCHEMA_STATS),
+            (RAW, CHANNEL_RAW, SCHEMA_RAW),
+            (ESTIMATE, CHANNEL_ESTIMATE, SCHEMA_ESTIMATE),
         ] {
             let schema_id = writer
                 .add_schema(schema, SCHEMA_ENCODING_PROTOBUF, FILE_DESCRIPTOR_SET)
@@ -412,6 +419,47 @@ impl LogWriter {
             sample_age_ns: t.sample_age_ns,
         };
         self.write_proto(TIMING, &timing, sequence, log_time, log_time)?;
+
+        if let Some(r) = &record.raw {
+            let raw = proto::RawSensorSample {
+                seq: r.seq,
+                stamp_ns: r.stamp_ns,
+                imu_stamp_ns: r.imu_stamp_ns,
+                gyro_x_rad_s: Some(r.gyro_rad_s[0]),
+                gyro_y_rad_s: Some(r.gyro_rad_s[1]),
+                gyro_z_rad_s: Some(r.gyro_rad_s[2]),
+                accel_x_m_s2: Some(r.accel_m_s2[0]),
+                accel_y_m_s2: Some(r.accel_m_s2[1]),
+                accel_z_m_s2: Some(r.accel_m_s2[2]),
+                motor_current_a: Some(r.motor_current_a),
+                encoder_count: r.encoder_count,
+                encoder_counts_per_rev: r.encoder_counts_per_rev,
+                status_flags: r.status_flags,
+                raw_flags: r.raw_flags,
+            };
+            self.write_proto(RAW, &raw, sequence, log_time, r.stamp_ns)?;
+        }
+        if let Some(e) = &record.estimate {
+            let [roll, roll_rate, pendulum_angle, pendulum_rate, motor_torque] = e.state;
+            let [gyro, accel, encoder, current] = e.innovation;
+            let estimate = proto::Estimate {
+                tick: e.tick,
+                roll_rad: Some(roll),
+                roll_rate_rad_s: Some(roll_rate),
+                pendulum_angle_rad: Some(pendulum_angle),
+                pendulum_rate_rad_s: Some(pendulum_rate),
+                motor_torque_n_m: Some(motor_torque),
+                gyro_bias_rad_s: Some(e.gyro_bias_rad_s),
+                innovation_gyro: Some(gyro),
+                innovation_accel: Some(accel),
+                innovation_encoder: Some(encoder),
+                innovation_current: Some(current),
+                nis: Some(e.nis),
+                nis_average: Some(e.nis_average),
+                fault: e.fault,
+            };
+            self.write_proto(ESTIMATE, &estimate, sequence, log_time, log_time)?;
+        }
 
         self.close_chunk_if_due(log_time)
     }

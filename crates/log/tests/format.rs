@@ -92,7 +92,9 @@ fn the_embedded_descriptor_set_describes_every_message() {
             SCHEMA_CONTROLLER,
             SCHEMA_TIMING,
             "standstill.log.Percentiles",
-            SCHEMA_STATS
+            SCHEMA_STATS,
+            "standstill.log.RawSensorSample",
+            "standstill.log.Estimate"
         ]
     );
     let controller = &file.message_type[2];

@@ -61,14 +61,28 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
         [
             CHANNEL_COMMAND,
             CHANNEL_CONTROLLER,
+            "/estimate",
+            "/raw",
             CHANNEL_SENSOR,
             CHANNEL_STATS,
             CHANNEL_TIMING
         ]
     );
+    // Raw mode only: declared, empty here.
+    assert!(log.channels["/raw"].is_empty() && log.channels["/estimate"].is_empty());
 
     let deadlines: Vec<u64> = (0..n).map(|i| BASE_NS + i * PERIOD_NS).collect();
-    for (topic, columns) in log.channels.iter().filter(|(t, _)| *t != CHANNEL_STATS) {
+    let per_tick = [
+        CHANNEL_SENSOR,
+        CHANNEL_COMMAND,
+        CHANNEL_CONTROLLER,
+        CHANNEL_TIMING,
+    ];
+    for (topic, columns) in log
+        .channels
+        .iter()
+        .filter(|(t, _)| per_tick.contains(&t.as_str()))
+    {
         assert_eq!(columns.len(), n as usize, "{topic}: one message per tick");
         assert_eq!(
             columns.log_time_ns, deadlines,
@@ -320,5 +334,161 @@ fn chunks_close_on_log_time_as_well_as_on_size() {
     assert_eq!(summary.chunks, 1 + 10);
     let log = read_log(&path).expect("read");
     assert_eq!(log.recovery.chunks, 1 + 10);
+    std::fs::remove_dir_all(path.parent().expect("dir")).ok();
+}
+
+#[test]
+fn raw_samples_and_estimates_round_trip_bit_for_bit() {
+    use standstill_log::{CHANNEL_ESTIMATE, CHANNEL_RAW, EstimateRecord, RawRecord};
+    let path: PathBuf = common::scratch_dir("rt-raw").join("log.mcap");
+    let mut writer = LogWriter::create(&path, &WriterOptions::default()).expect("create");
+    let n = 300u64;
+    // Raw mode on every tick but every 7th (a record may lack them).
+    let raw = |i: u64| {
+        (i % 7 != 0).then(|| RawRecord {
+            seq: i + 5,
+            stamp_ns: BASE_NS + i * PERIOD_NS - 1_000_000,
+            imu_stamp_ns: BASE_NS + i * PERIOD_NS - 1_050_000,
+            gyro_rad_s: [i as f64 * 1e-3, -0.0, f64::MIN_POSITIVE],
+            accel_m_s2: [0.01, 9.81 * (i as f64 * 0.01).sin(), 9.81 - i as f64 * 1e-4],
+            motor_current_a: if i % 11 == 0 {
+                f64::NAN
+            } else {
+                0.5 - i as f64 / 300.0
+            },
+            encoder_count: i as i64 * 37 - 5_000,
+            encoder_counts_per_rev: 4096,
+            status_flags: (i % 3) as u32,
+            raw_flags: (i % 2) as u32,
+        })
+    };
+    let estimate = |i: u64| {
+        (i % 7 != 0).then(|| EstimateRecord {
+            tick: i,
+            state: [i as f64 * 1e-4, -0.5, 0.25, i as f64, -1e-300],
+            gyro_bias_rad_s: 0.0087,
+            innovation: [1e-3, -2e-3, 0.0, i as f64 * 1e-5],
+            nis: i as f64 / 7.0,
+            nis_average: 4.0,
+            fault: (i % 5) as u32,
+        })
+    };
+    for i in 0..n {
+        let mut record = tick_record(i);
+        record.raw = raw(i);
+        record.estimate = estimate(i);
+        writer.write_tick(&record).expect("write");
+    }
+    let summary = writer.finish().expect("finish");
+    let with_raw = (0..n).filter(|i| i % 7 != 0).count() as u64;
+    assert_eq!(summary.messages[CHANNEL_RAW], with_raw);
+    assert_eq!(summary.messages[CHANNEL_ESTIMATE], with_raw);
+    let log = read_log(&path).expect("read");
+    let ticks: Vec<u64> = (0..n).filter(|i| i % 7 != 0).collect();
+    let r = &log.channels[CHANNEL_RAW];
+    let e = &log.channels[CHANNEL_ESTIMATE];
+    assert_eq!(r.len(), ticks.len());
+    assert_eq!(
+        r.log_time_ns,
+        ticks
+            .iter()
+            .map(|i| BASE_NS + i * PERIOD_NS)
+            .collect::<Vec<_>>()
+    );
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let want = |f: &dyn Fn(&RawRecord) -> f64| -> Vec<u64> {
+        ticks
+            .iter()
+            .map(|&i| f(&raw(i).expect("raw")).to_bits())
+            .collect()
+    };
+    for (axis, name) in ["gyro_x_rad_s", "gyro_y_rad_s", "gyro_z_rad_s"]
+        .iter()
+        .enumerate()
+    {
+        assert_eq!(
+            bits(&r.fields[*name]),
+            want(&|x| x.gyro_rad_s[axis]),
+            "{name}"
+        );
+    }
+    for (axis, name) in ["accel_x_m_s2", "accel_y_m_s2", "accel_z_m_s2"]
+        .iter()
+        .enumerate()
+    {
+        assert_eq!(
+            bits(&r.fields[*name]),
+            want(&|x| x.accel_m_s2[axis]),
+            "{name}"
+        );
+    }
+    assert_eq!(
+        bits(&r.fields["motor_current_a"]),
+        want(&|x| x.motor_current_a)
+    );
+    assert_eq!(
+        bits(&r.fields["encoder_count"]),
+        want(&|x| x.encoder_count as f64)
+    );
+    let ints = |f: &dyn Fn(&RawRecord) -> u64| -> Vec<u64> {
+        ticks.iter().map(|&i| f(&raw(i).expect("raw"))).collect()
+    };
+    assert_eq!(r.integers["seq"], ints(&|x| x.seq));
+    assert_eq!(r.integers["stamp_ns"], ints(&|x| x.stamp_ns));
+    assert_eq!(r.integers["imu_stamp_ns"], ints(&|x| x.imu_stamp_ns));
+    assert_eq!(
+        r.integers["encoder_counts_per_rev"],
+        ints(&|x| u64::from(x.encoder_counts_per_rev))
+    );
+    assert_eq!(
+        r.integers["status_flags"],
+        ints(&|x| u64::from(x.status_flags))
+    );
+    assert_eq!(r.integers["raw_flags"], ints(&|x| u64::from(x.raw_flags)));
+
+    let want_e = |f: &dyn Fn(&EstimateRecord) -> f64| -> Vec<u64> {
+        ticks
+            .iter()
+            .map(|&i| f(&estimate(i).expect("estimate")).to_bits())
+            .collect()
+    };
+    for (k, name) in [
+        "roll_rad",
+        "roll_rate_rad_s",
+        "pendulum_angle_rad",
+        "pendulum_rate_rad_s",
+        "motor_torque_n_m",
+    ]
+    .iter()
+    .enumerate()
+    {
+        assert_eq!(bits(&e.fields[*name]), want_e(&|x| x.state[k]), "{name}");
+    }
+    for (k, name) in [
+        "innovation_gyro",
+        "innovation_accel",
+        "innovation_encoder",
+        "innovation_current",
+    ]
+    .iter()
+    .enumerate()
+    {
+        assert_eq!(
+            bits(&e.fields[*name]),
+            want_e(&|x| x.innovation[k]),
+            "{name}"
+        );
+    }
+    assert_eq!(
+        bits(&e.fields["gyro_bias_rad_s"]),
+        want_e(&|x| x.gyro_bias_rad_s)
+    );
+    assert_eq!(bits(&e.fields["nis"]), want_e(&|x| x.nis));
+    assert_eq!(bits(&e.fields["nis_average"]), want_e(&|x| x.nis_average));
+    assert_eq!(e.integers["tick"], ticks);
+    assert_eq!(
+        e.integers["fault"],
+        ticks.iter().map(|i| i % 5).collect::<Vec<_>>()
+    );
     std::fs::remove_dir_all(path.parent().expect("dir")).ok();
 }

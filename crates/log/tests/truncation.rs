@@ -21,6 +21,11 @@ type IntegerColumn = (&'static str, fn(u64) -> u64);
 fn assert_exact_prefix(log: &LogContents, n: u64, context: &str) {
     for (topic, columns) in &log.channels {
         let k = columns.len() as u64;
+        if topic == "/raw" || topic == "/estimate" {
+            // Raw mode only: the pattern has none.
+            assert_eq!(k, 0, "{context}: {topic}");
+            continue;
+        }
         if topic == CHANNEL_STATS {
             assert!(
                 k <= n / pattern::STATS_EVERY,
@@ -205,7 +210,11 @@ fn a_writer_that_dies_without_finishing_leaves_its_closed_chunks_readable() {
     // 302 (100 Hz). Ticks 0..=302 are on disk, 303..350 were in the open chunk.
     for (topic, columns) in &log.channels {
         // The stats records follow ticks 99, 199 and 299.
-        let expected = if topic == CHANNEL_STATS { 3 } else { 303 };
+        let expected = match topic.as_str() {
+            CHANNEL_STATS => 3,
+            "/raw" | "/estimate" => 0,
+            _ => 303,
+        };
         assert_eq!(columns.len(), expected, "{topic}: {r}");
     }
     // The startup event and the mode events of ticks 0, 25, ..., 300.
@@ -229,7 +238,7 @@ fn a_writer_killed_before_its_first_chunk_leaves_an_empty_readable_log() {
     assert!(!log.recovery.complete);
     assert_eq!(log.recovery.messages, 0);
     // The channels were declared in the first chunk, written by `create`.
-    assert_eq!(log.channels.len(), 5);
+    assert_eq!(log.channels.len(), 7);
     assert!(log.channels.values().all(|c| c.is_empty()));
     std::fs::remove_dir_all(&dir).ok();
 }
