@@ -12,7 +12,7 @@ use standstill_controller::{Config, ControllerError, LoadedConfig, gains};
 use standstill_daemon::arming::{self, Action, StatusReport};
 use standstill_daemon::demo::{DemoOptions, demo};
 use standstill_daemon::replay_log::{ReplayOptions, replay_log};
-use standstill_daemon::simulated_driver::{SimOptions, parse_fault, sim};
+use standstill_daemon::simulated_driver::{RespawnDelay, SimOptions, parse_fault, sim};
 use standstill_daemon::{DaemonError, control_loop};
 
 #[derive(Parser, Debug)]
@@ -93,9 +93,14 @@ enum Cmd {
         #[arg(long)]
         kick: Option<f64>,
         /// A fault to inject (repeatable): dropout@T:D, nan@T[:D], freeze@T:D,
-        /// kick@T:DEG_PER_S, exit@T (T, D in seconds after the push).
+        /// kick@T:DEG_PER_S, switch@T:D, exit@T (T, D in seconds after the push).
         #[arg(long = "fault")]
         faults: Vec<String>,
+        /// Stand the bicycle up again this many seconds after it fell (upright, at
+        /// rest, held until the next arm lets it go with the push); simulated time then
+        /// runs on from the first release. Off by default: a fallen bicycle stays down.
+        #[arg(long, value_name = "S")]
+        respawn: Option<RespawnDelay>,
     },
     /// The main job: sim and run as two processes, a push, a summary.
     Demo {
@@ -220,6 +225,7 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
             overrides,
             kick,
             faults,
+            respawn,
         } => {
             let mut loaded = load(&overrides)?;
             if let Some(kick) = kick {
@@ -235,6 +241,7 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
                 &SimOptions {
                     faults,
                     stop_after_s: overrides.stop_after_s,
+                    respawn,
                 },
             )?;
             Ok(ExitCode::SUCCESS)

@@ -13,8 +13,23 @@
 //! faults) counts from that moment.
 //!
 //! Events go to standard output as one JSON object per line (`{"event": "released",
-//! ...}`, `fault`, `command_expired`, `dead_man`, `dead_man_cleared`, `fell`, `stop`), each with its
-//! `CLOCK_MONOTONIC` stamp and the simulated time, for the demo and the tests to read.
+//! ...}`, `fault`, `command_expired`, `dead_man`, `dead_man_cleared`, `fell`,
+//! `respawned`, `stop`), each with its `CLOCK_MONOTONIC` stamp and the simulated time,
+//! for the demo and the tests to read. A `fault` event says what the bicycle was doing
+//! when the fault started (`"bicycle"`: `free`, `held` or `on_ground`).
+//!
+//! # After a fall (`--respawn S`)
+//!
+//! By default a bicycle that fell (|roll| reached 80 deg) lies on the ground for the
+//! rest of the run: simulated time stops, later faults never start, and every arm is
+//! refused as outside the engage envelope. With `--respawn S` a person stands it up
+//! again `S` seconds (of wall time) after it fell: upright and at rest, held by hand as
+//! at the start (a `respawned` event), until the next command in voltage mode lets it
+//! go with the same push (another `released` event). Simulated time then runs on from
+//! the first release, whether the bicycle is free, on the ground or held, so that
+//! fault times stay seconds after the first release; a fault due meanwhile starts on
+//! time (a `kick` is not applied to a bicycle that is held or lies on the ground).
+//! A long run with faults (`scripts/soak`) uses it to arm again after every fall.
 //!
 //! # Fault grammar (`--fault SPEC`, repeatable)
 //!
@@ -28,6 +43,8 @@
 //! | `kick@T:R`       | at `T` the roll rate changes by `R` deg/s (an external push) |
 //! | `switch@T:D`     | the arming switch is open during `[T, T+D)` (`STATUS_ARM_SWITCH` cleared) |
 //! | `exit@T`         | at `T` the driver exits (status 0), as if it crashed |
+
+use std::str::FromStr;
 
 use std::sync::atomic::Ordering;
 
@@ -179,6 +196,41 @@ pub fn parse_fault(spec: &str) -> Result<Fault, DaemonError> {
     Ok(Fault { at_s, kind })
 }
 
+/// How long a fallen bicycle lies on the ground before it is stood up again
+/// (`sim --respawn S`, see the module docs): a finite number of seconds, at least 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RespawnDelay(f64);
+
+impl RespawnDelay {
+    /// The delay, s.
+    pub fn seconds(self) -> f64 {
+        self.0
+    }
+}
+
+/// A `--respawn` value that is not a finite, non-negative number of seconds.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("bad --respawn `{text}`: expected a finite number of seconds, at least 0")]
+pub struct RespawnDelayError {
+    /// The value as given.
+    pub text: String,
+}
+
+impl FromStr for RespawnDelay {
+    type Err = RespawnDelayError;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        text.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|s| s.is_finite() && *s >= 0.0)
+            .map(Self)
+            .ok_or_else(|| RespawnDelayError {
+                text: text.to_owned(),
+            })
+    }
+}
+
 /// Options of `sim` besides the configuration.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct SimOptions {
@@ -186,6 +238,44 @@ pub struct SimOptions {
     pub faults: Vec<Fault>,
     /// Stop after this much wall time, s (a safety net when run by the demo).
     pub stop_after_s: Option<f64>,
+    /// Stand a fallen bicycle up again after this delay; `None` (the default) leaves it
+    /// on the ground.
+    pub respawn: Option<RespawnDelay>,
+}
+
+/// What the simulated bicycle is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Bicycle {
+    /// Held upright by hand, waiting for a command in voltage mode.
+    Held,
+    /// Let go: integrated in real time.
+    Free,
+    /// Fell; lying on the ground since this `CLOCK_MONOTONIC` time, ns.
+    OnGround {
+        /// When it fell, ns.
+        since_ns: u64,
+    },
+}
+
+impl Bicycle {
+    /// The word the `fault` event uses.
+    fn name(self) -> &'static str {
+        match self {
+            Self::Held => "held",
+            Self::Free => "free",
+            Self::OnGround { .. } => "on_ground",
+        }
+    }
+
+    /// Whether a bicycle on the ground since its fall is due to be stood up at `now_ns`.
+    fn respawn_due(self, respawn: Option<RespawnDelay>, now_ns: u64) -> bool {
+        match (self, respawn) {
+            (Self::OnGround { since_ns }, Some(delay)) => {
+                now_ns.saturating_sub(since_ns) as f64 * 1e-9 >= delay.seconds()
+            }
+            _ => false,
+        }
+    }
 }
 
 /// Prints one event line on standard output.
@@ -257,13 +347,16 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
             "sensor_rate_hz": config.sim.sensor_rate_hz,
             "dead_man_s": config.sim.dead_man_s,
             "faults": options.faults.iter().map(|f| f.name()).collect::<Vec<_>>(),
+            "respawn_after_s": options.respawn.map(RespawnDelay::seconds),
         }),
     );
     let stop_at_ns = options.stop_after_s.map(|s| start_ns + (s * 1e9) as u64);
 
     let mut x = SVector::<f64, 5>::zeros();
-    let mut held = true;
-    let mut on_ground = false;
+    let mut bicycle = Bicycle::Held;
+    // Simulated time starts at the first release (and, with `--respawn`, never stops).
+    let mut released_once = false;
+    let mut respawns: u64 = 0;
     let mut steps_since_release: u64 = 0;
     let mut step_count: u64 = 0;
     let mut seq: u64 = 0;
@@ -305,13 +398,14 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
                 dead_man_active = false;
                 emit("dead_man_cleared", now_ns, t_s, serde_json::json!({}));
             }
-            if held && command.mode == COMMAND_MODE_VOLTAGE {
-                held = false;
+            if bicycle == Bicycle::Held && command.mode == COMMAND_MODE_VOLTAGE {
+                bicycle = Bicycle::Free;
+                released_once = true;
                 x[state::ROLL_RATE] = kick_rad_s;
                 emit(
                     "released",
                     now_ns,
-                    0.0,
+                    t_s,
                     serde_json::json!({ "roll_rate_deg_s": config.sim.initial_roll_rate_deg_s }),
                 );
             }
@@ -360,7 +454,7 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
         let mut freeze_now = false;
         let mut switch_open = false;
         for (fault, started) in options.faults.iter().zip(started.iter_mut()) {
-            if held || t_s < fault.at_s {
+            if !released_once || t_s < fault.at_s {
                 continue;
             }
             if !*started {
@@ -369,10 +463,14 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
                     "fault",
                     now_ns,
                     t_s,
-                    serde_json::json!({ "kind": fault.name(), "at_s": fault.at_s }),
+                    serde_json::json!({
+                        "kind": fault.name(),
+                        "at_s": fault.at_s,
+                        "bicycle": bicycle.name(),
+                    }),
                 );
                 match fault.kind {
-                    FaultKind::Kick { roll_rate_deg_s } => {
+                    FaultKind::Kick { roll_rate_deg_s } if bicycle == Bicycle::Free => {
                         x[state::ROLL_RATE] += roll_rate_deg_s.to_radians();
                     }
                     FaultKind::Exit => {
@@ -398,14 +496,30 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
             }
         }
 
-        if !held && !on_ground {
+        if bicycle.respawn_due(options.respawn, now_ns) {
+            let lay_s = match bicycle {
+                Bicycle::OnGround { since_ns } => now_ns.saturating_sub(since_ns) as f64 * 1e-9,
+                _ => 0.0,
+            };
+            bicycle = Bicycle::Held;
+            x = SVector::<f64, 5>::zeros();
+            respawns += 1;
+            emit(
+                "respawned",
+                now_ns,
+                t_s,
+                serde_json::json!({ "on_the_ground_s": lay_s, "respawns": respawns }),
+            );
+        }
+
+        if bicycle == Bicycle::Free {
             let u = SVector::<f64, 1>::new(voltage_v);
             for _ in 0..due {
                 x = rk4_step(&model, &x, &u, step_s);
             }
             steps_since_release += due;
             if !x.iter().all(|v| v.is_finite()) || x[state::ROLL].abs() >= ON_THE_GROUND_RAD {
-                on_ground = true;
+                bicycle = Bicycle::OnGround { since_ns: now_ns };
                 let roll = if x[state::ROLL].is_finite() {
                     x[state::ROLL].clamp(-ON_THE_GROUND_RAD, ON_THE_GROUND_RAD)
                 } else {
@@ -420,6 +534,9 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
                     serde_json::json!({ "roll_deg": roll.to_degrees() }),
                 );
             }
+        } else if released_once && options.respawn.is_some() {
+            // Held again or on the ground: with `--respawn` the clock of the faults runs on.
+            steps_since_release += due;
         }
 
         let previous_count = step_count;
@@ -467,6 +584,7 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
             "voltage_v": voltage_v,
             "samples": seq,
             "energy_j": model.energy(&x),
+            "respawns": respawns,
         }),
     );
     Ok(())
@@ -538,6 +656,45 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_respawn_delay_is_a_finite_non_negative_number_of_seconds() {
+        assert_eq!(
+            "0.5".parse::<RespawnDelay>().map(RespawnDelay::seconds),
+            Ok(0.5)
+        );
+        assert_eq!(
+            " 0 ".parse::<RespawnDelay>().map(RespawnDelay::seconds),
+            Ok(0.0)
+        );
+        for text in ["-1", "nan", "inf", "soon", ""] {
+            let error = text.parse::<RespawnDelay>().err();
+            assert_eq!(
+                error.map(|e| e.to_string()),
+                Some(format!(
+                    "bad --respawn `{text}`: expected a finite number of seconds, at least 0"
+                ))
+            );
+        }
+    }
+
+    #[test]
+    fn only_a_fallen_bicycle_is_stood_up_and_only_once_its_delay_passed() {
+        let delay = "0.25".parse::<RespawnDelay>().ok();
+        let fell = Bicycle::OnGround {
+            since_ns: 1_000_000_000,
+        };
+        assert!(!fell.respawn_due(delay, 1_249_999_999));
+        assert!(fell.respawn_due(delay, 1_250_000_000));
+        // Without --respawn it stays down; a held or free bicycle is never stood up.
+        assert!(!fell.respawn_due(None, u64::MAX));
+        assert!(!Bicycle::Held.respawn_due(delay, u64::MAX));
+        assert!(!Bicycle::Free.respawn_due(delay, u64::MAX));
+        assert_eq!(
+            [Bicycle::Held.name(), Bicycle::Free.name(), fell.name()],
+            ["held", "free", "on_ground"]
+        );
     }
 
     #[test]
