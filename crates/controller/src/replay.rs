@@ -13,12 +13,13 @@
 //! `controller` ([`logged_params`]).
 
 use standstill_log::{
-    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_SENSOR, CHANNEL_TIMING, ChannelColumns,
-    ControllerRecord, LogContents, SensorRecord,
+    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_ESTIMATE, CHANNEL_SENSOR, CHANNEL_TIMING,
+    ChannelColumns, ControllerRecord, LogContents, SensorRecord,
 };
 
 use crate::ControllerError;
 use crate::contract::{MotorCommand, SensorSample};
+use crate::estimator::EstimatorFault;
 use crate::records::sample_of_record;
 use crate::step::{ArmAction, ControllerParams, ControllerState, TickInput, step};
 
@@ -143,7 +144,17 @@ pub fn logged_inputs(log: &LogContents) -> Result<Vec<(SensorSample, TickInput)>
         .channels
         .get(CHANNEL_CONTROLLER)
         .and_then(|c| c.integers.get("request"));
-    let n = sensor.len().min(timing.len()).min(command.len());
+    // Raw mode: the estimator's fault of each tick (the samples on /sensor are already
+    // the estimates the step used, so the replay needs no estimator of its own).
+    let estimator_faults = log
+        .channels
+        .get(CHANNEL_ESTIMATE)
+        .filter(|c| !c.is_empty())
+        .and_then(|c| c.integers.get("fault"));
+    let mut n = sensor.len().min(timing.len()).min(command.len());
+    if let Some(faults) = estimator_faults {
+        n = n.min(faults.len());
+    }
     Ok((0..n)
         .map(|i| {
             let record = SensorRecord {
@@ -166,7 +177,9 @@ pub fn logged_inputs(log: &LogContents) -> Result<Vec<(SensorSample, TickInput)>
                     .map_or(ArmAction::None, |&code| {
                         ArmAction::from_code(u32::try_from(code).unwrap_or(0))
                     }),
-                estimator_fault: None,
+                estimator_fault: estimator_faults
+                    .and_then(|f| f.get(i))
+                    .and_then(|&code| EstimatorFault::from_code(u32::try_from(code).ok()?)),
             };
             (sample_of_record(&record), input)
         })

@@ -25,9 +25,9 @@ use std::io::Write as _;
 use std::sync::atomic::Ordering;
 
 use standstill_controller::config::RealtimeMode;
-use standstill_controller::contract::{COMMAND_MODE_OFF, DaemonStatus, MotorCommand, SensorSample};
 use standstill_controller::config::SensorMode;
 use standstill_controller::contract::RawSensorSample;
+use standstill_controller::contract::{COMMAND_MODE_OFF, DaemonStatus, MotorCommand, SensorSample};
 use standstill_controller::estimator::{EstimatorState, estimate as run_estimator};
 use standstill_controller::estimator_design::design_estimator;
 use standstill_controller::records::{command_record, estimate_record, raw_record, sensor_record};

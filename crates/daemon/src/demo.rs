@@ -7,6 +7,7 @@
 //! balanced), reads the MCAP log back with `standstill_log::read_log` and summarizes
 //! it.
 
+use standstill_controller::config::SensorMode;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -37,6 +38,9 @@ pub struct DemoOptions {
     pub log: PathBuf,
     /// Faults for the simulator (`--fault` specs, see `sim`).
     pub faults: Vec<String>,
+    /// What the daemon balances on: raw sensors and its estimator (the default, as on
+    /// a bike), or the exact state (`--ideal`). Overrides `sensors.mode`.
+    pub sensors: SensorMode,
 }
 
 impl Default for DemoOptions {
@@ -48,6 +52,7 @@ impl Default for DemoOptions {
             rate_hz: 100.0,
             log: PathBuf::from("standstill-demo.mcap"),
             faults: Vec::new(),
+            sensors: SensorMode::Raw,
         }
     }
 }
@@ -134,6 +139,11 @@ pub struct DemoSummary {
     pub peak_roll_deg: f64,
     /// Roll at the last tick, deg.
     pub final_roll_deg: f64,
+    /// RMS roll over the last second, deg: below 0.5 (and no safe state) is balanced.
+    pub final_rms_roll_deg: f64,
+    /// What the daemon balanced on: `raw` (the estimate) or `ideal` (the exact state);
+    /// the rolls above are the ones it used.
+    pub sensors: SensorMode,
     /// Time after the push from which |roll| stays within 2 % of its peak, s; `None`
     /// when it never does.
     pub settling_time_s: Option<f64>,
@@ -160,8 +170,14 @@ impl DemoSummary {
         };
         let mut out = String::new();
         out.push_str(&format!(
-            "standstill demo: {} Hz, push {} deg/s, {:.1} s after the push\n",
-            self.rate_hz, self.kick_deg_s, self.duration_s
+            "standstill demo: {} Hz, push {} deg/s, {:.1} s after the push, on {}\n",
+            self.rate_hz,
+            self.kick_deg_s,
+            self.duration_s,
+            match self.sensors {
+                SensorMode::Raw => "raw sensors and the estimator",
+                SensorMode::Ideal => "the exact state",
+            }
         ));
         out.push_str(&format!("  log             {}\n", self.log));
         out.push_str(&format!(
@@ -188,11 +204,13 @@ impl DemoSummary {
             self.peak_roll_deg
         ));
         out.push_str(&format!(
-            "  final roll      {:.4} deg\n",
-            self.final_roll_deg
+            "  final roll      {:.4} deg (RMS over the last second {:.4} deg)\n",
+            self.final_roll_deg, self.final_rms_roll_deg
         ));
         out.push_str(&match self.settling_time_s {
-            Some(t) => format!("  settling time   {t:.2} s (|roll| within 2 % of its peak)\n"),
+            Some(t) => format!(
+                "  settling time   {t:.2} s (|roll| within 2 % of its peak, or 3x the final RMS)\n"
+            ),
             None => "  settling time   not settled\n".to_owned(),
         });
         out.push_str(&format!(
@@ -294,6 +312,7 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
     let mut config = loaded.config.clone();
     config.rate_hz = options.rate_hz;
     config.sim.initial_roll_rate_deg_s = options.kick_deg_s;
+    config.sensors.mode = options.sensors;
     // A preset file named relative to the configuration stays the same file.
     if config.preset.ends_with(".toml") && Path::new(&config.preset).is_relative() {
         config.preset = loaded.base_dir.join(&config.preset).display().to_string();
@@ -452,6 +471,9 @@ fn demo_with_config(
     ))
 }
 
+/// How long the demo holds the bicycle still before arming on raw sensors.
+const RAW_HOLD: Duration = Duration::from_secs(3);
+
 /// Arms the daemon as a person would once both children are up (retrying while the
 /// daemon is not yet there or has no sample yet), waits for the release, then for the
 /// duration, watching both children.
@@ -469,8 +491,14 @@ fn supervise(
     let sim_may_exit = options.faults.iter().any(|f| f.starts_with("exit@"));
     let mut armed = false;
     let mut last_refusal = None;
+    // On raw sensors a person holds the bicycle still a moment before arming, so that
+    // the estimator learns the gyro's bias (its pole's time constant is about 1.7 s).
+    let hold = match options.sensors {
+        SensorMode::Raw => RAW_HOLD,
+        SensorMode::Ideal => Duration::ZERO,
+    };
     loop {
-        if !armed {
+        if !armed && started.elapsed() >= hold {
             match arming::request(prefix, Action::Arm, Duration::from_millis(200)) {
                 Ok((RequestResult::Accepted, _)) => {
                     eprintln!("standstill demo: armed");
@@ -580,7 +608,25 @@ fn summarize_inner(
         .collect();
     let peak_roll = after.iter().map(|&i| roll[i].abs()).fold(0.0, f64::max);
     let final_roll = roll.last().copied().unwrap_or(f64::NAN);
-    let band = 0.02 * peak_roll;
+    // The RMS roll over the last second: on raw sensors the roll wobbles with the
+    // noise, so one tick's value would judge the noise rather than the balance.
+    let last_second: Vec<f64> = after
+        .iter()
+        .filter(|&&i| {
+            deadlines
+                .last()
+                .is_some_and(|&end| end - deadlines[i] < 1_000_000_000)
+        })
+        .map(|&i| roll[i])
+        .collect();
+    let final_rms_roll = if last_second.is_empty() {
+        f64::NAN
+    } else {
+        (last_second.iter().map(|r| r * r).sum::<f64>() / last_second.len() as f64).sqrt()
+    };
+    // Settled: within 2 % of the peak, or within three times that RMS when the noise
+    // keeps the roll wider than 2 % of the peak.
+    let band = (0.02 * peak_roll).max(3.0 * final_rms_roll);
     let settling_time_s = match after
         .iter()
         .rposition(|&i| roll[i].abs() > band || roll[i].is_nan())
@@ -638,8 +684,8 @@ fn summarize_inner(
         .map(|&last| t_of(last).max(0.0))
         .unwrap_or(0.0);
     let went_safe = faults.iter().any(|f| f.source == "daemon");
-    let balanced = final_roll.is_finite()
-        && final_roll.abs() < 0.5f64.to_radians()
+    let balanced = final_rms_roll.is_finite()
+        && final_rms_roll < 0.5f64.to_radians()
         && !went_safe
         && !roll.is_empty();
 
@@ -665,6 +711,8 @@ fn summarize_inner(
         loop_allocations,
         peak_roll_deg: peak_roll.to_degrees(),
         final_roll_deg: final_roll.to_degrees(),
+        final_rms_roll_deg: final_rms_roll.to_degrees(),
+        sensors: options.sensors,
         settling_time_s,
         peak_pendulum_rate_deg_s: peak_pendulum_rate.to_degrees(),
         peak_voltage_v: peak_voltage,

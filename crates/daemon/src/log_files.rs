@@ -549,6 +549,13 @@ mod tests {
             sorted.sort();
             sorted
         });
+        let empty_path = dir.join("empty.mcap.tmp");
+        let empty_log_bytes = LogWriter::create(&empty_path, &WriterOptions::default())
+            .expect("create")
+            .finish()
+            .expect("finish")
+            .bytes;
+        let _ = std::fs::remove_file(&empty_path);
         let mut all_ticks = Vec::new();
         for (index, file) in files.iter().enumerate() {
             let log = read_log(file).expect("read");
@@ -563,10 +570,15 @@ mod tests {
             let startup: serde_json::Value = serde_json::from_str(&first.json).expect("json");
             assert_eq!(startup["controller"], detail["controller"]);
             assert_eq!(startup["log_file"]["index"], index);
-            // The limit is checked per closed chunk, and finishing adds the summary
-            // section (indexes, and the schemas again): well under twice the limit.
+            // The limit is checked per closed chunk, on top of what every file holds
+            // anyway (the schemas, written at the start and again in the summary: the
+            // size of an empty log); one chunk may cross it.
             let len = std::fs::metadata(file).expect("stat").len();
-            assert!(len < 2 * 20_000, "{}: {len} bytes", file.display());
+            assert!(
+                len < 20_000 + empty_log_bytes + 10_000,
+                "{}: {len} bytes (an empty log is {empty_log_bytes})",
+                file.display()
+            );
             all_ticks.extend_from_slice(&log.channels["/timing"].integers["tick"]);
         }
         assert_eq!(all_ticks, (0..n).collect::<Vec<_>>());

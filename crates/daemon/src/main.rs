@@ -8,6 +8,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use standstill_controller::config::SensorMode;
 use standstill_controller::{Config, ControllerError, LoadedConfig, gains};
 use standstill_daemon::alloc_count::CountingAllocator;
 use standstill_daemon::arming::{self, Action, StatusReport};
@@ -130,6 +131,9 @@ enum Cmd {
         /// A fault for the simulator (repeatable; see `sim --help`).
         #[arg(long = "fault")]
         faults: Vec<String>,
+        /// Balance on the exact state instead of raw sensors and the estimator.
+        #[arg(long)]
+        ideal: bool,
     },
     /// Arm the running daemon: it engages if the bicycle is inside the engage envelope
     /// and nothing is latched, and says why not otherwise (exit 5).
@@ -166,7 +170,8 @@ enum Cmd {
         json: bool,
     },
     /// Validate a configuration, synthesize the gains, print them with the closed-loop
-    /// eigenvalues.
+    /// eigenvalues, and the raw mode's estimator with its eigenvalues and those of
+    /// plant, estimator and gain together (exit 2 when that loop is unstable).
     Check {
         /// The configuration file (TOML).
         #[arg(long)]
@@ -259,6 +264,7 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
             json,
             config,
             faults,
+            ideal,
         } => {
             if !(duration.is_finite() && duration > 0.0 && duration <= 3600.0) {
                 anyhow::bail!("--duration {duration} must be in (0, 3600] s");
@@ -270,6 +276,11 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
                 rate_hz: rate,
                 log,
                 faults,
+                sensors: if ideal {
+                    SensorMode::Ideal
+                } else {
+                    SensorMode::Raw
+                },
             };
             let summary = demo(&options)?;
             if json {
@@ -318,6 +329,20 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
             let synthesis = gains::synthesize(&loaded)?;
             println!("{}: configuration is valid", loaded.origin);
             println!("{}", synthesis.report());
+            // The estimator of raw mode, designed and checked with the whole loop
+            // whatever `sensors.mode` says, so that a configuration can be checked
+            // before the bicycle's driver is switched to raw samples.
+            let mut raw = loaded.clone();
+            raw.config.sensors.mode = SensorMode::Raw;
+            let design =
+                standstill_controller::estimator_design::design_estimator(&raw, &synthesis)?;
+            println!(
+                "sensors.mode = {}; in raw mode:\n{}",
+                serde_json::to_value(loaded.config.sensors.mode)?
+                    .as_str()
+                    .unwrap_or("?"),
+                design.report()
+            );
             Ok(ExitCode::SUCCESS)
         }
     }

@@ -2,10 +2,19 @@
 //!
 //! It integrates the nonlinear `WithMotor<LateralBike>` of the configured preset in
 //! real time with RK4 (step `sim.step_s`, the voltage held over each step), publishes a
-//! [`SensorSample`] every `1 / sim.sensor_rate_hz`, and applies the newest
+//! sample every `1 / sim.sensor_rate_hz`, and applies the newest
 //! `MotorCommand`. Like a real driver it zeroes the motor once the newest command's
 //! `valid_until_ns` has passed (about two control periods), and, as a last resort,
 //! when no command has arrived for `sim.dead_man_s`.
+//!
+//! The sample is the exact state ([`SensorSample`] on `<prefix>/sensor`) with
+//! `sensors.mode = "ideal"`, or with `"raw"` what a bike computer measures
+//! ([`RawSensorSample`] on `<prefix>/raw`, from [`crate::raw_sensors`]): the IMU on the
+//! frame with the datasheet noise, the gyro's drifting bias, the quantized encoder, the
+//! current sense with its offset, all `sim.sensor_delay_ms` old and the IMU's instant
+//! jittered by up to `sim.sensor_jitter_us`. In raw mode `nan` makes the gyro's roll
+//! axis NaN and `freeze` repeats the IMU's readings (a stuck IMU; the encoder and the
+//! current stay live).
 //!
 //! The bicycle starts upright and at rest, held by hand, until the first command in
 //! voltage mode arrives; then it is let go with a push of
@@ -44,20 +53,23 @@
 //! | `switch@T:D`     | the arming switch is open during `[T, T+D)` (`STATUS_ARM_SWITCH` cleared) |
 //! | `exit@T`         | at `T` the driver exits (status 0), as if it crashed |
 
+use std::collections::VecDeque;
 use std::str::FromStr;
-
 use std::sync::atomic::Ordering;
 
 use nalgebra::SVector;
 use standstill_dynamics::{LateralBike, Model, WithMotor, rk4_step, state};
 
+use standstill_controller::config::SensorMode;
 use standstill_controller::contract::{
-    COMMAND_MODE_VOLTAGE, STATUS_ARM_SWITCH, STATUS_DEAD_MAN_ACTIVE, STATUS_SIMULATED, SensorSample,
+    COMMAND_MODE_VOLTAGE, RawSensorSample, STATUS_ARM_SWITCH, STATUS_DEAD_MAN_ACTIVE,
+    STATUS_SIMULATED, SensorSample,
 };
 use standstill_controller::{LoadedConfig, gains};
 
 use crate::DaemonError;
 use crate::ipc;
+use crate::raw_sensors::RawSensorSim;
 use crate::rt;
 
 /// What a fault does.
@@ -298,6 +310,14 @@ fn measure(x: &SVector<f64, 5>, torque_constant: f64) -> [f64; 5] {
     ]
 }
 
+/// The sensor publisher of the configured `sensors.mode`.
+enum SimPublisher {
+    /// The exact state on `<prefix>/sensor`.
+    Ideal(ipc::Pub<SensorSample>),
+    /// Raw measurements on `<prefix>/raw`.
+    Raw(ipc::Pub<RawSensorSample>),
+}
+
 /// Roll at which the bicycle lies on the ground and the simulation stops moving it.
 const ON_THE_GROUND_RAD: f64 = 80.0 * std::f64::consts::PI / 180.0;
 
@@ -323,8 +343,19 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
         endpoint.dead_nodes_cleaned
     );
     let prefix = &config.ipc.service_prefix;
-    let publisher = ipc::sensor_publisher(&endpoint.node, prefix)?;
+    let publisher = match config.sensors.mode {
+        SensorMode::Ideal => SimPublisher::Ideal(ipc::sensor_publisher(&endpoint.node, prefix)?),
+        SensorMode::Raw => SimPublisher::Raw(ipc::raw_publisher(&endpoint.node, prefix)?),
+    };
     let subscriber = ipc::command_subscriber(&endpoint.node, prefix)?;
+    // Raw mode: the bike computer's sensors, and the plant's recent states for their
+    // delay (`sim.sensor_delay_ms`, in whole integration steps).
+    let mut sensors = RawSensorSim::new(config, torque_constant);
+    let delay_steps = (config.sim.sensor_delay_ms * 1e-3 / config.sim.step_s).round() as usize;
+    let delay_ns = (config.sim.sensor_delay_ms * 1e6).round() as u64;
+    let jitter_ns = config.sim.sensor_jitter_us * 1e3;
+    let mut history: VecDeque<(SVector<f64, 5>, SVector<f64, 5>)> = VecDeque::new();
+    let mut frozen_raw: Option<RawSensorSample> = None;
 
     let step_s = config.sim.step_s;
     let step_ns = (step_s * 1e9).round() as u64;
@@ -539,17 +570,16 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
             steps_since_release += due;
         }
 
+        if matches!(publisher, SimPublisher::Raw(_)) {
+            history.push_back((x, model.f(&x, &SVector::<f64, 1>::new(voltage_v))));
+            while history.len() > delay_steps + 1 {
+                history.pop_front();
+            }
+        }
         let previous_count = step_count;
         step_count += due;
         let publish = previous_count / publish_every != step_count / publish_every;
         if publish && !publish_blocked {
-            let measured = measure(&x, torque_constant);
-            let values = if freeze_now {
-                *frozen.get_or_insert(measured)
-            } else {
-                frozen = None;
-                measured
-            };
             seq += 1;
             let mut status = STATUS_SIMULATED;
             if dead_man_active {
@@ -558,6 +588,39 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
             if config.sim.arm_switch && !switch_open {
                 status |= STATUS_ARM_SWITCH;
             }
+            let publisher = match &publisher {
+                SimPublisher::Ideal(publisher) => publisher,
+                SimPublisher::Raw(raw_publisher) => {
+                    // The plant as it was `delay` ago; the IMU's instant jitters.
+                    let (x_seen, x_dot_seen) = history.front().copied().unwrap_or_default();
+                    let stamp_ns = now_ns.saturating_sub(delay_ns);
+                    let imu_stamp_ns =
+                        stamp_ns.saturating_sub((jitter_ns * sensors.noise_mut().uniform()) as u64);
+                    let mut raw =
+                        sensors.measure(&x_seen, &x_dot_seen, imu_stamp_ns, stamp_ns, status);
+                    if freeze_now {
+                        // A stuck IMU: the same gyro and accelerometer readings; the
+                        // counter, the encoder and the current stay live.
+                        let held = *frozen_raw.get_or_insert(raw);
+                        raw.gyro_rad_s = held.gyro_rad_s;
+                        raw.accel_m_s2 = held.accel_m_s2;
+                    } else {
+                        frozen_raw = None;
+                    }
+                    if nan_roll_rate {
+                        raw.gyro_rad_s[0] = f64::NAN;
+                    }
+                    let _ = raw_publisher.send_copy(raw);
+                    continue;
+                }
+            };
+            let measured = measure(&x, torque_constant);
+            let values = if freeze_now {
+                *frozen.get_or_insert(measured)
+            } else {
+                frozen = None;
+                measured
+            };
             let sample = SensorSample {
                 seq,
                 stamp_ns: now_ns,

@@ -1,7 +1,9 @@
 //! Every fault the simulator injects moves the daemon to its safe state in the tick
 //! the fault becomes visible in the samples, logged with its reason. The oracle for
 //! "the tick it becomes visible" is computed here from the logged samples and the
-//! configured limits, independently of the controller's code.
+//! configured limits, independently of the controller's code. The demo runs on raw
+//! sensors (the dropout and the exit, and the raw NaN and stuck IMU) and on the exact
+//! state (`--ideal`: the NaN, frozen and roll-limit checks of the step itself).
 
 mod common;
 
@@ -10,9 +12,19 @@ use standstill_controller::config::LimitsConfig;
 use standstill_log::read_log;
 
 fn demo_with_fault(name: &str, fault: &str) -> standstill_log::LogContents {
+    demo_with_fault_in(name, fault, &[])
+}
+
+fn ideal_demo_with_fault(name: &str, fault: &str) -> standstill_log::LogContents {
+    demo_with_fault_in(name, fault, &["--ideal"])
+}
+
+fn demo_with_fault_in(name: &str, fault: &str, extra: &[&str]) -> standstill_log::LogContents {
     let dir = scratch_dir(name);
     let log_path = dir.join("fault.mcap");
-    let (output, summary) = run_demo(&log_path, &["--duration", "3", "--fault", fault]);
+    let mut args = vec!["--duration", "3", "--fault", fault];
+    args.extend_from_slice(extra);
+    let (output, summary) = run_demo(&log_path, &args);
     // The bicycle is not balanced after a fault that put the daemon in its safe state:
     // exit status 3, and the summary lists the fault.
     assert_eq!(output.status.code(), Some(3), "{summary}");
@@ -57,7 +69,7 @@ fn the_driver_exiting_goes_safe_when_the_samples_are_stale() {
 
 #[test]
 fn a_nan_sample_goes_safe_in_its_own_tick() {
-    let log = demo_with_fault("nan", "nan@1.0");
+    let log = ideal_demo_with_fault("nan", "nan@1.0");
     let rate = floats(channel(&log, "/sensor"), "roll_rate_rad_s");
     let index = rate
         .iter()
@@ -68,7 +80,7 @@ fn a_nan_sample_goes_safe_in_its_own_tick() {
 
 #[test]
 fn a_frozen_sensor_goes_safe_after_the_tolerated_repeats() {
-    let log = demo_with_fault("freeze", "freeze@1.0:1.0");
+    let log = ideal_demo_with_fault("freeze", "freeze@1.0:1.0");
     let limit = LimitsConfig::default().frozen_ticks;
     let s = samples(&log);
     let values = |i: usize| {
@@ -105,7 +117,7 @@ fn a_frozen_sensor_goes_safe_after_the_tolerated_repeats() {
 
 #[test]
 fn a_push_beyond_recovery_goes_safe_at_the_roll_limit() {
-    let log = demo_with_fault("kick", "kick@1.0:200");
+    let log = ideal_demo_with_fault("kick", "kick@1.0:200");
     let limit_rad = LimitsConfig::default().max_roll_deg.to_radians();
     let roll = floats(channel(&log, "/sensor"), "roll_rad");
     let index = roll
@@ -113,6 +125,87 @@ fn a_push_beyond_recovery_goes_safe_at_the_roll_limit() {
         .position(|r| r.abs() > limit_rad)
         .expect("the push tipped the bicycle past the limit");
     assert_safe_at(&log, index, "roll_limit");
+}
+
+#[test]
+fn a_nan_from_the_imu_goes_safe_in_its_own_tick() {
+    let log = demo_with_fault("raw-nan", "nan@1.0");
+    let gyro = floats(channel(&log, "/raw"), "gyro_x_rad_s");
+    let index = gyro
+        .iter()
+        .position(|r| r.is_nan())
+        .expect("the loop saw the NaN");
+    assert_safe_at(&log, index, "raw_non_finite");
+}
+
+#[test]
+fn a_stuck_imu_goes_safe_after_the_tolerated_repeats() {
+    // Once the push has settled: frozen readings of a bicycle in full recovery would
+    // also make the estimator's innovation diverge within a tick or two, and the test
+    // is of the stuck check.
+    let log = demo_with_fault("raw-freeze", "freeze@2.5:0.4");
+    let limit = standstill_controller::config::SensorsConfig::default().imu_stuck_samples;
+    let raw = channel(&log, "/raw");
+    let imu: Vec<[u64; 6]> = (0..raw.len())
+        .map(|i| {
+            [
+                "gyro_x_rad_s",
+                "gyro_y_rad_s",
+                "gyro_z_rad_s",
+                "accel_x_m_s2",
+                "accel_y_m_s2",
+                "accel_z_m_s2",
+            ]
+            .map(|f| floats(raw, f)[i].to_bits())
+        })
+        .collect();
+    let seq = ints(raw, "seq");
+    // New raw samples whose six IMU readings equal the previous new sample's: the IMU
+    // is stuck once `limit` samples in a row read the same (`limit - 1` repeats).
+    let mut repeats = 0;
+    let mut index = None;
+    for i in 1..imu.len() {
+        if seq[i] != seq[i - 1] {
+            repeats = if imu[i] == imu[i - 1] { repeats + 1 } else { 0 };
+        }
+        if repeats + 1 >= limit {
+            index = Some(i);
+            break;
+        }
+    }
+    let index = index.expect("the loop saw the stuck IMU");
+    // The balancing bicycle's rates move by several standard deviations of the gyro's
+    // noise a tick, so frozen readings make the innovation diverge first (within two
+    // ticks, measured): the safe state starts no later than the stuck check's tick, for
+    // one of the two reasons, and the stuck check itself fires in exactly its tick
+    // (the latched state names the new kind of condition).
+    let ticks = ints(channel(&log, "/controller"), "tick");
+    let first_safe = modes(&log).iter().position(|&m| m == 2).expect("went safe");
+    assert!(
+        first_safe <= index,
+        "safe at {first_safe}, stuck at {index}"
+    );
+    assert_eq!(modes(&log)[first_safe - 1], 1, "balancing before the fault");
+    let events = mode_events(&log);
+    let first = events
+        .iter()
+        .find(|e| e["to"] == "safe")
+        .expect("a safe event");
+    assert!(
+        ["imu_stuck", "estimator_diverged"].contains(&first["reason_kind"].as_str().unwrap_or("")),
+        "{first}"
+    );
+    let stuck = events
+        .iter()
+        .find(|e| e["reason_kind"] == "imu_stuck")
+        .unwrap_or_else(|| panic!("no imu_stuck event in {events:?}"));
+    assert_eq!(stuck["tick"].as_u64(), Some(ticks[index]), "{stuck}");
+    let command = channel(&log, "/command");
+    assert!(
+        floats(command, "voltage_v")[first_safe..]
+            .iter()
+            .all(|&v| v == 0.0)
+    );
 }
 
 #[test]
