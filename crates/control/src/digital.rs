@@ -3,12 +3,14 @@
 //! Every discrete gain of the workspace (the daemon's, the design study's, the
 //! constrained comparison's and the paper study's) is made here: the model is
 //! linearized and discretized by [`discrete_linearization`] on fixed-size matrices, and
-//! [`dlqr`] solves the Riccati equation on them.
+//! [`dlqr`] solves the Riccati equation on them. The estimator's gain for a deployed
+//! controller is made here too, in the same fixed-size matrices ([`DigitalKalman`], on
+//! [`dlqe`]).
 
 use nalgebra::{DMatrix, SMatrix, SVector};
 use standstill_dynamics::{Model, discrete_linearization};
 
-use crate::{Complex64, ControlError, dlqr};
+use crate::{Complex64, ControlError, dlqe, dlqr};
 
 /// A digital LQR designed on a model: the discrete plant it was designed on and the
 /// gain, with the Riccati solver's evidence.
@@ -98,6 +100,91 @@ impl<const NX: usize, const NU: usize> DigitalLqr<NX, NU> {
             poles: solution.poles,
             residual: solution.residual,
             dt_s,
+        })
+    }
+}
+
+/// A discrete steady-state Kalman filter in fixed-size matrices: [`dlqe`] on a plant of
+/// `NX` states and `NY` measurements, for an estimator that runs without allocating
+/// (the gain is designed once, at start-up; only the design allocates).
+///
+/// The fields are those of [`crate::KalmanGain`]: with the innovation
+/// `e[n] = y[n] - C x^[n|n-1] - D u[n]`, the predictor is
+/// `x^[n+1|n] = A x^[n|n-1] + B u[n] + L e[n]` and the current estimator
+/// `x^[n|n] = x^[n|n-1] + M e[n]`, `x^[n+1|n] = A x^[n|n] + B u[n] + F e[n]`.
+///
+/// # Example
+/// ```
+/// # use standstill_control::DigitalKalman;
+/// # use standstill_dynamics::nalgebra::{Matrix1, Matrix2, Matrix1x2, Vector2};
+/// // A position-velocity model sampled at 10 ms, its position measured, the
+/// // acceleration white noise.
+/// let dt = 0.01;
+/// let a = Matrix2::new(1.0, dt, 0.0, 1.0);
+/// let g = Vector2::new(0.5 * dt * dt, dt);
+/// let c = Matrix1x2::new(1.0, 0.0);
+/// let kf = DigitalKalman::on_plant(&a, &g, &c, &Matrix1::new(1.0), &Matrix1::new(1e-4), None)?;
+/// assert!(kf.poles.iter().all(|z| z.norm() < 1.0));
+/// // The predictor gain is A M + F, and F is zero without cross covariance.
+/// assert!((kf.l - a * kf.m).norm() < 1e-12 && kf.f.norm() == 0.0);
+/// # Ok::<(), standstill_control::ControlError>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct DigitalKalman<const NX: usize, const NY: usize> {
+    /// The predictor gain `L` (python-control's `dlqe` `L`).
+    pub l: SMatrix<f64, NX, NY>,
+    /// The measurement-update gain `M = P C' (C P C' + RN)^-1`.
+    pub m: SMatrix<f64, NX, NY>,
+    /// The time-update gain of the innovation `F = G NN (C P C' + RN)^-1` (zero without
+    /// `NN`).
+    pub f: SMatrix<f64, NX, NY>,
+    /// The a-priori error covariance `P`.
+    pub p: SMatrix<f64, NX, NX>,
+    /// The a-posteriori error covariance `P - M (C P C' + RN) M'`.
+    pub p_updated: SMatrix<f64, NX, NX>,
+    /// The innovation covariance `C P C' + RN`.
+    pub innovation_covariance: SMatrix<f64, NY, NY>,
+    /// Eigenvalues of `A - L C`.
+    pub poles: Vec<Complex64>,
+    /// The relative residual of the Riccati equation at `P`.
+    pub residual: f64,
+}
+
+impl<const NX: usize, const NY: usize> DigitalKalman<NX, NY> {
+    /// The steady-state Kalman filter of the discrete plant `x[n+1] = A x[n] + B u[n] +
+    /// G w[n]`, `y[n] = C x[n] + D u[n] + v[n]` with `E{w w'} = QN`, `E{v v'} = RN`,
+    /// `E{w v'} = NN` (`NW` noise inputs), by [`dlqe`].
+    ///
+    /// # Errors
+    /// Any error of [`dlqe`].
+    pub fn on_plant<const NW: usize>(
+        a: &SMatrix<f64, NX, NX>,
+        g: &SMatrix<f64, NX, NW>,
+        c: &SMatrix<f64, NY, NX>,
+        qn: &SMatrix<f64, NW, NW>,
+        rn: &SMatrix<f64, NY, NY>,
+        nn: Option<&SMatrix<f64, NW, NY>>,
+    ) -> Result<Self, ControlError> {
+        let dynamic =
+            |m: &[f64], rows: usize, cols: usize| DMatrix::from_column_slice(rows, cols, m);
+        let nn = nn.map(|nn| dynamic(nn.as_slice(), NW, NY));
+        let kf = dlqe(
+            &dynamic(a.as_slice(), NX, NX),
+            &dynamic(g.as_slice(), NX, NW),
+            &dynamic(c.as_slice(), NY, NX),
+            &dynamic(qn.as_slice(), NW, NW),
+            &dynamic(rn.as_slice(), NY, NY),
+            nn.as_ref(),
+        )?;
+        Ok(Self {
+            l: SMatrix::from_column_slice(kf.l.as_slice()),
+            m: SMatrix::from_column_slice(kf.m.as_slice()),
+            f: SMatrix::from_column_slice(kf.f.as_slice()),
+            p: SMatrix::from_column_slice(kf.p.as_slice()),
+            p_updated: SMatrix::from_column_slice(kf.p_updated.as_slice()),
+            innovation_covariance: SMatrix::from_column_slice(kf.innovation_covariance.as_slice()),
+            poles: kf.poles,
+            residual: kf.residual,
         })
     }
 }

@@ -33,6 +33,13 @@ pub enum ControlError {
         /// The uncontrollable unstable eigenvalue, as text.
         mode: String,
     },
+    /// `(A, C)` is not detectable: some unstable mode cannot be seen in the measurements
+    /// (the dual of [`ControlError::NotStabilizable`]; an estimator needs detectability).
+    #[error("(A, C) is not detectable: mode {mode} is not observable through C")]
+    NotDetectable {
+        /// The unobservable eigenvalue on or outside the stability boundary, as text.
+        mode: String,
+    },
     /// `(A, B)` is not controllable (pole placement needs it).
     #[error("(A, B) is not controllable")]
     NotControllable,

@@ -6,6 +6,10 @@
 //! - **synthesis**: [`dare`]/[`dlqr`], [`care`]/[`lqr`] (python-control's conventions,
 //!   solved without LAPACK and checked by their residual), [`place`], and the one path
 //!   from a model to its discrete gain, [`digital_lqr`] (with [`bryson_weights`]);
+//! - **estimation**: the steady-state Kalman filters [`dlqe`] and [`lqe`]
+//!   (python-control's conventions, by duality on the same Riccati solvers), with both
+//!   forms of the discrete gain ([`KalmanGain`]: predictor and measurement update) and
+//!   their fixed-size form for a deployed estimator ([`DigitalKalman`]);
 //! - **analysis**: the checks the daemon calls at start-up, [`is_controllable`],
 //!   [`is_stabilizable`], [`spectral_radius`], [`eigenvalues`];
 //! - **simulation**: [`simulate`], the nonlinear closed loop with actuator limits, sensor
@@ -21,10 +25,10 @@
 //! The paper's claims are reproduced in the `standstill-paper` crate, on these tools.
 //!
 //! **Module dependencies** run one way, each module using only those before it:
-//! `error` → `linalg` → `analysis` → `riccati`, `place` → `digital` → `sim` → `metrics`
-//! → `recover` → `optimize` → `design` → `constrained` (which uses `riccati`,
-//! `digital` and `analysis` only). In particular the simulator knows nothing of how its
-//! runs are scored or judged.
+//! `error` → `linalg` → `analysis` → `riccati`, `place` → `estimation` → `digital` →
+//! `sim` → `metrics` → `recover` → `optimize` → `design` → `constrained` (which uses
+//! `riccati`, `digital` and `analysis` only). In particular the simulator knows nothing
+//! of how its runs are scored or judged.
 #![forbid(unsafe_code)]
 
 mod analysis;
@@ -32,6 +36,7 @@ mod constrained;
 mod design;
 mod digital;
 mod error;
+mod estimation;
 mod linalg;
 mod metrics;
 mod optimize;
@@ -46,9 +51,12 @@ pub use error::ControlError;
 pub use num_complex::Complex64;
 
 // Synthesis: Riccati equations, LQR, pole placement, model to digital LQR.
-pub use digital::{DigitalLqr, bryson_weights, digital_lqr};
+pub use digital::{DigitalKalman, DigitalLqr, bryson_weights, digital_lqr};
 pub use place::place;
 pub use riccati::{LqrSolution, RiccatiSolution, care, dare, dlqr, lqr};
+
+// Estimation: steady-state Kalman filters by duality.
+pub use estimation::{KalmanGain, LqeSolution, dlqe, lqe};
 
 // Analysis: controllability, stabilizability, stability, eigenvalues.
 pub use analysis::{

@@ -139,7 +139,8 @@ fn prepare(
     })
 }
 
-fn format_complex(z: Complex64) -> String {
+/// An eigenvalue as text, for error messages.
+pub(crate) fn format_complex(z: Complex64) -> String {
     if z.im == 0.0 {
         format!("{:e}", z.re)
     } else {
