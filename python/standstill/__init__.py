@@ -1,8 +1,9 @@
 """standstill: a standing bicycle balanced by a lateral pendulum.
 
 The paper's bicycle models, gain synthesis (``dlqr``, ``lqr``, ``place``, ``c2d``)
-with python-control's arguments and return order, simulation, and the daemon's logs,
-all computed in Rust and returned as numpy arrays.
+and steady-state Kalman filters (``dlqe``, ``lqe``) with python-control's arguments and
+return order, simulation, and the daemon's logs, all computed in Rust and returned as
+numpy arrays.
 
 Examples
 --------
@@ -30,6 +31,7 @@ from ._core import (
     care,
     closed_loop,
     dare,
+    dlqe,
     dlqr,
     dlqr_design_problem,
     eigvals,
@@ -40,6 +42,7 @@ from ._core import (
     is_controllable,
     is_stabilizable,
     linear_model,
+    lqe,
     lqr,
     max_recoverable,
     model,
@@ -67,6 +70,7 @@ __all__ = [
     "care",
     "closed_loop",
     "dare",
+    "dlqe",
     "dlqr",
     "dlqr_design_problem",
     "eigvals",
@@ -77,6 +81,7 @@ __all__ = [
     "is_controllable",
     "is_stabilizable",
     "linear_model",
+    "lqe",
     "lqr",
     "max_recoverable",
     "model",

@@ -101,6 +101,22 @@ def care(
 def lqr(
     A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike, N: Optional[ArrayLike] = None
 ) -> tuple[FloatArray, FloatArray, ComplexArray]: ...
+def dlqe(
+    A: Union[ArrayLike, Any],
+    G: ArrayLike,
+    C: ArrayLike,
+    QN: Optional[ArrayLike] = None,
+    RN: Optional[ArrayLike] = None,
+    NN: Optional[ArrayLike] = None,
+) -> tuple[FloatArray, FloatArray, ComplexArray]: ...
+def lqe(
+    A: Union[ArrayLike, Any],
+    G: ArrayLike,
+    C: ArrayLike,
+    QN: Optional[ArrayLike] = None,
+    RN: Optional[ArrayLike] = None,
+    NN: Optional[ArrayLike] = None,
+) -> tuple[FloatArray, FloatArray, ComplexArray]: ...
 def place(A: ArrayLike, B: ArrayLike, poles: ArrayLike) -> FloatArray: ...
 def c2d(A: ArrayLike, B: ArrayLike, dt: float) -> tuple[FloatArray, FloatArray]: ...
 def expm(A: ArrayLike) -> FloatArray: ...

@@ -40,6 +40,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(linalg::dlqr, m)?)?;
     m.add_function(wrap_pyfunction!(linalg::care, m)?)?;
     m.add_function(wrap_pyfunction!(linalg::lqr, m)?)?;
+    m.add_function(wrap_pyfunction!(linalg::dlqe, m)?)?;
+    m.add_function(wrap_pyfunction!(linalg::lqe, m)?)?;
     m.add_function(wrap_pyfunction!(linalg::place, m)?)?;
     m.add_function(wrap_pyfunction!(linalg::c2d, m)?)?;
     m.add_function(wrap_pyfunction!(linalg::expm, m)?)?;

@@ -1,8 +1,10 @@
-//! Gain synthesis and discretization with python-control's arguments and return order.
+//! Gain synthesis, estimator design and discretization with python-control's arguments
+//! and return order.
 
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 use numpy::{PyArray1, PyArray2};
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use standstill_control::{ControlError, LqrSolution, TimeDomain};
 
@@ -410,4 +412,284 @@ pub fn is_stabilizable(
         TimeDomain::Continuous
     };
     standstill_control::is_stabilizable(&a, &b, domain).map_err(control_error)
+}
+
+/// `(A, G, C, QN, RN, NN)` of an estimator call, from either of python-control's call
+/// forms: `(A, G, C, QN, RN[, NN])`, or `(sys, QN, RN[, NN])` with a state-space system
+/// (any object with `A`, `B` and `C` attributes, e.g. `control.StateSpace`), whose `B`
+/// is taken as the noise input `G`. Returns the matrices and the system's `dt` (`None`
+/// for the array form or a system without one).
+struct EstimatorArgs {
+    a: DMatrix<f64>,
+    g: DMatrix<f64>,
+    c: DMatrix<f64>,
+    qn: DMatrix<f64>,
+    rn: DMatrix<f64>,
+    nn: Option<DMatrix<f64>>,
+    /// The state-space system's sampling period (`0` continuous, `None` unspecified).
+    dt: Option<f64>,
+}
+
+/// Whether `obj` is a state-space system rather than a matrix.
+fn is_state_space(obj: &Bound<'_, PyAny>) -> PyResult<bool> {
+    Ok(obj.hasattr("A")? && obj.hasattr("B")? && obj.hasattr("C")?)
+}
+
+/// The positional arguments of an estimator call, sorted into their call form and
+/// checked together: every shape error names the argument by its python-control name.
+#[allow(clippy::too_many_arguments)]
+fn estimator_args(
+    function: &str,
+    a: &Bound<'_, PyAny>,
+    g: &Bound<'_, PyAny>,
+    c: &Bound<'_, PyAny>,
+    qn: Option<&Bound<'_, PyAny>>,
+    rn: Option<&Bound<'_, PyAny>>,
+    nn: Option<&Bound<'_, PyAny>>,
+) -> PyResult<EstimatorArgs> {
+    // The system form shifts the arguments: (sys, QN, RN, NN) arrive as (A, G, C, QN).
+    let (a, g, c, qn, rn, nn, dt) = if is_state_space(a)? {
+        if rn.is_some() || nn.is_some() {
+            return Err(PyTypeError::new_err(format!(
+                "{function}(sys, QN, RN[, NN]) takes at most 4 positional arguments with a \
+                 state-space system"
+            )));
+        }
+        let dt: Option<f64> =
+            match a.getattr("dt") {
+                Ok(dt) if !dt.is_none() => Some(dt.extract().map_err(|_| {
+                    value_error(format!("the system's dt must be a number, got {dt}"))
+                })?),
+                _ => None,
+            };
+        (
+            matrix(&a.getattr("A")?, "sys.A")?,
+            matrix(&a.getattr("B")?, "sys.B")?,
+            matrix(&a.getattr("C")?, "sys.C")?,
+            matrix(g, "QN")?,
+            matrix(c, "RN")?,
+            qn.map(|nn| matrix(nn, "NN")).transpose()?,
+            dt,
+        )
+    } else {
+        let (Some(qn), Some(rn)) = (qn, rn) else {
+            return Err(PyTypeError::new_err(format!(
+                "{function}() needs QN and RN: {function}(A, G, C, QN, RN[, NN]) or \
+                 {function}(sys, QN, RN[, NN])"
+            )));
+        };
+        (
+            matrix(a, "A")?,
+            matrix(g, "G")?,
+            matrix(c, "C")?,
+            matrix(qn, "QN")?,
+            matrix(rn, "RN")?,
+            nn.map(|nn| matrix(nn, "NN")).transpose()?,
+            None,
+        )
+    };
+    let nx = expect_square(&a, "A")?;
+    if g.nrows() != nx || g.ncols() == 0 {
+        return Err(value_error(format!(
+            "G must have shape ({nx}, k) with k >= 1 to match A of shape ({nx}, {nx}), got \
+             shape {}",
+            shape_text(&[g.nrows(), g.ncols()])
+        )));
+    }
+    if c.ncols() != nx || c.nrows() == 0 {
+        return Err(value_error(format!(
+            "C must have shape (p, {nx}) with p >= 1 to match A of shape ({nx}, {nx}), got \
+             shape {}",
+            shape_text(&[c.nrows(), c.ncols()])
+        )));
+    }
+    let (nw, ny) = (g.ncols(), c.nrows());
+    expect_shape(&qn, "QN", nw, nw)?;
+    expect_shape(&rn, "RN", ny, ny)?;
+    if let Some(nn) = &nn {
+        expect_shape(nn, "NN", nw, ny)?;
+    }
+    Ok(EstimatorArgs {
+        a,
+        g,
+        c,
+        qn,
+        rn,
+        nn,
+        dt,
+    })
+}
+
+/// `(L, P, E)` in python-control's order.
+type Estimator<'py> = Gains<'py>;
+
+/// Runs `dlqe` without the GIL on checked arguments.
+fn run_dlqe<'py>(py: Python<'py>, args: EstimatorArgs) -> PyResult<Estimator<'py>> {
+    let kf = py
+        .detach(|| {
+            standstill_control::dlqe(
+                &args.a,
+                &args.g,
+                &args.c,
+                &args.qn,
+                &args.rn,
+                args.nn.as_ref(),
+            )
+        })
+        .map_err(control_error)?;
+    Ok((
+        matrix_to_py(py, &kf.l),
+        matrix_to_py(py, &kf.p),
+        complex_to_py(py, kf.poles),
+    ))
+}
+
+/// Discrete-time linear quadratic estimator (steady-state Kalman filter), as
+/// ``control.dlqe``.
+///
+/// For ``x[n+1] = A x[n] + B u[n] + G w[n]``, ``y[n] = C x[n] + D u[n] + v[n]`` with
+/// white noises of covariances ``E{w w'} = QN``, ``E{v v'} = RN`` and ``E{w v'} = NN``,
+/// returns the gain ``L`` of the *predictor*
+/// ``x_e[n+1] = A x_e[n] + B u[n] + L (y[n] - C x_e[n] - D u[n])`` (python-control's
+/// and MATLAB's convention), the steady-state a-priori error covariance ``P`` and the
+/// estimator poles ``E``. The gain of the measurement update
+/// ``x_e[n|n] = x_e[n|n-1] + M (y[n] - C x_e[n|n-1] - D u[n])`` is
+/// ``M = P C' (C P C' + RN)^-1`` (and ``L = A M + G NN (C P C' + RN)^-1``).
+///
+/// Called as ``dlqe(A, G, C, QN, RN[, NN])`` or, like python-control, as
+/// ``dlqe(sys, QN, RN[, NN])`` with a discrete-time state-space system (anything with
+/// ``A``, ``B``, ``C`` attributes, e.g. ``control.StateSpace``), whose ``B`` is taken as
+/// ``G``. Unlike python-control, the cross covariance ``NN`` is supported.
+///
+/// Parameters
+/// ----------
+/// A : array_like, shape (n, n)
+/// G : array_like, shape (n, k)
+///     Process noise input.
+/// C : array_like, shape (p, n)
+///     Measurement matrix.
+/// QN : array_like, shape (k, k)
+///     Process noise covariance, symmetric positive semidefinite (a scalar when k = 1).
+/// RN : array_like, shape (p, p)
+///     Measurement noise covariance, symmetric positive definite.
+/// NN : array_like, shape (k, p), optional
+///     Cross covariance ``E{w v'}``; ``[[QN, NN], [NN', RN]]`` must be positive
+///     semidefinite.
+///
+/// Returns
+/// -------
+/// L : numpy.ndarray, shape (n, p)
+///     The predictor gain.
+/// P : numpy.ndarray, shape (n, n)
+///     The stabilizing solution of
+///     ``P = A P A' - (A P C' + G NN)(C P C' + RN)^-1 (C P A' + NN' G') + G QN G'``.
+/// E : numpy.ndarray of complex, shape (n,)
+///     The eigenvalues of ``A - L C``.
+///
+/// Raises
+/// ------
+/// ValueError
+///     Shapes (naming the argument), non-finite entries, a covariance that is not
+///     symmetric, ``RN`` not positive definite, ``QN`` or the joint covariance not
+///     positive semidefinite, a continuous-time system.
+/// SolverError
+///     ``(A, C)`` not detectable, a mode on the unit circle that the process noise
+///     does not excite (python-control returns a filter with ``|E| = 1`` there), no
+///     convergence, or a failed residual check.
+/// TypeError
+///     ``QN`` or ``RN`` missing.
+#[pyfunction]
+#[pyo3(signature = (A, G, C, QN=None, RN=None, NN=None))]
+#[allow(non_snake_case)]
+pub fn dlqe<'py>(
+    py: Python<'py>,
+    A: &Bound<'py, PyAny>,
+    G: &Bound<'py, PyAny>,
+    C: &Bound<'py, PyAny>,
+    QN: Option<&Bound<'py, PyAny>>,
+    RN: Option<&Bound<'py, PyAny>>,
+    NN: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Estimator<'py>> {
+    let args = estimator_args("dlqe", A, G, C, QN, RN, NN)?;
+    if args.dt == Some(0.0) {
+        return Err(value_error(
+            "dlqe needs a discrete-time system, got one with dt = 0 (use lqe)",
+        ));
+    }
+    run_dlqe(py, args)
+}
+
+/// Continuous-time linear quadratic estimator (steady-state Kalman-Bucy filter), as
+/// ``control.lqe``.
+///
+/// For ``dx/dt = A x + B u + G w``, ``y = C x + D u + v`` with white noises of
+/// intensities ``E{w w'} = QN``, ``E{v v'} = RN`` and ``E{w v'} = NN``, returns the gain
+/// ``L`` of ``dx_e/dt = A x_e + B u + L (y - C x_e - D u)``, the steady-state error
+/// covariance ``P`` and the estimator poles ``E``.
+///
+/// Called as ``lqe(A, G, C, QN, RN[, NN])`` or as ``lqe(sys, QN, RN[, NN])`` with a
+/// state-space system whose ``B`` is taken as ``G``; a discrete-time system (``dt``
+/// neither 0 nor None) is passed to :func:`dlqe`, as python-control does. Unlike
+/// python-control, the cross covariance ``NN`` is supported.
+///
+/// Parameters
+/// ----------
+/// A : array_like, shape (n, n)
+/// G : array_like, shape (n, k)
+/// C : array_like, shape (p, n)
+/// QN : array_like, shape (k, k)
+/// RN : array_like, shape (p, p)
+/// NN : array_like, shape (k, p), optional
+///
+/// Returns
+/// -------
+/// L : numpy.ndarray, shape (n, p)
+///     The gain ``(P C' + G NN) RN^-1``.
+/// P : numpy.ndarray, shape (n, n)
+///     The stabilizing solution of
+///     ``A P + P A' - (P C' + G NN) RN^-1 (C P + NN' G') + G QN G' = 0``.
+/// E : numpy.ndarray of complex, shape (n,)
+///     The eigenvalues of ``A - L C``.
+///
+/// Raises
+/// ------
+/// ValueError
+///     As :func:`dlqe`.
+/// SolverError
+///     As :func:`dlqe`, with the imaginary axis in place of the unit circle.
+/// TypeError
+///     As :func:`dlqe`.
+#[pyfunction]
+#[pyo3(signature = (A, G, C, QN=None, RN=None, NN=None))]
+#[allow(non_snake_case)]
+pub fn lqe<'py>(
+    py: Python<'py>,
+    A: &Bound<'py, PyAny>,
+    G: &Bound<'py, PyAny>,
+    C: &Bound<'py, PyAny>,
+    QN: Option<&Bound<'py, PyAny>>,
+    RN: Option<&Bound<'py, PyAny>>,
+    NN: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Estimator<'py>> {
+    let args = estimator_args("lqe", A, G, C, QN, RN, NN)?;
+    if args.dt.is_some_and(|dt| dt != 0.0) {
+        return run_dlqe(py, args);
+    }
+    let kb = py
+        .detach(|| {
+            standstill_control::lqe(
+                &args.a,
+                &args.g,
+                &args.c,
+                &args.qn,
+                &args.rn,
+                args.nn.as_ref(),
+            )
+        })
+        .map_err(control_error)?;
+    Ok((
+        matrix_to_py(py, &kb.l),
+        matrix_to_py(py, &kb.p),
+        complex_to_py(py, kb.poles),
+    ))
 }
