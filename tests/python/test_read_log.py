@@ -16,18 +16,18 @@ PER_TICK = ["/sensor", "/command", "/controller", "/timing"]
 @pytest.fixture(scope="module")
 def demo_log(tmp_path_factory, standstilld):
     path = tmp_path_factory.mktemp("demo") / "demo.mcap"
-    done = subprocess.run([standstilld, "demo", "--duration", "2", "--log", str(path)],
+    done = subprocess.run([standstilld, "demo", "--duration", "4", "--log", str(path)],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
     return path
 
 
 def _official(path):
-    by_topic = {t: [] for t in PER_TICK + ["/stats"]}
+    by_topic = {t: [] for t in PER_TICK + ["/stats", "/raw", "/estimate"]}
     with open(path, "rb") as stream:
         reader = mcap_reader.make_reader(
             stream, decoder_factories=[mcap_protobuf_decoder.DecoderFactory()])
-        topics = PER_TICK + ["/stats"]
+        topics = PER_TICK + ["/stats", "/raw", "/estimate"]
         for _, channel, message, decoded in reader.iter_decoded_messages(topics=topics):
             by_topic[channel.topic].append((message.log_time, decoded))
     return by_topic
@@ -38,7 +38,7 @@ def test_every_tick_is_present_and_equal_to_the_official_reader(demo_log):
     assert log.recovery["complete"] and "complete log" in log.summary
     official = _official(demo_log)
     ticks = log["/controller"]["tick"]
-    # 2 s at the demo's 100 Hz: every tick from the first, none missing or repeated.
+    # 4 s (and the 3 s hold) at the demo's 100 Hz: every tick from the first, none missing or repeated.
     assert len(ticks) >= 190
     np.testing.assert_array_equal(ticks, np.arange(ticks[0], ticks[0] + len(ticks)))
     np.testing.assert_array_equal(log["/timing"]["tick"], ticks)
@@ -67,6 +67,22 @@ def test_every_tick_is_present_and_equal_to_the_official_reader(demo_log):
                 [getattr(getattr(d, figure), field) for _, d in stats],
                 err_msg=f"{figure}_{field}")
     total += len(stats)
+    # The demo balances on raw sensors: the raw samples and the estimates, one a tick.
+    for topic in ("/raw", "/estimate"):
+        messages = official[topic]
+        assert len(messages) == len(ticks), topic
+        np.testing.assert_array_equal(log[topic]["log_time_ns"], [t for t, _ in messages])
+        for field in messages[0][1].DESCRIPTOR.fields:
+            expected = np.array([getattr(d, field.name) for _, d in messages])
+            column = log[topic][field.name]
+            # The encoder's count is a signed integer in the message and a float64
+            # column (exact to 2^53); everything else keeps its kind.
+            np.testing.assert_array_equal(column, expected, err_msg=f"{topic}.{field.name}")
+        total += len(messages)
+    estimate = log["/estimate"]
+    assert (estimate["fault"] == 0).all()
+    # The estimate is what the step used: /sensor's roll is the estimated roll.
+    np.testing.assert_array_equal(log["/sensor"]["roll_rad"], estimate["roll_rad"])
     assert log.recovery["messages"] == total + len(log.events)
     kinds = [e["kind"] for e in log.events]
     assert kinds[0] == "startup" and "shutdown" in kinds

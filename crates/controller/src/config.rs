@@ -753,15 +753,17 @@ mod tests {
     }
 
     #[test]
-    fn the_shipped_example_is_the_default_but_requires_real_time() {
+    fn the_shipped_example_is_the_default_but_requires_real_time_and_raw_sensors() {
         // deploy/standstilld.toml spells out every default, so that the file documents
-        // what an empty configuration means, except one deliberate choice for the bike:
-        // real time is required there.
+        // what an empty configuration means, except two deliberate choices for the
+        // bike: real time is required there, and the daemon estimates from raw sensors.
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../deploy/standstilld.toml");
         let loaded = Config::load(Some(Path::new(path))).expect("the example config loads");
         assert_eq!(loaded.config.realtime.mode, RealtimeMode::Required);
+        assert_eq!(loaded.config.sensors.mode, SensorMode::Raw);
         let mut expected = Config::default();
         expected.realtime.mode = RealtimeMode::Required;
+        expected.sensors.mode = SensorMode::Raw;
         assert_eq!(loaded.config, expected);
         let e = err_text("[realtime]\nmode = \"sometimes\"");
         assert!(e.contains("sometimes") && e.contains("best-effort"), "{e}");

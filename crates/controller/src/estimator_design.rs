@@ -6,7 +6,7 @@
 //! rather than trusting that).
 
 use nalgebra::{DMatrix, SMatrix, Vector1, Vector5};
-use standstill_control::{Complex64, dare, eigenvalues, spectral_radius};
+use standstill_control::{Complex64, dlqe, eigenvalues, spectral_radius};
 use standstill_dynamics::{GRAVITY_M_S2, linearize};
 
 use crate::ControllerError;
@@ -172,7 +172,7 @@ pub fn design_estimator(
 }
 
 /// The steady-state Kalman filter's pieces.
-struct KalmanGain {
+struct KalmanPieces {
     gain: [[f64; MEASUREMENTS]; ESTIMATED_STATES],
     information: [[f64; MEASUREMENTS]; MEASUREMENTS],
     poles: Vec<Complex64>,
@@ -189,7 +189,7 @@ fn kalman_gain(
     c: &[[f64; ESTIMATED_STATES]; MEASUREMENTS],
     noise_std: &[f64; MEASUREMENTS],
     ny: usize,
-) -> Result<KalmanGain, standstill_control::ControlError> {
+) -> Result<KalmanPieces, standstill_control::ControlError> {
     let n = ESTIMATED_STATES;
     let a = DMatrix::from_fn(n, n, |i, j| a[i][j]);
     let c = DMatrix::from_fn(ny, n, |i, j| c[i][j]);
@@ -205,24 +205,23 @@ fn kalman_gain(
     q[(3, 3)] = (sensors.model_pendulum_acc_noise_rad_s2 * dt).powi(2);
     q[(4, 4)] = 1e-6;
     q[(BIAS, BIAS)] = sensors.gyro_bias_walk_deg_s_rt_s.to_radians().powi(2) * dt;
-    // The filter's prior covariance solves the dual control problem's Riccati
-    // equation: dare(A', C', Q, R).
-    let p = dare(&a.transpose(), &c.transpose(), &q, &r, None)?.s;
-    let s = &c * &p * c.transpose() + &r;
-    let s_inv =
-        s.clone()
-            .try_inverse()
-            .ok_or_else(|| standstill_control::ControlError::Inaccurate {
-                what: "the innovation covariance C P C' + R",
-                detail: "singular".into(),
-            })?;
-    let m = &p * c.transpose() * &s_inv;
-    let update = DMatrix::identity(n, n) - &m * &c;
-    let posterior = &update * &p;
+    // The control crate's steady-state Kalman filter (the Riccati equation of the
+    // dual problem), with G = I: the process noise is given on the state directly.
+    let kalman = dlqe(&a, &DMatrix::identity(n, n), &c, &q, &r, None)?;
+    let m = &kalman.m;
+    let s_inv = kalman
+        .innovation_covariance
+        .clone()
+        .try_inverse()
+        .ok_or_else(|| standstill_control::ControlError::Inaccurate {
+            what: "the innovation covariance C P C' + R",
+            detail: "singular".into(),
+        })?;
     let posterior_std: [f64; ESTIMATED_STATES] =
-        std::array::from_fn(|i| posterior[(i, i)].max(0.0).sqrt());
-    let error_dynamics = update * &a;
-    let poles = eigenvalues(&error_dynamics)?;
+        std::array::from_fn(|i| kalman.p_updated[(i, i)].max(0.0).sqrt());
+    // The error dynamics of the update form, (I - M C) A, have the eigenvalues of the
+    // predictor's A - L C (python-control's E): A (I - M C) is similar to it.
+    let poles = kalman.poles.clone();
     let mut gain = [[0.0; MEASUREMENTS]; ESTIMATED_STATES];
     let mut information = [[0.0; MEASUREMENTS]; MEASUREMENTS];
     for i in 0..n {
@@ -235,7 +234,7 @@ fn kalman_gain(
             information[i][j] = s_inv[(i, j)];
         }
     }
-    Ok(KalmanGain {
+    Ok(KalmanPieces {
         gain,
         information,
         poles,

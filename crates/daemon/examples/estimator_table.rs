@@ -54,7 +54,8 @@ fn run(loaded: &LoadedConfig, kick: f64, duration: f64) -> anyhow::Result<Offlin
 
 /// The largest kick (deg/s, to 0.25) the bicycle recovers from within 5 s
 /// ([`OfflineRun::recovered`]), by bisection between one it does and one it does not
-/// (NaN when it does not even recover from 1 deg/s).
+/// (NaN when it does not even recover from 1 deg/s: its roll at rest wobbles beyond
+/// the criterion).
 fn largest_recovered_kick(loaded: &LoadedConfig) -> anyhow::Result<f64> {
     let (mut good, mut bad) = (1.0, 80.0);
     if !run(loaded, good, 5.0)?.recovered() {
@@ -94,7 +95,12 @@ fn main() -> anyhow::Result<()> {
         let (err_rms, err_max) = pushed.roll_error_from(0.0);
         let (rest_err_rms, rest_err_max) = rest.roll_error_from(5.0);
         println!(
-            "| {label} | {kick:.2} | {} | {:.2} | {:.4} | {:.3} / {:.3} | {:.4} / {:.4} |",
+            "| {label} | {} | {} | {:.2} | {:.4} | {:.3} / {:.3} | {:.4} / {:.4} |",
+            if kick.is_nan() {
+                "none (not even 1 deg/s)".to_string()
+            } else {
+                format!("{kick:.2}")
+            },
             pushed
                 .settling_time_within(band)
                 .map_or_else(|| "not settled".to_string(), |t| format!("{t:.2}")),
