@@ -22,7 +22,7 @@
 //!
 //! By default a bicycle that fell (|roll| reached 80 deg) lies on the ground for the
 //! rest of the run: simulated time stops, later faults never start, and every arm is
-//! refused as outside the engage envelope. With `--respawn S` a person stands it up
+//! refused (its roll is beyond the limit). With `--respawn S` a person stands it up
 //! again `S` seconds (of wall time) after it fell: upright and at rest, held by hand as
 //! at the start (a `respawned` event), until the next command in voltage mode lets it
 //! go with the same push (another `released` event). Simulated time then runs on from
