@@ -212,7 +212,13 @@ fn a_stuck_imu_goes_safe_after_the_tolerated_repeats() {
 fn a_push_within_reach_is_recovered_without_a_safe_transition() {
     let dir = scratch_dir("small-kick");
     let log_path = dir.join("kick.mcap");
-    let (output, summary) = run_demo(&log_path, &["--duration", "4", "--fault", "kick@1.0:5"]);
+    // On the exact state: the test reads the push off the logged roll rate, and on raw
+    // sensors the estimate's tick-to-tick noise (about 0.5 deg/s) would hide the
+    // comparison it makes.
+    let (output, summary) = run_demo(
+        &log_path,
+        &["--duration", "4", "--fault", "kick@1.0:5", "--ideal"],
+    );
     assert!(output.status.success(), "{summary}");
     assert_eq!(summary["balanced"], true, "{summary}");
     let log = read_log(&log_path).expect("the log reads back");

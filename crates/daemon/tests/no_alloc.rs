@@ -6,18 +6,17 @@
 //!   loop's thread, tick by tick, IPC receive and send included; the test reads the
 //!   counts from the log's `/stats` records and shutdown event, and from the exit report.
 //! - In this test binary: `controller::step` and the push of a `TickRecord` into the
-//!   logger queue, through every branch of the state machine, counted by a global
-//!   allocator that counts every allocation of this binary.
+//!   logger queue, through every branch of the state machine, counted by the same
+//!   allocator installed here (per thread).
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::io::Read as _;
 use std::process::{Command, Stdio};
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use common::{BIN, arm, channel, ints, scratch_dir};
+use standstill_daemon::alloc_count::{CountingAllocator, thread_allocations};
 
 use standstill_controller::config::LimitsConfig;
 use standstill_controller::contract::SensorSample;
@@ -27,31 +26,15 @@ use standstill_controller::step::{
 };
 use standstill_log::{TickRecord, TimingRecord};
 
-struct Counting;
-
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-// SAFETY: every method forwards to the system allocator with the same arguments; the
-// counter is an atomic, so the allocator stays thread-safe.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: the caller's contract for `alloc` is passed on unchanged.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` was allocated by `System` with `layout` (see `alloc`).
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: as for `alloc` and `dealloc`.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
+/// The daemon's own counting allocator: it counts per thread, so that this test's
+/// count is not disturbed by the process test running beside it in this binary.
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: CountingAllocator = CountingAllocator;
+
+/// Allocations of the calling thread so far.
+fn allocations() -> u64 {
+    thread_allocations().expect("the counting allocator is installed")
+}
 
 #[test]
 fn step_and_queue_push_allocate_nothing() {
@@ -67,7 +50,7 @@ fn step_and_queue_push_allocate_nothing() {
     let mut state = ControllerState::new();
     let mut dropped = 0u64;
 
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = allocations();
     for tick in 0..1000u64 {
         // Every branch of the state machine: an arm, fresh samples, a NaN, stale
         // repeats, refused arms while latched, a disarm and a re-arm, a full queue
@@ -120,7 +103,7 @@ fn step_and_queue_push_allocate_nothing() {
             while consumer.pop().is_ok() {}
         }
     }
-    let after = ALLOCATIONS.load(Ordering::SeqCst);
+    let after = allocations();
     assert_eq!(
         after - before,
         0,
@@ -130,9 +113,9 @@ fn step_and_queue_push_allocate_nothing() {
     assert!(dropped > 0, "the full-queue branch was exercised");
 
     // The counter works: a Vec allocates.
-    let probe = ALLOCATIONS.load(Ordering::SeqCst);
+    let probe = allocations();
     let v: Vec<u64> = Vec::with_capacity(16);
-    assert!(ALLOCATIONS.load(Ordering::SeqCst) > probe);
+    assert!(allocations() > probe);
     drop(v);
 }
 

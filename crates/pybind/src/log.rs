@@ -16,9 +16,11 @@ use crate::errors::log_error;
 ///
 /// ``log["/controller"]["roll_rad"]`` is a float64 array with one entry per tick;
 /// every channel also has ``log_time_ns`` (uint64) and its integer fields (uint64).
-/// Channels: ``/sensor``, ``/command``, ``/controller``, ``/timing`` (one row a tick)
-/// and ``/stats`` (the loop's timing, one row a second, each figure's percentiles
-/// flattened as ``<figure>_<field>``, e.g. ``wake_latency_p99_ns``).
+/// Channels: ``/sensor``, ``/command``, ``/controller``, ``/timing`` (one row a tick),
+/// in raw mode ``/raw`` (the raw sample) and ``/estimate`` (the estimate, the gyro
+/// bias, each measurement's innovation, the normalized innovation squared, the fault
+/// code), and ``/stats`` (the loop's timing, one row a second, each figure's
+/// percentiles flattened as ``<figure>_<field>``, e.g. ``wake_latency_p99_ns``).
 #[pyclass(name = "Log", module = "standstill._core", frozen)]
 pub struct PyLog {
     channels: Py<PyDict>,
