@@ -234,12 +234,18 @@ pub struct Estimate {
 }
 
 impl Estimate {
-    /// The sample the step gets: the raw sample's sequence number, stamp and flags,
-    /// with the estimated state.
+    /// The sample the step gets: the raw sample's sequence number and flags, with the
+    /// estimated state, stamped with the older of its two stamps (so that the step's
+    /// staleness check judges the older measurement; a driver that leaves
+    /// `imu_stamp_ns` at 0 is judged by `stamp_ns`).
     pub fn as_sample(&self, raw: &RawSensorSample, torque_constant_nm_per_a: f64) -> SensorSample {
+        let stamp_ns = match raw.imu_stamp_ns {
+            0 => raw.stamp_ns,
+            imu => raw.stamp_ns.min(imu),
+        };
         SensorSample {
             seq: raw.seq,
-            stamp_ns: raw.stamp_ns.min(raw.imu_stamp_ns.max(1)),
+            stamp_ns,
             roll_rad: self.state[0],
             roll_rate_rad_s: self.state[1],
             pendulum_angle_rad: self.state[2],
@@ -513,4 +519,88 @@ fn complementary_update<M: Model<5, 1> + ?Sized>(
         ],
         error,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Config, LoadedConfig, SensorMode};
+    use crate::estimator_design::design_estimator;
+    use crate::gains;
+
+    fn raw_design() -> (
+        EstimatorParams,
+        standstill_dynamics::WithMotor<standstill_dynamics::LateralBike>,
+    ) {
+        let mut config = Config::default();
+        config.sensors.mode = SensorMode::Raw;
+        let loaded = LoadedConfig {
+            config,
+            origin: "test".into(),
+            base_dir: ".".into(),
+        };
+        let synthesis = gains::synthesize(&loaded).expect("gains");
+        let design = design_estimator(&loaded, &synthesis).expect("estimator");
+        let model = gains::plant(&synthesis.preset, "test").expect("plant");
+        (design.params, model)
+    }
+
+    fn upright(seq: u64) -> RawSensorSample {
+        RawSensorSample {
+            seq,
+            stamp_ns: 1_000_000 * seq,
+            imu_stamp_ns: 1_000_000 * seq - 50_000,
+            gyro_rad_s: [1e-4 * seq as f64, 0.0, 0.0],
+            accel_m_s2: [0.0, 0.0, 9.81],
+            encoder_counts_per_rev: 4096,
+            ..RawSensorSample::default()
+        }
+    }
+
+    #[test]
+    fn the_sample_is_stamped_by_its_older_measurement() {
+        let e = Estimate::default();
+        let raw = upright(3);
+        assert_eq!(e.as_sample(&raw, 5.5).stamp_ns, raw.imu_stamp_ns);
+        let no_imu_stamp = RawSensorSample {
+            imu_stamp_ns: 0,
+            ..raw
+        };
+        assert_eq!(e.as_sample(&no_imu_stamp, 5.5).stamp_ns, raw.stamp_ns);
+        assert_eq!(e.as_sample(&raw, 5.5).seq, 3);
+    }
+
+    #[test]
+    fn a_sample_seen_before_only_predicts_and_counts_no_repeat() {
+        let (params, model) = raw_design();
+        let (first, _) = estimate(&params, &model, &EstimatorState::default(), &upright(1));
+        assert_eq!(first.last_seq, 1);
+        // The same sample again: no update (no innovation), the IMU's repeat not counted.
+        let (again, out) = estimate(&params, &model, &first, &upright(1));
+        assert_eq!(out.innovation, [0.0; MEASUREMENTS]);
+        assert_eq!(again.stuck_samples, 0);
+        assert_eq!(again.last_seq, 1);
+        // New samples with identical IMU readings are counted, and the limit is a fault.
+        let mut state = again;
+        let mut faults = Vec::new();
+        for seq in 2..2 + u64::from(params.imu_stuck_samples) {
+            let raw = RawSensorSample {
+                gyro_rad_s: upright(1).gyro_rad_s,
+                ..upright(seq)
+            };
+            let (next, out) = estimate(&params, &model, &state, &raw);
+            state = next;
+            faults.push(out.fault);
+        }
+        let stuck_at = faults
+            .iter()
+            .position(|f| *f == Some(EstimatorFault::ImuStuck));
+        // The first new sample is the first repeat: `imu_stuck_samples` identical
+        // readings in a row after `imu_stuck_samples - 1` repeats.
+        assert_eq!(
+            stuck_at,
+            Some(params.imu_stuck_samples as usize - 2),
+            "{faults:?}"
+        );
+    }
 }

@@ -12,7 +12,7 @@ use standstill_dynamics::{GRAVITY_M_S2, linearize};
 use crate::ControllerError;
 use crate::config::{EstimatorKind, LoadedConfig, SensorsConfig};
 use crate::estimator::{BIAS, ESTIMATED_STATES, EstimatorParams, MEASUREMENTS, measurement};
-use crate::gains::{Synthesis, plant};
+use crate::gains::{Synthesis, eigenvalue_lines, plant};
 
 /// The designed estimator and the evidence that the loop around it is stable.
 #[derive(Debug, Clone, PartialEq)]
@@ -338,23 +338,9 @@ impl EstimatorDesign {
                 "not measured (from the model)".to_string()
             }
         );
-        for z in &self.estimator_eigenvalues {
-            out.push_str(&format!(
-                "  {:+.6} {:+.6}i  |z| = {:.6}\n",
-                z.re,
-                z.im,
-                z.norm()
-            ));
-        }
+        out.push_str(&eigenvalue_lines(&self.estimator_eigenvalues));
         out.push_str("eigenvalues of plant, estimator and gain together:\n");
-        for z in &self.closed_loop_eigenvalues {
-            out.push_str(&format!(
-                "  {:+.6} {:+.6}i  |z| = {:.6}\n",
-                z.re,
-                z.im,
-                z.norm()
-            ));
-        }
+        out.push_str(&eigenvalue_lines(&self.closed_loop_eigenvalues));
         out.push_str(&format!(
             "spectral radius {:.6} < 1: the loop with the estimator is stable",
             self.spectral_radius

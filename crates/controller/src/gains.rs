@@ -167,14 +167,7 @@ impl Synthesis {
                 .collect::<Vec<_>>()
                 .join(", ")
         );
-        for z in &self.closed_loop_eigenvalues {
-            out.push_str(&format!(
-                "  {:+.6} {:+.6}i  |z| = {:.6}\n",
-                z.re,
-                z.im,
-                z.norm()
-            ));
-        }
+        out.push_str(&eigenvalue_lines(&self.closed_loop_eigenvalues));
         out.push_str(&format!(
             "spectral radius {:.6} < 1: the closed loop is stable",
             self.spectral_radius
@@ -221,6 +214,14 @@ impl Synthesis {
             command_validity_ns: (2e9 / loaded.config.rate_hz).round() as u64,
         }
     }
+}
+
+/// Discrete eigenvalues for a report, one line each: `  re im i  |z| = modulus`.
+pub fn eigenvalue_lines(eigenvalues: &[Complex64]) -> String {
+    eigenvalues
+        .iter()
+        .map(|z| format!("  {:+.6} {:+.6}i  |z| = {:.6}\n", z.re, z.im, z.norm()))
+        .collect()
 }
 
 /// The state names of the model, for messages.
