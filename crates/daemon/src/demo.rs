@@ -411,14 +411,10 @@ fn demo_with_config(
         "standstill demo: services under `{unique}`, log {}",
         log.display()
     );
-    let mut run_child = spawn(exe, &run_args, false)?;
-    let mut sim_child = match spawn(exe, &sim_args, true) {
-        Ok(c) => c,
-        Err(e) => {
-            let _ = terminate(&mut run_child, Duration::from_secs(5));
-            return Err(e);
-        }
-    };
+    // The driver first, as on a bike: the daemon then connects to it before its first
+    // tick (iceoryx2's connection set-up, which maps memory and allocates, stays out of
+    // the loop; the summary's loop allocations say so).
+    let mut sim_child = spawn(exe, &sim_args, true)?;
     let (events_tx, events_rx) = mpsc::channel::<SimEvent>();
     let reader = sim_child.stdout.take().map(|stdout| {
         std::thread::spawn(move || {
@@ -438,6 +434,30 @@ fn demo_with_config(
             }
         })
     });
+    // Its `start` event comes once its ports are open; a driver that never says so is
+    // waited for no longer than this, and the daemon connects to it when it comes.
+    let mut early_events = Vec::new();
+    let waited = Instant::now();
+    while waited.elapsed() < Duration::from_secs(10) {
+        match events_rx.recv_timeout(Duration::from_millis(50)) {
+            Ok(event) => {
+                let started = event.event == "start";
+                early_events.push(event);
+                if started {
+                    break;
+                }
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        }
+    }
+    let mut run_child = match spawn(exe, &run_args, false) {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = terminate(&mut sim_child, Duration::from_secs(5));
+            return Err(e);
+        }
+    };
 
     let result = supervise(options, unique, &mut run_child, &mut sim_child, &events_rx);
     // Whatever happened, stop both: the daemon first, then the driver.
@@ -446,7 +466,8 @@ fn demo_with_config(
     if let Some(reader) = reader {
         let _ = reader.join();
     }
-    let mut sim_events: Vec<SimEvent> = result?;
+    let mut sim_events = early_events;
+    sim_events.extend(result?);
     sim_events.extend(events_rx.try_iter());
     let run_status = run_status?;
     let sim_status = sim_status?;

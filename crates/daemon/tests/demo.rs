@@ -17,11 +17,11 @@ fn the_demo_balances_from_10_deg_s_and_logs_every_tick() {
         String::from_utf8_lossy(&output.stderr)
     );
     assert_eq!(summary["balanced"], true, "{summary}");
-    let final_roll_deg = summary["final_roll_deg"].as_f64().unwrap_or(f64::NAN);
-    assert!(
-        final_roll_deg.abs() < 0.5,
-        "final roll {final_roll_deg} deg"
-    );
+    // On raw sensors (the demo's default) the roll wobbles with the noise: the last
+    // second's RMS, recomputed from the log below, is the criterion, not one tick.
+    assert_eq!(summary["sensors"], "raw", "{summary}");
+    // The driver is up before the daemon's first tick: nothing allocated in the loop.
+    assert_eq!(summary["loop_allocations"], 0, "{summary}");
     assert_eq!(
         summary["faults"].as_array().map(Vec::len),
         Some(0),
@@ -31,6 +31,17 @@ fn the_demo_balances_from_10_deg_s_and_logs_every_tick() {
     // The log, read back independently of the demo's own summary.
     let log = read_log(&log_path).expect("the demo's log reads back");
     assert!(log.recovery.complete, "{}", log.recovery);
+    let roll = floats(channel(&log, "/sensor"), "roll_rad");
+    let last_second = &roll[roll.len().saturating_sub(100)..];
+    let rms_deg = (last_second.iter().map(|r| r * r).sum::<f64>() / last_second.len() as f64)
+        .sqrt()
+        .to_degrees();
+    assert!(rms_deg < 0.5, "RMS roll over the last second {rms_deg} deg");
+    let summary_rms = summary["final_rms_roll_deg"].as_f64().unwrap_or(f64::NAN);
+    assert!(
+        (summary_rms - rms_deg).abs() < 0.05,
+        "{summary_rms} vs {rms_deg}"
+    );
     let timing = channel(&log, "/timing");
     let ticks = timing.len();
     assert!(ticks >= 900, "only {ticks} ticks in a 10 s run at 100 Hz");
