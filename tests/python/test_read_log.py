@@ -16,7 +16,7 @@ PER_TICK = ["/sensor", "/command", "/controller", "/timing"]
 @pytest.fixture(scope="module")
 def demo_log(tmp_path_factory, standstilld):
     path = tmp_path_factory.mktemp("demo") / "demo.mcap"
-    done = subprocess.run([standstilld, "demo", "--duration", "4", "--log", str(path)],
+    done = subprocess.run([standstilld, "demo", "--duration", "6", "--log", str(path)],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
     return path
@@ -38,7 +38,7 @@ def test_every_tick_is_present_and_equal_to_the_official_reader(demo_log):
     assert log.recovery["complete"] and "complete log" in log.summary
     official = _official(demo_log)
     ticks = log["/controller"]["tick"]
-    # 4 s (and the 3 s hold) at the demo's 100 Hz: every tick from the first, none missing or repeated.
+    # 6 s (and the 3 s hold) at the demo's 100 Hz: every tick from the first, none missing or repeated.
     assert len(ticks) >= 190
     np.testing.assert_array_equal(ticks, np.arange(ticks[0], ticks[0] + len(ticks)))
     np.testing.assert_array_equal(log["/timing"]["tick"], ticks)

@@ -31,7 +31,7 @@ def demo_log(tmp_path_factory, standstilld):
     if recorded:
         return pathlib.Path(recorded)
     path = tmp_path_factory.mktemp("replay") / "demo.mcap"
-    done = subprocess.run([standstilld, "demo", "--duration", "4", "--log", str(path)],
+    done = subprocess.run([standstilld, "demo", "--duration", "6", "--log", str(path)],
                           capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
     return path

@@ -23,8 +23,9 @@
 //!   the gyro's bias (a random walk): state `z = [x; bias]`, measurements `y = [gyro_x,
 //!   f_y, encoder angle, current]` (the current's row unused when it is not measured, so
 //!   the model supplies it); the design is
-//!   [`crate::estimator_design::design_estimator`]. Each tick it predicts with the
-//!   nonlinear model (RK4, the previous tick's voltage held) and compares the
+//!   [`crate::estimator_design::design_estimator`]. On each new sample it predicts
+//!   with the nonlinear model over the time since the previous one, by the samples'
+//!   own stamps (RK4, the previous tick's voltage held), and compares the
 //!   measurements with their nonlinear prediction (`g sin(roll) - h f(x, u)_roll_acc`
 //!   for the accelerometer), then updates with the gain `M = P C' (C P C' + R)^-1`.
 //!   A linear prediction would not do: in a hard recovery the pendulum swings at
@@ -263,8 +264,8 @@ pub fn encoder_angle_rad(raw: &RawSensorSample) -> f64 {
 }
 
 /// One tick of the estimator on the newest raw sample, with `model` the plant the gain
-/// was designed for. A sample seen before (same sequence number) or none yet (`seq` 0)
-/// only advances the prediction.
+/// was designed for. A sample seen before (same sequence number), none yet (`seq` 0)
+/// or a faulty one leaves the estimate where it was.
 pub fn estimate<M: Model<5, 1> + ?Sized>(
     params: &EstimatorParams,
     model: &M,
@@ -281,15 +282,16 @@ pub fn estimate<M: Model<5, 1> + ?Sized>(
         fault = imu_fault(params, state, raw, &mut next);
     }
     let first = state.last_seq == 0;
+    let elapsed = elapsed_s(params, state, raw);
     match (fresh, fault) {
         (true, None) if first => next.z = initial_state(params, raw),
         (true, None) => match params.kind {
             EstimatorKind::Kalman => {
-                let (z, v, n) = kalman_update(params, model, state, raw);
+                let (z, v, n) = kalman_update(params, model, state, raw, elapsed);
                 next.z = z;
                 innovation = v;
                 nis = n;
-                let alpha = (params.dt_s / params.innovation_window_s).min(1.0);
+                let alpha = (elapsed / params.innovation_window_s).min(1.0);
                 next.nis_average = state.nis_average + alpha * (nis - state.nis_average);
                 let expected = params.measurements_used() as f64;
                 if next.nis_average > params.innovation_limit * expected {
@@ -297,14 +299,15 @@ pub fn estimate<M: Model<5, 1> + ?Sized>(
                 }
             }
             EstimatorKind::Complementary => {
-                let (z, e) = complementary_update(params, model, state, raw);
+                let (z, e) = complementary_update(params, model, state, raw, elapsed);
                 next.z = z;
                 innovation[0] = e;
             }
         },
-        // Nothing new, or a faulty sample: the model's prediction carries the estimate
-        // (the step goes safe on the fault or on the sample's age).
-        _ => next.z = predict(params, model, state),
+        // Nothing new, or a faulty sample: the estimate stays where the last good
+        // sample put it (the step goes safe on the fault or on the sample's age), and
+        // the next sample is predicted to from there.
+        _ => {}
     }
     if fresh {
         next.last_seq = raw.seq;
@@ -384,17 +387,36 @@ fn initial_state(params: &EstimatorParams, raw: &RawSensorSample) -> [f64; ESTIM
     ]
 }
 
-/// The model's prediction over one period from the last tick's estimate, its voltage
-/// held (the bias carried over).
+/// The time from the last sample the estimate is of to this one, by the samples' own
+/// stamps: the loop takes the newest of the driver's samples, and under load the
+/// spacing of those it takes varies by milliseconds, which in a hard recovery is
+/// several standard deviations of the gyro's noise. A first sample, a stamp that goes
+/// back or one more than ten periods on (a driver restarting) count one period.
+fn elapsed_s(params: &EstimatorParams, state: &EstimatorState, raw: &RawSensorSample) -> f64 {
+    let (_, last_stamp_ns) = state.last_encoder;
+    let elapsed = raw.stamp_ns.saturating_sub(last_stamp_ns) as f64 * 1e-9;
+    if last_stamp_ns == 0 || !(elapsed > 0.0 && elapsed <= 10.0 * params.dt_s) {
+        params.dt_s
+    } else {
+        elapsed
+    }
+}
+
+/// The model's prediction over `elapsed_s` from the last estimate, the voltage of the
+/// last tick held (the bias carried over), in RK4 steps of at most
+/// `dt / prediction_substeps`.
 fn predict<M: Model<5, 1> + ?Sized>(
     params: &EstimatorParams,
     model: &M,
     state: &EstimatorState,
+    elapsed_s: f64,
 ) -> [f64; ESTIMATED_STATES] {
     let mut x = SVector::<f64, 5>::from_fn(|i, _| state.z[i]);
     let u = Vector1::new(state.voltage_v);
-    let substeps = params.prediction_substeps.max(1);
-    let h = params.dt_s / f64::from(substeps);
+    let longest = params.dt_s / f64::from(params.prediction_substeps.max(1));
+    let substeps = (elapsed_s / longest).ceil().max(1.0);
+    let h = elapsed_s / substeps;
+    let substeps = substeps as u32;
     for _ in 0..substeps {
         x = rk4_step(model, &x, &u, h);
     }
@@ -446,8 +468,9 @@ fn kalman_update<M: Model<5, 1> + ?Sized>(
     model: &M,
     state: &EstimatorState,
     raw: &RawSensorSample,
+    elapsed_s: f64,
 ) -> ([f64; ESTIMATED_STATES], [f64; MEASUREMENTS], f64) {
-    let prior_z = predict(params, model, state);
+    let prior_z = predict(params, model, state, elapsed_s);
     let prior = SVector::<f64, ESTIMATED_STATES>::from(prior_z);
     let y = SVector::<f64, MEASUREMENTS>::from(measurements(params, raw));
     let predicted = SVector::<f64, MEASUREMENTS>::from(predicted_measurements(
@@ -480,8 +503,9 @@ fn complementary_update<M: Model<5, 1> + ?Sized>(
     model: &M,
     state: &EstimatorState,
     raw: &RawSensorSample,
+    elapsed_s: f64,
 ) -> ([f64; ESTIMATED_STATES], f64) {
-    let dt = params.dt_s;
+    let dt = elapsed_s;
     let tau = params.complementary_time_constant_s;
     let (kp, ki) = (1.0 / tau, 1.0 / (4.0 * tau * tau));
     let [roll, _, _, pendulum_rate, _, bias] = state.z;
@@ -506,7 +530,7 @@ fn complementary_update<M: Model<5, 1> + ?Sized>(
         params.torque_constant_nm_per_a * raw.motor_current_a
     } else {
         // The motor's part of the model, from the last estimate and voltage.
-        predict(params, model, state)[4]
+        predict(params, model, state, elapsed_s)[4]
     };
     (
         [
@@ -571,13 +595,15 @@ mod tests {
     }
 
     #[test]
-    fn a_sample_seen_before_only_predicts_and_counts_no_repeat() {
+    fn a_sample_seen_before_changes_nothing_and_counts_no_repeat() {
         let (params, model) = raw_design();
         let (first, _) = estimate(&params, &model, &EstimatorState::default(), &upright(1));
         assert_eq!(first.last_seq, 1);
-        // The same sample again: no update (no innovation), the IMU's repeat not counted.
+        // The same sample again: no update (no innovation), the estimate where it was,
+        // the IMU's repeat not counted.
         let (again, out) = estimate(&params, &model, &first, &upright(1));
         assert_eq!(out.innovation, [0.0; MEASUREMENTS]);
+        assert_eq!(again.z, first.z);
         assert_eq!(again.stuck_samples, 0);
         assert_eq!(again.last_seq, 1);
         // New samples with identical IMU readings are counted, and the limit is a fault.

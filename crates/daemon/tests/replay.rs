@@ -36,7 +36,7 @@ fn path(p: &Path) -> &str {
 fn a_demo_log_replays_bit_for_bit_and_through_another_controller() {
     let dir = scratch_dir("replay");
     let log_path = dir.join("demo.mcap");
-    let (output, summary) = run_demo(&log_path, &["--duration", "4"]);
+    let (output, summary) = run_demo(&log_path, &["--duration", "6"]);
     assert!(output.status.success(), "demo failed: {summary}");
     let ticks = summary["ticks"].as_u64().expect("ticks");
 
