@@ -479,10 +479,8 @@ fn kalman_update<M: Model<5, 1> + ?Sized>(
         &prior_z,
         state.voltage_v,
     ));
-    let mut v = y - predicted;
-    if !params.current_measured {
-        v[measurement::CURRENT] = 0.0;
-    }
+    // Without a current sense both the measurement and its prediction are 0.
+    let v = y - predicted;
     let m = SMatrix::<f64, ESTIMATED_STATES, MEASUREMENTS>::from_fn(|i, j| params.gain[i][j]);
     let s_inv = SMatrix::<f64, MEASUREMENTS, MEASUREMENTS>::from_fn(|i, j| {
         params.innovation_information[i][j]

@@ -278,17 +278,10 @@ fn whole_loop(params: &EstimatorParams, gains: &[f64; 5]) -> DMatrix<f64> {
                 let tau = params.complementary_time_constant_s;
                 let (kp, ki) = (1.0 / tau, 1.0 / (4.0 * tau * tau));
                 // Gyro = true rate (the bias is a state of the filter only); the
-                // accelerometer's roll linearized: roll - h roll_acc / g.
-                let roll_acc: f64 = (0..5)
-                    .map(|j| {
-                        (c[(measurement::ACCEL, j)]
-                            - if j == 0 { params.gravity_m_s2 } else { 0.0 })
-                            * x_next[j]
-                    })
-                    .sum::<f64>()
-                    / -params.imu_height_m.max(f64::MIN_POSITIVE);
-                let accel_roll = x_next[0] - params.imu_height_m * roll_acc / params.gravity_m_s2
-                    + d[measurement::ACCEL] * u / params.gravity_m_s2;
+                // accelerometer's roll linearized, atan2(f_y, f_z) ~ f_y / g: its linear
+                // row over g, which is roll - h roll_acc / g.
+                let accel_roll = ((c * x_next)[measurement::ACCEL] + d[measurement::ACCEL] * u)
+                    / params.gravity_m_s2;
                 let rate = x_next[1] - z[BIAS];
                 let error = accel_roll - (z[0] + rate * dt);
                 let mut next = SMatrix::<f64, ESTIMATED_STATES, 1>::zeros();

@@ -127,6 +127,9 @@ pub enum SafeReason {
     },
 }
 
+/// The status code of an estimator fault is this plus the fault's own code.
+const ESTIMATOR_CODE_BASE: u32 = 9;
+
 impl SafeReason {
     /// A short machine-readable name (`stale_sample`, `non_finite`, ...).
     pub fn kind(&self) -> &'static str {
@@ -156,12 +159,8 @@ impl SafeReason {
             Self::FrozenSensor { .. } => 7,
             Self::Overruns { .. } => 8,
             Self::ArmSwitchOpen => 9,
-            Self::Estimator { fault } => match fault {
-                EstimatorFault::Diverged => 10,
-                EstimatorFault::ImuStuck => 11,
-                EstimatorFault::ImuSaturated => 12,
-                EstimatorFault::NonFinite => 13,
-            },
+            // 10-13: after the reasons above, in the estimator's own code order.
+            Self::Estimator { fault } => ESTIMATOR_CODE_BASE + fault.code(),
         }
     }
 
@@ -178,10 +177,9 @@ impl SafeReason {
             7 => "frozen_sensor",
             8 => "overruns",
             9 => "arm_switch_open",
-            10 => EstimatorFault::Diverged.kind(),
-            11 => EstimatorFault::ImuStuck.kind(),
-            12 => EstimatorFault::ImuSaturated.kind(),
-            13 => EstimatorFault::NonFinite.kind(),
+            code if code > ESTIMATOR_CODE_BASE => {
+                EstimatorFault::from_code(code - ESTIMATOR_CODE_BASE)?.kind()
+            }
             _ => return None,
         })
     }

@@ -176,9 +176,7 @@ pub fn run_offline(
     let kt = synthesis.torque_constant_nm_per_a();
     let raw_mode = options.mode.unwrap_or(config.sensors.mode) == SensorMode::Raw;
     let design = if raw_mode {
-        let mut raw_loaded = loaded.clone();
-        raw_loaded.config.sensors.mode = SensorMode::Raw;
-        Some(design_estimator(&raw_loaded, &synthesis)?)
+        Some(design_estimator(loaded, &synthesis)?)
     } else {
         None
     };

@@ -268,26 +268,6 @@ pub fn report_lines(stats: &StatsRecord) -> [String; 4] {
     ]
 }
 
-/// The JSON form of a [`StatsRecord`], for the shutdown event.
-pub fn stats_json(stats: &StatsRecord) -> serde_json::Value {
-    let figure = |p: &Percentiles| {
-        serde_json::json!({
-            "count": p.count, "p50_ns": p.p50_ns, "p99_ns": p.p99_ns,
-            "p999_ns": p.p999_ns, "max_ns": p.max_ns,
-        })
-    };
-    serde_json::json!({
-        "ticks": stats.ticks,
-        "missed_ticks": stats.missed_ticks,
-        "loop_allocations": stats.loop_allocations,
-        "send_allocations": stats.send_allocations,
-        "wake_latency": figure(&stats.wake_latency),
-        "ipc": figure(&stats.ipc),
-        "controller": figure(&stats.controller),
-        "sample_age": figure(&stats.sample_age),
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
