@@ -46,15 +46,23 @@
 mod error;
 mod reader;
 mod record;
+mod scene;
 mod schema;
 mod writer;
 
 pub use error::LogError;
+/// The Foxglove SDK this crate builds its scene and log lines with, so that callers
+/// name the very same schema types (`standstill_log::foxglove::schemas::SceneUpdate`).
+pub use foxglove;
 pub use reader::{ChannelColumns, EventRecord, LogContents, Recovery, read_log, read_log_bytes};
 pub use record::{
     CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_ESTIMATE, CHANNEL_EVENTS, CHANNEL_RAW,
     CHANNEL_SENSOR, CHANNEL_STATS, CHANNEL_TIMING, CommandRecord, ControllerRecord, EstimateRecord,
     Percentiles, RawRecord, SensorRecord, StatsRecord, TickRecord, TimingRecord,
+};
+pub use scene::{
+    CHANNEL_LOG, CHANNEL_SCENE, LOG_NAME, PendulumKind, SCENE_ENTITY_ID, SCENE_FRAME,
+    SceneGeometry, bicycle_scene, event_level, event_log, timestamp,
 };
 pub use schema::{
     EVENT_JSON_SCHEMA, FILE_DESCRIPTOR_SET, MESSAGE_ENCODING_JSON, MESSAGE_ENCODING_PROTOBUF,
