@@ -20,8 +20,14 @@
 //! sample: one per tick). Both figures are in every summary. A driver that connects
 //! while the loop runs costs the tick that sees it iceoryx2's connection set-up; the
 //! loop connects to a driver that is already up before its first tick.
+//!
+//! With `--live ADDR:PORT` ([`RunOptions::live`]) the loop also offers every few ticks'
+//! record and every mode change to the [`live`](crate::live) thread's bounded queues
+//! (dropped and counted when full), which serves them over the Foxglove WebSocket
+//! protocol.
 
 use std::io::Write as _;
+use std::net::SocketAddr;
 use std::sync::atomic::Ordering;
 
 use standstill_controller::config::RealtimeMode;
@@ -39,6 +45,7 @@ use standstill_log::{LogSummary, StatsRecord, TickRecord, TimingRecord, WriterOp
 use crate::DaemonError;
 use crate::alloc_count;
 use crate::ipc;
+use crate::live::{LiveReport, LiveView};
 use crate::log_files::{self, LogSink, LogTarget};
 use crate::logger::{Logger, LoggerQueues, ModeChange};
 use crate::notify::Notifier;
@@ -60,6 +67,16 @@ enum Sensors {
 /// The loop thread's allocations so far (0 when the process does not count them).
 fn allocations() -> u64 {
     alloc_count::thread_allocations().unwrap_or(0)
+}
+
+/// How `run` runs, beyond the configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RunOptions {
+    /// Stop after this many seconds (a safety net for the demo; normally SIGTERM stops).
+    pub stop_after_s: Option<f64>,
+    /// Serve the live view over the Foxglove WebSocket protocol on this address (off
+    /// when `None`).
+    pub live: Option<SocketAddr>,
 }
 
 /// Counters of a finished run.
@@ -86,6 +103,8 @@ pub struct RunStats {
     pub send_allocations: Option<u64>,
     /// What the log holds.
     pub log: LogSummary,
+    /// What the live view did, when it ran.
+    pub live: Option<LiveReport>,
 }
 
 /// The next deadline after `deadline` that is later than `now_ns`, and how many
@@ -104,15 +123,17 @@ pub fn next_deadline(deadline_ns: u64, period_ns: u64, now_ns: u64) -> (u64, u32
     )
 }
 
-/// Runs the daemon until SIGTERM/SIGINT (or `stop_after_s`, a safety net for the demo).
+/// Runs the daemon until SIGTERM/SIGINT (or `options.stop_after_s`, a safety net for
+/// the demo).
 ///
 /// # Errors
 /// A bad configuration or unstable gains (before anything starts), IPC set-up, the
-/// log file.
-pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats, DaemonError> {
+/// log file, the live view's address.
+pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, DaemonError> {
     let config = &loaded.config;
-    let wall_clock_start =
-        log_files::clock_reading_json(log_files::unix_now_ns(), rt::monotonic_ns());
+    let stop_after_s = options.stop_after_s;
+    let (start_unix_ns, start_monotonic_ns) = (log_files::unix_now_ns(), rt::monotonic_ns());
+    let wall_clock_start = log_files::clock_reading_json(start_unix_ns, start_monotonic_ns);
     rt::install_termination_handlers().map_err(|source| DaemonError::Os {
         context: "installing the SIGTERM/SIGINT handlers".into(),
         source,
@@ -179,6 +200,26 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     // start-up event, which waits for the real-time report.
     let (startup_tx, startup_rx) = std::sync::mpsc::channel::<serde_json::Value>();
     let (logger, queues) = Logger::spawn(sink, config.log.queue_capacity, startup_rx)?;
+    // The live view too, for the same reason (its server's runtime threads are created
+    // by its thread, and inherit the normal scheduler from it).
+    let (live, mut live_queues) = match options.live {
+        Some(address) => {
+            let clock_offset_ns = i64::try_from(start_unix_ns).unwrap_or(i64::MAX)
+                - i64::try_from(start_monotonic_ns).unwrap_or(i64::MAX);
+            let (view, queues) = LiveView::spawn(
+                address,
+                crate::live::scene_geometry(&synthesis.preset.bike),
+                clock_offset_ns,
+                config.rate_hz,
+            )?;
+            eprintln!(
+                "standstilld: live view on ws://{} (Foxglove: open connection, Foxglove WebSocket)",
+                view.address()
+            );
+            (Some(view), Some(queues))
+        }
+        None => (None, None),
+    };
     let LoggerQueues {
         ticks: mut tick_tx,
         modes: mut mode_tx,
@@ -235,6 +276,9 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         // Stop before the first command, and leave a whole log that says why (its
         // start-up event holds the real-time report).
         operator.finish();
+        if let Some(view) = live {
+            view.finish(0);
+        }
         let mut sink = logger.finish()?;
         let log_io = sink.io_errors().to_json();
         sink.write_event(
@@ -386,6 +430,9 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
             if mode_tx.push(change).is_err() {
                 dropped_modes += 1;
             }
+            if let Some(live) = &mut live_queues {
+                live.offer_mode(change);
+            }
         }
         state = next;
 
@@ -407,6 +454,9 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
                 sample_age_ns: sample_age_ns.unwrap_or(0),
             },
         };
+        if let Some(live) = &mut live_queues {
+            live.offer_tick(&record);
+        }
         if tick_tx.push(record).is_err() {
             dropped += 1;
         }
@@ -488,6 +538,7 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     let _ = publisher.send_copy(off);
     // The operator thread publishes the last status (the final mode) before it stops.
     let operator_counts = operator.finish();
+    let live_report = live.map(|view| view.finish(live_queues.as_ref().map_or(0, |q| q.dropped)));
 
     let mut sink = logger.finish()?;
     let log_io = sink.io_errors().clone();
@@ -515,6 +566,7 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
             "allocation_counting": counting,
             "dropped_stats": dropped_stats,
             "operator": operator_counts.to_json(),
+            "live": live_report.as_ref().map(LiveReport::to_json),
         }),
     );
     // The footer is attempted even after write errors; the first one is returned.
@@ -529,6 +581,12 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
     );
     for line in timing::report_lines(&run_timing) {
         eprintln!("standstilld: {line}");
+    }
+    if let Some(live) = &live_report {
+        eprintln!(
+            "standstilld: live view: {} frames, {} events, at most {} client(s), {} dropped",
+            live.frames, live.events, live.clients_max, live.dropped
+        );
     }
     let loop_allocations = counting.then_some(run_timing.loop_allocations);
     let send_allocations = counting.then_some(run_timing.send_allocations);
@@ -548,6 +606,7 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         loop_allocations,
         send_allocations,
         log,
+        live: live_report,
     })
 }
 

@@ -41,6 +41,8 @@ pub struct DemoOptions {
     /// What the daemon balances on: raw sensors and its estimator (the default, as on
     /// a bike), or the exact state (`--ideal`). Overrides `sensors.mode`.
     pub sensors: SensorMode,
+    /// Serve the daemon's live view on this address (`run --live`); `None`: off.
+    pub live: Option<std::net::SocketAddr>,
 }
 
 impl Default for DemoOptions {
@@ -53,6 +55,7 @@ impl Default for DemoOptions {
             log: PathBuf::from("standstill-demo.mcap"),
             faults: Vec::new(),
             sensors: SensorMode::Raw,
+            live: None,
         }
     }
 }
@@ -401,6 +404,9 @@ fn demo_with_config(
     ];
     let mut run_args = vec!["run".to_owned()];
     run_args.extend(common.iter().cloned());
+    if let Some(live) = options.live {
+        run_args.extend(["--live".to_owned(), live.to_string()]);
+    }
     let mut sim_args = vec!["sim".to_owned()];
     sim_args.extend(common.iter().cloned());
     for spec in &options.faults {

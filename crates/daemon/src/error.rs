@@ -76,6 +76,14 @@ pub enum DaemonError {
     /// The logger thread panicked; the log may be incomplete.
     #[error("the logger thread panicked; the log may be incomplete")]
     LoggerPanicked,
+    /// The live view (`--live`) could not start.
+    #[error("live view on {address}: {reason}")]
+    Live {
+        /// The address asked for.
+        address: String,
+        /// Why it could not start.
+        reason: String,
+    },
 }
 
 impl DaemonError {

@@ -33,6 +33,7 @@ pub mod control_loop;
 pub mod demo;
 mod error;
 pub mod ipc;
+pub mod live;
 pub mod log_files;
 pub mod logger;
 pub mod notify;

@@ -4,18 +4,20 @@
 //! replay of a log through its own controller did not reproduce its commands, 5 the
 //! daemon refused an arm request (the message says why).
 
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use standstill_controller::config::SensorMode;
 use standstill_controller::{Config, ControllerError, LoadedConfig, gains};
+use standstill_daemon::DaemonError;
 use standstill_daemon::alloc_count::CountingAllocator;
 use standstill_daemon::arming::{self, Action, StatusReport};
+use standstill_daemon::control_loop::{self, RunOptions};
 use standstill_daemon::demo::{DemoOptions, demo};
 use standstill_daemon::replay_log::{ReplayOptions, replay_log};
 use standstill_daemon::simulated_driver::{RespawnDelay, SimOptions, parse_fault, sim};
-use standstill_daemon::{DaemonError, control_loop};
 
 /// Counts each thread's allocations, so that the loop reports its own (none, by design).
 #[global_allocator]
@@ -90,6 +92,10 @@ enum Cmd {
         /// new file in `log.dir`.
         #[arg(long)]
         log: Option<PathBuf>,
+        /// Serve the live view (the bicycle's scene and the events) over the Foxglove
+        /// WebSocket protocol on this address, e.g. `0.0.0.0:8765`. Off by default.
+        #[arg(long, value_name = "ADDR:PORT")]
+        live: Option<SocketAddr>,
     },
     /// The simulated motor driver, with fault injection.
     Sim {
@@ -134,6 +140,9 @@ enum Cmd {
         /// Balance on the exact state instead of raw sensors and the estimator.
         #[arg(long)]
         ideal: bool,
+        /// Serve the daemon's live view on this address (see `run --live`).
+        #[arg(long, value_name = "ADDR:PORT")]
+        live: Option<SocketAddr>,
     },
     /// Arm the running daemon: it engages if the bicycle is inside the engage envelope
     /// and nothing is latched, and says why not otherwise (exit 5).
@@ -222,13 +231,23 @@ fn main() -> ExitCode {
 
 fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
     match command {
-        Cmd::Run { overrides, log } => {
+        Cmd::Run {
+            overrides,
+            log,
+            live,
+        } => {
             let mut loaded = load(&overrides)?;
             if let Some(log) = log {
                 loaded.config.log.path = Some(log);
             }
             loaded.config.validate(&loaded.origin)?;
-            control_loop::run(&loaded, overrides.stop_after_s)?;
+            control_loop::run(
+                &loaded,
+                &RunOptions {
+                    stop_after_s: overrides.stop_after_s,
+                    live,
+                },
+            )?;
             Ok(ExitCode::SUCCESS)
         }
         Cmd::Sim {
@@ -265,6 +284,7 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
             config,
             faults,
             ideal,
+            live,
         } => {
             if !(duration.is_finite() && duration > 0.0 && duration <= 3600.0) {
                 anyhow::bail!("--duration {duration} must be in (0, 3600] s");
@@ -281,6 +301,7 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
                 } else {
                     SensorMode::Raw
                 },
+                live,
             };
             let summary = demo(&options)?;
             if json {

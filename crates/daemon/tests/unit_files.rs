@@ -101,6 +101,48 @@ fn the_units_verify_clean_and_are_hardened() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The live view's drop-in, applied as systemd applies it: its settings after the
+/// unit's (a later assignment wins; an empty `ExecStart=` clears the list).
+#[test]
+fn the_live_view_drop_in_verifies_and_opens_only_what_the_server_needs() {
+    let dir = scratch_dir("units-live");
+    let unit = localized("standstilld.service", &dir);
+    let drop_in =
+        std::fs::read_to_string(deploy().join("standstilld.service.d/live.conf")).expect("read");
+    let drop_in_settings: String = drop_in
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with('[') && !l.trim().is_empty())
+        .map(|l| format!("{l}\n"))
+        .collect::<String>()
+        .replace("/usr/local/bin/standstilld", BIN)
+        .replace(
+            "/etc/standstill/standstilld.toml",
+            &deploy().join("standstilld.toml").display().to_string(),
+        );
+    let text = std::fs::read_to_string(&unit).expect("read");
+    // The drop-in's lines go at the end of the [Service] section, before [Install].
+    let merged = text.replacen("[Install]", &format!("{drop_in_settings}\n[Install]"), 1);
+    std::fs::write(&unit, &merged).expect("write the merged unit");
+    let verify = analyze(&["verify", &unit.display().to_string()]);
+    let stderr = String::from_utf8_lossy(&verify.stderr);
+    assert!(
+        verify.status.success() && stderr.trim().is_empty(),
+        "with the live drop-in: systemd-analyze verify: {stderr}"
+    );
+    let score = exposure(&unit);
+    assert!(
+        score <= 2.5,
+        "with the live drop-in: exposure {score} > 2.5"
+    );
+    assert_eq!(setting(&merged, "PrivateNetwork"), Some("no"));
+    assert_eq!(setting(&merged, "IPAddressDeny"), Some("any"));
+    let families = setting(&merged, "RestrictAddressFamilies").expect("address families");
+    assert_eq!(families, "AF_UNIX AF_INET AF_INET6");
+    let exec = setting(&merged, "ExecStart").expect("ExecStart");
+    assert!(exec.contains(" run ") && exec.contains("--live "), "{exec}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn sysusers_and_tmpfiles_create_the_user_and_the_directories() {
     let root = scratch_dir("sysusers-root");

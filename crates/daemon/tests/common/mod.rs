@@ -1,6 +1,8 @@
 //! Helpers of the process tests: run the real `standstilld` binary, read its log.
 #![allow(dead_code)]
 
+pub mod foxglove_client;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

@@ -1,0 +1,275 @@
+//! The live view of a ride: `standstilld run --live ADDR:PORT` serves the bicycle's
+//! scene and the daemon's events over the Foxglove WebSocket protocol, so that a laptop
+//! on the bike's network watches the bicycle roll and the pendulum swing in Foxglove.
+//!
+//! The server is the Foxglove SDK's (`foxglove::WebSocketServer`, on its own tokio
+//! runtime). Nothing of it runs on the control thread: the loop pushes a copy of every
+//! `decimation`-th [`TickRecord`] and every [`ModeChange`] into bounded lock-free queues
+//! (rtrb) and counts what does not fit, exactly as it feeds the logger; the live thread
+//! (normal scheduler, spawned before the loop switches to `SCHED_FIFO`, so that it and
+//! the runtime's threads inherit the normal policy) turns them into Foxglove messages.
+//! A slow client costs the SDK's per-client backlog (oldest messages dropped), never a
+//! tick.
+//!
+//! The channels are the log's own ([`standstill_log::CHANNEL_SCENE`],
+//! [`standstill_log::CHANNEL_LOG`]), built by the same functions, so that the layout in
+//! `docs/foxglove-layout.json` works on a live daemon as on a log file.
+
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use standstill_dynamics::BikeParams;
+use standstill_log::foxglove::schemas::{Log, SceneUpdate};
+use standstill_log::foxglove::{Channel, Context, WebSocketServer};
+use standstill_log::{
+    CHANNEL_LOG, CHANNEL_SCENE, PendulumKind, SceneGeometry, TickRecord, bicycle_scene, event_log,
+};
+
+use crate::DaemonError;
+use crate::logger::ModeChange;
+
+/// The live view's frame rate, Hz: enough for the eye (the bicycle's fastest mode is a
+/// few hertz), and it keeps the WebSocket traffic at a few tens of kB/s whatever the
+/// loop's rate.
+pub const LIVE_RATE_HZ: f64 = 50.0;
+
+/// Capacity of the loop-to-live queues, frames: about 5 s at [`LIVE_RATE_HZ`].
+const QUEUE_CAPACITY: usize = 256;
+
+/// How often the live thread drains its queues.
+const POLL: Duration = Duration::from_millis(5);
+
+/// How long `spawn` waits for the server to bind before it gives up.
+const BIND_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// The loop's side of the live view.
+#[derive(Debug)]
+pub struct LiveQueues {
+    /// Every `decimation`-th tick.
+    pub ticks: rtrb::Producer<TickRecord>,
+    /// Every change of the safety mode.
+    pub modes: rtrb::Producer<ModeChange>,
+    /// Push a tick when `tick % decimation == 0`.
+    pub decimation: u64,
+    /// Frames the loop could not push (the live thread was behind).
+    pub dropped: u64,
+}
+
+impl LiveQueues {
+    /// Called by the loop each tick: hands the record over when it is one of the
+    /// view's frames, counts it when the queue is full. Never blocks, never allocates.
+    pub fn offer_tick(&mut self, record: &TickRecord) {
+        if record.timing.tick % self.decimation == 0 && self.ticks.push(*record).is_err() {
+            self.dropped += 1;
+        }
+    }
+
+    /// Called by the loop on a change of the safety mode.
+    pub fn offer_mode(&mut self, change: ModeChange) {
+        if self.modes.push(change).is_err() {
+            self.dropped += 1;
+        }
+    }
+}
+
+/// What the live view did, for the shutdown event and the exit lines.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct LiveReport {
+    /// The address the server listened on (the real port when 0 was asked for).
+    pub address: String,
+    /// Scene frames published.
+    pub frames: u64,
+    /// Events published on the log channel.
+    pub events: u64,
+    /// The most clients connected at once (sampled at each drain).
+    pub clients_max: usize,
+    /// Frames and events the loop dropped because the live thread was behind.
+    pub dropped: u64,
+}
+
+impl LiveReport {
+    /// The report as JSON (the shutdown event's `live`).
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "address": self.address,
+            "frames": self.frames,
+            "events": self.events,
+            "clients_max": self.clients_max,
+            "dropped": self.dropped,
+        })
+    }
+}
+
+/// The running live view.
+#[derive(Debug)]
+pub struct LiveView {
+    thread: JoinHandle<LiveReport>,
+    done: Arc<AtomicBool>,
+    address: SocketAddr,
+}
+
+impl LiveView {
+    /// Starts the server on `address` and the live thread; returns once the server
+    /// listens, so that a port in use is an error at start-up (exit 1), not a silent
+    /// missing view.
+    ///
+    /// `clock_offset_ns` is `CLOCK_REALTIME - CLOCK_MONOTONIC`, read once at start:
+    /// Foxglove shows the messages at the time of day, as it does a log's.
+    ///
+    /// # Errors
+    /// [`DaemonError::Live`] when the server cannot bind or the thread cannot start.
+    pub fn spawn(
+        address: SocketAddr,
+        geometry: SceneGeometry,
+        clock_offset_ns: i64,
+        rate_hz: f64,
+    ) -> Result<(LiveView, LiveQueues), DaemonError> {
+        let live_error = |reason: String| DaemonError::Live {
+            address: address.to_string(),
+            reason,
+        };
+        let (ticks_tx, ticks_rx) = rtrb::RingBuffer::<TickRecord>::new(QUEUE_CAPACITY);
+        let (modes_tx, modes_rx) = rtrb::RingBuffer::<ModeChange>::new(QUEUE_CAPACITY);
+        let done = Arc::new(AtomicBool::new(false));
+        let (bound_tx, bound_rx) = mpsc::channel::<Result<SocketAddr, String>>();
+        let thread_done = Arc::clone(&done);
+        let thread = std::thread::Builder::new()
+            .name("standstilld-live".into())
+            .spawn(move || {
+                live_thread(
+                    address,
+                    geometry,
+                    clock_offset_ns,
+                    ticks_rx,
+                    modes_rx,
+                    &thread_done,
+                    &bound_tx,
+                )
+            })
+            .map_err(|e| live_error(format!("cannot start the live thread: {e}")))?;
+        let bound = match bound_rx.recv_timeout(BIND_TIMEOUT) {
+            Ok(Ok(bound)) => bound,
+            Ok(Err(reason)) => {
+                let _ = thread.join();
+                return Err(live_error(reason));
+            }
+            Err(_) => {
+                done.store(true, Ordering::Release);
+                return Err(live_error(format!(
+                    "the server did not start within {} s",
+                    BIND_TIMEOUT.as_secs()
+                )));
+            }
+        };
+        let decimation = (rate_hz / LIVE_RATE_HZ).round().max(1.0) as u64;
+        Ok((
+            LiveView {
+                thread,
+                done,
+                address: bound,
+            },
+            LiveQueues {
+                ticks: ticks_tx,
+                modes: modes_tx,
+                decimation,
+                dropped: 0,
+            },
+        ))
+    }
+
+    /// The address the server listens on (with the real port when 0 was asked for).
+    pub fn address(&self) -> SocketAddr {
+        self.address
+    }
+
+    /// Stops the live thread and the server once the queues are drained; `dropped` is
+    /// the loop's count ([`LiveQueues::dropped`]).
+    pub fn finish(self, dropped: u64) -> LiveReport {
+        self.done.store(true, Ordering::Release);
+        let mut report = self.thread.join().unwrap_or_default();
+        report.address = self.address.to_string();
+        report.dropped = dropped;
+        report
+    }
+}
+
+/// The live thread: binds the server, reports the bound address (or why not), then
+/// publishes what the loop hands over until `done`.
+fn live_thread(
+    address: SocketAddr,
+    geometry: SceneGeometry,
+    clock_offset_ns: i64,
+    mut ticks: rtrb::Consumer<TickRecord>,
+    mut modes: rtrb::Consumer<ModeChange>,
+    done: &AtomicBool,
+    bound: &mpsc::Sender<Result<SocketAddr, String>>,
+) -> LiveReport {
+    // A context of our own rather than the SDK's global one: only these channels, only
+    // this server.
+    let context = Context::new();
+    let server = WebSocketServer::new()
+        .name(concat!("standstilld ", env!("CARGO_PKG_VERSION")))
+        .context(&context)
+        .bind(address.ip().to_string(), address.port())
+        .start_blocking();
+    let server = match server {
+        Ok(server) => server,
+        Err(e) => {
+            let _ = bound.send(Err(format!("cannot serve the live view: {e}")));
+            return LiveReport::default();
+        }
+    };
+    let _ = bound.send(Ok(SocketAddr::new(address.ip(), server.port())));
+    let scene_channel: Channel<SceneUpdate> = context.channel_builder(CHANNEL_SCENE).build();
+    let log_channel: Channel<Log> = context.channel_builder(CHANNEL_LOG).build();
+    let wall = |monotonic_ns: u64| monotonic_ns.saturating_add_signed(clock_offset_ns);
+
+    let mut report = LiveReport::default();
+    loop {
+        // Read before draining, so that what the loop pushed before it set `done` is
+        // still published.
+        let finished = done.load(Ordering::Acquire);
+        while let Ok(record) = ticks.pop() {
+            let [roll, _, pendulum_angle, _, _] = record.controller.state;
+            let stamp = wall(record.timing.deadline_ns);
+            let scene = bicycle_scene(&geometry, roll, pendulum_angle, stamp);
+            scene_channel.log_with_time(&scene, stamp);
+            report.frames += 1;
+        }
+        while let Ok(change) = modes.pop() {
+            let stamp = wall(change.stamp_ns);
+            log_channel.log_with_time(&event_log(stamp, "mode", &change.to_json()), stamp);
+            report.events += 1;
+        }
+        report.clients_max = report.clients_max.max(server.client_count());
+        if finished {
+            break;
+        }
+        std::thread::sleep(POLL);
+    }
+    // Stops accepting clients and closes the open connections.
+    server.stop().wait_blocking();
+    report
+}
+
+/// The drawing's geometry of a preset's bicycle.
+pub fn scene_geometry(bike: &BikeParams) -> SceneGeometry {
+    match bike {
+        BikeParams::Lateral(p) => SceneGeometry::new(
+            PendulumKind::Lateral,
+            p.bike_com_height_m,
+            p.pendulum_hinge_height_m,
+            p.pendulum_length_m,
+        ),
+        BikeParams::Vertical(p) => SceneGeometry::new(
+            PendulumKind::Vertical,
+            p.bike_com_height_m,
+            p.pendulum_hinge_height_m,
+            p.pendulum_length_m,
+        ),
+    }
+}

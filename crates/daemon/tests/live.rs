@@ -1,0 +1,129 @@
+//! The live view: while the demo runs with `--live`, a WebSocket client on the loopback
+//! address speaks the Foxglove protocol to the daemon, subscribes to the bicycle's
+//! scene and the event log, and receives them. Every scene it receives is checked
+//! against the log of the same run: the tick whose deadline is the scene's time (through
+//! the log's wall-clock anchor), drawn from that tick's logged roll and pendulum angle.
+
+mod common;
+
+use std::net::TcpListener;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::foxglove_client::{LiveClient, Received};
+use common::*;
+use standstill_daemon::live::scene_geometry;
+use standstill_dynamics::builtin_preset;
+use standstill_log::foxglove::Decode;
+use standstill_log::foxglove::schemas::{Log, SceneUpdate};
+use standstill_log::{bicycle_scene, read_log};
+
+/// A port that was free a moment ago.
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .map(|a| a.port())
+        .expect("a free loopback port")
+}
+
+#[test]
+fn a_websocket_client_receives_the_bicycles_scene_while_the_demo_runs() {
+    let dir = scratch_dir("live");
+    let log_path = dir.join("live.mcap");
+    let port = free_port();
+    let demo = Command::new(env!("CARGO_BIN_EXE_standstilld"))
+        .args(["demo", "--ideal", "--json", "--duration", "3", "--live"])
+        .arg(format!("127.0.0.1:{port}"))
+        .arg("--log")
+        .arg(&log_path)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start standstilld demo");
+
+    let mut client = LiveClient::connect(&format!("127.0.0.1:{port}"), Duration::from_secs(30))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let mut scenes: Vec<(u64, SceneUpdate)> = Vec::new();
+    let mut logs: Vec<(u64, Log)> = Vec::new();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while Instant::now() < deadline {
+        match client.next() {
+            Received::Data {
+                topic,
+                stamp_ns,
+                payload,
+            } => match topic.as_str() {
+                "/scene" => scenes.push((
+                    stamp_ns,
+                    SceneUpdate::decode(payload.as_slice()).expect("a SceneUpdate"),
+                )),
+                "/log" => logs.push((stamp_ns, Log::decode(payload.as_slice()).expect("a Log"))),
+                _ => {}
+            },
+            Received::Other => {}
+            // The daemon stopped at the end of the demo and closed the connection.
+            Received::Closed => break,
+        }
+    }
+    let topics = client.topics();
+    let output = demo.wait_with_output().expect("the demo finishes");
+    assert!(
+        output.status.success(),
+        "demo failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(
+        topics.iter().any(|t| t == "/scene") && topics.iter().any(|t| t == "/log"),
+        "advertised: {topics:?}"
+    );
+    // 50 frames a second over the 3 s hold and the 3 s balance; the client connects
+    // once the daemon is up, so somewhat fewer.
+    assert!(scenes.len() >= 100, "{} scenes received", scenes.len());
+
+    // The oracle: the log of the same run.
+    let log = read_log(&log_path).expect("the demo's log reads back");
+    let startup = log
+        .events
+        .iter()
+        .find(|e| e.kind == "startup")
+        .expect("a startup event");
+    let detail: serde_json::Value = serde_json::from_str(&startup.json).expect("JSON detail");
+    let anchor = &detail["wall_clock_start"];
+    let offset = anchor["unix_ns"].as_u64().expect("unix_ns") as i128
+        - anchor["monotonic_ns"].as_u64().expect("monotonic_ns") as i128;
+    let controller = channel(&log, "/controller");
+    let timing = channel(&log, "/timing");
+    let deadlines = ints(timing, "deadline_ns");
+    let roll = floats(controller, "roll_rad");
+    let angle = floats(controller, "pendulum_angle_rad");
+    let preset_name = detail["preset"]["name"].as_str().expect("a preset");
+    let preset = builtin_preset(preset_name).expect("a built-in preset");
+    let geometry = scene_geometry(&preset.bike);
+    let mut moved = false;
+    for (stamp, scene) in &scenes {
+        let deadline = u64::try_from(i128::from(*stamp) - offset).expect("after the epoch");
+        let tick = deadlines
+            .binary_search(&deadline)
+            .unwrap_or_else(|_| panic!("no logged tick at the scene's time {stamp}"));
+        let expected = bicycle_scene(&geometry, roll[tick], angle[tick], *stamp);
+        assert_eq!(scene, &expected, "scene at tick index {tick}");
+        moved |= angle[tick].abs() > 1e-3;
+    }
+    assert!(moved, "the pendulum never moved in the scenes received");
+    // The arm is a mode change (waiting to balancing): it is on the event log.
+    assert!(
+        logs.iter().any(|(_, l)| l.message.contains("balancing")),
+        "log lines: {:?}",
+        logs.iter().map(|(_, l)| &l.message).collect::<Vec<_>>()
+    );
+    let shutdown = log
+        .events
+        .iter()
+        .find(|e| e.kind == "shutdown")
+        .expect("a shutdown event");
+    let shutdown: serde_json::Value = serde_json::from_str(&shutdown.json).expect("JSON detail");
+    let live = &shutdown["live"];
+    assert_eq!(live["dropped"], 0, "{live}");
+    assert!(live["clients_max"].as_u64() >= Some(1), "{live}");
+    std::fs::remove_dir_all(&dir).ok();
+}
