@@ -1,0 +1,21 @@
+//! The crate's error type.
+
+use thiserror::Error;
+
+/// Everything that can go wrong making a report.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum ReportError {
+    /// A log could not be read: it does not exist, or it is not an MCAP log of this
+    /// schema (the message names the file).
+    #[error(transparent)]
+    Log(#[from] standstill_log::LogError),
+    /// The page could not be written.
+    #[error("{path}: cannot write the report: {source}")]
+    Write {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+}

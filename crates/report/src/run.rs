@@ -1,0 +1,472 @@
+//! One log as the report sees it: its time axis, its columns, the controller's modes
+//! as intervals, its events, its identity and limits, and what is missing from it.
+//!
+//! Time is the message fields' own `CLOCK_MONOTONIC` stamps, never the MCAP log time:
+//! a tick's time is its `/timing` `deadline_ns`, an event's its `stamp_ns`, both
+//! relative to the first tick's deadline. So two logs of different origins (a run and
+//! its replay, a simulation beside a recording) share one axis: seconds since their
+//! own first tick.
+
+use serde_json::Value;
+use standstill_log::{
+    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_ESTIMATE, CHANNEL_EVENTS, CHANNEL_RAW,
+    CHANNEL_SENSOR, CHANNEL_STATS, CHANNEL_TIMING, ChannelColumns, LogContents,
+};
+
+/// The controller's safety mode as `/controller` logs it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// Motor off, waiting for an arm request (0).
+    Waiting,
+    /// Armed and balancing (1).
+    Balancing,
+    /// The safe state, latched by a fault (2).
+    Safe,
+    /// A code this report does not know.
+    Unknown,
+}
+
+impl Mode {
+    fn of_code(code: u64) -> Mode {
+        match code {
+            0 => Mode::Waiting,
+            1 => Mode::Balancing,
+            2 => Mode::Safe,
+            _ => Mode::Unknown,
+        }
+    }
+
+    /// The name the daemon's events use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Waiting => "waiting",
+            Mode::Balancing => "balancing",
+            Mode::Safe => "safe",
+            Mode::Unknown => "unknown",
+        }
+    }
+}
+
+/// A stretch of ticks in one mode.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ModeSpan {
+    /// The mode.
+    pub mode: Mode,
+    /// The time of its first tick, s.
+    pub start_s: f64,
+    /// The time of the first tick after it (or one period after the last tick), s.
+    pub end_s: f64,
+    /// Why the controller went safe (the `mode` event's reason), for a safe span.
+    pub reason: Option<String>,
+}
+
+/// One `/events` message, ready for the table.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Event {
+    /// Its anchor in the page, unique over the runs (`ev-<run>-<index>`).
+    pub id: String,
+    /// The run it belongs to (0 the log, 1 the comparison).
+    pub run: usize,
+    /// Seconds since the run's first tick (by its `stamp_ns`).
+    pub t_s: f64,
+    /// `startup`, `mode`, `fault`, `shutdown`, ...
+    pub kind: String,
+    /// What it says, in a line.
+    pub summary: String,
+    /// Whether it is a fault: a mode change to safe, or a `fault` event.
+    pub fault: bool,
+}
+
+/// The limits the controller applied, from the start-up event, SI units.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct Limits {
+    /// |roll| at which it gives up, rad.
+    pub roll_rad: Option<f64>,
+    /// Largest plausible |roll rate|, rad/s.
+    pub roll_rate_rad_s: Option<f64>,
+    /// |pendulum angle| of the arm's stops, rad.
+    pub pendulum_angle_rad: Option<f64>,
+    /// Largest plausible |pendulum rate|, rad/s.
+    pub pendulum_rate_rad_s: Option<f64>,
+    /// The command's saturation, V.
+    pub voltage_v: Option<f64>,
+    /// Largest plausible |motor current|, A.
+    pub current_a: Option<f64>,
+}
+
+/// A decoded log and what the report derives from it.
+#[derive(Debug, Clone)]
+pub struct Run {
+    /// The file, as given.
+    pub path: String,
+    /// Its file name, for legends.
+    pub label: String,
+    /// The log.
+    pub contents: LogContents,
+    /// The time of each tick since the first, s (one entry per `/timing` message).
+    pub t_s: Vec<f64>,
+    /// The first tick's deadline, `CLOCK_MONOTONIC` ns: the origin of the time axis.
+    pub origin_ns: Option<u64>,
+    /// The tick period, s (from the start-up event, or the ticks' spacing).
+    pub period_s: f64,
+    /// The modes, in order.
+    pub modes: Vec<ModeSpan>,
+    /// The events, in file order.
+    pub events: Vec<Event>,
+    /// The start-up event's detail (`Null` when there is none).
+    pub startup: Value,
+    /// The shutdown event's detail (`Null` when there is none).
+    pub shutdown: Value,
+    /// The limits drawn on the plots.
+    pub limits: Limits,
+    /// What is missing from the log, one sentence each.
+    pub missing: Vec<String>,
+}
+
+/// The per-tick channels every log of the daemon has.
+const PER_TICK: [&str; 4] = [
+    CHANNEL_SENSOR,
+    CHANNEL_COMMAND,
+    CHANNEL_CONTROLLER,
+    CHANNEL_TIMING,
+];
+
+impl Run {
+    /// The report's view of `contents`, read from `path`; `index` is its place among
+    /// the runs of the report (it prefixes the events' anchors).
+    pub fn new(path: &str, contents: LogContents, index: usize) -> Run {
+        let label = std::path::Path::new(path)
+            .file_name()
+            .map_or_else(|| path.to_owned(), |n| n.to_string_lossy().into_owned());
+        let detail_of = |kind: &str| {
+            contents
+                .events
+                .iter()
+                .find(|e| e.kind == kind)
+                .and_then(|e| serde_json::from_str::<Value>(&e.json).ok())
+                .unwrap_or(Value::Null)
+        };
+        let startup = detail_of("startup");
+        let shutdown = detail_of("shutdown");
+        let deadlines = integers(&contents, CHANNEL_TIMING, "deadline_ns");
+        let origin_ns = deadlines.first().copied();
+        let logged_period_s = startup["period_ns"].as_u64().map(|ns| ns as f64 * 1e-9);
+        let period_s = logged_period_s
+            .or_else(|| match deadlines {
+                [a, b, ..] if b > a => Some((b - a) as f64 * 1e-9),
+                _ => None,
+            })
+            .unwrap_or(0.01);
+        let t_s = deadlines
+            .iter()
+            .map(|&d| seconds_between(origin_ns.unwrap_or(d), d))
+            .collect();
+        let mut run = Run {
+            path: path.to_owned(),
+            label,
+            limits: limits_of(&startup),
+            startup,
+            shutdown,
+            t_s,
+            origin_ns,
+            period_s,
+            modes: Vec::new(),
+            events: Vec::new(),
+            missing: Vec::new(),
+            contents,
+        };
+        run.events = run.events_of(index);
+        run.modes = run.modes_of();
+        run.missing = run.missing_of();
+        run
+    }
+
+    /// A float column, or an empty slice when the channel or field is absent.
+    pub fn floats(&self, channel: &str, field: &str) -> &[f64] {
+        self.contents
+            .channels
+            .get(channel)
+            .and_then(|c| c.fields.get(field))
+            .map_or(&[], Vec::as_slice)
+    }
+
+    /// An integer column, or an empty slice when absent.
+    pub fn integers(&self, channel: &str, field: &str) -> &[u64] {
+        integers(&self.contents, channel, field)
+    }
+
+    /// Seconds since the first tick of a `CLOCK_MONOTONIC` stamp.
+    pub fn time_of(&self, stamp_ns: u64) -> f64 {
+        self.origin_ns
+            .map_or(f64::NAN, |origin| seconds_between(origin, stamp_ns))
+    }
+
+    /// The time of the last tick, s (0 with no tick).
+    pub fn duration_s(&self) -> f64 {
+        self.t_s.last().copied().unwrap_or(0.0)
+    }
+
+    /// The `/controller` modes as spans: a span ends where the next begins; a safe
+    /// span takes its reason from the `mode` event of its first tick.
+    fn modes_of(&self) -> Vec<ModeSpan> {
+        let codes = self.integers(CHANNEL_CONTROLLER, "mode");
+        let ticks = self.integers(CHANNEL_CONTROLLER, "tick");
+        let n = codes.len().min(self.t_s.len());
+        let mut spans: Vec<ModeSpan> = Vec::new();
+        for (i, (&code, &t)) in codes.iter().zip(&self.t_s).enumerate() {
+            let mode = Mode::of_code(code);
+            if spans.last().is_some_and(|s| s.mode == mode) {
+                continue;
+            }
+            if let Some(last) = spans.last_mut() {
+                last.end_s = t;
+            }
+            let reason = (mode == Mode::Safe)
+                .then(|| self.safe_reason(ticks.get(i).copied()))
+                .flatten();
+            spans.push(ModeSpan {
+                mode,
+                start_s: t,
+                end_s: t,
+                reason,
+            });
+        }
+        if let (Some(last), Some(&end)) = (spans.last_mut(), self.t_s[..n].last()) {
+            last.end_s = end + self.period_s;
+        }
+        spans
+    }
+
+    /// The reason of the `mode` event that went safe in `tick` (or, when no event
+    /// names that tick, the last one before it).
+    fn safe_reason(&self, tick: Option<u64>) -> Option<String> {
+        let changes: Vec<Value> = self
+            .contents
+            .events
+            .iter()
+            .filter(|e| e.kind == "mode")
+            .filter_map(|e| serde_json::from_str::<Value>(&e.json).ok())
+            .filter(|d| d["to"] == "safe")
+            .collect();
+        let exact = changes
+            .iter()
+            .find(|d| tick.is_some() && d["tick"].as_u64() == tick);
+        let before = changes
+            .iter()
+            .rev()
+            .find(|d| d["tick"].as_u64().zip(tick).is_some_and(|(a, b)| a <= b));
+        exact.or(before).map(reason_text)
+    }
+
+    fn events_of(&self, run: usize) -> Vec<Event> {
+        self.contents
+            .events
+            .iter()
+            .enumerate()
+            .map(|(i, e)| {
+                let detail: Value = serde_json::from_str(&e.json).unwrap_or(Value::Null);
+                let fault = e.kind == "fault" || (e.kind == "mode" && detail["to"] == "safe");
+                Event {
+                    id: format!("ev-{run}-{i}"),
+                    run,
+                    t_s: self.time_of(e.stamp_ns),
+                    kind: e.kind.clone(),
+                    summary: summary_of(&e.kind, &detail, &e.json),
+                    fault,
+                }
+            })
+            .collect()
+    }
+
+    /// What a reader of the page should know is not there.
+    fn missing_of(&self) -> Vec<String> {
+        let mut missing = Vec::new();
+        let recovery = &self.contents.recovery;
+        if !recovery.complete {
+            let at = match self.t_s.last() {
+                Some(t) => format!("its last whole tick is at t = {t:.3} s"),
+                None => "no tick survived".to_owned(),
+            };
+            missing.push(format!("truncated: {at}; {recovery}", recovery = recovery));
+        }
+        let raw = self.startup["sensor_mode"] == "raw";
+        let mut expected: Vec<&str> = PER_TICK.to_vec();
+        expected.push(CHANNEL_STATS);
+        if raw {
+            expected.extend([CHANNEL_RAW, CHANNEL_ESTIMATE]);
+        }
+        for channel in expected {
+            match self.contents.channels.get(channel) {
+                None => missing.push(format!("channel {channel} is absent")),
+                // `/stats` is written once a second: a shorter run has none.
+                Some(c)
+                    if c.is_empty() && (channel != CHANNEL_STATS || self.duration_s() >= 1.0) =>
+                {
+                    missing.push(format!("channel {channel} has no message"));
+                }
+                Some(_) => {}
+            }
+        }
+        if self.contents.events.is_empty() {
+            missing.push(format!("channel {CHANNEL_EVENTS} has no event"));
+        }
+        if self.startup.is_null() {
+            missing.push(
+                "no startup event: identity, configuration, gains and limits unknown".to_owned(),
+            );
+        } else if self.startup["wall_clock_start"].is_null() {
+            missing.push("the startup event has no wall_clock_start: when is unknown".to_owned());
+        }
+        if self.shutdown.is_null() {
+            missing.push(
+                "no shutdown event: the run did not stop cleanly (or the log was cut)".to_owned(),
+            );
+        }
+        let lengths: Vec<(String, usize)> = PER_TICK
+            .iter()
+            .filter_map(|c| {
+                self.contents
+                    .channels
+                    .get(*c)
+                    .map(|cols| (c.to_string(), cols.len()))
+            })
+            .collect();
+        let shortest = lengths.iter().map(|l| l.1).min();
+        let longest = lengths.iter().map(|l| l.1).max();
+        if longest > shortest {
+            missing.push(format!(
+                "the per-tick channels differ in length ({}): the plots stop at the shortest",
+                lengths
+                    .iter()
+                    .map(|(c, n)| format!("{c} {n}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+        if self.origin_ns.is_none() {
+            missing.push("no /timing tick: there is no time axis".to_owned());
+        }
+        missing
+    }
+}
+
+fn integers<'a>(contents: &'a LogContents, channel: &str, field: &str) -> &'a [u64] {
+    contents
+        .channels
+        .get(channel)
+        .and_then(|c: &ChannelColumns| c.integers.get(field))
+        .map_or(&[], Vec::as_slice)
+}
+
+/// `(stamp - origin)` in seconds, signed, exact in the integers.
+fn seconds_between(origin_ns: u64, stamp_ns: u64) -> f64 {
+    if stamp_ns >= origin_ns {
+        (stamp_ns - origin_ns) as f64 * 1e-9
+    } else {
+        -((origin_ns - stamp_ns) as f64 * 1e-9)
+    }
+}
+
+/// The limits the start-up event records: the controller's exact parameters (SI),
+/// else the configuration's (degrees), else none.
+fn limits_of(startup: &Value) -> Limits {
+    let params = &startup["controller"];
+    let limits = &params["limits"];
+    let config = &startup["config"]["limits"];
+    let si = |key: &str| limits[key].as_f64();
+    let deg = |key: &str| config[key].as_f64().map(f64::to_radians);
+    Limits {
+        roll_rad: si("max_roll_rad").or_else(|| deg("max_roll_deg")),
+        roll_rate_rad_s: si("max_roll_rate_rad_s").or_else(|| deg("max_roll_rate_deg_s")),
+        pendulum_angle_rad: si("max_pendulum_angle_rad").or_else(|| deg("max_pendulum_angle_deg")),
+        pendulum_rate_rad_s: si("max_pendulum_rate_rad_s")
+            .or_else(|| deg("max_pendulum_rate_deg_s")),
+        voltage_v: params["voltage_limit_v"].as_f64(),
+        current_a: si("max_motor_current_a").or_else(|| config["max_motor_current_a"].as_f64()),
+    }
+}
+
+/// A safe transition's reason: its kind and the daemon's sentence.
+fn reason_text(detail: &Value) -> String {
+    match (detail["reason_kind"].as_str(), detail["reason"].as_str()) {
+        (Some(kind), Some(text)) => format!("{kind}: {text}"),
+        (Some(kind), None) => kind.to_owned(),
+        (None, Some(text)) => text.to_owned(),
+        (None, None) => "no reason recorded".to_owned(),
+    }
+}
+
+/// One line for the events table.
+fn summary_of(kind: &str, detail: &Value, json: &str) -> String {
+    match kind {
+        "mode" => {
+            let from = detail["from"].as_str().unwrap_or("?");
+            let to = detail["to"].as_str().unwrap_or("?");
+            let tick = detail["tick"]
+                .as_u64()
+                .map_or(String::new(), |t| format!(" in tick {t}"));
+            if to == "safe" {
+                format!("{from} -> safe{tick}: {}", reason_text(detail))
+            } else {
+                format!("{from} -> {to}{tick}")
+            }
+        }
+        "startup" => {
+            let mut parts = Vec::new();
+            if let Some(of) = detail["replay_of"].as_str() {
+                parts.push(format!("replay of {of}"));
+            }
+            for (key, name) in [("host", "host"), ("version", "version"), ("pid", "pid")] {
+                if let Some(v) = scalar(&detail[key]) {
+                    parts.push(format!("{name} {v}"));
+                }
+            }
+            if let Some(file) = detail["log_file"]["index"].as_u64() {
+                parts.push(format!("log file #{file}"));
+            }
+            if parts.is_empty() {
+                "started".to_owned()
+            } else {
+                parts.join(", ")
+            }
+        }
+        "shutdown" => {
+            let mut parts = Vec::new();
+            for key in [
+                "ticks",
+                "missed_ticks",
+                "dropped_records",
+                "final_mode",
+                "reason",
+            ] {
+                if let Some(v) = scalar(&detail[key]) {
+                    parts.push(format!("{} {v}", key.replace('_', " ")));
+                }
+            }
+            if parts.is_empty() {
+                "stopped".to_owned()
+            } else {
+                parts.join(", ")
+            }
+        }
+        _ => {
+            // An event this report has no words for: its JSON, shortened.
+            let mut text: String = json.chars().take(160).collect();
+            if json.chars().count() > 160 {
+                text.push_str("...");
+            }
+            text
+        }
+    }
+}
+
+/// A JSON scalar as text (strings without quotes); `None` for null, arrays, objects.
+pub fn scalar(value: &Value) -> Option<String> {
+    match value {
+        Value::String(s) => Some(s.clone()),
+        Value::Number(n) => Some(n.to_string()),
+        Value::Bool(b) => Some(b.to_string()),
+        _ => None,
+    }
+}
