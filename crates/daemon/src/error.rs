@@ -42,6 +42,9 @@ pub enum DaemonError {
     /// The MCAP log could not be written or read.
     #[error("log: {0}")]
     Log(#[from] standstill_log::LogError),
+    /// `standstilld report`: a log could not be read or its page not written.
+    #[error("report: {0}")]
+    Report(#[from] standstill_report::ReportError),
     /// A fault specification given to `sim --fault` is malformed.
     #[error("bad --fault `{spec}`: {reason}")]
     FaultSpec {

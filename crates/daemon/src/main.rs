@@ -169,6 +169,20 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// Write a log's report: one self-contained HTML page with the run's identity, its
+    /// state, voltage and current against time (limits drawn, modes shaded), every
+    /// event and fault, and the loop's timing.
+    Report {
+        /// The MCAP log.
+        log: PathBuf,
+        /// Where to write the page; the log's path with `.html` by default.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Another log to draw beside it on the same axes (e.g. its replay, or a
+        /// simulated run).
+        #[arg(long)]
+        compare: Option<PathBuf>,
+    },
     /// Validate a configuration, synthesize the gains, print them with the closed-loop
     /// eigenvalues, and the raw mode's estimator with its eigenvalues and those of
     /// plant, estimator and gain together (exit 2 when that loop is unstable).
@@ -323,6 +337,23 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
             } else {
                 ExitCode::from(4)
             })
+        }
+        Cmd::Report { log, out, compare } => {
+            let report =
+                standstill_report::report(&log, compare.as_deref()).map_err(DaemonError::from)?;
+            let out = out.unwrap_or_else(|| standstill_report::default_output(&log));
+            report.save(&out).map_err(DaemonError::from)?;
+            println!(
+                "standstilld report: {} ({} figures, {} events, {} faults)",
+                out.display(),
+                report.figures.len(),
+                report.events.len(),
+                report.events.iter().filter(|e| e.fault).count()
+            );
+            for missing in &report.missing {
+                println!("  missing: {missing}");
+            }
+            Ok(ExitCode::SUCCESS)
         }
         Cmd::Check { config } => {
             let loaded = Config::load(Some(&config))?;
