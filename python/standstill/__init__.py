@@ -3,7 +3,7 @@
 The paper's bicycle models, gain synthesis (``dlqr``, ``lqr``, ``place``, ``c2d``)
 and steady-state Kalman filters (``dlqe``, ``lqe``) with python-control's arguments and
 return order, simulation, and the daemon's logs, all computed in Rust and returned as
-numpy arrays.
+numpy arrays; ``report(log)`` is the page ``standstilld report`` writes.
 
 Examples
 --------
@@ -24,6 +24,7 @@ from ._core import (
     Model,
     OptimizeResult,
     ReplayResult,
+    Report,
     SolverError,
     Trajectory,
     __version__,
@@ -54,6 +55,7 @@ from ._core import (
     presets,
     read_log,
     replay,
+    report,
 )
 
 __all__ = [
@@ -63,6 +65,7 @@ __all__ = [
     "Model",
     "OptimizeResult",
     "ReplayResult",
+    "Report",
     "SolverError",
     "Trajectory",
     "__version__",
@@ -93,4 +96,5 @@ __all__ = [
     "presets",
     "read_log",
     "replay",
+    "report",
 ]

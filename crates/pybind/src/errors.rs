@@ -13,6 +13,7 @@ use standstill_control::ControlError;
 use standstill_controller::ControllerError;
 use standstill_dynamics::DynamicsError;
 use standstill_log::LogError;
+use standstill_report::ReportError;
 
 create_exception!(
     standstill,
@@ -61,6 +62,17 @@ pub fn control_error(error: ControlError) -> PyErr {
 pub fn log_error(error: LogError) -> PyErr {
     match error {
         LogError::Io { .. } => PyOSError::new_err(error.to_string()),
+        _ => PyValueError::new_err(error.to_string()),
+    }
+}
+
+/// The Python exception for an error of the report's crate: a log that cannot be read
+/// or a page that cannot be written is an `OSError`, a file that is not a log a
+/// `ValueError`.
+pub fn report_error(error: ReportError) -> PyErr {
+    match error {
+        ReportError::Log(inner) => log_error(inner),
+        ReportError::Write { .. } => PyOSError::new_err(error.to_string()),
         _ => PyValueError::new_err(error.to_string()),
     }
 }

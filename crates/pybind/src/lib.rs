@@ -2,8 +2,9 @@
 //!
 //! The Python module `standstill._core`: the models of `standstill-dynamics`, the
 //! solvers, simulator and optimizers of `standstill-control`, the log reader of
-//! `standstill-log` and the replay of a log through the deployed controller of
-//! `standstill-controller`, with numpy arrays in and out. This crate alone knows about Python:
+//! `standstill-log`, the replay of a log through the deployed controller of
+//! `standstill-controller` and the report of a log of `standstill-report`, with numpy
+//! arrays in and out. This crate alone knows about Python:
 //! it owns the conversions ([`convert`]), the mapping of errors to exceptions
 //! ([`errors`]) and the release of the GIL around long computations.
 //!
@@ -20,6 +21,7 @@ mod models;
 mod optimize;
 mod plant;
 mod replay;
+mod report;
 pub mod settings;
 mod simulate;
 
@@ -65,5 +67,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(log::read_log, m)?)?;
     m.add_class::<replay::PyReplay>()?;
     m.add_function(wrap_pyfunction!(replay::replay, m)?)?;
+    m.add_class::<report::PyReport>()?;
+    m.add_function(wrap_pyfunction!(report::report, m)?)?;
     Ok(())
 }

@@ -220,3 +220,19 @@ pub fn read_log(py: Python<'_>, path: PathBuf) -> PyResult<PyLog> {
         .map_err(log_error)?;
     PyLog::from_contents(py, contents, path.display().to_string())
 }
+
+/// The log's path, from a path or a :class:`Log`.
+pub(crate) fn log_path(log: &Bound<'_, PyAny>) -> PyResult<PathBuf> {
+    if let Ok(read) = log.cast::<PyLog>() {
+        return Ok(PathBuf::from(read.get().file()));
+    }
+    log.extract::<PathBuf>().map_err(|_| {
+        crate::errors::value_error(format!(
+            "log must be a path (str or os.PathLike) or a standstill.Log, got {}",
+            log.get_type()
+                .name()
+                .map(|n| n.to_string())
+                .unwrap_or_else(|_| "an object".into())
+        ))
+    })
+}

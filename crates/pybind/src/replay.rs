@@ -11,7 +11,7 @@ use standstill_controller::{
 };
 
 use crate::errors::controller_error;
-use crate::log::PyLog;
+use crate::log::log_path;
 
 /// The result of :func:`replay`: per tick, what the controller commands beside what the
 /// log says was commanded.
@@ -105,22 +105,6 @@ impl PyReplay {
             source,
         })
     }
-}
-
-/// The log's path, from a path or a :class:`Log`.
-fn log_path(log: &Bound<'_, PyAny>) -> PyResult<PathBuf> {
-    if let Ok(read) = log.cast::<PyLog>() {
-        return Ok(PathBuf::from(read.get().file()));
-    }
-    log.extract::<PathBuf>().map_err(|_| {
-        crate::errors::value_error(format!(
-            "log must be a path (str or os.PathLike) or a standstill.Log, got {}",
-            log.get_type()
-                .name()
-                .map(|n| n.to_string())
-                .unwrap_or_else(|_| "an object".into())
-        ))
-    })
 }
 
 /// The replay in Rust, without the GIL.
