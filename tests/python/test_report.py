@@ -83,10 +83,18 @@ def test_the_command_and_the_wheel_give_the_same_page(page, demo_log):
     assert identity["version"] == ss.__version__
     assert identity["preset"] == "small-bike-lateral"
     assert identity["sensor mode"].startswith("raw")
-    # Every event of the log, in order, and the timing over every tick.
+    # Every event of the log, in order, with the demo's arm request (accepted, in the
+    # tick the controller started balancing), and the timing over every tick.
     log = ss.read_log(demo_log)
-    assert [e["kind"] for e in report.events] == [e["kind"] for e in log.events]
+    logged = [e for e in report.events if e["kind"] not in ("arm", "disarm")]
+    assert [e["kind"] for e in logged] == [e["kind"] for e in log.events]
     assert report.events[0]["kind"] == "startup" and report.events[-1]["kind"] == "shutdown"
+    arms = [e for e in report.events if e["kind"] == "arm"]
+    assert len(arms) == 1 and arms[0]["summary"].endswith(": accepted"), arms
+    balancing = next(e for e in report.events if e["summary"].startswith("waiting -> balancing"))
+    # The same tick: the request at its deadline, the mode event at the tick's wake.
+    assert 0 <= balancing["t_s"] - arms[0]["t_s"] < 0.01
+    assert report.events.index(arms[0]) < report.events.index(balancing)
     timing = report.timing[0]
     assert timing["ticks"] == len(log["/timing"]["tick"])
     wake = timing["distributions"][0]

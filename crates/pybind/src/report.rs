@@ -26,9 +26,10 @@ use crate::log::log_path;
 ///     ``pendulum_angle``, ``pendulum_rate``, ``voltage``, ``current``,
 ///     ``wake_latency``, ``controller_time``, ``sample_age``.
 /// events : list of dict
-///     Every event: ``id`` (its anchor in the page), ``run`` (0 the log, 1 the
-///     comparison), ``t_s`` (seconds since the run's first tick), ``kind``,
-///     ``summary``, ``fault``.
+///     Every event in time order: the ``/events`` messages and the arm and disarm
+///     requests (kind ``arm``/``disarm``, accepted or refused), each with ``id`` (its
+///     anchor in the page), ``run`` (0 the log, 1 the comparison), ``t_s`` (seconds
+///     since the run's first tick), ``kind``, ``summary``, ``fault``.
 /// timing : list of dict
 ///     Per run: ``ticks``, ``missed_deadlines``, ``dropped_records``,
 ///     ``distributions`` (per figure ``count``, ``p50_us``, ``p99_us``, ``max_us``) and

@@ -16,19 +16,13 @@ pub fn identity(run: &Run) -> Vec<(String, String)> {
     let preset = scalar(&s["synthesis"]["preset"])
         .or_else(|| scalar(&s["preset"]["name"]))
         .unwrap_or_else(|| NOT_RECORDED.to_owned());
-    let gains = s["controller"]["gains"]
-        .as_array()
-        .map(|k| {
-            let entries: Vec<String> = k
-                .iter()
-                .map(|g| {
-                    g.as_f64()
-                        .map_or_else(|| "?".to_owned(), |g| format!("{g:.4}"))
-                })
-                .collect();
+    let gains = run.params.as_ref().map_or_else(
+        || NOT_RECORDED.to_owned(),
+        |p| {
+            let entries: Vec<String> = p.gains.iter().map(|g| format!("{g:.4}")).collect();
             format!("K = [{}]", entries.join(", "))
-        })
-        .unwrap_or_else(|| NOT_RECORDED.to_owned());
+        },
+    );
     let realtime = &s["realtime"];
     let realtime = if realtime.is_object() {
         format!(

@@ -12,7 +12,8 @@
 //! - roll, roll rate, pendulum angle and rate, the commanded voltage and the measured
 //!   current against time, with the limits the controller applied drawn and its mode
 //!   (waiting, balancing, safe and why) shaded;
-//! - every event and fault in a table, each row linked to a marker at its time in every
+//! - every event and fault in a table (and every arm or disarm request, accepted or
+//!   refused, from `/controller`), each row linked to a marker at its time in every
 //!   plot;
 //! - the loop's timing: histograms of wake latency, controller time and sample age with
 //!   p50, p99 and max, missed deadlines, dropped records and the `/stats` windows;

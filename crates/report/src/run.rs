@@ -8,6 +8,7 @@
 //! own first tick.
 
 use serde_json::Value;
+use standstill_controller::step::{ArmAction, ControllerParams, RequestResult};
 use standstill_log::{
     CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_ESTIMATE, CHANNEL_EVENTS, CHANNEL_RAW,
     CHANNEL_SENSOR, CHANNEL_STATS, CHANNEL_TIMING, ChannelColumns, LogContents,
@@ -118,8 +119,15 @@ pub struct Run {
     pub startup: Value,
     /// The shutdown event's detail (`Null` when there is none).
     pub shutdown: Value,
+    /// The controller's exact parameters as the start-up event records them (read as
+    /// a replay reads them), when it does.
+    pub params: Option<ControllerParams>,
+    /// Why there are none, when there are none.
+    pub params_error: Option<String>,
     /// The limits drawn on the plots.
     pub limits: Limits,
+    /// Whether the ticks' times are the commands' stamps, because `/timing` is absent.
+    pub time_from_commands: bool,
     /// What is missing from the log, one sentence each.
     pub missing: Vec<String>,
 }
@@ -149,23 +157,38 @@ impl Run {
         };
         let startup = detail_of("startup");
         let shutdown = detail_of("shutdown");
+        // A tick's time is its deadline; without `/timing`, its command's publication
+        // stamp (the same clock, a few microseconds later).
         let deadlines = integers(&contents, CHANNEL_TIMING, "deadline_ns");
-        let origin_ns = deadlines.first().copied();
+        let time_from_commands = deadlines.is_empty();
+        let stamps = if time_from_commands {
+            integers(&contents, CHANNEL_COMMAND, "stamp_ns")
+        } else {
+            deadlines
+        };
+        let origin_ns = stamps.first().copied();
         let logged_period_s = startup["period_ns"].as_u64().map(|ns| ns as f64 * 1e-9);
         let period_s = logged_period_s
-            .or_else(|| match deadlines {
+            .or_else(|| match stamps {
                 [a, b, ..] if b > a => Some((b - a) as f64 * 1e-9),
                 _ => None,
             })
             .unwrap_or(0.01);
-        let t_s = deadlines
+        let t_s = stamps
             .iter()
             .map(|&d| seconds_between(origin_ns.unwrap_or(d), d))
             .collect();
+        let (params, params_error) = match standstill_controller::logged_params(&contents) {
+            Ok(params) => (Some(params), None),
+            Err(e) => (None, Some(e.to_string())),
+        };
         let mut run = Run {
             path: path.to_owned(),
             label,
-            limits: limits_of(&startup),
+            limits: limits_of(params.as_ref(), &startup),
+            params,
+            params_error,
+            time_from_commands,
             startup,
             shutdown,
             t_s,
@@ -259,21 +282,60 @@ impl Run {
         exact.or(before).map(reason_text)
     }
 
+    /// The `/events` messages and the operator's arm and disarm requests (which
+    /// `/controller` logs in the tick that handled them, accepted or refused), in
+    /// time order.
     fn events_of(&self, run: usize) -> Vec<Event> {
-        self.contents
-            .events
+        let mut events = self.requests(run);
+        events.extend(self.contents.events.iter().enumerate().map(|(i, e)| {
+            let detail: Value = serde_json::from_str(&e.json).unwrap_or(Value::Null);
+            let fault = e.kind == "fault" || (e.kind == "mode" && detail["to"] == "safe");
+            Event {
+                id: format!("ev-{run}-{i}"),
+                run,
+                t_s: self.time_of(e.stamp_ns),
+                kind: e.kind.clone(),
+                summary: summary_of(&e.kind, &detail, &e.json),
+                fault,
+            }
+        }));
+        // Stable: a request stays before the mode change it caused in the same tick;
+        // an event without a time goes last.
+        let key = |e: &Event| if e.t_s.is_nan() { f64::INFINITY } else { e.t_s };
+        events.sort_by(|a, b| key(a).total_cmp(&key(b)));
+        events
+    }
+
+    /// One event per tick that handled an arm or disarm request.
+    fn requests(&self, run: usize) -> Vec<Event> {
+        let requests = self.integers(CHANNEL_CONTROLLER, "request");
+        let results = self.integers(CHANNEL_CONTROLLER, "request_result");
+        let ticks = self.integers(CHANNEL_CONTROLLER, "tick");
+        requests
             .iter()
+            .zip(results)
             .enumerate()
-            .map(|(i, e)| {
-                let detail: Value = serde_json::from_str(&e.json).unwrap_or(Value::Null);
-                let fault = e.kind == "fault" || (e.kind == "mode" && detail["to"] == "safe");
+            .filter(|(_, (request, _))| **request != 0)
+            .map(|(i, (&request, &result))| {
+                let action = ArmAction::from_code(u32::try_from(request).unwrap_or(0));
+                let result = RequestResult::from_code(u32::try_from(result).unwrap_or(0));
+                let kind = match action {
+                    ArmAction::Arm => "arm",
+                    ArmAction::Disarm => "disarm",
+                    ArmAction::None => "request",
+                };
+                let tick = ticks.get(i).copied();
                 Event {
-                    id: format!("ev-{run}-{i}"),
+                    id: format!("ev-{run}-t{}", tick.unwrap_or(i as u64)),
                     run,
-                    t_s: self.time_of(e.stamp_ns),
-                    kind: e.kind.clone(),
-                    summary: summary_of(&e.kind, &detail, &e.json),
-                    fault,
+                    t_s: self.t_s.get(i).copied().unwrap_or(f64::NAN),
+                    kind: kind.to_owned(),
+                    summary: format!(
+                        "{kind} request{}: {}",
+                        tick.map_or(String::new(), |t| format!(" in tick {t}")),
+                        result.describe()
+                    ),
+                    fault: false,
                 }
             })
             .collect()
@@ -318,6 +380,11 @@ impl Run {
         } else if self.startup["wall_clock_start"].is_null() {
             missing.push("the startup event has no wall_clock_start: when is unknown".to_owned());
         }
+        if let (false, Some(error)) = (self.startup.is_null(), &self.params_error) {
+            missing.push(format!(
+                "no controller parameters ({error}): the limits are the configuration's, if any"
+            ));
+        }
         if self.shutdown.is_null() {
             missing.push(
                 "no shutdown event: the run did not stop cleanly (or the log was cut)".to_owned(),
@@ -344,8 +411,13 @@ impl Run {
                     .join(", ")
             ));
         }
-        if self.origin_ns.is_none() {
-            missing.push("no /timing tick: there is no time axis".to_owned());
+        match (self.origin_ns, self.time_from_commands) {
+            (None, _) => missing.push("no tick: there is no time axis".to_owned()),
+            (Some(_), true) => missing.push(
+                "no /timing tick: the time axis is the commands' stamps, and there is no timing"
+                    .to_owned(),
+            ),
+            (Some(_), false) => {}
         }
         missing
     }
@@ -368,22 +440,29 @@ fn seconds_between(origin_ns: u64, stamp_ns: u64) -> f64 {
     }
 }
 
-/// The limits the start-up event records: the controller's exact parameters (SI),
-/// else the configuration's (degrees), else none.
-fn limits_of(startup: &Value) -> Limits {
-    let params = &startup["controller"];
-    let limits = &params["limits"];
+/// The limits the controller applied: its exact parameters (SI) as a replay reads
+/// them, else the configuration's (degrees) in the start-up event, else none.
+fn limits_of(params: Option<&ControllerParams>, startup: &Value) -> Limits {
+    if let Some(p) = params {
+        return Limits {
+            roll_rad: Some(p.limits.max_roll_rad),
+            roll_rate_rad_s: Some(p.limits.max_roll_rate_rad_s),
+            pendulum_angle_rad: Some(p.limits.max_pendulum_angle_rad),
+            pendulum_rate_rad_s: Some(p.limits.max_pendulum_rate_rad_s),
+            voltage_v: Some(p.voltage_limit_v),
+            current_a: Some(p.limits.max_motor_current_a),
+        };
+    }
     let config = &startup["config"]["limits"];
-    let si = |key: &str| limits[key].as_f64();
     let deg = |key: &str| config[key].as_f64().map(f64::to_radians);
     Limits {
-        roll_rad: si("max_roll_rad").or_else(|| deg("max_roll_deg")),
-        roll_rate_rad_s: si("max_roll_rate_rad_s").or_else(|| deg("max_roll_rate_deg_s")),
-        pendulum_angle_rad: si("max_pendulum_angle_rad").or_else(|| deg("max_pendulum_angle_deg")),
-        pendulum_rate_rad_s: si("max_pendulum_rate_rad_s")
-            .or_else(|| deg("max_pendulum_rate_deg_s")),
-        voltage_v: params["voltage_limit_v"].as_f64(),
-        current_a: si("max_motor_current_a").or_else(|| config["max_motor_current_a"].as_f64()),
+        roll_rad: deg("max_roll_deg"),
+        roll_rate_rad_s: deg("max_roll_rate_deg_s"),
+        pendulum_angle_rad: deg("max_pendulum_angle_deg"),
+        pendulum_rate_rad_s: deg("max_pendulum_rate_deg_s"),
+        // The saturation is the preset motor's, which the configuration does not hold.
+        voltage_v: None,
+        current_a: config["max_motor_current_a"].as_f64(),
     }
 }
 

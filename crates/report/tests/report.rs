@@ -7,6 +7,7 @@ use std::f64::consts::PI;
 use std::path::PathBuf;
 
 use serde_json::json;
+use standstill_controller::step::{ControllerParams, SafetyLimits};
 use standstill_log::{
     LogError, LogWriter, Percentiles, StatsRecord, TickRecord, WriterOptions, read_log,
     read_log_bytes,
@@ -32,6 +33,33 @@ fn voltage_v(i: u64) -> f64 {
     20.0 * (2.0 * PI * i as f64 / 50.0).cos()
 }
 
+/// The controller the start-up event records, in the daemon's own serialization.
+fn params() -> ControllerParams {
+    ControllerParams {
+        gains: [-1.0, -2.0, 3.0, 4.0, 5.0],
+        torque_constant_nm_per_a: 0.05,
+        voltage_limit_v: VOLTAGE_LIMIT_V,
+        limits: SafetyLimits {
+            max_roll_rad: ROLL_LIMIT_RAD,
+            max_pendulum_angle_rad: PI / 2.0,
+            max_roll_rate_rad_s: 500.0_f64.to_radians(),
+            max_pendulum_rate_rad_s: 3000.0_f64.to_radians(),
+            max_motor_current_a: 20.0,
+            max_sample_age_ns: 50_000_000,
+            frozen_ticks: 10,
+            max_consecutive_overruns: 5,
+            upright_roll_rad: 2.0_f64.to_radians(),
+            upright_roll_rate_rad_s: 20.0_f64.to_radians(),
+        },
+        command_validity_ns: 30_000_000,
+        require_arm_switch: false,
+    }
+}
+
+/// Ticks that handled an arm request, with its result code: one refused (outside
+/// the engage envelope), one accepted.
+const REQUESTS: [(u64, u32); 2] = [(20, 4), (ARM_TICK, 1)];
+
 fn scratch(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("standstill-report-{}-{name}", std::process::id()));
     std::fs::remove_dir_all(&dir).ok();
@@ -54,14 +82,7 @@ fn write_log(path: &std::path::Path, sign: f64, options: &WriterOptions) {
             "config_file": "bike.toml",
             "config": {"rate_hz": 100.0, "limits": {"max_roll_deg": 15.0}},
             "synthesis": {"preset": "small-bike-lateral"},
-            "controller": {
-                "gains": [-1.0, -2.0, 3.0, 4.0, 5.0],
-                "voltage_limit_v": VOLTAGE_LIMIT_V,
-                "limits": {"max_roll_rad": ROLL_LIMIT_RAD, "max_pendulum_angle_rad": PI / 2.0,
-                           "max_roll_rate_rad_s": 500.0_f64.to_radians(),
-                           "max_pendulum_rate_rad_s": 3000.0_f64.to_radians(),
-                           "max_motor_current_a": 20.0},
-            },
+            "controller": serde_json::to_value(params()).expect("params"),
             "wall_clock_start": {"utc": "2026-01-02T03:04:05.000000000Z", "unix_ns": 1, "monotonic_ns": 2},
         }),
     )
@@ -99,6 +120,10 @@ fn write_log(path: &std::path::Path, sign: f64, options: &WriterOptions) {
         };
         r.timing.dropped_records = i / 57;
         r.controller.tick = i;
+        if let Some((_, result)) = REQUESTS.iter().find(|(tick, _)| *tick == i) {
+            r.controller.request = 1;
+            r.controller.request_result = *result;
+        }
         r.controller.state[0] = sign * roll_rad(i);
         r.controller.mode = if i < ARM_TICK {
             0
@@ -111,6 +136,7 @@ fn write_log(path: &std::path::Path, sign: f64, options: &WriterOptions) {
         r.sensor.stamp_ns = deadline - 500_000;
         r.sensor.roll_rad = r.controller.state[0];
         r.command.seq = i;
+        r.command.stamp_ns = deadline + 40_000;
         r.command.voltage_v = if i < SAFE_TICK { voltage_v(i) } else { 0.0 };
         w.write_tick(&r).expect("tick");
         if i % 100 == 99 {
@@ -349,10 +375,16 @@ fn the_modes_are_shaded_from_the_right_ticks_and_the_safe_reason_is_shown() {
 fn every_event_has_a_row_and_a_marker_at_its_time_in_every_time_figure() {
     let r = report(&synthetic("events"), None).expect("report");
     let kinds: Vec<&str> = r.events.iter().map(|e| e.kind.as_str()).collect();
-    assert_eq!(kinds, ["startup", "mode", "mode", "shutdown"]);
+    assert_eq!(kinds, ["startup", "arm", "arm", "mode", "mode", "shutdown"]);
     let faults: Vec<bool> = r.events.iter().map(|e| e.fault).collect();
-    assert_eq!(faults, [false, false, true, false]);
-    let want_t = [-0.002, 0.5, 3.0, 4.0];
+    assert_eq!(faults, [false, false, false, false, true, false]);
+    let want_t = [-0.002, 0.2, 0.5, 0.5, 3.0, 4.0];
+    assert!(
+        r.events[1]
+            .summary
+            .contains("in tick 20: refused: the bicycle is outside")
+    );
+    assert!(r.events[2].summary.ends_with("in tick 50: accepted"));
     for (event, want) in r.events.iter().zip(want_t) {
         assert!((event.t_s - want).abs() < 1e-12, "{event:?}");
         let row = elements(&r.html, "tr", &format!("id=\"{}\"", event.id));
@@ -577,8 +609,8 @@ fn two_runs_share_the_axes_with_a_legend() {
     }
     let legend = &svg[svg.find("class=\"legend\"").expect("a legend")..];
     assert!(legend.contains(">recorded.mcap<") && legend.contains("simulated.mcap (modes"));
-    assert_eq!(r.events.len(), 8);
-    assert_eq!(r.events.iter().filter(|e| e.run == 1).count(), 4);
+    assert_eq!(r.events.len(), 12);
+    assert_eq!(r.events.iter().filter(|e| e.run == 1).count(), 6);
     assert_eq!(r.timing.len(), 2);
     // Both runs' events are rows, with their own anchors.
     assert!(r.html.contains("id=\"ev-1-2\""));
@@ -605,6 +637,57 @@ fn the_page_is_self_contained_and_saves() {
     assert_eq!(std::fs::read_to_string(&out).expect("read"), r.html);
     // The same log gives the same page: nothing in it depends on when it was made.
     assert_eq!(report(&log, None).expect("again").html, r.html);
-    // read_log and report agree on the events.
-    assert_eq!(read_log(&log).expect("read").events.len(), r.events.len());
+    // Every /events message is an event of the report, and so is every request.
+    assert_eq!(
+        read_log(&log).expect("read").events.len() + REQUESTS.len(),
+        r.events.len()
+    );
+}
+
+#[test]
+fn without_timing_or_controller_parameters_the_page_falls_back_and_says_so() {
+    let log = synthetic("fallbacks");
+    let mut contents = read_log(&log).expect("read");
+    contents.channels.remove("/timing");
+    let startup = contents
+        .events
+        .iter_mut()
+        .find(|e| e.kind == "startup")
+        .expect("startup");
+    let mut detail: serde_json::Value = serde_json::from_str(&startup.json).expect("json");
+    detail.as_object_mut().expect("object").remove("controller");
+    startup.json = detail.to_string();
+    let r = Report::of_logs(vec![("fallbacks.mcap".into(), contents)]);
+    for want in [
+        "channel /timing is absent",
+        "no /timing tick: the time axis is the commands' stamps",
+        "no controller parameters (",
+    ] {
+        assert!(
+            r.missing.iter().any(|m| m.starts_with(want)),
+            "{want}: {:?}",
+            r.missing
+        );
+    }
+    // The commands' stamps are 40 us after the deadlines here: the same axis from the
+    // first one, and the configuration's roll limit.
+    let svg = figure(&r.html, "roll");
+    let axes = Axes::of(svg);
+    let drawn = points(elements(svg, "polyline", "run-0")[0]);
+    assert_eq!(drawn.len() as u64, TICKS);
+    let limits: Vec<f64> = elements(svg, "line", "class=\"limit\"")
+        .iter()
+        .map(|l| axes.v(attr(l, "y1")))
+        .collect();
+    assert!(
+        limits.iter().any(|v| (v - 15.0).abs() <= axes.v_tol()),
+        "{limits:?}"
+    );
+    // The voltage limit is the preset motor's: not in the configuration, not drawn.
+    assert!(elements(figure(&r.html, "voltage"), "line", "class=\"limit\"").is_empty());
+    assert!(
+        r.identity[0]
+            .iter()
+            .any(|(w, v)| w == "gains" && v == "not recorded")
+    );
 }
