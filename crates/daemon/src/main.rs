@@ -339,10 +339,9 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
             })
         }
         Cmd::Report { log, out, compare } => {
-            let report =
-                standstill_report::report(&log, compare.as_deref()).map_err(DaemonError::from)?;
-            let out = out.unwrap_or_else(|| standstill_report::default_output(&log));
-            report.save(&out).map_err(DaemonError::from)?;
+            let (report, out) =
+                standstill_report::write_report(&log, compare.as_deref(), out.as_deref())
+                    .map_err(DaemonError::from)?;
             println!(
                 "standstilld report: {} ({} figures, {} events, {} faults)",
                 out.display(),

@@ -10,6 +10,12 @@ pub enum ReportError {
     /// schema (the message names the file).
     #[error(transparent)]
     Log(#[from] standstill_log::LogError),
+    /// The page would be written over one of the logs it shows.
+    #[error("{path}: the report would overwrite this log; give another --out")]
+    WouldOverwrite {
+        /// The log.
+        path: String,
+    },
     /// The page could not be written.
     #[error("{path}: cannot write the report: {source}")]
     Write {

@@ -224,6 +224,27 @@ fn time_figure(signal: &Signal, runs: &[Run], x: Range) -> Figure {
             );
         }
     }
+    // Why each of the log's safe spans is safe, written into it where it is wide enough
+    // (the tooltip has the whole sentence).
+    if let Some(run) = runs.first() {
+        for span in run.modes.iter().filter(|s| s.mode == Mode::Safe) {
+            let kind = span
+                .reason
+                .as_deref()
+                .and_then(|r| r.split(':').next())
+                .unwrap_or("no reason recorded");
+            let label = format!("safe: {kind}");
+            let width = frame.px_clamped(span.end_s) - frame.px_clamped(span.start_s);
+            if width >= 6.5 * label.chars().count() as f64 + 8.0 {
+                fig.raw(&format!(
+                    r#"<text class="mode-label" x="{:.2}" y="{:.2}">{}</text>"#,
+                    frame.px_clamped(span.start_s) + 4.0,
+                    frame.top + 13.0,
+                    svg::escape(&label)
+                ));
+            }
+        }
+    }
     let x_ticks = svg::ticks(x, 10);
     let spacing = match x_ticks.as_slice() {
         [a, b, ..] => b - a,
@@ -300,10 +321,11 @@ fn legend(runs: &[Run]) -> Vec<LegendEntry> {
     let mut entries = Vec::new();
     if runs.len() > 1 {
         for (index, run) in runs.iter().enumerate() {
+            let name = shortened(&run.label, 28);
             let label = if index == 0 {
-                run.label.clone()
+                name
             } else {
-                format!("{} (modes: bottom strip)", run.label)
+                format!("{name} (modes: bottom strip)")
             };
             entries.push(LegendEntry {
                 label,
@@ -322,6 +344,17 @@ fn legend(runs: &[Run]) -> Vec<LegendEntry> {
         }
     }
     entries
+}
+
+/// `text`, cut to `chars` characters with an ellipsis, so that a long file name does
+/// not run a legend into the title.
+fn shortened(text: &str, chars: usize) -> String {
+    if text.chars().count() <= chars {
+        return text.to_owned();
+    }
+    let mut cut: String = text.chars().take(chars.saturating_sub(1)).collect();
+    cut.push('\u{2026}');
+    cut
 }
 
 /// Bins of a histogram on a log axis, in log10(µs).
@@ -422,7 +455,7 @@ fn histogram(runs: &[Run], column: &str, name: &str, title: &str) -> Figure {
             );
         }
         let prefix = if runs.len() > 1 {
-            format!("{}: ", runs[index].label)
+            format!("{}: ", shortened(&runs[index].label, 16))
         } else {
             String::new()
         };

@@ -33,7 +33,7 @@ pub mod run;
 pub mod svg;
 pub mod timing;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 pub use error::ReportError;
 pub use figures::Figure;
@@ -145,6 +145,38 @@ pub fn report(log: &Path, compare: Option<&Path>) -> Result<Report, ReportError>
 }
 
 /// The default place of a log's page: the log's path with `.html` for its extension.
-pub fn default_output(log: &Path) -> std::path::PathBuf {
+pub fn default_output(log: &Path) -> PathBuf {
     log.with_extension("html")
+}
+
+/// What `standstilld report` does: renders the report of `log` (beside `compare`) and
+/// writes it to `out`, or to [`default_output`] of the log. Returns the report and
+/// where it went.
+///
+/// # Errors
+///
+/// As [`report`]; [`ReportError::WouldOverwrite`] when `out` is one of the logs (a
+/// log is never overwritten); [`ReportError::Write`] when the page cannot be written.
+pub fn write_report(
+    log: &Path,
+    compare: Option<&Path>,
+    out: Option<&Path>,
+) -> Result<(Report, PathBuf), ReportError> {
+    let out = out.map_or_else(|| default_output(log), Path::to_path_buf);
+    // Compared as the files they name, so that `./run.mcap` and `run.mcap` are one.
+    let same_file = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => a == b,
+    };
+    if let Some(input) = std::iter::once(log)
+        .chain(compare)
+        .find(|input| same_file(input, &out))
+    {
+        return Err(ReportError::WouldOverwrite {
+            path: input.display().to_string(),
+        });
+    }
+    let report = report(log, compare)?;
+    report.save(&out)?;
+    Ok((report, out))
 }

@@ -48,7 +48,7 @@ svg .title { font-size: 13px; font-weight: 600; fill: #222; } svg .tick, svg .la
 svg .grid { stroke: #eee; } svg .border { fill: none; stroke: #999; }
 svg .series { fill: none; stroke-width: 1.3; } svg .run-0 { stroke: #1f5fbf; } svg .run-1 { stroke: #d9661f; stroke-dasharray: 5 3; }
 svg .mode { stroke: none; } svg .mode-waiting { fill: #8a8a8a; fill-opacity: .16; } svg .mode-balancing { fill: #3c9d3c; fill-opacity: .12; }
-svg .mode-safe { fill: #d9534f; fill-opacity: .30; } svg .mode-unknown { fill: #9467bd; fill-opacity: .2; }
+svg .mode-safe { fill: #d9534f; fill-opacity: .30; } svg .mode-label { fill: #a02020; font-size: 11px; } svg .mode-unknown { fill: #9467bd; fill-opacity: .2; }
 svg .limit { stroke: #b00; stroke-dasharray: 6 4; stroke-width: 1; } svg .limit-label { fill: #b00; }
 svg .event-marker { stroke: #666; stroke-opacity: .45; stroke-width: 1; cursor: pointer; } svg .event-marker.fault { stroke: #d00; stroke-opacity: .8; }
 svg .event-marker.outside { stroke-dasharray: 2 2; } svg .event-marker.active { stroke: #000; stroke-opacity: 1; stroke-width: 2.5; }

@@ -12,7 +12,7 @@ use standstill_log::{
     LogError, LogWriter, Percentiles, StatsRecord, TickRecord, WriterOptions, read_log,
     read_log_bytes,
 };
-use standstill_report::{Report, ReportError, report};
+use standstill_report::{Report, ReportError, report, write_report};
 
 /// The first tick's deadline, ns: far from zero, so that stamps are not times.
 const BASE_NS: u64 = 7_000_000_000_000;
@@ -365,6 +365,13 @@ fn the_modes_are_shaded_from_the_right_ticks_and_the_safe_reason_is_shown() {
             "to the end of the last tick: {spans:?}"
         );
     }
+    // The reason is written into the safe span, which starts at t = 3 s.
+    let svg = figure(&r.html, "roll");
+    let axes = Axes::of(svg);
+    let label = elements(svg, "text", "class=\"mode-label\"");
+    assert_eq!(label.len(), 1);
+    assert!((axes.t(attr(label[0], "x") - 4.0) - 3.0).abs() <= axes.t_tol());
+    assert!(svg.contains(">safe: roll_limit</text>"));
     let safe = elements(&r.html, "rect", "mode-safe")[0];
     let at = r.html.find(safe).expect("the tag");
     let tooltip = &r.html[at..at + r.html[at..].find("</rect>").expect("end")];
@@ -689,5 +696,32 @@ fn without_timing_or_controller_parameters_the_page_falls_back_and_says_so() {
         r.identity[0]
             .iter()
             .any(|(w, v)| w == "gains" && v == "not recorded")
+    );
+}
+
+#[test]
+fn the_command_writes_beside_the_log_and_never_over_a_log() {
+    let log = synthetic("write");
+    let (r, out) = write_report(&log, None, None).expect("written");
+    assert_eq!(out, log.with_extension("html"));
+    assert_eq!(std::fs::read_to_string(&out).expect("read"), r.html);
+    let before = std::fs::read(&log).expect("read");
+    for target in [
+        log.clone(),
+        log.parent().expect("dir").join(".").join("run.mcap"),
+    ] {
+        let error = write_report(&log, None, Some(&target)).expect_err("over the log");
+        assert!(
+            matches!(error, ReportError::WouldOverwrite { .. }),
+            "{error:?}"
+        );
+    }
+    let other = synthetic("write-other");
+    let error = write_report(&log, Some(&other), Some(&other)).expect_err("over the other");
+    assert!(error.to_string().contains("would overwrite"), "{error}");
+    assert_eq!(
+        std::fs::read(&log).expect("read"),
+        before,
+        "the log is untouched"
     );
 }
