@@ -350,7 +350,7 @@ impl Run {
                 Some(t) => format!("its last whole tick is at t = {t:.3} s"),
                 None => "no tick survived".to_owned(),
             };
-            missing.push(format!("truncated: {at}; {recovery}", recovery = recovery));
+            missing.push(format!("truncated: {at}; {recovery}"));
         }
         let raw = self.startup["sensor_mode"] == "raw";
         let mut expected: Vec<&str> = PER_TICK.to_vec();
@@ -403,7 +403,7 @@ impl Run {
         let longest = lengths.iter().map(|l| l.1).max();
         if longest > shortest {
             missing.push(format!(
-                "the per-tick channels differ in length ({}): the plots stop at the shortest",
+                "the per-tick channels differ in length ({}): each plot ends with its channel",
                 lengths
                     .iter()
                     .map(|(c, n)| format!("{c} {n}"))
