@@ -10,6 +10,7 @@ import os
 import re
 import shutil
 import subprocess
+import xml.etree.ElementTree as ElementTree
 
 import matplotlib.image
 import numpy as np
@@ -211,3 +212,23 @@ def test_chromium_screenshot_is_not_blank(chromium, tmp_path, page):
     # Mostly the white page, but not only.
     white = np.all(rgb > 0.98, axis=1).mean()
     assert 0.2 < white < 0.98, white
+
+
+def test_a_figure_stands_on_its_own(chromium, tmp_path, demo_log):
+    """A figure taken out of the page (a notebook's ``SVG(report.figures[...])``) is
+    well-formed SVG that carries its own style: drawn alone it looks as in the page."""
+    report = ss.report(demo_log)
+    for name, svg in report.figures.items():
+        root = ElementTree.fromstring(svg)
+        assert root.tag == "{http://www.w3.org/2000/svg}svg", name
+    roll = tmp_path / "roll.svg"
+    roll.write_text(report.figures["roll"], encoding="utf-8")
+    shot = tmp_path / "roll.png"
+    run_chromium(chromium, tmp_path, "--window-size=1100,210", f"--screenshot={shot}",
+                 roll.as_uri())
+    rgb = matplotlib.image.imread(shot)[..., :3].reshape(-1, 3)
+    # Unstyled, the trace would be a black-filled polygon and the bands black.
+    dark = np.all(rgb < 0.2, axis=1).mean()
+    assert dark < 0.03, dark
+    blue = ((rgb[:, 2] > 0.6) & (rgb[:, 0] < 0.3)).mean()
+    assert blue > 0.001, blue

@@ -43,18 +43,7 @@ td.num { text-align: right; font-variant-numeric: tabular-nums; }
 .complete { color: #2a7a2a; }
 dl.identity { display: grid; grid-template-columns: max-content 1fr max-content 1fr; gap: 1px 12px; margin: 0; }
 dl.identity dt { font-weight: 600; color: #555; } dl.identity dd { margin: 0; overflow-wrap: anywhere; }
-svg.figure { display: block; margin: 4px 0; max-width: 100%; height: auto; font: 11px system-ui, sans-serif; }
-svg .title { font-size: 13px; font-weight: 600; fill: #222; } svg .tick, svg .label, svg .legend-label, svg .limit-label { fill: #555; }
-svg .grid { stroke: #eee; } svg .border { fill: none; stroke: #999; }
-svg .series { fill: none; stroke-width: 1.3; } svg .run-0 { stroke: #1f5fbf; } svg .run-1 { stroke: #d9661f; stroke-dasharray: 5 3; }
-svg .mode { stroke: none; } svg .mode-waiting { fill: #8a8a8a; fill-opacity: .16; } svg .mode-balancing { fill: #3c9d3c; fill-opacity: .12; }
-svg .mode-safe { fill: #d9534f; fill-opacity: .30; } svg .mode-label { fill: #a02020; font-size: 11px; } svg .mode-unknown { fill: #9467bd; fill-opacity: .2; }
-svg .limit { stroke: #b00; stroke-dasharray: 6 4; stroke-width: 1; } svg .limit-label { fill: #b00; }
-svg .event-marker { stroke: #666; stroke-opacity: .45; stroke-width: 1; cursor: pointer; } svg .event-marker.fault { stroke: #d00; stroke-opacity: .8; }
-svg .event-marker.outside { stroke-dasharray: 2 2; } svg .event-marker.active { stroke: #000; stroke-opacity: 1; stroke-width: 2.5; }
-svg .cursor { stroke: #e0a000; stroke-width: 2; pointer-events: none; }
-svg .bar.run-0 { fill: #1f5fbf; fill-opacity: .55; stroke: none; } svg .bar.run-1 { fill: #d9661f; fill-opacity: .35; stroke: #d9661f; stroke-dasharray: none; }
-svg .percentile { stroke-width: 1; } svg .percentile.p50 { stroke-dasharray: 2 2; } svg .percentile.p99 { stroke-dasharray: 6 3; }
+svg.figure { display: block; margin: 4px 0; max-width: 100%; height: auto; }
 .histograms { display: flex; flex-wrap: wrap; gap: 8px; }
 details pre { background: #f7f7f7; padding: 8px; overflow: auto; max-height: 400px; font-size: 12px; }
 .note { color: #666; }

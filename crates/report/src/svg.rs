@@ -206,6 +206,24 @@ pub fn decimate(points: &[(f64, f64)], frame: &Frame, columns: usize) -> Vec<(f6
     out
 }
 
+/// Every figure's style, inside the figure: a figure shown on its own (an SVG file, a
+/// notebook's `SVG(...)`) looks as it does in the page. Scoped to `svg.figure`,
+/// because a `<style>` in an inline SVG applies to the whole HTML page.
+const FIGURE_STYLE: &str = r#"
+svg.figure { font: 11px system-ui, sans-serif; background: #fff; }
+svg.figure .title { font-size: 13px; font-weight: 600; fill: #222; } svg.figure .tick, svg.figure .label, svg.figure .legend-label, svg.figure .limit-label { fill: #555; }
+svg.figure .grid { stroke: #eee; } svg.figure .border { fill: none; stroke: #999; }
+svg.figure .series { fill: none; stroke-width: 1.3; } svg.figure .run-0 { stroke: #1f5fbf; } svg.figure .run-1 { stroke: #d9661f; stroke-dasharray: 5 3; }
+svg.figure .mode { stroke: none; } svg.figure .mode-waiting { fill: #8a8a8a; fill-opacity: .16; } svg.figure .mode-balancing { fill: #3c9d3c; fill-opacity: .12; }
+svg.figure .mode-safe { fill: #d9534f; fill-opacity: .30; } svg.figure .mode-label { fill: #a02020; font-size: 11px; } svg.figure .mode-unknown { fill: #9467bd; fill-opacity: .2; }
+svg.figure .limit { stroke: #b00; stroke-dasharray: 6 4; stroke-width: 1; } svg.figure .limit-label { fill: #b00; }
+svg.figure .event-marker { stroke: #666; stroke-opacity: .45; stroke-width: 1; cursor: pointer; } svg.figure .event-marker.fault { stroke: #d00; stroke-opacity: .8; }
+svg.figure .event-marker.outside { stroke-dasharray: 2 2; } svg.figure .event-marker.active { stroke: #000; stroke-opacity: 1; stroke-width: 2.5; }
+svg.figure .cursor { stroke: #e0a000; stroke-width: 2; pointer-events: none; }
+svg.figure .bar.run-0 { fill: #1f5fbf; fill-opacity: .55; stroke: none; } svg.figure .bar.run-1 { fill: #d9661f; fill-opacity: .35; stroke: #d9661f; stroke-dasharray: none; }
+svg.figure .percentile { stroke-width: 1; } svg.figure .percentile.p50 { stroke-dasharray: 2 2; } svg.figure .percentile.p99 { stroke-dasharray: 6 3; }
+"#;
+
 /// An SVG figure being drawn.
 #[derive(Debug)]
 pub struct Svg {
@@ -233,6 +251,7 @@ impl Svg {
             b = frame.bottom,
             title = escape(title),
         );
+        let _ = write!(out, "<style>{FIGURE_STYLE}</style>");
         let _ = write!(
             out,
             r#"<text class="title" x="{}" y="18">{}</text>"#,
