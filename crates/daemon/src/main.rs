@@ -1,5 +1,6 @@
 //! `standstilld`: the bicycle's control-loop daemon, its simulated motor driver, the
-//! demo and the configuration check. Exit status: 0 success, 1 run-time failure,
+//! demo, the configuration check, and a log's replay and report. Exit status: 0
+//! success, 1 run-time failure (for `report`, also a file that is not a log),
 //! 2 a bad configuration or unstable gains, 3 the demo's bicycle did not balance, 4 a
 //! replay of a log through its own controller did not reproduce its commands, 5 the
 //! daemon refused an arm request (the message says why).
