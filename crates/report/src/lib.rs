@@ -133,6 +133,36 @@ impl Report {
 ///
 /// [`ReportError::Log`] when a file cannot be read or is not an MCAP log of this
 /// schema; the message names the file.
+///
+/// # Example
+///
+/// ```
+/// use standstill_log::{LogWriter, TickRecord, WriterOptions};
+///
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// # let dir = std::env::temp_dir().join(format!("standstill-report-doc-{}", std::process::id()));
+/// # std::fs::create_dir_all(&dir)?;
+/// # let path = dir.join("run.mcap");
+/// # std::fs::remove_file(&path).ok();
+/// let mut writer = LogWriter::create(&path, &WriterOptions::default())?;
+/// for tick in 0..100_u64 {
+///     let mut record = TickRecord::default();
+///     record.timing.tick = tick;
+///     record.timing.deadline_ns = 1_000_000_000 + tick * 10_000_000;
+///     record.controller.state[0] = 0.01 * tick as f64;
+///     writer.write_tick(&record)?;
+/// }
+/// writer.finish()?;
+///
+/// let page = standstill_report::report(&path, None)?;
+/// assert!(page.html.starts_with("<!DOCTYPE html>"));
+/// assert_eq!(page.figures[0].name, "roll");
+/// // No start-up event, no shutdown event: the page says so.
+/// assert!(page.missing.iter().any(|m| m.starts_with("no startup event")));
+/// # std::fs::remove_dir_all(&dir).ok();
+/// # Ok(())
+/// # }
+/// ```
 pub fn report(log: &Path, compare: Option<&Path>) -> Result<Report, ReportError> {
     let mut logs = vec![(log.display().to_string(), standstill_log::read_log(log)?)];
     if let Some(other) = compare {

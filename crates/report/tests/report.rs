@@ -534,6 +534,22 @@ fn a_truncated_log_gives_a_page_that_says_what_is_missing() {
     let svg = figure(&r.html, "roll");
     let drawn = points(elements(svg, "polyline", "run-0")[0]);
     assert_eq!(drawn.len(), ticks.min(r.timing[0].ticks));
+
+    // Cut inside the magic: nothing survived, and the page still says what is missing.
+    let nothing = read_log_bytes(&bytes[..4], "empty.mcap").expect("a prefix of the magic");
+    let r = Report::of_logs(vec![("empty.mcap".into(), nothing)]);
+    assert!(
+        r.missing[0].starts_with("truncated: no tick survived"),
+        "{:?}",
+        r.missing
+    );
+    assert!(
+        r.missing
+            .iter()
+            .any(|m| m == "no tick: there is no time axis")
+    );
+    assert_eq!(r.figures.len(), 9);
+    assert!(r.events.is_empty() && r.html.contains("data-ready"));
 }
 
 #[test]
