@@ -1,5 +1,6 @@
 //! `standstilld`: the bicycle's control-loop daemon, its simulated motor driver, the
-//! demo and the configuration check. Exit status: 0 success, 1 run-time failure,
+//! demo, the configuration check, and a log's replay and report. Exit status: 0
+//! success, 1 run-time failure (for `report`, also a file that is not a log),
 //! 2 a bad configuration or unstable gains, 3 the demo's bicycle did not balance, 4 a
 //! replay of a log through its own controller did not reproduce its commands, 5 the
 //! daemon refused an arm request (the message says why).
@@ -178,6 +179,20 @@ enum Cmd {
         #[arg(long)]
         json: bool,
     },
+    /// Write a log's report: one self-contained HTML page with the run's identity, its
+    /// state, voltage and current against time (limits drawn, modes shaded), every
+    /// event and fault, and the loop's timing.
+    Report {
+        /// The MCAP log.
+        log: PathBuf,
+        /// Where to write the page; the log's path with `.html` by default.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Another log to draw beside it on the same axes (e.g. its replay, or a
+        /// simulated run).
+        #[arg(long)]
+        compare: Option<PathBuf>,
+    },
     /// Validate a configuration, synthesize the gains, print them with the closed-loop
     /// eigenvalues, and the raw mode's estimator with its eigenvalues and those of
     /// plant, estimator and gain together (exit 2 when that loop is unstable).
@@ -344,6 +359,22 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
             } else {
                 ExitCode::from(4)
             })
+        }
+        Cmd::Report { log, out, compare } => {
+            let (report, out) =
+                standstill_report::write_report(&log, compare.as_deref(), out.as_deref())
+                    .map_err(DaemonError::from)?;
+            println!(
+                "standstilld report: {} ({} figures, {} events, {} faults)",
+                out.display(),
+                report.figures.len(),
+                report.events.len(),
+                report.events.iter().filter(|e| e.fault).count()
+            );
+            for missing in &report.missing {
+                println!("  missing: {missing}");
+            }
+            Ok(ExitCode::SUCCESS)
         }
         Cmd::Check { config } => {
             let loaded = Config::load(Some(&config))?;
