@@ -1,8 +1,10 @@
 //! How fast the logger thread can write ticks, and the wheel read them back.
 //!
-//! `cargo bench -p standstill-log --bench write`. A tick is four protobuf messages;
-//! the timed part includes encoding, chunking and zstd compression (on this thread),
-//! and the writes to the page cache, but not `finish` and its `fsync`.
+//! `cargo bench -p standstill-log --bench write`. A tick is four protobuf messages,
+//! and with the scene (`zstd_scene`, `none_scene`) a fifth, the `/scene` SceneUpdate
+//! (every tick: the pattern runs at 100 Hz); the timed part includes encoding,
+//! chunking and zstd compression (on this thread), and the writes to the page cache,
+//! but not `finish` and its `fsync`. Each variant prints the file's bytes per tick.
 // criterion_group! generates an undocumented public function.
 #![allow(missing_docs)]
 
@@ -30,12 +32,35 @@ fn write_ticks(c: &mut Criterion) {
     let ticks: Vec<_> = (0..100_000).map(pattern::tick_record).collect();
     let mut group = c.benchmark_group("write_tick");
     group.throughput(Throughput::Elements(1));
-    for (name, compression) in [("zstd", Compression::Zstd), ("none", Compression::None)] {
+    for (name, compression, scene) in [
+        ("zstd", Compression::Zstd, None),
+        ("none", Compression::None, None),
+        ("zstd_scene", Compression::Zstd, Some(pattern::scene())),
+        ("none_scene", Compression::None, Some(pattern::scene())),
+    ] {
         let path = scratch(name);
         let options = WriterOptions {
             compression,
+            clock: Some(pattern::clock()),
+            scene,
             ..WriterOptions::default()
         };
+        // The size of a 10 000-tick file (100 s at 100 Hz), outside the timing.
+        let result = LogWriter::create(&path, &options).and_then(|mut writer| {
+            ticks[..10_000]
+                .iter()
+                .try_for_each(|t| writer.write_tick(t))?;
+            writer.finish()
+        });
+        match result {
+            Ok(summary) => eprintln!(
+                "write_tick/{name}: {:.0} bytes per tick, {:.2} MB per minute at 100 Hz",
+                summary.bytes as f64 / 10_000.0,
+                summary.bytes as f64 / 10_000.0 * 6_000.0 / 1e6
+            ),
+            Err(e) => panic!("{e}"),
+        }
+        std::fs::remove_file(&path).ok();
         group.bench_function(name, |b| {
             b.iter_custom(|iters| {
                 let mut total = Duration::ZERO;

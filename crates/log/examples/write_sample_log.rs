@@ -1,5 +1,5 @@
 //! Writes a log of `N` ticks of the deterministic test pattern (and its events) to
-//! `PATH`, for `tests/python/test_log_mcap.py`, which recomputes the pattern on its own
+//! `PATH`, with the pattern's wall-clock anchor and scene, for `tests/python/test_log_mcap.py`, which recomputes the pattern on its own
 //! and checks the file with the official Python `mcap` reader.
 //!
 //! ```text
@@ -25,9 +25,11 @@ fn main() -> ExitCode {
     };
     let path = PathBuf::from(path);
     // Small chunks, so that even a short sample has several and the readers cross
-    // chunk boundaries.
+    // chunk boundaries; anchored to the wall clock and drawn, as the daemon writes.
     let options = WriterOptions {
         chunk_size_bytes: 8 * 1024,
+        clock: Some(pattern::clock()),
+        scene: Some(pattern::scene()),
         ..WriterOptions::default()
     };
     let result = LogWriter::create(&path, &options).and_then(|mut writer| {

@@ -17,17 +17,30 @@
 //! | [`CHANNEL_ESTIMATE`] `/estimate` | protobuf | `standstill.log.Estimate` (protobuf), raw mode |
 //! | [`CHANNEL_STATS`] `/stats` | protobuf | `standstill.log.Stats` (protobuf), one a second |
 //! | [`CHANNEL_EVENTS`] `/events` | json | `standstill.log.Event` (jsonschema) |
+//! | [`CHANNEL_LOG`] `/log` | protobuf | `foxglove.Log` (protobuf), one per event |
+//! | [`CHANNEL_SCENE`] `/scene` | protobuf | `foxglove.SceneUpdate` (protobuf), at most 100 Hz, with [`WriterOptions::scene`] |
+//!
+//! Every per-tick message's MCAP log time is its tick's deadline, `CLOCK_MONOTONIC`,
+//! plus one constant per file, `realtime_minus_monotonic_ns` (read once at start-up,
+//! [`ClockAnchor`], recorded in the [`CLOCK_METADATA`] metadata record): so Foxglove
+//! shows the time of day, and intervals stay exactly the monotonic ones. The messages'
+//! own `*_ns` fields stay `CLOCK_MONOTONIC`. A log written without an anchor (and every
+//! log before it existed) has monotonic log times; [`LogContents::clock_offset_ns`] is
+//! then `None`.
 //!
 //! The protobuf schema data is [`FILE_DESCRIPTOR_SET`], compiled at build time from
 //! `proto/standstill_log.proto` by protox (no system `protoc`), so Foxglove and the
 //! official Python `mcap` reader with `mcap-protobuf-support` decode and plot every
-//! field by name. Chunks are zstd-compressed on the writing thread.
+//! field by name. `/log` and `/scene` use Foxglove's own schemas as its SDK (the
+//! `foxglove` crate, re-exported here) provides them, so that its Log and 3D panels
+//! draw them; [`bicycle_scene`] builds the scene. Chunks are zstd-compressed on the
+//! writing thread.
 //!
 //! ## Writing and reading
 //!
 //! [`LogWriter`] writes one message per tick on each per-tick channel
 //! ([`LogWriter::write_tick`]), the loop's timing summaries ([`LogWriter::write_stats`])
-//! and events ([`LogWriter::write_event`]);
+//! and events ([`LogWriter::write_event`], each also a `/log` line);
 //! [`read_log`] decodes a log, whole or truncated, into columns ([`LogContents`]).
 //!
 //! ## What survives
@@ -52,7 +65,8 @@ mod writer;
 
 pub use error::LogError;
 /// The Foxglove SDK this crate builds its scene and log lines with, so that callers
-/// name the very same schema types (`standstill_log::foxglove::schemas::SceneUpdate`).
+/// name the very same schema types (`standstill_log::foxglove::messages::SceneUpdate`;
+/// the SDK's older path `foxglove::schemas` is a deprecated alias of `messages`).
 pub use foxglove;
 pub use reader::{ChannelColumns, EventRecord, LogContents, Recovery, read_log, read_log_bytes};
 pub use record::{
@@ -62,11 +76,14 @@ pub use record::{
 };
 pub use scene::{
     CHANNEL_LOG, CHANNEL_SCENE, LOG_NAME, PendulumKind, SCENE_ENTITY_ID, SCENE_FRAME,
-    SceneGeometry, bicycle_scene, event_level, event_log, timestamp,
+    SceneGeometry, bicycle_scene, event_level, event_log, set_bicycle_pose, timestamp,
 };
 pub use schema::{
     EVENT_JSON_SCHEMA, FILE_DESCRIPTOR_SET, MESSAGE_ENCODING_JSON, MESSAGE_ENCODING_PROTOBUF,
     SCHEMA_COMMAND, SCHEMA_CONTROLLER, SCHEMA_ENCODING_JSONSCHEMA, SCHEMA_ENCODING_PROTOBUF,
     SCHEMA_ESTIMATE, SCHEMA_EVENT, SCHEMA_RAW, SCHEMA_SENSOR, SCHEMA_STATS, SCHEMA_TIMING, proto,
 };
-pub use writer::{Compression, FsyncPolicy, LogSummary, LogWriter, WriterOptions};
+pub use writer::{
+    CLOCK_METADATA, ClockAnchor, Compression, FsyncPolicy, LogSummary, LogWriter, SCENE_PERIOD_NS,
+    WriterOptions,
+};

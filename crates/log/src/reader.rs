@@ -18,6 +18,7 @@ use crate::{
         SCHEMA_ESTIMATE, SCHEMA_EVENT, SCHEMA_RAW, SCHEMA_SENSOR, SCHEMA_STATS, SCHEMA_TIMING,
         proto,
     },
+    writer::{CLOCK_METADATA, ClockAnchor},
 };
 
 /// One channel's messages as columns, one entry per message in file order.
@@ -37,7 +38,10 @@ use crate::{
 /// | `/timing` | (none) | `tick`, `deadline_ns`, `wake_latency_ns`, `compute_ns`, `missed_ticks`, `dropped_records` |
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ChannelColumns {
-    /// The MCAP log time of each message, ns (the tick's deadline for per-tick channels).
+    /// The MCAP log time of each message, ns: for per-tick channels the tick's
+    /// deadline plus [`LogContents::clock_offset_ns`] (wall-clock time, ns since the
+    /// Unix epoch), or the deadline itself (`CLOCK_MONOTONIC`) in a log without the
+    /// clock anchor.
     pub log_time_ns: Vec<u64>,
     /// The floating-point fields, by name, each as long as `log_time_ns`.
     pub fields: BTreeMap<String, Vec<f64>>,
@@ -127,6 +131,13 @@ pub struct LogContents {
     pub events: Vec<EventRecord>,
     /// How much was read.
     pub recovery: Recovery,
+    /// The constant from the messages' `CLOCK_MONOTONIC` times to their MCAP log
+    /// times, ns (`CLOCK_REALTIME - CLOCK_MONOTONIC` at start-up): `log_time_ns -
+    /// clock_offset_ns` is the monotonic time. `None` for a log without the
+    /// [`CLOCK_METADATA`] record (older logs, whose log times are monotonic).
+    pub clock_offset_ns: Option<i64>,
+    /// The whole clock reading of the [`CLOCK_METADATA`] record, when there is one.
+    pub clock: Option<ClockAnchor>,
 }
 
 /// Reads a standstilld MCAP log into columns, decoding the protobuf in Rust.
@@ -747,6 +758,7 @@ struct ReadState {
     builders: Vec<Builder>,
     events: Vec<EventRecord>,
     messages: u64,
+    clock: Option<ClockAnchor>,
 }
 
 impl ReadState {
@@ -839,8 +851,17 @@ impl ReadState {
                 }
                 self.messages += 1;
             }
-            // Indexes, statistics, attachments and metadata are not needed to read the
-            // messages in order.
+            Record::Metadata(metadata) if metadata.name == CLOCK_METADATA => {
+                let anchor = ClockAnchor::from_metadata(&metadata.metadata).ok_or_else(|| {
+                    format!(
+                        "the {CLOCK_METADATA} metadata record lacks an integer entry: {:?}",
+                        metadata.metadata
+                    )
+                })?;
+                self.clock = Some(anchor);
+            }
+            // Indexes, statistics, attachments and other metadata are not needed to
+            // read the messages in order.
             _ => {}
         }
         Ok(())
@@ -856,6 +877,8 @@ impl ReadState {
                 .collect(),
             events: self.events,
             recovery,
+            clock_offset_ns: self.clock.map(|c| c.realtime_minus_monotonic_ns),
+            clock: self.clock,
         }
     }
 }

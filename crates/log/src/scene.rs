@@ -22,7 +22,7 @@
 //! Drawn-only sizes (wheels, wheelbase, the frame's height) do not enter the models;
 //! they have defaults so that a caller needs only the four model quantities.
 
-use foxglove::schemas::{
+use foxglove::messages::{
     Color, CubePrimitive, CylinderPrimitive, LinePrimitive, Log, Point3, Pose, Quaternion,
     SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, Vector3, line_primitive, log,
 };
@@ -195,74 +195,120 @@ pub fn bicycle_scene(
     pendulum_angle_rad: f64,
     timestamp_ns: u64,
 ) -> SceneUpdate {
+    let mut update = SceneUpdate {
+        deletions: Vec::new(),
+        entities: vec![skeleton(geometry)],
+    };
+    set_bicycle_pose(
+        &mut update,
+        geometry,
+        roll_rad,
+        pendulum_angle_rad,
+        timestamp_ns,
+    );
+    update
+}
+
+/// Moves a scene made by [`bicycle_scene`] with the same `geometry` to another
+/// instant, in place: it only overwrites numbers, so it allocates nothing (the log
+/// writer calls it every scene tick). A `update` of another shape is rebuilt first.
+pub fn set_bicycle_pose(
+    update: &mut SceneUpdate,
+    geometry: &SceneGeometry,
+    roll_rad: f64,
+    pendulum_angle_rad: f64,
+    timestamp_ns: u64,
+) {
+    let shaped = update.entities.len() == 1 && {
+        let e = &update.entities[0];
+        e.cubes.len() == 1
+            && e.cylinders.len() == 2
+            && e.spheres.len() == 2
+            && e.lines.len() == 1
+            && e.lines[0].points.len() == 2
+    };
+    if !shaped {
+        update.deletions.clear();
+        update.entities.clear();
+        update.entities.push(skeleton(geometry));
+    }
+    let entity = &mut update.entities[0];
     let roll = about_x(roll_rad);
-    let height = geometry.frame_height();
     let r = geometry.wheel_radius_m;
     let half_base = 0.5 * geometry.wheelbase_m;
-    // A cylinder's axis is its z; the wheels' axles are along the frame's y.
-    let wheel_orientation = {
-        let axle = about_x(std::f64::consts::FRAC_PI_2);
-        // roll * axle, both about x: the angles add.
-        Quaternion {
-            x: roll.x * axle.w + roll.w * axle.x,
-            y: 0.0,
-            z: 0.0,
-            w: roll.w * axle.w - roll.x * axle.x,
-        }
-    };
-    let wheel = |x: f64| CylinderPrimitive {
-        pose: pose(rolled(roll_rad, [x, 0.0, r]), wheel_orientation),
+    // A cylinder's axis is its z; the wheels' axles are along the frame's y, a quarter
+    // turn about x on top of the roll (both about x: the angles add).
+    let wheel_orientation = about_x(roll_rad + std::f64::consts::FRAC_PI_2);
+    let hinge = geometry.pendulum_hinge(roll_rad);
+    let bob = geometry.pendulum_bob(roll_rad, pendulum_angle_rad);
+
+    entity.timestamp = Some(timestamp(timestamp_ns));
+    entity.cubes[0].pose = pose(
+        rolled(roll_rad, [0.0, 0.0, 0.5 * geometry.frame_height()]),
+        roll,
+    );
+    entity.cylinders[0].pose = pose(rolled(roll_rad, [-half_base, 0.0, r]), wheel_orientation);
+    entity.cylinders[1].pose = pose(rolled(roll_rad, [half_base, 0.0, r]), wheel_orientation);
+    entity.spheres[0].pose = pose(rolled(roll_rad, [0.0, 0.0, geometry.com_height_m]), roll);
+    entity.spheres[1].pose = pose(bob, roll);
+    for (point, [x, y, z]) in entity.lines[0].points.iter_mut().zip([hinge, bob]) {
+        *point = Point3 { x, y, z };
+    }
+}
+
+/// The scene's entity with its sizes and colours and every pose at the origin.
+fn skeleton(geometry: &SceneGeometry) -> SceneEntity {
+    let r = geometry.wheel_radius_m;
+    let d = geometry.bob_diameter_m;
+    let wheel = CylinderPrimitive {
+        pose: None,
         size: Some(vector([2.0 * r, 2.0 * r, 0.2 * r])),
         bottom_scale: 1.0,
         top_scale: 1.0,
         color: color(0.15, 0.15, 0.15),
     };
-    let hinge = geometry.pendulum_hinge(roll_rad);
-    let bob = geometry.pendulum_bob(roll_rad, pendulum_angle_rad);
-    let d = geometry.bob_diameter_m;
-    let entity = SceneEntity {
-        timestamp: Some(timestamp(timestamp_ns)),
+    let orange = color(0.9, 0.3, 0.1);
+    SceneEntity {
+        timestamp: None,
         frame_id: SCENE_FRAME.to_string(),
         id: SCENE_ENTITY_ID.to_string(),
-        // Zero lifetime: it stays until the next update replaces it.
+        // No lifetime: it stays until the next update replaces it.
         lifetime: None,
         frame_locked: false,
         cubes: vec![CubePrimitive {
-            pose: pose(rolled(roll_rad, [0.0, 0.0, 0.5 * height]), roll),
-            size: Some(vector([geometry.wheelbase_m, 0.02, height])),
+            pose: None,
+            size: Some(vector([
+                geometry.wheelbase_m,
+                0.02,
+                geometry.frame_height(),
+            ])),
             color: color(0.2, 0.45, 0.8),
         }],
-        cylinders: vec![wheel(-half_base), wheel(half_base)],
+        cylinders: vec![wheel; 2],
         spheres: vec![
             SpherePrimitive {
-                pose: pose(rolled(roll_rad, [0.0, 0.0, geometry.com_height_m]), roll),
+                pose: None,
                 size: Some(vector([0.6 * d, 0.6 * d, 0.6 * d])),
                 color: color(0.95, 0.95, 0.2),
             },
             SpherePrimitive {
-                pose: pose(bob, roll),
+                pose: None,
                 size: Some(vector([d, d, d])),
-                color: color(0.9, 0.3, 0.1),
+                color: orange,
             },
         ],
         lines: vec![LinePrimitive {
             r#type: line_primitive::Type::LineStrip as i32,
+            // The points are in the scene frame already.
             pose: pose([0.0; 3], about_x(0.0)),
             thickness: 0.01,
             scale_invariant: false,
-            points: [hinge, bob]
-                .into_iter()
-                .map(|[x, y, z]| Point3 { x, y, z })
-                .collect(),
-            color: color(0.9, 0.3, 0.1),
+            points: vec![Point3::default(); 2],
+            color: orange,
             colors: Vec::new(),
             indices: Vec::new(),
         }],
         ..SceneEntity::default()
-    };
-    SceneUpdate {
-        deletions: Vec::new(),
-        entities: vec![entity],
     }
 }
 
@@ -465,6 +511,19 @@ mod tests {
         let t = entity.timestamp.expect("set");
         assert_eq!((t.sec(), t.nsec()), (1_700_000_000, 123_456_789));
         assert_eq!(timestamp(u64::MAX), Timestamp::MAX);
+    }
+
+    #[test]
+    fn moving_in_place_equals_building_afresh() {
+        let (_, geometry) = lateral();
+        let mut update = bicycle_scene(&geometry, 0.0, 0.0, 0);
+        for (i, (roll, angle)) in PAIRS.into_iter().enumerate() {
+            set_bicycle_pose(&mut update, &geometry, roll, angle, i as u64);
+            assert_eq!(update, bicycle_scene(&geometry, roll, angle, i as u64));
+        }
+        let mut empty = SceneUpdate::default();
+        set_bicycle_pose(&mut empty, &geometry, 0.3, 0.2, 9);
+        assert_eq!(empty, bicycle_scene(&geometry, 0.3, 0.2, 9));
     }
 
     #[test]

@@ -7,6 +7,8 @@ use std::{
     path::{Path, PathBuf},
 };
 
+use foxglove::Encode as _;
+use foxglove::messages::{Log, SceneUpdate};
 use mcap::records::MessageHeader;
 use serde::{Deserialize, Serialize};
 
@@ -16,6 +18,9 @@ use crate::{
         CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_ESTIMATE, CHANNEL_EVENTS, CHANNEL_RAW,
         CHANNEL_SENSOR, CHANNEL_STATS, CHANNEL_TIMING, Percentiles, StatsRecord, TickRecord,
     },
+    scene::{
+        CHANNEL_LOG, CHANNEL_SCENE, SceneGeometry, bicycle_scene, event_log, set_bicycle_pose,
+    },
     schema::{
         EVENT_JSON_SCHEMA, FILE_DESCRIPTOR_SET, MESSAGE_ENCODING_JSON, MESSAGE_ENCODING_PROTOBUF,
         SCHEMA_COMMAND, SCHEMA_CONTROLLER, SCHEMA_ENCODING_JSONSCHEMA, SCHEMA_ENCODING_PROTOBUF,
@@ -23,6 +28,93 @@ use crate::{
         proto,
     },
 };
+
+/// The name of the MCAP metadata record that anchors a log's times to the wall clock.
+pub const CLOCK_METADATA: &str = "standstill.clock";
+
+/// The shortest interval between two `/scene` messages, ns (at most 100 Hz).
+///
+/// A scene message is several times the size of a tick's other messages together, and
+/// Foxglove draws at the display's rate (60 Hz or so) anyway: at a 1 kHz loop a scene
+/// per tick would multiply the log's size for frames nobody sees. 100 Hz keeps the
+/// motion smooth, also when played back slower, and equals the default loop rate, so
+/// there every tick is drawn.
+pub const SCENE_PERIOD_NS: u64 = 10_000_000;
+
+/// How a log's monotonic times map to the wall clock: one reading of both clocks,
+/// taken once at start-up.
+///
+/// A [`LogWriter`] given one sets every message's MCAP log and publish time to the
+/// message's `CLOCK_MONOTONIC` time plus
+/// [`realtime_minus_monotonic_ns`](Self::realtime_minus_monotonic_ns), so that
+/// Foxglove shows the time of day; one constant per file, so intervals stay exactly the monotonic ones. The messages' own
+/// `*_ns` fields stay `CLOCK_MONOTONIC`. The writer records the anchor in a
+/// [`CLOCK_METADATA`] metadata record.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ClockAnchor {
+    /// `CLOCK_REALTIME - CLOCK_MONOTONIC` at the reading, ns.
+    pub realtime_minus_monotonic_ns: i64,
+    /// The reading's wall-clock time, ns since the Unix epoch.
+    pub wall_clock_start_unix_ns: u64,
+    /// The reading's `CLOCK_MONOTONIC` time, ns.
+    pub wall_clock_start_monotonic_ns: u64,
+}
+
+impl ClockAnchor {
+    /// The anchor of one reading of both clocks.
+    pub fn from_reading(unix_ns: u64, monotonic_ns: u64) -> Self {
+        // Both fit in i64 until the year 2262; the difference then too.
+        let offset = i128::from(unix_ns) - i128::from(monotonic_ns);
+        Self {
+            realtime_minus_monotonic_ns: i64::try_from(offset).unwrap_or(i64::MAX),
+            wall_clock_start_unix_ns: unix_ns,
+            wall_clock_start_monotonic_ns: monotonic_ns,
+        }
+    }
+
+    /// `monotonic_ns` on the wall clock (ns since the Unix epoch), saturating.
+    pub fn wall_clock_ns(&self, monotonic_ns: u64) -> u64 {
+        monotonic_ns.saturating_add_signed(self.realtime_minus_monotonic_ns)
+    }
+
+    /// The metadata record's entries (decimal integers as strings, as MCAP metadata
+    /// holds strings).
+    pub fn to_metadata(&self) -> BTreeMap<String, String> {
+        [
+            (
+                "realtime_minus_monotonic_ns",
+                self.realtime_minus_monotonic_ns.to_string(),
+            ),
+            (
+                "wall_clock_start_unix_ns",
+                self.wall_clock_start_unix_ns.to_string(),
+            ),
+            (
+                "wall_clock_start_monotonic_ns",
+                self.wall_clock_start_monotonic_ns.to_string(),
+            ),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
+    }
+
+    /// The anchor of a metadata record's entries, `None` when one is missing or is not
+    /// an integer.
+    pub fn from_metadata(entries: &BTreeMap<String, String>) -> Option<Self> {
+        Some(Self {
+            realtime_minus_monotonic_ns: entries
+                .get("realtime_minus_monotonic_ns")?
+                .parse()
+                .ok()?,
+            wall_clock_start_unix_ns: entries.get("wall_clock_start_unix_ns")?.parse().ok()?,
+            wall_clock_start_monotonic_ns: entries
+                .get("wall_clock_start_monotonic_ns")?
+                .parse()
+                .ok()?,
+        })
+    }
+}
 
 /// How the chunks of a log are compressed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -69,6 +161,12 @@ pub struct WriterOptions {
     pub max_chunk_duration_ns: Option<u64>,
     /// Whether each closed chunk is also synced to the disk.
     pub fsync: FsyncPolicy,
+    /// The wall-clock anchor of the MCAP log and publish times; `None` leaves them
+    /// `CLOCK_MONOTONIC` (as logs before the anchor were).
+    pub clock: Option<ClockAnchor>,
+    /// The bicycle to draw on [`CHANNEL_SCENE`] (at most every [`SCENE_PERIOD_NS`]);
+    /// `None` writes no scene.
+    pub scene: Option<SceneGeometry>,
 }
 
 impl Default for WriterOptions {
@@ -81,6 +179,8 @@ impl Default for WriterOptions {
             chunk_size_bytes: 64 * 1024,
             max_chunk_duration_ns: Some(1_000_000_000),
             fsync: FsyncPolicy::Chunk,
+            clock: None,
+            scene: None,
         }
     }
 }
@@ -92,7 +192,8 @@ const MESSAGE_RECORD_OVERHEAD: u64 = 31;
 /// What a finished log holds.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct LogSummary {
-    /// Messages written per channel name (all five channels are present, zero or not).
+    /// Messages written per channel name (every channel of this crate is present, zero
+    /// or not).
     pub messages: BTreeMap<String, u64>,
     /// Chunks in the file.
     pub chunks: u64,
@@ -110,8 +211,10 @@ const CHANNEL_ORDER: [&str; CHANNELS] = [
     CHANNEL_STATS,
     CHANNEL_RAW,
     CHANNEL_ESTIMATE,
+    CHANNEL_SCENE,
+    CHANNEL_LOG,
 ];
-const CHANNELS: usize = 8;
+const CHANNELS: usize = 10;
 const SENSOR: usize = 0;
 const COMMAND: usize = 1;
 const CONTROLLER: usize = 2;
@@ -120,6 +223,8 @@ const EVENTS: usize = 4;
 const STATS: usize = 5;
 const RAW: usize = 6;
 const ESTIMATE: usize = 7;
+const SCENE: usize = 8;
+const LOG: usize = 9;
 
 /// The `/events` message as written: borrowed, so writing one copies nothing.
 #[derive(Serialize)]
@@ -138,8 +243,10 @@ struct EventMessage<'a> {
 /// threads are turned off, because the mcap crate's default is one compression thread
 /// per physical core, and those would compete with the control thread for the CPU.
 ///
-/// Per message, the writer encodes into one reused buffer; it allocates only when a
-/// chunk is opened or closed (inside mcap) and for events.
+/// Per message, the writer encodes into one reused buffer, and the `/scene` message is
+/// one [`SceneUpdate`] moved in place ([`set_bicycle_pose`]); it allocates only when a
+/// chunk is opened or closed (inside mcap) and for events (their JSON detail and their
+/// `/log` line's text).
 ///
 /// Dropping a writer without [`finish`](Self::finish) still finishes the file (mcap
 /// does so on drop) but loses any error; call `finish`.
@@ -191,6 +298,12 @@ pub struct LogWriter {
     max_chunk_duration_ns: Option<u64>,
     /// Log time of the first tick in the current chunk, if a chunk is open.
     chunk_start_ns: Option<u64>,
+    /// Added to every monotonic time to make the MCAP log and publish times, ns.
+    clock_offset_ns: i64,
+    /// The bicycle drawn on `/scene`, and the message moved to each instant.
+    scene: Option<(SceneGeometry, SceneUpdate)>,
+    /// Monotonic time of the last `/scene` message.
+    last_scene_ns: Option<u64>,
 }
 
 impl std::fmt::Debug for LogWriter {
@@ -288,6 +401,34 @@ impl LogWriter {
                 .add_channel(schema_id, topic, MESSAGE_ENCODING_PROTOBUF, &no_metadata)
                 .map_err(mcap_error)?;
         }
+        // Foxglove's own schemas, as its SDK provides them (name `foxglove.*`, the
+        // protobuf descriptor set as data), so that its panels know the channels.
+        let foxglove_channels = [
+            Some((LOG, CHANNEL_LOG, Log::get_schema())),
+            options
+                .scene
+                .map(|_| (SCENE, CHANNEL_SCENE, SceneUpdate::get_schema())),
+        ];
+        for (slot, topic, schema) in foxglove_channels.into_iter().flatten() {
+            let schema = schema.ok_or_else(|| LogError::Format {
+                path: path.display().to_string(),
+                reason: format!("the Foxglove SDK gives no schema for {topic}"),
+            })?;
+            let schema_id = writer
+                .add_schema(&schema.name, &schema.encoding, &schema.data)
+                .map_err(mcap_error)?;
+            channel_ids[slot] = writer
+                .add_channel(schema_id, topic, MESSAGE_ENCODING_PROTOBUF, &no_metadata)
+                .map_err(mcap_error)?;
+        }
+        if let Some(clock) = &options.clock {
+            writer
+                .write_metadata(&mcap::records::Metadata {
+                    name: CLOCK_METADATA.to_string(),
+                    metadata: clock.to_metadata(),
+                })
+                .map_err(mcap_error)?;
+        }
         let event_schema = writer
             .add_schema(
                 SCHEMA_EVENT,
@@ -330,7 +471,18 @@ impl LogWriter {
             scratch: Vec::with_capacity(256),
             max_chunk_duration_ns: options.max_chunk_duration_ns,
             chunk_start_ns: None,
+            clock_offset_ns: options.clock.map_or(0, |c| c.realtime_minus_monotonic_ns),
+            scene: options
+                .scene
+                .map(|geometry| (geometry, bicycle_scene(&geometry, 0.0, 0.0, 0))),
+            last_scene_ns: None,
         })
+    }
+
+    /// The constant added to every monotonic time to make the MCAP log and publish
+    /// times, ns (0 without a [`ClockAnchor`]).
+    pub fn clock_offset_ns(&self) -> i64 {
+        self.clock_offset_ns
     }
 
     /// The file this writer writes.
@@ -352,10 +504,16 @@ impl LogWriter {
     }
 
     /// Writes one message on each per-tick channel. Each message's log time is the
-    /// tick's deadline (`timing.deadline_ns`) and its MCAP sequence is the tick number
-    /// (`timing.tick`, modulo 2^32: MCAP sequences are 32-bit); the publish time is the
-    /// record's own stamp where it has one (`sensor.stamp_ns`, `command.stamp_ns`) and
-    /// the deadline otherwise.
+    /// tick's deadline (`timing.deadline_ns`, plus the [`ClockAnchor`]'s offset when
+    /// there is one) and its MCAP sequence is the tick number (`timing.tick`, modulo
+    /// 2^32: MCAP sequences are 32-bit); the publish time is the record's own stamp
+    /// where it has one (`sensor.stamp_ns`, `command.stamp_ns`) and the deadline
+    /// otherwise, offset the same way.
+    ///
+    /// With a [`WriterOptions::scene`], the tick also draws the bicycle on
+    /// [`CHANNEL_SCENE`] at the controller's roll and pendulum angle
+    /// (`controller.state[0]`, `[2]`), unless the last scene is less than
+    /// [`SCENE_PERIOD_NS`] older.
     ///
     /// # Errors
     ///
@@ -460,6 +618,25 @@ impl LogWriter {
             };
             self.write_proto(ESTIMATE, &estimate, sequence, log_time, log_time)?;
         }
+        let scene_due = self
+            .last_scene_ns
+            .is_none_or(|last| log_time >= last.saturating_add(SCENE_PERIOD_NS));
+        if scene_due && let Some((geometry, update)) = &mut self.scene {
+            let [roll, _, pendulum_angle, ..] = k.state;
+            let stamp = log_time.saturating_add_signed(self.clock_offset_ns);
+            set_bicycle_pose(update, geometry, roll, pendulum_angle, stamp);
+            self.scratch.clear();
+            update
+                .encode(&mut self.scratch)
+                .map_err(|e| LogError::Format {
+                    path: self.path.display().to_string(),
+                    reason: format!("{CHANNEL_SCENE} message cannot be encoded: {e}"),
+                })?;
+            // Truncation intended, as for events.
+            let sequence = self.messages[SCENE] as u32;
+            self.write_scratch(SCENE, sequence, log_time, log_time)?;
+            self.last_scene_ns = Some(log_time);
+        }
 
         self.close_chunk_if_due(log_time)
     }
@@ -499,7 +676,9 @@ impl LogWriter {
     }
 
     /// Writes one event on [`CHANNEL_EVENTS`] as the JSON object
-    /// `{"stamp_ns": stamp_ns, "kind": kind, "detail": detail}`, at log time `stamp_ns`.
+    /// `{"stamp_ns": stamp_ns, "kind": kind, "detail": detail}`, at log time `stamp_ns`
+    /// (offset by the [`ClockAnchor`]), and the same event as a Foxglove log line
+    /// ([`event_log`]) on [`CHANNEL_LOG`] at the same log time.
     ///
     /// `kind` says what happened (the daemon uses `startup`, `mode`, `fault`,
     /// `shutdown`); `detail` is any JSON value (the gains and the config at start-up,
@@ -526,7 +705,21 @@ impl LogWriter {
         })?;
         // Truncation intended, as for ticks: the count of events modulo 2^32.
         let sequence = self.messages[EVENTS] as u32;
-        self.write_scratch(EVENTS, sequence, stamp_ns, stamp_ns)
+        self.write_scratch(EVENTS, sequence, stamp_ns, stamp_ns)?;
+
+        let line = event_log(
+            stamp_ns.saturating_add_signed(self.clock_offset_ns),
+            kind,
+            detail,
+        );
+        self.scratch.clear();
+        line.encode(&mut self.scratch)
+            .map_err(|e| LogError::Format {
+                path: self.path.display().to_string(),
+                reason: format!("{CHANNEL_LOG} line of event {kind:?} cannot be encoded: {e}"),
+            })?;
+        let sequence = self.messages[LOG] as u32;
+        self.write_scratch(LOG, sequence, stamp_ns, stamp_ns)
     }
 
     /// Closes the current chunk, hands everything written so far to the operating
@@ -624,6 +817,8 @@ impl LogWriter {
         self.write_scratch(slot, sequence, log_time, publish_time)
     }
 
+    /// Writes the scratch buffer as one message; `log_time` and `publish_time` are
+    /// monotonic, and are offset onto the wall clock here, the one place.
     fn write_scratch(
         &mut self,
         slot: usize,
@@ -634,8 +829,8 @@ impl LogWriter {
         let header = MessageHeader {
             channel_id: self.channel_ids[slot],
             sequence,
-            log_time,
-            publish_time,
+            log_time: log_time.saturating_add_signed(self.clock_offset_ns),
+            publish_time: publish_time.saturating_add_signed(self.clock_offset_ns),
         };
         self.writer
             .write_to_known_channel(&header, &self.scratch)

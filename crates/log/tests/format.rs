@@ -171,3 +171,70 @@ fn the_reader_columns_are_exactly_the_protobuf_fields() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_foxglove_channels_carry_the_sdk_schemas_and_decode_to_the_scene() {
+    use standstill_log::foxglove::{Encode, messages};
+    let dir = common::scratch_dir("foxglove");
+    let path = dir.join("log.mcap");
+    let options = WriterOptions {
+        clock: Some(common::pattern::clock()),
+        scene: Some(common::pattern::scene()),
+        ..WriterOptions::default()
+    };
+    let mut writer = LogWriter::create(&path, &options).expect("create");
+    common::pattern::write_pattern(&mut writer, 30).expect("write");
+    writer.finish().expect("finish");
+    let bytes = std::fs::read(&path).expect("read");
+    let offset = common::pattern::clock().realtime_minus_monotonic_ns;
+
+    let mut scenes = 0_u64;
+    let mut lines = Vec::new();
+    for message in mcap::MessageStream::new(&bytes).expect("mcap") {
+        let message = message.expect("message");
+        let schema = message.channel.schema.as_ref().expect("schema");
+        match message.channel.topic.as_str() {
+            "/scene" => {
+                let sdk = messages::SceneUpdate::get_schema().expect("sdk schema");
+                assert_eq!(
+                    (schema.name.as_str(), schema.encoding.as_str()),
+                    ("foxglove.SceneUpdate", "protobuf")
+                );
+                assert_eq!(schema.data.as_ref(), sdk.data.as_ref());
+                assert_eq!(message.channel.message_encoding, "protobuf");
+                let update = messages::SceneUpdate::decode(message.data.as_ref()).expect("decode");
+                let tick = common::pattern::tick_record(scenes);
+                assert_eq!(
+                    message.log_time,
+                    tick.timing.deadline_ns.saturating_add_signed(offset)
+                );
+                let want = standstill_log::bicycle_scene(
+                    &common::pattern::scene(),
+                    tick.controller.state[0],
+                    tick.controller.state[2],
+                    message.log_time,
+                );
+                assert_eq!(update, want);
+                scenes += 1;
+            }
+            "/log" => {
+                assert_eq!(
+                    (schema.name.as_str(), schema.encoding.as_str()),
+                    ("foxglove.Log", "protobuf")
+                );
+                let line = messages::Log::decode(message.data.as_ref()).expect("decode");
+                let stamp = line.timestamp.expect("stamped").total_nanos();
+                assert_eq!(stamp, message.log_time);
+                lines.push(line.message);
+            }
+            _ => {}
+        }
+    }
+    assert_eq!(scenes, 30);
+    let kinds: Vec<String> = common::pattern::events(30)
+        .iter()
+        .map(|(_, kind, detail)| format!("{kind}: {detail}"))
+        .collect();
+    assert_eq!(lines, kinds);
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -7,9 +7,9 @@ use std::path::PathBuf;
 
 use common::pattern::{self, BASE_NS, PERIOD_NS, tick_record};
 use standstill_log::{
-    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_EVENTS, CHANNEL_SENSOR, CHANNEL_STATS,
-    CHANNEL_TIMING, ChannelColumns, Compression, FsyncPolicy, LogWriter, TickRecord, WriterOptions,
-    read_log,
+    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_EVENTS, CHANNEL_LOG, CHANNEL_SCENE,
+    CHANNEL_SENSOR, CHANNEL_STATS, CHANNEL_TIMING, ChannelColumns, Compression, FsyncPolicy,
+    LogWriter, TickRecord, WriterOptions, read_log,
 };
 
 fn floats_bits(columns: &ChannelColumns, name: &str) -> Vec<u64> {
@@ -39,6 +39,11 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
         assert_eq!(summary.messages[channel], n, "{channel} in the summary");
     }
     assert_eq!(summary.messages[CHANNEL_EVENTS], events.len() as u64);
+    // Each event also as a Foxglove log line; the scene (when drawn) every tick at
+    // the pattern's 100 Hz.
+    assert_eq!(summary.messages[CHANNEL_LOG], events.len() as u64);
+    let scenes = if options.scene.is_some() { n } else { 0 };
+    assert_eq!(summary.messages[CHANNEL_SCENE], scenes);
     let stats_records = n / pattern::STATS_EVERY;
     assert_eq!(summary.messages[CHANNEL_STATS], stats_records);
     assert_eq!(
@@ -49,6 +54,14 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
     let log = read_log(&path).expect("read");
     assert!(log.recovery.complete, "{}", log.recovery);
     assert_eq!(log.recovery.stop_reason, None);
+    assert_eq!(log.clock, options.clock);
+    assert_eq!(
+        log.clock_offset_ns,
+        options.clock.map(|c| c.realtime_minus_monotonic_ns)
+    );
+    // The MCAP log time of a message at monotonic time `t`.
+    let offset = log.clock_offset_ns.unwrap_or(0);
+    let wall = |t: u64| t.saturating_add_signed(offset);
     assert_eq!(log.recovery.bytes_read, summary.bytes);
     assert_eq!(log.recovery.bytes_total, summary.bytes);
     assert_eq!(log.recovery.chunks, summary.chunks);
@@ -71,7 +84,7 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
     // Raw mode only: declared, empty here.
     assert!(log.channels["/raw"].is_empty() && log.channels["/estimate"].is_empty());
 
-    let deadlines: Vec<u64> = (0..n).map(|i| BASE_NS + i * PERIOD_NS).collect();
+    let deadlines: Vec<u64> = (0..n).map(|i| wall(BASE_NS + i * PERIOD_NS)).collect();
     let per_tick = [
         CHANNEL_SENSOR,
         CHANNEL_COMMAND,
@@ -86,7 +99,7 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
         assert_eq!(columns.len(), n as usize, "{topic}: one message per tick");
         assert_eq!(
             columns.log_time_ns, deadlines,
-            "{topic}: log time = deadline"
+            "{topic}: log time = deadline (+ the clock offset)"
         );
         for (field, values) in columns.fields.iter() {
             assert_eq!(values.len(), n as usize, "{topic}.{field}");
@@ -239,7 +252,7 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
     let expect = |f: &dyn Fn(&standstill_log::StatsRecord) -> u64| -> Vec<u64> {
         expected_stats.iter().map(f).collect()
     };
-    assert_eq!(stats.log_time_ns, expect(&|s| s.window_end_ns));
+    assert_eq!(stats.log_time_ns, expect(&|s| wall(s.window_end_ns)));
     assert_eq!(column("window_start_ns"), expect(&|s| s.window_start_ns));
     assert_eq!(column("window_end_ns"), expect(&|s| s.window_end_ns));
     assert_eq!(column("ticks"), expect(&|s| s.ticks));
@@ -297,6 +310,57 @@ fn zstd_small_chunks_round_trip_bit_for_bit() {
 }
 
 #[test]
+fn anchored_and_drawn_round_trip_bit_for_bit() {
+    let options = WriterOptions {
+        clock: Some(pattern::clock()),
+        scene: Some(pattern::scene()),
+        ..WriterOptions::default()
+    };
+    round_trip("rt-anchored", &options, 1_000);
+}
+
+#[test]
+fn the_anchor_is_one_reading_and_maps_monotonic_to_the_wall_clock() {
+    let clock = pattern::clock();
+    assert_eq!(
+        clock.realtime_minus_monotonic_ns,
+        1_765_238_400_000_000_000 - (BASE_NS as i64 - 5_000_000_000)
+    );
+    assert_eq!(
+        clock.wall_clock_ns(clock.wall_clock_start_monotonic_ns),
+        clock.wall_clock_start_unix_ns
+    );
+    assert_eq!(
+        standstill_log::ClockAnchor::from_metadata(&clock.to_metadata()),
+        Some(clock)
+    );
+    assert_eq!(
+        standstill_log::ClockAnchor::from_metadata(&Default::default()),
+        None
+    );
+}
+
+#[test]
+fn the_scene_is_decimated_to_100_hz() {
+    // 1 kHz for 1 s: one scene every 10th tick, at the controller's state of that tick.
+    let path = common::scratch_dir("rt-1khz").join("log.mcap");
+    let options = WriterOptions {
+        clock: Some(pattern::clock()),
+        scene: Some(pattern::scene()),
+        ..WriterOptions::default()
+    };
+    let mut writer = LogWriter::create(&path, &options).expect("create");
+    for i in 0..1_000_u64 {
+        let mut record = tick_record(i);
+        record.timing.deadline_ns = BASE_NS + i * 1_000_000;
+        writer.write_tick(&record).expect("write");
+    }
+    let summary = writer.finish().expect("finish");
+    assert_eq!(summary.messages[CHANNEL_SCENE], 100);
+    assert_eq!(summary.messages[CHANNEL_CONTROLLER], 1_000);
+}
+
+#[test]
 fn default_options_round_trip_bit_for_bit() {
     round_trip("rt-default", &WriterOptions::default(), 3_000);
 }
@@ -308,6 +372,8 @@ fn uncompressed_round_trip_bit_for_bit() {
         chunk_size_bytes: 10_000,
         max_chunk_duration_ns: None,
         fsync: FsyncPolicy::Never,
+        clock: None,
+        scene: None,
     };
     round_trip("rt-none", &options, 500);
 }

@@ -8,8 +8,8 @@ mod common;
 
 use common::pattern::{self, tick_record};
 use standstill_log::{
-    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_SENSOR, CHANNEL_STATS, CHANNEL_TIMING,
-    LogContents, LogWriter, WriterOptions, read_log, read_log_bytes,
+    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_LOG, CHANNEL_SCENE, CHANNEL_SENSOR, CHANNEL_STATS,
+    CHANNEL_TIMING, LogContents, LogWriter, WriterOptions, read_log, read_log_bytes,
 };
 
 /// A column's name and the pattern's value of it at tick `i`.
@@ -19,6 +19,19 @@ type IntegerColumn = (&'static str, fn(u64) -> u64);
 
 /// Checks that every recovered column is a prefix of the pattern, exact to the bit.
 fn assert_exact_prefix(log: &LogContents, n: u64, context: &str) {
+    // A log with messages has its clock anchor: the metadata record precedes the first
+    // chunk of messages.
+    let offset = match log.clock_offset_ns {
+        Some(offset) => offset,
+        None => {
+            assert_eq!(
+                log.recovery.messages, 0,
+                "{context}: messages but no anchor"
+            );
+            0
+        }
+    };
+    let wall = |monotonic: u64| monotonic.saturating_add_signed(offset);
     for (topic, columns) in &log.channels {
         let k = columns.len() as u64;
         if topic == "/raw" || topic == "/estimate" {
@@ -32,7 +45,7 @@ fn assert_exact_prefix(log: &LogContents, n: u64, context: &str) {
                 "{context}: {k} stats records"
             );
             let want: Vec<u64> = (0..k)
-                .map(|j| pattern::stats_record(j).window_end_ns)
+                .map(|j| wall(pattern::stats_record(j).window_end_ns))
                 .collect();
             assert_eq!(columns.log_time_ns, want, "{context}: /stats log time");
             let want: Vec<u64> = (0..k)
@@ -48,7 +61,8 @@ fn assert_exact_prefix(log: &LogContents, n: u64, context: &str) {
         for (i, log_time) in columns.log_time_ns.iter().enumerate() {
             let r = tick_record(i as u64);
             assert_eq!(
-                *log_time, r.timing.deadline_ns,
+                *log_time,
+                wall(r.timing.deadline_ns),
                 "{context}: {topic} log time {i}"
             );
         }
@@ -95,7 +109,8 @@ fn assert_exact_prefix(log: &LogContents, n: u64, context: &str) {
     }
 }
 
-/// (end offset, messages) of every chunk of a complete file, from its summary.
+/// (end offset, messages) of every chunk of a complete file, from its summary; only
+/// the messages `read_log` decodes count (not Foxglove's `/scene` and `/log`).
 fn chunk_ends(bytes: &[u8]) -> Vec<(u64, u64)> {
     let summary = mcap::Summary::read(bytes)
         .expect("summary of the complete file")
@@ -107,7 +122,11 @@ fn chunk_ends(bytes: &[u8]) -> Vec<(u64, u64)> {
             let messages = summary
                 .stream_chunk(bytes, index)
                 .expect("chunk")
-                .filter(|m| m.is_ok())
+                .filter(|m| {
+                    m.as_ref().is_ok_and(|m| {
+                        ![CHANNEL_SCENE, CHANNEL_LOG].contains(&m.channel.topic.as_str())
+                    })
+                })
                 .count() as u64;
             (index.chunk_start_offset + index.chunk_length, messages)
         })
@@ -121,8 +140,12 @@ fn a_log_cut_anywhere_reads_up_to_its_last_whole_chunk() {
     let n = 1_000;
     let dir = common::scratch_dir("truncate");
     let full_path = dir.join("full.mcap");
+    // Anchored and drawn, as the daemon writes: the scene's and the log lines'
+    // messages share the chunks (and so the cuts) with the rest.
     let options = WriterOptions {
         chunk_size_bytes: 1024,
+        clock: Some(pattern::clock()),
+        scene: Some(pattern::scene()),
         ..WriterOptions::default()
     };
     let mut writer = LogWriter::create(&full_path, &options).expect("create");
@@ -199,13 +222,22 @@ fn a_writer_that_dies_without_finishing_leaves_its_closed_chunks_readable() {
     // BufWriter's buffer never reach the file, exactly as when the daemon is killed.
     let dir = common::scratch_dir("killed");
     let path = dir.join("killed.mcap");
-    let mut writer = LogWriter::create(&path, &WriterOptions::default()).expect("create");
+    let options = WriterOptions {
+        clock: Some(pattern::clock()),
+        ..WriterOptions::default()
+    };
+    let mut writer = LogWriter::create(&path, &options).expect("create");
     pattern::write_pattern(&mut writer, 350).expect("write");
     std::mem::forget(writer);
 
     let log = read_log(&path).expect("read");
     let r = &log.recovery;
     assert!(!r.complete);
+    assert_eq!(
+        log.clock,
+        Some(pattern::clock()),
+        "the anchor precedes the chunks"
+    );
     // Chunks close 1 s of log time after their first tick: after ticks 100, 201 and
     // 302 (100 Hz). Ticks 0..=302 are on disk, 303..350 were in the open chunk.
     for (topic, columns) in &log.channels {

@@ -4,12 +4,25 @@
 //! Python side checks the log against an independent computation, not against this
 //! crate's reader.
 
-use standstill_log::{Percentiles, StatsRecord, TickRecord};
+use standstill_log::{
+    ClockAnchor, PendulumKind, Percentiles, SceneGeometry, StatsRecord, TickRecord,
+};
 
 /// Log time of tick 0, ns: large enough that stamps exceed 2^32.
 pub const BASE_NS: u64 = 1_000_000_000_000;
 /// Tick period, ns (100 Hz).
 pub const PERIOD_NS: u64 = 10_000_000;
+
+/// The pattern's wall-clock anchor: the clocks read 5 s before tick 0, at
+/// 2025-12-09T00:00:00Z (a day's worth of seconds, exactly).
+pub fn clock() -> ClockAnchor {
+    ClockAnchor::from_reading(1_765_238_400_000_000_000, BASE_NS - 5_000_000_000)
+}
+
+/// The pattern's bicycle: the small lateral-pendulum bike's figures.
+pub fn scene() -> SceneGeometry {
+    SceneGeometry::new(PendulumKind::Lateral, 0.2667, 0.13, 0.15)
+}
 
 /// Values that a lossy encoding would not keep: signed zero, extremes, a subnormal,
 /// infinities and NaN.
