@@ -34,7 +34,9 @@ use standstill_controller::records::{command_record, estimate_record, raw_record
 use standstill_controller::{
     ArmAction, ControllerState, LoadedConfig, Mode, TickInput, gains, step,
 };
-use standstill_log::{LogSummary, StatsRecord, TickRecord, TimingRecord, WriterOptions};
+use standstill_log::{
+    ClockAnchor, LogSummary, StatsRecord, TickRecord, TimingRecord, WriterOptions,
+};
 
 use crate::DaemonError;
 use crate::alloc_count;
@@ -111,8 +113,10 @@ pub fn next_deadline(deadline_ns: u64, period_ns: u64, now_ns: u64) -> (u64, u32
 /// log file.
 pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats, DaemonError> {
     let config = &loaded.config;
-    let wall_clock_start =
-        log_files::clock_reading_json(log_files::unix_now_ns(), rt::monotonic_ns());
+    // One reading of both clocks: the start-up event's `wall_clock_start` and the log's
+    // clock anchor (every MCAP log time = monotonic + this one offset) agree exactly.
+    let (start_unix_ns, start_monotonic_ns) = (log_files::unix_now_ns(), rt::monotonic_ns());
+    let wall_clock_start = log_files::clock_reading_json(start_unix_ns, start_monotonic_ns);
     rt::install_termination_handlers().map_err(|source| DaemonError::Os {
         context: "installing the SIGTERM/SIGINT handlers".into(),
         source,
@@ -161,6 +165,8 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         // Half a second per chunk, so that a SIGKILL loses less than a second of log
         // even when it falls just before a chunk would close.
         max_chunk_duration_ns: Some(500_000_000),
+        clock: Some(ClockAnchor::from_reading(start_unix_ns, start_monotonic_ns)),
+        scene: Some(log_files::scene_geometry(&synthesis.preset.bike)),
         ..WriterOptions::default()
     };
     let sink = LogSink::open(LogTarget::from_config(&config.log), log_options)?;

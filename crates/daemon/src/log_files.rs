@@ -14,7 +14,11 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use standstill_controller::config::LogConfig;
-use standstill_log::{LogError, LogSummary, LogWriter, StatsRecord, TickRecord, WriterOptions};
+use standstill_dynamics::BikeParams;
+use standstill_log::{
+    LogError, LogSummary, LogWriter, PendulumKind, SceneGeometry, StatsRecord, TickRecord,
+    WriterOptions,
+};
 
 /// Prefix of the files of a log directory; retention only ever deletes files with it.
 pub const FILE_PREFIX: &str = "standstilld-";
@@ -413,6 +417,26 @@ fn new_file_in(dir: &Path, options: &WriterOptions) -> Result<LogWriter, LogErro
                 return Err(e);
             }
         }
+    }
+}
+
+/// What the log's `/scene` draws of a preset's bicycle: its centre-of-mass height, the
+/// pendulum's hinge height and length, and which pendulum it is (the drawn-only sizes
+/// at their defaults).
+pub fn scene_geometry(bike: &BikeParams) -> SceneGeometry {
+    match bike {
+        BikeParams::Lateral(p) => SceneGeometry::new(
+            PendulumKind::Lateral,
+            p.bike_com_height_m,
+            p.pendulum_hinge_height_m,
+            p.pendulum_length_m,
+        ),
+        BikeParams::Vertical(p) => SceneGeometry::new(
+            PendulumKind::Vertical,
+            p.bike_com_height_m,
+            p.pendulum_hinge_height_m,
+            p.pendulum_length_m,
+        ),
     }
 }
 

@@ -18,8 +18,8 @@ use standstill_controller::{
     Config, ControllerParams, ReplayedTick, gains, logged_params, replay, replay_ticks,
 };
 use standstill_log::{
-    CHANNEL_TIMING, LogContents, LogSummary, LogWriter, TickRecord, TimingRecord, WriterOptions,
-    read_log,
+    CHANNEL_TIMING, ClockAnchor, LogContents, LogSummary, LogWriter, TickRecord, TimingRecord,
+    WriterOptions, read_log,
 };
 
 use crate::DaemonError;
@@ -177,8 +177,15 @@ fn write_replay(
     params: &ControllerParams,
     ticks: &[ReplayedTick],
     timing: &[TimingRecord],
+    clock: Option<ClockAnchor>,
 ) -> Result<LogSummary, DaemonError> {
-    let mut writer = LogWriter::create(path, &WriterOptions::default())?;
+    // The source's clock anchor, so that the replayed ticks sit at the same time of
+    // day as the logged ones in Foxglove, side by side.
+    let options = WriterOptions {
+        clock,
+        ..WriterOptions::default()
+    };
+    let mut writer = LogWriter::create(path, &options)?;
     writer.write_event(
         rt::monotonic_ns(),
         "startup",
@@ -240,7 +247,15 @@ pub fn replay_log(options: &ReplayOptions) -> Result<ReplayReport, DaemonError> 
         Some(path) => {
             let ticks = replay_ticks(&log, &params)?;
             let timing = logged_timing(&log, ticks.len())?;
-            let summary = write_replay(path, options, &controller, &params, &ticks, &timing)?;
+            let summary = write_replay(
+                path,
+                options,
+                &controller,
+                &params,
+                &ticks,
+                &timing,
+                log.clock,
+            )?;
             Some((path.display().to_string(), summary.messages.values().sum()))
         }
     };

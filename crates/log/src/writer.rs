@@ -47,8 +47,8 @@ pub const SCENE_PERIOD_NS: u64 = 10_000_000;
 /// A [`LogWriter`] given one sets every message's MCAP log and publish time to the
 /// message's `CLOCK_MONOTONIC` time plus
 /// [`realtime_minus_monotonic_ns`](Self::realtime_minus_monotonic_ns), so that
-/// Foxglove shows the time of day; one constant per file, so intervals stay exactly the monotonic ones. The messages' own
-/// `*_ns` fields stay `CLOCK_MONOTONIC`. The writer records the anchor in a
+/// Foxglove shows the time of day; one constant per file, so intervals stay exactly
+/// the monotonic ones. The messages' own `*_ns` fields stay `CLOCK_MONOTONIC`. The writer records the anchor in a
 /// [`CLOCK_METADATA`] metadata record.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ClockAnchor {

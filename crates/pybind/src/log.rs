@@ -15,7 +15,8 @@ use crate::errors::log_error;
 /// A decoded ``standstilld`` log.
 ///
 /// ``log["/controller"]["roll_rad"]`` is a float64 array with one entry per tick;
-/// every channel also has ``log_time_ns`` (uint64) and its integer fields (uint64).
+/// every channel also has ``log_time_ns`` (uint64: the MCAP log time, the tick's
+/// deadline plus ``clock_offset_ns``, so wall-clock ns) and its integer fields (uint64).
 /// Channels: ``/sensor``, ``/command``, ``/controller``, ``/timing`` (one row a tick),
 /// in raw mode ``/raw`` (the raw sample) and ``/estimate`` (the estimate, the gyro
 /// bias, each measurement's innovation, the normalized innovation squared, the fault
@@ -28,6 +29,7 @@ pub struct PyLog {
     recovery: Py<PyDict>,
     summary: String,
     path: String,
+    clock_offset_ns: Option<i64>,
 }
 
 impl PyLog {
@@ -64,6 +66,7 @@ impl PyLog {
             }
             events.append(item)?;
         }
+        let clock_offset_ns = contents.clock_offset_ns;
         let r = &contents.recovery;
         let recovery = PyDict::new(py);
         recovery.set_item("complete", r.complete)?;
@@ -78,6 +81,7 @@ impl PyLog {
             recovery: recovery.unbind(),
             summary: r.to_string(),
             path,
+            clock_offset_ns,
         })
     }
 }
@@ -103,6 +107,16 @@ impl PyLog {
     #[getter]
     fn recovery(&self, py: Python<'_>) -> Py<PyDict> {
         self.recovery.clone_ref(py)
+    }
+
+    /// The constant from the messages' ``CLOCK_MONOTONIC`` times to their MCAP log
+    /// times, ns (``CLOCK_REALTIME - CLOCK_MONOTONIC`` read once at start-up), so that
+    /// ``log_time_ns - clock_offset_ns`` is monotonic and ``log_time_ns`` is ns since the
+    /// Unix epoch; ``None`` for a log without the anchor (older logs, whose
+    /// ``log_time_ns`` are monotonic).
+    #[getter]
+    fn clock_offset_ns(&self) -> Option<i64> {
+        self.clock_offset_ns
     }
 
     /// ``recovery`` as one sentence.
