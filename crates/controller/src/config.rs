@@ -308,6 +308,10 @@ pub struct LogConfig {
     pub fsync: standstill_log::FsyncPolicy,
     /// Capacity of the queue from the loop to the logger thread, records.
     pub queue_capacity: usize,
+    /// Draw the bicycle on `/scene` (`foxglove.SceneUpdate`, at most 100 Hz) for
+    /// Foxglove's 3D panel; `false` leaves the channel out, for a smaller log
+    /// (`BENCHMARKS.md` has the sizes).
+    pub scene: bool,
 }
 
 /// Smallest `log.max_file_bytes`: a few chunks, so that a file is more than its start-up
@@ -319,12 +323,14 @@ impl Default for LogConfig {
         Self {
             path: None,
             dir: PathBuf::from("logs"),
-            // About 50 min at 100 Hz (~230 bytes per tick).
+            // About 20 min at 100 Hz in raw mode with the scene (~570 bytes per tick,
+            // BENCHMARKS.md), about 27 min without it (~410 bytes per tick).
             max_file_bytes: 64 * 1024 * 1024,
             max_age_s: 3600.0,
             retention_bytes: 4 * 1024 * 1024 * 1024,
             fsync: standstill_log::FsyncPolicy::Chunk,
             queue_capacity: 8192,
+            scene: true,
         }
     }
 }

@@ -166,7 +166,10 @@ pub fn run(loaded: &LoadedConfig, stop_after_s: Option<f64>) -> Result<RunStats,
         // even when it falls just before a chunk would close.
         max_chunk_duration_ns: Some(500_000_000),
         clock: Some(ClockAnchor::from_reading(start_unix_ns, start_monotonic_ns)),
-        scene: Some(log_files::scene_geometry(&synthesis.preset.bike)),
+        scene: config
+            .log
+            .scene
+            .then(|| log_files::scene_geometry(&synthesis.preset.bike)),
         ..WriterOptions::default()
     };
     let sink = LogSink::open(LogTarget::from_config(&config.log), log_options)?;

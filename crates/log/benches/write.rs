@@ -4,7 +4,8 @@
 //! and with the scene (`zstd_scene`, `none_scene`) a fifth, the `/scene` SceneUpdate
 //! (every tick: the pattern runs at 100 Hz); the timed part includes encoding,
 //! chunking and zstd compression (on this thread), and the writes to the page cache,
-//! but not `finish` and its `fsync`. Each variant prints the file's bytes per tick.
+//! but not `finish` and no `fdatasync` (`FsyncPolicy::Never`). Each variant prints the
+//! file's bytes per tick.
 // criterion_group! generates an undocumented public function.
 #![allow(missing_docs)]
 
@@ -18,7 +19,7 @@ use std::{
 };
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use standstill_log::{Compression, LogWriter, WriterOptions, read_log};
+use standstill_log::{Compression, FsyncPolicy, LogWriter, WriterOptions, read_log};
 
 fn scratch(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!(
@@ -43,6 +44,10 @@ fn write_ticks(c: &mut Criterion) {
             compression,
             clock: Some(pattern::clock()),
             scene,
+            // The CPU cost alone: with `fdatasync` per chunk the figure is the disk's
+            // sync latency (a chunk per 100 ticks here), which varies with whatever
+            // else uses the disk; `examples/chunk_fsync.rs` measures that part.
+            fsync: FsyncPolicy::Never,
             ..WriterOptions::default()
         };
         // The size of a 10 000-tick file (100 s at 100 Hz), outside the timing.
