@@ -6,6 +6,10 @@ the same in Rust and Python), so the values decoded by ``mcap`` + ``mcap-protobu
 from the schema embedded in the file are checked bit for bit against an independent
 computation, not against the Rust reader.
 
+The sample is anchored to a fixed wall clock (a ``standstill.clock`` metadata record)
+and carries the Foxglove channels ``/scene`` and ``/log``; ``test_foxglove.py`` checks
+what they draw.
+
 When ``STANDSTILL_TEST_LOG`` names a log (for example one the daemon's demo wrote), it
 is checked too: every message decodes and every tick is on every per-tick channel.
 
@@ -36,6 +40,13 @@ SAMPLE_TICKS = 600
 
 BASE_NS = 1_000_000_000_000
 PERIOD_NS = 10_000_000
+# The pattern's wall-clock anchor: both clocks read 5 s before tick 0, at
+# 2025-12-09T00:00:00Z. Every MCAP log and publish time is its monotonic time plus
+# OFFSET_NS; the messages' own stamps stay monotonic.
+WALL_CLOCK_START_UNIX_NS = 1_765_238_400_000_000_000
+WALL_CLOCK_START_MONOTONIC_NS = BASE_NS - 5_000_000_000
+OFFSET_NS = WALL_CLOCK_START_UNIX_NS - WALL_CLOCK_START_MONOTONIC_NS
+FOXGLOVE = {"/scene": "foxglove.SceneUpdate", "/log": "foxglove.Log"}
 U32_MAX = 2**32 - 1
 U64_MAX = 2**64 - 1
 
@@ -240,7 +251,14 @@ def sample_official(sample_log):
 
 
 def test_schemas_and_encodings_are_what_foxglove_expects(sample_official):
-    assert set(sample_official) == set(PER_TICK) | {"/events", "/stats"}
+    assert set(sample_official) == set(PER_TICK) | {"/events", "/stats"} | set(FOXGLOVE)
+    for topic, schema_name in FOXGLOVE.items():
+        schema, channel, _, _ = sample_official[topic][0]
+        assert (schema.name, schema.encoding, channel.message_encoding) == (
+            schema_name,
+            "protobuf",
+            "protobuf",
+        )
     schema, channel, _, _ = sample_official["/stats"][0]
     assert schema.name == "standstill.log.Stats"
     assert (schema.encoding, channel.message_encoding) == ("protobuf", "protobuf")
@@ -263,13 +281,13 @@ def test_official_reader_decodes_every_tick_exactly(sample_official):
         for i, (_, _, message, decoded) in enumerate(messages):
             expected = expected_tick(i)
             deadline = expected["/timing"]["deadline_ns"]
-            assert message.log_time == deadline, (topic, i)
+            assert message.log_time == deadline + OFFSET_NS, (topic, i)
             assert message.sequence == i, (topic, i)
             publish = {
                 "/sensor": expected["/sensor"]["stamp_ns"],
                 "/command": expected["/command"]["stamp_ns"],
             }.get(topic, deadline)
-            assert message.publish_time == publish, (topic, i)
+            assert message.publish_time == publish + OFFSET_NS, (topic, i)
             got = proto_fields(decoded)
             want = expected[topic]
             assert set(got) == set(want), topic
@@ -285,7 +303,7 @@ def test_official_reader_decodes_every_stats_record(sample_official):
     assert len(messages) == SAMPLE_TICKS // STATS_EVERY
     for k, (_, _, message, decoded) in enumerate(messages):
         want = expected_stats(k)
-        assert message.log_time == want["window_end_ns"], k
+        assert message.log_time == want["window_end_ns"] + OFFSET_NS, k
         assert message.sequence == k
         for name, value in want.items():
             if isinstance(value, dict):
@@ -302,15 +320,33 @@ def test_official_reader_decodes_every_event(sample_official):
     ]
     expected = expected_events(SAMPLE_TICKS)
     assert [(s, k, d) for s, k, d, _ in events] == expected
-    assert all(stamp == log_time for stamp, _, _, log_time in events)
+    assert all(stamp + OFFSET_NS == log_time for stamp, _, _, log_time in events)
+    # Each event is also a Foxglove log line at the same log time.
+    lines = [(m.log_time, *d.message.partition(": ")) for _, _, m, d in sample_official["/log"]]
+    assert [(t, kind, json.loads(detail)) for t, kind, _, detail in lines] == [
+        (s + OFFSET_NS, k, d) for s, k, d in expected
+    ]
+
+
+def test_the_clock_anchor_is_a_metadata_record(sample_log):
+    with open(sample_log, "rb") as stream:
+        records = [m for m in mcap_reader.make_reader(stream).iter_metadata()]
+    assert [m.name for m in records] == ["standstill.clock"]
+    assert records[0].metadata == {
+        "realtime_minus_monotonic_ns": str(OFFSET_NS),
+        "wall_clock_start_unix_ns": str(WALL_CLOCK_START_UNIX_NS),
+        "wall_clock_start_monotonic_ns": str(WALL_CLOCK_START_MONOTONIC_NS),
+    }
 
 
 def test_the_file_has_a_summary_with_chunk_indexes(sample_log):
     with open(sample_log, "rb") as stream:
         summary = mcap_reader.make_reader(stream).get_summary()
     assert summary is not None
+    # Per tick four messages and the scene (the pattern's 100 Hz is the scene's
+    # highest rate); per event its /events message and its /log line.
     assert summary.statistics.message_count == (
-        4 * SAMPLE_TICKS + SAMPLE_TICKS // STATS_EVERY + len(expected_events(SAMPLE_TICKS))
+        5 * SAMPLE_TICKS + SAMPLE_TICKS // STATS_EVERY + 2 * len(expected_events(SAMPLE_TICKS))
     )
     assert len(summary.chunk_indexes) > 1
     assert {index.compression for index in summary.chunk_indexes} == {"zstd"}
@@ -342,9 +378,15 @@ def test_recorded_log_has_every_tick_on_every_channel(recorded_log):
     # Ticks advance by one plus the ticks skipped by an overrun: none is lost.
     for previous, current in zip(timing, timing[1:]):
         assert current["tick"] == previous["tick"] + 1 + current["missed_ticks"], current
+    # The daemon anchors its log to the wall clock: one offset for the whole file.
+    with open(recorded_log, "rb") as stream:
+        clock = [m for m in mcap_reader.make_reader(stream).iter_metadata()
+                 if m.name == "standstill.clock"]
+    assert len(clock) == 1
+    offset = int(clock[0].metadata["realtime_minus_monotonic_ns"])
     for topic in PER_TICK:
         for (_, _, message, _), t in zip(by_topic[topic], timing):
-            assert message.log_time == t["deadline_ns"], topic
+            assert message.log_time == t["deadline_ns"] + offset, topic
             assert message.sequence == t["tick"] % 2**32, topic
     kinds = [decoded["kind"] for _, _, _, decoded in by_topic.get("/events", [])]
     assert "startup" in kinds, kinds
@@ -389,6 +431,10 @@ def _compare_wheel_with_official(path: Path) -> None:
 
     official = read_official(path)
     log = standstill.read_log(str(path))
+    with open(path, "rb") as stream:
+        clock = [m for m in mcap_reader.make_reader(stream).iter_metadata()
+                 if m.name == "standstill.clock"]
+    assert log.clock_offset_ns == int(clock[0].metadata["realtime_minus_monotonic_ns"])
     for topic in PER_TICK:
         decoded = [proto_fields(d) for _, _, _, d in official[topic]]
         log_time = np.array([m.log_time for _, _, m, _ in official[topic]], dtype=np.uint64)

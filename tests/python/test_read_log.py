@@ -42,6 +42,12 @@ def test_every_tick_is_present_and_equal_to_the_official_reader(demo_log):
     assert len(ticks) >= 190
     np.testing.assert_array_equal(ticks, np.arange(ticks[0], ticks[0] + len(ticks)))
     np.testing.assert_array_equal(log["/timing"]["tick"], ticks)
+    # The log times are the deadlines on the wall clock, by the file's one offset.
+    offset = log.clock_offset_ns
+    assert isinstance(offset, int) and offset > 0
+    np.testing.assert_array_equal(
+        log["/timing"]["log_time_ns"].astype(np.int64) - offset,
+        log["/timing"]["deadline_ns"].astype(np.int64))
     total = 0
     for topic in PER_TICK:
         ours = log[topic]
