@@ -554,8 +554,12 @@ mod tests {
             max_age_ns: u64::MAX,
             retention_bytes: 0,
         };
+        // One anchor for the run: every file maps monotonic time to the wall clock by
+        // the same constant, so the files line up in Foxglove.
+        let clock = standstill_log::ClockAnchor::from_reading(1_765_238_400_000_000_000, 3);
         let options = WriterOptions {
             chunk_size_bytes: 4096,
+            clock: Some(clock),
             ..WriterOptions::default()
         };
         let mut sink = LogSink::open(LogTarget::Directory(policy), options).expect("open");
@@ -574,7 +578,11 @@ mod tests {
             sorted
         });
         let empty_path = dir.join("empty.mcap.tmp");
-        let empty_log_bytes = LogWriter::create(&empty_path, &WriterOptions::default())
+        let empty_options = WriterOptions {
+            clock: Some(clock),
+            ..WriterOptions::default()
+        };
+        let empty_log_bytes = LogWriter::create(&empty_path, &empty_options)
             .expect("create")
             .finish()
             .expect("finish")
@@ -594,6 +602,7 @@ mod tests {
             let startup: serde_json::Value = serde_json::from_str(&first.json).expect("json");
             assert_eq!(startup["controller"], detail["controller"]);
             assert_eq!(startup["log_file"]["index"], index);
+            assert_eq!(log.clock, Some(clock), "{}", file.display());
             // The limit is checked per closed chunk, on top of what every file holds
             // anyway (the schemas, written at the start and again in the summary: the
             // size of an empty log); one chunk may cross it.

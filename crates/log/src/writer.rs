@@ -41,6 +41,12 @@ pub const CLOCK_METADATA: &str = "standstill.clock";
 /// there every tick is drawn.
 pub const SCENE_PERIOD_NS: u64 = 10_000_000;
 
+/// How much shorter than [`SCENE_PERIOD_NS`] an interval may be and still count as a
+/// period: the loop's period is rounded to whole ns (300 Hz: 3 333 333 ns), and without
+/// this slack three such ticks (9 999 999 ns) would miss the period by one ns and the
+/// scene would drop to every fourth tick, 75 Hz.
+const SCENE_SLACK_NS: u64 = 1_000;
+
 /// How a log's monotonic times map to the wall clock: one reading of both clocks,
 /// taken once at start-up.
 ///
@@ -236,7 +242,9 @@ struct EventMessage<'a> {
 
 /// Writes a standstilld MCAP log: the four per-tick protobuf channels ([`CHANNEL_SENSOR`],
 /// [`CHANNEL_COMMAND`], [`CHANNEL_CONTROLLER`], [`CHANNEL_TIMING`]), the once-a-second
-/// [`CHANNEL_STATS`] and the JSON [`CHANNEL_EVENTS`] channel.
+/// [`CHANNEL_STATS`] and the JSON [`CHANNEL_EVENTS`] channel, and for Foxglove a
+/// [`CHANNEL_LOG`] line per event and, with [`WriterOptions::scene`], the bicycle on
+/// [`CHANNEL_SCENE`]; with [`WriterOptions::clock`], every MCAP time on the wall clock.
 ///
 /// Chunking and compression happen inside the calls of this writer, on the thread that
 /// makes them (the daemon's logger thread, never the control thread): zstd's own worker
@@ -620,7 +628,7 @@ impl LogWriter {
         }
         let scene_due = self
             .last_scene_ns
-            .is_none_or(|last| log_time >= last.saturating_add(SCENE_PERIOD_NS));
+            .is_none_or(|last| log_time >= last.saturating_add(SCENE_PERIOD_NS - SCENE_SLACK_NS));
         if scene_due && let Some((geometry, update)) = &mut self.scene {
             let [roll, _, pendulum_angle, ..] = k.state;
             let stamp = log_time.saturating_add_signed(self.clock_offset_ns);

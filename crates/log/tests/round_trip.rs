@@ -358,6 +358,18 @@ fn the_scene_is_decimated_to_100_hz() {
     let summary = writer.finish().expect("finish");
     assert_eq!(summary.messages[CHANNEL_SCENE], 100);
     assert_eq!(summary.messages[CHANNEL_CONTROLLER], 1_000);
+
+    // 300 Hz, its period rounded to 3 333 333 ns: every third tick, not every fourth.
+    let path = path.with_file_name("log-300hz.mcap");
+    let mut writer = LogWriter::create(&path, &options).expect("create");
+    for i in 0..3_000_u64 {
+        let mut record = tick_record(i);
+        record.timing.deadline_ns = BASE_NS + i * 3_333_333;
+        writer.write_tick(&record).expect("write");
+    }
+    let summary = writer.finish().expect("finish");
+    assert_eq!(summary.messages[CHANNEL_SCENE], 1_000);
+    std::fs::remove_dir_all(path.parent().expect("dir")).ok();
 }
 
 #[test]
