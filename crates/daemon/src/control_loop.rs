@@ -40,7 +40,9 @@ use standstill_controller::records::{command_record, estimate_record, raw_record
 use standstill_controller::{
     ArmAction, ControllerState, LoadedConfig, Mode, TickInput, gains, step,
 };
-use standstill_log::{LogSummary, StatsRecord, TickRecord, TimingRecord, WriterOptions};
+use standstill_log::{
+    ClockAnchor, LogSummary, StatsRecord, TickRecord, TimingRecord, WriterOptions,
+};
 
 use crate::DaemonError;
 use crate::alloc_count;
@@ -132,6 +134,8 @@ pub fn next_deadline(deadline_ns: u64, period_ns: u64, now_ns: u64) -> (u64, u32
 pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, DaemonError> {
     let config = &loaded.config;
     let stop_after_s = options.stop_after_s;
+    // One reading of both clocks: the start-up event's `wall_clock_start` and the log's
+    // clock anchor (every MCAP log time = monotonic + this one offset) agree exactly.
     let (start_unix_ns, start_monotonic_ns) = (log_files::unix_now_ns(), rt::monotonic_ns());
     let wall_clock_start = log_files::clock_reading_json(start_unix_ns, start_monotonic_ns);
     rt::install_termination_handlers().map_err(|source| DaemonError::Os {
@@ -177,11 +181,17 @@ pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, Daem
 
     // Opened before anything runs: an unwritable log directory or an existing
     // explicit file is an error at start-up (exit 1, the path in the message).
+    let clock = ClockAnchor::from_reading(start_unix_ns, start_monotonic_ns);
     let log_options = WriterOptions {
         fsync: config.log.fsync,
         // Half a second per chunk, so that a SIGKILL loses less than a second of log
         // even when it falls just before a chunk would close.
         max_chunk_duration_ns: Some(500_000_000),
+        clock: Some(clock),
+        scene: config
+            .log
+            .scene
+            .then(|| log_files::scene_geometry(&synthesis.preset.bike)),
         ..WriterOptions::default()
     };
     let sink = LogSink::open(LogTarget::from_config(&config.log), log_options)?;
@@ -204,12 +214,10 @@ pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, Daem
     // by its thread, and inherit the normal scheduler from it).
     let (live, mut live_queues) = match options.live {
         Some(address) => {
-            let clock_offset_ns = i64::try_from(start_unix_ns).unwrap_or(i64::MAX)
-                - i64::try_from(start_monotonic_ns).unwrap_or(i64::MAX);
             let (view, queues) = LiveView::spawn(
                 address,
-                crate::live::scene_geometry(&synthesis.preset.bike),
-                clock_offset_ns,
+                log_files::scene_geometry(&synthesis.preset.bike),
+                clock,
                 config.rate_hz,
             )?;
             eprintln!(

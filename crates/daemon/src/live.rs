@@ -22,11 +22,10 @@ use std::sync::mpsc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
-use standstill_dynamics::BikeParams;
-use standstill_log::foxglove::schemas::{Log, SceneUpdate};
+use standstill_log::foxglove::messages::{Log, SceneUpdate};
 use standstill_log::foxglove::{Channel, Context, WebSocketServer};
 use standstill_log::{
-    CHANNEL_LOG, CHANNEL_SCENE, PendulumKind, SceneGeometry, TickRecord, bicycle_scene, event_log,
+    CHANNEL_LOG, CHANNEL_SCENE, ClockAnchor, SceneGeometry, TickRecord, bicycle_scene, event_log,
 };
 
 use crate::DaemonError;
@@ -117,15 +116,16 @@ impl LiveView {
     /// listens, so that a port in use is an error at start-up (exit 1), not a silent
     /// missing view.
     ///
-    /// `clock_offset_ns` is `CLOCK_REALTIME - CLOCK_MONOTONIC`, read once at start:
-    /// Foxglove shows the messages at the time of day, as it does a log's.
+    /// `clock` is the log's anchor (one reading of both clocks at start): the messages
+    /// carry the same wall-clock times as the log's, so that Foxglove shows the time of
+    /// day and a live frame has the log time of the tick it draws.
     ///
     /// # Errors
     /// [`DaemonError::Live`] when the server cannot bind or the thread cannot start.
     pub fn spawn(
         address: SocketAddr,
         geometry: SceneGeometry,
-        clock_offset_ns: i64,
+        clock: ClockAnchor,
         rate_hz: f64,
     ) -> Result<(LiveView, LiveQueues), DaemonError> {
         let live_error = |reason: String| DaemonError::Live {
@@ -143,7 +143,7 @@ impl LiveView {
                 live_thread(
                     address,
                     geometry,
-                    clock_offset_ns,
+                    clock,
                     ticks_rx,
                     modes_rx,
                     &thread_done,
@@ -202,7 +202,7 @@ impl LiveView {
 fn live_thread(
     address: SocketAddr,
     geometry: SceneGeometry,
-    clock_offset_ns: i64,
+    clock: ClockAnchor,
     mut ticks: rtrb::Consumer<TickRecord>,
     mut modes: rtrb::Consumer<ModeChange>,
     done: &AtomicBool,
@@ -226,7 +226,7 @@ fn live_thread(
     let _ = bound.send(Ok(SocketAddr::new(address.ip(), server.port())));
     let scene_channel: Channel<SceneUpdate> = context.channel_builder(CHANNEL_SCENE).build();
     let log_channel: Channel<Log> = context.channel_builder(CHANNEL_LOG).build();
-    let wall = |monotonic_ns: u64| monotonic_ns.saturating_add_signed(clock_offset_ns);
+    let wall = |monotonic_ns: u64| clock.wall_clock_ns(monotonic_ns);
 
     let mut report = LiveReport::default();
     loop {
@@ -254,22 +254,4 @@ fn live_thread(
     // Stops accepting clients and closes the open connections.
     server.stop().wait_blocking();
     report
-}
-
-/// The drawing's geometry of a preset's bicycle.
-pub fn scene_geometry(bike: &BikeParams) -> SceneGeometry {
-    match bike {
-        BikeParams::Lateral(p) => SceneGeometry::new(
-            PendulumKind::Lateral,
-            p.bike_com_height_m,
-            p.pendulum_hinge_height_m,
-            p.pendulum_length_m,
-        ),
-        BikeParams::Vertical(p) => SceneGeometry::new(
-            PendulumKind::Vertical,
-            p.bike_com_height_m,
-            p.pendulum_hinge_height_m,
-            p.pendulum_length_m,
-        ),
-    }
 }

@@ -14,7 +14,11 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use standstill_controller::config::LogConfig;
-use standstill_log::{LogError, LogSummary, LogWriter, StatsRecord, TickRecord, WriterOptions};
+use standstill_dynamics::BikeParams;
+use standstill_log::{
+    LogError, LogSummary, LogWriter, PendulumKind, SceneGeometry, StatsRecord, TickRecord,
+    WriterOptions,
+};
 
 /// Prefix of the files of a log directory; retention only ever deletes files with it.
 pub const FILE_PREFIX: &str = "standstilld-";
@@ -416,6 +420,26 @@ fn new_file_in(dir: &Path, options: &WriterOptions) -> Result<LogWriter, LogErro
     }
 }
 
+/// What the log's `/scene` draws of a preset's bicycle: its centre-of-mass height, the
+/// pendulum's hinge height and length, and which pendulum it is (the drawn-only sizes
+/// at their defaults).
+pub fn scene_geometry(bike: &BikeParams) -> SceneGeometry {
+    match bike {
+        BikeParams::Lateral(p) => SceneGeometry::new(
+            PendulumKind::Lateral,
+            p.bike_com_height_m,
+            p.pendulum_hinge_height_m,
+            p.pendulum_length_m,
+        ),
+        BikeParams::Vertical(p) => SceneGeometry::new(
+            PendulumKind::Vertical,
+            p.bike_com_height_m,
+            p.pendulum_hinge_height_m,
+            p.pendulum_length_m,
+        ),
+    }
+}
+
 /// Wall-clock time now, ns since the Unix epoch (0 on a clock before 1970).
 pub fn unix_now_ns() -> u64 {
     SystemTime::now()
@@ -530,8 +554,12 @@ mod tests {
             max_age_ns: u64::MAX,
             retention_bytes: 0,
         };
+        // One anchor for the run: every file maps monotonic time to the wall clock by
+        // the same constant, so the files line up in Foxglove.
+        let clock = standstill_log::ClockAnchor::from_reading(1_765_238_400_000_000_000, 3);
         let options = WriterOptions {
             chunk_size_bytes: 4096,
+            clock: Some(clock),
             ..WriterOptions::default()
         };
         let mut sink = LogSink::open(LogTarget::Directory(policy), options).expect("open");
@@ -550,7 +578,11 @@ mod tests {
             sorted
         });
         let empty_path = dir.join("empty.mcap.tmp");
-        let empty_log_bytes = LogWriter::create(&empty_path, &WriterOptions::default())
+        let empty_options = WriterOptions {
+            clock: Some(clock),
+            ..WriterOptions::default()
+        };
+        let empty_log_bytes = LogWriter::create(&empty_path, &empty_options)
             .expect("create")
             .finish()
             .expect("finish")
@@ -570,6 +602,7 @@ mod tests {
             let startup: serde_json::Value = serde_json::from_str(&first.json).expect("json");
             assert_eq!(startup["controller"], detail["controller"]);
             assert_eq!(startup["log_file"]["index"], index);
+            assert_eq!(log.clock, Some(clock), "{}", file.display());
             // The limit is checked per closed chunk, on top of what every file holds
             // anyway (the schemas, written at the start and again in the summary: the
             // size of an empty log); one chunk may cross it.

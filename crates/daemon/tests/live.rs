@@ -12,10 +12,10 @@ use std::time::{Duration, Instant};
 
 use common::foxglove_client::{LiveClient, Received};
 use common::*;
-use standstill_daemon::live::scene_geometry;
+use standstill_daemon::log_files::scene_geometry;
 use standstill_dynamics::builtin_preset;
 use standstill_log::foxglove::Decode;
-use standstill_log::foxglove::schemas::{Log, SceneUpdate};
+use standstill_log::foxglove::messages::{Log, SceneUpdate};
 use standstill_log::{bicycle_scene, read_log};
 
 /// A port that was free a moment ago.
@@ -88,9 +88,8 @@ fn a_websocket_client_receives_the_bicycles_scene_while_the_demo_runs() {
         .find(|e| e.kind == "startup")
         .expect("a startup event");
     let detail: serde_json::Value = serde_json::from_str(&startup.json).expect("JSON detail");
-    let anchor = &detail["wall_clock_start"];
-    let offset = anchor["unix_ns"].as_u64().expect("unix_ns") as i128
-        - anchor["monotonic_ns"].as_u64().expect("monotonic_ns") as i128;
+    // The live view stamps its messages with the log's own wall-clock anchor.
+    let offset = i128::from(log.clock_offset_ns.expect("the log's clock anchor"));
     let controller = channel(&log, "/controller");
     let timing = channel(&log, "/timing");
     let deadlines = ints(timing, "deadline_ns");
