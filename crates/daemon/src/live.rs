@@ -11,9 +11,13 @@
 //! A slow client costs the SDK's per-client backlog (oldest messages dropped), never a
 //! tick.
 //!
-//! The channels are the log's own ([`standstill_log::CHANNEL_SCENE`],
-//! [`standstill_log::CHANNEL_LOG`]), built by the same functions, so that the layout in
-//! `docs/foxglove-layout.json` works on a live daemon as on a log file.
+//! The channels are the log's own, with the log's schemas and encodings: the scene
+//! ([`standstill_log::CHANNEL_SCENE`]) and the events ([`standstill_log::CHANNEL_LOG`]),
+//! built by the same functions as in the log, and the per-tick `/sensor`, `/command`,
+//! `/controller` and `/timing` messages (at the view's rate), encoded by the same `From`
+//! conversions as the log writer's. So the layout in `docs/foxglove-layout.json` works
+//! on a live daemon as on a log file, and a live message is byte for byte the log's
+//! message of the same tick.
 
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -22,10 +26,16 @@ use std::sync::mpsc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
+use prost::Message as _;
 use standstill_log::foxglove::messages::{Log, SceneUpdate};
-use standstill_log::foxglove::{Channel, Context, WebSocketServer};
+use standstill_log::foxglove::{
+    Channel, Context, PartialMetadata, RawChannel, Schema, WebSocketServer,
+};
 use standstill_log::{
-    CHANNEL_LOG, CHANNEL_SCENE, ClockAnchor, SceneGeometry, TickRecord, bicycle_scene, event_log,
+    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_LOG, CHANNEL_SCENE, CHANNEL_SENSOR,
+    CHANNEL_TIMING, ClockAnchor, FILE_DESCRIPTOR_SET, MESSAGE_ENCODING_PROTOBUF, SCHEMA_COMMAND,
+    SCHEMA_CONTROLLER, SCHEMA_ENCODING_PROTOBUF, SCHEMA_SENSOR, SCHEMA_TIMING, SceneGeometry,
+    TickRecord, bicycle_scene, event_log, proto,
 };
 
 use crate::DaemonError;
@@ -197,6 +207,42 @@ impl LiveView {
     }
 }
 
+/// The per-tick channels of the log, served at the view's rate.
+struct TickChannels {
+    sensor: Arc<RawChannel>,
+    command: Arc<RawChannel>,
+    controller: Arc<RawChannel>,
+    timing: Arc<RawChannel>,
+}
+
+impl TickChannels {
+    /// Sends one tick's four messages, encoded as the log writer encodes them.
+    fn send(&self, record: &TickRecord, stamp_ns: u64, scratch: &mut Vec<u8>) {
+        let mut send = |channel: &RawChannel, message: &dyn Fn(&mut Vec<u8>)| {
+            // No client subscribed: nothing to encode.
+            if !channel.has_sinks() {
+                return;
+            }
+            scratch.clear();
+            message(scratch);
+            channel.log_with_meta(scratch, PartialMetadata::with_log_time(stamp_ns));
+        };
+        // Encoding into a Vec cannot fail (it grows); the results are ignored for that.
+        send(&self.sensor, &|buf| {
+            let _ = proto::SensorSample::from(&record.sensor).encode(buf);
+        });
+        send(&self.command, &|buf| {
+            let _ = proto::MotorCommand::from(&record.command).encode(buf);
+        });
+        send(&self.controller, &|buf| {
+            let _ = proto::ControllerState::from(&record.controller).encode(buf);
+        });
+        send(&self.timing, &|buf| {
+            let _ = proto::Timing::from(&record.timing).encode(buf);
+        });
+    }
+}
+
 /// The live thread: binds the server, reports the bound address (or why not), then
 /// publishes what the loop hands over until `done`.
 fn live_thread(
@@ -223,9 +269,36 @@ fn live_thread(
             return LiveReport::default();
         }
     };
-    let _ = bound.send(Ok(SocketAddr::new(address.ip(), server.port())));
     let scene_channel: Channel<SceneUpdate> = context.channel_builder(CHANNEL_SCENE).build();
     let log_channel: Channel<Log> = context.channel_builder(CHANNEL_LOG).build();
+    let per_tick = |topic: &str, schema: &str| {
+        context
+            .channel_builder(topic)
+            .message_encoding(MESSAGE_ENCODING_PROTOBUF)
+            .schema(Schema::new(
+                schema,
+                SCHEMA_ENCODING_PROTOBUF,
+                FILE_DESCRIPTOR_SET,
+            ))
+            .build_raw()
+    };
+    let channels = (|| {
+        Ok::<_, standstill_log::foxglove::FoxgloveError>(TickChannels {
+            sensor: per_tick(CHANNEL_SENSOR, SCHEMA_SENSOR)?,
+            command: per_tick(CHANNEL_COMMAND, SCHEMA_COMMAND)?,
+            controller: per_tick(CHANNEL_CONTROLLER, SCHEMA_CONTROLLER)?,
+            timing: per_tick(CHANNEL_TIMING, SCHEMA_TIMING)?,
+        })
+    })();
+    let channels = match channels {
+        Ok(channels) => channels,
+        Err(e) => {
+            let _ = bound.send(Err(format!("cannot open the live channels: {e}")));
+            return LiveReport::default();
+        }
+    };
+    let _ = bound.send(Ok(SocketAddr::new(address.ip(), server.port())));
+    let mut scratch = Vec::with_capacity(256);
     let wall = |monotonic_ns: u64| clock.wall_clock_ns(monotonic_ns);
 
     let mut report = LiveReport::default();
@@ -238,6 +311,7 @@ fn live_thread(
             let stamp = wall(record.timing.deadline_ns);
             let scene = bicycle_scene(&geometry, roll, pendulum_angle, stamp);
             scene_channel.log_with_time(&scene, stamp);
+            channels.send(&record, stamp, &mut scratch);
             report.frames += 1;
         }
         while let Ok(change) = modes.pop() {

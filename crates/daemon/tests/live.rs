@@ -1,6 +1,6 @@
 //! The live view: while the demo runs with `--live`, a WebSocket client on the loopback
 //! address speaks the Foxglove protocol to the daemon, subscribes to the bicycle's
-//! scene and the event log, and receives them. Every scene it receives is checked
+//! scene, the event log and the per-tick channels, and receives them. Every scene it receives is checked
 //! against the log of the same run: the tick whose deadline is the scene's time (through
 //! the log's wall-clock anchor), drawn from that tick's logged roll and pendulum angle.
 
@@ -16,7 +16,7 @@ use standstill_daemon::log_files::scene_geometry;
 use standstill_dynamics::builtin_preset;
 use standstill_log::foxglove::Decode;
 use standstill_log::foxglove::messages::{Log, SceneUpdate};
-use standstill_log::{bicycle_scene, read_log};
+use standstill_log::{bicycle_scene, proto, read_log};
 
 /// A port that was free a moment ago.
 fn free_port() -> u16 {
@@ -45,6 +45,8 @@ fn a_websocket_client_receives_the_bicycles_scene_while_the_demo_runs() {
         .unwrap_or_else(|e| panic!("{e}"));
     let mut scenes: Vec<(u64, SceneUpdate)> = Vec::new();
     let mut logs: Vec<(u64, Log)> = Vec::new();
+    let mut controllers: Vec<(u64, proto::ControllerState)> = Vec::new();
+    let mut commands = 0usize;
     let deadline = Instant::now() + Duration::from_secs(60);
     while Instant::now() < deadline {
         match client.next() {
@@ -58,6 +60,11 @@ fn a_websocket_client_receives_the_bicycles_scene_while_the_demo_runs() {
                     SceneUpdate::decode(payload.as_slice()).expect("a SceneUpdate"),
                 )),
                 "/log" => logs.push((stamp_ns, Log::decode(payload.as_slice()).expect("a Log"))),
+                "/controller" => controllers.push((
+                    stamp_ns,
+                    prost::Message::decode(payload.as_slice()).expect("a ControllerState"),
+                )),
+                "/command" => commands += 1,
                 _ => {}
             },
             Received::Other => {}
@@ -109,6 +116,29 @@ fn a_websocket_client_receives_the_bicycles_scene_while_the_demo_runs() {
         moved |= angle[tick].abs() > 1e-3;
     }
     assert!(moved, "the pendulum never moved in the scenes received");
+    // The log's per-tick channels come along at the view's rate, with the log's schema:
+    // each /controller message is the logged one of its tick, field for field.
+    assert!(
+        controllers.len() >= 100 && commands >= 100,
+        "{} {commands}",
+        controllers.len()
+    );
+    let logged_ticks = ints(controller, "tick");
+    for (stamp, message) in &controllers {
+        let deadline = u64::try_from(i128::from(*stamp) - offset).expect("after the epoch");
+        let index = deadlines
+            .binary_search(&deadline)
+            .unwrap_or_else(|_| panic!("no logged tick at the message's time {stamp}"));
+        assert_eq!(message.tick, logged_ticks[index]);
+        assert_eq!(
+            message.roll_rad.map(f64::to_bits),
+            Some(roll[index].to_bits())
+        );
+        assert_eq!(
+            message.pendulum_angle_rad.map(f64::to_bits),
+            Some(angle[index].to_bits())
+        );
+    }
     // The arm is a mode change (waiting to balancing): it is on the event log.
     assert!(
         logs.iter().any(|(_, l)| l.message.contains("balancing")),

@@ -61,6 +61,7 @@ mod reader;
 mod record;
 mod scene;
 mod schema;
+mod to_proto;
 mod writer;
 
 pub use error::LogError;

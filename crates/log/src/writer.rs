@@ -532,98 +532,27 @@ impl LogWriter {
         // is in the message itself.
         let sequence = record.timing.tick as u32;
 
-        let s = &record.sensor;
-        let sensor = proto::SensorSample {
-            seq: s.seq,
-            stamp_ns: s.stamp_ns,
-            roll_rad: Some(s.roll_rad),
-            roll_rate_rad_s: Some(s.roll_rate_rad_s),
-            pendulum_angle_rad: Some(s.pendulum_angle_rad),
-            pendulum_rate_rad_s: Some(s.pendulum_rate_rad_s),
-            motor_current_a: Some(s.motor_current_a),
-            status_flags: s.status_flags,
-        };
-        self.write_proto(SENSOR, &sensor, sequence, log_time, s.stamp_ns)?;
-
-        let c = &record.command;
-        let command = proto::MotorCommand {
-            seq: c.seq,
-            stamp_ns: c.stamp_ns,
-            voltage_v: Some(c.voltage_v),
-            mode: c.mode,
-        };
-        self.write_proto(COMMAND, &command, sequence, log_time, c.stamp_ns)?;
-
+        let sensor = proto::SensorSample::from(&record.sensor);
+        self.write_proto(SENSOR, &sensor, sequence, log_time, record.sensor.stamp_ns)?;
+        let command = proto::MotorCommand::from(&record.command);
+        self.write_proto(
+            COMMAND,
+            &command,
+            sequence,
+            log_time,
+            record.command.stamp_ns,
+        )?;
         let k = &record.controller;
-        let [roll, roll_rate, pendulum_angle, pendulum_rate, motor_torque] = k.state;
-        let controller = proto::ControllerState {
-            tick: k.tick,
-            roll_rad: Some(roll),
-            roll_rate_rad_s: Some(roll_rate),
-            pendulum_angle_rad: Some(pendulum_angle),
-            pendulum_rate_rad_s: Some(pendulum_rate),
-            motor_torque_n_m: Some(motor_torque),
-            voltage_unsaturated_v: Some(k.voltage_unsaturated_v),
-            mode: k.mode,
-            sample_age_ticks: k.sample_age_ticks,
-            request: k.request,
-            request_result: k.request_result,
-            seq_regressions: k.seq_regressions,
-        };
+        let controller = proto::ControllerState::from(k);
         self.write_proto(CONTROLLER, &controller, sequence, log_time, log_time)?;
-
-        let t = &record.timing;
-        let timing = proto::Timing {
-            tick: t.tick,
-            deadline_ns: t.deadline_ns,
-            wake_latency_ns: t.wake_latency_ns,
-            compute_ns: t.compute_ns,
-            missed_ticks: t.missed_ticks,
-            dropped_records: t.dropped_records,
-            ipc_ns: t.ipc_ns,
-            controller_ns: t.controller_ns,
-            sample_age_ns: t.sample_age_ns,
-        };
+        let timing = proto::Timing::from(&record.timing);
         self.write_proto(TIMING, &timing, sequence, log_time, log_time)?;
-
         if let Some(r) = &record.raw {
-            let raw = proto::RawSensorSample {
-                seq: r.seq,
-                stamp_ns: r.stamp_ns,
-                imu_stamp_ns: r.imu_stamp_ns,
-                gyro_x_rad_s: Some(r.gyro_rad_s[0]),
-                gyro_y_rad_s: Some(r.gyro_rad_s[1]),
-                gyro_z_rad_s: Some(r.gyro_rad_s[2]),
-                accel_x_m_s2: Some(r.accel_m_s2[0]),
-                accel_y_m_s2: Some(r.accel_m_s2[1]),
-                accel_z_m_s2: Some(r.accel_m_s2[2]),
-                motor_current_a: Some(r.motor_current_a),
-                encoder_count: r.encoder_count,
-                encoder_counts_per_rev: r.encoder_counts_per_rev,
-                status_flags: r.status_flags,
-                raw_flags: r.raw_flags,
-            };
+            let raw = proto::RawSensorSample::from(r);
             self.write_proto(RAW, &raw, sequence, log_time, r.stamp_ns)?;
         }
         if let Some(e) = &record.estimate {
-            let [roll, roll_rate, pendulum_angle, pendulum_rate, motor_torque] = e.state;
-            let [gyro, accel, encoder, current] = e.innovation;
-            let estimate = proto::Estimate {
-                tick: e.tick,
-                roll_rad: Some(roll),
-                roll_rate_rad_s: Some(roll_rate),
-                pendulum_angle_rad: Some(pendulum_angle),
-                pendulum_rate_rad_s: Some(pendulum_rate),
-                motor_torque_n_m: Some(motor_torque),
-                gyro_bias_rad_s: Some(e.gyro_bias_rad_s),
-                innovation_gyro: Some(gyro),
-                innovation_accel: Some(accel),
-                innovation_encoder: Some(encoder),
-                innovation_current: Some(current),
-                nis: Some(e.nis),
-                nis_average: Some(e.nis_average),
-                fault: e.fault,
-            };
+            let estimate = proto::Estimate::from(e);
             self.write_proto(ESTIMATE, &estimate, sequence, log_time, log_time)?;
         }
         let scene_due = self
