@@ -49,26 +49,27 @@ fn main() -> Result<(), String> {
         }
         if last_print.elapsed() >= Duration::from_secs(1) {
             last_print = Instant::now();
-            let line: Vec<String> = counts
-                .iter()
-                .map(|(topic, (messages, bytes))| format!("{topic} {messages} msgs {bytes} B"))
-                .collect();
             println!(
                 "{:.0} s: {}; newest {delay_ms:.1} ms after its stamp",
                 start.elapsed().as_secs_f64(),
-                line.join(", ")
+                summary(&counts)
             );
         }
     }
-    let total: Vec<String> = counts
-        .iter()
-        .map(|(topic, (messages, bytes))| format!("{topic} {messages} msgs {bytes} B"))
-        .collect();
     println!(
         "total after {:.1} s on {}: {}",
         start.elapsed().as_secs_f64(),
         client.topics().join(" "),
-        total.join(", ")
+        summary(&counts)
     );
     Ok(())
+}
+
+/// Messages and bytes per topic, on one line.
+fn summary(counts: &BTreeMap<String, (u64, u64)>) -> String {
+    counts
+        .iter()
+        .map(|(topic, (messages, bytes))| format!("{topic} {messages} msgs {bytes} B"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }

@@ -21,6 +21,15 @@ const TICKS: u64 = 400;
 /// The tick that goes safe (t = 3 s) and the one that arms (t = 0.5 s).
 const SAFE_TICK: u64 = 300;
 const ARM_TICK: u64 = 50;
+/// The page's figures against time, by name.
+const TIME_FIGURES: [&str; 6] = [
+    "roll",
+    "roll_rate",
+    "pendulum_angle",
+    "pendulum_rate",
+    "voltage",
+    "current",
+];
 const ROLL_AMPLITUDE_RAD: f64 = 0.1;
 const ROLL_LIMIT_RAD: f64 = 15.0 * PI / 180.0;
 const VOLTAGE_LIMIT_V: f64 = 24.0;
@@ -328,14 +337,7 @@ fn the_limits_are_drawn_where_the_startup_event_puts_them() {
 #[test]
 fn the_modes_are_shaded_from_the_right_ticks_and_the_safe_reason_is_shown() {
     let r = report(&synthetic("modes"), None).expect("report");
-    for name in [
-        "roll",
-        "roll_rate",
-        "pendulum_angle",
-        "pendulum_rate",
-        "voltage",
-        "current",
-    ] {
+    for name in TIME_FIGURES {
         let svg = figure(&r.html, name);
         let axes = Axes::of(svg);
         // The bands (with their times), not the legend's swatches.
@@ -398,14 +400,7 @@ fn every_event_has_a_row_and_a_marker_at_its_time_in_every_time_figure() {
         assert_eq!(row.len(), 1, "{}: one row", event.id);
         assert!((attr(row[0], "data-t") - want).abs() < 1e-12);
         assert_eq!(row[0].contains("class=\"fault\""), event.fault);
-        for name in [
-            "roll",
-            "roll_rate",
-            "pendulum_angle",
-            "pendulum_rate",
-            "voltage",
-            "current",
-        ] {
+        for name in TIME_FIGURES {
             let svg = figure(&r.html, name);
             let axes = Axes::of(svg);
             let markers = elements(svg, "line", &format!("data-event=\"{}\"", event.id));
