@@ -21,11 +21,25 @@ pub enum ControlError {
     /// `R` is not symmetric positive definite.
     #[error("R is not positive definite")]
     RNotPositiveDefinite,
-    /// `Q - N R^-1 N'` is not symmetric positive semidefinite.
+    /// `Q - N R^-1 N'` is not symmetric positive semidefinite where a method needs it
+    /// to be (the Riccati solvers do not: they solve an indefinite weight whenever the
+    /// stabilizing solution exists, and say [`ControlError::NoStabilizingSolution`]
+    /// when it does not).
     #[error("Q - N R^-1 N' is not positive semidefinite (smallest eigenvalue {min_eigenvalue:e})")]
     QNotPositiveSemidefinite {
         /// Its smallest eigenvalue.
         min_eigenvalue: f64,
+    },
+    /// A Riccati equation with an indefinite state weight `Q - N R^-1 N'` has no
+    /// stabilizing solution (or none the solver could reach): what was tried and what
+    /// failed.
+    #[error("{what}: no stabilizing solution with the indefinite weight Q - N R^-1 N' ({detail})")]
+    NoStabilizingSolution {
+        /// Which equation (`dare`, `care`).
+        what: &'static str,
+        /// What failed: the closed loop that is not stable, the iteration that broke
+        /// down, the residual that was too large.
+        detail: String,
     },
     /// `(A, B)` is not stabilizable: some unstable mode cannot be moved.
     #[error("(A, B) is not stabilizable: mode {mode} cannot be moved")]

@@ -4,8 +4,10 @@
 //! root re-exports, by group:
 //!
 //! - **synthesis**: [`dare`]/[`dlqr`], [`care`]/[`lqr`] (python-control's conventions,
-//!   solved without LAPACK and checked by their residual), [`place`], and the one path
-//!   from a model to its discrete gain, [`digital_lqr`] (with [`bryson_weights`]);
+//!   any symmetric state weight, solved without LAPACK and checked by their residual),
+//!   their descriptor forms [`dare_descriptor`]/[`care_descriptor`], the integral-action
+//!   plant [`integral_augmentation`], [`place`], and the one path from a model to its
+//!   discrete gain, [`digital_lqr`] (with [`bryson_weights`]);
 //! - **estimation**: the steady-state Kalman filters [`dlqe`] and [`lqe`]
 //!   (python-control's conventions, by duality on the same Riccati solvers), with both
 //!   forms of the discrete gain ([`KalmanGain`]: predictor and measurement update) and
@@ -53,7 +55,10 @@ pub use num_complex::Complex64;
 // Synthesis: Riccati equations, LQR, pole placement, model to digital LQR.
 pub use digital::{DigitalKalman, DigitalLqr, bryson_weights, digital_lqr};
 pub use place::place;
-pub use riccati::{LqrSolution, RiccatiSolution, care, dare, dlqr, lqr};
+pub use riccati::{
+    LqrSolution, RiccatiSolution, care, care_descriptor, dare, dare_descriptor, dlqr,
+    integral_augmentation, lqr,
+};
 
 // Estimation: steady-state Kalman filters by duality.
 pub use estimation::{KalmanGain, LqeSolution, dlqe, lqe};

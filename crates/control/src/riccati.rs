@@ -3,7 +3,10 @@
 //!
 //! Both solvers first remove the cross term `N`: with `A~ = A - B R^-1 N'` and
 //! `Q~ = Q - N R^-1 N'` the equations become the ones without `N` (the standard change
-//! of input `u = v - R^-1 N' x`), and `Q~` must be positive semidefinite.
+//! of input `u = v - R^-1 N' x`). `Q~` need not be positive semidefinite: an indefinite
+//! weight is solved whenever the stabilizing solution exists (below), and is
+//! [`ControlError::NoStabilizingSolution`] when it does not; a semidefinite one takes
+//! the same path as before, with no extra work.
 //!
 //! - [`dare`]: the structured doubling algorithm (SDA; Chu, Fan and Lin, "A structure-
 //!   preserving doubling algorithm for continuous-time algebraic Riccati equations",
@@ -14,10 +17,22 @@
 //!   invariant subspace by least squares, then Newton (Kleinman) refinement in
 //!   correction form: one Lyapunov equation per step.
 //!
+//! With an indefinite `Q~` the doubling algorithm loses its guarantee (`I + G_k H_k` may
+//! become singular) and the sign function keeps it (it needs only a Hamiltonian without
+//! eigenvalues on the imaginary axis). So [`dare`] tries the doubling algorithm and, if it
+//! breaks down or its closed loop is not stable, runs Newton (Hewer) from the stabilizing
+//! gain of the same problem with the definite weight `Q~ + c I`: Newton converges to the
+//! stabilizing solution from a stabilizing start whenever that solution exists and
+//! `B'SB + R` stays definite. [`care`] runs the sign function as for any weight.
+//!
+//! The descriptor forms [`dare_descriptor`], [`care_descriptor`] (a nonsingular `E`)
+//! reduce to these by `A_E = E^-1 A`, `B_E = E^-1 B` (see their docs), and
+//! [`integral_augmentation`] builds the augmented plant of an LQR with integral action.
+//!
 //! Every iteration has a cap; the result is symmetrized, its closed loop must be stable,
 //! and its relative residual must be below `1e-8`, or the call fails.
 
-use nalgebra::{Cholesky, DMatrix};
+use nalgebra::{Cholesky, DMatrix, SVD};
 
 use crate::analysis::{TimeDomain, check_pair, unstabilizable_mode};
 use crate::linalg::{
@@ -72,8 +87,11 @@ struct Problem {
     /// `A - B R^-1 N'`.
     a: DMatrix<f64>,
     b: DMatrix<f64>,
-    /// `Q - N R^-1 N'`, symmetric positive semidefinite.
+    /// `Q - N R^-1 N'`, symmetric.
     q: DMatrix<f64>,
+    /// Whether `q` is indefinite (beyond rounding): then the solvers take the paths that
+    /// do not need a semidefinite weight, and say "no stabilizing solution" on failure.
+    q_indefinite: bool,
     /// `R`, symmetric positive definite.
     r: DMatrix<f64>,
     /// `B R^-1 B'`.
@@ -113,16 +131,16 @@ fn prepare(
         }
         _ => (a.clone(), symmetrize(q)),
     };
-    // Q~ must be PSD; the tolerance is relative to the terms it is made of. A successful
-    // Cholesky factorization proves definiteness cheaply; only otherwise (singular or
-    // indefinite) the symmetric eigenvalues decide.
+    // Is Q~ PSD? The tolerance is relative to the terms it is made of. A successful
+    // Cholesky factorization proves definiteness cheaply (the usual case, which then
+    // costs nothing more); only otherwise (singular or indefinite) the symmetric
+    // eigenvalues decide.
+    let mut q_indefinite = false;
     if Cholesky::new(q_t.clone()).is_none() {
         let eig = symmetric_eigenvalues(&q_t, "symmetric eigenvalues of Q - N R^-1 N'")?;
         let min_eigenvalue = eig.first().copied().unwrap_or(0.0);
         let scale = q.norm() + (q - &q_t).norm();
-        if min_eigenvalue < -(100.0 * n as f64 * f64::EPSILON) * scale {
-            return Err(ControlError::QNotPositiveSemidefinite { min_eigenvalue });
-        }
+        q_indefinite = min_eigenvalue < -(100.0 * n as f64 * f64::EPSILON) * scale;
     }
     if let Some(mode) = unstabilizable_mode(a, b, domain)? {
         return Err(ControlError::NotStabilizable {
@@ -134,6 +152,7 @@ fn prepare(
         a: a_t,
         b: b.clone(),
         q: q_t,
+        q_indefinite,
         r,
         g,
     })
@@ -302,17 +321,21 @@ fn refine_dare(
 
 /// Hewer's iteration `S_j = A_j' S_j A_j + Q + K_j' R K_j`, `A_j = A - B K_j`,
 /// `K_{j+1} = (B'S_jB + R)^-1 B'S_jA`, from the stabilizing gain of the same problem with
-/// `Q + I` (detectable, so the doubling algorithm gives its stabilizing solution).
+/// `Q + c I` (`c = max(||Q||_F, 1)`, twice that for an indefinite `Q`, so that `Q + c I`
+/// is positive definite: `||Q||_F` bounds every eigenvalue of `Q`), which is detectable,
+/// so the doubling algorithm gives its stabilizing solution.
 fn hewer_from_stabilizing_gain(
     p: &Problem,
 ) -> Result<(DMatrix<f64>, DMatrix<f64>, usize), ControlError> {
     const HEWER_MAX_ITERATIONS: usize = 100;
     let identity = DMatrix::<f64>::identity(p.n, p.n);
+    let shift = p.q.norm().max(1.0) * if p.q_indefinite { 2.0 } else { 1.0 };
     let regularized = Problem {
         n: p.n,
         a: p.a.clone(),
         b: p.b.clone(),
-        q: &p.q + &identity * p.q.norm().max(1.0),
+        q: &p.q + &identity * shift,
+        q_indefinite: false,
         r: p.r.clone(),
         g: p.g.clone(),
     };
@@ -399,18 +422,23 @@ fn relative(residual: f64, scale: f64) -> f64 {
 /// circle), by the structured doubling algorithm on the problem without cross term and
 /// two Newton (Hewer) refinement steps in correction form, each a Stein equation solved
 /// by its Kronecker form for up to 12 states and by the doubling Smith iteration above.
+/// `Q` need not be positive semidefinite (as in scipy's `solve_discrete_are`): for an
+/// indefinite `Q - N R^-1 N'` the doubling algorithm is tried and, where it fails,
+/// Newton's iteration from a stabilizing gain finds the stabilizing solution if it
+/// exists (and `B'SB + R` is positive definite along the way).
 /// `residual` is `||Ric(S)||_F / (||A'SA||_F + ||S||_F + ||(A'SB + N)(B'SB + R)^-1
 /// (B'SA + N')||_F + ||Q||_F)`.
 ///
 /// # Errors
 /// [`ControlError::Shape`], [`ControlError::NonFinite`],
 /// [`ControlError::InvalidArgument`] for a non-symmetric `Q` or `R`,
-/// [`ControlError::RNotPositiveDefinite`], [`ControlError::QNotPositiveSemidefinite`],
+/// [`ControlError::RNotPositiveDefinite`] (a singular `R` is not supported),
 /// [`ControlError::NotStabilizable`] (checked by the staircase before iterating, and
 /// when the iteration diverges), [`ControlError::NoConvergence`],
 /// [`ControlError::Inaccurate`] when no stabilizing solution is found (for example an
 /// unobservable mode of `(Q, A)` on the unit circle) or the residual exceeds
-/// `1e-8`.
+/// `1e-8`; with an indefinite `Q - N R^-1 N'` every failure after the argument checks is
+/// [`ControlError::NoStabilizingSolution`].
 pub fn dare(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
@@ -431,6 +459,9 @@ fn dare_with_gain(
     n_cross: Option<&DMatrix<f64>>,
 ) -> Result<(RiccatiSolution, Vec<Complex64>, DMatrix<f64>), ControlError> {
     let p = prepare(a, b, q, r, n_cross, TimeDomain::Discrete)?;
+    if p.q_indefinite {
+        return dare_indefinite(&p, a, b, q, r, n_cross);
+    }
     let (s0, mut iterations) = sda(&p)?;
     let (mut s, mut k, mut residual_without_cross) = refine_dare(&p, s0)?;
     // The doubling iteration is the Riccati difference equation started at S = 0; when
@@ -476,6 +507,71 @@ fn dare_with_gain(
         poles,
         k,
     ))
+}
+
+/// [`dare_with_gain`] for an indefinite `Q~`: the doubling algorithm if it gets there
+/// (stable closed loop, residual within the limit), else Newton (Hewer) from the
+/// stabilizing gain of a definite weight. Every failure is
+/// [`ControlError::NoStabilizingSolution`], saying what failed.
+fn dare_indefinite(
+    p: &Problem,
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n_cross: Option<&DMatrix<f64>>,
+) -> Result<(RiccatiSolution, Vec<Complex64>, DMatrix<f64>), ControlError> {
+    let none = |detail: String| ControlError::NoStabilizingSolution {
+        what: "dare",
+        detail,
+    };
+    // One candidate: its poles and residual if it is stabilizing and accurate.
+    let accept = |s: DMatrix<f64>, k: DMatrix<f64>, iterations: usize| {
+        let (poles, rho) = dare_closed_loop(p, &k)?;
+        let residual = dare_relative_residual(a, b, q, r, n_cross, &s);
+        Ok::<_, ControlError>((rho < 1.0 && residual <= RESIDUAL_LIMIT).then_some((
+            RiccatiSolution {
+                s,
+                residual,
+                iterations,
+            },
+            poles,
+            k,
+            rho,
+        )))
+    };
+    let mut sda_iterations = 0;
+    if let Ok((s0, iterations)) = sda(p) {
+        sda_iterations = iterations;
+        if let Ok((s, k, _)) = refine_dare(p, s0)
+            && let Some((solution, poles, k, _)) = accept(s, k, iterations)?
+        {
+            return Ok((solution, poles, k));
+        }
+    }
+    let (s, k, iterations) = hewer_from_stabilizing_gain(p).map_err(|e| {
+        none(format!(
+            "Newton's iteration from a stabilizing gain broke down: {e}"
+        ))
+    })?;
+    let (poles, rho) = dare_closed_loop(p, &k)?;
+    let residual = dare_relative_residual(a, b, q, r, n_cross, &s);
+    match accept(s, k, sda_iterations + iterations)? {
+        Some((solution, poles, k, _)) => Ok((solution, poles, k)),
+        None if rho >= 1.0 => Err(none(format!(
+            "Newton's iteration converged to a solution whose closed loop has spectral \
+             radius {rho} (poles {})",
+            poles
+                .iter()
+                .map(|z| format_complex(*z))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ))),
+        None => Err(none(format!(
+            "Newton's iteration ended with relative residual {residual:e} (limit \
+             {RESIDUAL_LIMIT:e})"
+        ))),
+    }
 }
 
 /// Discrete LQR: `K = (B'SB + R)^-1 (B'SA + N')`.
@@ -649,14 +745,17 @@ fn care_relative_residual(
 ///
 /// Returns the stabilizing solution (all eigenvalues of `A - B K` in the open left
 /// half-plane), from the matrix sign function of the Hamiltonian `[[A~, -G], [-Q~,
-/// -A~']]` (`G = B R^-1 B'`; Newton iteration with determinant scaling), then up to
+/// -A~']]` (`G = B R^-1 B'`; Newton iteration with determinant scaling; `Q~` may be
+/// indefinite, as in scipy's `solve_continuous_are`), then up to
 /// four Newton (Kleinman) refinement steps in correction form, each a Lyapunov equation
 /// solved by its Kronecker form (for up to 12 states; above, the sign function's result
 /// is returned unrefined if its residual passes). `residual` is
 /// `||Ric(S)||_F / (2 ||A'S||_F + ||(SB + N) R^-1 (B'S + N')||_F + ||Q||_F)`.
 ///
 /// # Errors
-/// As [`dare`], with "the imaginary axis" in place of "the unit circle".
+/// As [`dare`], with "the imaginary axis" in place of "the unit circle" (with an
+/// indefinite weight, also when the Hamiltonian has an eigenvalue on the imaginary
+/// axis).
 pub fn care(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
@@ -665,7 +764,19 @@ pub fn care(
     n: Option<&DMatrix<f64>>,
 ) -> Result<RiccatiSolution, ControlError> {
     let p = prepare(a, b, q, r, n, TimeDomain::Continuous)?;
-    let (mut s, iterations) = care_sign(&p)?;
+    // The sign function does not need a semidefinite weight; with an indefinite one a
+    // failure means that the stabilizing solution does not exist, and says so.
+    let restate = |error: ControlError| {
+        if p.q_indefinite {
+            ControlError::NoStabilizingSolution {
+                what: "care",
+                detail: error.to_string(),
+            }
+        } else {
+            error
+        }
+    };
+    let (mut s, iterations) = care_sign(&p).map_err(restate)?;
     let (mut res, mut scale) = care_residual(&p, &s);
     for _ in 0..CARE_REFINEMENT_STEPS {
         let before = relative(res.norm(), scale);
@@ -692,20 +803,20 @@ pub fn care(
         .map(|z| z.re)
         .fold(f64::NEG_INFINITY, f64::max);
     if max_re >= 0.0 {
-        return Err(ControlError::Inaccurate {
+        return Err(restate(ControlError::Inaccurate {
             what: "care",
             detail: format!(
                 "no stabilizing solution: closed-loop eigenvalue with real part {max_re} (is \
                  every mode of A on the imaginary axis observable through Q?)"
             ),
-        });
+        }));
     }
     let residual = care_relative_residual(a, b, q, r, n, &s);
     if residual.is_nan() || residual > RESIDUAL_LIMIT {
-        return Err(ControlError::Inaccurate {
+        return Err(restate(ControlError::Inaccurate {
             what: "care",
             detail: format!("relative residual {residual:e} exceeds {RESIDUAL_LIMIT:e}"),
-        });
+        }));
     }
     Ok(RiccatiSolution {
         s,
@@ -755,4 +866,250 @@ pub fn lqr(
         poles,
         residual: solution.residual,
     })
+}
+
+/// A descriptor problem with a nonsingular `E`, reduced to the standard one:
+/// `E^-1 A`, `E^-1 B`, and `E^-1` to map the solution back.
+struct Descriptor {
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+    e_inv: DMatrix<f64>,
+}
+
+/// Checks `E` against `(A, B)` and reduces the problem; `None` when `E` is exactly the
+/// identity (nothing to reduce).
+fn reduce_descriptor(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    e: &DMatrix<f64>,
+) -> Result<Option<Descriptor>, ControlError> {
+    let n = check_pair(a, b)?;
+    check_shape(e, "E", n, n)?;
+    check_finite(e, "e")?;
+    if *e == DMatrix::<f64>::identity(n, n) {
+        return Ok(None);
+    }
+    let cap = 100 * n;
+    let svd = SVD::try_new(e.clone(), false, false, f64::EPSILON, cap).ok_or(
+        ControlError::NoConvergence {
+            what: "singular values of E",
+            iterations: cap,
+        },
+    )?;
+    let largest = svd.singular_values.max();
+    let smallest = svd.singular_values.min();
+    let reciprocal_condition = if largest > 0.0 {
+        smallest / largest
+    } else {
+        0.0
+    };
+    let singular = || ControlError::InvalidArgument {
+        what: "E",
+        reason: format!(
+            "must be nonsingular (smallest / largest singular value \
+             {reciprocal_condition:e}); singular descriptor systems are not supported"
+        ),
+    };
+    if reciprocal_condition <= 10.0 * n as f64 * f64::EPSILON {
+        return Err(singular());
+    }
+    let lu = e.clone().lu();
+    let (Some(a_e), Some(b_e), Some(e_inv)) = (lu.solve(a), lu.solve(b), lu.try_inverse()) else {
+        return Err(singular());
+    };
+    Ok(Some(Descriptor {
+        a: a_e,
+        b: b_e,
+        e_inv,
+    }))
+}
+
+/// The relative residual of the descriptor DARE
+/// `A'XA - E'XE - (A'XB + N)(B'XB + R)^-1 (B'XA + N') + Q`.
+fn dare_descriptor_residual(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n_cross: Option<&DMatrix<f64>>,
+    e: &DMatrix<f64>,
+    x: &DMatrix<f64>,
+) -> f64 {
+    let at_x_b = a.transpose() * x * b;
+    let cross = match n_cross {
+        Some(nc) => &at_x_b + nc,
+        None => at_x_b,
+    };
+    let Some(chol) = Cholesky::new(symmetrize(&(b.transpose() * x * b + r))) else {
+        return f64::INFINITY;
+    };
+    let correction = symmetrize(&(&cross * chol.solve(&cross.transpose())));
+    let at_x_a = a.transpose() * x * a;
+    let et_x_e = e.transpose() * x * e;
+    let residual = &at_x_a - &et_x_e - &correction + q;
+    let scale = at_x_a.norm() + et_x_e.norm() + correction.norm() + q.norm();
+    relative(residual.norm(), scale)
+}
+
+/// The relative residual of the descriptor CARE
+/// `A'XE + E'XA - (E'XB + N) R^-1 (B'XE + N') + Q`.
+fn care_descriptor_residual(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n_cross: Option<&DMatrix<f64>>,
+    e: &DMatrix<f64>,
+    x: &DMatrix<f64>,
+) -> f64 {
+    let Some(chol) = Cholesky::new(symmetrize(r)) else {
+        return f64::INFINITY;
+    };
+    let et_x_b = e.transpose() * x * b;
+    let cross = match n_cross {
+        Some(nc) => &et_x_b + nc,
+        None => et_x_b,
+    };
+    let correction = symmetrize(&(&cross * chol.solve(&cross.transpose())));
+    let at_x_e = a.transpose() * x * e;
+    let residual = &at_x_e + at_x_e.transpose() - &correction + q;
+    let scale = 2.0 * at_x_e.norm() + correction.norm() + q.norm();
+    relative(residual.norm(), scale)
+}
+
+/// `Err(Inaccurate)` unless the descriptor residual is within the limit.
+fn check_descriptor_residual(what: &'static str, residual: f64) -> Result<(), ControlError> {
+    if residual.is_nan() || residual > RESIDUAL_LIMIT {
+        return Err(ControlError::Inaccurate {
+            what,
+            detail: format!(
+                "relative residual of the descriptor equation {residual:e} exceeds \
+                 {RESIDUAL_LIMIT:e} (is E ill-conditioned?)"
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Solves the descriptor (generalized) discrete algebraic Riccati equation
+/// `A'XA - E'XE - (A'XB + N)(B'XB + R)^-1 (B'XA + N') + Q = 0` for a nonsingular `E`,
+/// as python-control's `dare(A, B, Q, R, S, E)`: returns `X`, the gain
+/// `G = (B'XB + R)^-1 (B'XA + N')` and the closed-loop poles, the generalized
+/// eigenvalues of `(A - B G, E)`.
+///
+/// The reduction: with `A_E = E^-1 A`, `B_E = E^-1 B` and `Y = E'XE` (so
+/// `X = E^-T Y E^-1`), `A'XA = A_E' Y A_E`, `A'XB = A_E' Y B_E`, `B'XB = B_E' Y B_E`, and
+/// the equation is the standard DARE `A_E' Y A_E - Y - (A_E' Y B_E + N)(B_E' Y B_E +
+/// R)^-1 (B_E' Y A_E + N') + Q = 0`, solved by [`dlqr`]. Its gain is `G` itself, and the
+/// generalized eigenvalues of `(A - B G, E)` are the eigenvalues of `A_E - B_E G`. `X`
+/// is stabilizing in that sense. `E` equal to the identity is [`dlqr`] itself.
+/// `residual` is the relative residual of the descriptor equation (its terms' norms as
+/// in [`dare`], with `||E'XE||_F` for `||S||_F`), checked against `1e-8`.
+///
+/// # Errors
+/// As [`dare`], and [`ControlError::InvalidArgument`] (`what: "E"`) for a singular `E`
+/// (reciprocal condition below `10 n eps`), [`ControlError::Shape`] and
+/// [`ControlError::NonFinite`] for `E`.
+pub fn dare_descriptor(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n: Option<&DMatrix<f64>>,
+    e: &DMatrix<f64>,
+) -> Result<LqrSolution, ControlError> {
+    let Some(reduced) = reduce_descriptor(a, b, e)? else {
+        return dlqr(a, b, q, r, n);
+    };
+    let solution = dlqr(&reduced.a, &reduced.b, q, r, n)?;
+    let x = symmetrize(&(reduced.e_inv.transpose() * &solution.s * &reduced.e_inv));
+    let residual = dare_descriptor_residual(a, b, q, r, n, e, &x);
+    check_descriptor_residual("dare", residual)?;
+    Ok(LqrSolution {
+        k: solution.k,
+        s: x,
+        poles: solution.poles,
+        residual,
+    })
+}
+
+/// Solves the descriptor (generalized) continuous algebraic Riccati equation
+/// `A'XE + E'XA - (E'XB + N) R^-1 (B'XE + N') + Q = 0` for a nonsingular `E`, as
+/// python-control's `care(A, B, Q, R, S, E)`: returns `X`, the gain
+/// `G = R^-1 (B'XE + N')` and the closed-loop poles, the generalized eigenvalues of
+/// `(A - B G, E)`.
+///
+/// The reduction: with `A_E = E^-1 A`, `B_E = E^-1 B` and `Y = E'XE` (so
+/// `X = E^-T Y E^-1`), `A'XE = A_E' Y` and `E'XB = Y B_E`, and the equation is the
+/// standard CARE `A_E' Y + Y A_E - (Y B_E + N) R^-1 (B_E' Y + N') + Q = 0`, solved by
+/// [`lqr`]; its gain `R^-1 (B_E' Y + N')` is `G`, and the eigenvalues of `A_E - B_E G`
+/// are the generalized eigenvalues of `(A - B G, E)`. `E` equal to the identity is
+/// [`lqr`] itself. `residual` is the relative residual of the descriptor equation,
+/// checked against `1e-8`.
+///
+/// # Errors
+/// As [`dare_descriptor`], with [`care`] in place of [`dare`].
+pub fn care_descriptor(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n: Option<&DMatrix<f64>>,
+    e: &DMatrix<f64>,
+) -> Result<LqrSolution, ControlError> {
+    let Some(reduced) = reduce_descriptor(a, b, e)? else {
+        return lqr(a, b, q, r, n);
+    };
+    let solution = lqr(&reduced.a, &reduced.b, q, r, n)?;
+    let x = symmetrize(&(reduced.e_inv.transpose() * &solution.s * &reduced.e_inv));
+    let residual = care_descriptor_residual(a, b, q, r, n, e, &x);
+    check_descriptor_residual("care", residual)?;
+    Ok(LqrSolution {
+        k: solution.k,
+        s: x,
+        poles: solution.poles,
+        residual,
+    })
+}
+
+/// The plant of an LQR with integral action, as python-control's `lqr`/`dlqr`
+/// `integral_action=C`: the state `[x; z]` with `z' = C x` (continuous) or
+/// `z[k+1] = z[k] + C x[k]` (discrete, the running sum), so
+/// `A_aug = [[A, 0], [C, 0]]` (continuous) or `[[A, 0], [C, I]]` (discrete) and
+/// `B_aug = [B; 0]`. The weight `Q` of the design is then of the augmented size
+/// `n + p`, and the gain `[K_x, K_z]` acts on `[x; z]`.
+///
+/// # Errors
+/// [`ControlError::Shape`] unless `C` is `p x n` with `p >= 1` (and for `A`, `B` as
+/// [`dare`]), [`ControlError::NonFinite`].
+pub fn integral_augmentation(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    domain: TimeDomain,
+) -> Result<(DMatrix<f64>, DMatrix<f64>), ControlError> {
+    let n = check_pair(a, b)?;
+    let (p, m) = (c.nrows(), b.ncols());
+    if p == 0 || c.ncols() != n {
+        return Err(ControlError::Shape {
+            what: format!(
+                "integral_action must be p x {n} with p >= 1 (one row per integrated \
+                 output), got {}x{}",
+                c.nrows(),
+                c.ncols()
+            ),
+        });
+    }
+    check_finite(c, "integral_action")?;
+    let mut a_aug = DMatrix::<f64>::zeros(n + p, n + p);
+    a_aug.view_mut((0, 0), (n, n)).copy_from(a);
+    a_aug.view_mut((n, 0), (p, n)).copy_from(c);
+    if domain == TimeDomain::Discrete {
+        for i in n..n + p {
+            a_aug[(i, i)] = 1.0;
+        }
+    }
+    let mut b_aug = DMatrix::<f64>::zeros(n + p, m);
+    b_aug.view_mut((0, 0), (n, m)).copy_from(b);
+    Ok((a_aug, b_aug))
 }

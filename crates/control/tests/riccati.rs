@@ -393,19 +393,18 @@ fn every_error_case_returns_its_error() {
             solve(&a, &b, &skew_q, &r, None),
             Err(ControlError::InvalidArgument { what: "q", .. })
         ));
-        // Q not PSD; and Q PSD but Q - N R^-1 N' not.
+        // Q not PSD; and Q PSD but Q - N R^-1 N' not: not refused, solved when the
+        // stabilizing solution exists (checked in riccati_indefinite.rs), else the
+        // error says that there is none.
         let indefinite =
             DMatrix::from_diagonal(&nalgebra::DVector::from_row_slice(&[1.0, 1.0, -0.1, 1.0]));
-        assert!(matches!(
-            solve(&a, &b, &indefinite, &r, None),
-            Err(ControlError::QNotPositiveSemidefinite { .. })
-        ));
         let big_n = m(4, 2, &[2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
-        match solve(&a, &b, &q, &r, Some(&big_n)) {
-            Err(ControlError::QNotPositiveSemidefinite { min_eigenvalue }) => {
-                assert!((min_eigenvalue + 3.0).abs() < 1e-12)
+        for (weight, cross) in [(&indefinite, None), (&q, Some(&big_n))] {
+            match solve(&a, &b, weight, &r, cross) {
+                Ok(solution) => assert!(solution.residual < 1e-8),
+                Err(ControlError::NoStabilizingSolution { .. }) => {}
+                other => panic!("expected a solution or NoStabilizingSolution, got {other:?}"),
             }
-            other => panic!("expected QNotPositiveSemidefinite, got {other:?}"),
         }
     }
     // Not stabilizable: an unstable mode the input does not reach.
