@@ -2,7 +2,9 @@
 
 The paper's bicycle models, gain synthesis (``dlqr``, ``lqr``, ``place``, ``c2d``)
 and steady-state Kalman filters (``dlqe``, ``lqe``) with python-control's arguments and
-return order, simulation, and the daemon's logs, all computed in Rust and returned as
+return order (a ``control.StateSpace`` or any object with ``A``, ``B`` in place of
+``A, B``; indefinite weights, descriptor ``E`` and ``integral_action=`` as
+python-control has them), simulation, and the daemon's logs, all computed in Rust and returned as
 numpy arrays; ``report(log)`` is the page ``standstilld report`` writes.
 
 Examples

@@ -90,16 +90,42 @@ def linear_model(
     input_names: Optional[Sequence[str]] = None,
 ) -> Model: ...
 def dare(
-    A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike, N: Optional[ArrayLike] = None
+    A: ArrayLike,
+    B: ArrayLike,
+    Q: ArrayLike,
+    R: ArrayLike,
+    S: Optional[ArrayLike] = None,
+    E: Optional[ArrayLike] = None,
+    *,
+    N: Optional[ArrayLike] = None,
 ) -> FloatArray: ...
 def dlqr(
-    A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike, N: Optional[ArrayLike] = None
+    A: Union[ArrayLike, Any],
+    B: Optional[ArrayLike] = None,
+    Q: Optional[ArrayLike] = None,
+    R: Optional[ArrayLike] = None,
+    N: Optional[ArrayLike] = None,
+    *,
+    integral_action: Optional[ArrayLike] = None,
 ) -> tuple[FloatArray, FloatArray, ComplexArray]: ...
 def care(
-    A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike, N: Optional[ArrayLike] = None
+    A: ArrayLike,
+    B: ArrayLike,
+    Q: ArrayLike,
+    R: Optional[ArrayLike] = None,
+    S: Optional[ArrayLike] = None,
+    E: Optional[ArrayLike] = None,
+    *,
+    N: Optional[ArrayLike] = None,
 ) -> FloatArray: ...
 def lqr(
-    A: ArrayLike, B: ArrayLike, Q: ArrayLike, R: ArrayLike, N: Optional[ArrayLike] = None
+    A: Union[ArrayLike, Any],
+    B: Optional[ArrayLike] = None,
+    Q: Optional[ArrayLike] = None,
+    R: Optional[ArrayLike] = None,
+    N: Optional[ArrayLike] = None,
+    *,
+    integral_action: Optional[ArrayLike] = None,
 ) -> tuple[FloatArray, FloatArray, ComplexArray]: ...
 def dlqe(
     A: Union[ArrayLike, Any],
@@ -118,7 +144,14 @@ def lqe(
     NN: Optional[ArrayLike] = None,
 ) -> tuple[FloatArray, FloatArray, ComplexArray]: ...
 def place(A: ArrayLike, B: ArrayLike, poles: ArrayLike) -> FloatArray: ...
-def c2d(A: ArrayLike, B: ArrayLike, dt: float) -> tuple[FloatArray, FloatArray]: ...
+def c2d(
+    A: Union[ArrayLike, Any],
+    B: Optional[Union[ArrayLike, float]] = None,
+    dt: Optional[float] = None,
+    method: str = "zoh",
+    *,
+    Ts: Optional[float] = None,
+) -> tuple[FloatArray, FloatArray]: ...
 def expm(A: ArrayLike) -> FloatArray: ...
 def eigvals(A: ArrayLike) -> ComplexArray: ...
 def is_controllable(A: ArrayLike, B: ArrayLike) -> bool: ...

@@ -58,7 +58,7 @@ def test_stub_function_parameters_match():
             continue
         fn = getattr(_core, node.name)
         params = list(inspect.signature(fn).parameters)
-        stubbed = [a.arg for a in node.args.args]
+        stubbed = [a.arg for a in node.args.args + node.args.kwonlyargs]
         assert params == stubbed, node.name
 
 

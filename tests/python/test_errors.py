@@ -28,7 +28,10 @@ def test_solver_error_is_a_value_error():
     (lambda: ss.lqr([[1, 2], [3]], B2, I2, 1.0), r"A must be an array of real numbers"),
     (lambda: ss.lqr(np.ones(2), B2, I2, 1.0), r"A must be a 2-D array, got shape \(2,\)"),
     (lambda: ss.lqr(A2, B2, I2, -1.0), r"R is not positive definite"),
-    (lambda: ss.lqr(A2, B2, -I2, 1.0), r"not positive semidefinite"),
+    (lambda: ss.care(A2, B2, I2, S=np.ones((3, 1))), r"S must have shape \(2, 1\)"),
+    (lambda: ss.dare(A2, B2, I2, 1.0, E=[[1.0, 2.0], [2.0, 4.0]]), r"`E`: must be nonsingular"),
+    (lambda: ss.lqr(A2, B2, I2, 1.0, integral_action=np.ones((1, 3))), r"integral_action must have shape \(p, 2\)"),
+    (lambda: ss.lqr(A2, B2, I2, 1.0, integral_action=np.ones((1, 2))), r"Q must have shape \(3, 3\) \(the 2 states and the 1 integral"),
     (lambda: ss.care(A2, B2, I2, [[0.0]]), r"R is not positive definite"),
     (lambda: ss.dare(A2, B2, np.eye(3), 1.0), r"Q must have shape"),
     (lambda: ss.place(A2, np.ones((2, 2)), [-1, -2]), r"single-input.*\(2, 2\)"),
@@ -120,6 +123,11 @@ def test_solver_errors():
         ss.lqr(unstable_uncontrollable, b, np.eye(2), 1.0)
     with pytest.raises(ss.SolverError, match="not controllable"):
         ss.place(unstable_uncontrollable, b, [-1.0, -2.0])
+    # An indefinite weight is solved when it can be; here (x^2 + 1 = 0) it cannot.
+    with pytest.raises(ss.SolverError, match="no stabilizing solution"):
+        ss.care([[0.0]], [[1.0]], [[-1.0]], 1.0)
+    with pytest.raises(ss.SolverError, match="no stabilizing solution"):
+        ss.dlqr([[1.0]], [[1.0]], [[-1.0]], 1.0)
     # A simulation that blows up: x' = 1e3 x with a huge step.
     lin = ss.linear_model([[1e3]], [[1.0]])
     with pytest.raises(ss.SolverError, match="diverged"):

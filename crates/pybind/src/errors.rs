@@ -20,8 +20,8 @@ create_exception!(
     SolverError,
     PyValueError,
     "A solver found no solution or did not converge (the message says why).\n\n\
-     Raised for an uncontrollable or unstabilizable pair, a Riccati or Schur iteration \
-     that hit its cap, a solution that failed its own residual check, or an adaptive \
+     Raised for an uncontrollable or unstabilizable pair, a Riccati equation without a \
+     stabilizing solution, a Riccati or Schur iteration that hit its cap, a solution that failed its own residual check, or an adaptive \
      integration whose step fell below its floor. Derives from ValueError, as \
      numpy.linalg.LinAlgError does."
 );

@@ -6,7 +6,7 @@ use num_complex::Complex64;
 use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
-use standstill_control::{ControlError, LqrSolution, TimeDomain};
+use standstill_control::{LqrSolution, TimeDomain};
 
 use crate::convert::{
     MatrixPair, complex_to_py, complex_vector, expect_shape, expect_square, matrix, matrix_to_py,
@@ -31,42 +31,149 @@ fn system_args(
     Ok((a, b))
 }
 
-/// A solver of `standstill_control` with the `(A, B, Q, R, N)` arguments of a Riccati
-/// problem.
-type RiccatiSolver<T> = fn(
-    &DMatrix<f64>,
-    &DMatrix<f64>,
-    &DMatrix<f64>,
-    &DMatrix<f64>,
-    Option<&DMatrix<f64>>,
-) -> Result<T, ControlError>;
+/// Whether `obj` is a state-space system for a regulator call: any object with `A` and
+/// `B` attributes (e.g. `control.StateSpace`), as opposed to an array.
+fn has_system_matrices(obj: &Bound<'_, PyAny>) -> PyResult<bool> {
+    Ok(obj.hasattr("A")? && obj.hasattr("B")?)
+}
 
-/// Checks `(A, B, Q, R, N)` together and runs `solver` on them without the GIL.
-fn solve_riccati<T: Send>(
-    py: Python<'_>,
-    a: &Bound<'_, PyAny>,
-    b: &Bound<'_, PyAny>,
-    q: &Bound<'_, PyAny>,
-    r: &Bound<'_, PyAny>,
-    n: Option<&Bound<'_, PyAny>>,
-    solver: RiccatiSolver<T>,
-) -> PyResult<T> {
-    let (a, b) = system_args(a, b)?;
-    let (nx, nu) = (a.nrows(), b.ncols());
-    let q = matrix(q, "Q")?;
-    expect_shape(&q, "Q", nx, nx)?;
-    let r = matrix(r, "R")?;
-    expect_shape(&r, "R", nu, nu)?;
-    let n = match n {
-        Some(n) => {
-            let n = matrix(n, "N")?;
-            expect_shape(&n, "N", nx, nu)?;
-            Some(n)
+/// The system's sampling period: `None` when it has no `dt` or `dt is None`
+/// (python-control's "unspecified"), `0` for continuous time; `True` counts as 1.
+fn system_dt(sys: &Bound<'_, PyAny>) -> PyResult<Option<f64>> {
+    match sys.getattr("dt") {
+        Ok(dt) if !dt.is_none() => {
+            Ok(Some(dt.extract().map_err(|_| {
+                value_error(format!("the system's dt must be a number, got {dt}"))
+            })?))
         }
-        None => None,
+        _ => Ok(None),
+    }
+}
+
+/// `(A, B)` of a system object, checked together (named `sys.A`, `sys.B`).
+fn system_matrices(sys: &Bound<'_, PyAny>) -> PyResult<(DMatrix<f64>, DMatrix<f64>)> {
+    let a = matrix(&sys.getattr("A")?, "sys.A")?;
+    let n = expect_square(&a, "sys.A")?;
+    let b = matrix(&sys.getattr("B")?, "sys.B")?;
+    if b.nrows() != n || b.ncols() == 0 {
+        return Err(value_error(format!(
+            "sys.B must have shape ({n}, m) with m >= 1 to match sys.A of shape ({n}, {n}), \
+             got shape {}",
+            shape_text(&[b.nrows(), b.ncols()])
+        )));
+    }
+    Ok((a, b))
+}
+
+/// A regulator problem `(A, B, Q, R, N)` of `lqr`/`dlqr`, converted, with the system's
+/// `dt` (`None` for the array form or a system without one).
+struct RegulatorArgs {
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+    q: DMatrix<f64>,
+    r: DMatrix<f64>,
+    n: Option<DMatrix<f64>>,
+    dt: Option<f64>,
+}
+
+/// Sorts the arguments of `lqr`/`dlqr` into python-control's two call forms,
+/// `(A, B, Q, R[, N])` and `(sys, Q, R[, N])`, and converts them. With a system the
+/// positional weights arrive one slot early (`Q, R, N` in the slots of `B, Q, R`); given
+/// by keyword they are where their names say. The weights' shapes are checked by
+/// [`design`], against the size of the (possibly augmented) plant.
+fn regulator_args(
+    function: &str,
+    a: &Bound<'_, PyAny>,
+    b: Option<&Bound<'_, PyAny>>,
+    q: Option<&Bound<'_, PyAny>>,
+    r: Option<&Bound<'_, PyAny>>,
+    n: Option<&Bound<'_, PyAny>>,
+) -> PyResult<RegulatorArgs> {
+    let usage = || {
+        PyTypeError::new_err(format!(
+            "{function}() needs Q and R: {function}(A, B, Q, R[, N]) or {function}(sys, Q, R[, N])"
+        ))
     };
-    py.detach(|| solver(&a, &b, &q, &r, n.as_ref()))
-        .map_err(control_error)
+    let (a_m, b_m, [q, r, n], dt) = if has_system_matrices(a)? {
+        let weights = match b {
+            Some(shifted_q) => {
+                if n.is_some() {
+                    return Err(PyTypeError::new_err(format!(
+                        "{function}(sys, Q, R[, N]) takes at most 4 positional arguments with \
+                         a state-space system"
+                    )));
+                }
+                [Some(shifted_q), q, r]
+            }
+            None => [q, r, n],
+        };
+        let (a_m, b_m) = system_matrices(a)?;
+        (a_m, b_m, weights, system_dt(a)?)
+    } else {
+        let Some(b) = b else {
+            return Err(usage());
+        };
+        let (a_m, b_m) = system_args(a, b)?;
+        (a_m, b_m, [q, r, n], None)
+    };
+    let (Some(q), Some(r)) = (q, r) else {
+        return Err(usage());
+    };
+    Ok(RegulatorArgs {
+        a: a_m,
+        b: b_m,
+        q: matrix(q, "Q")?,
+        r: matrix(r, "R")?,
+        n: n.map(|n| matrix(n, "N")).transpose()?,
+        dt,
+    })
+}
+
+/// Augments the plant by `integral_action` (if given), checks the weights against the
+/// plant's size and solves the regulator problem in `domain` without the GIL.
+fn design<'py>(
+    py: Python<'py>,
+    mut args: RegulatorArgs,
+    integral_action: Option<&Bound<'py, PyAny>>,
+    domain: TimeDomain,
+) -> PyResult<Gains<'py>> {
+    let (nx, nu) = (args.a.nrows(), args.b.ncols());
+    let mut integrators = 0;
+    if let Some(c) = integral_action {
+        let c = matrix(c, "integral_action")?;
+        if c.nrows() == 0 || c.ncols() != nx {
+            return Err(value_error(format!(
+                "integral_action must have shape (p, {nx}) with p >= 1 (one row per \
+                 integrated output) to match A of shape ({nx}, {nx}), got shape {}",
+                shape_text(&[c.nrows(), c.ncols()])
+            )));
+        }
+        integrators = c.nrows();
+        (args.a, args.b) = standstill_control::integral_augmentation(&args.a, &args.b, &c, domain)
+            .map_err(control_error)?;
+    }
+    let size = nx + integrators;
+    if integrators > 0 && args.q.shape() != (size, size) {
+        return Err(value_error(format!(
+            "Q must have shape {} (the {nx} states and the {integrators} integral(s) of \
+             integral_action), got shape {}",
+            shape_text(&[size, size]),
+            shape_text(&[args.q.nrows(), args.q.ncols()])
+        )));
+    }
+    expect_shape(&args.q, "Q", size, size)?;
+    expect_shape(&args.r, "R", nu, nu)?;
+    if let Some(n) = &args.n {
+        expect_shape(n, "N", size, nu)?;
+    }
+    let solver = match domain {
+        TimeDomain::Discrete => standstill_control::dlqr,
+        TimeDomain::Continuous => standstill_control::lqr,
+    };
+    let solution = py
+        .detach(|| solver(&args.a, &args.b, &args.q, &args.r, args.n.as_ref()))
+        .map_err(control_error)?;
+    Ok(gains_to_py(py, solution))
 }
 
 type Gains<'py> = (
@@ -84,167 +191,291 @@ fn gains_to_py<'py>(py: Python<'py>, solution: LqrSolution) -> Gains<'py> {
     )
 }
 
-/// Solves the discrete algebraic Riccati equation.
+/// The Riccati solution of `dare`/`care`: checks `(A, B, Q, R)`, the cross weight (as
+/// python-control's `S` or this package's earlier `N`, not both) and the descriptor
+/// matrix `E`, and solves without the GIL (by the descriptor solver only when `E` is
+/// given).
+#[allow(clippy::too_many_arguments)]
+fn riccati_solution(
+    py: Python<'_>,
+    function: &str,
+    a: &Bound<'_, PyAny>,
+    b: &Bound<'_, PyAny>,
+    q: &Bound<'_, PyAny>,
+    r: Option<&Bound<'_, PyAny>>,
+    s: Option<&Bound<'_, PyAny>>,
+    e: Option<&Bound<'_, PyAny>>,
+    n: Option<&Bound<'_, PyAny>>,
+) -> PyResult<DMatrix<f64>> {
+    let (a, b) = system_args(a, b)?;
+    let (nx, nu) = (a.nrows(), b.ncols());
+    let q = matrix(q, "Q")?;
+    expect_shape(&q, "Q", nx, nx)?;
+    let r = match r {
+        Some(r) => matrix(r, "R")?,
+        None => DMatrix::identity(nu, nu),
+    };
+    expect_shape(&r, "R", nu, nu)?;
+    let cross = match (s, n) {
+        (Some(_), Some(_)) => {
+            return Err(PyTypeError::new_err(format!(
+                "{function}() takes the cross weight once: S (python-control's name) or N"
+            )));
+        }
+        (Some(s), None) => Some(("S", s)),
+        (None, Some(n)) => Some(("N", n)),
+        (None, None) => None,
+    };
+    let cross = match cross {
+        Some((name, value)) => {
+            let m = matrix(value, name)?;
+            expect_shape(&m, name, nx, nu)?;
+            Some(m)
+        }
+        None => None,
+    };
+    let e = match e {
+        Some(e) => {
+            let e = matrix(e, "E")?;
+            expect_shape(&e, "E", nx, nx)?;
+            Some(e)
+        }
+        None => None,
+    };
+    let discrete = function == "dare";
+    py.detach(|| match (&e, discrete) {
+        (None, true) => standstill_control::dare(&a, &b, &q, &r, cross.as_ref()).map(|x| x.s),
+        (None, false) => standstill_control::care(&a, &b, &q, &r, cross.as_ref()).map(|x| x.s),
+        (Some(e), true) => {
+            standstill_control::dare_descriptor(&a, &b, &q, &r, cross.as_ref(), e).map(|x| x.s)
+        }
+        (Some(e), false) => {
+            standstill_control::care_descriptor(&a, &b, &q, &r, cross.as_ref(), e).map(|x| x.s)
+        }
+    })
+    .map_err(control_error)
+}
+
+/// Solves the discrete algebraic Riccati equation, with python-control's arguments.
 ///
-/// ``A' S A - S - (A' S B + N)(B' S B + R)^-1 (B' S A + N') + Q = 0`` for its
-/// stabilizing solution ``S``. Like ``scipy.linalg.solve_discrete_are`` (and unlike
-/// python-control's ``dare``, which also returns ``L`` and ``G``), only ``S`` is
+/// ``A' X A - E' X E - (A' X B + S)(B' X B + R)^-1 (B' X A + S') + Q = 0`` for its
+/// stabilizing solution ``X`` (``E = I`` when not given). Like
+/// ``scipy.linalg.solve_discrete_are`` (and unlike python-control's ``dare``, which also
+/// returns the closed-loop eigenvalues ``L`` and the gain ``G``), only ``X`` is
 /// returned; :func:`dlqr` gives the gain and the closed-loop poles.
+///
+/// ``Q`` need not be positive semidefinite: as scipy and python-control do, an
+/// indefinite ``Q`` (e.g. ``[[2, 1], [1, 0]]``) is solved whenever the stabilizing
+/// solution exists, and raises :class:`SolverError` ("no stabilizing solution") when it
+/// does not. A nonsingular ``E`` reduces to the standard equation in ``E^-1 A``,
+/// ``E^-1 B`` (``X = E^-T Y E^-1``); a singular one raises ``ValueError``.
 ///
 /// Parameters
 /// ----------
 /// A : array_like, shape (n, n)
 /// B : array_like, shape (n, m)
 /// Q : array_like, shape (n, n)
-///     State weight, symmetric positive semidefinite.
+///     State weight, symmetric.
 /// R : array_like, shape (m, m)
-///     Input weight, symmetric positive definite (a scalar when m = 1).
-/// N : array_like, shape (n, m), optional
-///     Cross weight.
+///     Input weight, symmetric positive definite (a scalar when m = 1); a singular
+///     ``R`` is not supported.
+/// S : array_like, shape (n, m), optional
+///     Cross weight (python-control's ``S``; also accepted as the keyword ``N``).
+/// E : array_like, shape (n, n), optional
+///     Descriptor matrix, nonsingular.
 ///
 /// Returns
 /// -------
-/// S : numpy.ndarray, shape (n, n)
+/// X : numpy.ndarray, shape (n, n)
 ///
 /// Raises
 /// ------
 /// ValueError
-///     Shapes, non-finite entries, ``R`` not positive definite, ``Q - N R^-1 N'`` not
-///     positive semidefinite.
+///     Shapes, non-finite entries, a weight that is not symmetric, ``R`` not positive
+///     definite, a singular ``E``.
 /// SolverError
-///     ``(A, B)`` not stabilizable, no convergence, or a residual check that failed.
+///     ``(A, B)`` not stabilizable, no stabilizing solution, no convergence, or a
+///     residual check that failed.
+/// TypeError
+///     The cross weight given both as ``S`` and as ``N``.
 #[pyfunction]
-#[pyo3(signature = (A, B, Q, R, N=None))]
-#[allow(non_snake_case)]
+#[pyo3(signature = (A, B, Q, R, S=None, E=None, *, N=None))]
+#[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn dare<'py>(
     py: Python<'py>,
     A: &Bound<'py, PyAny>,
     B: &Bound<'py, PyAny>,
     Q: &Bound<'py, PyAny>,
     R: &Bound<'py, PyAny>,
+    S: Option<&Bound<'py, PyAny>>,
+    E: Option<&Bound<'py, PyAny>>,
     N: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let solution = solve_riccati(py, A, B, Q, R, N, standstill_control::dare)?;
-    Ok(matrix_to_py(py, &solution.s))
+    let x = riccati_solution(py, "dare", A, B, Q, Some(R), S, E, N)?;
+    Ok(matrix_to_py(py, &x))
 }
 
 /// Discrete-time linear quadratic regulator, as ``control.dlqr``.
 ///
 /// Minimizes ``sum x' Q x + u' R u + 2 x' N u`` subject to ``x[k+1] = A x[k] + B u[k]``
-/// with the law ``u = -K x``.
+/// with the law ``u = -K x``. Called as ``dlqr(A, B, Q, R[, N])`` or, like
+/// python-control, as ``dlqr(sys, Q, R[, N])`` with a discrete-time state-space system
+/// (any object with ``A`` and ``B`` attributes, e.g. ``control.StateSpace``; a system
+/// with ``dt = 0`` is refused, ``dt = None`` accepted).
 ///
 /// Parameters
 /// ----------
 /// A : array_like, shape (n, n)
 /// B : array_like, shape (n, m)
-/// Q : array_like, shape (n, n)
+/// Q : array_like, shape (n, n), or (n + p, n + p) with ``integral_action``
+///     State weight, symmetric (it may be indefinite, see :func:`dare`).
 /// R : array_like, shape (m, m)
-/// N : array_like, shape (n, m), optional
+/// N : array_like, shape (n, m) (or (n + p, m)), optional
+/// integral_action : array_like, shape (p, n), optional
+///     As python-control's: the state is augmented by the running sum
+///     ``z[k+1] = z[k] + C x[k]`` of ``C = integral_action``, so the design is on
+///     ``[[A, 0], [C, I]]``, ``[B; 0]``, and ``K``, ``S``, ``E`` are of that plant.
 ///
 /// Returns
 /// -------
-/// K : numpy.ndarray, shape (m, n)
+/// K : numpy.ndarray, shape (m, n) (or (m, n + p))
 ///     The gain.
-/// S : numpy.ndarray, shape (n, n)
+/// S : numpy.ndarray, shape (n, n) (or (n + p, n + p))
 ///     The solution of the Riccati equation.
-/// E : numpy.ndarray of complex, shape (n,)
+/// E : numpy.ndarray of complex, shape (n,) (or (n + p,))
 ///     The eigenvalues of ``A - B K``.
 ///
 /// Raises
 /// ------
 /// ValueError
-///     As :func:`dare`.
+///     As :func:`dare`, a continuous-time system, and shapes naming the argument
+///     (``Q`` of the augmented size with ``integral_action``).
 /// SolverError
 ///     As :func:`dare`.
+/// TypeError
+///     ``Q`` or ``R`` missing, too many arguments with a system.
 #[pyfunction]
-#[pyo3(signature = (A, B, Q, R, N=None))]
+#[pyo3(signature = (A, B=None, Q=None, R=None, N=None, *, integral_action=None))]
 #[allow(non_snake_case)]
 pub fn dlqr<'py>(
     py: Python<'py>,
     A: &Bound<'py, PyAny>,
-    B: &Bound<'py, PyAny>,
-    Q: &Bound<'py, PyAny>,
-    R: &Bound<'py, PyAny>,
+    B: Option<&Bound<'py, PyAny>>,
+    Q: Option<&Bound<'py, PyAny>>,
+    R: Option<&Bound<'py, PyAny>>,
     N: Option<&Bound<'py, PyAny>>,
+    integral_action: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Gains<'py>> {
-    let solution = solve_riccati(py, A, B, Q, R, N, standstill_control::dlqr)?;
-    Ok(gains_to_py(py, solution))
+    let args = regulator_args("dlqr", A, B, Q, R, N)?;
+    if args.dt == Some(0.0) {
+        return Err(value_error(
+            "dlqr needs a discrete-time system, got one with dt = 0 (use lqr)",
+        ));
+    }
+    design(py, args, integral_action, TimeDomain::Discrete)
 }
 
-/// Solves the continuous algebraic Riccati equation.
+/// Solves the continuous algebraic Riccati equation, with python-control's arguments.
 ///
-/// ``A' S + S A - (S B + N) R^-1 (B' S + N') + Q = 0`` for its stabilizing solution;
-/// returns ``S`` only, like ``scipy.linalg.solve_continuous_are``.
+/// ``A' X E + E' X A - (E' X B + S) R^-1 (B' X E + S') + Q = 0`` for its stabilizing
+/// solution (``E = I`` when not given, ``R = I`` too, as in python-control); returns
+/// ``X`` only, like ``scipy.linalg.solve_continuous_are`` (python-control's ``care``
+/// also returns ``L`` and ``G``: see :func:`lqr`). ``Q`` may be indefinite and ``E``
+/// must be nonsingular, as for :func:`dare`.
 ///
 /// Parameters
 /// ----------
 /// A : array_like, shape (n, n)
 /// B : array_like, shape (n, m)
 /// Q : array_like, shape (n, n)
-/// R : array_like, shape (m, m)
-/// N : array_like, shape (n, m), optional
+/// R : array_like, shape (m, m), optional
+/// S : array_like, shape (n, m), optional
+///     Cross weight (also accepted as the keyword ``N``).
+/// E : array_like, shape (n, n), optional
 ///
 /// Returns
 /// -------
-/// S : numpy.ndarray, shape (n, n)
+/// X : numpy.ndarray, shape (n, n)
 ///
 /// Raises
 /// ------
 /// ValueError
 ///     As :func:`dare`.
 /// SolverError
+///     As :func:`dare` (with an indefinite ``Q``, also a Hamiltonian eigenvalue on the
+///     imaginary axis).
+/// TypeError
 ///     As :func:`dare`.
 #[pyfunction]
-#[pyo3(signature = (A, B, Q, R, N=None))]
-#[allow(non_snake_case)]
+#[pyo3(signature = (A, B, Q, R=None, S=None, E=None, *, N=None))]
+#[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn care<'py>(
     py: Python<'py>,
     A: &Bound<'py, PyAny>,
     B: &Bound<'py, PyAny>,
     Q: &Bound<'py, PyAny>,
-    R: &Bound<'py, PyAny>,
+    R: Option<&Bound<'py, PyAny>>,
+    S: Option<&Bound<'py, PyAny>>,
+    E: Option<&Bound<'py, PyAny>>,
     N: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let solution = solve_riccati(py, A, B, Q, R, N, standstill_control::care)?;
-    Ok(matrix_to_py(py, &solution.s))
+    let x = riccati_solution(py, "care", A, B, Q, R, S, E, N)?;
+    Ok(matrix_to_py(py, &x))
 }
 
 /// Continuous-time linear quadratic regulator, as ``control.lqr``.
+///
+/// Minimizes ``int x' Q x + u' R u + 2 x' N u dt`` subject to ``x' = A x + B u``. Called
+/// as ``lqr(A, B, Q, R[, N])`` or as ``lqr(sys, Q, R[, N])`` with a state-space system
+/// (any object with ``A`` and ``B`` attributes); a discrete-time system (``dt`` neither
+/// 0 nor None) is designed by :func:`dlqr`, as python-control does.
 ///
 /// Parameters
 /// ----------
 /// A : array_like, shape (n, n)
 /// B : array_like, shape (n, m)
-/// Q : array_like, shape (n, n)
+/// Q : array_like, shape (n, n), or (n + p, n + p) with ``integral_action``
 /// R : array_like, shape (m, m)
-/// N : array_like, shape (n, m), optional
+/// N : array_like, shape (n, m) (or (n + p, m)), optional
+/// integral_action : array_like, shape (p, n), optional
+///     As python-control's: the state is augmented by the integral ``z' = C x`` of
+///     ``C = integral_action``, so the design is on ``[[A, 0], [C, 0]]``, ``[B; 0]``,
+///     and ``K``, ``S``, ``E`` are of that plant.
 ///
 /// Returns
 /// -------
-/// K : numpy.ndarray, shape (m, n)
-/// S : numpy.ndarray, shape (n, n)
-/// E : numpy.ndarray of complex, shape (n,)
+/// K : numpy.ndarray, shape (m, n) (or (m, n + p))
+/// S : numpy.ndarray, shape (n, n) (or (n + p, n + p))
+/// E : numpy.ndarray of complex, shape (n,) (or (n + p,))
 ///     The eigenvalues of ``A - B K``.
 ///
 /// Raises
 /// ------
 /// ValueError
-///     As :func:`dare`.
+///     As :func:`dlqr`.
 /// SolverError
-///     As :func:`dare`.
+///     As :func:`care`.
+/// TypeError
+///     As :func:`dlqr`.
 #[pyfunction]
-#[pyo3(signature = (A, B, Q, R, N=None))]
+#[pyo3(signature = (A, B=None, Q=None, R=None, N=None, *, integral_action=None))]
 #[allow(non_snake_case)]
 pub fn lqr<'py>(
     py: Python<'py>,
     A: &Bound<'py, PyAny>,
-    B: &Bound<'py, PyAny>,
-    Q: &Bound<'py, PyAny>,
-    R: &Bound<'py, PyAny>,
+    B: Option<&Bound<'py, PyAny>>,
+    Q: Option<&Bound<'py, PyAny>>,
+    R: Option<&Bound<'py, PyAny>>,
     N: Option<&Bound<'py, PyAny>>,
+    integral_action: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Gains<'py>> {
-    let solution = solve_riccati(py, A, B, Q, R, N, standstill_control::lqr)?;
-    Ok(gains_to_py(py, solution))
+    let args = regulator_args("lqr", A, B, Q, R, N)?;
+    let domain = if args.dt.is_some_and(|dt| dt != 0.0) {
+        TimeDomain::Discrete
+    } else {
+        TimeDomain::Continuous
+    };
+    design(py, args, integral_action, domain)
 }
 
 /// Pole placement for a single-input system, as ``control.place``.
@@ -300,29 +531,90 @@ pub fn place<'py>(
 ///
 /// The same result as ``control.c2d(control.ss(A, B, C, D), dt, method="zoh")``
 /// restricted to ``(A, B)``: the exponential of the augmented matrix
-/// ``[[A, B], [0, 0]] dt``.
+/// ``[[A, B], [0, 0]] dt``. Called as ``c2d(A, B, dt)`` or, like python-control, as
+/// ``c2d(sys, Ts)`` with a continuous-time state-space system (any object with ``A`` and
+/// ``B`` attributes, ``dt`` 0 or None); either way the discrete pair ``(Ad, Bd)`` is
+/// returned, not a system.
 ///
 /// Parameters
 /// ----------
 /// A : array_like, shape (n, n)
 /// B : array_like, shape (n, m)
 /// dt : float
-///     Sampling period, s (> 0).
+///     Sampling period, s (> 0); also accepted as python-control's keyword ``Ts``.
+/// method : str
+///     ``"zoh"``, the only method.
 ///
 /// Returns
 /// -------
 /// Ad : numpy.ndarray, shape (n, n)
 /// Bd : numpy.ndarray, shape (n, m)
+///
+/// Raises
+/// ------
+/// ValueError
+///     Shapes, non-finite entries, a period that is not positive, a discrete-time
+///     system, another method.
+/// TypeError
+///     No period, or it given twice.
 #[pyfunction]
+#[pyo3(signature = (A, B=None, dt=None, method="zoh", *, Ts=None))]
 #[allow(non_snake_case)]
 pub fn c2d<'py>(
     py: Python<'py>,
     A: &Bound<'py, PyAny>,
-    B: &Bound<'py, PyAny>,
-    dt: f64,
+    B: Option<&Bound<'py, PyAny>>,
+    dt: Option<&Bound<'py, PyAny>>,
+    method: &str,
+    Ts: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<MatrixPair<'py>> {
-    let (a, b) = system_args(A, B)?;
-    let dt = positive_scalar(dt, "dt")?;
+    if method != "zoh" {
+        return Err(value_error(format!(
+            "c2d supports method=\"zoh\" only, got {method:?}"
+        )));
+    }
+    // The system form shifts the period into B's slot.
+    let (a, b, period) = if has_system_matrices(A)? {
+        if let Some(sys_dt) = system_dt(A)?
+            && sys_dt != 0.0
+        {
+            return Err(value_error(format!(
+                "c2d needs a continuous-time system, got one with dt = {sys_dt}"
+            )));
+        }
+        if B.is_some() && dt.is_some() {
+            return Err(PyTypeError::new_err(
+                "c2d(sys, Ts) takes 2 positional arguments with a state-space system",
+            ));
+        }
+        let (a, b) = system_matrices(A)?;
+        (a, b, B.or(dt))
+    } else {
+        let Some(B) = B else {
+            return Err(PyTypeError::new_err(
+                "c2d() needs B and dt: c2d(A, B, dt) or c2d(sys, Ts)",
+            ));
+        };
+        let (a, b) = system_args(A, B)?;
+        (a, b, dt)
+    };
+    let period = match (period, Ts) {
+        (Some(_), Some(_)) => {
+            return Err(PyTypeError::new_err(
+                "c2d() takes the period once: dt or Ts",
+            ));
+        }
+        (Some(p), None) | (None, Some(p)) => p,
+        (None, None) => {
+            return Err(PyTypeError::new_err(
+                "c2d() needs the sampling period dt (or Ts)",
+            ));
+        }
+    };
+    let period: f64 = period
+        .extract()
+        .map_err(|_| value_error(format!("dt must be a number, got {period}")))?;
+    let dt = positive_scalar(period, "dt")?;
     let (ad, bd) = standstill_dynamics::c2d(&a, &b, dt).map_err(dynamics_error)?;
     Ok((matrix_to_py(py, &ad), matrix_to_py(py, &bd)))
 }
