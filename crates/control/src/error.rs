@@ -46,6 +46,19 @@ pub enum ControlError {
     /// The requested poles are not closed under complex conjugation.
     #[error("poles are not closed under complex conjugation")]
     PolesNotConjugate,
+    /// A pole is requested more often than the input matrix has independent columns:
+    /// with `rank(B) = r`, at most `r` independent closed-loop eigenvectors share one
+    /// eigenvalue, so a diagonalizable closed loop cannot repeat a pole more than `r`
+    /// times.
+    #[error("pole {pole} is requested {multiplicity} times, more than rank(B) = {rank}")]
+    PoleMultiplicity {
+        /// The repeated pole, as text.
+        pole: String,
+        /// How many times it is requested.
+        multiplicity: usize,
+        /// The rank of `B`.
+        rank: usize,
+    },
     /// An iteration hit its cap without converging.
     #[error("{what} did not converge within {iterations} iterations")]
     NoConvergence {

@@ -52,7 +52,7 @@ pub use num_complex::Complex64;
 
 // Synthesis: Riccati equations, LQR, pole placement, model to digital LQR.
 pub use digital::{DigitalKalman, DigitalLqr, bryson_weights, digital_lqr};
-pub use place::place;
+pub use place::{PlaceSettings, Placement, place, place_robust};
 pub use riccati::{LqrSolution, RiccatiSolution, care, dare, dlqr, lqr};
 
 // Estimation: steady-state Kalman filters by duality.

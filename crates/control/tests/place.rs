@@ -215,8 +215,12 @@ fn every_error_case_returns_its_error() {
         Err(ControlError::Shape { .. })
     ));
     assert!(matches!(
-        place(&a, &DMatrix::zeros(4, 2), &poles),
+        place(&a, &DMatrix::zeros(4, 0), &poles),
         Err(ControlError::Shape { .. })
+    ));
+    assert!(matches!(
+        place(&a, &DMatrix::zeros(4, 2), &poles),
+        Err(ControlError::NotControllable)
     ));
     assert!(matches!(
         place(&a, &DMatrix::zeros(3, 1), &poles),

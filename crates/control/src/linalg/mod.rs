@@ -362,7 +362,7 @@ pub(crate) fn staircase(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<Staircase,
 /// An orthogonal `rows x rows` matrix whose first `rank` columns span the first `rank`
 /// (orthonormal) columns of `seed`, by modified Gram-Schmidt with reorthogonalization
 /// over the columns of `seed`, skipping dependent ones.
-fn complete_orthonormal_basis(
+pub(crate) fn complete_orthonormal_basis(
     seed: &DMatrix<f64>,
     rank: usize,
 ) -> Result<DMatrix<f64>, ControlError> {
