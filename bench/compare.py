@@ -11,6 +11,9 @@ ratio as a markdown table:
 - ``dlqr`` of the paper's 5-state motor model (linearized, discretized at 0.01 s, the
   paper's Q and R) against ``control.dlqr``;
 - ``c2d`` of the same model against ``control.c2d`` (zero-order hold);
+- multi-input pole placement on a fixed random 6-state, 2-input pair: ``place_poles``
+  against scipy's ``place_poles(method="KNV0")``, and ``place`` against
+  ``control.place`` (scipy's Tits-Yang);
 - 10 s of nonlinear simulation at 1 kHz: our adaptive Dormand-Prince at rtol 1e-8
   against ``scipy.integrate.solve_ivp`` (RK45, rtol 1e-8, output at 1 kHz), and our
   fixed-step RK4 at 1 ms against the same RK4 written in Python. The Python side's
@@ -113,6 +116,20 @@ def main():
                  median_time(lambda: control.dlqr(ad, bd, q, R), fast), "control.dlqr"))
     rows.append(("c2d (ZOH), 5-state motor model", median_time(lambda: ss.c2d(a, b, 0.01), fast),
                  median_time(lambda: control.c2d(sys_c, 0.01, method="zoh"), fast), "control.c2d"))
+    # Multi-input pole placement: a fixed random 6-state, 2-input pair, real poles.
+    import scipy.signal
+
+    rng = np.random.default_rng(6)
+    a6, b6 = rng.standard_normal((6, 6)), rng.standard_normal((6, 2))
+    p6 = list(-1.0 - 0.5 * np.arange(6))
+    rows.append(("place_poles (KNV0), 6 states, 2 inputs",
+                 median_time(lambda: ss.place_poles(a6, b6, p6), fast),
+                 median_time(lambda: scipy.signal.place_poles(a6, b6, p6, method="KNV0"), fast),
+                 "scipy place_poles KNV0"))
+    rows.append(("place, 6 states, 2 inputs",
+                 median_time(lambda: ss.place(a6, b6, p6), fast),
+                 median_time(lambda: control.place(a6, b6, p6), fast),
+                 "control.place (Tits-Yang)"))
 
     # 10 s of the nonlinear motor model at 1 kHz, constant 1 V input, from a small tilt.
     f_torque, f_motor = numpy_models("small-bike-lateral")

@@ -293,10 +293,12 @@ impl Default for PlaceSettings {
 pub struct Placement {
     /// The gain `K` (m x n): the eigenvalues of `A - B K` are the requested poles.
     pub gain: DMatrix<f64>,
-    /// The requested poles, in the order of the columns of `eigenvectors` (each real
-    /// pole, then each complex pair with the positive imaginary part first).
+    /// The requested poles, in the order of the columns of `eigenvectors`: the real
+    /// poles ascending, then the complex pairs by real and imaginary part, each with the
+    /// positive imaginary part first (the order of scipy's `place_poles`).
     pub poles: Vec<Complex64>,
-    /// The eigenvalues of `A - B K`, computed from the gain (in no particular order).
+    /// The eigenvalues of `A - B K`, computed from the gain, each matched (nearest
+    /// first) to the requested pole of the same index in `poles`.
     pub computed_poles: Vec<Complex64>,
     /// The closed-loop eigenvectors `X` (n x n, unit columns): `(A - B K) X = X diag(poles)`.
     pub eigenvectors: DMatrix<Complex64>,
@@ -397,7 +399,7 @@ pub fn place_robust(
         let closed = a - b * &gain;
         let eigenvectors = eigenvectors_of(&closed, &ordered)?;
         return Ok(Placement {
-            computed_poles: eigenvalues_unchecked(&closed)?,
+            computed_poles: matched(eigenvalues_unchecked(&closed)?, &ordered),
             condition_number: condition_number(&eigenvectors)?,
             gain,
             poles: ordered,
@@ -505,7 +507,7 @@ pub fn place_robust(
     check_achieved(a, b, &gain, &ordered)?;
     let closed = a - b * &gain;
     Ok(Placement {
-        computed_poles: eigenvalues_unchecked(&closed)?,
+        computed_poles: matched(eigenvalues_unchecked(&closed)?, &ordered),
         condition_number: condition_number(&x)?,
         gain,
         poles: ordered,
@@ -525,7 +527,18 @@ pub fn place_robust(
 fn ordered_poles(factors: &[Factor]) -> (Vec<Complex64>, Vec<Option<usize>>) {
     let mut poles = Vec::new();
     let mut partner = Vec::new();
-    for factor in factors {
+    let key = |f: &Factor| match *f {
+        Factor::Real(re) => (0, re, 0.0),
+        Factor::Pair { re, im } => (1, re, im),
+    };
+    let mut sorted: Vec<&Factor> = factors.iter().collect();
+    sorted.sort_by(|f, g| {
+        let (kf, kg) = (key(f), key(g));
+        kf.0.cmp(&kg.0)
+            .then(kf.1.total_cmp(&kg.1))
+            .then(kf.2.total_cmp(&kg.2))
+    });
+    for factor in sorted {
         match *factor {
             Factor::Real(re) => {
                 poles.push(Complex64::new(re, 0.0));
@@ -541,6 +554,24 @@ fn ordered_poles(factors: &[Factor]) -> (Vec<Complex64>, Vec<Option<usize>>) {
         }
     }
     (poles, partner)
+}
+
+/// `achieved` reordered so that entry `i` is the nearest unused one to `targets[i]`.
+fn matched(achieved: Vec<Complex64>, targets: &[Complex64]) -> Vec<Complex64> {
+    let mut used = vec![false; achieved.len()];
+    let mut out = Vec::with_capacity(achieved.len());
+    for &target in targets {
+        let nearest = (0..achieved.len()).filter(|&i| !used[i]).min_by(|&i, &j| {
+            (achieved[i] - target)
+                .norm()
+                .total_cmp(&(achieved[j] - target).norm())
+        });
+        if let Some(i) = nearest {
+            used[i] = true;
+            out.push(achieved[i]);
+        }
+    }
+    out
 }
 
 /// `Err(PoleMultiplicity)` if a pole is repeated (to a relative `1e-10`) more than `rank`

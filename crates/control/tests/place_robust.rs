@@ -71,7 +71,22 @@ fn check(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[Complex64], placed: &Place
         placed.condition_number
     );
     assert!(placed.condition_number >= 1.0 - 1e-12);
-    assert_eq!(worst_pole_error(&placed.computed_poles, poles) < 1e-6, true);
+    // computed_poles[i] is the achieved eigenvalue of poles[i].
+    for (z, p) in placed.computed_poles.iter().zip(&placed.poles) {
+        assert!((z - p).norm() < 1e-6 * p.norm().max(1.0), "{z} for {p}");
+    }
+    // The order: real poles ascending, then the pairs, positive imaginary part first.
+    let first_complex = placed.poles.iter().position(|p| p.im != 0.0).unwrap_or(n);
+    assert!(
+        placed.poles[..first_complex]
+            .windows(2)
+            .all(|w| w[0].re <= w[1].re)
+    );
+    assert!(
+        placed.poles[first_complex..]
+            .chunks(2)
+            .all(|c| c[0].im > 0.0 && c[1] == c[0].conj())
+    );
     err
 }
 

@@ -51,6 +51,7 @@ pub fn control_error(error: ControlError) -> PyErr {
         | ControlError::RNotPositiveDefinite
         | ControlError::QNotPositiveSemidefinite { .. }
         | ControlError::PolesNotConjugate
+        | ControlError::PoleMultiplicity { .. }
         | ControlError::InvalidArgument { .. } => PyValueError::new_err(error.to_string()),
         // Not stabilizable / controllable, no convergence, a failed check, and any
         // variant added later: the problem has no (found) solution.

@@ -45,6 +45,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(linalg::dlqe, m)?)?;
     m.add_function(wrap_pyfunction!(linalg::lqe, m)?)?;
     m.add_function(wrap_pyfunction!(linalg::place, m)?)?;
+    m.add_function(wrap_pyfunction!(linalg::place_poles, m)?)?;
+    m.add_class::<linalg::PyPlacePolesResult>()?;
     m.add_function(wrap_pyfunction!(linalg::c2d, m)?)?;
     m.add_function(wrap_pyfunction!(linalg::expm, m)?)?;
     m.add_function(wrap_pyfunction!(linalg::eigvals, m)?)?;

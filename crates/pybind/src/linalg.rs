@@ -3,7 +3,8 @@
 
 use nalgebra::DMatrix;
 use num_complex::Complex64;
-use numpy::{PyArray1, PyArray2};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use standstill_control::{ControlError, LqrSolution, TimeDomain};
@@ -247,23 +248,33 @@ pub fn lqr<'py>(
     Ok(gains_to_py(py, solution))
 }
 
-/// Pole placement for a single-input system, as ``control.place``.
+/// Pole placement, as ``control.place``: the gain ``K`` with the eigenvalues of
+/// ``A - B K`` at ``poles``.
+///
+/// One input: the unique gain, by the controller-Hessenberg form. Several inputs: the
+/// gain whose closed-loop eigenvectors are well conditioned, by the robust eigenvector
+/// iteration of Kautsky, Nichols and Van Dooren (method 0) with the defaults of
+/// :func:`place_poles`, which also returns the eigenvectors and their condition number.
+/// (python-control's ``place`` uses scipy's Tits-Yang method; with several inputs the
+/// two gains differ, both placing the same poles.)
 ///
 /// Parameters
 /// ----------
 /// A : array_like, shape (n, n)
-/// B : array_like, shape (n, 1)
+/// B : array_like, shape (n, m)
 /// poles : array_like of complex, shape (n,)
-///     Desired eigenvalues of ``A - B K``, closed under complex conjugation.
+///     Desired eigenvalues of ``A - B K``, closed under complex conjugation; with several
+///     inputs a pole may be repeated at most ``rank(B)`` times.
 ///
 /// Returns
 /// -------
-/// K : numpy.ndarray, shape (1, n)
+/// K : numpy.ndarray, shape (m, n)
 ///
 /// Raises
 /// ------
 /// ValueError
-///     Shapes, non-finite entries, more than one input, poles not conjugate-closed.
+///     Shapes, non-finite entries, poles not conjugate-closed, a pole repeated more than
+///     ``rank(B)`` times.
 /// SolverError
 ///     ``(A, B)`` not controllable, or the achieved poles failed their check.
 #[pyfunction]
@@ -274,14 +285,20 @@ pub fn place<'py>(
     B: &Bound<'py, PyAny>,
     poles: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let (a, b) = system_args(A, B)?;
-    if b.ncols() != 1 {
-        return Err(value_error(format!(
-            "place supports single-input systems: B must have shape ({}, 1), got shape {}",
-            a.nrows(),
-            shape_text(&[b.nrows(), b.ncols()])
-        )));
-    }
+    let (a, b, poles) = place_args(A, B, poles)?;
+    let k = py
+        .detach(|| standstill_control::place(&a, &b, &poles))
+        .map_err(control_error)?;
+    Ok(matrix_to_py(py, &k))
+}
+
+/// `(A, B, poles)` of a placement, checked together.
+fn place_args(
+    a: &Bound<'_, PyAny>,
+    b: &Bound<'_, PyAny>,
+    poles: &Bound<'_, PyAny>,
+) -> PyResult<(DMatrix<f64>, DMatrix<f64>, Vec<Complex64>)> {
+    let (a, b) = system_args(a, b)?;
     let poles = complex_vector(poles, "poles")?;
     if poles.len() != a.nrows() {
         return Err(value_error(format!(
@@ -290,10 +307,130 @@ pub fn place<'py>(
             poles.len()
         )));
     }
-    let k = py
-        .detach(|| standstill_control::place(&a, &b, &poles))
+    Ok((a, b, poles))
+}
+
+/// The result of :func:`place_poles`, with the attributes of scipy's
+/// ``place_poles`` result and the condition number of the closed-loop eigenvectors.
+#[pyclass(name = "PlacePolesResult", module = "standstill._core", frozen)]
+pub struct PyPlacePolesResult {
+    /// The gain ``K`` (m, n).
+    #[pyo3(get)]
+    gain_matrix: Py<PyArray2<f64>>,
+    /// The eigenvalues of ``A - B K``, entry ``i`` the one achieved for
+    /// ``requested_poles[i]``.
+    #[pyo3(get)]
+    computed_poles: Py<PyArray1<Complex64>>,
+    /// The requested poles: real ones ascending, then the complex pairs (positive
+    /// imaginary part first), in the order of the columns of ``X``.
+    #[pyo3(get)]
+    requested_poles: Py<PyArray1<Complex64>>,
+    /// The closed-loop eigenvectors (n, n), unit columns:
+    /// ``(A - B K) X = X diag(requested_poles)``.
+    #[pyo3(get, name = "X")]
+    x: Py<PyArray2<Complex64>>,
+    /// The relative rise of ``|det X|`` in the last sweep (0 for one input).
+    #[pyo3(get)]
+    rtol: f64,
+    /// Sweeps of the iteration (0 for one input, where the gain is unique).
+    #[pyo3(get)]
+    nb_iter: usize,
+    /// The 2-norm condition number of ``X`` (``numpy.linalg.cond(X)``).
+    #[pyo3(get)]
+    condition_number: f64,
+    /// Whether the iteration met ``rtol`` within ``maxiter`` sweeps.
+    #[pyo3(get)]
+    converged: bool,
+}
+
+#[pymethods]
+impl PyPlacePolesResult {
+    fn __repr__(&self) -> String {
+        format!(
+            "PlacePolesResult(nb_iter={}, condition_number={:.6e}, converged={})",
+            self.nb_iter,
+            self.condition_number,
+            if self.converged { "True" } else { "False" }
+        )
+    }
+}
+
+/// Pole placement with the conditioning of the closed loop, as
+/// ``scipy.signal.place_poles``: the gain, the closed-loop eigenvectors and their
+/// condition number.
+///
+/// The gain is that of :func:`place`. With several inputs it comes from the robust
+/// eigenvector iteration of Kautsky, Nichols and Van Dooren (method 0, scipy's
+/// ``method="KNV0"``): each eigenvector in turn is moved, within the vectors it may be
+/// for its pole, to make the eigenvector matrix as close to orthogonal as it can
+/// (``|det X|`` with unit columns as large as possible); complex pairs are updated
+/// together, so complex poles are supported. With one input the gain is unique and no
+/// iteration runs.
+///
+/// Parameters
+/// ----------
+/// A : array_like, shape (n, n)
+/// B : array_like, shape (n, m)
+/// poles : array_like of complex, shape (n,)
+///     Closed under complex conjugation; each pole at most ``rank(B)`` times when
+///     ``rank(B) >= 2``.
+/// method : str, optional
+///     ``"KNV0"``, the one method implemented.
+/// rtol : float, optional
+///     Stop when a sweep raises ``|det X|`` by less than this fraction (scipy's default
+///     ``1e-3``).
+/// maxiter : int, optional
+///     Most sweeps (scipy's default 30).
+///
+/// Returns
+/// -------
+/// PlacePolesResult
+///     ``gain_matrix``, ``computed_poles``, ``requested_poles``, ``X``, ``rtol``,
+///     ``nb_iter`` as scipy's, and ``condition_number``, ``converged``.
+///
+/// Raises
+/// ------
+/// ValueError
+///     As :func:`place`; another ``method``; a negative ``rtol``.
+/// SolverError
+///     As :func:`place`.
+#[pyfunction]
+#[pyo3(signature = (A, B, poles, method="KNV0", rtol=1e-3, maxiter=30))]
+#[allow(non_snake_case)]
+pub fn place_poles(
+    py: Python<'_>,
+    A: &Bound<'_, PyAny>,
+    B: &Bound<'_, PyAny>,
+    poles: &Bound<'_, PyAny>,
+    method: &str,
+    rtol: f64,
+    maxiter: usize,
+) -> PyResult<PyPlacePolesResult> {
+    if method != "KNV0" {
+        return Err(value_error(format!(
+            "method must be \"KNV0\" (the one implemented; scipy's \"YT\" is not), got {method:?}"
+        )));
+    }
+    let (a, b, poles) = place_args(A, B, poles)?;
+    let settings = standstill_control::PlaceSettings {
+        max_iterations: maxiter,
+        rtol,
+    };
+    let placed = py
+        .detach(|| standstill_control::place_robust(&a, &b, &poles, &settings))
         .map_err(control_error)?;
-    Ok(matrix_to_py(py, &k))
+    let x = &placed.eigenvectors;
+    let x_py = Array2::from_shape_fn(x.shape(), |(i, j)| x[(i, j)]).into_pyarray(py);
+    Ok(PyPlacePolesResult {
+        gain_matrix: matrix_to_py(py, &placed.gain).unbind(),
+        computed_poles: complex_to_py(py, placed.computed_poles).unbind(),
+        requested_poles: complex_to_py(py, placed.poles).unbind(),
+        x: x_py.unbind(),
+        rtol: placed.last_change,
+        nb_iter: placed.iterations,
+        condition_number: placed.condition_number,
+        converged: placed.converged,
+    })
 }
 
 /// Zero-order-hold discretization of ``x' = A x + B u`` with period ``dt``.

@@ -475,9 +475,21 @@ impl PyModel {
     }
 
     /// A ``control.StateSpace`` of the (linearized) model with full-state output
-    /// (``C = I``, ``D = 0``), with the state and input names.
+    /// (``C = I``, ``D = 0``), with the state and input names: the model moved into
+    /// python-control in one call.
     ///
-    /// A bicycle is linearized about the upright rest state first.
+    /// A bicycle is linearized about the upright rest state first (``A``, ``B`` as
+    /// :meth:`linearize`). With ``dt`` the system is the zero-order-hold discretization
+    /// of period ``dt`` (``A``, ``B`` as :func:`c2d`, the same as ``control.c2d(sys, dt)``),
+    /// with that timebase.
+    ///
+    /// python-control is imported here, when the method is called; ``standstill`` does
+    /// not depend on it.
+    ///
+    /// Parameters
+    /// ----------
+    /// dt : float, optional
+    ///     Sampling period, s (> 0); continuous time (``dt = 0``) when omitted.
     ///
     /// Returns
     /// -------
@@ -487,13 +499,21 @@ impl PyModel {
     /// ------
     /// ImportError
     ///     When python-control is not installed.
-    fn to_control<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+    /// ValueError
+    ///     For a ``dt`` that is not positive and finite.
+    #[pyo3(signature = (dt=None))]
+    fn to_control<'py>(&self, py: Python<'py>, dt: Option<f64>) -> PyResult<Bound<'py, PyAny>> {
+        let dt = dt.map(|dt| positive_scalar(dt, "dt")).transpose()?;
         let control = py.import("control").map_err(|e| {
             PyImportError::new_err(format!(
-                "to_control() needs python-control (pip install control): {e}"
+                "to_control() needs python-control: install it with `pip install control` ({e})"
             ))
         })?;
         let (a, b) = self.jacobians_at(&vec![0.0; self.nx], &vec![0.0; self.nu]);
+        let (a, b) = match dt {
+            Some(dt) => standstill_dynamics::c2d(&a, &b, dt).map_err(dynamics_error)?,
+            None => (a, b),
+        };
         let c = DMatrix::<f64>::identity(self.nx, self.nx);
         let d = DMatrix::<f64>::zeros(self.nx, self.nu);
         let kwargs = PyDict::new(py);
@@ -507,6 +527,7 @@ impl PyModel {
                 matrix_to_py(py, &b),
                 matrix_to_py(py, &c),
                 matrix_to_py(py, &d),
+                dt.unwrap_or(0.0),
             ),
             Some(&kwargs),
         )
