@@ -62,7 +62,9 @@ class Model:
     def linear(
         self, x0: Optional[ArrayLike] = None, u0: Optional[ArrayLike] = None
     ) -> Model: ...
-    def to_control(self) -> Any: ...
+    def to_control(self, dt: Optional[float] = None) -> Any:
+        """A ``control.StateSpace`` (C = I, D = 0); discretized by zero-order hold with ``dt``."""
+        ...
 
 class Trajectory:
     """A sampled trajectory: ``t`` (N,), ``x`` (nx, N), ``u`` (nu, N)."""
@@ -143,7 +145,40 @@ def lqe(
     RN: Optional[ArrayLike] = None,
     NN: Optional[ArrayLike] = None,
 ) -> tuple[FloatArray, FloatArray, ComplexArray]: ...
-def place(A: ArrayLike, B: ArrayLike, poles: ArrayLike) -> FloatArray: ...
+def place(A: ArrayLike, B: ArrayLike, poles: ArrayLike) -> FloatArray:
+    """K (m, n) with eig(A - B K) = poles; several inputs by the robust KNV method 0."""
+    ...
+
+class PlacePolesResult:
+    """The result of :func:`place_poles`: scipy's attributes and the conditioning."""
+
+    @property
+    def gain_matrix(self) -> FloatArray: ...
+    @property
+    def computed_poles(self) -> ComplexArray: ...
+    @property
+    def requested_poles(self) -> ComplexArray: ...
+    @property
+    def X(self) -> ComplexArray: ...
+    @property
+    def rtol(self) -> float: ...
+    @property
+    def nb_iter(self) -> int: ...
+    @property
+    def condition_number(self) -> float: ...
+    @property
+    def converged(self) -> bool: ...
+
+def place_poles(
+    A: ArrayLike,
+    B: ArrayLike,
+    poles: ArrayLike,
+    method: str = "KNV0",
+    rtol: float = 1e-3,
+    maxiter: int = 30,
+) -> PlacePolesResult:
+    """Pole placement as ``scipy.signal.place_poles``, with the eigenvectors' condition number."""
+    ...
 def c2d(
     A: Union[ArrayLike, Any],
     B: Optional[Union[ArrayLike, float]] = None,

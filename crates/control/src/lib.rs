@@ -54,7 +54,7 @@ pub use num_complex::Complex64;
 
 // Synthesis: Riccati equations, LQR, pole placement, model to digital LQR.
 pub use digital::{DigitalKalman, DigitalLqr, bryson_weights, digital_lqr};
-pub use place::place;
+pub use place::{PlaceSettings, Placement, place, place_robust};
 pub use riccati::{
     LqrSolution, RiccatiSolution, care, care_descriptor, dare, dare_descriptor, dlqr,
     integral_augmentation, lqr,
