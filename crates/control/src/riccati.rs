@@ -1018,19 +1018,7 @@ pub fn dare_descriptor(
     n: Option<&DMatrix<f64>>,
     e: &DMatrix<f64>,
 ) -> Result<LqrSolution, ControlError> {
-    let Some(reduced) = reduce_descriptor(a, b, e)? else {
-        return dlqr(a, b, q, r, n);
-    };
-    let solution = dlqr(&reduced.a, &reduced.b, q, r, n)?;
-    let x = symmetrize(&(reduced.e_inv.transpose() * &solution.s * &reduced.e_inv));
-    let residual = dare_descriptor_residual(a, b, q, r, n, e, &x);
-    check_descriptor_residual("dare", residual)?;
-    Ok(LqrSolution {
-        k: solution.k,
-        s: x,
-        poles: solution.poles,
-        residual,
-    })
+    solve_descriptor(TimeDomain::Discrete, a, b, q, r, n, e)
 }
 
 /// Solves the descriptor (generalized) continuous algebraic Riccati equation
@@ -1057,13 +1045,48 @@ pub fn care_descriptor(
     n: Option<&DMatrix<f64>>,
     e: &DMatrix<f64>,
 ) -> Result<LqrSolution, ControlError> {
-    let Some(reduced) = reduce_descriptor(a, b, e)? else {
-        return lqr(a, b, q, r, n);
+    solve_descriptor(TimeDomain::Continuous, a, b, q, r, n, e)
+}
+
+/// [`dare_descriptor`] or [`care_descriptor`]: the standard equation of
+/// `(E^-1 A, E^-1 B)` solved by [`dlqr`] or [`lqr`], `X = E^-T Y E^-1`, checked by the
+/// descriptor equation's own residual (`E` the identity: the standard solver alone).
+fn solve_descriptor(
+    domain: TimeDomain,
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n: Option<&DMatrix<f64>>,
+    e: &DMatrix<f64>,
+) -> Result<LqrSolution, ControlError> {
+    type Solver = fn(
+        &DMatrix<f64>,
+        &DMatrix<f64>,
+        &DMatrix<f64>,
+        &DMatrix<f64>,
+        Option<&DMatrix<f64>>,
+    ) -> Result<LqrSolution, ControlError>;
+    type Residual = fn(
+        &DMatrix<f64>,
+        &DMatrix<f64>,
+        &DMatrix<f64>,
+        &DMatrix<f64>,
+        Option<&DMatrix<f64>>,
+        &DMatrix<f64>,
+        &DMatrix<f64>,
+    ) -> f64;
+    let (solve, descriptor_residual, what): (Solver, Residual, &str) = match domain {
+        TimeDomain::Discrete => (dlqr, dare_descriptor_residual, "dare"),
+        TimeDomain::Continuous => (lqr, care_descriptor_residual, "care"),
     };
-    let solution = lqr(&reduced.a, &reduced.b, q, r, n)?;
+    let Some(reduced) = reduce_descriptor(a, b, e)? else {
+        return solve(a, b, q, r, n);
+    };
+    let solution = solve(&reduced.a, &reduced.b, q, r, n)?;
     let x = symmetrize(&(reduced.e_inv.transpose() * &solution.s * &reduced.e_inv));
-    let residual = care_descriptor_residual(a, b, q, r, n, e, &x);
-    check_descriptor_residual("care", residual)?;
+    let residual = descriptor_residual(a, b, q, r, n, e, &x);
+    check_descriptor_residual(what, residual)?;
     Ok(LqrSolution {
         k: solution.k,
         s: x,

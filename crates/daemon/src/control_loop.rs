@@ -179,9 +179,30 @@ pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, Daem
     };
     let publisher = ipc::command_publisher(&endpoint.node, prefix)?;
 
+    let clock = ClockAnchor::from_reading(start_unix_ns, start_monotonic_ns);
+    // The live view before the log is opened, so that an address it cannot bind stops
+    // the start-up without leaving a log behind; and, like the logger, before this
+    // thread switches to SCHED_FIFO (its server's runtime threads are created by its
+    // thread, and inherit the normal scheduler from it).
+    let (live, mut live_queues) = match options.live {
+        Some(address) => {
+            let (view, queues) = LiveView::spawn(
+                address,
+                log_files::scene_geometry(&synthesis.preset.bike),
+                clock,
+                config.rate_hz,
+            )?;
+            eprintln!(
+                "standstilld: live view on ws://{} (Foxglove: open connection, Foxglove WebSocket)",
+                view.address()
+            );
+            (Some(view), Some(queues))
+        }
+        None => (None, None),
+    };
+
     // Opened before anything runs: an unwritable log directory or an existing
     // explicit file is an error at start-up (exit 1, the path in the message).
-    let clock = ClockAnchor::from_reading(start_unix_ns, start_monotonic_ns);
     let log_options = WriterOptions {
         fsync: config.log.fsync,
         // Half a second per chunk, so that a SIGKILL loses less than a second of log
@@ -210,24 +231,6 @@ pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, Daem
     // start-up event, which waits for the real-time report.
     let (startup_tx, startup_rx) = std::sync::mpsc::channel::<serde_json::Value>();
     let (logger, queues) = Logger::spawn(sink, config.log.queue_capacity, startup_rx)?;
-    // The live view too, for the same reason (its server's runtime threads are created
-    // by its thread, and inherit the normal scheduler from it).
-    let (live, mut live_queues) = match options.live {
-        Some(address) => {
-            let (view, queues) = LiveView::spawn(
-                address,
-                log_files::scene_geometry(&synthesis.preset.bike),
-                clock,
-                config.rate_hz,
-            )?;
-            eprintln!(
-                "standstilld: live view on ws://{} (Foxglove: open connection, Foxglove WebSocket)",
-                view.address()
-            );
-            (Some(view), Some(queues))
-        }
-        None => (None, None),
-    };
     let LoggerQueues {
         ticks: mut tick_tx,
         modes: mut mode_tx,

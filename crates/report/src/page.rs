@@ -156,18 +156,23 @@ pub fn render(parts: &Parts<'_>) -> String {
     }
     out.push_str(". Dashed red: the limits the controller applied. Vertical lines: the events (red: faults); click a line or a row of the events table to mark its time in every plot.</p>\n");
     for figure in parts.time_figures {
-        let _ = writeln!(
-            out,
-            "<div class=\"figure-box time\" id=\"figure-{}\">{}</div>",
-            escape(&figure.name),
-            figure.svg
-        );
+        figure_box(&mut out, "time", figure);
     }
     out.push_str("</section>\n");
     events_section(&mut out, parts);
     timing_section(&mut out, parts);
     let _ = write!(out, "<script>{SCRIPT}</script>\n</body></html>\n");
     out
+}
+
+/// One figure in its box, its id the figure's name (the events' links point there).
+fn figure_box(out: &mut String, class: &str, figure: &Figure) {
+    let _ = writeln!(
+        out,
+        "<div class=\"figure-box {class}\" id=\"figure-{}\">{}</div>",
+        escape(&figure.name),
+        figure.svg
+    );
 }
 
 fn missing_section(out: &mut String, parts: &Parts<'_>) {
@@ -370,12 +375,7 @@ fn timing_section(out: &mut String, parts: &Parts<'_>) {
     }
     out.push_str("</table>\n<div class=\"histograms\">\n");
     for figure in parts.histograms {
-        let _ = writeln!(
-            out,
-            "<div class=\"figure-box histogram\" id=\"figure-{}\">{}</div>",
-            escape(&figure.name),
-            figure.svg
-        );
+        figure_box(out, "histogram", figure);
     }
     out.push_str("</div></section>\n");
 }
