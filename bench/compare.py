@@ -11,6 +11,8 @@ ratio as a markdown table:
 - ``dlqr`` of the paper's 5-state motor model (linearized, discretized at 0.01 s, the
   paper's Q and R) against ``control.dlqr``;
 - ``c2d`` of the same model against ``control.c2d`` (zero-order hold);
+- the floor of both: the same arrays converted through the binding and returned as new
+  arrays, no solver (``_binding_floor``);
 - multi-input pole placement on a fixed random 6-state, 2-input pair: ``place_poles``
   against scipy's ``place_poles(method="KNV0")``, and ``place`` against
   ``control.place`` (scipy's Tits-Yang);
@@ -20,7 +22,8 @@ ratio as a markdown table:
   right-hand side is the model as a Python user would have it without this wheel:
   the equations of ``scripts/derive_models.py`` (sympy, Lagrange) lambdified to numpy;
   a second row uses our compiled ``Model.f`` inside ``solve_ivp`` instead, which
-  measures the integrator alone;
+  measures the integrator alone; a third gives the RK4 run its input from a Python law
+  ``u(t, x)``, and the per-call overhead of the law is printed;
 - one generation of the genetic algorithm on the paper's pole-placement problem (each
   individual: place the poles, 5 s of saturated nonlinear closed loop stopped when the
   bicycle falls, the cost) against the same loop in Python (``control.place`` +
@@ -41,6 +44,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import standstill as ss
+from standstill import _core
 
 Q_DIAG = [5.9619e6, 2.4446, 3.4464, 7.8203e5, 9.7913e7]
 R = 2.2404
@@ -116,6 +120,13 @@ def main():
                  median_time(lambda: control.dlqr(ad, bd, q, R), fast), "control.dlqr"))
     rows.append(("c2d (ZOH), 5-state motor model", median_time(lambda: ss.c2d(a, b, 0.01), fast),
                  median_time(lambda: control.c2d(sys_c, 0.01, method="zoh"), fast), "control.c2d"))
+    # The floor: the same arrays through the binding and back, with no solver.
+    rows.append(("binding floor with dlqr's arguments (4 in, 4 out)",
+                 median_time(lambda: _core._binding_floor(ad, bd, q, R), fast),
+                 median_time(lambda: control.dlqr(ad, bd, q, R), fast), "control.dlqr"))
+    rows.append(("binding floor with c2d's arguments (3 in, 3 out)",
+                 median_time(lambda: _core._binding_floor(a, b, 0.01), fast),
+                 median_time(lambda: control.c2d(sys_c, 0.01, method="zoh"), fast), "control.c2d"))
     # Multi-input pole placement: a fixed random 6-state, 2-input pair, real poles.
     import scipy.signal
 
@@ -159,6 +170,16 @@ def main():
         "RK4 loop in Python, numpy model",
     ))
 
+    # A Python input law: the same run with u(t, x) returning the constant input.
+    const_rk4 = median_time(lambda: motor.simulate(x0, 10.0, 1e-3, u=u), slow)
+    law_rk4 = median_time(lambda: motor.simulate(x0, 10.0, 1e-3, u=lambda t, x: u), slow)
+    rows.append((
+        "10 s RK4 at 1 ms, input from a Python law u(t, x)", law_rk4,
+        median_time(lambda: python_rk4(f_motor, x0, u, 1e-3, 10000), slow),
+        "RK4 loop in Python, numpy model",
+    ))
+    law_overhead_us = (law_rk4 - const_rk4) / 10001 * 1e6
+
     # One GA generation on the paper's pole-placement problem.
     population = 20
     problem = ss.pole_design_problem("small-bike-lateral", duration=5.0)
@@ -199,11 +220,18 @@ def main():
         "control.place + solve_ivp loop",
     ))
 
-    print(f"(GA generation: {falls} of {population} designs fall before 5 s)\n")
+    print(f"(GA generation: {falls} of {population} designs fall before 5 s)")
+    print(f"(input law: {law_overhead_us:.2f} us per call of u(t, x) over the compiled "
+          f"constant input, {const_rk4 * 1e3:.3f} ms -> {law_rk4 * 1e3:.3f} ms for 10 001 calls)\n")
     print("| operation | standstill | python-control / scipy | baseline | speed-up |")
     print("|---|---:|---:|---|---:|")
     for name, ours, theirs, what in rows:
-        print(f"| {name} | {ours * 1e3:.3f} ms | {theirs * 1e3:.3f} ms | {what} | {theirs / ours:.0f}x |")
+        print(f"| {name} | {duration(ours)} | {duration(theirs)} | {what} | {theirs / ours:.0f}x |")
+
+
+def duration(seconds):
+    """A time as the table gives it: microseconds below a millisecond."""
+    return f"{seconds * 1e6:.1f} us" if seconds < 1e-3 else f"{seconds * 1e3:.3f} ms"
 
 
 if __name__ == "__main__":

@@ -8,6 +8,8 @@ import numpy.typing as npt
 
 ArrayLike = npt.ArrayLike
 FloatArray = npt.NDArray[np.float64]
+# An input law for ``Model.simulate``: ``u(t, x)`` returns the input (nu numbers).
+InputLaw = Callable[[float, FloatArray], ArrayLike]
 ComplexArray = npt.NDArray[np.complex128]
 
 __version__: str
@@ -53,12 +55,14 @@ class Model:
         x0: ArrayLike,
         t_final: float,
         dt: float,
-        u: Optional[ArrayLike] = None,
+        u: Union[None, ArrayLike, InputLaw] = None,
         K: Optional[ArrayLike] = None,
         method: str = "rk4",
         rtol: float = 1e-9,
         atol: float = 1e-12,
-    ) -> Trajectory: ...
+    ) -> Trajectory:
+        """``u`` may be a law ``u(t, x)``: called per grid time (rk4) or per stage (dopri5)."""
+        ...
     def linear(
         self, x0: Optional[ArrayLike] = None, u0: Optional[ArrayLike] = None
     ) -> Model: ...
@@ -379,3 +383,8 @@ def report(
     log: Union[str, "os.PathLike[str]", Log],
     compare: Optional[Union[str, "os.PathLike[str]", Log]] = None,
 ) -> Report: ...
+
+def _binding_floor(*arrays: ArrayLike) -> list[FloatArray]:
+    """Benchmarks only: each argument converted as the design functions convert theirs
+    and returned as a new array: the cost of a call through the binding."""
+    ...

@@ -10,7 +10,7 @@ from standstill import _core
 
 STUBS = pathlib.Path(standstill.__file__).with_name("_core.pyi")
 #: Names the stub file defines for its own annotations only.
-STUB_ALIASES = {"ArrayLike", "FloatArray", "ComplexArray", "Objective", "Progress"}
+STUB_ALIASES = {"ArrayLike", "FloatArray", "ComplexArray", "InputLaw", "Objective", "Progress"}
 
 
 def _stub_tree():
@@ -32,6 +32,11 @@ def test_stubs_list_exactly_the_exports():
         elif isinstance(node, ast.Assign):
             stubbed.update(t.id for t in node.targets)
     stubbed -= STUB_ALIASES
+    # Private helpers (the benchmarks' `_binding_floor`) are stubbed and exist, but are
+    # not exported by the package.
+    private = stubbed - _public(stubbed)
+    assert all(hasattr(_core, name) for name in private), private
+    stubbed -= private
     exported = _public(dir(_core))
     assert stubbed == exported
     assert set(standstill.__all__) == exported
@@ -59,6 +64,8 @@ def test_stub_function_parameters_match():
         fn = getattr(_core, node.name)
         params = list(inspect.signature(fn).parameters)
         stubbed = [a.arg for a in node.args.args + node.args.kwonlyargs]
+        if node.args.vararg:
+            stubbed.insert(len(node.args.args), node.args.vararg.arg)
         assert params == stubbed, node.name
 
 

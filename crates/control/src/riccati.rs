@@ -11,7 +11,8 @@
 //! - [`dare`]: the structured doubling algorithm (SDA; Chu, Fan and Lin, "A structure-
 //!   preserving doubling algorithm for continuous-time algebraic Riccati equations",
 //!   2005, and its discrete form), quadratically convergent to the stabilizing solution,
-//!   then Newton (Hewer) refinement in correction form: one Stein equation per step.
+//!   then, when its residual is above `1e-12`, Newton (Hewer) refinement in correction
+//!   form: one Stein equation per step.
 //! - [`care`]: the matrix sign function of the Hamiltonian (Newton iteration with
 //!   determinant scaling; Roberts 1971, Byers 1987), the solution from the stable
 //!   invariant subspace by least squares, then Newton (Kleinman) refinement in
@@ -32,7 +33,8 @@
 //! Every iteration has a cap; the result is symmetrized, its closed loop must be stable,
 //! and its relative residual must be below `1e-8`, or the call fails.
 
-use nalgebra::{Cholesky, DMatrix, SVD};
+use nalgebra::allocator::Allocator;
+use nalgebra::{Cholesky, DMatrix, DefaultAllocator, Dim, DimMin, OMatrix, SMatrix, SVD};
 
 use crate::analysis::{TimeDomain, check_pair, unstabilizable_mode};
 use crate::linalg::{
@@ -55,6 +57,12 @@ const CARE_REFINEMENT_STEPS: usize = 4;
 /// A relative residual at which refinement stops: within a few times the rounding of
 /// the residual's own evaluation (`~ n eps`), where Newton has nothing left to gain.
 const REFINED_ENOUGH: f64 = 1e-14;
+/// The relative residual below which the doubling algorithm's DARE solution is returned
+/// unrefined. A Newton step costs a Stein equation (as much as the doubling itself at 5
+/// states) to go from about `1e-13` to `1e-16`; scipy's `solve_discrete_are` leaves
+/// `4e-11` on the paper's 5-state plant, so `1e-12` is already two orders better than the
+/// reference, and a worse doubling result is still refined.
+const DARE_ACCURATE_ENOUGH: f64 = 1e-12;
 
 /// A stabilizing solution of a Riccati equation, with its own check.
 #[derive(Debug, Clone, PartialEq)]
@@ -176,37 +184,68 @@ pub(crate) fn format_complex(z: Complex64) -> String {
 /// (no cross term): `A_k -> 0`, `H_k -> S`.
 /// `I + G_k H_k` is nonsingular in exact arithmetic (`G_k`, `H_k` are PSD, so the
 /// eigenvalues of `G_k H_k` are real and non-negative); a failed solve means divergence.
+///
+/// The iteration is the hot path of `dlqr`: up to 8 states it runs on fixed-size stack
+/// matrices (the same arithmetic, about three times faster at 5 states than on heap
+/// matrices), beyond that on heap matrices.
 fn sda(p: &Problem) -> Result<(DMatrix<f64>, usize), ControlError> {
-    let n = p.n;
+    macro_rules! on_the_stack {
+        ($($size:literal)*) => {
+            match p.n {
+                $($size => {
+                    let fixed = |m: &DMatrix<f64>| SMatrix::<f64, $size, $size>::from_column_slice(m.as_slice());
+                    let (h, iterations) = doubling(fixed(&p.a), fixed(&p.g), fixed(&p.q))?;
+                    return Ok((DMatrix::from_column_slice($size, $size, h.as_slice()), iterations));
+                })*
+                _ => {}
+            }
+        };
+    }
+    on_the_stack!(1 2 3 4 5 6 7 8);
+    doubling(p.a.clone(), p.g.clone(), p.q.clone())
+}
+
+/// The doubling iteration of [`sda`] from `A_0 = A`, `G_0 = G`, `H_0 = Q`, for matrices
+/// of any dimension type (`Const<N>` or `Dyn`).
+fn doubling<D>(
+    mut ak: OMatrix<f64, D, D>,
+    mut gk: OMatrix<f64, D, D>,
+    mut hk: OMatrix<f64, D, D>,
+) -> Result<(OMatrix<f64, D, D>, usize), ControlError>
+where
+    D: DimMin<D, Output = D>,
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
     let diverged = || ControlError::NotStabilizable {
         mode: "(the doubling iteration diverged)".into(),
     };
-    let mut ak = p.a.clone();
-    let mut gk = p.g.clone();
-    let mut hk = p.q.clone();
-    // Work buffers, reused across iterations (the loop is the hot path of `dlqr`).
-    let mut w = DMatrix::<f64>::zeros(n, n);
-    let mut both = DMatrix::<f64>::zeros(n, 2 * n);
-    let mut akt = DMatrix::<f64>::zeros(n, n);
-    let mut tmp = DMatrix::<f64>::zeros(n, n);
-    let mut a_next = DMatrix::<f64>::zeros(n, n);
-    let mut g_next = DMatrix::<f64>::zeros(n, n);
-    let mut h_next = DMatrix::<f64>::zeros(n, n);
+    let (rows, cols) = ak.shape_generic();
+    let zeros = || OMatrix::<f64, D, D>::zeros_generic(rows, cols);
+    // Work buffers, reused across iterations.
+    let mut w = zeros();
+    let mut w_inv_a = zeros();
+    let mut w_inv_g = zeros();
+    let mut akt = zeros();
+    let mut tmp = zeros();
+    let mut a_next = zeros();
+    let mut g_next = zeros();
+    let mut h_next = zeros();
     for iteration in 1..=SDA_MAX_ITERATIONS {
         // W = I + G_k H_k.
         w.gemm(1.0, &gk, &hk, 0.0);
-        for i in 0..n {
+        for i in 0..w.nrows() {
             w[(i, i)] += 1.0;
         }
         let lu = w.clone().lu();
-        // One solve for both right-hand sides: [W^-1 A_k, W^-1 G_k].
-        both.columns_mut(0, n).copy_from(&ak);
-        both.columns_mut(n, n).copy_from(&gk);
-        if !lu.solve_mut(&mut both) || both.iter().any(|v| !v.is_finite()) {
+        // W^-1 A_k and W^-1 G_k.
+        w_inv_a.copy_from(&ak);
+        w_inv_g.copy_from(&gk);
+        if !lu.solve_mut(&mut w_inv_a)
+            || !lu.solve_mut(&mut w_inv_g)
+            || w_inv_a.iter().chain(w_inv_g.iter()).any(|v| !v.is_finite())
+        {
             return Err(diverged());
         }
-        let w_inv_a = both.columns(0, n);
-        let w_inv_g = both.columns(n, n);
         // A_{k+1} = A_k W^-1 A_k.
         a_next.gemm(1.0, &ak, &w_inv_a, 0.0);
         // G_{k+1} = G_k + A_k W^-1 G_k A_k'.
@@ -248,7 +287,10 @@ fn sda(p: &Problem) -> Result<(DMatrix<f64>, usize), ControlError> {
 }
 
 /// `m <- (m + m') / 2` without allocating.
-fn symmetrize_in_place(m: &mut DMatrix<f64>) {
+fn symmetrize_in_place<D: Dim>(m: &mut OMatrix<f64, D, D>)
+where
+    DefaultAllocator: Allocator<D, D>,
+{
     let n = m.nrows();
     for j in 0..n {
         for i in (j + 1)..n {
@@ -260,7 +302,10 @@ fn symmetrize_in_place(m: &mut DMatrix<f64>) {
 }
 
 /// `||x - y||_1` without allocating.
-fn norm_1_of_difference(x: &DMatrix<f64>, y: &DMatrix<f64>) -> f64 {
+fn norm_1_of_difference<D: Dim>(x: &OMatrix<f64, D, D>, y: &OMatrix<f64, D, D>) -> f64
+where
+    DefaultAllocator: Allocator<D, D>,
+{
     x.column_iter()
         .zip(y.column_iter())
         .map(|(cx, cy)| {
@@ -295,9 +340,9 @@ fn refine_dare(
     mut s: DMatrix<f64>,
 ) -> Result<(DMatrix<f64>, DMatrix<f64>, f64), ControlError> {
     let (mut res, mut scale, mut k) = dare_residual(p, &s).ok_or_else(dare_not_psd)?;
-    for _ in 0..REFINEMENT_STEPS {
+    for step in 0..REFINEMENT_STEPS {
         let before = relative(res.norm(), scale);
-        if before <= REFINED_ENOUGH {
+        if before <= REFINED_ENOUGH || step == 0 && before <= DARE_ACCURATE_ENOUGH {
             break;
         }
         let ac = &p.a - &p.b * &k;
@@ -420,8 +465,10 @@ fn relative(residual: f64, scale: f64) -> f64 {
 ///
 /// Returns the stabilizing solution (all eigenvalues of `A - B K` inside the unit
 /// circle), by the structured doubling algorithm on the problem without cross term and
-/// two Newton (Hewer) refinement steps in correction form, each a Stein equation solved
-/// by its Kronecker form for up to 12 states and by the doubling Smith iteration above.
+/// up to two Newton (Hewer) refinement steps in correction form, each a Stein equation
+/// solved by its Kronecker form for up to 12 states and by the doubling Smith iteration
+/// above. The refinement runs only when the doubling algorithm's relative residual
+/// exceeds `1e-12` (scipy leaves `4e-11` on the paper's plant), and then down to `1e-14`.
 /// `Q` need not be positive semidefinite (as in scipy's `solve_discrete_are`): for an
 /// indefinite `Q - N R^-1 N'` the doubling algorithm is tried and, where it fails,
 /// Newton's iteration from a stabilizing gain finds the stabilizing solution if it

@@ -512,3 +512,39 @@ fn a_plant_that_stalls_an_uncapped_schur_iteration_still_terminates() {
     assert!(res < 1e-10, "{res:e}");
     assert!(d.poles.iter().all(|p| p.norm() < 1.0));
 }
+
+/// The doubling iteration runs on fixed-size matrices up to 8 states and on heap
+/// matrices beyond: two copies of the 5-state motor plant side by side (10 states, two
+/// inputs, block-diagonal weights) decouple, so the heap path's solution must hold the
+/// fixed-size path's solution in both diagonal blocks and zeros elsewhere.
+#[test]
+fn fixed_size_and_heap_doubling_agree() {
+    use standstill_dynamics::nalgebra::SVector;
+    use standstill_dynamics::{BikeParams, LateralBike, WithMotor, builtin_preset, c2d, linearize};
+    let preset = builtin_preset("small-bike-lateral").unwrap();
+    let BikeParams::Lateral(params) = preset.bike else {
+        panic!("small-bike-lateral is not a lateral-pendulum bike");
+    };
+    let model = WithMotor::new(LateralBike::new(params), preset.motor);
+    let (a, b) = linearize(&model, &SVector::zeros(), &SVector::zeros());
+    let a = DMatrix::from_column_slice(5, 5, a.as_slice());
+    let b = DMatrix::from_column_slice(5, 1, b.as_slice());
+    let (study, _, _, q, r) = papers_dlqr_study();
+    let (ad, bd) = c2d(&a, &b, study.dt_s).unwrap();
+    let single = dare(&ad, &bd, &q, &r, None).unwrap();
+    let double = |m: &DMatrix<f64>| {
+        let (rows, cols) = m.shape();
+        let mut out = DMatrix::zeros(2 * rows, 2 * cols);
+        out.view_mut((0, 0), (rows, cols)).copy_from(m);
+        out.view_mut((rows, cols), (rows, cols)).copy_from(m);
+        out
+    };
+    let both = dare(&double(&ad), &double(&bd), &double(&q), &double(&r), None).unwrap();
+    let scale = single.s.amax();
+    for corner in [0, 5] {
+        let block = both.s.view((corner, corner), (5, 5)).into_owned();
+        let diff = (&block - &single.s).amax() / scale;
+        assert!(diff < 1e-10, "block at {corner} differs by {diff:e}");
+    }
+    assert!(both.s.view((0, 5), (5, 5)).amax() <= 1e-10 * scale);
+}

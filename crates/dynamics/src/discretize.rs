@@ -12,7 +12,8 @@
 //! `[[Ad, Bd], [0, I]]` with `Ad = exp(A dt)` and `Bd = int_0^dt exp(A s) ds B`: the
 //! exact zero-order-hold map, also when `A` is singular.
 
-use nalgebra::{DMatrix, SMatrix, SVector};
+use nalgebra::allocator::Allocator;
+use nalgebra::{DMatrix, DefaultAllocator, Dim, DimMin, OMatrix, SMatrix, SVector};
 
 use crate::{DynamicsError, Model};
 
@@ -67,13 +68,6 @@ const PADE_13: [f64; 14] = [
     1.0,
 ];
 
-/// The 1-norm (largest absolute column sum).
-fn norm_1(a: &DMatrix<f64>) -> f64 {
-    a.column_iter()
-        .map(|c| c.iter().map(|x| x.abs()).sum::<f64>())
-        .fold(0.0, f64::max)
-}
-
 /// The matrix exponential `exp(A)` (Pade approximant with scaling and squaring).
 ///
 /// # Example
@@ -107,23 +101,60 @@ pub fn expm(a: &DMatrix<f64>) -> Result<DMatrix<f64>, DynamicsError> {
     if result.iter().any(|x| !x.is_finite()) {
         return Err(DynamicsError::InvalidArgument {
             what: "a",
-            reason: format!("exp(A) overflows f64 (||A||_1 = {:e})", norm_1(a)),
+            reason: format!("exp(A) overflows f64 (||A||_1 = {:e})", norm_1_of(a)),
         });
     }
     Ok(result)
 }
 
 /// `exp(A)` for a square, finite `A`; may return non-finite entries on overflow.
+///
+/// Sizes up to 8 (so [`c2d`] of up to 8 states and inputs together) run on stack matrices of that size (the same
+/// arithmetic, unrolled and without allocation: several times faster at the sizes the
+/// models have, 4 to 6); larger ones on heap matrices.
 fn expm_unchecked(a: &DMatrix<f64>) -> DMatrix<f64> {
-    let n = a.nrows();
-    let identity = DMatrix::<f64>::identity(n, n);
-    let norm = norm_1(a);
+    macro_rules! on_the_stack {
+        ($($size:literal)*) => {
+            match a.nrows() {
+                $($size => {
+                    let fixed = SMatrix::<f64, $size, $size>::from_column_slice(a.as_slice());
+                    let e = pade_exponential(&fixed);
+                    return DMatrix::from_column_slice($size, $size, e.as_slice());
+                })*
+                _ => {}
+            }
+        };
+    }
+    on_the_stack!(1 2 3 4 5 6 7 8);
+    pade_exponential(a)
+}
+
+/// The 1-norm (largest absolute column sum), of any dimension type.
+fn norm_1_of<D: Dim>(a: &OMatrix<f64, D, D>) -> f64
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    a.column_iter()
+        .map(|c| c.iter().map(|x| x.abs()).sum::<f64>())
+        .fold(0.0, f64::max)
+}
+
+/// Scaling and squaring with the Pade degree chosen from the 1-norm, for a matrix of any
+/// dimension type (`Const<N>` or `Dyn`).
+fn pade_exponential<D>(a: &OMatrix<f64, D, D>) -> OMatrix<f64, D, D>
+where
+    D: DimMin<D, Output = D>,
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let (rows, cols) = a.shape_generic();
+    let identity = OMatrix::<f64, D, D>::identity_generic(rows, cols);
+    let norm = norm_1_of(a);
     if norm == 0.0 {
         return identity;
     }
     let a2 = a * a;
     // Low degrees: U = A * sum_k b_{2k+1} A^{2k}, V = sum_k b_{2k} A^{2k}.
-    let low_degree = |coeffs: &[f64], powers: &[&DMatrix<f64>]| {
+    let low_degree = |coeffs: &[f64], powers: &[&OMatrix<f64, D, D>]| {
         let mut u_inner = &identity * coeffs[1];
         let mut v = &identity * coeffs[0];
         for (k, p) in powers.iter().enumerate() {
@@ -172,7 +203,7 @@ fn expm_unchecked(a: &DMatrix<f64>) -> DMatrix<f64> {
     let numerator = v + u;
     let mut r = match denominator.lu().solve(&numerator) {
         Some(r) => r,
-        None => return DMatrix::from_element(n, n, f64::NAN),
+        None => return OMatrix::<f64, D, D>::from_element_generic(rows, cols, f64::NAN),
     };
     for _ in 0..squarings {
         r = &r * &r;

@@ -280,3 +280,27 @@ fn discrete_linearization_is_one_held_input_step_of_the_linear_model() {
     assert!(err < 1e-10, "relative error {err}");
     assert!(discrete_linearization(&model, &Vector5::zeros(), &Vector1::zeros(), 0.0).is_err());
 }
+
+/// Sizes up to 8 are computed on fixed-size matrices, larger ones on heap matrices: a
+/// block-diagonal matrix of two copies of a 5 x 5 block (10 x 10, the heap path) must
+/// have the exponential of the block (the stack path) in both diagonal blocks, for norms
+/// that select every Pade degree and the squaring.
+#[test]
+fn fixed_size_and_heap_paths_agree() {
+    let block = DMatrix::from_fn(5, 5, |i, j| {
+        ((i * 7 + j * 3) % 11) as f64 / 11.0 - 0.4 + if i == j { -0.3 } else { 0.0 }
+    });
+    for scale in [1e-3, 0.05, 0.5, 1.5, 4.0, 40.0] {
+        let small = &block * scale / block.norm();
+        let mut big = DMatrix::<f64>::zeros(10, 10);
+        big.view_mut((0, 0), (5, 5)).copy_from(&small);
+        big.view_mut((5, 5), (5, 5)).copy_from(&small);
+        let e_small = expm(&small).unwrap();
+        let e_big = expm(&big).unwrap();
+        for corner in [0, 5] {
+            let diff = rel_diff(&e_big.view((corner, corner), (5, 5)).into_owned(), &e_small);
+            assert!(diff < 1e-13, "scale {scale}: blocks differ by {diff:e}");
+        }
+        assert!(e_big.view((0, 5), (5, 5)).amax() < 1e-15 * e_small.amax());
+    }
+}

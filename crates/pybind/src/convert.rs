@@ -10,7 +10,7 @@ use num_complex::Complex64;
 use numpy::ndarray::{Array1, Array2, ArrayViewD, Dimension};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyDict, PyFloat, PyInt, PyList};
 
 use crate::errors::value_error;
 
@@ -64,12 +64,46 @@ fn check_finite(values: &ArrayViewD<'_, f64>, name: &str) -> PyResult<()> {
     Ok(())
 }
 
+/// A Python `float` or `int` (not `bool`) as a number, without going through numpy: the
+/// scalar weights of a design call (`R = 2.0`) are read in tens of nanoseconds.
+fn plain_number(obj: &Bound<'_, PyAny>) -> Option<f64> {
+    if obj.is_exact_instance_of::<PyFloat>() || obj.is_exact_instance_of::<PyInt>() {
+        obj.extract::<f64>().ok()
+    } else {
+        None
+    }
+}
+
+/// Fails with a message naming the first non-finite entry of a C-ordered matrix.
+fn check_finite_rows(values: &[f64], cols: usize, name: &str) -> PyResult<()> {
+    if let Some(k) = values.iter().position(|v| !v.is_finite()) {
+        return Err(value_error(format!(
+            "{name} must be finite, got {} at index {}",
+            values[k],
+            shape_text(&[k / cols.max(1), k % cols.max(1)])
+        )));
+    }
+    Ok(())
+}
+
 /// `obj` as a finite matrix. A 0-d value (a scalar) is a 1 x 1 matrix, for weights like
 /// `R = 2.0`; otherwise the input must be 2-D.
+///
+/// The common cases take a short path, because a design call from Python is a few
+/// microseconds in all: a Python number, and a C-ordered float64 array, which is copied
+/// from its buffer in one pass.
 pub fn matrix(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<DMatrix<f64>> {
+    if let Some(value) = plain_number(obj) {
+        finite_scalar(value, name)?;
+        return Ok(DMatrix::from_element(1, 1, value));
+    }
     let array = real_array(obj, name)?;
     let readonly = array.readonly();
     let view = readonly.as_array();
+    if let (&[rows, cols], Some(values)) = (view.shape(), view.as_slice()) {
+        check_finite_rows(values, cols, name)?;
+        return Ok(DMatrix::from_row_slice(rows, cols, values));
+    }
     check_finite(&view, name)?;
     match *view.shape() {
         [] => Ok(DMatrix::from_element(1, 1, view[[].as_slice()])),
@@ -249,4 +283,20 @@ pub fn json_to_py<'py>(py: Python<'py>, value: &serde_json::Value) -> PyResult<B
             dict.into_any()
         }
     })
+}
+
+/// The floor of a call through the binding, for the benchmarks: converts each argument
+/// as a design function converts its matrices (a scalar, a list or an array) and returns
+/// them as new float64 arrays, as a design function returns its results. Whatever a call
+/// of `dlqr` or `c2d` costs beyond this with the same arrays is the solver's.
+#[pyfunction]
+#[pyo3(signature = (*arrays))]
+pub fn _binding_floor<'py>(
+    py: Python<'py>,
+    arrays: Vec<Bound<'py, PyAny>>,
+) -> PyResult<Vec<Bound<'py, PyArray2<f64>>>> {
+    arrays
+        .iter()
+        .map(|a| Ok(matrix_to_py(py, &matrix(a, "array")?)))
+        .collect()
 }

@@ -4,9 +4,10 @@
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyUntypedArray};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
+use pyo3::types::PyList;
 use standstill_control::{LqrSolution, TimeDomain};
 
 use crate::convert::{
@@ -35,6 +36,11 @@ fn system_args(
 /// Whether `obj` is a state-space system for a regulator call: any object with `A` and
 /// `B` attributes (e.g. `control.StateSpace`), as opposed to an array.
 fn has_system_matrices(obj: &Bound<'_, PyAny>) -> PyResult<bool> {
+    // An array or a list is never a system; asking it for `A` would raise and catch an
+    // AttributeError, which costs more than the rest of a `c2d` call.
+    if obj.cast::<PyUntypedArray>().is_ok() || obj.cast::<PyList>().is_ok() {
+        return Ok(false);
+    }
     Ok(obj.hasattr("A")? && obj.hasattr("B")?)
 }
 

@@ -16,7 +16,7 @@ use crate::convert::{
 };
 use crate::errors::{SolverError, dynamics_error, value_error};
 use crate::plant::{LINEAR_MAX_INPUTS, LINEAR_MAX_STATES, PaddedLinear, Plant, pad, with_plant};
-use crate::simulate::{self, Failure, Feedforward, Method, Request};
+use crate::simulate::{self, CallableFailure, Failure, Feedforward, Method, Request};
 
 /// Most samples one simulation may return (memory guard: 8 bytes x states x samples).
 const MAX_SAMPLES: usize = 50_000_000;
@@ -350,6 +350,14 @@ impl PyModel {
     /// (adaptive, error-controlled) the feedback ``-K x`` acts continuously and the
     /// feed-forward is held between samples. The GIL is released while it runs.
     ///
+    /// ``u`` may also be a Python callable ``u(t, x)`` returning the input (``nu``
+    /// numbers; a number when ``nu = 1``), for a control law of one's own: with
+    /// ``rk4`` it is called once per grid time and held over the step; with ``dopri5``
+    /// at every stage of every step (a continuous law) and once more at each grid time
+    /// for the recorded ``u``. ``x`` is a new array at each call. The GIL is held (the
+    /// law is Python), and an exception the law raises stops the run and propagates.
+    /// What a call costs is in BENCHMARKS.md.
+    ///
     /// Parameters
     /// ----------
     /// x0 : array_like, shape (nx,)
@@ -358,8 +366,9 @@ impl PyModel {
     ///     End time, s (>= 0).
     /// dt : float
     ///     Grid step, s (> 0); the RK4 step.
-    /// u : array_like, shape (nu,) or (nu, N), optional
-    ///     Feed-forward input: constant, or one column per grid time. Zero if omitted.
+    /// u : array_like, shape (nu,) or (nu, N), or callable, optional
+    ///     Feed-forward input: constant, or one column per grid time, or a law
+    ///     ``u(t, x)``. Zero if omitted.
     /// K : array_like, shape (nu, nx), optional
     ///     State feedback gain (the law is ``u - K x``).
     /// method : {"rk4", "dopri5"}
@@ -399,9 +408,11 @@ impl PyModel {
             positive_scalar(rtol, "rtol")?;
             positive_scalar(atol, "atol")?;
         }
+        // A callable input law runs with the GIL held; anything else is data.
+        let law = u.filter(|u| u.is_callable());
         let feedforward = match u {
-            None => Feedforward::Zero,
-            Some(u) => self.feedforward_arg(u, n_samples)?,
+            Some(u) if law.is_none() => self.feedforward_arg(u, n_samples)?,
+            _ => Feedforward::Zero,
         };
         let gain = match K {
             Some(k) => {
@@ -423,18 +434,28 @@ impl PyModel {
         };
         let (nx, nu) = (self.nx, self.nu);
         let plant = &self.plant;
-        let output = py
-            .detach(|| {
-                with_plant!(plant, |m, NX, NU| simulate::run::<_, NX, NU>(
-                    m, nx, nu, &request
-                ))
-            })
+        let run_failure = |failure| match failure {
+            Failure::Dynamics(e) => dynamics_error(e),
+            Failure::Diverged { t_s } => SolverError::new_err(format!(
+                "the simulation diverged: the state became non-finite at t = {t_s} s"
+            )),
+        };
+        let output = match law {
+            Some(law) => with_plant!(plant, |m, NX, NU| simulate::run_with_law::<_, NX, NU>(
+                py, m, nx, nu, &request, law
+            ))
             .map_err(|failure| match failure {
-                Failure::Dynamics(e) => dynamics_error(e),
-                Failure::Diverged { t_s } => SolverError::new_err(format!(
-                    "the simulation diverged: the state became non-finite at t = {t_s} s"
-                )),
-            })?;
+                CallableFailure::Law(e) => e,
+                CallableFailure::Run(f) => run_failure(f),
+            })?,
+            None => py
+                .detach(|| {
+                    with_plant!(plant, |m, NX, NU| simulate::run::<_, NX, NU>(
+                        m, nx, nu, &request
+                    ))
+                })
+                .map_err(run_failure)?,
+        };
         let t: Vec<f64> = (0..n_samples).map(|k| k as f64 * dt).collect();
         let stats = output
             .stats

@@ -1,9 +1,13 @@
 //! Open-loop (or state-feedback) simulation of a `Model` on a fixed time grid.
 
 use nalgebra::{DMatrix, SMatrix, SVector};
+use numpy::PyArray1;
 use numpy::ndarray::Array2;
+use pyo3::prelude::*;
 use standstill_dynamics::{DopriOptions, DopriStats, DynamicsError, Model, dopri5, rk4_step};
 
+use crate::convert::vector;
+use crate::errors::value_error;
 use crate::plant::pad;
 
 /// Which integrator.
@@ -164,5 +168,131 @@ where
         x: xs,
         u: us,
         stats,
+    })
+}
+
+/// Why a simulation with a Python input law stopped.
+#[derive(Debug)]
+pub enum CallableFailure {
+    /// The law raised, or returned something that is not `nu` finite numbers.
+    Law(PyErr),
+    /// The integrator or the state failed, as for [`run`].
+    Run(Failure),
+}
+
+/// Simulates `model` with the input `u(t, x) - K x` from a Python callable `law`, holding
+/// the GIL throughout (the law is Python code).
+///
+/// With RK4 the law is called once per grid time and its value held over the step, as a
+/// discrete controller would be; with Dormand-Prince it is called at every stage of every
+/// step (a continuous law), and once more at each grid time for the recorded input. The
+/// request's feed-forward must be [`Feedforward::Zero`]. The first error the law raises
+/// (or a wrong shape or non-finite value it returns) stops the run and is returned.
+pub fn run_with_law<M, const NX: usize, const NU: usize>(
+    py: Python<'_>,
+    model: &M,
+    nx: usize,
+    nu: usize,
+    request: &Request,
+    law: &Bound<'_, PyAny>,
+) -> Result<Output, CallableFailure>
+where
+    M: Model<NX, NU>,
+{
+    let gain: SMatrix<f64, NU, NX> = match &request.gain {
+        Some(k) => SMatrix::from_fn(|i, j| if i < nu && j < nx { k[(i, j)] } else { 0.0 }),
+        None => SMatrix::zeros(),
+    };
+    // The first error of the law; once set, the law returns NaN so that the integrator
+    // stops at once, and this error is what the caller sees.
+    let mut error: Option<PyErr> = None;
+    let mut call = |t: f64, x: &SVector<f64, NX>| -> SVector<f64, NU> {
+        if error.is_some() {
+            return SVector::from_element(f64::NAN);
+        }
+        match call_law(py, law, t, &x.as_slice()[..nx], nu) {
+            Ok(u) => pad::<NU>(&u) - gain * x,
+            Err(e) => {
+                error = Some(e);
+                SVector::from_element(f64::NAN)
+            }
+        }
+    };
+    let n = request.n_samples;
+    let dt = request.dt_s;
+    let mut xs = Array2::<f64>::zeros((nx, n));
+    let mut us = Array2::<f64>::zeros((nu, n));
+    let mut store = |k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>| {
+        for i in 0..nx {
+            xs[[i, k]] = x[i];
+        }
+        for i in 0..nu {
+            us[[i, k]] = u[i];
+        }
+    };
+    let mut x: SVector<f64, NX> = pad(&request.x0);
+    let mut stats = None;
+    let outcome = match request.method {
+        Method::Rk4 => (|| {
+            for k in 0..n {
+                if !x.iter().all(|v| v.is_finite()) {
+                    return Err(Failure::Diverged { t_s: k as f64 * dt });
+                }
+                let u = call(k as f64 * dt, &x);
+                if !u.iter().all(|v| v.is_finite()) {
+                    return Err(Failure::Diverged { t_s: k as f64 * dt });
+                }
+                store(k, &x, &u);
+                if k + 1 < n {
+                    x = rk4_step(model, &x, &u, dt);
+                }
+            }
+            Ok(())
+        })(),
+        Method::Dopri5 => {
+            let options = DopriOptions {
+                rtol: request.rtol,
+                atol: request.atol,
+                ..DopriOptions::default()
+            };
+            let grid: Vec<f64> = (0..n).map(|k| k as f64 * dt).collect();
+            dopri5(model, &x, &mut call, &grid, &options)
+                .map_err(Failure::Dynamics)
+                .map(|(states, step_stats)| {
+                    stats = Some(step_stats);
+                    for (k, state) in states.iter().enumerate() {
+                        let u = call(grid[k], state);
+                        store(k, state, &u);
+                    }
+                })
+        }
+    };
+    if let Some(e) = error {
+        return Err(CallableFailure::Law(e));
+    }
+    outcome.map_err(CallableFailure::Run)?;
+    Ok(Output {
+        x: xs,
+        u: us,
+        stats,
+    })
+}
+
+/// One call of the input law: `law(t, x)` with `x` a new float64 array of `nx` entries,
+/// its result as `nu` finite numbers (a number is accepted when `nu = 1`).
+fn call_law(
+    py: Python<'_>,
+    law: &Bound<'_, PyAny>,
+    t: f64,
+    x: &[f64],
+    nu: usize,
+) -> PyResult<Vec<f64>> {
+    let x = PyArray1::from_slice(py, x);
+    let value = law.call1((t, x))?;
+    vector(&value, "the value of u(t, x)", Some(nu)).map_err(|e| {
+        value_error(format!(
+            "u(t, x) at t = {t} s must return {nu} finite number(s): {}",
+            e.value(py)
+        ))
     })
 }

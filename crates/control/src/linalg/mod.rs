@@ -2,7 +2,8 @@
 //! eigenvalue solver with balancing, the controllability staircase, Stein and Lyapunov
 //! solvers. Everything here is bounded: every iteration has a cap.
 
-use nalgebra::{DMatrix, Hessenberg, SVD, Schur, SymmetricEigen};
+use nalgebra::allocator::Allocator;
+use nalgebra::{DMatrix, DefaultAllocator, Dim, Hessenberg, OMatrix, SVD, Schur, SymmetricEigen};
 
 use crate::{Complex64, ControlError};
 
@@ -72,7 +73,10 @@ pub(crate) fn check_symmetric(m: &DMatrix<f64>, name: &'static str) -> Result<()
 }
 
 /// The 1-norm (largest absolute column sum).
-pub(crate) fn norm_1(a: &DMatrix<f64>) -> f64 {
+pub(crate) fn norm_1<R: Dim, C: Dim>(a: &OMatrix<f64, R, C>) -> f64
+where
+    DefaultAllocator: Allocator<R, C>,
+{
     a.column_iter()
         .map(|c| c.iter().map(|x| x.abs()).sum::<f64>())
         .fold(0.0, f64::max)
@@ -398,38 +402,22 @@ pub(crate) fn complete_orthonormal_basis(
 
 /// Solves the Stein equation `X = F' X F + C` for symmetric `C`.
 ///
-/// For `n <= KRONECKER_MAX` by the Kronecker form `(I - F' (x) F') vec X = vec C` and LU
-/// (backward stable in the `n^2` system); above, by the doubling Smith iteration
-/// `X <- X + F_k' X F_k`, `F_k <- F_k^2`, which needs `rho(F) < 1`.
+/// For `n <= KRONECKER_MAX` by the Kronecker form restricted to symmetric matrices (see
+/// [`solve_symmetric_linear`]; backward stable in that system); above, by the doubling
+/// Smith iteration `X <- X + F_k' X F_k`, `F_k <- F_k^2`, which needs `rho(F) < 1`.
 pub(crate) fn solve_stein(f: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let n = f.nrows();
     if n <= KRONECKER_MAX {
-        // vec(F' X F) = (F' (x) F') vec X with column-major vec.
-        let ft = f.transpose();
-        let nn = n * n;
-        let mut m = DMatrix::<f64>::identity(nn, nn);
-        for j in 0..n {
-            for i in 0..n {
-                let fji = ft[(j, i)];
-                if fji == 0.0 {
-                    continue;
-                }
-                for l in 0..n {
-                    for k in 0..n {
-                        // (F'(x)F')[(j n + k), (i n + l)] = F'[j,i] F'[k,l]
-                        m[(j * n + k, i * n + l)] -= fji * ft[(k, l)];
-                    }
-                }
-            }
-        }
-        let rhs = DMatrix::from_column_slice(nn, 1, c.as_slice());
-        let x = m.lu().solve(&rhs)?;
-        let x = DMatrix::from_column_slice(n, n, x.as_slice());
-        if x.iter().all(|v| v.is_finite()) {
-            Some(symmetrize(&x))
-        } else {
-            None
-        }
+        // X - F' E_pq F, entry (i, j), for the basis matrix E_pq.
+        solve_symmetric_linear(n, c, 1.0, |p, q, i, j| {
+            let image = if p == q {
+                f[(p, i)] * f[(p, j)]
+            } else {
+                f[(p, i)] * f[(q, j)] + f[(q, i)] * f[(p, j)]
+            };
+            let identity = if (p, q) == (i, j) { 1.0 } else { 0.0 };
+            identity - image
+        })
     } else {
         let mut x = c.clone();
         let mut fk = f.clone();
@@ -449,42 +437,72 @@ pub(crate) fn solve_stein(f: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<DMatrix<
 }
 
 /// Solves the Lyapunov equation `F' X + X F + C = 0` for symmetric `C` by its Kronecker
-/// form `(I (x) F' + F' (x) I) vec X = -vec C` (for `n <= KRONECKER_MAX`; `None` above).
+/// form restricted to symmetric matrices (for `n <= KRONECKER_MAX`; `None` above).
 pub(crate) fn solve_lyapunov(f: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let n = f.nrows();
     if n > KRONECKER_MAX {
         return None;
     }
-    let ft = f.transpose();
-    let nn = n * n;
-    let mut m = DMatrix::<f64>::zeros(nn, nn);
-    // vec(F' X) = (I (x) F') vec X; vec(X F) = (F' (x) I) vec X.
-    for block in 0..n {
-        for i in 0..n {
-            for k in 0..n {
-                m[(block * n + i, block * n + k)] += ft[(i, k)];
+    // (F' E_pq + E_pq F), entry (i, j): E_pq has ones at (p, q) and (q, p).
+    solve_symmetric_linear(n, c, -1.0, |p, q, i, j| {
+        let mut v = 0.0;
+        // (F' E)_ij = sum_k F_ki E_kj: E_kj = 1 for (k, j) = (p, q) or (q, p).
+        if j == q {
+            v += f[(p, i)];
+        }
+        if j == p && p != q {
+            v += f[(q, i)];
+        }
+        // (E F)_ij = sum_k E_ik F_kj: E_ik = 1 for (i, k) = (p, q) or (q, p).
+        if i == p {
+            v += f[(q, j)];
+        }
+        if i == q && p != q {
+            v += f[(p, j)];
+        }
+        v
+    })
+}
+
+/// Position of `(i, j)`, `i <= j`, in the upper triangle stored column by column.
+fn packed_index(i: usize, j: usize) -> usize {
+    j * (j + 1) / 2 + i
+}
+
+/// Solves `L(X) = sign * C` for a symmetric `X`, where `L` is a linear map of symmetric
+/// matrices given by its entries on the basis (`coefficient(p, q, i, j)` is entry `(i, j)`,
+/// `i <= j`, of `L(E_pq)`, with `E_pq` symmetric with ones at `(p, q)` and `(q, p)`).
+///
+/// The Kronecker form of a Stein or Lyapunov equation has `n^2` unknowns, but a
+/// symmetric solution has only `n (n + 1) / 2` (15 instead of 25 at 5 states): the LU of
+/// the packed system costs about a fifth, and the solution is exactly symmetric.
+fn solve_symmetric_linear(
+    n: usize,
+    c: &DMatrix<f64>,
+    sign: f64,
+    coefficient: impl Fn(usize, usize, usize, usize) -> f64,
+) -> Option<DMatrix<f64>> {
+    let np = n * (n + 1) / 2;
+    let mut m = DMatrix::<f64>::zeros(np, np);
+    let mut rhs = DMatrix::<f64>::zeros(np, 1);
+    for q in 0..n {
+        for p in 0..=q {
+            let column = packed_index(p, q);
+            for j in 0..n {
+                for i in 0..=j {
+                    m[(packed_index(i, j), column)] = coefficient(p, q, i, j);
+                }
             }
+            rhs[column] = sign * 0.5 * (c[(p, q)] + c[(q, p)]);
         }
     }
-    for j in 0..n {
-        for l in 0..n {
-            let v = ft[(j, l)];
-            if v == 0.0 {
-                continue;
-            }
-            for i in 0..n {
-                m[(j * n + i, l * n + i)] += v;
-            }
-        }
-    }
-    let rhs = DMatrix::from_column_slice(nn, 1, c.as_slice()) * -1.0;
     let x = m.lu().solve(&rhs)?;
-    let x = DMatrix::from_column_slice(n, n, x.as_slice());
-    if x.iter().all(|v| v.is_finite()) {
-        Some(symmetrize(&x))
-    } else {
-        None
+    if !x.iter().all(|v| v.is_finite()) {
+        return None;
     }
+    Some(DMatrix::from_fn(n, n, |i, j| {
+        x[packed_index(i.min(j), i.max(j))]
+    }))
 }
 
 /// Largest state dimension solved by the Kronecker forms (an `n^2` system).
