@@ -56,6 +56,19 @@ pub struct DopriOptions {
     pub h_max: f64,
     /// Step budget; past it, [`DynamicsError::TooManySteps`].
     pub max_steps: usize,
+    /// How the output times are reached.
+    ///
+    /// `false` (the default), dense output: the integrator steps at its own pace, stops
+    /// only at the last grid time, and interpolates every other grid time from the
+    /// accepted step that covers it (the Dormand-Prince continuous extension, fourth
+    /// order; the interpolation error is of the order of the tolerance). Cheap on a
+    /// dense grid: the number of steps does not grow with the number of output times.
+    ///
+    /// `true`, landing: every step that would pass a grid time is shortened to end on
+    /// it, so that no step straddles a grid time. Choose it when the input jumps at
+    /// grid times (a zero-order hold read from `t`, a switch): with dense output a step
+    /// across the jump would smear it. It costs at least one step per output time.
+    pub land_on_grid: bool,
 }
 
 impl Default for DopriOptions {
@@ -67,6 +80,7 @@ impl Default for DopriOptions {
             h_min: 1e-12,
             h_max: f64::INFINITY,
             max_steps: 10_000_000,
+            land_on_grid: false,
         }
     }
 }
@@ -115,19 +129,80 @@ const E4: f64 = 71.0 / 1920.0;
 const E5: f64 = -17253.0 / 339200.0;
 const E6: f64 = 22.0 / 525.0;
 const E7: f64 = -1.0 / 40.0;
+// The continuous extension of Shampine (1986) in the form of Hairer, Norsett & Wanner's
+// DOPRI5 (II.6, its routine CONTD5): over a step from `(t, y)` of length `h`, with
+// `theta = (t* - t) / h`, `theta1 = 1 - theta`, `dy = y_new - y`, `b = h k1 - dy`,
+//   y(t*) = y + theta (dy + theta1 (b + theta ((dy - h k7 - b) + theta1 h sum D_i k_i))).
+// It matches `y`, `y_new` and the slopes `k1`, `k7` at both ends, and is of order 4.
+// (scipy's RK45 uses the same interpolant; these are the last column of its matrix P.)
+const D1: f64 = -12715105075.0 / 11282082432.0;
+const D3: f64 = 87487479700.0 / 32700410799.0;
+const D4: f64 = -10690763975.0 / 1880347072.0;
+const D5: f64 = 701980252875.0 / 199316789632.0;
+const D6: f64 = -1453857185.0 / 822651844.0;
+const D7: f64 = 69997945.0 / 29380423.0;
 
 /// Step-size control: safety factor and bounds of the change per step.
 const SAFETY: f64 = 0.9;
 const FAC_MIN: f64 = 0.2;
 const FAC_MAX: f64 = 10.0;
 
+/// The RMS norm of `v` scaled componentwise by `atol + rtol * max(|x_a|, |x_b|)`.
+#[inline(always)]
+fn scaled_rms<const NX: usize>(
+    v: &SVector<f64, NX>,
+    x_a: &SVector<f64, NX>,
+    x_b: &SVector<f64, NX>,
+    rtol: f64,
+    atol: f64,
+) -> f64 {
+    let mut sum = 0.0;
+    for i in 0..NX {
+        let scale = atol + rtol * x_a[i].abs().max(x_b[i].abs());
+        let r = v[i] / scale;
+        sum += r * r;
+    }
+    (sum / NX as f64).sqrt()
+}
+
+/// The continuous extension over one accepted step, ready to evaluate.
+struct Interpolant<const NX: usize> {
+    t: f64,
+    h: f64,
+    y: SVector<f64, NX>,
+    dy: SVector<f64, NX>,
+    b: SVector<f64, NX>,
+    c: SVector<f64, NX>,
+    d: SVector<f64, NX>,
+}
+
+impl<const NX: usize> Interpolant<NX> {
+    /// The state at `t_out`, inside the step.
+    #[inline(always)]
+    fn at(&self, t_out: f64) -> SVector<f64, NX> {
+        let theta = (t_out - self.t) / self.h;
+        let theta1 = 1.0 - theta;
+        self.y + (self.dy + (self.b + (self.c + self.d * theta1) * theta) * theta1) * theta
+    }
+}
+
 /// Adaptive Dormand-Prince 5(4) from `x0` at `t_grid[0]`, returning the state at every
-/// time of `t_grid` (increasing). The input is `u(t, x)`, so it may be state feedback.
+/// time of `t_grid` (increasing). The input is `u(t, x)`, so it may be state feedback;
+/// it is evaluated only at the stages of the steps, never at an output time between
+/// them.
 ///
 /// The step is controlled on the RMS norm of the embedded error scaled by
-/// `atol + rtol * |x|`; steps are shortened to land exactly on every grid time (so an
-/// input that switches at grid times, like a zero-order hold, is integrated exactly),
-/// and the seventh stage is reused as the next step's first (FSAL).
+/// `atol + rtol * |x|`, and the seventh stage is reused as the next step's first (FSAL).
+/// How the grid is reached is [`DopriOptions::land_on_grid`]:
+///
+/// - dense output (the default): the steps go at their own pace and only the last one is
+///   shortened to end on the last grid time (as `t_bound` in scipy's `solve_ivp`); every
+///   other grid time is interpolated by the fourth-order continuous extension of the
+///   step that covers it, and a grid time that a step ends on exactly gets that step's
+///   state. A 1 kHz grid costs no more steps than a single end time.
+/// - landing: steps are shortened to end exactly on every grid time, so an input that
+///   switches at grid times (like a zero-order hold) is integrated exactly, at the cost
+///   of at least one step per output time.
 ///
 /// # Errors
 /// Bad tolerances or grid, non-finite state, [`DynamicsError::StepTooSmall`],
@@ -146,14 +221,18 @@ const FAC_MAX: f64 = 10.0;
 /// let BikeParams::Lateral(p) = builtin_preset("small-bike-lateral")?.bike else { unreachable!() };
 /// let bike = LateralBike::new(p);
 /// let x0 = Vector4::new(0.05, 0.0, 0.0, 0.0);
-/// let grid: Vec<f64> = (0..=10).map(|i| 0.1 * i as f64).collect();
+/// // 1 s at 1 kHz: dense output steps at its own pace and interpolates.
+/// let grid: Vec<f64> = (0..=1000).map(|i| 1e-3 * i as f64).collect();
 /// let options = DopriOptions { rtol: 1e-11, atol: 1e-12, ..DopriOptions::default() };
 /// let (xs, stats) = dopri5(&bike, &x0, |_t, _x| Vector1::new(0.0), &grid, &options)?;
 /// assert_eq!(xs.len(), grid.len());
 /// // Unforced, the energy is a first integral.
 /// let e0 = bike.energy(&x0);
 /// assert!(xs.iter().all(|x| ((bike.energy(x) - e0) / e0).abs() < 1e-9));
-/// assert!(stats.accepted > 0);
+/// // Landing on every grid time costs at least a step per output time.
+/// let landing = DopriOptions { land_on_grid: true, ..options };
+/// let (_, landed) = dopri5(&bike, &x0, |_t, _x| Vector1::new(0.0), &grid, &landing)?;
+/// assert!(landed.accepted >= 1000 && stats.accepted < 500);
 /// # Ok::<(), standstill_dynamics::DynamicsError>(())
 /// ```
 pub fn dopri5<M, F, const NX: usize, const NU: usize>(
@@ -178,12 +257,13 @@ where
         h_min,
         h_max,
         max_steps,
+        land_on_grid,
         ..
     } = *options;
     let mut stats = DopriStats::default();
     let mut out = Vec::with_capacity(t_grid.len());
     out.push(*x0);
-    let Some((&t_start, targets)) = t_grid.split_first() else {
+    let (Some(&t_start), Some(&t_end)) = (t_grid.first(), t_grid.last()) else {
         // check_grid rejects an empty grid.
         return Ok((out, stats));
     };
@@ -192,14 +272,8 @@ where
         let input = u(t, x);
         model.f(x, &input)
     };
-    let scaled_rms = |v: &SVector<f64, NX>, x_a: &SVector<f64, NX>, x_b: &SVector<f64, NX>| {
-        let mut sum = 0.0;
-        for i in 0..NX {
-            let scale = atol + rtol * x_a[i].abs().max(x_b[i].abs());
-            let r = v[i] / scale;
-            sum += r * r;
-        }
-        (sum / NX as f64).sqrt()
+    let norm = |v: &SVector<f64, NX>, x_a: &SVector<f64, NX>, x_b: &SVector<f64, NX>| {
+        scaled_rms(v, x_a, x_b, rtol, atol)
     };
 
     let mut t = t_start;
@@ -209,8 +283,8 @@ where
         Some(h) => h,
         None => {
             // Hairer, Norsett & Wanner, II.4: a step whose Euler error is about the tolerance.
-            let d0 = scaled_rms(&x, &x, &x);
-            let d1 = scaled_rms(&k1, &x, &x);
+            let d0 = norm(&x, &x, &x);
+            let d1 = norm(&k1, &x, &x);
             let h0 = if d0 < 1e-5 || d1 < 1e-5 {
                 1e-6
             } else {
@@ -219,7 +293,7 @@ where
             let h0 = h0.min(h_max);
             let x1 = x + k1 * h0;
             let f1 = rhs(t + h0, &x1, &mut stats);
-            let d2 = scaled_rms(&(f1 - k1), &x, &x) / h0;
+            let d2 = norm(&(f1 - k1), &x, &x) / h0;
             let h1 = if d1.max(d2) <= 1e-15 {
                 (h0 * 1e-3).max(1e-6)
             } else {
@@ -231,62 +305,95 @@ where
     .min(h_max)
     .max(h_min);
 
-    for &target in targets {
-        while t < target {
-            if stats.accepted + stats.rejected >= max_steps {
-                return Err(DynamicsError::TooManySteps { t, max_steps });
-            }
-            if h < h_min {
-                return Err(DynamicsError::StepTooSmall { t, h, h_min });
-            }
-            let remaining = target - t;
-            // Land on the grid time; stretch by up to 1 % rather than leave a sliver.
-            let lands = 1.01 * h >= remaining;
-            let step = if lands { remaining } else { h };
-
-            let x2 = x + k1 * (A21 * step);
-            let k2 = rhs(t + C2 * step, &x2, &mut stats);
-            let x3 = x + (k1 * A31 + k2 * A32) * step;
-            let k3 = rhs(t + C3 * step, &x3, &mut stats);
-            let x4 = x + (k1 * A41 + k2 * A42 + k3 * A43) * step;
-            let k4 = rhs(t + C4 * step, &x4, &mut stats);
-            let x5 = x + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * step;
-            let k5 = rhs(t + C5 * step, &x5, &mut stats);
-            let x6 = x + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * step;
-            let k6 = rhs(t + step, &x6, &mut stats);
-            let x_new = x + (k1 * A71 + k3 * A73 + k4 * A74 + k5 * A75 + k6 * A76) * step;
-            let t_new = if lands { target } else { t + step };
-            let k7 = rhs(t_new, &x_new, &mut stats);
-            let error = (k1 * E1 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * step;
-            let err = scaled_rms(&error, &x, &x_new);
-
-            if err.is_finite() && err <= 1.0 {
-                stats.accepted += 1;
-                t = t_new;
-                x = x_new;
-                k1 = k7;
-                if x.iter().any(|v| !v.is_finite()) || k1.iter().any(|v| !v.is_finite()) {
-                    return Err(DynamicsError::NonFiniteState { t });
-                }
-                let fac = if err == 0.0 {
-                    FAC_MAX
-                } else {
-                    (SAFETY * err.powf(-0.2)).clamp(FAC_MIN, FAC_MAX)
-                };
-                let proposal = step * fac;
-                // A step shortened to land on the grid says little about the next one.
-                h = if lands { proposal.max(h) } else { proposal }.min(h_max);
-            } else {
-                stats.rejected += 1;
-                let fac = if err.is_finite() {
-                    (SAFETY * err.powf(-0.2)).clamp(FAC_MIN, 1.0)
-                } else {
-                    FAC_MIN
-                };
-                h = step * fac;
-            }
+    // The index of the next grid time to output.
+    let mut next = 1;
+    while next < t_grid.len() {
+        // Where the step must not pass: the next grid time when landing, else the end.
+        let target = if land_on_grid { t_grid[next] } else { t_end };
+        if stats.accepted + stats.rejected >= max_steps {
+            return Err(DynamicsError::TooManySteps { t, max_steps });
         }
-        out.push(x);
+        if h < h_min {
+            return Err(DynamicsError::StepTooSmall { t, h, h_min });
+        }
+        let remaining = target - t;
+        // Land on the target; stretch by up to 1 % rather than leave a sliver.
+        let lands = 1.01 * h >= remaining;
+        let step = if lands { remaining } else { h };
+
+        let x2 = x + k1 * (A21 * step);
+        let k2 = rhs(t + C2 * step, &x2, &mut stats);
+        let x3 = x + (k1 * A31 + k2 * A32) * step;
+        let k3 = rhs(t + C3 * step, &x3, &mut stats);
+        let x4 = x + (k1 * A41 + k2 * A42 + k3 * A43) * step;
+        let k4 = rhs(t + C4 * step, &x4, &mut stats);
+        let x5 = x + (k1 * A51 + k2 * A52 + k3 * A53 + k4 * A54) * step;
+        let k5 = rhs(t + C5 * step, &x5, &mut stats);
+        let x6 = x + (k1 * A61 + k2 * A62 + k3 * A63 + k4 * A64 + k5 * A65) * step;
+        let k6 = rhs(t + step, &x6, &mut stats);
+        let x_new = x + (k1 * A71 + k3 * A73 + k4 * A74 + k5 * A75 + k6 * A76) * step;
+        let t_new = if lands { target } else { t + step };
+        let k7 = rhs(t_new, &x_new, &mut stats);
+        let error = (k1 * E1 + k3 * E3 + k4 * E4 + k5 * E5 + k6 * E6 + k7 * E7) * step;
+        let err = norm(&error, &x, &x_new);
+
+        if err.is_finite() && err <= 1.0 {
+            stats.accepted += 1;
+            if x_new.iter().any(|v| !v.is_finite()) || k7.iter().any(|v| !v.is_finite()) {
+                return Err(DynamicsError::NonFiniteState { t: t_new });
+            }
+            if land_on_grid {
+                if lands {
+                    out.push(x_new);
+                    next += 1;
+                }
+            } else {
+                if t_grid.get(next).is_some_and(|&t_out| t_out < t_new) {
+                    // Grid times inside the step: from its continuous extension, built
+                    // once per step and only for a step that covers one.
+                    let dy = x_new - x;
+                    let b = k1 * step - dy;
+                    let interpolant = Interpolant {
+                        t,
+                        h: step,
+                        y: x,
+                        dy,
+                        b,
+                        c: dy - k7 * step - b,
+                        d: (k1 * D1 + k3 * D3 + k4 * D4 + k5 * D5 + k6 * D6 + k7 * D7) * step,
+                    };
+                    while let Some(&t_out) = t_grid.get(next).filter(|&&t_out| t_out < t_new) {
+                        out.push(interpolant.at(t_out));
+                        next += 1;
+                    }
+                }
+                // A grid time the step ends on exactly (the last one, which the final
+                // step lands on, among them) gets the step's own state.
+                if t_grid.get(next) == Some(&t_new) {
+                    out.push(x_new);
+                    next += 1;
+                }
+            }
+            t = t_new;
+            x = x_new;
+            k1 = k7;
+            let fac = if err == 0.0 {
+                FAC_MAX
+            } else {
+                (SAFETY * err.powf(-0.2)).clamp(FAC_MIN, FAC_MAX)
+            };
+            let proposal = step * fac;
+            // A step shortened to land on the grid says little about the next one.
+            h = if lands { proposal.max(h) } else { proposal }.min(h_max);
+        } else {
+            stats.rejected += 1;
+            let fac = if err.is_finite() {
+                (SAFETY * err.powf(-0.2)).clamp(FAC_MIN, 1.0)
+            } else {
+                FAC_MIN
+            };
+            h = step * fac;
+        }
     }
     Ok((out, stats))
 }

@@ -1,5 +1,5 @@
 //! Dormand-Prince 5(4): against closed-form solutions of linear models, landing on the
-//! grid, and every error path.
+//! grid (`land_on_grid`), and every error path. Dense output: `dense_output.rs`.
 #![allow(clippy::unwrap_used)]
 
 mod common;
@@ -85,9 +85,9 @@ fn matches_the_closed_form_of_a_damped_oscillator_on_an_uneven_grid() {
     assert_eq!(stats.evaluations, 6 * (stats.accepted + stats.rejected) + 2);
 }
 
-/// A force switched off at a grid time: because the integrator lands on the grid, the
-/// kink in the solution is resolved exactly, and the solution after it is the free
-/// response from the state at the switch.
+/// A force switched off at a grid time: landing on the grid (`land_on_grid`), the
+/// integrator resolves the kink in the solution exactly, and the solution after it is
+/// the free response from the state at the switch.
 #[test]
 fn an_input_switched_at_a_grid_time_is_integrated_exactly() {
     let o = Oscillator {
@@ -102,7 +102,10 @@ fn an_input_switched_at_a_grid_time_is_integrated_exactly() {
         &Vector2::new(0.0, 0.0),
         |t, _| Vector1::new(if t < t_switch { force } else { 0.0 }),
         &grid,
-        &tight(),
+        &DopriOptions {
+            land_on_grid: true,
+            ..tight()
+        },
     )
     .unwrap();
     // Forced phase: y = 1 + free response from (-1, 0) about the static deflection.
