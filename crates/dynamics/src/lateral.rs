@@ -21,10 +21,12 @@
 //!
 //! which are the paper's (9) and (10) with the misprints of NOTES.md corrected. The 2x2
 //! system is solved in closed form at every evaluation (it is positive definite for all
-//! positive parameters: `det M >= Ir'' Izz'' - (m_n L h_n)^2 > 0`).
+//! positive parameters: `det M >= Ir'' Izz'' - (m_n L h_n)^2 > 0`), with one division,
+//! and each angle's sine and cosine come from one inline `sin_cos` (`trig.rs`).
 
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 
+use crate::trig::sin_cos;
 use crate::{LateralParams, Model, two_dof};
 
 /// The lateral-pendulum bicycle, torque input (4 states, 1 input).
@@ -114,7 +116,7 @@ impl LateralBike {
     /// The mass matrix `M(q)` of `KE = 1/2 q'^T M q'`, `q = [roll, pendulum_angle]`.
     pub fn mass_matrix(&self, x: &SVector<f64, 4>) -> Matrix2<f64> {
         let g = Groups::of(&self.params);
-        let (s, c) = x[2].sin_cos();
+        let (s, c) = sin_cos(x[2]);
         let m11 = g.ixx2 * s * s + g.iyy * c * c + g.ir2;
         let m12 = -g.mlh * c;
         Matrix2::new(m11, m12, m12, g.izz2)
@@ -128,8 +130,8 @@ impl LateralBike {
 
     #[inline(always)]
     fn eval(&self, g: &Groups, x: &SVector<f64, 4>, torque_nm: f64) -> Eval {
-        let (sin_roll, cos_roll) = x[0].sin_cos();
-        let (sin_n, cos_n) = x[2].sin_cos();
+        let (sin_roll, cos_roll) = sin_cos(x[0]);
+        let (sin_n, cos_n) = sin_cos(x[2]);
         let (roll_rate, n_rate) = (x[1], x[3]);
         let d = g.ixx2 - g.iyy;
         let sin_2n = 2.0 * sin_n * cos_n;
@@ -204,8 +206,8 @@ impl Model<4, 1> for LateralBike {
 
     fn energy(&self, x: &SVector<f64, 4>) -> f64 {
         let g = Groups::of(&self.params);
-        let (sin_roll, cos_roll) = x[0].sin_cos();
-        let (s, c) = x[2].sin_cos();
+        let (sin_roll, cos_roll) = sin_cos(x[0]);
+        let (s, c) = sin_cos(x[2]);
         let m11 = g.ixx2 * s * s + g.iyy * c * c + g.ir2;
         let m12 = -g.mlh * c;
         let (roll_rate, n_rate) = (x[1], x[3]);

@@ -57,6 +57,7 @@ mod model;
 mod motor;
 mod params;
 pub mod sensors;
+mod trig;
 mod two_dof;
 mod vertical;
 

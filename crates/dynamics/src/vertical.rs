@@ -24,9 +24,13 @@
 //! cannot be a kinetic energy; the tests and `scripts/derive_models.py` pin the derived
 //! entry. `C` and `G` as printed agree with the derivation, and the potential energy is
 //! `PE = k1 cos th1 + k2 cos(th1 + th2)`.
+//!
+//! Each evaluation takes one inline `sin_cos` per angle (`trig.rs`), the sum angle by
+//! the addition theorems, and solves the 2x2 system in closed form with one division.
 
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 
+use crate::trig::sin_cos;
 use crate::{Model, VerticalParams, two_dof};
 
 /// The vertical-pendulum bicycle, torque input (4 states, 1 input).
@@ -105,7 +109,7 @@ impl VerticalBike {
     /// The mass matrix `M(q)` (with the derived `M12 = g + b cos th2`).
     pub fn mass_matrix(&self, x: &SVector<f64, 4>) -> Matrix2<f64> {
         let g = Groups::of(&self.params);
-        let c2 = x[2].cos();
+        let (_, c2) = sin_cos(x[2]);
         let m12 = g.j + g.b * c2;
         Matrix2::new(g.a + g.j + 2.0 * g.b * c2, m12, m12, g.j)
     }
@@ -118,8 +122,8 @@ impl VerticalBike {
 
     #[inline(always)]
     fn eval(g: &Groups, x: &SVector<f64, 4>, torque_nm: f64) -> Eval {
-        let (s1, c1) = x[0].sin_cos();
-        let (s2, c2) = x[2].sin_cos();
+        let (s1, c1) = sin_cos(x[0]);
+        let (s2, c2) = sin_cos(x[2]);
         // sin and cos of th1 + th2 by the addition theorems: no third sin_cos.
         let s12 = s1 * c2 + c1 * s2;
         let c12 = c1 * c2 - s1 * s2;
@@ -187,8 +191,8 @@ impl Model<4, 1> for VerticalBike {
 
     fn energy(&self, x: &SVector<f64, 4>) -> f64 {
         let g = Groups::of(&self.params);
-        let (s1, c1) = x[0].sin_cos();
-        let (s2, c2) = x[2].sin_cos();
+        let (s1, c1) = sin_cos(x[0]);
+        let (s2, c2) = sin_cos(x[2]);
         let c12 = c1 * c2 - s1 * s2;
         let (w1, w2) = (x[1], x[3]);
         let m11 = g.a + g.j + 2.0 * g.b * c2;
