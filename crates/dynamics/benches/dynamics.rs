@@ -1,5 +1,7 @@
 //! Criterion benches of the hot paths: `f` of the motor model, one RK4 step, 10 s at
-//! 1 kHz, `linearize`, and `c2d` of the 5-state motor model linearized at upright.
+//! 1 kHz beside its floor (40 000 chained evaluations of `f`), 10 s of adaptive
+//! Dormand-Prince with 1 kHz output (dense, and landing on every output time),
+//! `linearize`, and `c2d` of the 5-state motor model linearized at upright.
 //!
 //! `cargo bench -p standstill-dynamics --bench dynamics -- --warm-up-time 1 --measurement-time 3`
 #![allow(missing_docs)]
@@ -9,7 +11,8 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{DMatrix, SVector, Vector1};
 use standstill_dynamics::{
-    BikeParams, LateralBike, Model, WithMotor, builtin_preset, c2d, linearize, rk4_step,
+    BikeParams, DopriOptions, LateralBike, Model, WithMotor, builtin_preset, c2d, dopri5,
+    linearize, rk4_step,
 };
 
 fn motor_model() -> WithMotor<LateralBike> {
@@ -50,6 +53,79 @@ fn benches(c: &mut Criterion) {
             s
         })
     });
+
+    // The floor of the 10 s RK4 run: its 40 000 evaluations of f, each on the state the
+    // previous one produced (an Euler step of dt / 4 in between, the same kind of
+    // update an RK4 stage does), so that none can be hoisted or overlapped with the next.
+    c.bench_function(
+        "40 000 chained f calls (Euler steps of 0.25 ms: the floor of 10 s of RK4)",
+        |b| {
+            b.iter(|| {
+                let mut s = black_box(x);
+                for _ in 0..40_000 {
+                    s += model.f(&s, &u) * 2.5e-4;
+                }
+                s
+            })
+        },
+    );
+
+    // The adaptive run (the one bench/compare.py times against solve_ivp): from
+    // a small tilt under a constant 1 V, 10 s, rtol 1e-8, atol 1e-10, 10 001 outputs.
+    let x0 = SVector::<f64, 5>::new(0.02, 0.1, 0.0, 0.0, 0.0);
+    let grid: Vec<f64> = (0..=10_000).map(|k| k as f64 * 1e-3).collect();
+    let dense = DopriOptions {
+        rtol: 1e-8,
+        atol: 1e-10,
+        ..DopriOptions::default()
+    };
+    let landing = DopriOptions {
+        land_on_grid: true,
+        ..dense
+    };
+    for (label, options) in [("dense", &dense), ("landing", &landing)] {
+        if let Ok((_, stats)) = dopri5(&model, &x0, |_, _| Vector1::new(1.0), &grid, options) {
+            eprintln!("dopri5 10 s motor model, {label}: {stats:?}");
+        }
+    }
+    c.bench_function("dopri5 10 s motor model, rtol 1e-8, 1 kHz output", |b| {
+        b.iter(|| {
+            dopri5(
+                &model,
+                black_box(&x0),
+                |_, _| Vector1::new(1.0),
+                black_box(&grid),
+                &dense,
+            )
+        })
+    });
+    // The same steps with no output between the ends: what the 10 001 outputs cost.
+    let ends = [0.0, 10.0];
+    c.bench_function("dopri5 10 s motor model, rtol 1e-8, end time only", |b| {
+        b.iter(|| {
+            dopri5(
+                &model,
+                black_box(&x0),
+                |_, _| Vector1::new(1.0),
+                black_box(&ends),
+                &dense,
+            )
+        })
+    });
+    c.bench_function(
+        "dopri5 10 s motor model, rtol 1e-8, 1 kHz output, landing on every output time",
+        |b| {
+            b.iter(|| {
+                dopri5(
+                    &model,
+                    black_box(&x0),
+                    |_, _| Vector1::new(1.0),
+                    black_box(&grid),
+                    &landing,
+                )
+            })
+        },
+    );
 
     c.bench_function("linearize (lateral + motor)", |b| {
         b.iter(|| linearize(black_box(&model), black_box(&x), black_box(&u)))
