@@ -64,7 +64,9 @@ fn bike_state(x: &SVector<f64, 5>) -> SVector<f64, 4> {
 }
 
 impl<B: Model<4, 1>> Model<5, 1> for WithMotor<B> {
-    #[inline]
+    // Always inlined: a call would spill every vector register the integrators hold
+    // live (dopri5 and rk4_step evaluate f six and four times per step).
+    #[inline(always)]
     fn f(&self, x: &SVector<f64, 5>, u: &SVector<f64, 1>) -> SVector<f64, 5> {
         let torque = SVector::<f64, 1>::new(x[4]);
         let bike = self.bike.f(&bike_state(x), &torque);

@@ -152,7 +152,9 @@ impl VerticalBike {
 }
 
 impl Model<4, 1> for VerticalBike {
-    #[inline]
+    // Always inlined: a call would spill every vector register the integrators hold
+    // live (dopri5 and rk4_step evaluate f six and four times per step).
+    #[inline(always)]
     fn f(&self, x: &SVector<f64, 4>, u: &SVector<f64, 1>) -> SVector<f64, 4> {
         let e = Self::eval(&Groups::of(&self.params), x, u[0]);
         SVector::<f64, 4>::new(x[1], e.acc1, x[3], e.acc2)
