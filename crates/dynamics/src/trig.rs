@@ -15,8 +15,9 @@
 /// Above this `|x|` (`2^19 pi/2`) the three-part reduction below is no longer exact
 /// enough; such angles (a bicycle that has spun 130 000 times) go to the C library.
 const REDUCTION_LIMIT: f64 = 823_549.0;
-/// `1.5 * 2^52`: adding and subtracting it rounds to the nearest integer, without the
-/// SSE4.1 `roundsd` that baseline x86-64 lacks (`f64::round` would be a call).
+/// `1.5 * 2^52`: adding and subtracting it rounds to the nearest integer (any below
+/// `2^51` in size), without the SSE4.1 `roundsd` that baseline x86-64 lacks
+/// (`f64::round` would be a call).
 const ROUND_SHIFT: f64 = 6_755_399_441_055_744.0;
 /// `pi/2` in three parts (fdlibm's `pio2_1`, `pio2_2`, `pio2_2t`); the first two have
 /// 33 significant bits, so their products with a quadrant number below `2^19` are exact.
@@ -45,7 +46,8 @@ pub(crate) fn sin_cos(x: f64) -> (f64, f64) {
         return library_sin_cos(x);
     }
     // x = q pi/2 + r with |r| <= pi/4 (a hair more at the rounding boundary).
-    let q = (x * std::f64::consts::FRAC_2_PI + ROUND_SHIFT) - ROUND_SHIFT;
+    let shifted = x * std::f64::consts::FRAC_2_PI + ROUND_SHIFT;
+    let q = shifted - ROUND_SHIFT;
     let r = ((x - q * PIO2_1) - q * PIO2_2) - q * PIO2_2T;
     let z = r * r;
     let w = z * z;
@@ -57,8 +59,10 @@ pub(crate) fn sin_cos(x: f64) -> (f64, f64) {
     let half_z = 0.5 * z;
     let one_minus = 1.0 - half_z;
     let cos_r = one_minus + (((1.0 - one_minus) - half_z) + z * cos_tail);
-    // |q| < 2^19, so the conversion is exact; the quadrant is q mod 4.
-    match (q as i64) & 3 {
+    // `shifted` is 1.5 * 2^52 + q exactly (its ulp is 1), so the low bits of its
+    // mantissa are those of q, also for negative q: the quadrant q mod 4 without a
+    // float-to-integer conversion.
+    match shifted.to_bits() & 3 {
         0 => (sin_r, cos_r),
         1 => (cos_r, -sin_r),
         2 => (-sin_r, -cos_r),
