@@ -1,5 +1,5 @@
 //! Criterion benches of the hot paths: `f` of the motor model, one RK4 step, 10 s at
-//! 1 kHz beside its floor (40 000 chained evaluations of `f`), 10 s of adaptive
+//! 1 kHz beside its floor (40 000 evaluations of `f`, independent and chained), 10 s of adaptive
 //! Dormand-Prince with 1 kHz output (dense, and landing on every output time),
 //! `linearize`, and `c2d` of the 5-state motor model linearized at upright.
 //!
@@ -54,11 +54,33 @@ fn benches(c: &mut Criterion) {
         })
     });
 
-    // The floor of the 10 s RK4 run: its 40 000 evaluations of f, each on the state the
-    // previous one produced (an Euler step of dt / 4 in between, the same kind of
-    // update an RK4 stage does), so that none can be hoisted or overlapped with the next.
+    // The floor of the 10 s RK4 run is its 40 000 evaluations of f. Two ways to state it:
+    //
+    // - independent: 40 000 calls on distinct states (none can be hoisted), their
+    //   results summed, so that the CPU may overlap one call with the next. This is
+    //   40 000 x the median of "f (lateral + motor)" measured as one batch.
+    // - chained: each call on the state the previous one produced (an Euler step of
+    //   dt / 4 in between, the update an RK4 stage does). A loop of one evaluation per
+    //   iteration leaves the overlap to the CPU's reorder window, where RK4's straight
+    //   four-stage step lets the compiler interleave the stages' independent parts (the
+    //   next stage's angles depend on rates, not on the last accelerations), so RK4
+    //   comes out below this one.
     c.bench_function(
-        "40 000 chained f calls (Euler steps of 0.25 ms: the floor of 10 s of RK4)",
+        "40 000 independent f calls (the floor of 10 s of RK4: 40 000 x f)",
+        |b| {
+            b.iter(|| {
+                let base = black_box(x);
+                let step = black_box(SVector::<f64, 5>::from_element(1e-6));
+                let mut sum = SVector::<f64, 5>::zeros();
+                for k in 0..40_000 {
+                    sum += model.f(&(base + step * f64::from(k)), &u);
+                }
+                sum
+            })
+        },
+    );
+    c.bench_function(
+        "40 000 chained f calls (Euler steps of 0.25 ms, each on the previous result)",
         |b| {
             b.iter(|| {
                 let mut s = black_box(x);
