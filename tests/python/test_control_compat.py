@@ -276,3 +276,38 @@ def test_system_errors_name_the_argument():
         ss.c2d(sysc)
     with pytest.raises(ValueError, match='method="zoh" only'):
         ss.c2d(A_CONTINUOUS, B2, 0.1, method="tustin")
+
+
+# --- A singular input weight R (discrete) ------------------------------------------------
+
+
+@pytest.mark.parametrize("seed,n,m", [(s, n, m) for (s, n, m) in SYSTEM_CASES if m >= 2])
+def test_a_singular_input_weight_matches_scipy(seed, n, m):
+    # One input costs nothing: R = diag(r_1, ..., 0). scipy's extended pencil solves it.
+    a, b, q, r = random_system(seed, n, m, discrete=True)
+    r_singular = np.diag(np.r_[np.diag(r)[:-1], 0.0])
+    cross = 0.1 * np.random.default_rng(seed).standard_normal((n, m))
+    for s in [None, cross]:
+        x_ref = scipy.linalg.solve_discrete_are(a, b, q, r_singular, s=s)
+        x = ss.dare(a, b, q, r_singular, s)
+        assert rel_err(x, x_ref) < 1e-7
+        k, x_lqr, poles = ss.dlqr(a, b, q, r_singular, s)
+        assert rel_err(x_lqr, x_ref) < 1e-7
+        bt_x = b.T @ x_ref
+        k_ref = np.linalg.solve(bt_x @ b + r_singular, bt_x @ a + (0 if s is None else s.T))
+        assert rel_err(k, k_ref) < 1e-7
+        assert np.all(np.abs(poles) < 1.0)
+
+
+def test_a_zero_weight_is_dead_beat_and_care_refuses_it():
+    a = np.array([[1.2, 0.3], [-0.1, 0.9]])
+    b = np.array([[1.0, 0.2], [0.0, 0.5]])
+    q = np.array([[2.0, 0.3], [0.3, 1.0]])
+    k, x, poles = ss.dlqr(a, b, q, np.zeros((2, 2)))
+    np.testing.assert_allclose(x, q, atol=1e-12)
+    np.testing.assert_allclose(k, np.linalg.solve(b, a), atol=1e-12)
+    np.testing.assert_allclose(np.abs(poles), 0.0, atol=1e-6)
+    with pytest.raises(ValueError, match="R is not positive definite"):
+        ss.care(a, b, q, np.diag([1.0, 0.0]))
+    with pytest.raises(ValueError, match="R is not positive definite"):
+        ss.dare(a, b, q, np.diag([1.0, -1e-3]))

@@ -472,14 +472,19 @@ fn relative(residual: f64, scale: f64) -> f64 {
 /// `Q` need not be positive semidefinite (as in scipy's `solve_discrete_are`): for an
 /// indefinite `Q - N R^-1 N'` the doubling algorithm is tried and, where it fails,
 /// Newton's iteration from a stabilizing gain finds the stabilizing solution if it
-/// exists (and `B'SB + R` is positive definite along the way).
+/// exists (and `B'SB + R` is positive definite along the way). `R` need only be
+/// positive semidefinite (as for scipy, whose extended pencil allows a singular `R`): a
+/// singular `R` is solved by Newton's iteration on the equation with its cross term,
+/// from the stabilizing gain of the same problem with `R + c I`, and needs `B'SB + R`
+/// definite at the solution.
 /// `residual` is `||Ric(S)||_F / (||A'SA||_F + ||S||_F + ||(A'SB + N)(B'SB + R)^-1
 /// (B'SA + N')||_F + ||Q||_F)`.
 ///
 /// # Errors
 /// [`ControlError::Shape`], [`ControlError::NonFinite`],
 /// [`ControlError::InvalidArgument`] for a non-symmetric `Q` or `R`,
-/// [`ControlError::RNotPositiveDefinite`] (a singular `R` is not supported),
+/// [`ControlError::RNotPositiveDefinite`] for an `R` that is not positive semidefinite
+/// (a singular one is solved, see below),
 /// [`ControlError::NotStabilizable`] (checked by the staircase before iterating, and
 /// when the iteration diverges), [`ControlError::NoConvergence`],
 /// [`ControlError::Inaccurate`] when no stabilizing solution is found (for example an
@@ -505,7 +510,14 @@ fn dare_with_gain(
     r: &DMatrix<f64>,
     n_cross: Option<&DMatrix<f64>>,
 ) -> Result<(RiccatiSolution, Vec<Complex64>, DMatrix<f64>), ControlError> {
-    let p = prepare(a, b, q, r, n_cross, TimeDomain::Discrete)?;
+    let p = match prepare(a, b, q, r, n_cross, TimeDomain::Discrete) {
+        // Every other argument has passed its checks; a singular R may still have a
+        // stabilizing solution (with B'SB + R definite).
+        Err(ControlError::RNotPositiveDefinite) => {
+            return dare_singular_weight(a, b, q, r, n_cross);
+        }
+        other => other?,
+    };
     if p.q_indefinite {
         return dare_indefinite(&p, a, b, q, r, n_cross);
     }
@@ -619,6 +631,112 @@ fn dare_indefinite(
              {RESIDUAL_LIMIT:e})"
         ))),
     }
+}
+
+/// [`dare_with_gain`] for a singular (positive semidefinite) `R`, where the cross term
+/// cannot be removed and the doubling algorithm, which needs `B R^-1 B'`, does not apply.
+///
+/// Newton's (Hewer's) iteration on the equation as given, cross term included:
+/// `S_j = A_j' S_j A_j + Q - N K_j - K_j' N' + K_j' R K_j` with `A_j = A - B K_j` and
+/// `K_{j+1} = (B'S_jB + R)^-1 (B'S_jA + N')`. It converges to the stabilizing solution
+/// from any stabilizing gain whenever that solution exists and `B'S_jB + R` stays
+/// definite; the first gain is the stabilizing one of the same problem with the definite
+/// weight `R + c I` (`c = max(||R||_F, ||B'B||_F, 1)`). The result passes the same checks
+/// as any other: a stable closed loop and a relative residual below the limit; otherwise
+/// [`ControlError::NoStabilizingSolution`].
+fn dare_singular_weight(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    n_cross: Option<&DMatrix<f64>>,
+) -> Result<(RiccatiSolution, Vec<Complex64>, DMatrix<f64>), ControlError> {
+    const HEWER_MAX_ITERATIONS: usize = 100;
+    let n = a.nrows();
+    let m = b.ncols();
+    let r = symmetrize(r);
+    let eigenvalues = symmetric_eigenvalues(&r, "symmetric eigenvalues of R")?;
+    let smallest = eigenvalues.first().copied().unwrap_or(0.0);
+    if smallest < -(100.0 * m as f64 * f64::EPSILON) * r.norm().max(f64::MIN_POSITIVE) {
+        return Err(ControlError::RNotPositiveDefinite);
+    }
+    if let Some(mode) = unstabilizable_mode(a, b, TimeDomain::Discrete)? {
+        return Err(ControlError::NotStabilizable {
+            mode: format_complex(mode),
+        });
+    }
+    let none = |detail: String| ControlError::NoStabilizingSolution {
+        what: "dare",
+        detail,
+    };
+    let zero_cross = DMatrix::<f64>::zeros(n, m);
+    let cross = n_cross.unwrap_or(&zero_cross);
+    let shift = r.norm().max((b.transpose() * b).norm()).max(1.0);
+    let definite = &r + DMatrix::<f64>::identity(m, m) * shift;
+    let (_, _, mut k) = dare_with_gain(a, b, q, &definite, n_cross).map_err(|e| {
+        none(format!(
+            "no stabilizing gain to start Newton's iteration from (with R + {shift:e} I): {e}"
+        ))
+    })?;
+    if let Some(nc) = n_cross {
+        // `dare_with_gain` returns the gain of the problem without cross term; the whole
+        // gain (the one that stabilizes A - B K) adds R_c^-1 N'.
+        let chol = Cholesky::new(definite.clone()).ok_or(ControlError::RNotPositiveDefinite)?;
+        k += chol.solve(&nc.transpose());
+    }
+    let mut s_prev: Option<DMatrix<f64>> = None;
+    for iteration in 1..=HEWER_MAX_ITERATIONS {
+        let ac = a - b * &k;
+        let nk = cross * &k;
+        let c = symmetrize(&(q - &nk - nk.transpose() + k.transpose() * &r * &k));
+        let s = solve_stein(&ac, &c).ok_or_else(|| {
+            none(format!(
+                "Newton's iteration broke down: a Stein equation had no solution at step \
+                 {iteration}"
+            ))
+        })?;
+        let bt_s = b.transpose() * &s;
+        let chol = Cholesky::new(symmetrize(&(&bt_s * b + &r))).ok_or_else(|| {
+            none(format!(
+                "B'SB + R is not positive definite at step {iteration} of Newton's iteration"
+            ))
+        })?;
+        k = chol.solve(&(&bt_s * a + cross.transpose()));
+        let converged = s_prev
+            .as_ref()
+            .is_some_and(|prev| norm_1(&(&s - prev)) <= 1e-14 * norm_1(&s));
+        if converged {
+            let poles = eigenvalues_unchecked(&(a - b * &k))?;
+            let rho = poles.iter().map(|z| z.norm()).fold(0.0, f64::max);
+            let residual = dare_relative_residual(a, b, q, &r, n_cross, &s);
+            if rho >= 1.0 {
+                return Err(none(format!(
+                    "Newton's iteration converged to a solution whose closed loop has \
+                     spectral radius {rho}"
+                )));
+            }
+            if residual.is_nan() || residual > RESIDUAL_LIMIT {
+                return Err(none(format!(
+                    "Newton's iteration ended with relative residual {residual:e} (limit \
+                     {RESIDUAL_LIMIT:e})"
+                )));
+            }
+            return Ok((
+                RiccatiSolution {
+                    s,
+                    residual,
+                    iterations: iteration,
+                },
+                poles,
+                k,
+            ));
+        }
+        s_prev = Some(s);
+    }
+    Err(ControlError::NoConvergence {
+        what: "Hewer iteration (DARE, singular R)",
+        iterations: HEWER_MAX_ITERATIONS,
+    })
 }
 
 /// Discrete LQR: `K = (B'SB + R)^-1 (B'SA + N')`.

@@ -382,10 +382,14 @@ fn every_error_case_returns_its_error() {
             solve(&a, &b, &q, &m(2, 2, &[1.0, 2.0, 2.0, 1.0]), None),
             Err(ControlError::RNotPositiveDefinite)
         ));
-        assert!(matches!(
-            solve(&a, &b, &q, &m(2, 2, &[1.0, 0.0, 0.0, 0.0]), None),
-            Err(ControlError::RNotPositiveDefinite)
-        ));
+        // A singular R: the continuous equation needs R^-1; the discrete one is solved
+        // (tests/riccati_singular.rs).
+        let singular = solve(&a, &b, &q, &m(2, 2, &[1.0, 0.0, 0.0, 0.0]), None);
+        if solve == care as Solver {
+            assert!(matches!(singular, Err(ControlError::RNotPositiveDefinite)));
+        } else {
+            assert!(singular.is_ok(), "{singular:?}");
+        }
         // Non-symmetric weights.
         let mut skew_q = q.clone();
         skew_q[(0, 1)] = 0.5;

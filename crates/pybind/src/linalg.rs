@@ -284,8 +284,9 @@ fn riccati_solution(
 /// Q : array_like, shape (n, n)
 ///     State weight, symmetric.
 /// R : array_like, shape (m, m)
-///     Input weight, symmetric positive definite (a scalar when m = 1); a singular
-///     ``R`` is not supported.
+///     Input weight, symmetric positive semidefinite (a scalar when m = 1). A singular
+///     ``R`` is solved as scipy solves it, when ``B' X B + R`` is definite at the
+///     solution.
 /// S : array_like, shape (n, m), optional
 ///     Cross weight (python-control's ``S``; also accepted as the keyword ``N``).
 /// E : array_like, shape (n, n), optional
@@ -299,7 +300,7 @@ fn riccati_solution(
 /// ------
 /// ValueError
 ///     Shapes, non-finite entries, a weight that is not symmetric, ``R`` not positive
-///     definite, a singular ``E``.
+///     semidefinite, a singular ``E``.
 /// SolverError
 ///     ``(A, B)`` not stabilizable, no stabilizing solution, no convergence, or a
 ///     residual check that failed.
