@@ -336,7 +336,7 @@ fn every_error_case_returns_its_error() {
         &DMatrix<f64>,
         Option<&DMatrix<f64>>,
     ) -> Result<standstill_control::RiccatiSolution, ControlError>;
-    for solve in [dare as Solver, care as Solver] {
+    for (solve, continuous) in [(dare as Solver, false), (care as Solver, true)] {
         // Shapes.
         assert!(matches!(
             solve(&DMatrix::zeros(4, 3), &b, &q, &r, None),
@@ -385,7 +385,7 @@ fn every_error_case_returns_its_error() {
         // A singular R: the continuous equation needs R^-1; the discrete one is solved
         // (tests/riccati_singular.rs).
         let singular = solve(&a, &b, &q, &m(2, 2, &[1.0, 0.0, 0.0, 0.0]), None);
-        if solve == care as Solver {
+        if continuous {
             assert!(matches!(singular, Err(ControlError::RNotPositiveDefinite)));
         } else {
             assert!(singular.is_ok(), "{singular:?}");
