@@ -84,10 +84,7 @@ pub fn run<M, const NX: usize, const NU: usize>(
 where
     M: Model<NX, NU>,
 {
-    let gain: SMatrix<f64, NU, NX> = match &request.gain {
-        Some(k) => SMatrix::from_fn(|i, j| if i < nu && j < nx { k[(i, j)] } else { 0.0 }),
-        None => SMatrix::zeros(),
-    };
+    let gain: SMatrix<f64, NU, NX> = padded_gain(request.gain.as_ref(), nu, nx);
     let constant: SVector<f64, NU> = match &request.feedforward {
         Feedforward::Constant(u) => pad(u),
         _ => SVector::zeros(),
@@ -102,16 +99,8 @@ where
     };
     let n = request.n_samples;
     let dt = request.dt_s;
-    let mut xs = Array2::<f64>::zeros((nx, n));
-    let mut us = Array2::<f64>::zeros((nu, n));
-    let mut store = |k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>| {
-        for i in 0..nx {
-            xs[[i, k]] = x[i];
-        }
-        for i in 0..nu {
-            us[[i, k]] = u[i];
-        }
-    };
+    let mut record = Recorder::new(nx, nu, n);
+    let mut store = |k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>| record.store(k, x, u);
     let mut x: SVector<f64, NX> = pad(&request.x0);
     let mut stats = None;
     match request.method {
@@ -164,11 +153,7 @@ where
             stats = Some(total);
         }
     }
-    Ok(Output {
-        x: xs,
-        u: us,
-        stats,
-    })
+    Ok(record.finish(stats))
 }
 
 /// Why a simulation with a Python input law stopped.
@@ -199,10 +184,7 @@ pub fn run_with_law<M, const NX: usize, const NU: usize>(
 where
     M: Model<NX, NU>,
 {
-    let gain: SMatrix<f64, NU, NX> = match &request.gain {
-        Some(k) => SMatrix::from_fn(|i, j| if i < nu && j < nx { k[(i, j)] } else { 0.0 }),
-        None => SMatrix::zeros(),
-    };
+    let gain: SMatrix<f64, NU, NX> = padded_gain(request.gain.as_ref(), nu, nx);
     // The first error of the law; once set, the law returns NaN so that the integrator
     // stops at once, and this error is what the caller sees.
     let mut error: Option<PyErr> = None;
@@ -220,16 +202,8 @@ where
     };
     let n = request.n_samples;
     let dt = request.dt_s;
-    let mut xs = Array2::<f64>::zeros((nx, n));
-    let mut us = Array2::<f64>::zeros((nu, n));
-    let mut store = |k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>| {
-        for i in 0..nx {
-            xs[[i, k]] = x[i];
-        }
-        for i in 0..nu {
-            us[[i, k]] = u[i];
-        }
-    };
+    let mut record = Recorder::new(nx, nu, n);
+    let mut store = |k: usize, x: &SVector<f64, NX>, u: &SVector<f64, NU>| record.store(k, x, u);
     let mut x: SVector<f64, NX> = pad(&request.x0);
     let mut stats = None;
     let outcome = match request.method {
@@ -271,11 +245,7 @@ where
         return Err(CallableFailure::Law(e));
     }
     outcome.map_err(CallableFailure::Run)?;
-    Ok(Output {
-        x: xs,
-        u: us,
-        stats,
-    })
+    Ok(record.finish(stats))
 }
 
 /// One call of the input law: `law(t, x)` with `x` a new float64 array of `nx` entries,
@@ -295,4 +265,55 @@ fn call_law(
             e.value(py)
         ))
     })
+}
+
+/// The gain `K` (`nu` x `nx`) in the top-left corner of the model's fixed-size gain, zero
+/// without one.
+fn padded_gain<const NU: usize, const NX: usize>(
+    gain: Option<&DMatrix<f64>>,
+    nu: usize,
+    nx: usize,
+) -> SMatrix<f64, NU, NX> {
+    match gain {
+        Some(k) => SMatrix::from_fn(|i, j| if i < nu && j < nx { k[(i, j)] } else { 0.0 }),
+        None => SMatrix::zeros(),
+    }
+}
+
+/// The sampled trajectory as a simulation fills it in, sample by sample.
+struct Recorder {
+    xs: Array2<f64>,
+    us: Array2<f64>,
+}
+
+impl Recorder {
+    fn new(nx: usize, nu: usize, n_samples: usize) -> Self {
+        Self {
+            xs: Array2::zeros((nx, n_samples)),
+            us: Array2::zeros((nu, n_samples)),
+        }
+    }
+
+    /// Sample `k`: the real `nx` states and `nu` inputs of the padded vectors.
+    fn store<const NX: usize, const NU: usize>(
+        &mut self,
+        k: usize,
+        x: &SVector<f64, NX>,
+        u: &SVector<f64, NU>,
+    ) {
+        for (i, slot) in self.xs.column_mut(k).iter_mut().enumerate() {
+            *slot = x[i];
+        }
+        for (i, slot) in self.us.column_mut(k).iter_mut().enumerate() {
+            *slot = u[i];
+        }
+    }
+
+    fn finish(self, stats: Option<DopriStats>) -> Output {
+        Output {
+            x: self.xs,
+            u: self.us,
+            stats,
+        }
+    }
 }
