@@ -19,6 +19,10 @@
 //! - **metrics and recovery**: [`Metrics`] of a run, the recovered/fell verdict
 //!   ([`RecoveryCriteria`], [`Outcome`], [`SimResult::judge`], [`simulate_judged`]) and
 //!   the largest recoverable disturbance ([`max_recoverable`]);
+//! - **batches**: many judged runs at once over rayon, bit-identical whatever the thread
+//!   count: from many initial states ([`simulate_judged_batch`]), the recovery map of a
+//!   grid of two state axes ([`recovery_map`]), [`max_recoverable`] of many gains
+//!   ([`max_recoverable_batch`]);
 //! - **design and optimizers**: the genetic algorithm, pattern search and their hybrid,
 //!   and the paper's design problems on them ([`design_pendulum`], [`design_dlqr`]);
 //! - **constrained control**: MPC as a QP, the invariant ellipsoid, and the MPC-vs-DLQR
@@ -28,12 +32,13 @@
 //!
 //! **Module dependencies** run one way, each module using only those before it:
 //! `error` → `linalg` → `analysis` → `riccati`, `place` → `estimation` → `digital` →
-//! `sim` → `metrics` → `recover` → `optimize` → `design` → `constrained` (which uses
-//! `riccati`, `digital` and `analysis` only). In particular the simulator knows nothing
-//! of how its runs are scored or judged.
+//! `sim` → `metrics` → `recover` → `batch` → `optimize` → `design` → `constrained`
+//! (which uses `riccati`, `digital` and `analysis` only). In particular the simulator
+//! knows nothing of how its runs are scored or judged.
 #![forbid(unsafe_code)]
 
 mod analysis;
+mod batch;
 mod constrained;
 mod design;
 mod digital;
@@ -79,6 +84,11 @@ pub use metrics::{Metrics, trapz_samples, trapz_time};
 pub use recover::{
     Disturbance, Outcome, RecoverableLimit, RecoveryCriteria, RecoverySearch, RecoveryStatus,
     SimResult, max_recoverable, simulate_judged,
+};
+
+// Batches: many judged runs at once, split over the cores by rayon.
+pub use batch::{
+    MapAxis, RecoveryMap, RunSummary, max_recoverable_batch, recovery_map, simulate_judged_batch,
 };
 
 // Design and optimizers: GA, pattern search, and the paper's design problems on them.
