@@ -20,12 +20,14 @@ True
 """
 
 from ._core import (
+    BatchTrajectory,
     ClosedLoopResult,
     DesignProblem,
     Log,
     Model,
     OptimizeResult,
     PlacePolesResult,
+    RecoveryMap,
     ReplayResult,
     Report,
     SolverError,
@@ -49,6 +51,7 @@ from ._core import (
     lqe,
     lqr,
     max_recoverable,
+    max_recoverable_batch,
     model,
     paper_claims,
     pattern_search,
@@ -58,17 +61,21 @@ from ._core import (
     pole_design_problem,
     presets,
     read_log,
+    recovery_map,
     replay,
     report,
+    simulate_batch,
 )
 
 __all__ = [
+    "BatchTrajectory",
     "ClosedLoopResult",
     "DesignProblem",
     "Log",
     "Model",
     "OptimizeResult",
     "PlacePolesResult",
+    "RecoveryMap",
     "ReplayResult",
     "Report",
     "SolverError",
@@ -92,6 +99,7 @@ __all__ = [
     "lqe",
     "lqr",
     "max_recoverable",
+    "max_recoverable_batch",
     "model",
     "paper_claims",
     "pattern_search",
@@ -101,6 +109,8 @@ __all__ = [
     "pole_design_problem",
     "presets",
     "read_log",
+    "recovery_map",
     "replay",
     "report",
+    "simulate_batch",
 ]

@@ -249,6 +249,102 @@ def max_recoverable(
     search: Optional[dict[str, float]] = None,
 ) -> dict[str, Any]: ...
 
+class BatchTrajectory:
+    """The result of :func:`simulate_batch`: N runs on one grid, time on the last axis."""
+
+    @property
+    def t(self) -> FloatArray: ...
+    @property
+    def x(self) -> FloatArray:
+        """States, shape (N, nx, n)."""
+        ...
+    @property
+    def u(self) -> FloatArray:
+        """Inputs, shape (N, nu, n)."""
+        ...
+    @property
+    def state_names(self) -> list[str]: ...
+    @property
+    def input_names(self) -> list[str]: ...
+    @property
+    def stats(self) -> Optional[dict[str, npt.NDArray[np.uint64]]]: ...
+    def __len__(self) -> int: ...
+    def __getitem__(self, k: int) -> Trajectory: ...
+
+def simulate_batch(
+    model: Model,
+    x0s: ArrayLike,
+    t_final: float,
+    dt: float,
+    u: Optional[ArrayLike] = None,
+    K: Optional[ArrayLike] = None,
+    method: str = "rk4",
+    rtol: float = 1e-9,
+    atol: float = 1e-12,
+    threads: Optional[int] = None,
+) -> BatchTrajectory:
+    """``Model.simulate`` from every row of ``x0s`` (N, nx), with one gain K (nu, nx) or
+    one per run (N, nu, nx), in parallel without the GIL; bit-identical on any pool."""
+    ...
+
+class RecoveryMap:
+    """The result of :func:`recovery_map`: one cell per grid point, ``indexing="ij"``."""
+
+    @property
+    def axes(self) -> tuple[str, str]: ...
+    @property
+    def values(self) -> tuple[FloatArray, FloatArray]: ...
+    @property
+    def recovered(self) -> npt.NDArray[np.bool_]: ...
+    @property
+    def outcome(self) -> npt.NDArray[np.str_]: ...
+    @property
+    def outcome_time_s(self) -> FloatArray: ...
+    @property
+    def metrics(self) -> dict[str, FloatArray]: ...
+
+def recovery_map(
+    model: Model,
+    K: ArrayLike,
+    grid: dict[Union[str, int], ArrayLike],
+    base: Optional[ArrayLike] = None,
+    dt: Optional[float] = None,
+    duration: float = 5.0,
+    internal_step: float = 1e-3,
+    output_period: Optional[float] = None,
+    input_limit: Optional[float] = None,
+    noise_std: Optional[ArrayLike] = None,
+    noise_seed: int = 0,
+    delay_ticks: int = 0,
+    max_roll_deg: Optional[float] = 45.0,
+    max_pendulum_angle_deg: Optional[float] = None,
+    recovery: Optional[dict[str, float]] = None,
+    threads: Optional[int] = None,
+) -> RecoveryMap:
+    """:func:`closed_loop` judged from every cell of a two-state grid, in parallel."""
+    ...
+def max_recoverable_batch(
+    model: Model,
+    Ks: ArrayLike,
+    direction: str = "roll_rate",
+    base: Optional[ArrayLike] = None,
+    dt: Optional[float] = None,
+    duration: float = 5.0,
+    internal_step: float = 1e-3,
+    output_period: Optional[float] = None,
+    input_limit: Optional[float] = None,
+    noise_std: Optional[ArrayLike] = None,
+    noise_seed: int = 0,
+    delay_ticks: int = 0,
+    max_roll_deg: Optional[float] = 45.0,
+    max_pendulum_angle_deg: Optional[float] = None,
+    recovery: Optional[dict[str, float]] = None,
+    search: Optional[dict[str, float]] = None,
+    threads: Optional[int] = None,
+) -> dict[str, Any]:
+    """:func:`max_recoverable` of every gain of ``Ks`` (N, nu, nx), in parallel."""
+    ...
+
 class DesignProblem:
     """One of the paper's design problems, as an objective evaluated in Rust."""
 

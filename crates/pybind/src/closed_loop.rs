@@ -30,12 +30,12 @@ pub(crate) struct LoopArgs {
     noise_seed: u64,
     delay_ticks: usize,
     limits: MechanismLimits,
-    recovery: RecoveryCriteria,
+    pub(crate) recovery: RecoveryCriteria,
     motor: bool,
 }
 
 impl LoopArgs {
-    fn feedback<const NX: usize, const NU: usize>(&self) -> StateFeedback<NX, NU> {
+    pub(crate) fn feedback<const NX: usize, const NU: usize>(&self) -> StateFeedback<NX, NU> {
         StateFeedback {
             gain: SMatrix::from_fn(|i, j| self.gain[(i, j)]),
             timing: match self.period_s {
@@ -45,7 +45,7 @@ impl LoopArgs {
         }
     }
 
-    fn settings<const NX: usize>(&self) -> SimSettings<NX> {
+    pub(crate) fn settings<const NX: usize>(&self) -> SimSettings<NX> {
         SimSettings {
             duration_s: self.duration_s,
             internal_step_s: self.internal_step_s,
@@ -68,7 +68,7 @@ impl LoopArgs {
 
 /// Checks the arguments shared by `closed_loop` and `max_recoverable`.
 #[allow(clippy::too_many_arguments)]
-fn loop_args(
+pub(crate) fn loop_args(
     model: &PyModel,
     k: &Bound<'_, PyAny>,
     dt: Option<f64>,
@@ -153,12 +153,22 @@ pub(crate) fn run_data<const NX: usize, const NU: usize>(run: &SimResult<NX, NU>
     }
 }
 
-fn outcome_text(outcome: &Outcome) -> (&'static str, Option<f64>) {
+pub(crate) fn outcome_text(outcome: &Outcome) -> (&'static str, Option<f64>) {
     match outcome {
         Outcome::Recovered => ("recovered", None),
         Outcome::Fell { t_s } => ("fell", Some(*t_s)),
         Outcome::NotSettled => ("not_settled", None),
         Outcome::Diverged { t_s } => ("diverged", Some(*t_s)),
+    }
+}
+
+/// The name of a search's end, as `max_recoverable` returns it.
+pub(crate) fn status_text(status: RecoveryStatus) -> &'static str {
+    match status {
+        RecoveryStatus::Converged => "converged",
+        RecoveryStatus::RecoversAtMax => "recovers_at_max",
+        RecoveryStatus::NoneRecovers => "none_recovers",
+        RecoveryStatus::SimulationCap => "simulation_cap",
     }
 }
 
@@ -474,15 +484,7 @@ pub fn max_recoverable<'py>(
     let dict = PyDict::new(py);
     dict.set_item("recovered", limit.recovered)?;
     dict.set_item("failed", limit.failed)?;
-    dict.set_item(
-        "status",
-        match limit.status {
-            RecoveryStatus::Converged => "converged",
-            RecoveryStatus::RecoversAtMax => "recovers_at_max",
-            RecoveryStatus::NoneRecovers => "none_recovers",
-            RecoveryStatus::SimulationCap => "simulation_cap",
-        },
-    )?;
+    dict.set_item("status", status_text(limit.status))?;
     dict.set_item("simulations", limit.simulations)?;
     Ok(dict)
 }

@@ -12,6 +12,7 @@
 //! the package around it lives in `python/standstill`.
 #![forbid(unsafe_code)]
 
+mod batch;
 mod closed_loop;
 pub mod convert;
 pub mod errors;
@@ -55,6 +56,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<closed_loop::PyClosedLoop>()?;
     m.add_function(wrap_pyfunction!(closed_loop::closed_loop, m)?)?;
     m.add_function(wrap_pyfunction!(closed_loop::max_recoverable, m)?)?;
+    m.add_class::<batch::PyBatchTrajectory>()?;
+    m.add_class::<batch::PyRecoveryMap>()?;
+    m.add_function(wrap_pyfunction!(batch::simulate_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(batch::recovery_map, m)?)?;
+    m.add_function(wrap_pyfunction!(batch::max_recoverable_batch, m)?)?;
     m.add_class::<optimize::PyDesignProblem>()?;
     m.add_class::<optimize::PyOptimizeResult>()?;
     m.add_function(wrap_pyfunction!(optimize::pole_design_problem, m)?)?;

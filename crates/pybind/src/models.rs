@@ -99,7 +99,7 @@ impl PyModel {
 }
 
 /// Parses `method`.
-fn parse_method(method: &str) -> PyResult<Method> {
+pub(crate) fn parse_method(method: &str) -> PyResult<Method> {
     match method {
         "rk4" => Ok(Method::Rk4),
         "dopri5" => Ok(Method::Dopri5),
@@ -550,7 +550,11 @@ impl PyModel {
 
 impl PyModel {
     /// The feed-forward `u` of `simulate`: `(nu,)` constant or `(nu, n_samples)`.
-    fn feedforward_arg(&self, u: &Bound<'_, PyAny>, n_samples: usize) -> PyResult<Feedforward> {
+    pub(crate) fn feedforward_arg(
+        &self,
+        u: &Bound<'_, PyAny>,
+        n_samples: usize,
+    ) -> PyResult<Feedforward> {
         let array = real_array(u, "u")?;
         let readonly = array.readonly();
         let view = readonly.as_array();
