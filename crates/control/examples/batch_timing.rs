@@ -11,10 +11,11 @@
 //!
 //! Each is run `repeats` times (default 3) per thread count, alternating, and the medians
 //! are printed, with the results checked bit-identical across the thread counts. Beside
-//! the wall time each line gives the process's CPU time over the wall time (the cores
-//! the run kept busy, from `/proc/self/stat`): on a machine shared with other work, a
-//! 2-thread run that keeps fewer than 2 cores busy was held back by the other work, not
-//! by the batch.
+//! the wall time each line gives each worker thread's CPU time (from
+//! `/proc/self/task/*/stat`): on a machine shared with other work the wall-clock
+//! speed-up is capped by the cores the other work leaves free, while the 1-thread CPU
+//! time over the busiest worker's CPU time is the speed-up on free cores (what serial
+//! parts, load imbalance and contention between the workers leave of it).
 //!
 //! `cargo run --release -p standstill-control --example batch_timing [map|map-near|ga|all]
 //! [threads] [repeats]`
@@ -24,55 +25,105 @@ use std::time::Instant;
 
 use nalgebra::SVector;
 use standstill_control::{
-    ControlError, DlqrDesignSettings, MapAxis, PoleDesignSettings, design_pendulum, dlqr_feedback,
+    ControlError, DlqrDesignSettings, GenerationStats, MapAxis, PoleDesignSettings,
+    RecoveryCriteria, RunSummary, SimSettings, StateFeedback, design_pendulum, dlqr_feedback,
     no_progress, recovery_map,
 };
-use standstill_dynamics::{builtin_preset, state};
+use standstill_dynamics::{LateralBike, LateralParams, WithMotor, builtin_preset, state};
 
-/// The CPU time (user + system) of this process so far, s, from `/proc/self/stat`;
-/// `None` where that is not readable.
-fn cpu_time_s() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // The fields after the command name (in parentheses, which may hold spaces).
-    let rest = stat.rsplit_once(')')?.1;
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    // utime and stime are the 14th and 15th fields, 12th and 13th after the name.
-    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
-    // The kernel reports USER_HZ ticks, 100 per second on Linux.
-    Some(ticks / 100.0)
+/// The CPU time (user + system) of the threads of this process whose name starts with
+/// `prefix`, s each, from `/proc/self/task/*/stat` (empty where that is not readable).
+fn thread_cpu_s(prefix: &str) -> Vec<f64> {
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+        return Vec::new();
+    };
+    let mut times = Vec::new();
+    for task in tasks.flatten() {
+        let path = task.path();
+        let Ok(name) = std::fs::read_to_string(path.join("comm")) else {
+            continue;
+        };
+        if !name.trim_end().starts_with(prefix) {
+            continue;
+        }
+        let Ok(stat) = std::fs::read_to_string(path.join("stat")) else {
+            continue;
+        };
+        // The fields after the command name (in parentheses, which may hold spaces);
+        // utime and stime are the 14th and 15th fields, the 12th and 13th after it.
+        let Some((_, rest)) = stat.rsplit_once(')') else {
+            continue;
+        };
+        let fields: Vec<&str> = rest.split_whitespace().collect();
+        let tick = |i: usize| fields.get(i).and_then(|v| v.parse::<f64>().ok());
+        if let (Some(user), Some(system)) = (tick(11), tick(12)) {
+            // USER_HZ ticks, 100 per second on Linux.
+            times.push((user + system) / 100.0);
+        }
+    }
+    times
 }
 
-/// The median of `times` (sorted in place).
-fn median(times: &mut [f64]) -> f64 {
-    times.sort_by(f64::total_cmp);
-    times[times.len() / 2]
+/// The median of `values` (sorted in place).
+fn median(values: &mut [f64]) -> f64 {
+    values.sort_by(f64::total_cmp);
+    values[values.len() / 2]
 }
 
 /// Times `work` on pools of 1 and `threads` threads, `repeats` times each, alternating;
-/// returns the medians and checks that every run gave the same fingerprint.
-fn compare<F>(what: &str, threads: usize, repeats: usize, work: F) -> Result<(), String>
+/// prints the medians and checks that every run gave the same result (compared by its
+/// `Debug` text, made outside the timed part).
+///
+/// Beside the wall time, the CPU time of each worker thread: the 1-thread run's CPU
+/// time over the busiest worker's CPU time in the `threads` run is the speed-up the
+/// batch would have on free cores (the wall time includes the time other work on the
+/// machine held a worker off its core; the CPU time does not).
+fn compare<T, F>(what: &str, threads: usize, repeats: usize, work: F) -> Result<(), String>
 where
-    F: Fn() -> Result<String, ControlError> + Sync,
+    T: std::fmt::Debug + Send,
+    F: Fn() -> Result<T, ControlError> + Sync,
 {
-    let pools = [1, threads].map(|n| rayon::ThreadPoolBuilder::new().num_threads(n).build());
-    let mut times = [Vec::new(), Vec::new()];
+    let mut pools = Vec::new();
+    for (k, n) in [1, threads].into_iter().enumerate() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .thread_name(move |i| format!("bt{k}-{i}"))
+            .build()
+            .map_err(|e| e.to_string())?;
+        // Every worker has started (and named itself) once it has run something.
+        pool.broadcast(|_| ());
+        pools.push(pool);
+    }
+    let mut wall = [Vec::new(), Vec::new()];
+    let mut free_core_speedup = Vec::new();
     let mut first: Option<String> = None;
     for repeat in 0..repeats {
+        let mut one_cpu = f64::NAN;
         for (k, pool) in pools.iter().enumerate() {
-            let pool = pool.as_ref().map_err(|e| e.to_string())?;
-            let cpu_before = cpu_time_s();
+            let prefix = format!("bt{k}-");
+            let cpu_before = thread_cpu_s(&prefix);
             let started = Instant::now();
-            let fingerprint = pool.install(&work).map_err(|e| e.to_string())?;
+            let result = pool.install(&work).map_err(|e| e.to_string())?;
             let t = started.elapsed().as_secs_f64();
-            let busy = match (cpu_before, cpu_time_s()) {
-                (Some(a), Some(b)) => format!(", {:.2} cores busy", (b - a) / t),
-                _ => String::new(),
-            };
+            let cpu: Vec<f64> = thread_cpu_s(&prefix)
+                .iter()
+                .zip(&cpu_before)
+                .map(|(after, before)| after - before)
+                .collect();
+            let total: f64 = cpu.iter().sum();
+            let busiest = cpu.iter().copied().fold(0.0, f64::max);
+            if k == 0 {
+                one_cpu = total;
+            } else if busiest > 0.0 {
+                free_core_speedup.push(one_cpu / busiest);
+            }
             println!(
-                "{what}: repeat {repeat}, {} thread(s): {t:.3} s{busy}",
+                "{what}: repeat {repeat}, {} thread(s): wall {t:.3} s, worker CPU {cpu:.2?} s \
+                 (total {total:.2} s)",
                 pool.current_num_threads()
             );
-            times[k].push(t);
+            wall[k].push(t);
+            let fingerprint = format!("{result:?}");
             match &first {
                 None => first = Some(fingerprint),
                 Some(f) if *f == fingerprint => {}
@@ -80,64 +131,115 @@ where
             }
         }
     }
-    let one = median(&mut times[0]);
-    let many = median(&mut times[1]);
+    let one = median(&mut wall[0]);
+    let many = median(&mut wall[1]);
+    let free = if free_core_speedup.is_empty() {
+        f64::NAN
+    } else {
+        median(&mut free_core_speedup)
+    };
     println!(
-        "{what}: median 1 thread {one:.3} s, {threads} threads {many:.3} s, \
-         parallel efficiency (speed-up) {:.2}, per core {:.2}; results bit-identical",
+        "{what}: median wall 1 thread {one:.3} s, {threads} threads {many:.3} s: parallel \
+         efficiency (speed-up) {:.2} on the wall clock, {free:.2} from the workers' CPU \
+         times; results bit-identical",
         one / many,
-        one / many / threads as f64
     );
     Ok(())
 }
 
-/// The 10,000-run recovery map over roll +-`roll_deg` and roll rate +-`rate_deg_s`; its
-/// fingerprint is every cell's verdict and metrics.
-fn map_work(roll_deg: f64, rate_deg_s: f64) -> Result<String, ControlError> {
-    let study = DlqrDesignSettings::paper()?;
-    let preset = builtin_preset("small-bike-lateral")?;
-    let Some(dlqr) = preset.dlqr else {
-        return Err(ControlError::InvalidArgument {
-            what: "preset",
-            reason: "no [dlqr] study".into(),
-        });
-    };
-    let q: [f64; 5] = std::array::from_fn(|i| dlqr.q_diag.get(i).copied().unwrap_or(0.0));
-    let model = study.model();
-    let feedback = dlqr_feedback(&model, &q, dlqr.r, dlqr.dt_s)?;
-    let axis = |state, half_range_deg: f64| MapAxis {
-        state,
-        values: (0..100)
-            .map(|i| (half_range_deg * (2.0 * i as f64 / 99.0 - 1.0)).to_radians())
-            .collect(),
-    };
-    let map = recovery_map(
-        &model,
-        &feedback,
-        &SVector::zeros(),
-        [
-            axis(state::ROLL, roll_deg),
-            axis(state::ROLL_RATE, rate_deg_s),
-        ],
-        &study.sim_settings(),
-        &study.recovery,
-    )?;
-    let recovered = map
-        .cells
-        .iter()
-        .filter(|c| c.outcome.is_recovered())
-        .count();
-    Ok(format!("{recovered} recovered {:?}", map.cells))
+/// The paper's DLQR on the motor model and its study's simulation settings.
+struct PaperDlqr {
+    model: WithMotor<LateralBike>,
+    feedback: StateFeedback<5, 1>,
+    settings: SimSettings<5>,
+    criteria: RecoveryCriteria,
 }
 
-/// The paper-sized GA of design problem 1; its fingerprint is the best design and history.
-fn ga_work() -> Result<String, ControlError> {
-    let settings = PoleDesignSettings::paper_lateral("small-bike-lateral")?;
-    let design = design_pendulum(&settings, &mut no_progress)?;
-    Ok(format!(
-        "{:?} {} {:?}",
-        design.ga.x, design.ga.f, design.ga.history
-    ))
+impl PaperDlqr {
+    fn new() -> Result<Self, ControlError> {
+        let study = DlqrDesignSettings::paper()?;
+        let preset = builtin_preset("small-bike-lateral")?;
+        let Some(dlqr) = preset.dlqr else {
+            return Err(ControlError::InvalidArgument {
+                what: "preset",
+                reason: "no [dlqr] study".into(),
+            });
+        };
+        let q: [f64; 5] = std::array::from_fn(|i| dlqr.q_diag.get(i).copied().unwrap_or(0.0));
+        let model = study.model();
+        let feedback = dlqr_feedback(&model, &q, dlqr.r, dlqr.dt_s)?;
+        Ok(Self {
+            model,
+            feedback,
+            settings: study.sim_settings(),
+            criteria: study.recovery,
+        })
+    }
+
+    /// The 100 x 100 recovery map over roll +-`roll_deg` and roll rate +-`rate_deg_s`.
+    fn map(&self, roll_deg: f64, rate_deg_s: f64) -> Result<Vec<RunSummary>, ControlError> {
+        let axis = |state, half_range_deg: f64| MapAxis {
+            state,
+            values: (0..100)
+                .map(|i| (half_range_deg * (2.0 * i as f64 / 99.0 - 1.0)).to_radians())
+                .collect(),
+        };
+        let map = recovery_map(
+            &self.model,
+            &self.feedback,
+            &SVector::zeros(),
+            [
+                axis(state::ROLL, roll_deg),
+                axis(state::ROLL_RATE, rate_deg_s),
+            ],
+            &self.settings,
+            &self.criteria,
+        )?;
+        Ok(map.cells)
+    }
+}
+
+/// The paper-sized GA of design problem 1: its best design and history.
+fn ga_work(
+    settings: &PoleDesignSettings<LateralParams>,
+) -> Result<(Vec<f64>, f64, Vec<GenerationStats>), ControlError> {
+    let design = design_pendulum(settings, &mut no_progress)?;
+    Ok((design.ga.x, design.ga.f, design.ga.history))
+}
+
+/// Runs the timings `which` names.
+fn run(which: &str, threads: usize, repeats: usize) -> Result<(), String> {
+    let paper = PaperDlqr::new().map_err(|e| e.to_string())?;
+    if matches!(which, "map" | "all") {
+        let recovered = paper
+            .map(15.0, 120.0)
+            .map_err(|e| e.to_string())?
+            .iter()
+            .filter(|c| c.outcome.is_recovered())
+            .count();
+        println!("map +-15 deg, +-120 deg/s: {recovered} of 10000 cells recover");
+        compare("map +-15 deg, +-120 deg/s", threads, repeats, || {
+            paper.map(15.0, 120.0)
+        })?;
+    }
+    if matches!(which, "map-near" | "all") {
+        let recovered = paper
+            .map(0.3, 3.0)
+            .map_err(|e| e.to_string())?
+            .iter()
+            .filter(|c| c.outcome.is_recovered())
+            .count();
+        println!("map +-0.3 deg, +-3 deg/s: {recovered} of 10000 cells recover");
+        compare("map +-0.3 deg, +-3 deg/s", threads, repeats, || {
+            paper.map(0.3, 3.0)
+        })?;
+    }
+    if matches!(which, "ga" | "all") {
+        let settings =
+            PoleDesignSettings::paper_lateral("small-bike-lateral").map_err(|e| e.to_string())?;
+        compare("GA 50 x 100", threads, repeats, || ga_work(&settings))?;
+    }
+    Ok(())
 }
 
 fn main() -> ExitCode {
@@ -145,28 +247,7 @@ fn main() -> ExitCode {
     let which = args.first().map_or("all", String::as_str);
     let threads = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(2usize);
     let repeats = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(3usize);
-    let mut result = Ok(());
-    if matches!(which, "map" | "all") {
-        result = result.and_then(|()| {
-            compare(
-                "map 100x100 +-15 deg, +-120 deg/s",
-                threads,
-                repeats,
-                || map_work(15.0, 120.0),
-            )
-        });
-    }
-    if matches!(which, "map-near" | "all") {
-        result = result.and_then(|()| {
-            compare("map 100x100 +-0.3 deg, +-3 deg/s", threads, repeats, || {
-                map_work(0.3, 3.0)
-            })
-        });
-    }
-    if matches!(which, "ga" | "all") {
-        result = result.and_then(|()| compare("GA 50x100", threads, repeats, ga_work));
-    }
-    match result {
+    match run(which, threads, repeats.max(1)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("{e}");

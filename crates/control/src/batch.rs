@@ -27,6 +27,12 @@ use crate::recover::{
 };
 use crate::sim::{SimSettings, StateFeedback, Termination, simulate};
 
+/// Most runs one rayon task takes. A run is a whole simulation (tens of microseconds at
+/// least), so tasks this small cost nothing in scheduling, and no thread is left idle at
+/// the end of a batch while another works through a long chunk (rayon's default
+/// splitting leaves chunks of a quarter of the batch unsplit unless they are stolen).
+pub(crate) const RUNS_PER_TASK: usize = 4;
+
 /// What is kept of one judged run in a batch: its verdict and metrics, not its
 /// trajectory.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -197,6 +203,7 @@ where
     }
     first_error(
         x0s.par_iter()
+            .with_max_len(RUNS_PER_TASK)
             .map(|x0| summary(model, feedback, x0, settings, criteria))
             .collect(),
     )
@@ -284,6 +291,7 @@ where
     let cells = axes[0].values.len() * n1;
     let results: Vec<Result<RunSummary, ControlError>> = (0..cells)
         .into_par_iter()
+        .with_max_len(RUNS_PER_TASK)
         .map(|k| {
             let x0 = grid_state(base, &axes, k / n1, k % n1);
             summary(model, feedback, &x0, settings, criteria)
@@ -351,6 +359,8 @@ where
     first_error(
         feedbacks
             .par_iter()
+            // A search is a dozen simulations or more: one task each.
+            .with_max_len(1)
             .map(|feedback| {
                 max_recoverable(model, feedback, base, direction, settings, criteria, search)
             })

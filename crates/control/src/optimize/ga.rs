@@ -217,8 +217,12 @@ where
     let mut stop = StopReason::MaxGenerations;
 
     for generation in 0..settings.generations {
+        // One task per individual: an evaluation is a whole simulation, and with rayon's
+        // default splitting a thread could be left idle while another works through a
+        // chunk of a dozen at the end of each generation.
         let fresh: Vec<f64> = population[known..]
             .par_iter()
+            .with_max_len(1)
             .map(|x| eval_clean(objective, x))
             .collect();
         evaluations += fresh.len();
