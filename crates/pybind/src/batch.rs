@@ -369,6 +369,8 @@ pub fn simulate_batch(
         xs.par_chunks_mut(per_x.max(1))
             .zip(us.par_chunks_mut(per_u.max(1)))
             .enumerate()
+            // A run is a whole simulation: small tasks leave no thread idle at the end.
+            .with_max_len(4)
             .map(|(k, (x_out, u_out))| {
                 let request = Request {
                     x0: x0s[k].clone(),
