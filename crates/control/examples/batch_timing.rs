@@ -77,7 +77,11 @@ fn median(values: &mut [f64]) -> f64 {
 /// Beside the wall time, the CPU time of each worker thread: the 1-thread run's CPU
 /// time over the busiest worker's CPU time in the `threads` run is the speed-up the
 /// batch would have on free cores (the wall time includes the time other work on the
-/// machine held a worker off its core; the CPU time does not).
+/// machine held a worker off its core; the CPU time does not). Between two runs the CPU
+/// time of the same work varies with the machine's load (caches, clock), so the
+/// balance within one run, the workers' mean CPU time over the busiest's, is the
+/// steadier figure: the speed-up on free cores is `threads` times it, less what running
+/// side by side costs each worker.
 fn compare<T, F>(what: &str, threads: usize, repeats: usize, work: F) -> Result<(), String>
 where
     T: std::fmt::Debug + Send,
@@ -96,6 +100,7 @@ where
     }
     let mut wall = [Vec::new(), Vec::new()];
     let mut free_core_speedup = Vec::new();
+    let mut balance = Vec::new();
     let mut first: Option<String> = None;
     for repeat in 0..repeats {
         let mut one_cpu = f64::NAN;
@@ -116,6 +121,7 @@ where
                 one_cpu = total;
             } else if busiest > 0.0 {
                 free_core_speedup.push(one_cpu / busiest);
+                balance.push(total / (cpu.len() as f64 * busiest));
             }
             println!(
                 "{what}: repeat {repeat}, {} thread(s): wall {t:.3} s, worker CPU {cpu:.2?} s \
@@ -133,15 +139,14 @@ where
     }
     let one = median(&mut wall[0]);
     let many = median(&mut wall[1]);
-    let free = if free_core_speedup.is_empty() {
-        f64::NAN
-    } else {
-        median(&mut free_core_speedup)
-    };
+    let median_or_nan = |v: &mut Vec<f64>| if v.is_empty() { f64::NAN } else { median(v) };
+    let free = median_or_nan(&mut free_core_speedup);
+    let balance = median_or_nan(&mut balance);
     println!(
         "{what}: median wall 1 thread {one:.3} s, {threads} threads {many:.3} s: parallel \
          efficiency (speed-up) {:.2} on the wall clock, {free:.2} from the workers' CPU \
-         times; results bit-identical",
+         times; balance {balance:.3} (the workers' mean CPU time over the busiest's); \
+         results bit-identical",
         one / many,
     );
     Ok(())
