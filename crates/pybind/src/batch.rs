@@ -12,12 +12,12 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 use rayon::prelude::*;
 use standstill_control::{
-    ActuatorKind, Disturbance, MapAxis, Metrics, RecoverableLimit, RecoverySearch, RunSummary,
-    StateFeedback, Trajectory,
+    ActuatorKind, MapAxis, Metrics, RecoverableLimit, RecoverySearch, RunSummary, StateFeedback,
+    Trajectory,
 };
 use standstill_dynamics::DopriStats;
 
-use crate::closed_loop::{loop_args, outcome_text, status_text};
+use crate::closed_loop::{loop_args, outcome_text, search_args, status_text};
 use crate::convert::{matrix_to_py, positive_scalar, real_array, shape_text, vec_to_py, vector};
 use crate::errors::{SolverError, control_error, dynamics_error, value_error};
 use crate::models::{PyModel, PyTrajectory, parse_method, sample_count};
@@ -777,19 +777,7 @@ pub fn max_recoverable_batch<'py>(
         max_pendulum_angle_deg,
         recovery,
     )?;
-    let direction = match direction {
-        "roll_rate" => Disturbance::RollRate,
-        "roll" => Disturbance::Roll,
-        other => {
-            return Err(value_error(format!(
-                "direction must be \"roll_rate\" or \"roll\", got {other:?}"
-            )));
-        }
-    };
-    let base = match base {
-        Some(b) => vector(b, "base", Some(model.nx))?,
-        None => vec![0.0; model.nx],
-    };
+    let (direction, base) = search_args(model, direction, base)?;
     let search = overlay(RecoverySearch::default(), search, "search")?;
     let pool = pool(threads)?;
     let plant = &model.plant;

@@ -451,19 +451,7 @@ pub fn max_recoverable<'py>(
         max_pendulum_angle_deg,
         recovery,
     )?;
-    let direction = match direction {
-        "roll_rate" => Disturbance::RollRate,
-        "roll" => Disturbance::Roll,
-        other => {
-            return Err(value_error(format!(
-                "direction must be \"roll_rate\" or \"roll\", got {other:?}"
-            )));
-        }
-    };
-    let base = match base {
-        Some(b) => vector(b, "base", Some(model.nx))?,
-        None => vec![0.0; model.nx],
-    };
+    let (direction, base) = search_args(model, direction, base)?;
     let search = overlay(RecoverySearch::default(), search, "search")?;
     let plant = &model.plant;
     let limit = py
@@ -487,4 +475,27 @@ pub fn max_recoverable<'py>(
     dict.set_item("status", status_text(limit.status))?;
     dict.set_item("simulations", limit.simulations)?;
     Ok(dict)
+}
+
+/// The disturbance direction (`"roll_rate"` or `"roll"`) and the base state (zero when
+/// omitted) of a recovery search, checked.
+pub(crate) fn search_args(
+    model: &PyModel,
+    direction: &str,
+    base: Option<&Bound<'_, PyAny>>,
+) -> PyResult<(Disturbance, Vec<f64>)> {
+    let direction = match direction {
+        "roll_rate" => Disturbance::RollRate,
+        "roll" => Disturbance::Roll,
+        other => {
+            return Err(value_error(format!(
+                "direction must be \"roll_rate\" or \"roll\", got {other:?}"
+            )));
+        }
+    };
+    let base = match base {
+        Some(b) => vector(b, "base", Some(model.nx))?,
+        None => vec![0.0; model.nx],
+    };
+    Ok((direction, base))
 }
