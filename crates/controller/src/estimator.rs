@@ -25,7 +25,8 @@
 //!   the model supplies it); the design is
 //!   [`crate::estimator_design::design_estimator`]. On each new sample it predicts
 //!   with the nonlinear model over the time since the previous one, by the samples'
-//!   own stamps (RK4, the previous tick's voltage held), and compares the
+//!   own stamps (RK4, each command's voltage from the command's stamp on, so the
+//!   previous tick's up to this tick's command), and compares the
 //!   measurements with their nonlinear prediction (`g sin(roll) - h f(x, u)_roll_acc`
 //!   for the accelerometer), then updates with the gain `M = P C' (C P C' + R)^-1`.
 //!   A linear prediction would not do: in a hard recovery the pendulum swings at
@@ -64,6 +65,11 @@ pub const ESTIMATED_STATES: usize = 6;
 pub const MEASUREMENTS: usize = 4;
 /// Index of the gyro's bias in the Kalman state.
 pub const BIAS: usize = 5;
+/// Commands the estimator holds that are newer than its newest sample (one per tick;
+/// more than this many ticks without a new sample and the oldest is taken to have
+/// acted from the start of the interval, by when the step has gone safe on the
+/// sample's age anyway).
+pub const PENDING_COMMANDS: usize = 4;
 /// Indices of the measurements in `y` (and of the innovation).
 pub mod measurement {
     /// The gyro's x axis (roll rate plus bias), rad/s.
@@ -187,8 +193,15 @@ pub struct EstimatorState {
     /// The estimate `[roll, roll_rate, pendulum_angle, pendulum_rate, motor_torque,
     /// gyro_bias]`.
     pub z: [f64; ESTIMATED_STATES],
-    /// The voltage applied since the last tick, V.
+    /// The voltage in effect at the newest sample's stamp, V: the prediction to the
+    /// next sample starts with it.
     pub voltage_v: f64,
+    /// The commands given after that stamp, oldest first, as `(stamp_ns, voltage_v)`:
+    /// each acts from its stamp on. The first [`pending_commands`](Self::pending_commands)
+    /// entries are in use.
+    pub pending: [(u64, f64); PENDING_COMMANDS],
+    /// How many entries of [`pending`](Self::pending) are in use.
+    pub pending_commands: usize,
     /// The averaged normalized innovation squared.
     pub nis_average: f64,
     /// Sequence number of the newest raw sample used (0 before the first).
@@ -203,15 +216,106 @@ pub struct EstimatorState {
 }
 
 impl EstimatorState {
-    /// Records the voltage the tick commanded: the estimator's prediction uses it on
-    /// the next tick (0 when the motor is off).
+    /// Records the voltage the tick commanded (0 when the motor is off), acting from
+    /// the command's stamp: the next sample is usually stamped after it, so the
+    /// prediction to that sample holds the previous voltage up to the stamp and this
+    /// one after it. (Holding the new voltage over the whole interval was wrong by a
+    /// sensor delay every tick, and by a whole period when a tick ran late: with the
+    /// command alternating by 15 V from tick to tick on the sensors' noise, that alone
+    /// once drove the averaged innovation past its limit and dropped the bicycle.)
     pub fn commanded(&mut self, command: &MotorCommand) {
-        self.voltage_v = if command.mode == COMMAND_MODE_VOLTAGE {
+        let voltage_v = if command.mode == COMMAND_MODE_VOLTAGE {
             command.voltage_v
         } else {
             0.0
         };
+        if self.pending_commands == PENDING_COMMANDS {
+            self.voltage_v = self.pending[0].1;
+            self.pending.copy_within(1.., 0);
+            self.pending_commands -= 1;
+        }
+        self.pending[self.pending_commands] = (command.stamp_ns, voltage_v);
+        self.pending_commands += 1;
     }
+
+    /// The commands in use, oldest first.
+    fn pending(&self) -> &[(u64, f64)] {
+        &self.pending[..self.pending_commands]
+    }
+
+    /// The voltage in effect at `stamp_ns`: the commands up to it are folded into
+    /// [`voltage_v`](Self::voltage_v), the newer ones stay pending.
+    fn settle_at(&mut self, stamp_ns: u64) {
+        let done = self
+            .pending()
+            .iter()
+            .take_while(|(stamp, _)| *stamp <= stamp_ns)
+            .count();
+        if let Some(&(_, voltage_v)) = self.pending().get(done.wrapping_sub(1)) {
+            self.voltage_v = voltage_v;
+        }
+        self.pending.copy_within(done..self.pending_commands, 0);
+        self.pending_commands -= done;
+    }
+
+    /// Folds every pending command in: the newest one acts from now on.
+    fn settle_all(&mut self) {
+        self.settle_at(u64::MAX);
+    }
+}
+
+/// The voltages over one prediction interval, as the commands put them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct InputSchedule {
+    /// `(duration_s, voltage_v)` in time order; the first `len` are in use.
+    pieces: [(f64, f64); PENDING_COMMANDS + 1],
+    len: usize,
+}
+
+impl InputSchedule {
+    /// The pieces in use.
+    fn pieces(&self) -> &[(f64, f64)] {
+        &self.pieces[..self.len]
+    }
+
+    /// The voltage at the end of the interval.
+    fn end_voltage_v(&self) -> f64 {
+        self.pieces[self.len - 1].1
+    }
+}
+
+/// The voltages from the newest sample's stamp over the next `elapsed_s`: each pending
+/// command from its stamp on. With `timed` false (the stamps do not place the interval:
+/// a first sample, a stamp gone back, a long gap) the newest command holds throughout.
+fn input_schedule(state: &EstimatorState, elapsed_s: f64, timed: bool) -> InputSchedule {
+    let mut schedule = InputSchedule {
+        pieces: [(0.0, 0.0); PENDING_COMMANDS + 1],
+        len: 0,
+    };
+    if !timed {
+        let newest = state.pending().last().map_or(state.voltage_v, |c| c.1);
+        schedule.pieces[0] = (elapsed_s, newest);
+        schedule.len = 1;
+        return schedule;
+    }
+    let start_ns = state.last_encoder.1;
+    let mut voltage_v = state.voltage_v;
+    let mut from_s = 0.0;
+    for &(stamp_ns, next_v) in state.pending() {
+        let at_s = (stamp_ns.saturating_sub(start_ns) as f64 * 1e-9).min(elapsed_s);
+        if at_s >= elapsed_s {
+            break;
+        }
+        if at_s > from_s {
+            schedule.pieces[schedule.len] = (at_s - from_s, voltage_v);
+            schedule.len += 1;
+            from_s = at_s;
+        }
+        voltage_v = next_v;
+    }
+    schedule.pieces[schedule.len] = (elapsed_s - from_s, voltage_v);
+    schedule.len += 1;
+    schedule
 }
 
 /// What the estimator gives a tick.
@@ -282,12 +386,13 @@ pub fn estimate<M: Model<5, 1> + ?Sized>(
         fault = imu_fault(params, state, raw, &mut next);
     }
     let first = state.last_seq == 0;
-    let elapsed = elapsed_s(params, state, raw);
+    let (elapsed, timed) = elapsed_s(params, state, raw);
+    let schedule = input_schedule(state, elapsed, timed);
     match (fresh, fault) {
         (true, None) if first => next.z = initial_state(params, raw),
         (true, None) => match params.kind {
             EstimatorKind::Kalman => {
-                let (z, v, n) = kalman_update(params, model, state, raw, elapsed);
+                let (z, v, n) = kalman_update(params, model, state, raw, &schedule);
                 next.z = z;
                 innovation = v;
                 nis = n;
@@ -299,7 +404,7 @@ pub fn estimate<M: Model<5, 1> + ?Sized>(
                 }
             }
             EstimatorKind::Complementary => {
-                let (z, e) = complementary_update(params, model, state, raw, elapsed);
+                let (z, e) = complementary_update(params, model, state, raw, &schedule, elapsed);
                 next.z = z;
                 innovation[0] = e;
             }
@@ -312,6 +417,12 @@ pub fn estimate<M: Model<5, 1> + ?Sized>(
     if fresh {
         next.last_seq = raw.seq;
         next.last_encoder = (encoder_angle_rad(raw), raw.stamp_ns);
+        // The next prediction starts at this sample's stamp, with the voltage then.
+        if timed {
+            next.settle_at(raw.stamp_ns);
+        } else {
+            next.settle_all();
+        }
         if first && fault.is_none() {
             // Start the innovation average at its expected value.
             next.nis_average = params.measurements_used() as f64;
@@ -391,34 +502,40 @@ fn initial_state(params: &EstimatorParams, raw: &RawSensorSample) -> [f64; ESTIM
 /// stamps: the loop takes the newest of the driver's samples, and under load the
 /// spacing of those it takes varies by milliseconds, which in a hard recovery is
 /// several standard deviations of the gyro's noise. A first sample, a stamp that goes
-/// back or one more than ten periods on (a driver restarting) count one period.
-fn elapsed_s(params: &EstimatorParams, state: &EstimatorState, raw: &RawSensorSample) -> f64 {
+/// back or one more than ten periods on (a driver restarting) count one period, and
+/// are not timed: the stamps do not place the commands in the interval.
+fn elapsed_s(
+    params: &EstimatorParams,
+    state: &EstimatorState,
+    raw: &RawSensorSample,
+) -> (f64, bool) {
     let (_, last_stamp_ns) = state.last_encoder;
     let elapsed = raw.stamp_ns.saturating_sub(last_stamp_ns) as f64 * 1e-9;
     if last_stamp_ns == 0 || !(elapsed > 0.0 && elapsed <= 10.0 * params.dt_s) {
-        params.dt_s
+        (params.dt_s, false)
     } else {
-        elapsed
+        (elapsed, true)
     }
 }
 
-/// The model's prediction over `elapsed_s` from the last estimate, the voltage of the
-/// last tick held (the bias carried over), in RK4 steps of at most
+/// The model's prediction from the last estimate over the schedule's pieces, each
+/// voltage held over its piece (the bias carried over), in RK4 steps of at most
 /// `dt / prediction_substeps`.
 fn predict<M: Model<5, 1> + ?Sized>(
     params: &EstimatorParams,
     model: &M,
     state: &EstimatorState,
-    elapsed_s: f64,
+    schedule: &InputSchedule,
 ) -> [f64; ESTIMATED_STATES] {
     let mut x = SVector::<f64, 5>::from_fn(|i, _| state.z[i]);
-    let u = Vector1::new(state.voltage_v);
     let longest = params.dt_s / f64::from(params.prediction_substeps.max(1));
-    let substeps = (elapsed_s / longest).ceil().max(1.0);
-    let h = elapsed_s / substeps;
-    let substeps = substeps as u32;
-    for _ in 0..substeps {
-        x = rk4_step(model, &x, &u, h);
+    for &(duration_s, voltage_v) in schedule.pieces() {
+        let u = Vector1::new(voltage_v);
+        let substeps = (duration_s / longest).ceil().max(1.0);
+        let h = duration_s / substeps;
+        for _ in 0..substeps as u32 {
+            x = rk4_step(model, &x, &u, h);
+        }
     }
     [x[0], x[1], x[2], x[3], x[4], state.z[BIAS]]
 }
@@ -468,16 +585,16 @@ fn kalman_update<M: Model<5, 1> + ?Sized>(
     model: &M,
     state: &EstimatorState,
     raw: &RawSensorSample,
-    elapsed_s: f64,
+    schedule: &InputSchedule,
 ) -> ([f64; ESTIMATED_STATES], [f64; MEASUREMENTS], f64) {
-    let prior_z = predict(params, model, state, elapsed_s);
+    let prior_z = predict(params, model, state, schedule);
     let prior = SVector::<f64, ESTIMATED_STATES>::from(prior_z);
     let y = SVector::<f64, MEASUREMENTS>::from(measurements(params, raw));
     let predicted = SVector::<f64, MEASUREMENTS>::from(predicted_measurements(
         params,
         model,
         &prior_z,
-        state.voltage_v,
+        schedule.end_voltage_v(),
     ));
     // Without a current sense both the measurement and its prediction are 0.
     let v = y - predicted;
@@ -501,6 +618,7 @@ fn complementary_update<M: Model<5, 1> + ?Sized>(
     model: &M,
     state: &EstimatorState,
     raw: &RawSensorSample,
+    schedule: &InputSchedule,
     elapsed_s: f64,
 ) -> ([f64; ESTIMATED_STATES], f64) {
     let dt = elapsed_s;
@@ -528,7 +646,7 @@ fn complementary_update<M: Model<5, 1> + ?Sized>(
         params.torque_constant_nm_per_a * raw.motor_current_a
     } else {
         // The motor's part of the model, from the last estimate and voltage.
-        predict(params, model, state, elapsed_s)[4]
+        predict(params, model, state, schedule)[4]
     };
     (
         [
@@ -626,5 +744,150 @@ mod tests {
             Some(params.imu_stuck_samples as usize - 2),
             "{faults:?}"
         );
+    }
+
+    /// The bicycle's exact measurements at state `x` under voltage `u` (no noise, no
+    /// bias, an encoder fine enough not to matter).
+    fn exact_sample(
+        params: &EstimatorParams,
+        model: &impl Model<5, 1>,
+        x: &SVector<f64, 5>,
+        u: f64,
+        seq: u64,
+        stamp_ns: u64,
+    ) -> RawSensorSample {
+        let counts_per_rev: u32 = 1 << 30;
+        let roll_acc = model.f(x, &Vector1::new(u))[1];
+        let g = params.gravity_m_s2;
+        let h = params.imu_height_m;
+        RawSensorSample {
+            seq,
+            stamp_ns,
+            imu_stamp_ns: stamp_ns,
+            gyro_rad_s: [x[1], 0.0, 0.0],
+            accel_m_s2: [
+                0.0,
+                g * x[0].sin() - h * roll_acc,
+                g * x[0].cos() - h * x[1] * x[1],
+            ],
+            motor_current_a: x[4] / params.torque_constant_nm_per_a,
+            encoder_count: (x[2] * f64::from(counts_per_rev) / std::f64::consts::TAU).round()
+                as i64,
+            encoder_counts_per_rev: counts_per_rev,
+            raw_flags: RAW_CURRENT_MEASURED,
+            ..RawSensorSample::default()
+        }
+    }
+
+    #[test]
+    fn each_command_acts_from_its_stamp_even_on_a_late_tick() {
+        // The oracle: a bicycle integrated finely with each voltage from its command's
+        // stamp, measured exactly 1.8 ms before each tick. Whatever the tick's timing,
+        // the filter's prediction of those measurements is then exact up to RK4's error:
+        // no innovation. The commands alternate by 20 V, as on the sensors' noise, and
+        // tick 12 runs 9 ms late (the case that once tripped the divergence check).
+        let (params, model) = raw_design();
+        assert!(params.current_measured);
+        let period_ns = (params.dt_s * 1e9).round() as u64;
+        let delay_ns = 1_800_000;
+        let wake_ns = |k: u64| 1_000_000_000 + k * period_ns + if k == 12 { 9_000_000 } else { 0 };
+        // Events in time order: (time, Some(voltage) for a command, None for a sample).
+        let mut events = Vec::new();
+        for k in 0..30u64 {
+            events.push((wake_ns(k) - delay_ns, None));
+            events.push((wake_ns(k), Some(if k % 2 == 0 { 10.0 } else { -10.0 })));
+        }
+        events.sort_by_key(|e| e.0);
+        let mut x = SVector::<f64, 5>::zeros();
+        let mut u = 0.0;
+        let mut t_ns = events[0].0;
+        let mut state = EstimatorState::default();
+        let mut seq = 0;
+        let mut worst = [0.0f64; MEASUREMENTS];
+        for (at_ns, command) in events {
+            // The truth up to the event, in steps of at most 10 us.
+            let span = (at_ns - t_ns) as f64 * 1e-9;
+            let steps = (span / 1e-5).ceil().max(1.0);
+            for _ in 0..steps as u32 {
+                x = rk4_step(&model, &x, &Vector1::new(u), span / steps);
+            }
+            t_ns = at_ns;
+            match command {
+                None => {
+                    seq += 1;
+                    let raw = exact_sample(&params, &model, &x, u, seq, at_ns);
+                    let (next, out) = estimate(&params, &model, &state, &raw);
+                    assert_eq!(out.fault, None, "sample {seq}");
+                    for (w, v) in worst.iter_mut().zip(out.innovation) {
+                        *w = w.max(v.abs());
+                    }
+                    state = next;
+                }
+                Some(voltage_v) => {
+                    u = voltage_v;
+                    state.commanded(&MotorCommand {
+                        stamp_ns: at_ns,
+                        voltage_v,
+                        mode: COMMAND_MODE_VOLTAGE,
+                        ..MotorCommand::default()
+                    });
+                }
+            }
+        }
+        // Against the innovation's own standard deviation: below 1e-4 of it (RK4 at the
+        // filter's substeps leaves a few 1e-6; the voltage held over the whole interval,
+        // as before, left 0.2 sigma on the gyro and 2.4 to 3.6 on the others).
+        let s = SMatrix::<f64, MEASUREMENTS, MEASUREMENTS>::from_fn(|i, j| {
+            params.innovation_information[i][j]
+        })
+        .try_inverse()
+        .expect("S");
+        for (i, w) in worst.iter().enumerate() {
+            let sigma = s[(i, i)].sqrt();
+            assert!(
+                *w < 1e-4 * sigma,
+                "measurement {i}: {w} against sigma {sigma}"
+            );
+        }
+        // A command the estimator has not yet passed stays pending (the next sample is
+        // before it), and none is lost.
+        assert_eq!(state.pending_commands, 1);
+        assert_eq!(state.pending[0].1, -10.0);
+    }
+
+    #[test]
+    fn commands_beyond_the_pending_capacity_fold_into_the_oldest_voltage() {
+        let mut state = EstimatorState::default();
+        for k in 0..(PENDING_COMMANDS as u64 + 2) {
+            state.commanded(&MotorCommand {
+                stamp_ns: 10 * (k + 1),
+                voltage_v: k as f64,
+                mode: COMMAND_MODE_VOLTAGE,
+                ..MotorCommand::default()
+            });
+        }
+        assert_eq!(state.pending_commands, PENDING_COMMANDS);
+        // The two oldest (0 V, 1 V) were folded in: 1 V acts from the start.
+        assert_eq!(state.voltage_v, 1.0);
+        assert_eq!(state.pending[0], (30, 2.0));
+        // Settling at a time between stamps keeps the newer ones.
+        state.settle_at(45);
+        assert_eq!(state.voltage_v, 3.0);
+        assert_eq!(state.pending(), &[(50, 4.0), (60, 5.0)]);
+        // The schedule over the next 20 ns from a sample stamped 45: 3 V for 5 ns,
+        // 4 V for 10, 5 V for 5.
+        state.last_encoder.1 = 45;
+        let schedule = input_schedule(&state, 20e-9, true);
+        let pieces: Vec<(f64, f64)> = schedule.pieces().to_vec();
+        assert_eq!(pieces.len(), 3);
+        for ((d, v), (want_d, want_v)) in
+            pieces.iter().zip([(5e-9, 3.0), (10e-9, 4.0), (5e-9, 5.0)])
+        {
+            assert!((d - want_d).abs() < 1e-18 && *v == want_v, "{pieces:?}");
+        }
+        // An off command acts as 0 V.
+        state.commanded(&MotorCommand::default());
+        state.settle_all();
+        assert_eq!((state.voltage_v, state.pending_commands), (0.0, 0));
     }
 }

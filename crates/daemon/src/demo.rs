@@ -107,8 +107,9 @@ pub struct FaultEntry {
 /// The demo's result.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DemoSummary {
-    /// Whether the bicycle balanced: final |roll| below 0.5 deg, never in the safe
-    /// state, both children well.
+    /// Whether the bicycle balanced: the RMS roll over the last second below
+    /// [`crate::offline::BALANCED_RMS_ROLL_DEG`], never in the safe state, both
+    /// children well.
     pub balanced: bool,
     /// The log file.
     pub log: String,
@@ -142,7 +143,8 @@ pub struct DemoSummary {
     pub peak_roll_deg: f64,
     /// Roll at the last tick, deg.
     pub final_roll_deg: f64,
-    /// RMS roll over the last second, deg: below 0.5 (and no safe state) is balanced.
+    /// RMS roll over the last second, deg: below
+    /// [`crate::offline::BALANCED_RMS_ROLL_DEG`] (and no safe state) is balanced.
     pub final_rms_roll_deg: f64,
     /// What the daemon balanced on: `raw` (the estimate) or `ideal` (the exact state);
     /// the rolls above are the ones it used.
@@ -712,7 +714,7 @@ fn summarize_inner(
         .unwrap_or(0.0);
     let went_safe = faults.iter().any(|f| f.source == "daemon");
     let balanced = final_rms_roll.is_finite()
-        && final_rms_roll < 0.5f64.to_radians()
+        && final_rms_roll < crate::offline::BALANCED_RMS_ROLL_DEG.to_radians()
         && !went_safe
         && !roll.is_empty();
 

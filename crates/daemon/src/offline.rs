@@ -98,17 +98,24 @@ pub struct OfflineRun {
     pub fell: bool,
 }
 
+/// The band of "balanced" and "recovered" on a run's last second, deg RMS of roll, for
+/// the offline loop and the demo alike. The roll of a balanced bicycle on raw sensors
+/// wanders with the noise: at the datasheet noise the live demo's last-second RMS
+/// ranged over 0.05-0.48 deg in 30 runs (the wander has a correlation time of about a
+/// second, so one second of it is a small sample), and at three times the noise it is
+/// about 0.5 deg at rest; a band of 0.5 deg judged the noise, not the recovery.
+pub const BALANCED_RMS_ROLL_DEG: f64 = 1.0;
+
 impl OfflineRun {
     /// Recovered: the bicycle did not fall, the controller never went to its safe
-    /// state, and over the last second the RMS roll is below 1 deg (the roll at rest
-    /// on raw sensors at three times the datasheet noise is about 0.5 deg RMS, so the
-    /// demo's single-tick "below 0.5 deg" would judge the noise, not the recovery).
+    /// state, and over the last second the RMS roll is below
+    /// [`BALANCED_RMS_ROLL_DEG`].
     pub fn recovered(&self) -> bool {
         let end = self.ticks.last().map_or(0.0, |t| t.t_s);
         !self.fell
             && !self.ticks.is_empty()
             && self.ticks.iter().all(|t| !matches!(t.mode, Mode::Safe(_)))
-            && self.rms_from(end - 1.0, |t| t.truth[0]) < 1f64.to_radians()
+            && self.rms_from(end - 1.0, |t| t.truth[0]) < BALANCED_RMS_ROLL_DEG.to_radians()
     }
 
     /// The first safe state's reason kind, if any.

@@ -36,7 +36,10 @@ fn the_demo_balances_from_10_deg_s_and_logs_every_tick() {
     let rms_deg = (last_second.iter().map(|r| r * r).sum::<f64>() / last_second.len() as f64)
         .sqrt()
         .to_degrees();
-    assert!(rms_deg < 0.5, "RMS roll over the last second {rms_deg} deg");
+    assert!(
+        rms_deg < standstill_daemon::offline::BALANCED_RMS_ROLL_DEG,
+        "RMS roll over the last second {rms_deg} deg"
+    );
     let summary_rms = summary["final_rms_roll_deg"].as_f64().unwrap_or(f64::NAN);
     assert!(
         (summary_rms - rms_deg).abs() < 0.05,
@@ -63,10 +66,16 @@ fn the_demo_balances_from_10_deg_s_and_logs_every_tick() {
     assert_eq!(ints(timing, "dropped_records").last(), Some(&0));
     assert_eq!(summary["dropped_records"].as_u64(), Some(0));
 
-    // The last logged roll is the final roll; it is inside the acceptance band and the
-    // controller never left balancing once it started.
+    // The last logged roll is the summary's final roll (one tick of it wobbles with the
+    // noise, so the band above is on the last second's RMS), and the controller never
+    // left balancing once it started.
     let roll = floats(channel(&log, "/sensor"), "roll_rad");
-    assert!(roll[ticks - 1].to_degrees().abs() < 0.5);
+    let final_roll_deg = summary["final_roll_deg"].as_f64().unwrap_or(f64::NAN);
+    assert!(
+        (roll[ticks - 1].to_degrees() - final_roll_deg).abs() < 1e-9,
+        "{} vs {final_roll_deg}",
+        roll[ticks - 1].to_degrees()
+    );
     let modes = modes(&log);
     let first_balancing = modes.iter().position(|&m| m == 1).expect("balancing");
     assert!(modes[first_balancing..].iter().all(|&m| m == 1));
