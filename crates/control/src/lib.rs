@@ -39,6 +39,7 @@
 
 mod analysis;
 mod batch;
+mod bound;
 mod constrained;
 mod design;
 mod digital;
@@ -72,6 +73,9 @@ pub use estimation::{KalmanGain, LqeSolution, dlqe, lqe};
 pub use analysis::{
     TimeDomain, eigenvalues, is_controllable, is_stabilizable, is_stable, spectral_radius,
 };
+
+// The physical bound: the null-controllable strip under an input limit.
+pub use bound::{NullControllableStrip, null_controllable_strip, null_controllable_strip_discrete};
 
 // Simulation: the closed loop and what a run records.
 pub use sim::{
