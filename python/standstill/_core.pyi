@@ -251,6 +251,7 @@ def max_recoverable(
     max_pendulum_angle_deg: Optional[float] = None,
     recovery: Optional[dict[str, float]] = None,
     search: Optional[dict[str, float]] = None,
+    criterion: str = "settled",
 ) -> dict[str, Any]: ...
 
 class BatchTrajectory:

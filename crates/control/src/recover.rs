@@ -7,17 +7,29 @@
 //! `|roll| <= roll_tolerance_rad` and `|roll_rate| <= roll_rate_tolerance_rad_s`: it has
 //! converged to upright. The defaults are 0.5 deg and 2 deg/s over the last 1 s.
 //!
+//! That is "settled", the paper's sense, and a slow but stable loop fails it: the
+//! paper's DLQR weights on the motor model settle from 1.5 deg/s within 5 s, although
+//! the daemon balances that controller from a 10 deg/s push. **Converges**, the sense
+//! a user means by "recovers" ([`ConvergenceCriterion`]): the run stays inside the
+//! same limits and, by the end of a horizon long enough for the loop's slowest pole,
+//! its state is inside the certified invariant ellipsoid of the linear loop
+//! ([`crate::invariant_ellipsoid`]), where the feedback never saturates and the state
+//! provably decays. [`max_recoverable`] searches with the first,
+//! [`max_recoverable_converging`] with the second; a figure says which.
+//!
 //! A run of [`crate::simulate`] is judged afterwards: [`SimResult::judge`] scores it
 //! ([`Metrics`]) and gives the verdict ([`Outcome`]); [`simulate_judged`] does both in
 //! one call, the common case.
 
-use nalgebra::SVector;
+use nalgebra::{DMatrix, DVector, SVector};
 use serde::{Deserialize, Serialize};
 use standstill_dynamics::{Model, state};
 
 use crate::ControlError;
+use crate::constrained::{InvariantEllipsoid, invariant_ellipsoid};
 use crate::metrics::Metrics;
 use crate::sim::{SimRun, SimSettings, StateFeedback, Termination, Trajectory, simulate};
+use crate::spectral_radius;
 
 /// When a completed run counts as converged to upright.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -169,6 +181,98 @@ impl<const NX: usize, const NU: usize> SimResult<NX, NU> {
             termination: run.termination,
             metrics,
             outcome,
+        }
+    }
+}
+
+/// "Converges": the run stays inside the limits and ends inside the certified region of
+/// the linear loop, within a horizon long enough for its slowest pole (see the module
+/// docs). The region is the closed-form invariant ellipsoid of the discrete linear loop
+/// `A_d - B_d K` under the input limit (Lyapunov weight the identity): inside it the
+/// linear loop never saturates and `x' P x` strictly decreases, so a state there is on
+/// its way to upright without further help from the nonlinearity, which is small that
+/// close to upright.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConvergenceCriterion {
+    /// The certified region.
+    pub region: InvariantEllipsoid,
+    /// Spectral radius of the discrete linear loop (its slowest pole's modulus).
+    pub slowest_pole: f64,
+    /// Time for the slowest pole to shrink a state a thousandfold, s:
+    /// `ln(1000) dt / -ln(slowest_pole)`.
+    pub slowest_decay_s: f64,
+}
+
+impl ConvergenceCriterion {
+    /// The criterion of the loop `x+ = A_d x + B_d u`, `u = -K x` clipped to
+    /// `|u_j| <= input_limit_j`, sampled at `period_s` (for a continuous feedback, the
+    /// model discretized at any short period).
+    ///
+    /// # Errors
+    /// Those of [`crate::invariant_ellipsoid`] (shapes, an unstable linear loop, bad
+    /// limits); [`ControlError::InvalidArgument`] for a period that is not positive.
+    pub fn for_linear_loop(
+        a_d: &DMatrix<f64>,
+        b_d: &DMatrix<f64>,
+        k: &DMatrix<f64>,
+        input_limit: &[f64],
+        period_s: f64,
+    ) -> Result<Self, ControlError> {
+        if !(period_s.is_finite() && period_s > 0.0) {
+            return Err(ControlError::InvalidArgument {
+                what: "period_s",
+                reason: format!("must be positive and finite, got {period_s}"),
+            });
+        }
+        let n = a_d.nrows();
+        let region = invariant_ellipsoid(
+            a_d,
+            b_d,
+            k,
+            &DMatrix::identity(n, n),
+            input_limit,
+            &[],
+        )?;
+        let slowest_pole = spectral_radius(&(a_d - b_d * k))?;
+        let slowest_decay_s = 1000f64.ln() * period_s / -slowest_pole.ln();
+        Ok(Self {
+            region,
+            slowest_pole,
+            slowest_decay_s,
+        })
+    }
+
+    /// The horizon a run needs: the settings' own, or the slowest pole's thousandfold
+    /// decay time if that is longer.
+    pub fn horizon_s(&self, settings_duration_s: f64) -> f64 {
+        settings_duration_s.max(self.slowest_decay_s)
+    }
+
+    /// Judges a run: [`Outcome::Fell`] or [`Outcome::Diverged`] by its termination as
+    /// the settle criterion does; a completed run is [`Outcome::Recovered`] when its last
+    /// recorded state is in the region, else [`Outcome::NotSettled`].
+    pub fn judge<const NX: usize, const NU: usize>(
+        &self,
+        trajectory: &Trajectory<NX, NU>,
+        termination: Termination,
+    ) -> Outcome {
+        match termination {
+            Termination::NonFinite { t_s } => Outcome::Diverged { t_s },
+            Termination::RollLimit { t_s } | Termination::PendulumLimit { t_s } => {
+                Outcome::Fell { t_s }
+            }
+            Termination::Completed => {
+                let inside = trajectory.x.last().is_some_and(|x| {
+                    self.region
+                        .contains(&DVector::from_column_slice(x.as_slice()))
+                        .unwrap_or(false)
+                });
+                if inside {
+                    Outcome::Recovered
+                } else {
+                    Outcome::NotSettled
+                }
+            }
         }
     }
 }
@@ -334,6 +438,66 @@ pub fn max_recoverable<M, const NX: usize, const NU: usize>(
 where
     M: Model<NX, NU> + ?Sized,
 {
+    let idx = checked_search::<NX>(direction, search)?;
+    settings.validate()?;
+    criteria.validate()?;
+    boundary_search(search, |magnitude| {
+        let mut x0 = *base;
+        x0[idx] += magnitude;
+        let run = simulate(model, feedback, &x0, settings)?;
+        Ok(criteria
+            .judge(&run.trajectory, run.termination)
+            .is_recovered())
+    })
+}
+
+/// [`max_recoverable`] by the "converges" criterion: each probe runs for
+/// [`ConvergenceCriterion::horizon_s`] (the settings' duration or longer) and is judged by
+/// [`ConvergenceCriterion::judge`].
+///
+/// # Errors
+/// As [`max_recoverable`].
+pub fn max_recoverable_converging<M, const NX: usize, const NU: usize>(
+    model: &M,
+    feedback: &StateFeedback<NX, NU>,
+    base: &SVector<f64, NX>,
+    direction: Disturbance,
+    settings: &SimSettings<NX>,
+    criterion: &ConvergenceCriterion,
+    search: &RecoverySearch,
+) -> Result<RecoverableLimit, ControlError>
+where
+    M: Model<NX, NU> + ?Sized,
+{
+    let idx = checked_search::<NX>(direction, search)?;
+    settings.validate()?;
+    if criterion.region.p.nrows() != NX {
+        return Err(ControlError::Shape {
+            what: format!(
+                "the criterion's region has {} states, the model {NX}",
+                criterion.region.p.nrows()
+            ),
+        });
+    }
+    let settings = SimSettings {
+        duration_s: criterion.horizon_s(settings.duration_s),
+        ..*settings
+    };
+    boundary_search(search, |magnitude| {
+        let mut x0 = *base;
+        x0[idx] += magnitude;
+        let run = simulate(model, feedback, &x0, &settings)?;
+        Ok(criterion
+            .judge(&run.trajectory, run.termination)
+            .is_recovered())
+    })
+}
+
+/// The direction's state index, after checking it and the search settings.
+fn checked_search<const NX: usize>(
+    direction: Disturbance,
+    search: &RecoverySearch,
+) -> Result<usize, ControlError> {
     let idx = direction.state_index();
     if idx >= NX {
         return Err(ControlError::InvalidArgument {
@@ -356,18 +520,19 @@ where
             ),
         });
     }
-    settings.validate()?;
-    criteria.validate()?;
+    Ok(idx)
+}
+
+/// Bracketing and bisection of the boundary of the magnitudes `recovers` accepts.
+fn boundary_search(
+    search: &RecoverySearch,
+    mut probe: impl FnMut(f64) -> Result<bool, ControlError>,
+) -> Result<RecoverableLimit, ControlError> {
     // A cell, so that the probe closure and the loops below can both see the count.
     let count = std::cell::Cell::new(0usize);
-    let recovers = |magnitude: f64| -> Result<bool, ControlError> {
-        let mut x0 = *base;
-        x0[idx] += magnitude;
+    let mut recovers = |magnitude: f64| -> Result<bool, ControlError> {
         count.set(count.get() + 1);
-        let run = simulate(model, feedback, &x0, settings)?;
-        Ok(criteria
-            .judge(&run.trajectory, run.termination)
-            .is_recovered())
+        probe(magnitude)
     };
 
     // Bracketing.

@@ -403,19 +403,27 @@ pub fn closed_loop(
 /// search : dict, optional
 ///     Overrides of ``initial_guess``, ``max_magnitude``, ``min_magnitude``,
 ///     ``tolerance`` (rad or rad/s) and ``max_simulations``.
+/// criterion : {"settled", "converges"}
+///     What "recovered" means. ``"settled"`` (the default, the paper's sense): upright
+///     within ``recovery``'s tolerances over the final window of ``duration``.
+///     ``"converges"``: inside the limits, and the last state inside the certified
+///     invariant ellipsoid of the linear loop (the model linearized at upright,
+///     sampled at ``dt`` or, for a continuous gain, at ``internal_step``), after a
+///     horizon of ``duration`` or the slowest pole's thousandfold decay time if longer.
+///     It needs ``input_limit``.
 ///
 /// Returns
 /// -------
 /// dict
 ///     ``recovered`` (the largest magnitude that recovered), ``failed`` (the smallest
 ///     above it that failed, or ``None``), ``status`` (``"converged"``,
-///     ``"recovers_at_max"``, ``"none_recovers"``, ``"simulation_cap"``) and
-///     ``simulations``.
+///     ``"recovers_at_max"``, ``"none_recovers"``, ``"simulation_cap"``),
+///     ``simulations``, ``criterion`` and ``horizon`` (s, the duration each run had).
 #[pyfunction]
 #[pyo3(signature = (model, K, direction="roll_rate", base=None, dt=None, duration=5.0,
     internal_step=1e-3, output_period=None, input_limit=None, noise_std=None, noise_seed=0,
     delay_ticks=0, max_roll_deg=Some(45.0), max_pendulum_angle_deg=None, recovery=None,
-    search=None))]
+    search=None, criterion="settled"))]
 #[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn max_recoverable<'py>(
     py: Python<'py>,
@@ -435,7 +443,22 @@ pub fn max_recoverable<'py>(
     max_pendulum_angle_deg: Option<f64>,
     recovery: Option<&Bound<'py, PyDict>>,
     search: Option<&Bound<'py, PyDict>>,
+    criterion: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let converges = match criterion {
+        "settled" => false,
+        "converges" => true,
+        other => {
+            return Err(value_error(format!(
+                "criterion must be \"settled\" or \"converges\", got {other:?}"
+            )));
+        }
+    };
+    if converges && input_limit.is_none() {
+        return Err(value_error(
+            "criterion=\"converges\" needs input_limit: the certified region is the one of the saturated loop",
+        ));
+    }
     let args = loop_args(
         model,
         K,
@@ -454,27 +477,70 @@ pub fn max_recoverable<'py>(
     let (direction, base) = search_args(model, direction, base)?;
     let search = overlay(RecoverySearch::default(), search, "search")?;
     let plant = &model.plant;
-    let limit = py
+    let (limit, horizon) = py
         .detach(|| {
             with_plant!(plant, |m, NX, NU| {
-                standstill_control::max_recoverable(
-                    m,
-                    &args.feedback::<NX, NU>(),
-                    &pad::<NX>(&base),
-                    direction,
-                    &args.settings::<NX>(),
-                    &args.recovery,
-                    &search,
-                )
+                let settings = args.settings::<NX>();
+                if converges {
+                    let criterion = convergence_criterion::<_, NX, NU>(m, &args)?;
+                    let horizon = criterion.horizon_s(settings.duration_s);
+                    standstill_control::max_recoverable_converging(
+                        m,
+                        &args.feedback::<NX, NU>(),
+                        &pad::<NX>(&base),
+                        direction,
+                        &settings,
+                        &criterion,
+                        &search,
+                    )
+                    .map(|limit| (limit, horizon))
+                } else {
+                    standstill_control::max_recoverable(
+                        m,
+                        &args.feedback::<NX, NU>(),
+                        &pad::<NX>(&base),
+                        direction,
+                        &settings,
+                        &args.recovery,
+                        &search,
+                    )
+                    .map(|limit| (limit, settings.duration_s))
+                }
             })
         })
         .map_err(control_error)?;
     let dict = PyDict::new(py);
+    dict.set_item("criterion", criterion)?;
+    dict.set_item("horizon", horizon)?;
     dict.set_item("recovered", limit.recovered)?;
     dict.set_item("failed", limit.failed)?;
     dict.set_item("status", status_text(limit.status))?;
     dict.set_item("simulations", limit.simulations)?;
     Ok(dict)
+}
+
+/// The "converges" criterion of the loop `args` describes on `model`: linearized at
+/// upright, sampled at the gain's period (or the internal step for a continuous gain).
+fn convergence_criterion<M, const NX: usize, const NU: usize>(
+    model: &M,
+    args: &LoopArgs,
+) -> Result<standstill_control::ConvergenceCriterion, standstill_control::ControlError>
+where
+    M: standstill_dynamics::Model<NX, NU>,
+{
+    let (a, b) = standstill_dynamics::linearize(model, &SVector::zeros(), &SVector::zeros());
+    let a = DMatrix::from_fn(NX, NX, |i, j| a[(i, j)]);
+    let b = DMatrix::from_fn(NX, NU, |i, j| b[(i, j)]);
+    let period = args.period_s.unwrap_or(args.internal_step_s);
+    let (a_d, b_d) = standstill_dynamics::c2d(&a, &b, period)?;
+    let limit = args.input_limit.unwrap_or(f64::INFINITY);
+    standstill_control::ConvergenceCriterion::for_linear_loop(
+        &a_d,
+        &b_d,
+        &args.gain,
+        &vec![limit; NU],
+        period,
+    )
 }
 
 /// The disturbance direction (`"roll_rate"` or `"roll"`) and the base state (zero when
