@@ -9,6 +9,9 @@
 //!   layout, input the torque on the pendulum joint.
 //! - [`WithMotor`]: either bicycle driven by the paper's DC motor; the motor torque
 //!   becomes a fifth state and the input is the motor voltage.
+//! - [`WhippleBike`]: the linear Whipple benchmark bicycle of Meijaard et al. (2007)
+//!   from its 25 parameters ([`WhippleParams`]), state `[roll, steer, roll_rate,
+//!   steer_rate]`, input the steer torque; its weave and capsize speeds.
 //!
 //! Around them: fixed-step [`rk4_step`] and adaptive [`dopri5`] integration,
 //! [`linearize`], and zero-order-hold discretization [`c2d`] by the matrix exponential.
@@ -60,6 +63,7 @@ pub mod sensors;
 mod trig;
 mod two_dof;
 mod vertical;
+mod whipple;
 
 pub use discretize::{c2d, c2d_fixed, discrete_linearization, expm};
 pub use error::DynamicsError;
@@ -73,6 +77,7 @@ pub use params::{
     PrintedPlant, ReportedFigures, VerticalParams, builtin_preset, preset_names,
 };
 pub use vertical::VerticalBike;
+pub use whipple::{WhippleBike, WhippleMatrices, WhippleParams};
 
 /// Re-exported so that users name the same matrix types as this crate.
 pub use nalgebra;
