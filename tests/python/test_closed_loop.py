@@ -118,3 +118,40 @@ def test_paper_claims_quick():
     for r in records:
         assert set(r) == {"claim", "plant", "quantity", "paper", "ours", "holds", "note"}
         assert r["holds"] in (True, False, None)
+
+
+def test_converges_is_the_certified_region_of_the_saturated_loop():
+    """criterion="converges" against scipy: the region is the invariant ellipsoid of the
+    sampled linear loop (Stein equation with weight I, level from the input limit), and
+    the returned magnitude ends inside it while the one above does not."""
+    scipy_linalg = pytest.importorskip("scipy.linalg")
+    scipy_signal = pytest.importorskip("scipy.signal")
+    m = ss.model("small-bike-lateral", motor=True)
+    p = m.preset["dlqr"]
+    dt, limit = p["dt_s"], m.preset["motor"]["voltage_limit_v"]
+    a, b = m.linearize()
+    ad, bd, *_ = scipy_signal.cont2discrete((a, b, np.eye(5), np.zeros((5, 1))), dt)
+    k, _, _ = ss.dlqr(ad, bd, np.diag(p["q_diag"]), p["r"])
+    closed = ad - bd @ k
+    pmat = scipy_linalg.solve_discrete_lyapunov(closed.T, np.eye(5))
+    level = limit**2 / (k @ np.linalg.solve(pmat, k.T)).item()
+    search = {"tolerance": np.radians(0.2)}
+    common = dict(dt=dt, input_limit=limit)
+    settled = ss.max_recoverable(m, k, search=search, **common)
+    conv = ss.max_recoverable(m, k, search=search, criterion="converges", **common)
+    assert settled["criterion"] == "settled" and conv["criterion"] == "converges"
+    assert conv["status"] == "converged" and conv["recovered"] > 2 * settled["recovered"]
+    # The horizon covers the slowest pole's thousandfold decay.
+    rho = max(abs(np.linalg.eigvals(closed)))
+    assert conv["horizon"] == pytest.approx(max(5.0, np.log(1000) * dt / -np.log(rho)), rel=1e-9)
+    inside = ss.closed_loop(m, k, [0, conv["recovered"], 0, 0, 0], duration=conv["horizon"], **common)
+    assert inside.termination == "completed"
+    x = inside.x[:, -1]
+    assert x @ pmat @ x <= level
+    beyond = ss.closed_loop(m, k, [0, conv["failed"], 0, 0, 0], duration=conv["horizon"], **common)
+    x = beyond.x[:, -1]
+    assert beyond.termination != "completed" or x @ pmat @ x > level
+    with pytest.raises(ValueError, match="criterion"):
+        ss.max_recoverable(m, k, criterion="falls", **common)
+    with pytest.raises(ValueError, match="input_limit"):
+        ss.max_recoverable(m, k, dt=dt, criterion="converges")
