@@ -86,9 +86,8 @@ pub use sim::{
 // Metrics and recovery: scoring a run, judging it, the largest recoverable disturbance.
 pub use metrics::{Metrics, trapz_samples, trapz_time};
 pub use recover::{
-    ConvergenceCriterion, Disturbance, Outcome, RecoverableLimit, RecoveryCriteria,
-    RecoverySearch, RecoveryStatus, SimResult, max_recoverable, max_recoverable_converging,
-    simulate_judged,
+    ConvergenceCriterion, Disturbance, Outcome, RecoverableLimit, RecoveryCriteria, RecoverySearch,
+    RecoveryStatus, SimResult, max_recoverable, max_recoverable_converging, simulate_judged,
 };
 
 // Batches: many judged runs at once, split over the cores by rayon.

@@ -225,14 +225,7 @@ impl ConvergenceCriterion {
             });
         }
         let n = a_d.nrows();
-        let region = invariant_ellipsoid(
-            a_d,
-            b_d,
-            k,
-            &DMatrix::identity(n, n),
-            input_limit,
-            &[],
-        )?;
+        let region = invariant_ellipsoid(a_d, b_d, k, &DMatrix::identity(n, n), input_limit, &[])?;
         let slowest_pole = spectral_radius(&(a_d - b_d * k))?;
         let slowest_decay_s = 1000f64.ln() * period_s / -slowest_pole.ln();
         Ok(Self {

@@ -161,9 +161,11 @@ fn the_paper_dlqr_converges_from_far_more_than_it_settles_from() {
     let run = simulate(&model, &feedback, &x0, &long).unwrap();
     assert!(
         !matches!(run.termination, Termination::Completed)
-            || !criterion.region.contains(&DVector::from_column_slice(
-                run.trajectory.x.last().unwrap().as_slice()
-            ))
-            .unwrap()
+            || !criterion
+                .region
+                .contains(&DVector::from_column_slice(
+                    run.trajectory.x.last().unwrap().as_slice()
+                ))
+                .unwrap()
     );
 }
