@@ -19,9 +19,18 @@
 //! loses its margin elsewhere: it cannot react within a period to what it did not
 //! measure.)
 //!
-//! A plant with two unstable modes (the vertical pendulum's bicycle: 4.97 and 0.58 1/s
-//! on `small-bike-vertical`) has a bounded null-controllable region in the plane of
-//! those modes instead of a strip; it is refused here.
+//! A plant with two real unstable modes `lambda_1 != lambda_2` (the vertical pendulum's
+//! bicycle: 4.97 and 0.58 1/s on `small-bike-vertical`, the pendulum itself being
+//! inverted) has a bounded region in the plane of their coordinates `z_i = w_i' x`
+//! instead ([`null_controllable_plane`]): the set of `z(0) = -int_0^inf e^(-L t) beta u dt`
+//! over `|u| <= u_max` (`L = diag(lambda)`, `beta_i = w_i' b`), convex and symmetric. Its
+//! support function is `h(eta) = u_max int_0^inf |eta_1 beta_1 e^(-lambda_1 t) + eta_2
+//! beta_2 e^(-lambda_2 t)| dt`, in closed form (the integrand changes sign at most once),
+//! and the extent along a direction `v` of that plane is `min h(eta) / eta' v` over the
+//! `eta` with `eta' v > 0`. Its edge is the curve `z_i(tau) = u_max beta_i (1 - 2
+//! e^(-lambda_i tau)) / lambda_i` and its mirror image, traced by the inputs that switch
+//! once, at `tau` ([`NullControllablePlane::edge_point`]), which the tests use as the
+//! independent check.
 //!
 //! A figure "along an axis" is the strip's extent along that unit direction: the largest
 //! `s` with `s d` inside, `half_width / |w' d|` (unbounded when the mode does not see the
@@ -156,33 +165,7 @@ fn unstable_mode(
     u_max: f64,
     boundary: f64,
 ) -> Result<(f64, DVector<f64>, f64), ControlError> {
-    let n = a.nrows();
-    if a.ncols() != n || n == 0 {
-        return Err(ControlError::Shape {
-            what: format!("A is {}x{}, expected square", a.nrows(), a.ncols()),
-        });
-    }
-    if b.nrows() != n || b.ncols() != 1 {
-        return Err(ControlError::Shape {
-            what: format!(
-                "b is {}x{}, expected {n}x1 (one input)",
-                b.nrows(),
-                b.ncols()
-            ),
-        });
-    }
-    if a.iter().any(|v| !v.is_finite()) {
-        return Err(ControlError::NonFinite { what: "A" });
-    }
-    if b.iter().any(|v| !v.is_finite()) {
-        return Err(ControlError::NonFinite { what: "b" });
-    }
-    if !(u_max.is_finite() && u_max > 0.0) {
-        return Err(ControlError::InvalidArgument {
-            what: "u_max",
-            reason: format!("{u_max} is not a positive, finite input limit"),
-        });
-    }
+    check_plant(a, b, u_max)?;
     let eigen = eigenvalues(a)?;
     let scale = a.norm().max(1.0);
     let unstable: Vec<_> = if boundary == 0.0 {
@@ -213,7 +196,52 @@ fn unstable_mode(
             reason: format!("the unstable eigenvalue {lambda} is complex"),
         });
     }
-    let lambda = lambda.re;
+    let (w, wb) = left_eigenvector(a, b, lambda.re, scale)?;
+    Ok((lambda.re, w, wb))
+}
+
+/// The shapes and values every bound needs: `A` square, `b` one column of its size,
+/// both finite, a positive finite limit.
+fn check_plant(a: &DMatrix<f64>, b: &DMatrix<f64>, u_max: f64) -> Result<(), ControlError> {
+    let n = a.nrows();
+    if a.ncols() != n || n == 0 {
+        return Err(ControlError::Shape {
+            what: format!("A is {}x{}, expected square", a.nrows(), a.ncols()),
+        });
+    }
+    if b.nrows() != n || b.ncols() != 1 {
+        return Err(ControlError::Shape {
+            what: format!(
+                "b is {}x{}, expected {n}x1 (one input)",
+                b.nrows(),
+                b.ncols()
+            ),
+        });
+    }
+    if a.iter().any(|v| !v.is_finite()) {
+        return Err(ControlError::NonFinite { what: "A" });
+    }
+    if b.iter().any(|v| !v.is_finite()) {
+        return Err(ControlError::NonFinite { what: "b" });
+    }
+    if !(u_max.is_finite() && u_max > 0.0) {
+        return Err(ControlError::InvalidArgument {
+            what: "u_max",
+            reason: format!("{u_max} is not a positive, finite input limit"),
+        });
+    }
+    Ok(())
+}
+
+/// The unit left eigenvector `w` of the real eigenvalue `lambda`, signed so that
+/// `w' b >= 0`, and `w' b`; an error when the input does not reach the mode.
+fn left_eigenvector(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    lambda: f64,
+    scale: f64,
+) -> Result<(DVector<f64>, f64), ControlError> {
+    let n = a.nrows();
     // The left eigenvector spans the null space of A' - lambda I: the right singular
     // vector of its smallest singular value.
     let shifted = a.transpose() - DMatrix::<f64>::identity(n, n) * lambda;
@@ -245,9 +273,165 @@ fn unstable_mode(
     if wb <= 1e-12 * b.norm() {
         return Err(ControlError::InvalidArgument {
             what: "b",
-            reason: "the input does not reach the unstable mode (w' b = 0): nothing is recoverable"
-                .into(),
+            reason: format!(
+                "the input does not reach the unstable mode {lambda} (w' b = 0): nothing is recoverable"
+            ),
         });
     }
-    Ok((lambda, w, wb))
+    Ok((w, wb))
+}
+
+/// The null-controllable region of a plant with two real, distinct unstable modes under
+/// `|u| <= input_limit`, in the plane of the modes' coordinates (see the module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NullControllablePlane {
+    /// The two unstable eigenvalues, 1/s, the faster first.
+    pub unstable_eigenvalues: [f64; 2],
+    /// Their unit left eigenvectors, the rows of the map `x -> z`.
+    pub left_eigenvectors: [DVector<f64>; 2],
+    /// `w_i' b`.
+    pub input_gains: [f64; 2],
+    /// The input limit `u_max`.
+    pub input_limit: f64,
+}
+
+impl NullControllablePlane {
+    /// The modes' coordinates `z = [w_1' x, w_2' x]`.
+    pub fn coordinates(&self, x: &DVector<f64>) -> [f64; 2] {
+        [
+            self.left_eigenvectors[0].dot(x),
+            self.left_eigenvectors[1].dot(x),
+        ]
+    }
+
+    /// The support function `h(eta)` of the region in the modes' plane.
+    pub fn support(&self, eta: [f64; 2]) -> f64 {
+        let [l1, l2] = self.unstable_eigenvalues;
+        let (a1, a2) = (eta[0] * self.input_gains[0], eta[1] * self.input_gains[1]);
+        // The antiderivative of a1 e^(-l1 t) + a2 e^(-l2 t) that vanishes at infinity.
+        let g = |t: f64| -a1 / l1 * (-l1 * t).exp() - a2 / l2 * (-l2 * t).exp();
+        let crossing = if a1 * a2 < 0.0 {
+            Some((-a2 / a1).ln() / (l2 - l1)).filter(|t| *t > 0.0 && t.is_finite())
+        } else {
+            None
+        };
+        let integral = match crossing {
+            Some(t) => (g(t) - g(0.0)).abs() + g(t).abs(),
+            None => g(0.0).abs(),
+        };
+        self.input_limit * integral
+    }
+
+    /// The point of the region's edge reached by the input `+u_max` up to `tau`, `-u_max`
+    /// after (`tau` infinite: `+u_max` throughout); the mirror image is the edge's other
+    /// half.
+    pub fn edge_point(&self, tau: f64) -> [f64; 2] {
+        std::array::from_fn(|i| {
+            let l = self.unstable_eigenvalues[i];
+            let tail = if tau.is_finite() {
+                2.0 * (-l * tau).exp()
+            } else {
+                0.0
+            };
+            -self.input_limit * self.input_gains[i] * (1.0 - tail) / l
+        })
+    }
+
+    /// The region's extent along the state direction `direction` (not normalized): the
+    /// largest `s` with `s direction` inside; infinite when neither mode sees it.
+    pub fn extent_along(&self, direction: &DVector<f64>) -> f64 {
+        let v = self.coordinates(direction);
+        if v == [0.0, 0.0] {
+            return f64::INFINITY;
+        }
+        // min over the half circle eta' v > 0 of h(eta) / eta' v: a scan, then golden
+        // section on the best interval (the ratio is smooth and unimodal there).
+        let ratio = |theta: f64| {
+            let eta = [theta.cos(), theta.sin()];
+            let along = eta[0] * v[0] + eta[1] * v[1];
+            if along > 1e-300 {
+                self.support(eta) / along
+            } else {
+                f64::INFINITY
+            }
+        };
+        let centre = v[1].atan2(v[0]);
+        let half = std::f64::consts::FRAC_PI_2;
+        let samples = 720;
+        let step = 2.0 * half / f64::from(samples);
+        let (best, _) = (1..samples)
+            .map(|k| {
+                let theta = centre - half + step * f64::from(k);
+                (theta, ratio(theta))
+            })
+            .fold((centre, f64::INFINITY), |acc, (t, r)| {
+                if r < acc.1 { (t, r) } else { acc }
+            });
+        let (mut lo, mut hi) = (best - step, best + step);
+        let golden = 0.5 * (5f64.sqrt() - 1.0);
+        for _ in 0..100 {
+            let m1 = hi - golden * (hi - lo);
+            let m2 = lo + golden * (hi - lo);
+            if ratio(m1) < ratio(m2) {
+                hi = m2;
+            } else {
+                lo = m1;
+            }
+        }
+        ratio(0.5 * (lo + hi))
+    }
+
+    /// The extent along state axis `i`: [`Self::extent_along`] `e_i`.
+    pub fn extent_along_axis(&self, i: usize) -> f64 {
+        let n = self.left_eigenvectors[0].len();
+        if i >= n {
+            return f64::INFINITY;
+        }
+        let mut e = DVector::zeros(n);
+        e[i] = 1.0;
+        self.extent_along(&e)
+    }
+}
+
+/// The null-controllable region of the continuous plant `x' = A x + b u`, `|u| <= u_max`,
+/// with exactly two real, distinct unstable eigenvalues.
+///
+/// # Errors
+/// As [`null_controllable_strip`], for a plant without exactly two unstable eigenvalues,
+/// with complex or equal ones, or an input that misses one of the modes.
+pub fn null_controllable_plane(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    u_max: f64,
+) -> Result<NullControllablePlane, ControlError> {
+    check_plant(a, b, u_max)?;
+    let scale = a.norm().max(1.0);
+    let mut unstable: Vec<_> = eigenvalues(a)?
+        .into_iter()
+        .filter(|e| e.re > 1e-9 * scale)
+        .collect();
+    if unstable.len() != 2 || unstable.iter().any(|e| e.im.abs() > 1e-9 * scale) {
+        return Err(ControlError::InvalidArgument {
+            what: "a",
+            reason: format!(
+                "the plane needs exactly two real unstable eigenvalues, found {unstable:?}"
+            ),
+        });
+    }
+    unstable.sort_by(|x, y| y.re.total_cmp(&x.re));
+    let (l1, l2) = (unstable[0].re, unstable[1].re);
+    if (l1 - l2).abs() <= 1e-9 * l1 {
+        return Err(ControlError::InvalidArgument {
+            what: "a",
+            reason: format!("the two unstable eigenvalues are equal ({l1})"),
+        });
+    }
+    let (w1, wb1) = left_eigenvector(a, b, l1, scale)?;
+    let (w2, wb2) = left_eigenvector(a, b, l2, scale)?;
+    Ok(NullControllablePlane {
+        unstable_eigenvalues: [l1, l2],
+        left_eigenvectors: [w1, w2],
+        input_gains: [wb1, wb2],
+        input_limit: u_max,
+    })
 }

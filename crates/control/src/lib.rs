@@ -75,7 +75,10 @@ pub use analysis::{
 };
 
 // The physical bound: the null-controllable strip under an input limit.
-pub use bound::{NullControllableStrip, null_controllable_strip, null_controllable_strip_discrete};
+pub use bound::{
+    NullControllablePlane, NullControllableStrip, null_controllable_plane, null_controllable_strip,
+    null_controllable_strip_discrete,
+};
 
 // Simulation: the closed loop and what a run records.
 pub use sim::{

@@ -5,7 +5,8 @@
 
 use nalgebra::{DMatrix, DVector, SVector, Vector1};
 use standstill_control::{
-    ControlError, NullControllableStrip, null_controllable_strip, null_controllable_strip_discrete,
+    ControlError, NullControllableStrip, null_controllable_plane, null_controllable_strip,
+    null_controllable_strip_discrete,
 };
 use standstill_dynamics::{
     BikeParams, LateralBike, Model, VerticalBike, WithMotor, builtin_preset, c2d, linearize,
@@ -247,4 +248,100 @@ fn plants_outside_the_strip_s_case_are_refused_with_the_reason() {
         null_controllable_strip(&one, &wide, 1.0),
         Err(ControlError::Shape { .. })
     ));
+}
+
+#[test]
+fn two_decoupled_unstable_modes_have_the_closed_form_extent() {
+    // x' = diag(3, 1) x + [1, 1] u, |u| <= 1. On the x_1 axis the edge point has
+    // z_2 = 0: 1 - 2 e^(-tau) = 0, tau = ln 2, so x_1 = (1 - 2 e^(-3 ln 2)) / 3 =
+    // (1 - 1/4) / 3 = 1/4 (by symmetry of the region, either sign).
+    let a = DMatrix::from_row_slice(2, 2, &[3.0, 0.0, 0.0, 1.0]);
+    let b = DMatrix::from_row_slice(2, 1, &[1.0, 1.0]);
+    let plane = null_controllable_plane(&a, &b, 1.0).expect("plane");
+    assert_eq!(plane.unstable_eigenvalues, [3.0, 1.0]);
+    let along = plane.extent_along_axis(0);
+    assert!((along - 0.25).abs() < 1e-9, "{along}");
+    // On the x_2 axis: z_1 = 0 at e^(-3 tau) = 1/2, x_2 = 1 - 2^(1 - 1/3).
+    let along = plane.extent_along_axis(1);
+    let expected = (1.0 - 2f64.powf(1.0 - 1.0 / 3.0)).abs();
+    assert!((along - expected).abs() < 1e-9, "{along} vs {expected}");
+}
+
+/// The edge point collinear with `v` in the modes' plane, found on the edge curve and
+/// its mirror image by a scan and bisection in `tau`: the independent check of
+/// [`NullControllablePlane::extent_along`]'s support-function minimum.
+fn edge_extent(plane: &standstill_control::NullControllablePlane, v: [f64; 2]) -> f64 {
+    let cross = |tau: f64, sign: f64| {
+        let z = plane.edge_point(tau);
+        sign * (v[0] * z[1] - v[1] * z[0])
+    };
+    let along = |tau: f64, sign: f64| {
+        let z = plane.edge_point(tau);
+        sign * (v[0] * z[0] + v[1] * z[1]) / (v[0] * v[0] + v[1] * v[1])
+    };
+    let mut best = f64::INFINITY;
+    for sign in [1.0, -1.0] {
+        let taus: Vec<f64> = (0..4000).map(|k| 1e-4 * 1.005f64.powi(k)).collect();
+        for pair in taus.windows(2) {
+            let (mut lo, mut hi) = (pair[0], pair[1]);
+            if cross(lo, sign).signum() == cross(hi, sign).signum() {
+                continue;
+            }
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if cross(mid, sign).signum() == cross(lo, sign).signum() {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            let s = along(0.5 * (lo + hi), sign);
+            if s > 0.0 {
+                best = best.min(s);
+            }
+        }
+    }
+    best
+}
+
+#[test]
+fn the_vertical_pendulum_bicycle_has_a_bounded_region_its_edge_confirms() {
+    let preset = builtin_preset("small-bike-vertical").expect("preset");
+    let BikeParams::Vertical(p) = preset.bike else {
+        panic!("a vertical preset")
+    };
+    let model = WithMotor::new(VerticalBike::new(p), preset.motor);
+    let (a, b) = linearize(&model, &SVector::zeros(), &Vector1::zeros());
+    let a = DMatrix::from_fn(5, 5, |i, j| a[(i, j)]);
+    let b = DMatrix::from_fn(5, 1, |i, _| b[(i, 0)]);
+    let limit = preset.motor.voltage_limit_v;
+    // The strip refuses it (two unstable modes), the plane takes it.
+    assert!(null_controllable_strip(&a, &b, limit).is_err());
+    let plane = null_controllable_plane(&a, &b, limit).expect("plane");
+    for axis in [state::ROLL_RATE, state::ROLL] {
+        let mut e = DVector::zeros(5);
+        e[axis] = 1.0;
+        let extent = plane.extent_along_axis(axis);
+        let v = plane.coordinates(&e);
+        let on_edge = edge_extent(&plane, v);
+        assert!(
+            (extent / on_edge - 1.0).abs() < 1e-6,
+            "axis {axis}: support function {extent}, edge {on_edge}"
+        );
+    }
+    let (_, lateral, _) = preset_strip("small-bike-lateral");
+    eprintln!(
+        "small-bike-vertical: lambda {:?} 1/s, limit {limit} V; region along roll rate {:.2} deg/s, along roll {:.2} deg (small-bike-lateral: {:.2} deg/s, {:.2} deg)",
+        plane.unstable_eigenvalues,
+        plane.extent_along_axis(state::ROLL_RATE).to_degrees(),
+        plane.extent_along_axis(state::ROLL).to_degrees(),
+        lateral.extent_along_axis(state::ROLL_RATE).to_degrees(),
+        lateral.extent_along_axis(state::ROLL).to_degrees(),
+    );
+    // A plant with one unstable mode has no plane.
+    let one = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, -2.0]);
+    let b2 = DMatrix::from_row_slice(2, 1, &[1.0, 1.0]);
+    assert!(null_controllable_plane(&one, &b2, 1.0).is_err());
+    let equal = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 1.0]);
+    assert!(null_controllable_plane(&equal, &b2, 1.0).is_err());
 }
