@@ -10,43 +10,59 @@ use standstill_control::{
 };
 use standstill_dynamics::{LateralBike, WithMotor, builtin_preset, c2d, linearize, state};
 
-/// The paper's DLQR on the motor model, its discrete linear loop and the criterion.
-fn paper_dlqr() -> (
-    WithMotor<LateralBike>,
-    StateFeedback<5, 1>,
-    DMatrix<f64>,
-    DMatrix<f64>,
-    DMatrix<f64>,
-    f64,
-    f64,
-) {
-    let study = DlqrDesignSettings::paper().unwrap();
-    let preset = builtin_preset("small-bike-lateral").unwrap();
-    let dlqr = preset.dlqr.unwrap();
-    let q: [f64; 5] = dlqr.q_diag.as_slice().try_into().unwrap();
-    let model = study.model();
-    let feedback = dlqr_feedback(&model, &q, dlqr.r, dlqr.dt_s).unwrap();
-    let (a, b) = linearize(&model, &SVector::zeros(), &Vector1::zeros());
-    let a = DMatrix::from_fn(5, 5, |i, j| a[(i, j)]);
-    let b = DMatrix::from_fn(5, 1, |i, _| b[(i, 0)]);
-    let (a_d, b_d) = c2d(&a, &b, dlqr.dt_s).unwrap();
-    let k = DMatrix::from_fn(1, 5, |_, j| feedback.gain[(0, j)]);
-    (
-        model,
-        feedback,
-        a_d,
-        b_d,
-        k,
-        preset.motor.voltage_limit_v,
-        dlqr.dt_s,
-    )
+/// The paper's DLQR on the motor model and its discrete linear loop.
+struct PaperDlqr {
+    model: WithMotor<LateralBike>,
+    feedback: StateFeedback<5, 1>,
+    a_d: DMatrix<f64>,
+    b_d: DMatrix<f64>,
+    k: DMatrix<f64>,
+    limit: f64,
+    dt: f64,
+}
+
+impl PaperDlqr {
+    fn new() -> Self {
+        let study = DlqrDesignSettings::paper().unwrap();
+        let preset = builtin_preset("small-bike-lateral").unwrap();
+        let dlqr = preset.dlqr.unwrap();
+        let q: [f64; 5] = dlqr.q_diag.as_slice().try_into().unwrap();
+        let model = study.model();
+        let feedback = dlqr_feedback(&model, &q, dlqr.r, dlqr.dt_s).unwrap();
+        let (a, b) = linearize(&model, &SVector::zeros(), &Vector1::zeros());
+        let a = DMatrix::from_fn(5, 5, |i, j| a[(i, j)]);
+        let b = DMatrix::from_fn(5, 1, |i, _| b[(i, 0)]);
+        let (a_d, b_d) = c2d(&a, &b, dlqr.dt_s).unwrap();
+        let k = DMatrix::from_fn(1, 5, |_, j| feedback.gain[(0, j)]);
+        Self {
+            model,
+            feedback,
+            a_d,
+            b_d,
+            k,
+            limit: preset.motor.voltage_limit_v,
+            dt: dlqr.dt_s,
+        }
+    }
+
+    fn criterion(&self) -> ConvergenceCriterion {
+        ConvergenceCriterion::for_linear_loop(&self.a_d, &self.b_d, &self.k, &[self.limit], self.dt)
+            .unwrap()
+    }
 }
 
 #[test]
 fn inside_the_region_the_linear_loop_never_saturates_and_decays() {
     // The oracle is the linear loop itself: from states on the region's boundary, every
     // step's input is within the limit, the state stays inside, and V = x'Px falls.
-    let (_, _, a_d, b_d, k, limit, dt) = paper_dlqr();
+    let PaperDlqr {
+        a_d,
+        b_d,
+        k,
+        limit,
+        dt,
+        ..
+    } = PaperDlqr::new();
     let criterion = ConvergenceCriterion::for_linear_loop(&a_d, &b_d, &k, &[limit], dt).unwrap();
     assert!(criterion.slowest_pole < 1.0);
     let expected = 1000f64.ln() * dt / -criterion.slowest_pole.ln();
@@ -76,8 +92,8 @@ fn inside_the_region_the_linear_loop_never_saturates_and_decays() {
 
 #[test]
 fn the_judgement_follows_the_termination_and_the_last_state() {
-    let (_, _, a_d, b_d, k, limit, dt) = paper_dlqr();
-    let criterion = ConvergenceCriterion::for_linear_loop(&a_d, &b_d, &k, &[limit], dt).unwrap();
+    let loop_ = PaperDlqr::new();
+    let criterion = loop_.criterion();
     let inside = SVector::<f64, 5>::zeros();
     let mut outside = SVector::<f64, 5>::zeros();
     outside[state::ROLL] = 2.0 * criterion.region.extent_along_state(state::ROLL).unwrap();
@@ -100,7 +116,16 @@ fn the_judgement_follows_the_termination_and_the_last_state() {
         Outcome::Fell { t_s: 0.5 }
     );
     // A bad period and a mismatched model are refused.
-    assert!(ConvergenceCriterion::for_linear_loop(&a_d, &b_d, &k, &[limit], 0.0).is_err());
+    assert!(
+        ConvergenceCriterion::for_linear_loop(
+            &loop_.a_d,
+            &loop_.b_d,
+            &loop_.k,
+            &[loop_.limit],
+            0.0
+        )
+        .is_err()
+    );
 }
 
 #[test]
@@ -108,15 +133,16 @@ fn the_paper_dlqr_converges_from_far_more_than_it_settles_from() {
     // The paper's weights give a slow loop: by "settled within 5 s" it recovers from
     // about 1.5 deg/s; by "does not fall and converges" from much more, and the figure
     // is checked by simulating just inside and just outside it for twice the horizon.
-    let (model, feedback, a_d, b_d, k, limit, dt) = paper_dlqr();
+    let loop_ = PaperDlqr::new();
+    let (model, feedback) = (&loop_.model, &loop_.feedback);
     let study = DlqrDesignSettings::paper().unwrap();
     let settings = study.sim_settings();
-    let criterion = ConvergenceCriterion::for_linear_loop(&a_d, &b_d, &k, &[limit], dt).unwrap();
+    let criterion = loop_.criterion();
     let search = RecoverySearch::default();
     let base = SVector::<f64, 5>::zeros();
     let settled = max_recoverable(
-        &model,
-        &feedback,
+        model,
+        feedback,
         &base,
         Disturbance::RollRate,
         &settings,
@@ -125,8 +151,8 @@ fn the_paper_dlqr_converges_from_far_more_than_it_settles_from() {
     )
     .unwrap();
     let converging = max_recoverable_converging(
-        &model,
-        &feedback,
+        model,
+        feedback,
         &base,
         Disturbance::RollRate,
         &settings,
@@ -152,13 +178,13 @@ fn the_paper_dlqr_converges_from_far_more_than_it_settles_from() {
     };
     let mut x0 = base;
     x0[state::ROLL_RATE] = converging.recovered;
-    let run = simulate(&model, &feedback, &x0, &long).unwrap();
+    let run = simulate(model, feedback, &x0, &long).unwrap();
     assert_eq!(run.termination, Termination::Completed);
     let last = run.trajectory.x.last().unwrap();
     assert!(last[state::ROLL].abs() < RecoveryCriteria::default().roll_tolerance_rad);
     let mut x0 = base;
     x0[state::ROLL_RATE] = converging.failed.unwrap() + 2.0 * search.tolerance;
-    let run = simulate(&model, &feedback, &x0, &long).unwrap();
+    let run = simulate(model, feedback, &x0, &long).unwrap();
     assert!(
         !matches!(run.termination, Termination::Completed)
             || !criterion
