@@ -20,6 +20,7 @@ class SolverError(ValueError):
 class Model:
     """A continuous-time model ``x' = f(x, u)``: a bicycle or a linear model."""
 
+    def __reduce__(self) -> Any: ...
     @property
     def nx(self) -> int: ...
     @property
@@ -295,6 +296,7 @@ def simulate_batch(
 class RecoveryMap:
     """The result of :func:`recovery_map`: one cell per grid point, ``indexing="ij"``."""
 
+    def __reduce__(self) -> Any: ...
     @property
     def axes(self) -> tuple[str, str]: ...
     @property
@@ -325,6 +327,8 @@ def recovery_map(
     max_pendulum_angle_deg: Optional[float] = None,
     recovery: Optional[dict[str, float]] = None,
     threads: Optional[int] = None,
+    executor: Optional[Any] = None,
+    chunks: Optional[int] = None,
 ) -> RecoveryMap:
     """:func:`closed_loop` judged from every cell of a two-state grid, in parallel."""
     ...
@@ -346,6 +350,8 @@ def max_recoverable_batch(
     recovery: Optional[dict[str, float]] = None,
     search: Optional[dict[str, float]] = None,
     threads: Optional[int] = None,
+    executor: Optional[Any] = None,
+    chunks: Optional[int] = None,
 ) -> dict[str, Any]:
     """:func:`max_recoverable` of every gain of ``Ks`` (N, nu, nx), in parallel."""
     ...
@@ -485,3 +491,14 @@ def _binding_floor(*arrays: ArrayLike) -> list[FloatArray]:
     """Benchmarks only: each argument converted as the design functions convert theirs
     and returned as a new array: the cost of a call through the binding."""
     ...
+
+def _model_from_preset(preset_json: str, motor: bool) -> Model: ...
+def _recovery_map_from_parts(
+    axes: tuple[str, str],
+    values0: FloatArray,
+    values1: FloatArray,
+    recovered: Any,
+    outcome: Any,
+    outcome_time_s: FloatArray,
+    metrics: dict[str, FloatArray],
+) -> RecoveryMap: ...

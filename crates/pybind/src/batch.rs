@@ -506,6 +506,30 @@ impl PyRecoveryMap {
         self.metrics.clone_ref(py)
     }
 
+    /// Pickling: the axes and the arrays (a map crosses back from an executor's worker).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let parts = PyTuple::new(
+            py,
+            [
+                self.axes.clone().into_pyobject(py)?.into_any(),
+                self.values.0.clone_ref(py).into_bound(py).into_any(),
+                self.values.1.clone_ref(py).into_bound(py).into_any(),
+                self.recovered.clone_ref(py).into_bound(py),
+                self.outcome.clone_ref(py).into_bound(py),
+                self.outcome_time_s.clone_ref(py).into_bound(py).into_any(),
+                self.metrics.clone_ref(py).into_bound(py).into_any(),
+            ],
+        )?;
+        PyTuple::new(
+            py,
+            [
+                py.import("standstill._core")?
+                    .getattr("_recovery_map_from_parts")?,
+                parts.into_any(),
+            ],
+        )
+    }
+
     fn __repr__(&self, py: Python<'_>) -> String {
         let n0 = self.values.0.bind(py).len();
         let n1 = self.values.1.bind(py).len();
@@ -514,6 +538,70 @@ impl PyRecoveryMap {
             self.axes.0, self.axes.1
         )
     }
+}
+
+/// A `RecoveryMap` from its parts, as pickled by `RecoveryMap.__reduce__`.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+pub fn _recovery_map_from_parts(
+    axes: (String, String),
+    values0: Bound<'_, PyArray1<f64>>,
+    values1: Bound<'_, PyArray1<f64>>,
+    recovered: Bound<'_, PyAny>,
+    outcome: Bound<'_, PyAny>,
+    outcome_time_s: Bound<'_, PyArray2<f64>>,
+    metrics: Bound<'_, PyDict>,
+) -> PyRecoveryMap {
+    PyRecoveryMap {
+        axes,
+        values: (values0.unbind(), values1.unbind()),
+        recovered: recovered.unbind(),
+        outcome: outcome.unbind(),
+        outcome_time_s: outcome_time_s.unbind(),
+        metrics: metrics.unbind(),
+    }
+}
+
+/// The maps of consecutive slices of axis 0, joined along it.
+fn join_maps(py: Python<'_>, maps: &[Bound<'_, PyAny>]) -> PyResult<PyRecoveryMap> {
+    let numpy = py.import("numpy")?;
+    let parts: Vec<PyRef<'_, PyRecoveryMap>> = maps
+        .iter()
+        .map(|m| m.extract::<PyRef<'_, PyRecoveryMap>>().map_err(PyErr::from))
+        .collect::<PyResult<_>>()?;
+    let Some(first) = parts.first() else {
+        return Err(value_error("no chunk to join"));
+    };
+    let join = |pick: &dyn Fn(&PyRecoveryMap) -> Py<PyAny>| -> PyResult<Bound<'_, PyAny>> {
+        let list = PyList::new(py, parts.iter().map(|p| pick(p)))?;
+        numpy.call_method1("concatenate", (list,))
+    };
+    let metrics = PyDict::new(py);
+    for key in first.metrics.bind(py).keys() {
+        let list = PyList::new(
+            py,
+            parts
+                .iter()
+                .map(|p| p.metrics.bind(py).get_item(&key))
+                .collect::<PyResult<Vec<_>>>()?,
+        )?;
+        metrics.set_item(&key, numpy.call_method1("concatenate", (list,))?)?;
+    }
+    Ok(PyRecoveryMap {
+        axes: first.axes.clone(),
+        values: (
+            join(&|p| p.values.0.clone_ref(py).into_any())?
+                .cast_into::<PyArray1<f64>>()?
+                .unbind(),
+            first.values.1.clone_ref(py),
+        ),
+        recovered: join(&|p| p.recovered.clone_ref(py))?.unbind(),
+        outcome: join(&|p| p.outcome.clone_ref(py))?.unbind(),
+        outcome_time_s: join(&|p| p.outcome_time_s.clone_ref(py).into_any())?
+            .cast_into::<PyArray2<f64>>()?
+            .unbind(),
+        metrics: metrics.unbind(),
+    })
 }
 
 /// A state axis named by its state name (or index).
@@ -569,6 +657,14 @@ fn axis_index(model: &PyModel, key: &Bound<'_, PyAny>) -> PyResult<(usize, Strin
 ///     As :func:`closed_loop`.
 /// threads : int, optional
 ///     As :func:`simulate_batch`.
+/// executor : concurrent.futures.Executor, optional
+///     Runs the map on the executor instead (threads, processes, or a Dask cluster:
+///     ``dask.distributed.Client`` is one): axis 0 is split into ``chunks`` slices, each
+///     submitted as this same call, and the maps are joined in order. Every cell is a
+///     pure function of its initial state, so the result is the in-process one bit for
+///     bit. The model and the map are pickled to cross to other processes.
+/// chunks : int, optional
+///     How many slices (default: one per value of axis 0, at most 32).
 ///
 /// Returns
 /// -------
@@ -582,11 +678,12 @@ fn axis_index(model: &PyModel, key: &Bound<'_, PyAny>) -> PyResult<(usize, Strin
 #[pyfunction]
 #[pyo3(signature = (model, K, grid, base=None, dt=None, duration=5.0, internal_step=1e-3,
     output_period=None, input_limit=None, noise_std=None, noise_seed=0, delay_ticks=0,
-    max_roll_deg=Some(45.0), max_pendulum_angle_deg=None, recovery=None, threads=None))]
+    max_roll_deg=Some(45.0), max_pendulum_angle_deg=None, recovery=None, threads=None,
+    executor=None, chunks=None))]
 #[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn recovery_map(
     py: Python<'_>,
-    model: &PyModel,
+    model: &Bound<'_, PyModel>,
     K: &Bound<'_, PyAny>,
     grid: &Bound<'_, PyDict>,
     base: Option<&Bound<'_, PyAny>>,
@@ -602,7 +699,12 @@ pub fn recovery_map(
     max_pendulum_angle_deg: Option<f64>,
     recovery: Option<&Bound<'_, PyDict>>,
     threads: Option<i64>,
+    executor: Option<&Bound<'_, PyAny>>,
+    chunks: Option<i64>,
 ) -> PyResult<PyRecoveryMap> {
+    let model_object = model;
+    let model_ref = model_object.borrow();
+    let model: &PyModel = &model_ref;
     let args = loop_args(
         model,
         K,
@@ -643,10 +745,43 @@ pub fn recovery_map(
     }
     let (n0, n1) = (axis0.values.len(), axis1.values.len());
     let values = (axis0.values.clone(), axis1.values.clone());
-    let base = match base {
+    let base_values = match base {
         Some(b) => vector(b, "base", Some(model.nx))?,
         None => vec![0.0; model.nx],
     };
+    if let Some(executor) = executor {
+        // Checked above, in this process; now the same call on slices of axis 0.
+        let keys: Vec<Bound<'_, PyAny>> = grid.keys().iter().collect();
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("base", base)?;
+        kwargs.set_item("dt", dt)?;
+        kwargs.set_item("duration", duration)?;
+        kwargs.set_item("internal_step", internal_step)?;
+        kwargs.set_item("output_period", output_period)?;
+        kwargs.set_item("input_limit", input_limit)?;
+        kwargs.set_item("noise_std", noise_std)?;
+        kwargs.set_item("noise_seed", noise_seed)?;
+        kwargs.set_item("delay_ticks", delay_ticks)?;
+        kwargs.set_item("max_roll_deg", max_roll_deg)?;
+        kwargs.set_item("max_pendulum_angle_deg", max_pendulum_angle_deg)?;
+        kwargs.set_item("recovery", recovery)?;
+        kwargs.set_item("threads", threads)?;
+        let axis1_values = Array1::from(values.1.clone()).into_pyarray(py);
+        let calls = crate::executor::split(n0, crate::executor::chunk_count(chunks, n0)?)
+            .into_iter()
+            .map(|range| {
+                let chunk = PyDict::new(py);
+                let slice = Array1::from(values.0[range].to_vec()).into_pyarray(py);
+                chunk.set_item(&keys[0], slice)?;
+                chunk.set_item(&keys[1], &axis1_values)?;
+                let args = PyTuple::new(py, [model_object.as_any(), K, chunk.as_any()])?;
+                Ok((args, kwargs.copy()?))
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        let maps = crate::executor::run_chunks(executor, "recovery_map", calls)?;
+        return join_maps(py, &maps);
+    }
+    let base = base_values;
     let pool = pool(threads)?;
     let plant = &model.plant;
     let map = run_in(py, pool.as_ref(), || {
@@ -727,6 +862,11 @@ pub fn recovery_map(
 ///     As :func:`max_recoverable`.
 /// threads : int, optional
 ///     As :func:`simulate_batch`.
+/// executor : concurrent.futures.Executor, optional
+///     As :func:`recovery_map`: the gains split into ``chunks`` slices, each submitted
+///     as this same call, the results joined in order, bit for bit the in-process ones.
+/// chunks : int, optional
+///     How many slices (default: one per gain, at most 32).
 ///
 /// Returns
 /// -------
@@ -737,11 +877,11 @@ pub fn recovery_map(
 #[pyo3(signature = (model, Ks, direction="roll_rate", base=None, dt=None, duration=5.0,
     internal_step=1e-3, output_period=None, input_limit=None, noise_std=None, noise_seed=0,
     delay_ticks=0, max_roll_deg=Some(45.0), max_pendulum_angle_deg=None, recovery=None,
-    search=None, threads=None))]
+    search=None, threads=None, executor=None, chunks=None))]
 #[allow(non_snake_case, clippy::too_many_arguments)]
 pub fn max_recoverable_batch<'py>(
     py: Python<'py>,
-    model: &PyModel,
+    model: &Bound<'py, PyModel>,
     Ks: &Bound<'py, PyAny>,
     direction: &str,
     base: Option<&Bound<'py, PyAny>>,
@@ -758,7 +898,12 @@ pub fn max_recoverable_batch<'py>(
     recovery: Option<&Bound<'py, PyDict>>,
     search: Option<&Bound<'py, PyDict>>,
     threads: Option<i64>,
+    executor: Option<&Bound<'py, PyAny>>,
+    chunks: Option<i64>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let model_object = model;
+    let model_ref = model_object.borrow();
+    let model: &PyModel = &model_ref;
     let gains = gains_arg(Ks, "Ks", model.nu, model.nx, None)?;
     // The shared checks, with a placeholder gain: the gains are checked above.
     let placeholder = matrix_to_py(py, &DMatrix::zeros(model.nu, model.nx));
@@ -777,8 +922,73 @@ pub fn max_recoverable_batch<'py>(
         max_pendulum_angle_deg,
         recovery,
     )?;
+    let direction_text = direction;
+    let base_object = base;
+    let search_object = search;
     let (direction, base) = search_args(model, direction, base)?;
     let search = overlay(RecoverySearch::default(), search, "search")?;
+    if let Some(executor) = executor {
+        // Checked above, in this process; now the same call on slices of the gains.
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("direction", direction_text)?;
+        kwargs.set_item("base", base_object)?;
+        kwargs.set_item("dt", dt)?;
+        kwargs.set_item("duration", duration)?;
+        kwargs.set_item("internal_step", internal_step)?;
+        kwargs.set_item("output_period", output_period)?;
+        kwargs.set_item("input_limit", input_limit)?;
+        kwargs.set_item("noise_std", noise_std)?;
+        kwargs.set_item("noise_seed", noise_seed)?;
+        kwargs.set_item("delay_ticks", delay_ticks)?;
+        kwargs.set_item("max_roll_deg", max_roll_deg)?;
+        kwargs.set_item("max_pendulum_angle_deg", max_pendulum_angle_deg)?;
+        kwargs.set_item("recovery", recovery)?;
+        kwargs.set_item("search", search_object)?;
+        kwargs.set_item("threads", threads)?;
+        let n = gains.len();
+        let calls = crate::executor::split(n, crate::executor::chunk_count(chunks, n)?)
+            .into_iter()
+            .map(|range| {
+                let mut stacked = Array3::<f64>::zeros((range.len(), model.nu, model.nx));
+                for (row, k) in gains[range].iter().enumerate() {
+                    for i in 0..model.nu {
+                        for j in 0..model.nx {
+                            stacked[(row, i, j)] = k[(i, j)];
+                        }
+                    }
+                }
+                let args = PyTuple::new(
+                    py,
+                    [
+                        model_object.as_any().clone(),
+                        stacked.into_pyarray(py).into_any(),
+                    ],
+                )?;
+                Ok((args, kwargs.copy()?))
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        let parts = crate::executor::run_chunks(executor, "max_recoverable_batch", calls)?;
+        let numpy = py.import("numpy")?;
+        let dict = PyDict::new(py);
+        for key in ["recovered", "failed", "simulations"] {
+            let list = PyList::new(
+                py,
+                parts
+                    .iter()
+                    .map(|p| p.get_item(key))
+                    .collect::<PyResult<Vec<_>>>()?,
+            )?;
+            dict.set_item(key, numpy.call_method1("concatenate", (list,))?)?;
+        }
+        let status = PyList::empty(py);
+        for part in &parts {
+            for s in part.get_item("status")?.try_iter()? {
+                status.append(s?)?;
+            }
+        }
+        dict.set_item("status", status)?;
+        return Ok(dict);
+    }
     let pool = pool(threads)?;
     let plant = &model.plant;
     let limits: Vec<RecoverableLimit> = run_in(py, pool.as_ref(), || {

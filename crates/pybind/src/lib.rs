@@ -16,6 +16,7 @@ mod batch;
 mod closed_loop;
 pub mod convert;
 pub mod errors;
+mod executor;
 mod linalg;
 mod log;
 mod models;
@@ -78,5 +79,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<report::PyReport>()?;
     m.add_function(wrap_pyfunction!(report::report, m)?)?;
     m.add_function(wrap_pyfunction!(convert::_binding_floor, m)?)?;
+    m.add_function(wrap_pyfunction!(executor::_model_from_preset, m)?)?;
+    m.add_function(wrap_pyfunction!(batch::_recovery_map_from_parts, m)?)?;
     Ok(())
 }

@@ -5,7 +5,7 @@ use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyImportError, PyNotImplementedError};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyDict, PyList, PyTuple};
 use standstill_dynamics::{
     BikeParams, LateralBike, Model, Preset, VerticalBike, WithMotor, builtin_preset, preset_names,
 };
@@ -208,6 +208,41 @@ impl PyModel {
                 json_to_py(py, &value)
             }
             None => Ok(py.None().into_bound(py)),
+        }
+    }
+
+    /// Pickling: a bicycle by its preset (and motor), a linear model by ``A``, ``B`` and
+    /// its names, so that a model crosses to another process (an executor's worker).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let core = py.import("standstill._core")?;
+        match (&self.preset, &self.plant) {
+            (_, Plant::Linear(_)) => PyTuple::new(
+                py,
+                [
+                    core.getattr("linear_model")?,
+                    PyTuple::new(
+                        py,
+                        [
+                            self.a_matrix(py)?.into_any(),
+                            self.b_matrix(py)?.into_any(),
+                            self.state_names.clone().into_pyobject(py)?.into_any(),
+                            self.input_names.clone().into_pyobject(py)?.into_any(),
+                        ],
+                    )?
+                    .into_any(),
+                ],
+            ),
+            (Some(preset), _) => {
+                let json = serde_json::to_string(preset).map_err(|e| value_error(e.to_string()))?;
+                PyTuple::new(
+                    py,
+                    [
+                        core.getattr("_model_from_preset")?,
+                        (json, self.motor).into_pyobject(py)?.into_any(),
+                    ],
+                )
+            }
+            (None, _) => Err(value_error("this model cannot be pickled")),
         }
     }
 
