@@ -32,6 +32,10 @@
 //! once, at `tau` ([`NullControllablePlane::edge_point`]), which the tests use as the
 //! independent check.
 //!
+//! With several inputs, each bounded by `u_max` on its own, the plane's region is the
+//! Minkowski sum of the inputs' own regions and its support function the sum of theirs
+//! (the handlebar and a pendulum together on the benchmark bicycle).
+//!
 //! A figure "along an axis" is the strip's extent along that unit direction: the largest
 //! `s` with `s d` inside, `half_width / |w' d|` (unbounded when the mode does not see the
 //! direction).
@@ -165,7 +169,7 @@ fn unstable_mode(
     u_max: f64,
     boundary: f64,
 ) -> Result<(f64, DVector<f64>, f64), ControlError> {
-    check_plant(a, b, u_max)?;
+    check_plant(a, b, u_max, Inputs::One)?;
     let eigen = eigenvalues(a)?;
     let scale = a.norm().max(1.0);
     let unstable: Vec<_> = if boundary == 0.0 {
@@ -197,25 +201,41 @@ fn unstable_mode(
         });
     }
     let (w, wb) = left_eigenvector(a, b, lambda.re, scale)?;
-    Ok((lambda.re, w, wb))
+    Ok((lambda.re, w, wb[0]))
 }
 
-/// The shapes and values every bound needs: `A` square, `b` one column of its size,
-/// both finite, a positive finite limit.
-fn check_plant(a: &DMatrix<f64>, b: &DMatrix<f64>, u_max: f64) -> Result<(), ControlError> {
+/// How many inputs a bound takes: the strip one, the plane any number.
+#[derive(Clone, Copy, PartialEq)]
+enum Inputs {
+    One,
+    Any,
+}
+
+/// The shapes and values every bound needs: `A` square, `b` one column of its size (or
+/// at least one, for [`Inputs::Any`]), both finite, a positive finite limit.
+fn check_plant(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    u_max: f64,
+    inputs: Inputs,
+) -> Result<(), ControlError> {
     let n = a.nrows();
     if a.ncols() != n || n == 0 {
         return Err(ControlError::Shape {
             what: format!("A is {}x{}, expected square", a.nrows(), a.ncols()),
         });
     }
-    if b.nrows() != n || b.ncols() != 1 {
+    let columns_ok = match inputs {
+        Inputs::One => b.ncols() == 1,
+        Inputs::Any => b.ncols() >= 1,
+    };
+    if b.nrows() != n || !columns_ok {
+        let expected = match inputs {
+            Inputs::One => format!("{n}x1 (one input)"),
+            Inputs::Any => format!("{n}xm with m >= 1"),
+        };
         return Err(ControlError::Shape {
-            what: format!(
-                "b is {}x{}, expected {n}x1 (one input)",
-                b.nrows(),
-                b.ncols()
-            ),
+            what: format!("b is {}x{}, expected {expected}", b.nrows(), b.ncols()),
         });
     }
     if a.iter().any(|v| !v.is_finite()) {
@@ -233,14 +253,15 @@ fn check_plant(a: &DMatrix<f64>, b: &DMatrix<f64>, u_max: f64) -> Result<(), Con
     Ok(())
 }
 
-/// The unit left eigenvector `w` of the real eigenvalue `lambda`, signed so that
-/// `w' b >= 0`, and `w' b`; an error when the input does not reach the mode.
+/// The unit left eigenvector `w` of the real eigenvalue `lambda`, signed so that the
+/// first input that reaches the mode has `w' b_j > 0`, and `w' b_j` for every input
+/// column `j`; an error when no input reaches the mode.
 fn left_eigenvector(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     lambda: f64,
     scale: f64,
-) -> Result<(DVector<f64>, f64), ControlError> {
+) -> Result<(DVector<f64>, Vec<f64>), ControlError> {
     let n = a.nrows();
     // The left eigenvector spans the null space of A' - lambda I: the right singular
     // vector of its smallest singular value.
@@ -257,11 +278,16 @@ fn left_eigenvector(
         .min_by(|x, y| x.1.total_cmp(y.1))
         .map_or(0, |(i, _)| i);
     let mut w: DVector<f64> = v_t.row(smallest).transpose();
-    // A fixed sign, so that the figures do not depend on the SVD's: w' b >= 0.
-    let mut wb = w.dot(&b.column(0));
-    if wb < 0.0 {
+    // A fixed sign, so that the figures do not depend on the SVD's.
+    let reaches = 1e-12 * b.norm();
+    let mut wb: Vec<f64> = b.column_iter().map(|column| w.dot(&column)).collect();
+    if wb
+        .iter()
+        .find(|g| g.abs() > reaches)
+        .is_some_and(|g| *g < 0.0)
+    {
         w = -w;
-        wb = -wb;
+        wb.iter_mut().for_each(|g| *g = -*g);
     }
     let residual = (a.transpose() * &w - &w * lambda).norm();
     if residual > 1e-8 * scale {
@@ -270,7 +296,7 @@ fn left_eigenvector(
             detail: format!("|A' w - lambda w| = {residual:e}"),
         });
     }
-    if wb <= 1e-12 * b.norm() {
+    if wb.iter().all(|g| g.abs() <= reaches) {
         return Err(ControlError::InvalidArgument {
             what: "b",
             reason: format!(
@@ -282,15 +308,17 @@ fn left_eigenvector(
 }
 
 /// The null-controllable region of a plant with two real, distinct unstable modes under
-/// `|u| <= input_limit`, in the plane of the modes' coordinates (see the module docs).
+/// `|u_j| <= input_limit` on each input, in the plane of the modes' coordinates (see the
+/// module docs). With several inputs it is the Minkowski sum of each input's own region
+/// (the inputs act independently), so its support function is the sum of theirs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NullControllablePlane {
     /// The two unstable eigenvalues, 1/s, the faster first.
     pub unstable_eigenvalues: [f64; 2],
     /// Their unit left eigenvectors, the rows of the map `x -> z`.
     pub left_eigenvectors: [DVector<f64>; 2],
-    /// `w_i' b`.
-    pub input_gains: [f64; 2],
+    /// Per input column `j`: `[w_1' b_j, w_2' b_j]`.
+    pub input_gains: Vec<[f64; 2]>,
     /// The input limit `u_max`.
     pub input_limit: f64,
 }
@@ -304,10 +332,19 @@ impl NullControllablePlane {
         ]
     }
 
-    /// The support function `h(eta)` of the region in the modes' plane.
+    /// The support function `h(eta)` of the region in the modes' plane: the sum of the
+    /// inputs' own.
     pub fn support(&self, eta: [f64; 2]) -> f64 {
+        self.input_gains
+            .iter()
+            .map(|gains| self.input_support(*gains, eta))
+            .sum()
+    }
+
+    /// The support function of one input's region, whose gains are `gains`.
+    fn input_support(&self, gains: [f64; 2], eta: [f64; 2]) -> f64 {
         let [l1, l2] = self.unstable_eigenvalues;
-        let (a1, a2) = (eta[0] * self.input_gains[0], eta[1] * self.input_gains[1]);
+        let (a1, a2) = (eta[0] * gains[0], eta[1] * gains[1]);
         // The antiderivative of a1 e^(-l1 t) + a2 e^(-l2 t) that vanishes at infinity.
         let g = |t: f64| -a1 / l1 * (-l1 * t).exp() - a2 / l2 * (-l2 * t).exp();
         let crossing = if a1 * a2 < 0.0 {
@@ -322,19 +359,21 @@ impl NullControllablePlane {
         self.input_limit * integral
     }
 
-    /// The point of the region's edge reached by the input `+u_max` up to `tau`, `-u_max`
-    /// after (`tau` infinite: `+u_max` throughout); the mirror image is the edge's other
-    /// half.
-    pub fn edge_point(&self, tau: f64) -> [f64; 2] {
-        std::array::from_fn(|i| {
+    /// The point of the edge of input `input`'s own region reached by that input at
+    /// `+u_max` up to `tau`, `-u_max` after (`tau` infinite: `+u_max` throughout); the
+    /// mirror image is the edge's other half. For a single-input plant that is the
+    /// region's edge. `None` for an input the plant does not have.
+    pub fn edge_point(&self, input: usize, tau: f64) -> Option<[f64; 2]> {
+        let gains = self.input_gains.get(input)?;
+        Some(std::array::from_fn(|i| {
             let l = self.unstable_eigenvalues[i];
             let tail = if tau.is_finite() {
                 2.0 * (-l * tau).exp()
             } else {
                 0.0
             };
-            -self.input_limit * self.input_gains[i] * (1.0 - tail) / l
-        })
+            -self.input_limit * gains[i] * (1.0 - tail) / l
+        }))
     }
 
     /// The region's extent along the state direction `direction` (not normalized): the
@@ -393,8 +432,9 @@ impl NullControllablePlane {
     }
 }
 
-/// The null-controllable region of the continuous plant `x' = A x + b u`, `|u| <= u_max`,
-/// with exactly two real, distinct unstable eigenvalues.
+/// The null-controllable region of the continuous plant `x' = A x + B u`, `|u_j| <= u_max`
+/// on each of `B`'s columns (one or more inputs), with exactly two real, distinct
+/// unstable eigenvalues.
 ///
 /// # Errors
 /// As [`null_controllable_strip`], for a plant without exactly two unstable eigenvalues,
@@ -404,7 +444,7 @@ pub fn null_controllable_plane(
     b: &DMatrix<f64>,
     u_max: f64,
 ) -> Result<NullControllablePlane, ControlError> {
-    check_plant(a, b, u_max)?;
+    check_plant(a, b, u_max, Inputs::Any)?;
     let scale = a.norm().max(1.0);
     let mut unstable: Vec<_> = eigenvalues(a)?
         .into_iter()
@@ -431,7 +471,7 @@ pub fn null_controllable_plane(
     Ok(NullControllablePlane {
         unstable_eigenvalues: [l1, l2],
         left_eigenvectors: [w1, w2],
-        input_gains: [wb1, wb2],
+        input_gains: wb1.into_iter().zip(wb2).map(|(g1, g2)| [g1, g2]).collect(),
         input_limit: u_max,
     })
 }

@@ -272,11 +272,11 @@ fn two_decoupled_unstable_modes_have_the_closed_form_extent() {
 /// [`NullControllablePlane::extent_along`]'s support-function minimum.
 fn edge_extent(plane: &standstill_control::NullControllablePlane, v: [f64; 2]) -> f64 {
     let cross = |tau: f64, sign: f64| {
-        let z = plane.edge_point(tau);
+        let z = plane.edge_point(0, tau).expect("one input");
         sign * (v[0] * z[1] - v[1] * z[0])
     };
     let along = |tau: f64, sign: f64| {
-        let z = plane.edge_point(tau);
+        let z = plane.edge_point(0, tau).expect("one input");
         sign * (v[0] * z[0] + v[1] * z[1]) / (v[0] * v[0] + v[1] * v[1])
     };
     let mut best = f64::INFINITY;
@@ -344,4 +344,39 @@ fn the_vertical_pendulum_bicycle_has_a_bounded_region_its_edge_confirms() {
     assert!(null_controllable_plane(&one, &b2, 1.0).is_err());
     let equal = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 1.0]);
     assert!(null_controllable_plane(&equal, &b2, 1.0).is_err());
+}
+
+#[test]
+fn several_inputs_add_their_regions() {
+    // x' = diag(3, 1) x, |u_j| <= 1. With one input per mode the region is the box
+    // |x_1| < 1/3, |x_2| < 1 (each mode its own strip): along x_1, 1/3; along (1, 1),
+    // where the box's corner is not reached, 1/3 as well; along (1/3, 1), the corner,
+    // exactly 1.
+    let a = DMatrix::from_row_slice(2, 2, &[3.0, 0.0, 0.0, 1.0]);
+    let decoupled = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 1.0]);
+    let plane = null_controllable_plane(&a, &decoupled, 1.0).expect("plane");
+    assert_eq!(plane.input_gains.len(), 2);
+    assert!((plane.extent_along_axis(0) - 1.0 / 3.0).abs() < 1e-9);
+    assert!((plane.extent_along_axis(1) - 1.0).abs() < 1e-9);
+    let diagonal = DVector::from_vec(vec![1.0, 1.0]);
+    assert!((plane.extent_along(&diagonal) - 1.0 / 3.0).abs() < 1e-9);
+    let corner = DVector::from_vec(vec![1.0 / 3.0, 1.0]);
+    assert!((plane.extent_along(&corner) - 1.0).abs() < 1e-6);
+    // The same input twice is one input of twice the limit: twice every extent
+    // (the support function is positively homogeneous in the limit).
+    let once = DMatrix::from_row_slice(2, 1, &[1.0, 1.0]);
+    let twice = DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 1.0, 1.0]);
+    let one = null_controllable_plane(&a, &once, 1.0).expect("plane");
+    let two = null_controllable_plane(&a, &twice, 1.0).expect("plane");
+    for axis in [0, 1] {
+        let ratio = two.extent_along_axis(axis) / one.extent_along_axis(axis);
+        assert!((ratio - 2.0).abs() < 1e-9, "axis {axis}: {ratio}");
+    }
+    assert!(two.edge_point(1, 1.0).is_some() && two.edge_point(2, 1.0).is_none());
+    // A column of the wrong height is refused, naming b.
+    let short = DMatrix::from_row_slice(1, 2, &[1.0, 1.0]);
+    assert!(matches!(
+        null_controllable_plane(&a, &short, 1.0),
+        Err(ControlError::Shape { what }) if what.contains("b is 1x2")
+    ));
 }

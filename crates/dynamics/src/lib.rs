@@ -12,6 +12,9 @@
 //! - [`WhippleBike`]: the linear Whipple benchmark bicycle of Meijaard et al. (2007)
 //!   from its 25 parameters ([`WhippleParams`]), state `[roll, steer, roll_rate,
 //!   steer_rate]`, input the steer torque; its weave and capsize speeds.
+//! - [`WhipplePendulum`]: the benchmark bicycle at standstill with a lateral pendulum
+//!   on its rear frame, driven by the pendulum, the handlebar or both
+//!   ([`WhippleActuator`]).
 //!
 //! Around them: fixed-step [`rk4_step`] and adaptive [`dopri5`] integration,
 //! [`linearize`], and zero-order-hold discretization [`c2d`] by the matrix exponential.
@@ -64,6 +67,7 @@ mod trig;
 mod two_dof;
 mod vertical;
 mod whipple;
+mod whipple_pendulum;
 
 pub use discretize::{c2d, c2d_fixed, discrete_linearization, expm};
 pub use error::DynamicsError;
@@ -78,6 +82,7 @@ pub use params::{
 };
 pub use vertical::VerticalBike;
 pub use whipple::{WhippleBike, WhippleMatrices, WhippleParams};
+pub use whipple_pendulum::{WhippleActuator, WhipplePendulum};
 
 /// Re-exported so that users name the same matrix types as this crate.
 pub use nalgebra;

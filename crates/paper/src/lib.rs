@@ -31,6 +31,7 @@
 //! the table ([`claims_table`]).
 #![forbid(unsafe_code)]
 
+mod comparison;
 mod dlqr;
 mod lateral;
 mod pole_study;
@@ -43,6 +44,9 @@ mod table;
 mod text;
 mod vertical;
 
+pub use comparison::{
+    Bound, ControllerRecovery, MechanismComparison, MechanismRow, mechanism_comparison,
+};
 pub use presets::PaperPresets;
 pub use printed::{printed_plant, simulate_discrete_linear};
 pub use records::{ClaimRecord, Figure};

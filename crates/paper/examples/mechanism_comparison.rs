@@ -1,0 +1,38 @@
+//! How much can each mechanism recover: prints the comparison as Markdown and writes it
+//! as JSON.
+//!
+//! `cargo run --release -p standstill-paper --example mechanism_comparison [-- OUT.json]`
+//! (default output `mechanism_comparison.json` in the current directory).
+
+use std::process::ExitCode;
+
+use standstill_paper::mechanism_comparison;
+
+fn main() -> ExitCode {
+    let out = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| String::from("mechanism_comparison.json"));
+    let started = std::time::Instant::now();
+    let comparison = match mechanism_comparison() {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("mechanism_comparison failed: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    println!("{}", comparison.to_markdown());
+    println!("(in {:.1} s)", started.elapsed().as_secs_f64());
+    let json = match serde_json::to_string_pretty(&comparison) {
+        Ok(j) => j,
+        Err(e) => {
+            eprintln!("cannot serialize the comparison: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    if let Err(e) = std::fs::write(&out, json) {
+        eprintln!("cannot write {out}: {e}");
+        return ExitCode::FAILURE;
+    }
+    println!("wrote {out}");
+    ExitCode::SUCCESS
+}

@@ -1,0 +1,525 @@
+//! How much can each mechanism recover? The physical bound beside what our controllers
+//! reach, per mechanism: the lateral pendulum on the paper's two bicycles, the vertical
+//! pendulum on the small one (all three on their motor models, 30 V), and on the
+//! Whipple benchmark bicycle at standstill the handlebar alone, the large bicycle's
+//! lateral pendulum added to its rear frame ([`WhipplePendulum`]), and both together
+//! (torque inputs, the paper's 6 N m each).
+//!
+//! Per row ([`MechanismRow`]):
+//! - **bound**: the null-controllable region of the linearization under the input limit,
+//!   along the roll rate and the roll ([`standstill_control::null_controllable_strip`]
+//!   for one unstable mode, [`standstill_control::null_controllable_plane`] for two);
+//! - **certified**: the closed-form invariant ellipsoid of the clipped DLQR (weight `I`),
+//!   along the roll rate: what is proven, not simulated;
+//! - **simulated**, per controller ([`ControllerRecovery`]): the largest roll-rate push
+//!   recovered on the nonlinear model, by "settled" (upright within 5 s, the paper's
+//!   sense) and by "converges" (does not fall and ends in the certified region after
+//!   the slowest pole's decay time), with the peak input, the peak pendulum rate and the
+//!   energy of the run at the "converges" edge. Each figure is also a fraction of the
+//!   bound.
+//!
+//! The DLQR weights are Bryson's, with maxima read off the paper's figures (roll 5 deg,
+//! roll rate 30 deg/s, pendulum 90 deg and 330 deg/s, torque 6 N m, 30 V; for the
+//! handlebar steer 30 deg and 300 deg/s, 6 N m), at the paper's 0.01 s; "paper DLQR" is
+//! the paper's own weights where its preset has them. Everything runs at upright from
+//! rest plus the push, RK4 at 1 ms, fallen at 45 deg.
+
+use nalgebra::{DMatrix, SMatrix, SVector};
+use serde::Serialize;
+use standstill_control::{
+    ControlError, ConvergenceCriterion, Disturbance, RecoveryCriteria, RecoverySearch, SimResult,
+    SimSettings, StateFeedback, bryson_weights, digital_lqr, max_recoverable,
+    max_recoverable_converging, null_controllable_plane, null_controllable_strip, simulate_judged,
+};
+use standstill_dynamics::{
+    BikeParams, LateralBike, Model, VerticalBike, WhippleActuator, WhippleBike, WhippleParams,
+    WhipplePendulum, WithMotor, builtin_preset, c2d, linearize, state,
+};
+
+/// The controllers' period, s (the paper's).
+const PERIOD_S: f64 = 0.01;
+/// The torque limit of the benchmark bicycle's inputs, N m: the paper's torque limit of
+/// its torque-model studies, for the handlebar and the pendulum alike.
+const STEER_TORQUE_LIMIT_NM: f64 = 6.0;
+/// The benchmark bicycle's row label.
+const BENCHMARK: &str = "Whipple benchmark (Meijaard et al. 2007), standstill";
+/// The steer rate's index in [`WhipplePendulum`]'s state.
+const STEER_RATE_OF_SIX: usize = 5;
+
+/// The physical bound of a row.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Bound {
+    /// `"strip"` (one unstable mode) or `"plane"` (two).
+    pub kind: &'static str,
+    /// The unstable eigenvalues, 1/s.
+    pub unstable_eigenvalues: Vec<f64>,
+    /// Extent along the roll rate, deg/s.
+    pub roll_rate_deg_s: f64,
+    /// Extent along the roll, deg.
+    pub roll_deg: f64,
+}
+
+/// One controller's simulated recovery on a row.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ControllerRecovery {
+    /// Which controller.
+    pub controller: String,
+    /// Largest push settled within the horizon, deg/s.
+    pub settled_deg_s: f64,
+    /// Largest push from which it does not fall and converges, deg/s.
+    pub converges_deg_s: f64,
+    /// `settled_deg_s` over the bound along the roll rate.
+    pub settled_fraction: f64,
+    /// `converges_deg_s` over the bound along the roll rate.
+    pub converges_fraction: f64,
+    /// The certified ellipsoid of this controller along the roll rate, deg/s.
+    pub certified_deg_s: f64,
+    /// `certified_deg_s` over the bound.
+    pub certified_fraction: f64,
+    /// At the "converges" edge: the largest |input| (V or N m).
+    pub peak_input: f64,
+    /// At the "converges" edge: the largest |pendulum (or steer) rate|, deg/s.
+    pub peak_pendulum_rate_deg_s: f64,
+    /// At the "converges" edge: the mechanical energy the actuator put in, J.
+    pub energy_j: f64,
+}
+
+/// One mechanism on one bicycle.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MechanismRow {
+    /// `"lateral pendulum"`, `"vertical pendulum"` or `"handlebar"`.
+    pub mechanism: &'static str,
+    /// The bicycle (preset name, or the benchmark).
+    pub bicycle: String,
+    /// The actuator and its limit.
+    pub input: String,
+    /// The bound.
+    pub bound: Bound,
+    /// The controllers.
+    pub controllers: Vec<ControllerRecovery>,
+}
+
+/// The whole comparison.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MechanismComparison {
+    /// The rows.
+    pub rows: Vec<MechanismRow>,
+    /// What is not in the table yet, said once.
+    pub missing: Vec<&'static str>,
+}
+
+/// A lateral pendulum's bicycle with the handlebar's states reordered to the crate's
+/// convention `[roll, roll_rate, steer, steer_rate]`, so that the recovery criteria (and
+/// the "pendulum rate" of the metrics, here the steer rate) read the right states.
+struct HandlebarBike(WhippleBike);
+
+/// `[roll, roll_rate, steer, steer_rate]` from the benchmark's `[roll, steer, roll_rate,
+/// steer_rate]` and back (the permutation is its own inverse).
+fn reorder(x: &SVector<f64, 4>) -> SVector<f64, 4> {
+    SVector::<f64, 4>::new(x[0], x[2], x[1], x[3])
+}
+
+impl Model<4, 1> for HandlebarBike {
+    fn f(&self, x: &SVector<f64, 4>, u: &SVector<f64, 1>) -> SVector<f64, 4> {
+        reorder(&self.0.f(&reorder(x), u))
+    }
+
+    fn jacobians(
+        &self,
+        x: &SVector<f64, 4>,
+        u: &SVector<f64, 1>,
+    ) -> (SMatrix<f64, 4, 4>, SMatrix<f64, 4, 1>) {
+        let (a, b) = self.0.jacobians(&reorder(x), u);
+        let p = SMatrix::<f64, 4, 4>::from_fn(|i, j| {
+            let map = [0, 2, 1, 3];
+            if map[i] == j { 1.0 } else { 0.0 }
+        });
+        (p * a * p, p * b)
+    }
+
+    fn energy(&self, x: &SVector<f64, 4>) -> f64 {
+        self.0.energy(&reorder(x))
+    }
+
+    fn state_names(&self) -> [&'static str; 4] {
+        ["roll", "roll_rate", "steer", "steer_rate"]
+    }
+
+    fn input_names(&self) -> [&'static str; 1] {
+        ["steer_torque"]
+    }
+}
+
+/// The bound of `model` at upright under `limit`.
+fn bound_of<M: Model<NX, NU>, const NX: usize, const NU: usize>(
+    model: &M,
+    limit: f64,
+) -> Result<Bound, ControlError> {
+    let (a, b) = linearize(model, &SVector::zeros(), &SVector::zeros());
+    let a = DMatrix::from_fn(NX, NX, |i, j| a[(i, j)]);
+    let b = DMatrix::from_fn(NX, NU, |i, j| b[(i, j)]);
+    // The strip takes one input; a plant of one unstable mode with several would need
+    // the sum of the inputs' gains, which no row here is.
+    let strip = if NU == 1 {
+        null_controllable_strip(&a, &b, limit).ok()
+    } else {
+        None
+    };
+    if let Some(strip) = strip {
+        return Ok(Bound {
+            kind: "strip",
+            unstable_eigenvalues: vec![strip.unstable_eigenvalue],
+            roll_rate_deg_s: strip.extent_along_axis(state::ROLL_RATE).to_degrees(),
+            roll_deg: strip.extent_along_axis(state::ROLL).to_degrees(),
+        });
+    }
+    let plane = null_controllable_plane(&a, &b, limit)?;
+    Ok(Bound {
+        kind: "plane",
+        unstable_eigenvalues: plane.unstable_eigenvalues.to_vec(),
+        roll_rate_deg_s: plane.extent_along_axis(state::ROLL_RATE).to_degrees(),
+        roll_deg: plane.extent_along_axis(state::ROLL).to_degrees(),
+    })
+}
+
+/// How a row's inputs do work, for the effort figures of the edge run.
+#[derive(Clone, Copy)]
+enum Actuation<const NU: usize> {
+    /// The motor model: the crate's metrics (peak voltage, motor torque times pendulum
+    /// rate).
+    Motor,
+    /// Torque inputs, each driving the rate at the given state index: the peak torque
+    /// over all of them, the energy summed.
+    Torques([usize; NU]),
+}
+
+/// The effort of a run: peak |input|, peak |rate of the first actuated coordinate|, J.
+fn effort<const NX: usize, const NU: usize>(
+    edge: &SimResult<NX, NU>,
+    actuation: Actuation<NU>,
+) -> (f64, f64, f64) {
+    let m = &edge.metrics;
+    match actuation {
+        Actuation::Motor => (
+            m.peak_voltage_v.unwrap_or(m.peak_torque_nm),
+            m.peak_pendulum_rate_rad_s,
+            m.energy_j,
+        ),
+        Actuation::Torques(rates) => {
+            let t = &edge.trajectory;
+            let power =
+                |k: usize| -> f64 { (0..NU).map(|j| (t.u[k][j] * t.x[k][rates[j]]).abs()).sum() };
+            let n = t.t_s.len().min(t.x.len()).min(t.u.len());
+            let energy = (1..n)
+                .map(|k| 0.5 * (power(k - 1) + power(k)) * (t.t_s[k] - t.t_s[k - 1]))
+                .sum();
+            let peak_input = t.u[..n].iter().map(|u| u.amax()).fold(0.0, f64::max);
+            let peak_rate = t.x[..n]
+                .iter()
+                .map(|x| x[rates[0]].abs())
+                .fold(0.0, f64::max);
+            (peak_input, peak_rate, energy)
+        }
+    }
+}
+
+/// One controller's figures: both searches, the certified extent, the edge run.
+#[allow(clippy::too_many_arguments)] // one call per row kind; a struct would only rename them
+fn recovery_of<M: Model<NX, NU>, const NX: usize, const NU: usize>(
+    name: &str,
+    model: &M,
+    q_diag: &[f64],
+    r_diag: &[f64],
+    settings: &SimSettings<NX>,
+    actuation: Actuation<NU>,
+    bound_deg_s: f64,
+) -> Result<ControllerRecovery, ControlError> {
+    let q = SMatrix::<f64, NX, NX>::from_diagonal(&SVector::from_column_slice(q_diag));
+    let r = SMatrix::<f64, NU, NU>::from_diagonal(&SVector::from_column_slice(r_diag));
+    let lqr = digital_lqr(
+        model,
+        &SVector::zeros(),
+        &SVector::zeros(),
+        PERIOD_S,
+        &q,
+        &r,
+    )?;
+    let feedback = StateFeedback::discrete(lqr.k, PERIOD_S);
+    let limit = settings.input_limit.unwrap_or(f64::INFINITY);
+    let (a, b) = linearize(model, &SVector::zeros(), &SVector::zeros());
+    let (a_d, b_d) = c2d(
+        &DMatrix::from_fn(NX, NX, |i, j| a[(i, j)]),
+        &DMatrix::from_fn(NX, NU, |i, j| b[(i, j)]),
+        PERIOD_S,
+    )?;
+    let k = DMatrix::from_fn(NU, NX, |i, j| lqr.k[(i, j)]);
+    let criterion = ConvergenceCriterion::for_linear_loop(&a_d, &b_d, &k, &[limit; NU], PERIOD_S)?;
+    let search = RecoverySearch {
+        max_magnitude: 4.0,
+        tolerance: 0.05f64.to_radians(),
+        ..RecoverySearch::default()
+    };
+    let base = SVector::<f64, NX>::zeros();
+    let recovery = RecoveryCriteria::default();
+    let settled = max_recoverable(
+        model,
+        &feedback,
+        &base,
+        Disturbance::RollRate,
+        settings,
+        &recovery,
+        &search,
+    )?;
+    let converges = max_recoverable_converging(
+        model,
+        &feedback,
+        &base,
+        Disturbance::RollRate,
+        settings,
+        &criterion,
+        &search,
+    )?;
+    let mut x0 = base;
+    x0[state::ROLL_RATE] = converges.recovered;
+    let edge_settings = SimSettings {
+        duration_s: criterion.horizon_s(settings.duration_s),
+        ..*settings
+    };
+    let edge = simulate_judged(model, &feedback, &x0, &edge_settings, &recovery)?;
+    let certified = criterion
+        .region
+        .extent_along_state(state::ROLL_RATE)?
+        .to_degrees();
+    let (peak_input, peak_rate, energy_j) = effort(&edge, actuation);
+    Ok(ControllerRecovery {
+        controller: name.to_owned(),
+        settled_deg_s: settled.recovered.to_degrees(),
+        converges_deg_s: converges.recovered.to_degrees(),
+        settled_fraction: settled.recovered.to_degrees() / bound_deg_s,
+        converges_fraction: converges.recovered.to_degrees() / bound_deg_s,
+        certified_deg_s: certified,
+        certified_fraction: certified / bound_deg_s,
+        peak_input,
+        peak_pendulum_rate_deg_s: peak_rate.to_degrees(),
+        energy_j,
+    })
+}
+
+/// Bryson's weights of the motor models (see the module docs).
+fn motor_bryson() -> Result<(Vec<f64>, Vec<f64>), ControlError> {
+    bryson_weights(
+        &[
+            5f64.to_radians(),
+            30f64.to_radians(),
+            90f64.to_radians(),
+            330f64.to_radians(),
+            6.0,
+        ],
+        &[30.0],
+    )
+}
+
+/// A pendulum row on a preset's motor model.
+fn pendulum_row<B>(
+    mechanism: &'static str,
+    preset_name: &str,
+    model: &WithMotor<B>,
+    paper_weights: Option<(Vec<f64>, f64)>,
+    limit: f64,
+) -> Result<MechanismRow, ControlError>
+where
+    WithMotor<B>: Model<5, 1>,
+{
+    let bound = bound_of(model, limit)?;
+    let settings = SimSettings::motor_model(5.0, limit);
+    let (q, r) = motor_bryson()?;
+    let along = bound.roll_rate_deg_s;
+    let mut controllers = vec![recovery_of(
+        "DLQR (Bryson)",
+        model,
+        &q,
+        &r,
+        &settings,
+        Actuation::Motor,
+        along,
+    )?];
+    if let Some((q, r)) = paper_weights {
+        controllers.push(recovery_of(
+            "paper DLQR",
+            model,
+            &q,
+            &[r],
+            &settings,
+            Actuation::Motor,
+            along,
+        )?);
+    }
+    Ok(MechanismRow {
+        mechanism,
+        bicycle: preset_name.to_owned(),
+        input: format!("DC motor, {limit} V"),
+        bound,
+        controllers,
+    })
+}
+
+/// A row on the benchmark bicycle at standstill, torque inputs of
+/// [`STEER_TORQUE_LIMIT_NM`] each, the DLQR with Bryson's weights `max_state` and the
+/// limit as each input's maximum.
+fn benchmark_row<M: Model<NX, NU>, const NX: usize, const NU: usize>(
+    mechanism: &'static str,
+    bicycle: &str,
+    model: &M,
+    max_state: &[f64],
+    rates: [usize; NU],
+) -> Result<MechanismRow, ControlError> {
+    let bound = bound_of(model, STEER_TORQUE_LIMIT_NM)?;
+    let (q, r) = bryson_weights(max_state, &[STEER_TORQUE_LIMIT_NM; NU])?;
+    let settings = SimSettings::torque_model(5.0, STEER_TORQUE_LIMIT_NM);
+    let controller = recovery_of(
+        "DLQR (Bryson)",
+        model,
+        &q,
+        &r,
+        &settings,
+        Actuation::Torques(rates),
+        bound.roll_rate_deg_s,
+    )?;
+    Ok(MechanismRow {
+        mechanism,
+        bicycle: bicycle.to_owned(),
+        input: format!("torque, {STEER_TORQUE_LIMIT_NM} N m on each input"),
+        bound,
+        controllers: vec![controller],
+    })
+}
+
+/// The comparison (see the module docs). Takes some seconds: two searches per
+/// controller, each some tens of nonlinear runs.
+///
+/// # Errors
+/// A preset that does not load, or any error of the models, designs and searches.
+pub fn mechanism_comparison() -> Result<MechanismComparison, ControlError> {
+    let mut rows = Vec::new();
+    for name in ["small-bike-lateral", "large-bike-lateral"] {
+        let preset = builtin_preset(name)?;
+        let BikeParams::Lateral(p) = preset.bike else {
+            continue;
+        };
+        let model = WithMotor::new(LateralBike::new(p), preset.motor);
+        let paper = preset.dlqr.as_ref().map(|d| (d.q_diag.clone(), d.r));
+        rows.push(pendulum_row(
+            "lateral pendulum",
+            name,
+            &model,
+            paper,
+            preset.motor.voltage_limit_v,
+        )?);
+    }
+    let preset = builtin_preset("small-bike-vertical")?;
+    if let BikeParams::Vertical(p) = preset.bike {
+        let model = WithMotor::new(VerticalBike::new(p), preset.motor);
+        rows.push(pendulum_row(
+            "vertical pendulum",
+            "small-bike-vertical",
+            &model,
+            None,
+            preset.motor.voltage_limit_v,
+        )?);
+    }
+    // The benchmark bicycle: the handlebar alone, the large bicycle's 17 kg lateral
+    // pendulum added to its rear frame, and both.
+    let benchmark = WhippleParams::benchmark();
+    let handlebar = HandlebarBike(WhippleBike::new(benchmark, 0.0)?);
+    let deg = f64::to_radians;
+    rows.push(benchmark_row(
+        "handlebar",
+        BENCHMARK,
+        &handlebar,
+        &[deg(5.0), deg(30.0), deg(30.0), deg(300.0)],
+        [3],
+    )?);
+    let BikeParams::Lateral(pendulum) = builtin_preset("large-bike-lateral")?.bike else {
+        return Err(ControlError::InvalidArgument {
+            what: "large-bike-lateral",
+            reason: "the preset is not a lateral-pendulum bicycle".into(),
+        });
+    };
+    let six = [
+        deg(5.0),
+        deg(30.0),
+        deg(90.0),
+        deg(330.0),
+        deg(30.0),
+        deg(300.0),
+    ];
+    let with_pendulum =
+        WhipplePendulum::standstill(&benchmark, &pendulum, [WhippleActuator::PendulumTorque])?;
+    let bicycle = format!("{BENCHMARK} + large-bike-lateral's pendulum");
+    rows.push(benchmark_row(
+        "lateral pendulum",
+        &bicycle,
+        &with_pendulum,
+        &six,
+        [state::PENDULUM_RATE],
+    )?);
+    let both = WhipplePendulum::standstill(
+        &benchmark,
+        &pendulum,
+        [
+            WhippleActuator::PendulumTorque,
+            WhippleActuator::SteerTorque,
+        ],
+    )?;
+    rows.push(benchmark_row(
+        "lateral pendulum + handlebar",
+        &bicycle,
+        &both,
+        &six,
+        [state::PENDULUM_RATE, STEER_RATE_OF_SIX],
+    )?);
+    Ok(MechanismComparison {
+        rows,
+        missing: vec![
+            "the SDP-certified region and the region-maximizing gain (clarabel's SDP cone)",
+            "the MPC's column",
+        ],
+    })
+}
+
+impl MechanismComparison {
+    /// The table as Markdown: one line per (mechanism, controller).
+    pub fn to_markdown(&self) -> String {
+        let mut out = String::from(
+            "| mechanism | bicycle | input | bound (roll rate / roll) | controller | certified | settled | converges | at the edge: peak input, pendulum rate, energy |\n|---|---|---|---|---|---:|---:|---:|---|\n",
+        );
+        for row in &self.rows {
+            for c in &row.controllers {
+                out.push_str(&format!(
+                    "| {} | {} | {} | {:.1} deg/s / {:.2} deg ({}) | {} | {:.2} deg/s ({:.0} %) | {:.2} deg/s ({:.0} %) | {:.2} deg/s ({:.0} %) | {:.1}, {:.0} deg/s, {:.2} J |\n",
+                    row.mechanism,
+                    row.bicycle,
+                    row.input,
+                    row.bound.roll_rate_deg_s,
+                    row.bound.roll_deg,
+                    row.bound.kind,
+                    c.controller,
+                    c.certified_deg_s,
+                    100.0 * c.certified_fraction,
+                    c.settled_deg_s,
+                    100.0 * c.settled_fraction,
+                    c.converges_deg_s,
+                    100.0 * c.converges_fraction,
+                    c.peak_input,
+                    c.peak_pendulum_rate_deg_s,
+                    c.energy_j,
+                ));
+            }
+        }
+        for m in &self.missing {
+            out.push_str(&format!("\nNot in the table yet: {m}."));
+        }
+        out.push('\n');
+        out
+    }
+}

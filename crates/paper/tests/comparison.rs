@@ -1,0 +1,67 @@
+//! The mechanism comparison against its oracles: on the benchmark bicycle's rows the
+//! model is exactly linear, so no controller may recover beyond the null-controllable
+//! region (the simulated figures are an independent lower bound on it, the region an
+//! upper bound on them); on every row the certified region lies inside what the same
+//! controller recovers; and the table and JSON carry every row.
+
+use standstill_paper::mechanism_comparison;
+
+#[test]
+fn the_comparison_respects_the_bound_and_the_certificate() {
+    let comparison = mechanism_comparison().expect("comparison");
+    let mechanisms: Vec<_> = comparison
+        .rows
+        .iter()
+        .map(|r| (r.mechanism, r.bicycle.as_str()))
+        .collect();
+    assert_eq!(comparison.rows.len(), 6, "{mechanisms:?}");
+    for row in &comparison.rows {
+        let bound = row.bound.roll_rate_deg_s;
+        assert!(bound.is_finite() && bound > 0.0, "{}: {bound}", row.bicycle);
+        let linear = row.bicycle.starts_with("Whipple");
+        for c in &row.controllers {
+            let label = format!("{} on {}, {}", row.mechanism, row.bicycle, c.controller);
+            // Certified <= simulated: the ellipsoid is inside the region of attraction
+            // (search tolerance 0.05 deg/s).
+            assert!(
+                c.certified_deg_s <= c.converges_deg_s + 0.05,
+                "{label}: certified {} > converges {}",
+                c.certified_deg_s,
+                c.converges_deg_s
+            );
+            // Settled implies converges (the settle band lies inside the region the
+            // "converges" horizon ends in, for these loops).
+            assert!(c.settled_deg_s <= c.converges_deg_s + 0.05, "{label}");
+            if linear {
+                assert!(
+                    c.converges_deg_s <= bound * 1.001,
+                    "{label}: simulated {} beyond the bound {bound}",
+                    c.converges_deg_s
+                );
+            }
+            assert!((c.converges_fraction - c.converges_deg_s / bound).abs() < 1e-12);
+            assert!(c.peak_input > 0.0 && c.energy_j > 0.0, "{label}");
+        }
+    }
+    // The benchmark's handlebar and pendulum together reach at least as far as either
+    // alone: the region of two inputs contains each one's.
+    let on_benchmark: Vec<_> = comparison
+        .rows
+        .iter()
+        .filter(|r| r.bicycle.starts_with("Whipple"))
+        .collect();
+    assert_eq!(on_benchmark.len(), 3);
+    let both = on_benchmark[2].bound.roll_rate_deg_s;
+    assert!(both >= on_benchmark[0].bound.roll_rate_deg_s);
+    assert!(both >= on_benchmark[1].bound.roll_rate_deg_s);
+    // The Markdown has one line per (row, controller), the JSON every row.
+    let lines = comparison.to_markdown();
+    let table_lines = lines
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| mechanism"))
+        .count();
+    let controllers: usize = comparison.rows.iter().map(|r| r.controllers.len()).sum();
+    assert_eq!(table_lines, controllers);
+    let json = serde_json::to_value(&comparison).expect("json");
+    assert_eq!(json["rows"].as_array().map(Vec::len), Some(6));
+}
