@@ -90,7 +90,8 @@ pub use sim::{
 pub use metrics::{Metrics, trapz_samples, trapz_time};
 pub use recover::{
     ConvergenceCriterion, Disturbance, Outcome, RecoverableLimit, RecoveryCriteria, RecoverySearch,
-    RecoveryStatus, SimResult, max_recoverable, max_recoverable_converging, simulate_judged,
+    RecoveryStatus, SimResult, max_recoverable, max_recoverable_converging,
+    max_recoverable_converging_along, simulate_judged,
 };
 
 // Batches: many judged runs at once, split over the cores by rayon.

@@ -463,6 +463,38 @@ where
     M: Model<NX, NU> + ?Sized,
 {
     let idx = checked_search::<NX>(direction, search)?;
+    let mut along = SVector::<f64, NX>::zeros();
+    along[idx] = 1.0;
+    max_recoverable_converging_along(model, feedback, base, &along, settings, criterion, search)
+}
+
+/// [`max_recoverable_converging`] along any direction of the state space: the largest
+/// `s` with `base + s direction` converging (`direction` as given, not normalized; the
+/// magnitudes of `search` are multiples of it). The slices of the recoverable set in a
+/// plane of two states are this over the directions of that plane.
+///
+/// # Errors
+/// As [`max_recoverable`]; [`ControlError::InvalidArgument`] for a direction that is
+/// zero or not finite.
+pub fn max_recoverable_converging_along<M, const NX: usize, const NU: usize>(
+    model: &M,
+    feedback: &StateFeedback<NX, NU>,
+    base: &SVector<f64, NX>,
+    direction: &SVector<f64, NX>,
+    settings: &SimSettings<NX>,
+    criterion: &ConvergenceCriterion,
+    search: &RecoverySearch,
+) -> Result<RecoverableLimit, ControlError>
+where
+    M: Model<NX, NU> + ?Sized,
+{
+    check_search(search)?;
+    if direction.iter().any(|v| !v.is_finite()) || direction.norm() == 0.0 {
+        return Err(ControlError::InvalidArgument {
+            what: "direction",
+            reason: format!("{direction:?} is zero or not finite"),
+        });
+    }
     settings.validate()?;
     if criterion.region.p.nrows() != NX {
         return Err(ControlError::Shape {
@@ -477,8 +509,7 @@ where
         ..*settings
     };
     boundary_search(search, |magnitude| {
-        let mut x0 = *base;
-        x0[idx] += magnitude;
+        let x0 = *base + direction * magnitude;
         let run = simulate(model, feedback, &x0, &settings)?;
         Ok(criterion
             .judge(&run.trajectory, run.termination)
@@ -498,6 +529,13 @@ fn checked_search<const NX: usize>(
             reason: format!("the model has {NX} states, no state {idx}"),
         });
     }
+    check_search(search)?;
+    Ok(idx)
+}
+
+/// The search settings are consistent: positive magnitudes in order, a positive
+/// tolerance.
+fn check_search(search: &RecoverySearch) -> Result<(), ControlError> {
     let positive = |v: f64| v.is_finite() && v > 0.0;
     if !(positive(search.initial_guess)
         && positive(search.max_magnitude)
@@ -513,7 +551,7 @@ fn checked_search<const NX: usize>(
             ),
         });
     }
-    Ok(idx)
+    Ok(())
 }
 
 /// Bracketing and bisection of the boundary of the magnitudes `recovers` accepts.

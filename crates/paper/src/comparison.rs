@@ -24,12 +24,13 @@
 //! the paper's own weights where its preset has them. Everything runs at upright from
 //! rest plus the push, RK4 at 1 ms, fallen at 45 deg.
 
-use nalgebra::{DMatrix, SMatrix, SVector};
+use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use serde::Serialize;
 use standstill_control::{
-    ControlError, ConvergenceCriterion, Disturbance, RecoveryCriteria, RecoverySearch, SimResult,
-    SimSettings, StateFeedback, bryson_weights, digital_lqr, max_recoverable,
-    max_recoverable_converging, null_controllable_plane, null_controllable_strip, simulate_judged,
+    ControlError, ConvergenceCriterion, Disturbance, NullControllablePlane, NullControllableStrip,
+    RecoveryCriteria, RecoverySearch, SimResult, SimSettings, StateFeedback, bryson_weights,
+    digital_lqr, max_recoverable, max_recoverable_converging, max_recoverable_converging_along,
+    null_controllable_plane, null_controllable_strip, simulate_judged,
 };
 use standstill_dynamics::{
     BikeParams, LateralBike, Model, VerticalBike, WhippleActuator, WhippleBike, WhippleParams,
@@ -42,7 +43,7 @@ const PERIOD_S: f64 = 0.01;
 /// its torque-model studies, for the handlebar and the pendulum alike.
 const STEER_TORQUE_LIMIT_NM: f64 = 6.0;
 /// The benchmark bicycle's row label.
-const BENCHMARK: &str = "Whipple benchmark (Meijaard et al. 2007), standstill";
+const BENCHMARK: &str = "Whipple benchmark, standstill";
 /// The steer rate's index in [`WhipplePendulum`]'s state.
 const STEER_RATE_OF_SIX: usize = 5;
 
@@ -97,7 +98,33 @@ pub struct MechanismRow {
     pub bound: Bound,
     /// The controllers.
     pub controllers: Vec<ControllerRecovery>,
+    /// The (roll, roll-rate) plane through upright: the bound, the first controller's
+    /// certified ellipse and its simulated ("converges") recoverable set.
+    pub plane: PlaneSlice,
 }
+
+/// Three closed curves in the (roll, roll-rate) plane, the other states at zero: each a
+/// list of `[roll_deg, roll_rate_deg_s]` points, one per direction, all around (the
+/// sets are symmetric about the origin, so the second half mirrors the first).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlaneSlice {
+    /// The null-controllable region's edge, capped at [`PLANE_CAP`] times the bound's
+    /// axis extents where the region is unbounded (a strip).
+    pub bound: Vec<[f64; 2]>,
+    /// The certified ellipse's edge.
+    pub certified: Vec<[f64; 2]>,
+    /// The largest push recovered ("converges") along each direction, capped likewise.
+    pub simulated: Vec<[f64; 2]>,
+    /// Which controller the ellipse and the simulated set are of.
+    pub controller: String,
+}
+
+/// How far out (in multiples of the bound's axis extents) the plane's curves go.
+pub const PLANE_CAP: f64 = 3.0;
+/// Directions per half turn of the plane's simulated curve.
+const PLANE_DIRECTIONS: usize = 36;
+/// Directions per half turn of the bound's and the ellipse's curves.
+const CLOSED_FORM_DIRECTIONS: usize = 360;
 
 /// The whole comparison.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -154,7 +181,7 @@ impl Model<4, 1> for HandlebarBike {
 fn bound_of<M: Model<NX, NU>, const NX: usize, const NU: usize>(
     model: &M,
     limit: f64,
-) -> Result<Bound, ControlError> {
+) -> Result<(Bound, Region), ControlError> {
     let (a, b) = linearize(model, &SVector::zeros(), &SVector::zeros());
     let a = DMatrix::from_fn(NX, NX, |i, j| a[(i, j)]);
     let b = DMatrix::from_fn(NX, NU, |i, j| b[(i, j)]);
@@ -166,19 +193,142 @@ fn bound_of<M: Model<NX, NU>, const NX: usize, const NU: usize>(
         None
     };
     if let Some(strip) = strip {
-        return Ok(Bound {
+        let bound = Bound {
             kind: "strip",
             unstable_eigenvalues: vec![strip.unstable_eigenvalue],
             roll_rate_deg_s: strip.extent_along_axis(state::ROLL_RATE).to_degrees(),
             roll_deg: strip.extent_along_axis(state::ROLL).to_degrees(),
-        });
+        };
+        return Ok((bound, Region::Strip(strip)));
     }
     let plane = null_controllable_plane(&a, &b, limit)?;
-    Ok(Bound {
+    let bound = Bound {
         kind: "plane",
         unstable_eigenvalues: plane.unstable_eigenvalues.to_vec(),
         roll_rate_deg_s: plane.extent_along_axis(state::ROLL_RATE).to_degrees(),
         roll_deg: plane.extent_along_axis(state::ROLL).to_degrees(),
+    };
+    Ok((bound, Region::Plane(plane)))
+}
+
+/// The null-controllable region of a row, of either shape.
+enum Region {
+    Strip(NullControllableStrip),
+    Plane(NullControllablePlane),
+}
+
+impl Region {
+    fn extent_along(&self, direction: &DVector<f64>) -> f64 {
+        match self {
+            Self::Strip(strip) => strip.extent_along(direction),
+            Self::Plane(plane) => plane.extent_along(direction),
+        }
+    }
+}
+
+/// A controller's loop: the gain as the simulator runs it and its certified region.
+struct Design<const NX: usize, const NU: usize> {
+    feedback: StateFeedback<NX, NU>,
+    criterion: ConvergenceCriterion,
+}
+
+/// The DLQR at [`PERIOD_S`] with diagonal weights, and its certified region.
+fn design<M: Model<NX, NU>, const NX: usize, const NU: usize>(
+    model: &M,
+    q_diag: &[f64],
+    r_diag: &[f64],
+    limit: f64,
+) -> Result<Design<NX, NU>, ControlError> {
+    let q = SMatrix::<f64, NX, NX>::from_diagonal(&SVector::from_column_slice(q_diag));
+    let r = SMatrix::<f64, NU, NU>::from_diagonal(&SVector::from_column_slice(r_diag));
+    let lqr = digital_lqr(
+        model,
+        &SVector::zeros(),
+        &SVector::zeros(),
+        PERIOD_S,
+        &q,
+        &r,
+    )?;
+    let (a, b) = linearize(model, &SVector::zeros(), &SVector::zeros());
+    let (a_d, b_d) = c2d(
+        &DMatrix::from_fn(NX, NX, |i, j| a[(i, j)]),
+        &DMatrix::from_fn(NX, NU, |i, j| b[(i, j)]),
+        PERIOD_S,
+    )?;
+    let k = DMatrix::from_fn(NU, NX, |i, j| lqr.k[(i, j)]);
+    let criterion = ConvergenceCriterion::for_linear_loop(&a_d, &b_d, &k, &[limit; NU], PERIOD_S)?;
+    Ok(Design {
+        feedback: StateFeedback::discrete(lqr.k, PERIOD_S),
+        criterion,
+    })
+}
+
+/// The (roll, roll-rate) slice of a row for one controller's design (see
+/// [`PlaneSlice`]): along each direction of the plane, scaled by the bound's axis
+/// extents, the bound's, the ellipse's and the simulated extent.
+fn plane_slice<M: Model<NX, NU>, const NX: usize, const NU: usize>(
+    model: &M,
+    controller: &str,
+    design: &Design<NX, NU>,
+    bound: &Bound,
+    region: &Region,
+    settings: &SimSettings<NX>,
+) -> Result<PlaneSlice, ControlError> {
+    let (roll, rate) = (
+        bound.roll_deg.to_radians(),
+        bound.roll_rate_deg_s.to_radians(),
+    );
+    let search = RecoverySearch {
+        initial_guess: 0.5,
+        max_magnitude: PLANE_CAP,
+        min_magnitude: 1e-3,
+        tolerance: 0.005,
+        max_simulations: 40,
+    };
+    let point = |s: f64, d: &SVector<f64, NX>| {
+        [
+            (s * d[state::ROLL]).to_degrees(),
+            (s * d[state::ROLL_RATE]).to_degrees(),
+        ]
+    };
+    let direction = |theta: f64| {
+        let mut d = SVector::<f64, NX>::zeros();
+        d[state::ROLL] = roll * theta.cos();
+        d[state::ROLL_RATE] = rate * theta.sin();
+        d
+    };
+    // The closed forms on a fine grid (the certified ellipse can be thin), the
+    // simulations on a coarser one.
+    let (mut bound_half, mut certified_half, mut simulated_half) =
+        (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..CLOSED_FORM_DIRECTIONS {
+        let d = direction(std::f64::consts::PI * k as f64 / CLOSED_FORM_DIRECTIONS as f64);
+        let dv = DVector::from_column_slice(d.as_slice());
+        bound_half.push(point(region.extent_along(&dv).min(PLANE_CAP), &d));
+        certified_half.push(point(design.criterion.region.extent_along(&dv)?, &d));
+    }
+    for k in 0..PLANE_DIRECTIONS {
+        let d = direction(std::f64::consts::PI * k as f64 / PLANE_DIRECTIONS as f64);
+        let simulated = max_recoverable_converging_along(
+            model,
+            &design.feedback,
+            &SVector::zeros(),
+            &d,
+            settings,
+            &design.criterion,
+            &search,
+        )?;
+        simulated_half.push(point(simulated.recovered, &d));
+    }
+    let around = |half: Vec<[f64; 2]>| -> Vec<[f64; 2]> {
+        let mirrored: Vec<[f64; 2]> = half.iter().map(|p| [-p[0], -p[1]]).collect();
+        half.into_iter().chain(mirrored).collect()
+    };
+    Ok(PlaneSlice {
+        bound: around(bound_half),
+        certified: around(certified_half),
+        simulated: around(simulated_half),
+        controller: controller.to_owned(),
     })
 }
 
@@ -224,36 +374,18 @@ fn effort<const NX: usize, const NU: usize>(
 }
 
 /// One controller's figures: both searches, the certified extent, the edge run.
-#[allow(clippy::too_many_arguments)] // one call per row kind; a struct would only rename them
 fn recovery_of<M: Model<NX, NU>, const NX: usize, const NU: usize>(
     name: &str,
     model: &M,
-    q_diag: &[f64],
-    r_diag: &[f64],
+    design: &Design<NX, NU>,
     settings: &SimSettings<NX>,
     actuation: Actuation<NU>,
     bound_deg_s: f64,
 ) -> Result<ControllerRecovery, ControlError> {
-    let q = SMatrix::<f64, NX, NX>::from_diagonal(&SVector::from_column_slice(q_diag));
-    let r = SMatrix::<f64, NU, NU>::from_diagonal(&SVector::from_column_slice(r_diag));
-    let lqr = digital_lqr(
-        model,
-        &SVector::zeros(),
-        &SVector::zeros(),
-        PERIOD_S,
-        &q,
-        &r,
-    )?;
-    let feedback = StateFeedback::discrete(lqr.k, PERIOD_S);
-    let limit = settings.input_limit.unwrap_or(f64::INFINITY);
-    let (a, b) = linearize(model, &SVector::zeros(), &SVector::zeros());
-    let (a_d, b_d) = c2d(
-        &DMatrix::from_fn(NX, NX, |i, j| a[(i, j)]),
-        &DMatrix::from_fn(NX, NU, |i, j| b[(i, j)]),
-        PERIOD_S,
-    )?;
-    let k = DMatrix::from_fn(NU, NX, |i, j| lqr.k[(i, j)]);
-    let criterion = ConvergenceCriterion::for_linear_loop(&a_d, &b_d, &k, &[limit; NU], PERIOD_S)?;
+    let Design {
+        feedback,
+        criterion,
+    } = design;
     let search = RecoverySearch {
         max_magnitude: 4.0,
         tolerance: 0.05f64.to_radians(),
@@ -263,7 +395,7 @@ fn recovery_of<M: Model<NX, NU>, const NX: usize, const NU: usize>(
     let recovery = RecoveryCriteria::default();
     let settled = max_recoverable(
         model,
-        &feedback,
+        feedback,
         &base,
         Disturbance::RollRate,
         settings,
@@ -272,11 +404,11 @@ fn recovery_of<M: Model<NX, NU>, const NX: usize, const NU: usize>(
     )?;
     let converges = max_recoverable_converging(
         model,
-        &feedback,
+        feedback,
         &base,
         Disturbance::RollRate,
         settings,
-        &criterion,
+        criterion,
         &search,
     )?;
     let mut x0 = base;
@@ -285,7 +417,7 @@ fn recovery_of<M: Model<NX, NU>, const NX: usize, const NU: usize>(
         duration_s: criterion.horizon_s(settings.duration_s),
         ..*settings
     };
-    let edge = simulate_judged(model, &feedback, &x0, &edge_settings, &recovery)?;
+    let edge = simulate_judged(model, feedback, &x0, &edge_settings, &recovery)?;
     let certified = criterion
         .region
         .extent_along_state(state::ROLL_RATE)?
@@ -330,36 +462,38 @@ fn pendulum_row<B>(
 where
     WithMotor<B>: Model<5, 1>,
 {
-    let bound = bound_of(model, limit)?;
+    let (bound, region) = bound_of(model, limit)?;
     let settings = SimSettings::motor_model(5.0, limit);
     let (q, r) = motor_bryson()?;
     let along = bound.roll_rate_deg_s;
+    let bryson = design(model, &q, &r, limit)?;
     let mut controllers = vec![recovery_of(
         "DLQR (Bryson)",
         model,
-        &q,
-        &r,
+        &bryson,
         &settings,
         Actuation::Motor,
         along,
     )?];
     if let Some((q, r)) = paper_weights {
+        let paper = design(model, &q, &[r], limit)?;
         controllers.push(recovery_of(
             "paper DLQR",
             model,
-            &q,
-            &[r],
+            &paper,
             &settings,
             Actuation::Motor,
             along,
         )?);
     }
+    let plane = plane_slice(model, "DLQR (Bryson)", &bryson, &bound, &region, &settings)?;
     Ok(MechanismRow {
         mechanism,
         bicycle: preset_name.to_owned(),
         input: format!("DC motor, {limit} V"),
         bound,
         controllers,
+        plane,
     })
 }
 
@@ -373,24 +507,26 @@ fn benchmark_row<M: Model<NX, NU>, const NX: usize, const NU: usize>(
     max_state: &[f64],
     rates: [usize; NU],
 ) -> Result<MechanismRow, ControlError> {
-    let bound = bound_of(model, STEER_TORQUE_LIMIT_NM)?;
+    let (bound, region) = bound_of(model, STEER_TORQUE_LIMIT_NM)?;
     let (q, r) = bryson_weights(max_state, &[STEER_TORQUE_LIMIT_NM; NU])?;
     let settings = SimSettings::torque_model(5.0, STEER_TORQUE_LIMIT_NM);
+    let bryson = design(model, &q, &r, STEER_TORQUE_LIMIT_NM)?;
     let controller = recovery_of(
         "DLQR (Bryson)",
         model,
-        &q,
-        &r,
+        &bryson,
         &settings,
         Actuation::Torques(rates),
         bound.roll_rate_deg_s,
     )?;
+    let plane = plane_slice(model, "DLQR (Bryson)", &bryson, &bound, &region, &settings)?;
     Ok(MechanismRow {
         mechanism,
         bicycle: bicycle.to_owned(),
         input: format!("torque, {STEER_TORQUE_LIMIT_NM} N m on each input"),
         bound,
         controllers: vec![controller],
+        plane,
     })
 }
 
@@ -455,10 +591,10 @@ pub fn mechanism_comparison() -> Result<MechanismComparison, ControlError> {
     ];
     let with_pendulum =
         WhipplePendulum::standstill(&benchmark, &pendulum, [WhippleActuator::PendulumTorque])?;
-    let bicycle = format!("{BENCHMARK} + large-bike-lateral's pendulum");
+    let bicycle = "Whipple benchmark + large-bike-lateral's pendulum, standstill";
     rows.push(benchmark_row(
         "lateral pendulum",
-        &bicycle,
+        bicycle,
         &with_pendulum,
         &six,
         [state::PENDULUM_RATE],
@@ -473,7 +609,7 @@ pub fn mechanism_comparison() -> Result<MechanismComparison, ControlError> {
     )?;
     rows.push(benchmark_row(
         "lateral pendulum + handlebar",
-        &bicycle,
+        bicycle,
         &both,
         &six,
         [state::PENDULUM_RATE, STEER_RATE_OF_SIX],
