@@ -4,7 +4,7 @@
 //! upper bound on them); on every row the certified region lies inside what the same
 //! controller recovers; and the table and JSON carry every row.
 
-use standstill_paper::mechanism_comparison;
+use standstill_paper::{PLANE_CAP, mechanism_comparison, plane_file_name, plane_svg};
 
 #[test]
 fn the_comparison_respects_the_bound_and_the_certificate() {
@@ -42,6 +42,38 @@ fn the_comparison_respects_the_bound_and_the_certificate() {
             assert!((c.converges_fraction - c.converges_deg_s / bound).abs() < 1e-12);
             assert!(c.peak_input > 0.0 && c.energy_j > 0.0, "{label}");
         }
+    }
+    // The plane: along each direction the simulated set contains the certified ellipse,
+    // and on the linear rows it lies inside the bound (search tolerance 0.005). The closed forms are sampled ten times as finely as the
+    // simulations, on the same directions.
+    for row in &comparison.rows {
+        let plane = &row.plane;
+        let scale =
+            |p: &[f64; 2]| (p[0] / row.bound.roll_deg).hypot(p[1] / row.bound.roll_rate_deg_s);
+        let fine = plane.bound.len() / plane.simulated.len();
+        assert_eq!(plane.certified.len(), plane.bound.len());
+        for (k, simulated) in plane.simulated.iter().enumerate() {
+            let reach = scale(simulated);
+            // Both are capped where the searches stop.
+            let certified = scale(&plane.certified[k * fine]).min(PLANE_CAP);
+            let bound = scale(&plane.bound[k * fine]);
+            assert!(
+                reach + 0.01 >= certified,
+                "{}: direction {k}: {reach} < {certified}",
+                row.bicycle
+            );
+            if row.bicycle.starts_with("Whipple") {
+                assert!(
+                    reach <= bound * 1.01,
+                    "{}: direction {k}: {reach} > {bound}",
+                    row.bicycle
+                );
+            }
+        }
+        let svg = plane_svg(row);
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        assert_eq!(svg.matches("<polygon").count(), 3);
+        assert!(plane_file_name(row).ends_with(".svg"));
     }
     // The benchmark's handlebar and pendulum together reach at least as far as either
     // alone: the region of two inputs contains each one's.
