@@ -1,119 +1,95 @@
 //! One SVG per mechanism of its (roll, roll-rate) plane: the bound, the certified
-//! ellipse and the simulated recoverable set ([`crate::PlaneSlice`]), written by hand
-//! (a few dozen lines of SVG need no plotting library).
+//! ellipse and the simulated recoverable set ([`crate::PlaneSlice`]), drawn with the
+//! report's plot primitives (`standstill_report::svg`), so that these figures look like
+//! the run reports' and share their transform.
 //!
-//! The axes are scaled by the bound's extents along them, so that every plot shows the
-//! bound crossing its axes at the same place and the other curves as fractions of it;
-//! the ticks give the values in deg and deg/s.
+//! Each plot shows 1.5 times the bound's extent along each axis; the bound of one
+//! unstable mode (a strip) leaves the plot, and the plotting area clips it.
 
-use std::fmt::Write;
+use standstill_report::svg::{Frame, LegendEntry, Range, Svg, escape, tick_label, ticks};
 
 use crate::MechanismRow;
 
-/// Canvas size and the plot area inside it, px.
-const WIDTH: f64 = 520.0;
-const HEIGHT: f64 = 430.0;
-const LEFT: f64 = 70.0;
-const RIGHT: f64 = 500.0;
-const TOP: f64 = 50.0;
-const BOTTOM: f64 = 370.0;
+/// The figure, px.
+const WIDTH: f64 = 640.0;
+const HEIGHT: f64 = 440.0;
 /// The plot shows `[-RANGE, RANGE]` times the bound's extent on each axis.
 const RANGE: f64 = 1.5;
-
-/// `text` with the characters SVG reserves escaped.
-fn escape(text: &str) -> String {
-    text.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-}
 
 /// The SVG of `row`'s plane (see the module docs).
 pub fn plane_svg(row: &MechanismRow) -> String {
     let (roll, rate) = (row.bound.roll_deg, row.bound.roll_rate_deg_s);
-    let x = |roll_deg: f64| LEFT + (roll_deg / roll + RANGE) / (2.0 * RANGE) * (RIGHT - LEFT);
-    let y = |rate_deg_s: f64| TOP + (RANGE - rate_deg_s / rate) / (2.0 * RANGE) * (BOTTOM - TOP);
-    let polygon = |points: &[[f64; 2]]| -> String {
+    let x = Range {
+        min: -RANGE * roll,
+        max: RANGE * roll,
+    };
+    let y = Range {
+        min: -RANGE * rate,
+        max: RANGE * rate,
+    };
+    let frame = Frame {
+        top: 62.0,
+        ..Frame::new(WIDTH, HEIGHT, x, y)
+    };
+    let mut svg = Svg::open(frame, "recovery-plane", row.mechanism);
+    let lines = [
+        format!("{}; {}", row.bicycle, row.input),
+        format!(
+            "{}; the bound crosses the axes at {:.3} deg and {:.2} deg/s",
+            row.plane.controller, roll, rate
+        ),
+    ];
+    for (i, line) in lines.iter().enumerate() {
+        svg.raw(&format!(
+            r#"<text class="label" x="{:.2}" y="{:.2}">{}</text>"#,
+            frame.left,
+            34.0 + 15.0 * i as f64,
+            escape(line)
+        ));
+    }
+    let x_ticks = ticks(x, 5);
+    let spacing = match x_ticks.as_slice() {
+        [a, b, ..] => b - a,
+        _ => roll,
+    };
+    svg.axes(&x_ticks, &|v| tick_label(v, spacing), "roll rate, deg/s");
+    svg.x_label("roll, deg");
+    // The curves leave the plot (the strip is unbounded): clip them to its area.
+    svg.raw(&format!(
+        r#"<defs><clipPath id="plot-area"><rect x="{:.2}" y="{:.2}" width="{:.2}" height="{:.2}"/></clipPath></defs><g clip-path="url(#plot-area)">"#,
+        frame.left,
+        frame.top,
+        frame.right - frame.left,
+        frame.bottom - frame.top
+    ));
+    let closed = |points: &[[f64; 2]]| -> Vec<(f64, f64)> {
         points
             .iter()
-            .map(|p| format!("{:.1},{:.1}", x(p[0]), y(p[1])))
-            .collect::<Vec<_>>()
-            .join(" ")
+            .chain(points.first())
+            .map(|p| (p[0], p[1]))
+            .collect()
     };
-    let mut svg = String::new();
-    // Writing to a String cannot fail: the results are ignored below for that reason.
-    let _ = write!(
-        svg,
-        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{WIDTH}" height="{HEIGHT}" viewBox="0 0 {WIDTH} {HEIGHT}" font-family="sans-serif" font-size="12">
-<rect width="{WIDTH}" height="{HEIGHT}" fill="white"/>
-<text x="{mid}" y="20" text-anchor="middle" font-size="14">{title}</text>
-<text x="{mid}" y="36" text-anchor="middle" fill="#555">{subtitle}</text>
-<defs><clipPath id="area"><rect x="{LEFT}" y="{TOP}" width="{w}" height="{h}"/></clipPath></defs>
-<g clip-path="url(#area)">
-<polygon points="{bound}" fill="#e4e4e4" stroke="#555" stroke-width="1.5"/>
-<polygon points="{simulated}" fill="#9ecae1" fill-opacity="0.6" stroke="#1f77b4" stroke-width="2"/>
-<polygon points="{certified}" fill="none" stroke="#d62728" stroke-width="2" stroke-dasharray="6 3"/>
-<line x1="{LEFT}" y1="{y0}" x2="{RIGHT}" y2="{y0}" stroke="#999"/>
-<line x1="{x0}" y1="{TOP}" x2="{x0}" y2="{BOTTOM}" stroke="#999"/>
-</g>
-<rect x="{LEFT}" y="{TOP}" width="{w}" height="{h}" fill="none" stroke="#333"/>
-"##,
-        mid = 0.5 * WIDTH,
-        title = escape(&format!("{}, {}", row.mechanism, row.bicycle)),
-        subtitle = escape(&format!("{}; {}", row.input, row.plane.controller)),
-        w = RIGHT - LEFT,
-        h = BOTTOM - TOP,
-        bound = polygon(&row.plane.bound),
-        simulated = polygon(&row.plane.simulated),
-        certified = polygon(&row.plane.certified),
-        x0 = x(0.0),
-        y0 = y(0.0),
-    );
-    for k in [-1.0, 0.0, 1.0] {
-        let _ = writeln!(
-            svg,
-            r##"<text x="{:.1}" y="{:.1}" text-anchor="middle">{:.2}</text>"##,
-            x(k * roll),
-            BOTTOM + 16.0,
-            k * roll
-        );
-        let _ = writeln!(
-            svg,
-            r##"<text x="{:.1}" y="{:.1}" text-anchor="end">{:.1}</text>"##,
-            LEFT - 6.0,
-            y(k * rate) + 4.0,
-            k * rate
-        );
-    }
-    let _ = writeln!(
-        svg,
-        r##"<text x="{:.1}" y="{:.1}" text-anchor="middle">roll, deg</text>"##,
-        0.5 * (LEFT + RIGHT),
-        BOTTOM + 34.0
-    );
-    let _ = writeln!(
-        svg,
-        r##"<text transform="translate(16 {:.1}) rotate(-90)" text-anchor="middle">roll rate, deg/s</text>"##,
-        0.5 * (TOP + BOTTOM)
-    );
-    let legend = [
-        ("#555", "", "bound (null-controllable)"),
-        ("#1f77b4", "", "simulated (converges)"),
-        ("#d62728", " stroke-dasharray=\"6 3\"", "certified ellipse"),
-    ];
-    for (i, (colour, dash, label)) in legend.iter().enumerate() {
-        let lx = LEFT - 50.0 + 180.0 * i as f64;
-        let ly = HEIGHT - 14.0;
-        let _ = writeln!(
-            svg,
-            r##"<line x1="{lx:.1}" y1="{ly:.1}" x2="{:.1}" y2="{ly:.1}" stroke="{colour}" stroke-width="2"{dash}/><text x="{:.1}" y="{:.1}">{label}</text>"##,
-            lx + 18.0,
-            lx + 22.0,
-            ly + 4.0
-        );
-    }
-    svg.push_str("</svg>\n");
-    svg
+    svg.polyline(&closed(&row.plane.bound), BOUND);
+    svg.polyline(&closed(&row.plane.simulated), SIMULATED);
+    svg.polyline(&closed(&row.plane.certified), CERTIFIED);
+    svg.raw("</g>");
+    let entry = |label: &str, attrs: &str| LegendEntry {
+        label: label.to_owned(),
+        attrs: attrs.to_owned(),
+        swatch: false,
+    };
+    svg.legend(&[
+        entry("bound", BOUND),
+        entry("simulated (converges)", SIMULATED),
+        entry("certified", CERTIFIED),
+    ]);
+    svg.close()
 }
+
+/// How each curve is drawn.
+const BOUND: &str = r##"fill="#e4e4e4" stroke="#555" stroke-width="1.5""##;
+const SIMULATED: &str = r##"fill="#9ecae1" fill-opacity="0.6" stroke="#1f77b4" stroke-width="2""##;
+const CERTIFIED: &str = r##"fill="none" stroke="#d62728" stroke-width="2" stroke-dasharray="6 3""##;
 
 /// A file name for `row`'s plot: the mechanism and bicycle, lower case, words joined by
 /// `-`.
