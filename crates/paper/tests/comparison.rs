@@ -72,7 +72,8 @@ fn the_comparison_respects_the_bound_and_the_certificate() {
         }
         let svg = plane_svg(row);
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
-        assert_eq!(svg.matches("<polyline").count(), 3 + 3); // the curves and the legend
+        assert_eq!(svg.matches("<polyline").count(), 3, "the three curves");
+        assert!(svg.contains("simulated (converges)"), "the legend");
         assert!(plane_file_name(row).ends_with(".svg"));
     }
     // The benchmark's handlebar and pendulum together reach at least as far as either
