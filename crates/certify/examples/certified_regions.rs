@@ -7,6 +7,10 @@
 //! - the torque models (4 states, |torque| <= 6 N m): the paper's genetic poles, placed
 //!   on the continuous model and run at 1 ms (ZOH), and the region-maximizing gain.
 //!
+//! Beside them, our GA designs as `docs/paper_claims.json` records them (rounded there to
+//! four digits, copied here): the GA + pattern-search DLQR weights of the motor model
+//! (`small-bike-lateral`), and our GA's poles with the paper's mechanism (torque models).
+//!
 //! Each gain gets two ellipsoids: one maximized along the roll rate, one along the roll
 //! (each extent with the other states zero), without and with the boxes |roll| <= 10 deg
 //! and |pendulum angle| <= 30 deg that keep it where the linearization holds. The
@@ -111,6 +115,25 @@ fn table(a: &DMatrix<f64>, b: &DMatrix<f64>, u_max: f64, rows: &[(&str, Option<D
     }
 }
 
+/// Our GA + pattern search's DLQR weights on `small-bike-lateral`'s motor model
+/// (`docs/paper_claims.json`, claim 4): `Q` diagonal, then `R`.
+const GA_DLQR: ([f64; 5], f64) = ([2.512e7, 3.943e2, 1.779e3, 3.249e-1, 5.957e0], 4.454e0);
+
+/// Our GA's poles with the paper's mechanism (`docs/paper_claims.json`, claims 1-2), 1/s.
+fn ga_poles(preset: &str) -> Option<[f64; 4]> {
+    match preset {
+        "small-bike-lateral" => Some([-25.425, -1.406, -25.714, -34.732]),
+        "large-bike-lateral" => Some([-31.446, -28.936, -12.286, -22.018]),
+        "small-bike-vertical" => Some([-1.000, -3.237, -40.000, -40.000]),
+        _ => None,
+    }
+}
+
+fn placed(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[f64]) -> Result<DMatrix<f64>, CertifyError> {
+    let poles: Vec<Complex64> = poles.iter().map(|p| Complex64::new(*p, 0.0)).collect();
+    Ok(place(a, b, &poles)?)
+}
+
 fn main() -> Result<(), CertifyError> {
     let paper = builtin_preset("small-bike-lateral")?;
     let weights = paper.dlqr.clone().ok_or(DynamicsError::UnknownPreset {
@@ -151,34 +174,28 @@ fn main() -> Result<(), CertifyError> {
             "{name}: motor model, {dt_s} s, |V| <= {} V",
             preset.motor.voltage_limit_v
         );
-        table(
-            &a,
-            &b,
-            preset.motor.voltage_limit_v,
-            &[(own, Some(k)), ("region-maximizing", None)],
-        );
+        let mut rows = vec![(own, Some(k))];
+        if name == "small-bike-lateral" {
+            let ga = dlqr_gain(&a, &b, &GA_DLQR.0, GA_DLQR.1)?;
+            rows.push(("DLQR, our GA's weights", Some(ga)));
+        }
+        rows.push(("region-maximizing", None));
+        table(&a, &b, preset.motor.voltage_limit_v, &rows);
 
         let ((ad, bd), (ac, bc)) = torque;
-        let poles: Vec<Complex64> = preset
-            .design
-            .poles
-            .iter()
-            .map(|p| Complex64::new(*p, 0.0))
-            .collect();
-        let poles_gain = place(&ac, &bc, &poles)?;
+        let mut rows = vec![(
+            "paper's poles",
+            Some(placed(&ac, &bc, &preset.design.poles)?),
+        )];
+        if let Some(poles) = ga_poles(name) {
+            rows.push(("our GA's poles", Some(placed(&ac, &bc, &poles)?)));
+        }
+        rows.push(("region-maximizing", None));
         println!(
             "{name}: torque model, 0.001 s, |torque| <= {} N m",
             preset.design.torque_limit_nm
         );
-        table(
-            &ad,
-            &bd,
-            preset.design.torque_limit_nm,
-            &[
-                ("paper's poles", Some(poles_gain)),
-                ("region-maximizing", None),
-            ],
-        );
+        table(&ad, &bd, preset.design.torque_limit_nm, &rows);
     }
     Ok(())
 }
