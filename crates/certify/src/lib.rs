@@ -77,12 +77,19 @@
 // LAPACK, and `openblas-src` (feature `system`) provides them from libopenblas.
 extern crate openblas_src;
 
+mod comparison;
 mod error;
 mod plant;
+mod plot;
 mod sdp;
 
+pub use comparison::{
+    Bound, ControllerRecovery, MechanismComparison, MechanismRow, PLANE_CAP, PlaneSlice,
+    mechanism_comparison,
+};
 pub use error::CertifyError;
 pub use plant::{DiscretePlant, discrete_motor_plant, dlqr_gain};
+pub use plot::{plane_file_name, plane_svg};
 pub use sdp::{
     Auxiliary, CertifiedEllipsoid, CertifyOptions, SdpStatus, certified_ellipsoid,
     certified_ellipsoid_with, region_maximizing_gain, region_maximizing_gain_with,

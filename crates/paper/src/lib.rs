@@ -31,10 +31,8 @@
 //! the table ([`claims_table`]).
 #![forbid(unsafe_code)]
 
-mod comparison;
 mod dlqr;
 mod lateral;
-mod plot;
 mod pole_study;
 mod presets;
 mod printed;
@@ -45,11 +43,6 @@ mod table;
 mod text;
 mod vertical;
 
-pub use comparison::{
-    Bound, ControllerRecovery, MechanismComparison, MechanismRow, PLANE_CAP, PlaneSlice,
-    mechanism_comparison,
-};
-pub use plot::{plane_file_name, plane_svg};
 pub use presets::PaperPresets;
 pub use printed::{printed_plant, simulate_discrete_linear};
 pub use records::{ClaimRecord, Figure};

@@ -1,10 +1,11 @@
 //! The mechanism comparison against its oracles: on the benchmark bicycle's rows the
 //! model is exactly linear, so no controller may recover beyond the null-controllable
 //! region (the simulated figures are an independent lower bound on it, the region an
-//! upper bound on them); on every row the certified region lies inside what the same
-//! controller recovers; and the table and JSON carry every row.
+//! upper bound on them); on every row both certified regions (closed form and SDP) lie
+//! inside what the same controller recovers, and the region-maximizing gain's
+//! certificate is the row's largest; the table and JSON carry every row.
 
-use standstill_paper::{PLANE_CAP, mechanism_comparison, plane_file_name, plane_svg};
+use standstill_certify::{PLANE_CAP, mechanism_comparison, plane_file_name, plane_svg};
 
 #[test]
 fn the_comparison_respects_the_bound_and_the_certificate() {
@@ -40,6 +41,17 @@ fn the_comparison_respects_the_bound_and_the_certificate() {
                 );
             }
             assert!((c.converges_fraction - c.converges_deg_s / bound).abs() < 1e-12);
+            // The SDP's certificate of the saturated loop, inside the row's state
+            // bounds, is also inside what the nonlinear simulation recovers.
+            if let Some(sdp) = c.certified_sdp_deg_s {
+                assert!(
+                    sdp <= c.converges_deg_s + 0.05,
+                    "{label}: SDP-certified {sdp} > converges {}",
+                    c.converges_deg_s
+                );
+            } else {
+                assert!(c.sdp_note.is_some(), "{label}: no SDP figure and no reason");
+            }
             assert!(c.peak_input > 0.0 && c.energy_j > 0.0, "{label}");
         }
     }
@@ -76,6 +88,38 @@ fn the_comparison_respects_the_bound_and_the_certificate() {
         assert!(svg.contains("simulated (converges)"), "the legend");
         assert!(plane_file_name(row).ends_with(".svg"));
     }
+    // The region-maximizing gain's certificate is at least every other gain's of its
+    // row (it is the maximum over gains; 0.5 % for the solver's reduced accuracy).
+    for row in &comparison.rows {
+        let best = row
+            .controllers
+            .iter()
+            .find(|c| c.controller.starts_with("region-maximizing"))
+            .and_then(|c| c.certified_sdp_deg_s);
+        let Some(best) = best else { continue };
+        for c in &row.controllers {
+            if let Some(sdp) = c.certified_sdp_deg_s {
+                assert!(
+                    sdp <= best * 1.005,
+                    "{}: {} {sdp} > {best}",
+                    row.bicycle,
+                    c.controller
+                );
+            }
+        }
+    }
+    assert!(
+        comparison
+            .rows
+            .iter()
+            .filter(|r| r
+                .controllers
+                .iter()
+                .any(|c| c.controller.starts_with("region-maximizing")))
+            .count()
+            >= 4,
+        "the region-maximizing gain on the single-input rows"
+    );
     // The benchmark's handlebar and pendulum together reach at least as far as either
     // alone: the region of two inputs contains each one's.
     let on_benchmark: Vec<_> = comparison

@@ -1,14 +1,14 @@
 //! How much can each mechanism recover: prints the comparison as Markdown and writes it
 //! as JSON.
 //!
-//! `cargo run --release -p standstill-paper --example mechanism_comparison [-- OUT.json [FIGURES_DIR]]`
+//! `cargo run --release -p standstill-certify --example mechanism_comparison [-- OUT.json [FIGURES_DIR]]`
 //! (default output `mechanism_comparison.json` in the current directory); with
 //! `FIGURES_DIR`, one SVG per mechanism of its (roll, roll-rate) plane goes there (the
 //! README's are in `docs/figures`).
 
 use std::process::ExitCode;
 
-use standstill_paper::{mechanism_comparison, plane_file_name, plane_svg};
+use standstill_certify::{mechanism_comparison, plane_file_name, plane_svg};
 
 fn main() -> ExitCode {
     let out = std::env::args()

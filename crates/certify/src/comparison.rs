@@ -27,10 +27,16 @@
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use serde::Serialize;
 use standstill_control::{
-    ControlError, ConvergenceCriterion, Disturbance, NullControllablePlane, NullControllableStrip,
-    RecoveryCriteria, RecoverySearch, SimResult, SimSettings, StateFeedback, bryson_weights,
-    digital_lqr, max_recoverable, max_recoverable_converging, max_recoverable_converging_along,
-    null_controllable_plane, null_controllable_strip, simulate_judged,
+    ConvergenceCriterion, Disturbance, NullControllablePlane, NullControllableStrip,
+    RecoveryCriteria, RecoverySearch, SimResult, SimSettings, StateBound, StateFeedback,
+    bryson_weights, digital_lqr, max_recoverable, max_recoverable_converging,
+    max_recoverable_converging_along, null_controllable_plane, null_controllable_strip,
+    simulate_judged,
+};
+
+use crate::{
+    CertifiedEllipsoid, CertifyError, CertifyOptions, certified_ellipsoid_with,
+    region_maximizing_gain_with,
 };
 use standstill_dynamics::{
     BikeParams, LateralBike, Model, VerticalBike, WhippleActuator, WhippleBike, WhippleParams,
@@ -77,6 +83,13 @@ pub struct ControllerRecovery {
     pub certified_deg_s: f64,
     /// `certified_deg_s` over the bound.
     pub certified_fraction: f64,
+    /// The SDP-certified ellipsoid of the saturated loop (inside the row's state
+    /// bounds) along the roll rate, deg/s; `None` where there is no SDP figure.
+    pub certified_sdp_deg_s: Option<f64>,
+    /// `certified_sdp_deg_s` over the bound.
+    pub certified_sdp_fraction: Option<f64>,
+    /// Why there is no SDP figure, when there is none.
+    pub sdp_note: Option<String>,
     /// At the "converges" edge: the largest |input| (V or N m).
     pub peak_input: f64,
     /// At the "converges" edge: the largest |pendulum (or steer) rate|, deg/s.
@@ -101,6 +114,9 @@ pub struct MechanismRow {
     /// The (roll, roll-rate) plane through upright: the bound, the first controller's
     /// certified ellipse and its simulated ("converges") recoverable set.
     pub plane: PlaneSlice,
+    /// What is missing from the row and why (an SDP that did not solve, a certificate
+    /// for one input only).
+    pub notes: Vec<String>,
 }
 
 /// Three closed curves in the (roll, roll-rate) plane, the other states at zero: each a
@@ -117,6 +133,9 @@ pub struct PlaneSlice {
     pub simulated: Vec<[f64; 2]>,
     /// Which controller the ellipse and the simulated set are of.
     pub controller: String,
+    /// Which certificate the ellipse is: the SDP's where there is one, else the
+    /// closed-form ellipsoid of the unsaturated loop.
+    pub certified_by: &'static str,
 }
 
 /// How far out (in multiples of the bound's axis extents) the plane's curves go.
@@ -181,7 +200,7 @@ impl Model<4, 1> for HandlebarBike {
 fn bound_of<M: Model<NX, NU>, const NX: usize, const NU: usize>(
     model: &M,
     limit: f64,
-) -> Result<(Bound, Region), ControlError> {
+) -> Result<(Bound, Region), CertifyError> {
     let (a, b) = linearize(model, &SVector::zeros(), &SVector::zeros());
     let a = DMatrix::from_fn(NX, NX, |i, j| a[(i, j)]);
     let b = DMatrix::from_fn(NX, NU, |i, j| b[(i, j)]);
@@ -226,19 +245,76 @@ impl Region {
     }
 }
 
-/// A controller's loop: the gain as the simulator runs it and its certified region.
+/// A controller's loop: the gain as the simulator runs it, the closed-form certified
+/// region of its unsaturated loop, and the SDP's ellipsoid of the saturated loop (or why
+/// there is none).
 struct Design<const NX: usize, const NU: usize> {
     feedback: StateFeedback<NX, NU>,
     criterion: ConvergenceCriterion,
+    sdp: Result<CertifiedEllipsoid, String>,
 }
 
-/// The DLQR at [`PERIOD_S`] with diagonal weights, and its certified region.
-fn design<M: Model<NX, NU>, const NX: usize, const NU: usize>(
+/// The linearization at upright, sampled at [`PERIOD_S`] with zero-order hold.
+struct SampledPlant {
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+}
+
+fn sampled_plant<M: Model<NX, NU>, const NX: usize, const NU: usize>(
     model: &M,
-    q_diag: &[f64],
-    r_diag: &[f64],
+) -> Result<SampledPlant, CertifyError> {
+    let (a, b) = linearize(model, &SVector::zeros(), &SVector::zeros());
+    let (a, b) = c2d(
+        &DMatrix::from_fn(NX, NX, |i, j| a[(i, j)]),
+        &DMatrix::from_fn(NX, NU, |i, j| b[(i, j)]),
+        PERIOD_S,
+    )?;
+    Ok(SampledPlant { a, b })
+}
+
+/// The unit vector of the roll rate, the direction every certificate is maximized along.
+fn roll_rate_axis(n: usize) -> DVector<f64> {
+    let mut d = DVector::zeros(n);
+    d[state::ROLL_RATE] = 1.0;
+    d
+}
+
+/// The design of the discrete law `gain` at [`PERIOD_S`]: its closed-form region and,
+/// for one input, its SDP certificate under `options` (`sdp`, if already solved, is
+/// taken as it is).
+fn design_of_gain<const NX: usize, const NU: usize>(
+    plant: &SampledPlant,
+    gain: SMatrix<f64, NU, NX>,
     limit: f64,
-) -> Result<Design<NX, NU>, ControlError> {
+    options: &CertifyOptions,
+    sdp: Option<CertifiedEllipsoid>,
+) -> Result<Design<NX, NU>, CertifyError> {
+    let k = DMatrix::from_fn(NU, NX, |i, j| gain[(i, j)]);
+    let criterion =
+        ConvergenceCriterion::for_linear_loop(&plant.a, &plant.b, &k, &[limit; NU], PERIOD_S)?;
+    let sdp = match sdp {
+        Some(e) => Ok(e),
+        None if NU == 1 => {
+            certified_ellipsoid_with(&plant.a, &plant.b, &k, limit, &roll_rate_axis(NX), options)
+                .map_err(|e| e.to_string())
+        }
+        None => Err("the SDP certificate is for one input".to_owned()),
+    };
+    Ok(Design {
+        feedback: StateFeedback::discrete(gain, PERIOD_S),
+        criterion,
+        sdp,
+    })
+}
+
+/// The DLQR at [`PERIOD_S`] with diagonal weights.
+fn dlqr_design<M: Model<NX, NU>, const NX: usize, const NU: usize>(
+    model: &M,
+    plant: &SampledPlant,
+    (q_diag, r_diag): (&[f64], &[f64]),
+    limit: f64,
+    options: &CertifyOptions,
+) -> Result<Design<NX, NU>, CertifyError> {
     let q = SMatrix::<f64, NX, NX>::from_diagonal(&SVector::from_column_slice(q_diag));
     let r = SMatrix::<f64, NU, NU>::from_diagonal(&SVector::from_column_slice(r_diag));
     let lqr = digital_lqr(
@@ -249,18 +325,53 @@ fn design<M: Model<NX, NU>, const NX: usize, const NU: usize>(
         &q,
         &r,
     )?;
-    let (a, b) = linearize(model, &SVector::zeros(), &SVector::zeros());
-    let (a_d, b_d) = c2d(
-        &DMatrix::from_fn(NX, NX, |i, j| a[(i, j)]),
-        &DMatrix::from_fn(NX, NU, |i, j| b[(i, j)]),
-        PERIOD_S,
-    )?;
-    let k = DMatrix::from_fn(NU, NX, |i, j| lqr.k[(i, j)]);
-    let criterion = ConvergenceCriterion::for_linear_loop(&a_d, &b_d, &k, &[limit; NU], PERIOD_S)?;
-    Ok(Design {
-        feedback: StateFeedback::discrete(lqr.k, PERIOD_S),
-        criterion,
-    })
+    design_of_gain(plant, lqr.k, limit, options, None)
+}
+
+/// The gain whose SDP-certified ellipsoid is largest along the roll rate, for one
+/// input; `None` with more inputs, or when the SDP fails (the reason is printed in the
+/// table's notes by the caller).
+fn region_maximizing_design<const NX: usize, const NU: usize>(
+    plant: &SampledPlant,
+    limit: f64,
+    options: &CertifyOptions,
+) -> Result<Result<Design<NX, NU>, String>, CertifyError> {
+    if NU != 1 {
+        return Ok(Err("the SDP certificate is for one input".to_owned()));
+    }
+    let e = match region_maximizing_gain_with(
+        &plant.a,
+        &plant.b,
+        limit,
+        &roll_rate_axis(NX),
+        options,
+    ) {
+        Ok(e) => e,
+        Err(e) => return Ok(Err(e.to_string())),
+    };
+    let gain = SMatrix::<f64, NU, NX>::from_fn(|i, j| e.gain[(i, j)]);
+    design_of_gain(plant, gain, limit, options, Some(e)).map(Ok)
+}
+
+/// The SDP's options for a row: the ellipsoid kept inside `|roll| <= 10 deg` and, where
+/// the state has a pendulum, `|pendulum| <= 30 deg`, where the linearization the
+/// certificate is for holds (without them it reaches states of 77 deg of roll on the
+/// small bicycle, from which the nonlinear model falls).
+fn sdp_options(pendulum: bool) -> CertifyOptions {
+    let mut state_bounds = vec![StateBound {
+        state_index: state::ROLL,
+        limit: 10f64.to_radians(),
+    }];
+    if pendulum {
+        state_bounds.push(StateBound {
+            state_index: state::PENDULUM_ANGLE,
+            limit: 30f64.to_radians(),
+        });
+    }
+    CertifyOptions {
+        state_bounds,
+        ..CertifyOptions::default()
+    }
 }
 
 /// The (roll, roll-rate) slice of a row for one controller's design (see
@@ -273,7 +384,7 @@ fn plane_slice<M: Model<NX, NU>, const NX: usize, const NU: usize>(
     bound: &Bound,
     region: &Region,
     settings: &SimSettings<NX>,
-) -> Result<PlaneSlice, ControlError> {
+) -> Result<PlaneSlice, CertifyError> {
     let (roll, rate) = (
         bound.roll_deg.to_radians(),
         bound.roll_rate_deg_s.to_radians(),
@@ -305,7 +416,11 @@ fn plane_slice<M: Model<NX, NU>, const NX: usize, const NU: usize>(
         let d = direction(std::f64::consts::PI * k as f64 / CLOSED_FORM_DIRECTIONS as f64);
         let dv = DVector::from_column_slice(d.as_slice());
         bound_half.push(point(region.extent_along(&dv).min(PLANE_CAP), &d));
-        certified_half.push(point(design.criterion.region.extent_along(&dv)?, &d));
+        let certified = match &design.sdp {
+            Ok(e) => e.extent_along(&dv)?,
+            Err(_) => design.criterion.region.extent_along(&dv)?,
+        };
+        certified_half.push(point(certified, &d));
     }
     for k in 0..PLANE_DIRECTIONS {
         let d = direction(std::f64::consts::PI * k as f64 / PLANE_DIRECTIONS as f64);
@@ -329,6 +444,11 @@ fn plane_slice<M: Model<NX, NU>, const NX: usize, const NU: usize>(
         certified: around(certified_half),
         simulated: around(simulated_half),
         controller: controller.to_owned(),
+        certified_by: if design.sdp.is_ok() {
+            "SDP (saturated loop)"
+        } else {
+            "closed form (unsaturated loop)"
+        },
     })
 }
 
@@ -381,10 +501,11 @@ fn recovery_of<M: Model<NX, NU>, const NX: usize, const NU: usize>(
     settings: &SimSettings<NX>,
     actuation: Actuation<NU>,
     bound_deg_s: f64,
-) -> Result<ControllerRecovery, ControlError> {
+) -> Result<ControllerRecovery, CertifyError> {
     let Design {
         feedback,
         criterion,
+        sdp,
     } = design;
     let search = RecoverySearch {
         max_magnitude: 4.0,
@@ -423,6 +544,11 @@ fn recovery_of<M: Model<NX, NU>, const NX: usize, const NU: usize>(
         .extent_along_state(state::ROLL_RATE)?
         .to_degrees();
     let (peak_input, peak_rate, energy_j) = effort(&edge, actuation);
+    let sdp_deg_s = sdp
+        .as_ref()
+        .ok()
+        .and_then(|e| e.roll_rate_extent)
+        .map(f64::to_degrees);
     Ok(ControllerRecovery {
         controller: name.to_owned(),
         settled_deg_s: settled.recovered.to_degrees(),
@@ -431,6 +557,9 @@ fn recovery_of<M: Model<NX, NU>, const NX: usize, const NU: usize>(
         converges_fraction: converges.recovered.to_degrees() / bound_deg_s,
         certified_deg_s: certified,
         certified_fraction: certified / bound_deg_s,
+        certified_sdp_deg_s: sdp_deg_s,
+        certified_sdp_fraction: sdp_deg_s.map(|c| c / bound_deg_s),
+        sdp_note: sdp.as_ref().err().cloned(),
         peak_input,
         peak_pendulum_rate_deg_s: peak_rate.to_degrees(),
         energy_j,
@@ -438,8 +567,8 @@ fn recovery_of<M: Model<NX, NU>, const NX: usize, const NU: usize>(
 }
 
 /// Bryson's weights of the motor models (see the module docs).
-fn motor_bryson() -> Result<(Vec<f64>, Vec<f64>), ControlError> {
-    bryson_weights(
+fn motor_bryson() -> Result<(Vec<f64>, Vec<f64>), CertifyError> {
+    Ok(bryson_weights(
         &[
             5f64.to_radians(),
             30f64.to_radians(),
@@ -448,7 +577,7 @@ fn motor_bryson() -> Result<(Vec<f64>, Vec<f64>), ControlError> {
             6.0,
         ],
         &[30.0],
-    )
+    )?)
 }
 
 /// A pendulum row on a preset's motor model.
@@ -458,42 +587,76 @@ fn pendulum_row<B>(
     model: &WithMotor<B>,
     paper_weights: Option<(Vec<f64>, f64)>,
     limit: f64,
-) -> Result<MechanismRow, ControlError>
+) -> Result<MechanismRow, CertifyError>
 where
     WithMotor<B>: Model<5, 1>,
 {
     let (bound, region) = bound_of(model, limit)?;
     let settings = SimSettings::motor_model(5.0, limit);
+    let plant = sampled_plant(model)?;
+    let options = sdp_options(true);
     let (q, r) = motor_bryson()?;
-    let along = bound.roll_rate_deg_s;
-    let bryson = design(model, &q, &r, limit)?;
-    let mut controllers = vec![recovery_of(
-        "DLQR (Bryson)",
+    let bryson = dlqr_design(model, &plant, (&q, &r), limit, &options)?;
+    let mut designs = vec![("DLQR (Bryson)", bryson)];
+    if let Some((q, r)) = paper_weights {
+        designs.push((
+            "paper DLQR",
+            dlqr_design(model, &plant, (&q, &[r]), limit, &options)?,
+        ));
+    }
+    let mut notes = Vec::new();
+    match region_maximizing_design(&plant, limit, &options)? {
+        Ok(d) => designs.push(("region-maximizing (SDP)", d)),
+        Err(why) => notes.push(format!("no region-maximizing gain: {why}")),
+    }
+    finish_row(
+        (mechanism, preset_name, format!("DC motor, {limit} V")),
         model,
-        &bryson,
+        (bound, region),
+        designs,
         &settings,
         Actuation::Motor,
-        along,
-    )?];
-    if let Some((q, r)) = paper_weights {
-        let paper = design(model, &q, &[r], limit)?;
+        notes,
+    )
+}
+
+/// A row from its designs: each one's recovery, the plane of the first.
+fn finish_row<M: Model<NX, NU>, const NX: usize, const NU: usize>(
+    (mechanism, bicycle, input): (&'static str, &str, String),
+    model: &M,
+    (bound, region): (Bound, Region),
+    designs: Vec<(&str, Design<NX, NU>)>,
+    settings: &SimSettings<NX>,
+    actuation: Actuation<NU>,
+    mut notes: Vec<String>,
+) -> Result<MechanismRow, CertifyError> {
+    let mut controllers = Vec::new();
+    for (name, design) in &designs {
         controllers.push(recovery_of(
-            "paper DLQR",
+            name,
             model,
-            &paper,
-            &settings,
-            Actuation::Motor,
-            along,
+            design,
+            settings,
+            actuation,
+            bound.roll_rate_deg_s,
         )?);
+        if let Err(why) = &design.sdp {
+            notes.push(format!("{name}: no SDP certificate: {why}"));
+        }
     }
-    let plane = plane_slice(model, "DLQR (Bryson)", &bryson, &bound, &region, &settings)?;
+    let (first_name, first) = designs.first().ok_or(CertifyError::InvalidArgument {
+        what: "designs",
+        reason: "a row needs at least one controller".into(),
+    })?;
+    let plane = plane_slice(model, first_name, first, &bound, &region, settings)?;
     Ok(MechanismRow {
         mechanism,
-        bicycle: preset_name.to_owned(),
-        input: format!("DC motor, {limit} V"),
+        bicycle: bicycle.to_owned(),
+        input,
         bound,
         controllers,
         plane,
+        notes,
     })
 }
 
@@ -506,28 +669,36 @@ fn benchmark_row<M: Model<NX, NU>, const NX: usize, const NU: usize>(
     model: &M,
     max_state: &[f64],
     rates: [usize; NU],
-) -> Result<MechanismRow, ControlError> {
+    pendulum: bool,
+) -> Result<MechanismRow, CertifyError> {
     let (bound, region) = bound_of(model, STEER_TORQUE_LIMIT_NM)?;
     let (q, r) = bryson_weights(max_state, &[STEER_TORQUE_LIMIT_NM; NU])?;
     let settings = SimSettings::torque_model(5.0, STEER_TORQUE_LIMIT_NM);
-    let bryson = design(model, &q, &r, STEER_TORQUE_LIMIT_NM)?;
-    let controller = recovery_of(
+    let plant = sampled_plant(model)?;
+    let options = sdp_options(pendulum);
+    let limit = STEER_TORQUE_LIMIT_NM;
+    let mut designs = vec![(
         "DLQR (Bryson)",
+        dlqr_design(model, &plant, (&q, &r), limit, &options)?,
+    )];
+    let mut notes = Vec::new();
+    match region_maximizing_design(&plant, limit, &options)? {
+        Ok(d) => designs.push(("region-maximizing (SDP)", d)),
+        Err(why) => notes.push(format!("no region-maximizing gain: {why}")),
+    }
+    finish_row(
+        (
+            mechanism,
+            bicycle,
+            format!("torque, {STEER_TORQUE_LIMIT_NM} N m on each input"),
+        ),
         model,
-        &bryson,
+        (bound, region),
+        designs,
         &settings,
         Actuation::Torques(rates),
-        bound.roll_rate_deg_s,
-    )?;
-    let plane = plane_slice(model, "DLQR (Bryson)", &bryson, &bound, &region, &settings)?;
-    Ok(MechanismRow {
-        mechanism,
-        bicycle: bicycle.to_owned(),
-        input: format!("torque, {STEER_TORQUE_LIMIT_NM} N m on each input"),
-        bound,
-        controllers: vec![controller],
-        plane,
-    })
+        notes,
+    )
 }
 
 /// The comparison (see the module docs). Takes some seconds: two searches per
@@ -535,7 +706,7 @@ fn benchmark_row<M: Model<NX, NU>, const NX: usize, const NU: usize>(
 ///
 /// # Errors
 /// A preset that does not load, or any error of the models, designs and searches.
-pub fn mechanism_comparison() -> Result<MechanismComparison, ControlError> {
+pub fn mechanism_comparison() -> Result<MechanismComparison, CertifyError> {
     let mut rows = Vec::new();
     for name in ["small-bike-lateral", "large-bike-lateral"] {
         let preset = builtin_preset(name)?;
@@ -574,9 +745,10 @@ pub fn mechanism_comparison() -> Result<MechanismComparison, ControlError> {
         &handlebar,
         &[deg(5.0), deg(30.0), deg(30.0), deg(300.0)],
         [3],
+        false,
     )?);
     let BikeParams::Lateral(pendulum) = builtin_preset("large-bike-lateral")?.bike else {
-        return Err(ControlError::InvalidArgument {
+        return Err(CertifyError::InvalidArgument {
             what: "large-bike-lateral",
             reason: "the preset is not a lateral-pendulum bicycle".into(),
         });
@@ -598,6 +770,7 @@ pub fn mechanism_comparison() -> Result<MechanismComparison, ControlError> {
         &with_pendulum,
         &six,
         [state::PENDULUM_RATE],
+        true,
     )?);
     let both = WhipplePendulum::standstill(
         &benchmark,
@@ -613,26 +786,32 @@ pub fn mechanism_comparison() -> Result<MechanismComparison, ControlError> {
         &both,
         &six,
         [state::PENDULUM_RATE, STEER_RATE_OF_SIX],
+        true,
     )?);
     Ok(MechanismComparison {
         rows,
         missing: vec![
-            "the SDP-certified region and the region-maximizing gain (clarabel's SDP cone)",
-            "the MPC's column",
+            "the MPC's column (the daemon's MPC is measured on its own, see BENCHMARKS.md)",
         ],
     })
 }
 
 impl MechanismComparison {
-    /// The table as Markdown: one line per (mechanism, controller).
+    /// The table as Markdown: one line per (mechanism, controller), then each row's
+    /// notes and what is not in the table.
     pub fn to_markdown(&self) -> String {
         let mut out = String::from(
-            "| mechanism | bicycle | input | bound (roll rate / roll) | controller | certified | settled | converges | at the edge: peak input, pendulum rate, energy |\n|---|---|---|---|---|---:|---:|---:|---|\n",
+            "| mechanism | bicycle | input | bound (roll rate / roll) | controller | certified: linear region / SDP | settled | converges | at the edge: peak input, pendulum rate, energy |\n|---|---|---|---|---|---:|---:|---:|---|\n",
         );
+        let percent = |v: f64, f: f64| format!("{v:.2} deg/s ({:.0} %)", 100.0 * f);
         for row in &self.rows {
             for c in &row.controllers {
+                let sdp = match (c.certified_sdp_deg_s, c.certified_sdp_fraction) {
+                    (Some(v), Some(f)) => percent(v, f),
+                    _ => "-".to_owned(),
+                };
                 out.push_str(&format!(
-                    "| {} | {} | {} | {:.1} deg/s / {:.2} deg ({}) | {} | {:.2} deg/s ({:.0} %) | {:.2} deg/s ({:.0} %) | {:.2} deg/s ({:.0} %) | {:.1}, {:.0} deg/s, {:.2} J |\n",
+                    "| {} | {} | {} | {:.1} deg/s / {:.2} deg ({}) | {} | {} / {} | {} | {} | {:.1}, {:.0} deg/s, {:.2} J |\n",
                     row.mechanism,
                     row.bicycle,
                     row.input,
@@ -640,22 +819,25 @@ impl MechanismComparison {
                     row.bound.roll_deg,
                     row.bound.kind,
                     c.controller,
-                    c.certified_deg_s,
-                    100.0 * c.certified_fraction,
-                    c.settled_deg_s,
-                    100.0 * c.settled_fraction,
-                    c.converges_deg_s,
-                    100.0 * c.converges_fraction,
+                    percent(c.certified_deg_s, c.certified_fraction),
+                    sdp,
+                    percent(c.settled_deg_s, c.settled_fraction),
+                    percent(c.converges_deg_s, c.converges_fraction),
                     c.peak_input,
                     c.peak_pendulum_rate_deg_s,
                     c.energy_j,
                 ));
             }
         }
-        for m in &self.missing {
-            out.push_str(&format!("\nNot in the table yet: {m}."));
-        }
         out.push('\n');
+        for row in &self.rows {
+            for note in &row.notes {
+                out.push_str(&format!("- {}, {}: {note}\n", row.mechanism, row.bicycle));
+            }
+        }
+        for m in &self.missing {
+            out.push_str(&format!("- Not in the table yet: {m}.\n"));
+        }
         out
     }
 }
