@@ -108,6 +108,10 @@ def expected_tick(i: int) -> dict[str, dict[str, float | int]]:
             "request": (1 + i % 2) if i % 7 == 3 else 0,
             "request_result": (1 + i % 6) if i % 7 == 3 else 0,
             "seq_regressions": U64_MAX if i % 50 == 48 else i // 30,
+            # The acting law and the MPC's proposal.
+            "law": i % 6,
+            "proposal": i % 4,
+            "proposed_voltage_v": 7.5 - x / 13.0 if i % 4 == 1 else 0.0,
         },
         "/timing": {
             "tick": i,
@@ -119,6 +123,7 @@ def expected_tick(i: int) -> dict[str, dict[str, float | int]]:
             "ipc_ns": 1_500 + (i * 613) % 4_000,
             "controller_ns": U64_MAX if i % 50 == 47 else 40 + i % 23,
             "sample_age_ns": (i % 11) * 90_000,
+            "mpc_ns": 150_000 + (i % 17) * 1_000 if i % 4 == 1 else 0,
         },
     }
 

@@ -1,6 +1,7 @@
-//! Criterion benches: one constrained MPC step (N = 20 ticks, the 5-state motor-driven
-//! small bike, |V| <= 30 V), which must fit well inside the 10 ms controller tick; and
-//! the MPC's set-up.
+//! Criterion benches: one constrained MPC step (N = 20 ticks, and N = 50, the daemon's
+//! default for `controller = "mpc"`; the 5-state motor-driven small bike, |V| <= 30 V),
+//! which must fit well inside the 10 ms controller tick (the daemon's target: p99 under
+//! 2 ms at N = 50); and the MPC's set-up.
 #![allow(missing_docs)]
 use std::hint::black_box;
 
@@ -37,29 +38,32 @@ fn bench_mpc(c: &mut Criterion) {
         eprintln!("small-bike-lateral preset unavailable; skipping the MPC benches");
         return;
     };
-    let voltage_box = MpcSettings::new(20, vec![30.0]);
-    let mut with_box = voltage_box.clone();
-    with_box.state_bounds = vec![StateBound {
-        state_index: 2,
-        limit: 45f64.to_radians(),
-    }];
     // A small state (no constraint active) and a 15 deg/s kick (the voltage saturates).
     let small = DVector::from_vec(vec![0.0, 0.5f64.to_radians(), 0.0, 0.0, 0.0]);
     let kick = DVector::from_vec(vec![0.0, 15f64.to_radians(), 0.0, 0.0, 0.0]);
-    for (name, settings) in [
-        ("voltage box", &voltage_box),
-        ("voltage + pendulum box", &with_box),
-    ] {
-        let Ok(mut mpc) = Mpc::new(&ad, &bd, &q, &r, settings) else {
-            eprintln!("MPC set-up failed; skipping");
-            return;
-        };
-        for (label, x) in [("inactive", &small), ("saturating kick", &kick)] {
-            c.bench_function(&format!("mpc step N=20, {name}, {label}"), |bench| {
-                bench.iter(|| black_box(mpc.control(black_box(x))))
-            });
+    for horizon in [20, 50] {
+        let voltage_box = MpcSettings::new(horizon, vec![30.0]);
+        let mut with_box = voltage_box.clone();
+        with_box.state_bounds = vec![StateBound {
+            state_index: 2,
+            limit: 45f64.to_radians(),
+        }];
+        for (name, settings) in [
+            ("voltage box", &voltage_box),
+            ("voltage + pendulum box", &with_box),
+        ] {
+            let Ok(mut mpc) = Mpc::new(&ad, &bd, &q, &r, settings) else {
+                eprintln!("MPC set-up failed; skipping");
+                return;
+            };
+            for (label, x) in [("inactive", &small), ("saturating kick", &kick)] {
+                c.bench_function(&format!("mpc step N={horizon}, {name}, {label}"), |bench| {
+                    bench.iter(|| black_box(mpc.control(black_box(x))))
+                });
+            }
         }
     }
+    let voltage_box = MpcSettings::new(20, vec![30.0]);
     c.bench_function("mpc set-up N=20, voltage box", |bench| {
         bench.iter(|| black_box(Mpc::new(&ad, &bd, &q, &r, black_box(&voltage_box))))
     });

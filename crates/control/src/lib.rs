@@ -91,7 +91,7 @@ pub use metrics::{Metrics, trapz_samples, trapz_time};
 pub use recover::{
     ConvergenceCriterion, Disturbance, Outcome, RecoverableLimit, RecoveryCriteria, RecoverySearch,
     RecoveryStatus, SimResult, max_recoverable, max_recoverable_converging,
-    max_recoverable_converging_along, simulate_judged,
+    max_recoverable_converging_along, search_recoverable, simulate_judged,
 };
 
 // Batches: many judged runs at once, split over the cores by rayon.

@@ -554,14 +554,31 @@ fn check_search(search: &RecoverySearch) -> Result<(), ControlError> {
     Ok(())
 }
 
-/// Bracketing and bisection of the boundary of the magnitudes `recovers` accepts.
-fn boundary_search(
+/// The search of [`max_recoverable`] around any trial: `recovers(magnitude)` runs one
+/// and says whether it recovered. The bracketing and bisection are the same (see
+/// [`max_recoverable`]); what a trial is, and what "recovered" means for it, belongs to
+/// the caller (e.g. the daemon's offline loop, with the deployed step and its safety
+/// machine in the loop).
+///
+/// # Errors
+/// [`ControlError::InvalidArgument`] (into `E`) for bad search settings; any error of
+/// `recovers`.
+pub fn search_recoverable<E: From<ControlError>>(
     search: &RecoverySearch,
-    mut probe: impl FnMut(f64) -> Result<bool, ControlError>,
-) -> Result<RecoverableLimit, ControlError> {
+    recovers: impl FnMut(f64) -> Result<bool, E>,
+) -> Result<RecoverableLimit, E> {
+    check_search(search)?;
+    boundary_search(search, recovers)
+}
+
+/// Bracketing and bisection of the boundary of the magnitudes `recovers` accepts.
+fn boundary_search<E>(
+    search: &RecoverySearch,
+    mut probe: impl FnMut(f64) -> Result<bool, E>,
+) -> Result<RecoverableLimit, E> {
     // A cell, so that the probe closure and the loops below can both see the count.
     let count = std::cell::Cell::new(0usize);
-    let mut recovers = |magnitude: f64| -> Result<bool, ControlError> {
+    let mut recovers = |magnitude: f64| -> Result<bool, E> {
         count.set(count.get() + 1);
         probe(magnitude)
     };

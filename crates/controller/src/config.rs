@@ -26,8 +26,14 @@ pub struct Config {
     pub preset: String,
     /// Control-loop rate, Hz (1 to 1000). The gains are synthesized for this rate.
     pub rate_hz: f64,
+    /// The law that proposes the voltage while balancing: `dlqr` (`V = -K x`, the
+    /// default) or `mpc` (the model-predictive controller of `[mpc]`, with the DLQR
+    /// law as its fallback in any tick its solve fails or overruns its budget).
+    pub controller: ControllerKind,
     /// How the gains are obtained.
     pub gains: GainsConfig,
+    /// The model-predictive controller (`controller = "mpc"`).
+    pub mpc: MpcConfig,
     /// Safety limits.
     pub limits: LimitsConfig,
     /// How a person arms the controller.
@@ -42,6 +48,77 @@ pub struct Config {
     pub sensors: SensorsConfig,
     /// The simulated motor driver (`standstilld sim`).
     pub sim: SimConfig,
+}
+
+/// The law that sets the voltage while balancing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControllerKind {
+    /// The digital LQR `V = -K x`, saturated: allocation-free, a few ns a tick.
+    #[default]
+    Dlqr,
+    /// The linear MPC of `[mpc]` (clarabel), solved by the daemon's loop each
+    /// balancing tick; the DLQR law acts in any tick whose solve fails, gives a
+    /// non-finite voltage or overruns `mpc.budget_ms`.
+    Mpc,
+}
+
+impl ControllerKind {
+    /// `dlqr` or `mpc`, as the configuration spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Dlqr => "dlqr",
+            Self::Mpc => "mpc",
+        }
+    }
+}
+
+/// The model-predictive controller: a horizon of predicted ticks on the same discrete
+/// plant as the DLQR, the motor's voltage limit as its input box, an optional box on
+/// the pendulum angle, and the DLQR's Riccati solution as its terminal weight (so
+/// that, no limit active, it commands exactly `-K x`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MpcConfig {
+    /// Predicted ticks `N` (1 to 1000).
+    pub horizon: usize,
+    /// The time a tick's solve may take, ms (0 to the loop's period): a solve that
+    /// takes longer is not used (the DLQR law acts, and the record says why). The
+    /// solve is not interrupted; the budget decides only whether its result is used.
+    pub budget_ms: f64,
+    /// Diagonal of the state weight `Q` (as `gains.q_diag`); absent: `gains.q_diag`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub q_diag: Option<[f64; 5]>,
+    /// Input weight `R` (as `gains.r`); absent: `gains.r`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub r: Option<f64>,
+    /// A box `|pendulum angle| <= this` on every predicted tick, deg (at most
+    /// `limits.max_pendulum_angle_deg`); absent: no state box, only the voltage limit.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_pendulum_angle_deg: Option<f64>,
+    /// Iteration cap of the interior-point solver (1 to 1000).
+    pub max_iterations: u32,
+}
+
+impl Default for MpcConfig {
+    fn default() -> Self {
+        Self {
+            horizon: 50,
+            budget_ms: 3.0,
+            q_diag: None,
+            r: None,
+            max_pendulum_angle_deg: None,
+            max_iterations: 100,
+        }
+    }
+}
+
+impl MpcConfig {
+    /// The weights the MPC uses: its own, else the DLQR's (`gains`); `None` when
+    /// neither gives them (explicit gains `k` and no `mpc.q_diag`/`mpc.r`).
+    pub fn weights(&self, gains: &GainsConfig) -> Option<([f64; 5], f64)> {
+        Some((self.q_diag.or(gains.q_diag)?, self.r.or(gains.r)?))
+    }
 }
 
 /// Which sample the driver sends and the daemon reads.
@@ -428,7 +505,9 @@ impl Default for Config {
         Self {
             preset: "small-bike-lateral".to_owned(),
             rate_hz: 100.0,
+            controller: ControllerKind::Dlqr,
             gains: GainsConfig::default(),
+            mpc: MpcConfig::default(),
             limits: LimitsConfig::default(),
             arming: ArmingConfig::default(),
             ipc: IpcConfig::default(),
@@ -573,6 +652,61 @@ impl Config {
                     "give either `k` or both `q_diag` and `r`".into(),
                 ));
             }
+        }
+
+        let m = &self.mpc;
+        if !(1..=1000).contains(&m.horizon) {
+            return Err(bad(
+                "mpc.horizon",
+                format!("{} is outside [1, 1000]", m.horizon),
+            ));
+        }
+        // Against the period only when the MPC runs: the default budget (3 ms) must not
+        // make a DLQR configuration at 1 kHz invalid.
+        let period_ms = 1e3 / self.rate_hz;
+        in_range(
+            "mpc.budget_ms",
+            m.budget_ms,
+            0.0,
+            if self.controller == ControllerKind::Mpc {
+                period_ms
+            } else {
+                f64::MAX
+            },
+        )?;
+        if let Some(q) = m.q_diag
+            && let Some(i) = q.iter().position(|qi| !(qi.is_finite() && *qi >= 0.0))
+        {
+            return Err(bad(
+                "mpc.q_diag",
+                format!("entry {i} is {}; Q must be positive semi-definite", q[i]),
+            ));
+        }
+        if let Some(r) = m.r {
+            positive("mpc.r", r)?;
+        }
+        if let Some(limit) = m.max_pendulum_angle_deg
+            && !(limit.is_finite() && limit > 0.0 && limit <= self.limits.max_pendulum_angle_deg)
+        {
+            return Err(bad(
+                "mpc.max_pendulum_angle_deg",
+                format!(
+                    "{limit} must be positive and at most limits.max_pendulum_angle_deg ({})",
+                    self.limits.max_pendulum_angle_deg
+                ),
+            ));
+        }
+        if !(1..=1000).contains(&m.max_iterations) {
+            return Err(bad(
+                "mpc.max_iterations",
+                format!("{} is outside [1, 1000]", m.max_iterations),
+            ));
+        }
+        if self.controller == ControllerKind::Mpc && m.weights(&self.gains).is_none() {
+            return Err(bad(
+                if m.q_diag.is_none() { "mpc.q_diag" } else { "mpc.r" },
+                "controller = \"mpc\" with explicit gains `k` needs the MPC's own weights `mpc.q_diag` and `mpc.r`".into(),
+            ));
         }
 
         let l = &self.limits;
@@ -861,6 +995,70 @@ mod tests {
         // A configuration written back (the demo does) reads back the same.
         let text = toml::to_string(&c).expect("serializes");
         assert_eq!(Config::from_toml_str(&text, "back.toml").expect("valid"), c);
+    }
+
+    #[test]
+    fn the_controller_and_mpc_keys_parse_and_default() {
+        let c = Config::default();
+        assert_eq!(c.controller, ControllerKind::Dlqr);
+        assert_eq!((c.mpc.horizon, c.mpc.budget_ms), (50, 3.0));
+        // The MPC's weights default to the DLQR's.
+        assert_eq!(
+            c.mpc.weights(&c.gains),
+            Some((c.gains.q_diag.expect("q"), c.gains.r.expect("r")))
+        );
+        let c = Config::from_toml_str(
+            "controller = \"mpc\"\n[mpc]\nhorizon = 30\nbudget_ms = 1.5\nr = 0.5\nmax_pendulum_angle_deg = 60.0\n",
+            "t.toml",
+        )
+        .expect("valid");
+        assert_eq!(c.controller, ControllerKind::Mpc);
+        assert_eq!(c.mpc.horizon, 30);
+        assert_eq!(c.mpc.max_pendulum_angle_deg, Some(60.0));
+        assert_eq!(c.mpc.weights(&c.gains).map(|w| w.1), Some(0.5));
+        // Written back (the demo does), it reads back the same.
+        let text = toml::to_string(&c).expect("serializes");
+        assert_eq!(Config::from_toml_str(&text, "back.toml").expect("valid"), c);
+        // An unknown controller names the key and the choices.
+        let e = err_text("controller = \"pid\"");
+        assert!(
+            e.contains("controller") && e.contains("pid") && e.contains("mpc"),
+            "{e}"
+        );
+        let cases = [
+            ("[mpc]\nhorizon = 0", "mpc.horizon"),
+            ("[mpc]\nhorizon = 5000", "mpc.horizon"),
+            ("[mpc]\nbudget_ms = -1.0", "mpc.budget_ms"),
+            // More than the 10 ms period at 100 Hz.
+            (
+                "controller = \"mpc\"\n[mpc]\nbudget_ms = 20.0",
+                "mpc.budget_ms",
+            ),
+            (
+                "controller = \"mpc\"\nrate_hz = 1000.0\n[mpc]\nbudget_ms = 3.0",
+                "mpc.budget_ms",
+            ),
+            ("[mpc]\nr = 0.0", "mpc.r"),
+            ("[mpc]\nq_diag = [1.0, 1.0, 1.0, -1.0, 1.0]", "mpc.q_diag"),
+            (
+                "[mpc]\nmax_pendulum_angle_deg = 120.0",
+                "mpc.max_pendulum_angle_deg",
+            ),
+            ("[mpc]\nmax_iterations = 0", "mpc.max_iterations"),
+            (
+                "controller = \"mpc\"\n[gains]\nk = [1.0, 1.0, 1.0, 1.0, 1.0]",
+                "mpc.q_diag",
+            ),
+        ];
+        for (text, key) in cases {
+            let e = err_text(text);
+            assert!(e.contains(&format!("`{key}`")), "{text}: {e}");
+        }
+        let e = err_text("[mpc]\nhorizn = 5");
+        assert!(e.contains("horizn"), "{e}");
+        // The DLQR at 1 kHz with the MPC's default budget (3 ms, over the period) is
+        // valid: the budget binds only the MPC.
+        Config::from_toml_str("rate_hz = 1000.0", "t.toml").expect("valid at 1 kHz");
     }
 
     #[test]

@@ -11,6 +11,8 @@
 //! - [`gains`]: the gains synthesized from the configured preset and weights by the
 //!   control crate's `digital_lqr`, checked for closed-loop stability;
 //! - [`step`](mod@step): the pure controller step with its safety state machine;
+//! - [`mpc`]: the MPC of `controller = "mpc"`, which the daemon's loop solves and
+//!   whose proposal the step uses while balancing (the DLQR law its fallback);
 //! - [`records`]: the payloads as the log records them;
 //! - [`replay`](mod@replay): a log's samples through the same step.
 //!
@@ -43,6 +45,7 @@ mod error;
 pub mod estimator;
 pub mod estimator_design;
 pub mod gains;
+pub mod mpc;
 pub mod records;
 pub mod replay;
 pub mod step;
@@ -51,8 +54,9 @@ pub use config::{Config, LoadedConfig};
 pub use contract::{MotorCommand, SensorSample};
 pub use error::ControllerError;
 pub use gains::Synthesis;
+pub use mpc::MpcController;
 pub use replay::{Replay, ReplayedTick, logged_inputs, logged_params, replay, replay_ticks};
 pub use step::{
-    ArmAction, ControllerParams, ControllerState, Mode, RequestResult, SafeReason, SafetyLimits,
-    SensorField, TickInput, step,
+    ArmAction, ControllerParams, ControllerState, FallbackReason, Law, Mode, Proposal,
+    RequestResult, SafeReason, SafetyLimits, SensorField, TickInput, step,
 };

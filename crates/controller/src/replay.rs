@@ -3,7 +3,9 @@
 //!
 //! A log holds, per tick, the sample the loop used (`/sensor`), the tick's number and
 //! skipped deadlines (`/timing`), and the command with the tick's time as its stamp
-//! (`/command`), and the arm request handled in it (`/controller`, `request`). That is
+//! (`/command`), the arm request handled in it (`/controller`, `request`), and with
+//! `controller = "mpc"` the MPC's proposal (`/controller`, `proposal` and
+//! `proposed_voltage_v`: fed as logged, never solved again). That is
 //! every input of the pure [`step`], so the same parameters
 //! reproduce the logged commands bit for bit; other parameters show what another
 //! controller would have commanded on the same data (open loop: the recorded bicycle
@@ -21,7 +23,7 @@ use crate::ControllerError;
 use crate::contract::{MotorCommand, SensorSample};
 use crate::estimator::EstimatorFault;
 use crate::records::sample_of_record;
-use crate::step::{ArmAction, ControllerParams, ControllerState, TickInput, step};
+use crate::step::{ArmAction, ControllerParams, ControllerState, Proposal, TickInput, step};
 
 /// The replay of a log: per tick, what the controller commands, beside what the log
 /// says was commanded.
@@ -151,6 +153,11 @@ pub fn logged_inputs(log: &LogContents) -> Result<Vec<(SensorSample, TickInput)>
         .get(CHANNEL_ESTIMATE)
         .filter(|c| !c.is_empty())
         .and_then(|c| c.integers.get("fault"));
+    // The MPC's proposals (controller = "mpc"); a DLQR log's are all 0 (none), and a
+    // log written before proposals existed has none either.
+    let controller = log.channels.get(CHANNEL_CONTROLLER);
+    let proposals = controller.and_then(|c| c.integers.get("proposal"));
+    let proposed_voltages = controller.and_then(|c| c.fields.get("proposed_voltage_v"));
     let mut n = sensor.len().min(timing.len()).min(command.len());
     if let Some(faults) = estimator_faults {
         n = n.min(faults.len());
@@ -180,6 +187,17 @@ pub fn logged_inputs(log: &LogContents) -> Result<Vec<(SensorSample, TickInput)>
                 estimator_fault: estimator_faults
                     .and_then(|f| f.get(i))
                     .and_then(|&code| EstimatorFault::from_code(u32::try_from(code).ok()?)),
+                proposal: proposals
+                    .and_then(|p| p.get(i))
+                    .map_or(Proposal::None, |&code| {
+                        Proposal::from_logged(
+                            u32::try_from(code).unwrap_or(0),
+                            proposed_voltages
+                                .and_then(|v| v.get(i))
+                                .copied()
+                                .unwrap_or(0.0),
+                        )
+                    }),
             };
             (sample_of_record(&record), input)
         })

@@ -239,7 +239,7 @@ pub enum Mode {
     /// Disarmed, waiting for a person to arm: motor off. The start state, and where a
     /// disarm leads from any mode.
     Waiting,
-    /// Balancing: `V = -K x`.
+    /// Balancing: `V = -K x`, or the MPC's proposal (see [`Law`]).
     Balancing,
     /// Safe state: motor off, for the reason given. Latched: only a disarm leaves it
     /// (to `Waiting`), and only a new arm engages again.
@@ -488,8 +488,135 @@ impl ControllerState {
     }
 }
 
-/// What the loop tells the step about the tick.
+/// What the MPC proposes for a tick (`controller = "mpc"`): the daemon's loop solves
+/// it before the step, times the solve against its budget and hands the outcome in
+/// [`TickInput::proposal`]; [`step`] decides whether it acts (see [`Law`]). A replay
+/// feeds the logged proposal instead of solving again.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Proposal {
+    /// No MPC ran (`controller = "dlqr"`, or not balancing): the DLQR law.
+    #[default]
+    None,
+    /// The MPC's first move, V (used when finite).
+    Voltage(f64),
+    /// The solve did not succeed (clarabel's status not solved, or the solver refused
+    /// the state).
+    NotSolved,
+    /// The solve gave this voltage, but after its time budget: not used.
+    OverBudget {
+        /// The late voltage, V.
+        voltage_v: f64,
+    },
+}
+
+impl Proposal {
+    /// The number logged in `ControllerRecord::proposal` (0 none, 1 voltage, 2 not
+    /// solved, 3 over budget).
+    pub fn code(self) -> u32 {
+        match self {
+            Self::None => 0,
+            Self::Voltage(_) => 1,
+            Self::NotSolved => 2,
+            Self::OverBudget { .. } => 3,
+        }
+    }
+
+    /// The voltage logged in `ControllerRecord::proposed_voltage_v` (0 when none).
+    pub fn voltage_v(self) -> f64 {
+        match self {
+            Self::Voltage(v) | Self::OverBudget { voltage_v: v } => v,
+            Self::None | Self::NotSolved => 0.0,
+        }
+    }
+
+    /// The proposal a log records (its code and voltage); unknown codes read as none.
+    pub fn from_logged(code: u32, voltage_v: f64) -> Self {
+        match code {
+            1 => Self::Voltage(voltage_v),
+            2 => Self::NotSolved,
+            3 => Self::OverBudget { voltage_v },
+            _ => Self::None,
+        }
+    }
+
+    /// The proposal of a solve that took `elapsed_ns` against a budget of `budget_ns`:
+    /// its voltage (`None`: the solve did not succeed), used only within the budget.
+    pub fn of_solve(voltage_v: Option<f64>, elapsed_ns: u64, budget_ns: u64) -> Self {
+        match voltage_v {
+            None => Self::NotSolved,
+            Some(v) if elapsed_ns > budget_ns => Self::OverBudget { voltage_v: v },
+            Some(v) => Self::Voltage(v),
+        }
+    }
+}
+
+/// Why the DLQR law acted in place of the MPC.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FallbackReason {
+    /// The solve did not succeed.
+    NotSolved,
+    /// The solve overran its time budget.
+    OverBudget,
+    /// The MPC's voltage was NaN or infinite.
+    NonFinite,
+}
+
+/// The law that set the tick's voltage.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Law {
+    /// None: the motor is off (waiting or safe; any proposal is ignored).
+    #[default]
+    Off,
+    /// The DLQR law `-K x`, no MPC proposal (`controller = "dlqr"`).
+    Dlqr,
+    /// The MPC's proposal.
+    Mpc,
+    /// The DLQR law `-K x` in place of the MPC's proposal, for the reason given.
+    Fallback(FallbackReason),
+}
+
+impl Law {
+    /// The number logged in `ControllerRecord::law` (0 off, 1 DLQR, 2 MPC, 3 fallback:
+    /// not solved, 4 fallback: over budget, 5 fallback: non-finite).
+    pub fn code(self) -> u32 {
+        match self {
+            Self::Off => 0,
+            Self::Dlqr => 1,
+            Self::Mpc => 2,
+            Self::Fallback(FallbackReason::NotSolved) => 3,
+            Self::Fallback(FallbackReason::OverBudget) => 4,
+            Self::Fallback(FallbackReason::NonFinite) => 5,
+        }
+    }
+
+    /// The law of a logged code (unknown codes read as `Off`).
+    pub fn from_code(code: u32) -> Self {
+        match code {
+            1 => Self::Dlqr,
+            2 => Self::Mpc,
+            3 => Self::Fallback(FallbackReason::NotSolved),
+            4 => Self::Fallback(FallbackReason::OverBudget),
+            5 => Self::Fallback(FallbackReason::NonFinite),
+            _ => Self::Off,
+        }
+    }
+
+    /// A short name: `off`, `dlqr`, `mpc`, `dlqr_fallback_not_solved`,
+    /// `dlqr_fallback_over_budget`, `dlqr_fallback_non_finite`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Off => "off",
+            Self::Dlqr => "dlqr",
+            Self::Mpc => "mpc",
+            Self::Fallback(FallbackReason::NotSolved) => "dlqr_fallback_not_solved",
+            Self::Fallback(FallbackReason::OverBudget) => "dlqr_fallback_over_budget",
+            Self::Fallback(FallbackReason::NonFinite) => "dlqr_fallback_non_finite",
+        }
+    }
+}
+
+/// What the loop tells the step about the tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TickInput {
     /// Tick number (advances over skipped ticks too).
     pub tick: u64,
@@ -501,6 +628,10 @@ pub struct TickInput {
     pub request: ArmAction,
     /// Raw mode: the estimator's fault in this tick, if any (`None` in ideal mode).
     pub estimator_fault: Option<EstimatorFault>,
+    /// `controller = "mpc"`: the MPC's proposal for this tick (`Proposal::None` for
+    /// the DLQR law). Used only while balancing, and only when it is a finite voltage;
+    /// otherwise the DLQR law acts.
+    pub proposal: Proposal,
 }
 
 /// The state vector the controller forms from a sample:
@@ -736,16 +867,24 @@ pub fn step(
     next.condition = condition;
 
     let x = state_vector(sample, params.torque_constant_nm_per_a);
-    let (voltage_unsaturated_v, voltage_v, mode) = if next.mode == Mode::Balancing {
-        let v = -(params.gains[0] * x[0]
+    let (voltage_unsaturated_v, voltage_v, mode, law) = if next.mode == Mode::Balancing {
+        let dlqr = -(params.gains[0] * x[0]
             + params.gains[1] * x[1]
             + params.gains[2] * x[2]
             + params.gains[3] * x[3]
             + params.gains[4] * x[4]);
+        // The MPC's voltage when it has a finite one in time; the DLQR law otherwise.
+        let (v, law) = match tick.proposal {
+            Proposal::None => (dlqr, Law::Dlqr),
+            Proposal::Voltage(v) if v.is_finite() => (v, Law::Mpc),
+            Proposal::Voltage(_) => (dlqr, Law::Fallback(FallbackReason::NonFinite)),
+            Proposal::NotSolved => (dlqr, Law::Fallback(FallbackReason::NotSolved)),
+            Proposal::OverBudget { .. } => (dlqr, Law::Fallback(FallbackReason::OverBudget)),
+        };
         let limit = params.voltage_limit_v;
-        (v, v.clamp(-limit, limit), COMMAND_MODE_VOLTAGE)
+        (v, v.clamp(-limit, limit), COMMAND_MODE_VOLTAGE, law)
     } else {
-        (0.0, 0.0, COMMAND_MODE_OFF)
+        (0.0, 0.0, COMMAND_MODE_OFF, Law::Off)
     };
     let command = MotorCommand {
         seq: tick.tick,
@@ -764,6 +903,9 @@ pub fn step(
         request: tick.request.code(),
         request_result: request_result.code(),
         seq_regressions: next.seq_regressions,
+        law: law.code(),
+        proposal: tick.proposal.code(),
+        proposed_voltage_v: tick.proposal.voltage_v(),
     };
     (next, command, record)
 }
@@ -792,6 +934,7 @@ mod tests {
             missed_ticks: 0,
             request: ArmAction::Arm,
             estimator_fault: None,
+            proposal: Proposal::None,
         }
     }
 
@@ -829,6 +972,7 @@ mod tests {
                 missed_ticks: 0,
                 request: requests.get(i).copied().unwrap_or_default(),
                 estimator_fault: None,
+                proposal: Proposal::None,
             };
             let r = step(&state, s, tick, p);
             state = r.0;
@@ -1146,6 +1290,7 @@ mod tests {
                         ArmAction::None
                     },
                     estimator_fault: None,
+                    proposal: Proposal::None,
                 },
                 &p,
             );
@@ -1353,6 +1498,7 @@ mod tests {
             missed_ticks: 0,
             request: ArmAction::None,
             estimator_fault: None,
+            proposal: Proposal::None,
         };
         let (_, c, r) = step(&ControllerState::new(), &sample(1), tick, &params());
         assert_eq!(
@@ -1360,5 +1506,130 @@ mod tests {
             (42, 123_456, 0, 42)
         );
         assert_eq!(c.valid_until_ns, 123_456 + params().command_validity_ns);
+    }
+
+    /// Arms in tick 0 with `sample(1)`, then runs `sample(2)` with `proposal`.
+    fn balancing_with(proposal: Proposal) -> (ControllerState, MotorCommand, ControllerRecord) {
+        let p = params();
+        let (state, _, _) = step(&ControllerState::new(), &sample(1), arm(0), &p);
+        assert_eq!(state.mode, Mode::Balancing);
+        let tick = TickInput {
+            request: ArmAction::None,
+            proposal,
+            ..arm(1)
+        };
+        step(&state, &sample(2), tick, &p)
+    }
+
+    #[test]
+    fn a_finite_proposal_acts_while_balancing_and_anything_else_falls_back_to_minus_k_x() {
+        let (_, dlqr, r) = balancing_with(Proposal::None);
+        assert_eq!(Law::from_code(r.law), Law::Dlqr);
+        assert_eq!((r.proposal, r.proposed_voltage_v), (0, 0.0));
+        // The MPC's voltage acts, saturated like the DLQR's.
+        let (s, c, r) = balancing_with(Proposal::Voltage(12.5));
+        assert_eq!(s.mode, Mode::Balancing);
+        assert_eq!((c.voltage_v, c.mode), (12.5, COMMAND_MODE_VOLTAGE));
+        assert_eq!(Law::from_code(r.law), Law::Mpc);
+        assert_eq!((r.proposal, r.proposed_voltage_v), (1, 12.5));
+        assert_eq!(r.voltage_unsaturated_v, 12.5);
+        let (_, c, _) = balancing_with(Proposal::Voltage(45.0));
+        assert_eq!(c.voltage_v, 30.0);
+        // A missing, failed, late or non-finite proposal: the DLQR law, bit for bit,
+        // with the reason recorded.
+        let cases = [
+            (Proposal::NotSolved, FallbackReason::NotSolved),
+            (
+                Proposal::OverBudget { voltage_v: 3.0 },
+                FallbackReason::OverBudget,
+            ),
+            (Proposal::Voltage(f64::NAN), FallbackReason::NonFinite),
+            (Proposal::Voltage(f64::INFINITY), FallbackReason::NonFinite),
+            (
+                Proposal::Voltage(f64::NEG_INFINITY),
+                FallbackReason::NonFinite,
+            ),
+        ];
+        for (proposal, reason) in cases {
+            let (s, c, r) = balancing_with(proposal);
+            assert_eq!(s.mode, Mode::Balancing, "{proposal:?}");
+            assert_eq!(
+                c.voltage_v.to_bits(),
+                dlqr.voltage_v.to_bits(),
+                "{proposal:?}"
+            );
+            assert_eq!(Law::from_code(r.law), Law::Fallback(reason), "{proposal:?}");
+            assert_eq!(r.proposal, proposal.code());
+            // What was proposed is logged as it was, so that a replay feeds it again.
+            let back = Proposal::from_logged(r.proposal, r.proposed_voltage_v);
+            assert_eq!(back.code(), proposal.code());
+            assert_eq!(back.voltage_v().to_bits(), proposal.voltage_v().to_bits());
+        }
+    }
+
+    #[test]
+    fn the_safe_and_waiting_states_ignore_any_proposal() {
+        let p = params();
+        let mut nan = sample(2);
+        nan.roll_rad = f64::NAN;
+        let (state, _, _) = step(&ControllerState::new(), &sample(1), arm(0), &p);
+        for proposal in [
+            Proposal::Voltage(20.0),
+            Proposal::Voltage(f64::NAN),
+            Proposal::NotSolved,
+            Proposal::OverBudget { voltage_v: 5.0 },
+        ] {
+            // Safe in the tick the fault is seen, and latched after it: 0 V, off.
+            let tick = TickInput {
+                request: ArmAction::None,
+                proposal,
+                ..arm(1)
+            };
+            let (safe, c, r) = step(&state, &nan, tick, &p);
+            assert!(matches!(safe.mode, Mode::Safe(_)), "{proposal:?}");
+            assert_eq!((c.voltage_v, c.mode), (0.0, COMMAND_MODE_OFF));
+            assert_eq!(
+                (Law::from_code(r.law), r.voltage_unsaturated_v),
+                (Law::Off, 0.0)
+            );
+            let (still, c, r) = step(&safe, &sample(3), TickInput { proposal, ..tick }, &p);
+            assert!(matches!(still.mode, Mode::Safe(_)));
+            assert_eq!((c.voltage_v, c.mode), (0.0, COMMAND_MODE_OFF));
+            assert_eq!(r.law, Law::Off.code());
+            // Waiting (never armed): off too.
+            let tick = TickInput {
+                request: ArmAction::None,
+                proposal,
+                ..arm(0)
+            };
+            let (waiting, c, _) = step(&ControllerState::new(), &sample(1), tick, &p);
+            assert_eq!(waiting.mode, Mode::Waiting);
+            assert_eq!((c.voltage_v, c.mode), (0.0, COMMAND_MODE_OFF));
+        }
+    }
+
+    #[test]
+    fn a_solve_over_its_budget_is_not_used() {
+        assert_eq!(
+            Proposal::of_solve(Some(4.0), 100, 100),
+            Proposal::Voltage(4.0)
+        );
+        assert_eq!(
+            Proposal::of_solve(Some(4.0), 101, 100),
+            Proposal::OverBudget { voltage_v: 4.0 }
+        );
+        // A budget of 0: every solve (which takes time) is late.
+        assert_eq!(
+            Proposal::of_solve(Some(-1.0), 1, 0),
+            Proposal::OverBudget { voltage_v: -1.0 }
+        );
+        assert_eq!(Proposal::of_solve(None, 0, 100), Proposal::NotSolved);
+        let (_, c, r) = balancing_with(Proposal::of_solve(Some(4.0), 5_000_000, 3_000_000));
+        let (_, dlqr, _) = balancing_with(Proposal::None);
+        assert_eq!(c.voltage_v.to_bits(), dlqr.voltage_v.to_bits());
+        assert_eq!(r.law, Law::Fallback(FallbackReason::OverBudget).code());
+        for code in 0..=5 {
+            assert_eq!(Law::from_code(code).code(), code);
+        }
     }
 }

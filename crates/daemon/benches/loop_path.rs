@@ -11,7 +11,7 @@ use standstill_controller::config::LimitsConfig;
 use standstill_controller::contract::SensorSample;
 use standstill_controller::records::{command_record, sensor_record};
 use standstill_controller::step::{
-    ArmAction, ControllerParams, ControllerState, SafetyLimits, TickInput, step,
+    ArmAction, ControllerParams, ControllerState, Proposal, SafetyLimits, TickInput, step,
 };
 use standstill_log::{TickRecord, TimingRecord};
 
@@ -59,6 +59,7 @@ fn benches(c: &mut Criterion) {
                     ArmAction::None
                 },
                 estimator_fault: None,
+                proposal: Proposal::None,
             };
             let (next, command, record) = step(&state, black_box(&sample(seq)), tick, &p);
             state = next;
@@ -83,6 +84,7 @@ fn benches(c: &mut Criterion) {
                     ArmAction::None
                 },
                 estimator_fault: None,
+                proposal: Proposal::None,
             };
             let (next, command, controller) = step(&state, black_box(&s), tick, &p);
             state = next;

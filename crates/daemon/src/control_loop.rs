@@ -38,7 +38,7 @@ use standstill_controller::estimator::{EstimatorState, estimate as run_estimator
 use standstill_controller::estimator_design::design_estimator;
 use standstill_controller::records::{command_record, estimate_record, raw_record, sensor_record};
 use standstill_controller::{
-    ArmAction, ControllerState, LoadedConfig, Mode, TickInput, gains, step,
+    ArmAction, ControllerState, LoadedConfig, Mode, MpcController, Proposal, TickInput, gains, step,
 };
 use standstill_log::{
     ClockAnchor, LogSummary, StatsRecord, TickRecord, TimingRecord, WriterOptions,
@@ -151,6 +151,16 @@ pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, Daem
         synthesis.report().replace('\n', "\nstandstilld: ")
     );
     let params = synthesis.controller_params(loaded);
+    // controller = "mpc": the MPC, set up (and its problem checked) before anything
+    // starts; its proposals reach the step through the tick's input.
+    let mut mpc = MpcController::from_config(loaded, &synthesis)?;
+    match &mpc {
+        Some(m) => eprintln!("standstilld: {}", m.describe()),
+        None => eprintln!(
+            "standstilld: controller dlqr: V = -K x, saturated at +-{} V",
+            params.voltage_limit_v
+        ),
+    }
     // Raw mode: the estimator, designed and checked with the whole loop before anything
     // starts (an unstable combination is a configuration error, exit 2).
     let estimator = match config.sensors.mode {
@@ -256,6 +266,10 @@ pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, Daem
         "synthesis": synthesis.to_json(),
         // The exact parameters of the step, for a bit-exact replay of this log.
         "controller": serde_json::to_value(params).unwrap_or(serde_json::Value::Null),
+        // The law that proposes the voltage while balancing (`dlqr` or `mpc`), and the
+        // MPC's set-up (null for the DLQR); its proposals are on /controller.
+        "controller_kind": config.controller.name(),
+        "mpc": mpc.as_ref().map(MpcController::to_json),
         "sensor_mode": serde_json::to_value(config.sensors.mode).unwrap_or(serde_json::Value::Null),
         // Raw mode: the estimator's exact parameters and its design's evidence.
         "estimator": estimator.as_ref().map(|(design, _)| serde_json::json!({
@@ -337,6 +351,9 @@ pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, Daem
     // Boxed: 32 KiB each, allocated here rather than on the loop's path.
     let mut window = Box::<TimingWindow>::default();
     let mut whole_run = Box::<TimingWindow>::default();
+    // controller = "mpc": the whole run's distribution of the MPC's solve (each tick's
+    // is on /timing as `mpc_ns`), reported at exit beside the other figures.
+    let mut mpc_timing = Box::<timing::Histogram>::default();
     let mut dropped_stats: u64 = 0;
     let counting = alloc_count::thread_allocations().is_some();
     eprintln!(
@@ -376,12 +393,33 @@ pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, Daem
             latest = estimate.as_sample(&latest_raw, torque_constant);
             estimate
         });
+        let action = request.map_or(ArmAction::None, |r| ArmAction::from_code(r.action));
+        // controller = "mpc": solved in the ticks that can end balancing (balancing and
+        // not disarmed, or an arm while waiting), timed against its budget; the step
+        // uses the proposal or falls back to -K x. (It allocates inside clarabel: the
+        // DLQR loop never comes here.)
+        let (proposal, mpc_ns) = match &mut mpc {
+            Some(m) if MpcController::solves_in(state.mode, action) => {
+                let start_ns = rt::monotonic_ns();
+                let voltage_v = m.solve(&latest);
+                let elapsed_ns = rt::monotonic_ns().saturating_sub(start_ns).max(1);
+                (
+                    Proposal::of_solve(voltage_v, elapsed_ns, m.budget_ns()),
+                    elapsed_ns,
+                )
+            }
+            _ => (Proposal::None, 0),
+        };
+        if mpc_ns > 0 {
+            mpc_timing.record(mpc_ns);
+        }
         let input = TickInput {
             tick,
             now_ns: wake_ns,
             missed_ticks: missed,
-            request: request.map_or(ArmAction::None, |r| ArmAction::from_code(r.action)),
+            request: action,
             estimator_fault: estimate.and_then(|e| e.fault),
+            proposal,
         };
         let (next, command, controller_record) = step(&state, &latest, input, &params);
         estimator_state.commanded(&command);
@@ -419,7 +457,10 @@ pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, Daem
         let _ = status_tx.push(status);
         let sample_age_ns = (latest.seq != 0).then(|| wake_ns.saturating_sub(latest.stamp_ns));
         let ipc_ns = received_ns.saturating_sub(wake_ns) + done_ns.saturating_sub(stepped_ns);
-        let controller_ns = stepped_ns.saturating_sub(received_ns);
+        // The estimator and the step; the MPC's solve is apart, in `mpc_ns`.
+        let controller_ns = stepped_ns
+            .saturating_sub(received_ns)
+            .saturating_sub(mpc_ns);
         if !ready_sent
             && latest.seq != 0
             && controller_record.sample_age_ticks == 0
@@ -463,6 +504,7 @@ pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, Daem
                 ipc_ns,
                 controller_ns,
                 sample_age_ns: sample_age_ns.unwrap_or(0),
+                mpc_ns,
             },
         };
         if let Some(live) = &mut live_queues {
@@ -535,6 +577,7 @@ pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, Daem
 
     whole_run.merge(&window);
     let run_timing = whole_run.summary(dropped);
+    let mpc_percentiles = mpc.as_ref().map(|_| mpc_timing.percentiles());
     notifier.notify("STOPPING=1");
     // Leave the motor off: a driver that is still listening stops at once rather than
     // after its dead-man time.
@@ -574,6 +617,8 @@ pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, Daem
             "final_mode": state.mode.name(),
             "log_io": log_io.to_json(),
             "timing": serde_json::to_value(run_timing).unwrap_or(serde_json::Value::Null),
+            "mpc_timing": mpc_percentiles
+                .map(|p| serde_json::to_value(p).unwrap_or(serde_json::Value::Null)),
             "allocation_counting": counting,
             "dropped_stats": dropped_stats,
             "operator": operator_counts.to_json(),
@@ -592,6 +637,12 @@ pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, Daem
     );
     for line in timing::report_lines(&run_timing) {
         eprintln!("standstilld: {line}");
+    }
+    if let Some(p) = &mpc_percentiles {
+        eprintln!(
+            "standstilld: timing mpc count={} p50={} p99={} p99.9={} max={}",
+            p.count, p.p50_ns, p.p99_ns, p.p999_ns, p.max_ns
+        );
     }
     if let Some(live) = &live_report {
         eprintln!(

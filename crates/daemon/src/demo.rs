@@ -136,6 +136,16 @@ pub struct DemoSummary {
     pub ipc_time: Percentiles,
     /// The part of it in the controller's step (with one clock read).
     pub controller_time: Percentiles,
+    /// The law the daemon ran (`dlqr` or `mpc`, from its start-up event).
+    pub controller: String,
+    /// `controller = "mpc"`: the MPC's solve, over the ticks that solved it (the
+    /// `/timing` records with a nonzero `mpc_ns`); zeros for the DLQR.
+    pub mpc_time: Percentiles,
+    /// Ticks whose voltage was the MPC's proposal.
+    pub mpc_ticks: u64,
+    /// Balancing ticks of an MPC run in which the DLQR law acted in its place (the
+    /// solve failed, overran its budget or was not finite).
+    pub mpc_fallback_ticks: u64,
     /// Heap allocations of the loop's thread outside iceoryx2's send, from the
     /// shutdown event; `None` when the log does not say.
     pub loop_allocations: Option<u64>,
@@ -199,6 +209,15 @@ impl DemoSummary {
         out.push_str(&format!("  compute time    {}\n", p(&self.compute_time)));
         out.push_str(&format!("    of it IPC     {}\n", p(&self.ipc_time)));
         out.push_str(&format!("    controller    {}\n", p(&self.controller_time)));
+        if self.controller == "mpc" {
+            out.push_str(&format!("    MPC solve     {}\n", p(&self.mpc_time)));
+            out.push_str(&format!(
+                "  controller      mpc: {} ticks its proposal, {} the DLQR fallback\n",
+                self.mpc_ticks, self.mpc_fallback_ticks
+            ));
+        } else {
+            out.push_str(&format!("  controller      {}\n", self.controller));
+        }
         if let Some(n) = self.loop_allocations {
             out.push_str(&format!(
                 "  loop allocations {n} (outside iceoryx2's send)\n"
@@ -620,6 +639,25 @@ fn summarize_inner(
         .as_ref()
         .and_then(|v| v["dropped_records"].as_u64())
         .unwrap_or(dropped_in_records);
+    let controller_kind = contents
+        .events
+        .iter()
+        .find(|e| e.kind == "startup")
+        .and_then(|e| serde_json::from_str::<serde_json::Value>(&e.json).ok())
+        .and_then(|v| v["controller_kind"].as_str().map(str::to_owned))
+        .unwrap_or_else(|| "dlqr".to_owned());
+    let laws = ints(controller, "law");
+    let count_law = |pred: fn(standstill_controller::Law) -> bool| {
+        laws.iter()
+            .filter(|&&code| pred(standstill_controller::Law::from_code(code as u32)))
+            .count() as u64
+    };
+    let mpc_ticks = count_law(|l| l == standstill_controller::Law::Mpc);
+    let mpc_fallback_ticks = count_law(|l| matches!(l, standstill_controller::Law::Fallback(_)));
+    let mpc_ns: Vec<u64> = ints(timing, "mpc_ns")
+        .into_iter()
+        .filter(|&ns| ns > 0)
+        .collect();
     let loop_allocations = shutdown
         .as_ref()
         .filter(|v| v["allocation_counting"] == true)
@@ -737,6 +775,10 @@ fn summarize_inner(
         compute_time: Percentiles::of_ns(&ints(timing, "compute_ns")),
         ipc_time: Percentiles::of_ns(&ints(timing, "ipc_ns")),
         controller_time: Percentiles::of_ns(&ints(timing, "controller_ns")),
+        controller: controller_kind,
+        mpc_time: Percentiles::of_ns(&mpc_ns),
+        mpc_ticks,
+        mpc_fallback_ticks,
         loop_allocations,
         peak_roll_deg: peak_roll.to_degrees(),
         final_roll_deg: final_roll.to_degrees(),

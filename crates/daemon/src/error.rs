@@ -39,6 +39,9 @@ pub enum DaemonError {
         /// How long the tool waited, ms.
         waited_ms: u64,
     },
+    /// The control crate refused a computation (e.g. a recovery search's settings).
+    #[error("control: {0}")]
+    Control(#[from] standstill_control::ControlError),
     /// The MCAP log could not be written or read.
     #[error("log: {0}")]
     Log(#[from] standstill_log::LogError),

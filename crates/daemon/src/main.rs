@@ -381,6 +381,17 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
             let synthesis = gains::synthesize(&loaded)?;
             println!("{}: configuration is valid", loaded.origin);
             println!("{}", synthesis.report());
+            // The law: with `controller = "mpc"` the MPC's problem is set up, and so
+            // checked, as `run` sets it up.
+            if loaded.config.controller == standstill_controller::config::ControllerKind::Mpc {
+                let mpc = standstill_controller::MpcController::new(&loaded, &synthesis)?;
+                println!("controller = mpc; {}", mpc.describe());
+            } else {
+                println!(
+                    "controller = dlqr: V = -K x, saturated at +-{} V",
+                    synthesis.voltage_limit_v()
+                );
+            }
             // The estimator of raw mode, designed and checked with the whole loop
             // whatever `sensors.mode` says, so that a configuration can be checked
             // before the bicycle's driver is switched to raw samples.

@@ -11,15 +11,24 @@
 //! for `hold_s` (as a person holds it before arming: the estimator meanwhile learns the
 //! gyro's bias), then armed; when the controller engages it is released with the
 //! kick, as the simulated driver does.
+//!
+//! With `controller = "mpc"` the MPC is solved in the same ticks as the daemon's loop
+//! solves it ([`MpcController::solves_in`]). There is no real time here: every solve
+//! counts as within its budget (a solve that fails still falls back to `-K x`), so an
+//! offline run shows what the law does, not what the machine's timing does.
+//! [`largest_recovered_kick`] bisects the largest push a configuration recovers from.
 
 use nalgebra::{SVector, Vector1};
+use standstill_control::{RecoverableLimit, RecoverySearch, search_recoverable};
 use standstill_controller::config::{LoadedConfig, SensorMode};
 use standstill_controller::contract::{
     COMMAND_MODE_VOLTAGE, STATUS_ARM_SWITCH, STATUS_SIMULATED, SensorSample,
 };
 use standstill_controller::estimator::{Estimate, EstimatorState, estimate};
 use standstill_controller::estimator_design::{EstimatorDesign, design_estimator};
-use standstill_controller::{ArmAction, ControllerState, Mode, TickInput, gains, step};
+use standstill_controller::{
+    ArmAction, ControllerState, Law, Mode, MpcController, Proposal, TickInput, gains, step,
+};
 use standstill_dynamics::{Model, rk4_step, state};
 
 use crate::DaemonError;
@@ -85,6 +94,8 @@ pub struct OfflineTick {
     pub voltage_v: f64,
     /// The safety mode after the tick.
     pub mode: Mode,
+    /// The law that set the voltage (the DLQR, the MPC, or the DLQR as its fallback).
+    pub law: Law,
 }
 
 /// A whole offline run.
@@ -188,6 +199,7 @@ pub fn run_offline(
         None
     };
     let mut sensors = RawSensorSim::new(config, kt);
+    let mut mpc = MpcController::from_config(loaded, &synthesis)?;
 
     let dt = synthesis.dt_s;
     let step_s = config.sim.step_s;
@@ -269,18 +281,27 @@ pub fn run_offline(
             };
             (sample, None, None)
         };
+        let request = if tick == arm_tick {
+            ArmAction::Arm
+        } else {
+            ArmAction::None
+        };
+        // No real time offline: the solve counts as taking no time against its budget.
+        let proposal = match &mut mpc {
+            Some(m) if MpcController::solves_in(controller.mode, request) => {
+                Proposal::of_solve(m.solve(&sample), 0, m.budget_ns())
+            }
+            _ => Proposal::None,
+        };
         let input = TickInput {
             tick,
             now_ns,
             missed_ticks: 0,
-            request: if tick == arm_tick {
-                ArmAction::Arm
-            } else {
-                ArmAction::None
-            },
+            request,
             estimator_fault,
+            proposal,
         };
-        let (next, command, _) = step(&controller, &sample, input, &params);
+        let (next, command, record) = step(&controller, &sample, input, &params);
         controller = next;
         estimator.commanded(&command);
         voltage = if command.mode == COMMAND_MODE_VOLTAGE {
@@ -314,6 +335,7 @@ pub fn run_offline(
                 estimate: estimate_out,
                 voltage_v: voltage,
                 mode: controller.mode,
+                law: Law::from_code(record.law),
             });
         }
         if released_at.is_some_and(|r| tick - r >= total_ticks - 1) {
@@ -340,5 +362,30 @@ pub fn run_offline(
         ticks,
         estimator: design,
         fell,
+    })
+}
+
+/// The largest push (initial roll rate, deg/s) from which the offline loop of `loaded`
+/// recovers ([`OfflineRun::recovered`]: not fallen, never safe, the last second's RMS
+/// roll in the balanced band), by the control crate's bracketing and bisection
+/// ([`search_recoverable`]) with magnitudes in deg/s; `options.kick_deg_s` is replaced
+/// by each probe. The deployed step's safety machine is in the loop, so a push whose
+/// recovery swings the pendulum past `limits.max_pendulum_angle_deg` (or the roll past
+/// `limits.max_roll_deg`) fails.
+///
+/// # Errors
+/// A configuration that cannot be designed, or search settings the control crate
+/// refuses.
+pub fn largest_recovered_kick(
+    loaded: &LoadedConfig,
+    options: &OfflineOptions,
+    search: &RecoverySearch,
+) -> Result<RecoverableLimit, DaemonError> {
+    search_recoverable(search, |kick_deg_s| {
+        let probe = OfflineOptions {
+            kick_deg_s,
+            ..options.clone()
+        };
+        Ok(run_offline(loaded, &probe)?.recovered())
     })
 }

@@ -149,10 +149,11 @@ fn logged_timing(log: &LogContents, ticks: usize) -> Result<Vec<TimingRecord>, D
     );
     // The recorded run's timing split (zeros in logs older than the split: the reader
     // fills absent protobuf fields with 0).
-    let (ipc, controller, sample_age) = (
+    let (ipc, controller, sample_age, mpc) = (
         column("ipc_ns")?,
         column("controller_ns")?,
         column("sample_age_ns")?,
+        column("mpc_ns")?,
     );
     Ok((0..ticks.min(timing.len()))
         .map(|i| TimingRecord {
@@ -165,6 +166,7 @@ fn logged_timing(log: &LogContents, ticks: usize) -> Result<Vec<TimingRecord>, D
             ipc_ns: ipc[i],
             controller_ns: controller[i],
             sample_age_ns: sample_age[i],
+            mpc_ns: mpc[i],
         })
         .collect())
 }

@@ -6,8 +6,13 @@
 //!   loop's thread, tick by tick, IPC receive and send included; the test reads the
 //!   counts from the log's `/stats` records and shutdown event, and from the exit report.
 //! - In this test binary: `controller::step` and the push of a `TickRecord` into the
-//!   logger queue, through every branch of the state machine, counted by the same
-//!   allocator installed here (per thread).
+//!   logger queue, through every branch of the state machine and every kind of MPC
+//!   proposal the step may be handed, counted by the same allocator installed here (per
+//!   thread).
+//!
+//! `controller = "mpc"` is outside this guarantee: clarabel allocates inside each solve,
+//! which the loop runs before the step, so an MPC run's `/stats` count its allocations.
+//! The step itself, with whatever proposal, allocates nothing (the first test).
 
 mod common;
 
@@ -22,7 +27,7 @@ use standstill_controller::config::LimitsConfig;
 use standstill_controller::contract::SensorSample;
 use standstill_controller::records::{command_record, sensor_record};
 use standstill_controller::step::{
-    ArmAction, ControllerParams, ControllerState, SafetyLimits, TickInput, step,
+    ArmAction, ControllerParams, ControllerState, Proposal, SafetyLimits, TickInput, step,
 };
 use standstill_log::{TickRecord, TimingRecord};
 
@@ -82,6 +87,14 @@ fn step_and_queue_push_allocate_nothing() {
             missed_ticks: 0,
             request,
             estimator_fault: None,
+            // The DLQR law and each outcome of an MPC solve, in turn.
+            proposal: match tick % 5 {
+                0 => Proposal::None,
+                1 => Proposal::Voltage(1.5),
+                2 => Proposal::NotSolved,
+                3 => Proposal::OverBudget { voltage_v: 2.0 },
+                _ => Proposal::Voltage(f64::NAN),
+            },
         };
         let (next, command, controller) = step(&state, &sample, input, &params);
         state = next;

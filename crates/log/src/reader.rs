@@ -34,8 +34,8 @@ use crate::{
 /// |---|---|---|
 /// | `/sensor` | `roll_rad`, `roll_rate_rad_s`, `pendulum_angle_rad`, `pendulum_rate_rad_s`, `motor_current_a` | `seq`, `stamp_ns`, `status_flags` |
 /// | `/command` | `voltage_v` | `seq`, `stamp_ns`, `mode` |
-/// | `/controller` | `roll_rad`, `roll_rate_rad_s`, `pendulum_angle_rad`, `pendulum_rate_rad_s`, `motor_torque_n_m`, `voltage_unsaturated_v` | `tick`, `mode`, `sample_age_ticks`, `request`, `request_result`, `seq_regressions` |
-/// | `/timing` | (none) | `tick`, `deadline_ns`, `wake_latency_ns`, `compute_ns`, `missed_ticks`, `dropped_records` |
+/// | `/controller` | `roll_rad`, `roll_rate_rad_s`, `pendulum_angle_rad`, `pendulum_rate_rad_s`, `motor_torque_n_m`, `voltage_unsaturated_v`, `proposed_voltage_v` | `tick`, `mode`, `sample_age_ticks`, `request`, `request_result`, `seq_regressions`, `law`, `proposal` |
+/// | `/timing` | (none) | `tick`, `deadline_ns`, `wake_latency_ns`, `compute_ns`, `missed_ticks`, `dropped_records`, `ipc_ns`, `controller_ns`, `sample_age_ns`, `mpc_ns` |
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ChannelColumns {
     /// The MCAP log time of each message, ns: for per-tick channels the tick's
@@ -422,6 +422,7 @@ impl Kind {
                     "pendulum_rate_rad_s",
                     "motor_torque_n_m",
                     "voltage_unsaturated_v",
+                    "proposed_voltage_v",
                 ],
                 &[
                     "tick",
@@ -430,6 +431,8 @@ impl Kind {
                     "request",
                     "request_result",
                     "seq_regressions",
+                    "law",
+                    "proposal",
                 ],
             ),
             Kind::Timing => (
@@ -444,6 +447,7 @@ impl Kind {
                     "ipc_ns",
                     "controller_ns",
                     "sample_age_ns",
+                    "mpc_ns",
                 ],
             ),
             Kind::Stats => (&[], &STATS_COLUMNS),
@@ -607,6 +611,7 @@ impl Builder {
                         m.pendulum_rate_rad_s.unwrap_or_default(),
                         m.motor_torque_n_m.unwrap_or_default(),
                         m.voltage_unsaturated_v.unwrap_or_default(),
+                        m.proposed_voltage_v.unwrap_or_default(),
                     ],
                     &[
                         m.tick,
@@ -615,6 +620,8 @@ impl Builder {
                         u64::from(m.request),
                         u64::from(m.request_result),
                         m.seq_regressions,
+                        u64::from(m.law),
+                        u64::from(m.proposal),
                     ],
                 )
             }
@@ -632,6 +639,7 @@ impl Builder {
                         m.ipc_ns,
                         m.controller_ns,
                         m.sample_age_ns,
+                        m.mpc_ns,
                     ],
                 )
             }

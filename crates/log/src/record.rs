@@ -61,7 +61,7 @@ pub struct ControllerRecord {
     /// The state the controller formed: `[roll, roll_rate, pendulum_angle,
     /// pendulum_rate, motor_torque]` (rad, rad/s, rad, rad/s, N m).
     pub state: [f64; 5],
-    /// `-K x` before saturation, V.
+    /// The acting law's voltage before saturation (`-K x`, or the MPC's proposal), V.
     pub voltage_unsaturated_v: f64,
     /// Safety mode after the tick (0 = waiting, 1 = balancing, 2 = safe).
     pub mode: u32,
@@ -74,6 +74,15 @@ pub struct ControllerRecord {
     pub request_result: u32,
     /// New samples whose sequence number went back, since the start (cumulative).
     pub seq_regressions: u64,
+    /// Which law set the voltage (0 none: motor off, 1 DLQR, 2 MPC, 3-5 the DLQR as
+    /// the MPC's fallback: solve failed, over its time budget, not finite; see the
+    /// controller's `Law`).
+    pub law: u32,
+    /// What the MPC proposed (0 nothing, 1 a voltage, 2 solve failed, 3 a voltage after
+    /// its time budget; see the controller's `Proposal`).
+    pub proposal: u32,
+    /// The MPC's voltage when it gave one (proposal 1 or 3), else 0, V.
+    pub proposed_voltage_v: f64,
 }
 
 /// Timing of the tick.
@@ -100,6 +109,8 @@ pub struct TimingRecord {
     /// Age of the sample the tick used at wake (wake time minus the sample's own
     /// stamp), ns; 0 before the first sample.
     pub sample_age_ns: u64,
+    /// Time in the MPC's solve (`controller = "mpc"`), ns; 0 when no MPC ran.
+    pub mpc_ns: u64,
 }
 
 /// The distribution of one timing figure over a window of ticks: percentiles as the

@@ -51,6 +51,9 @@ impl From<&ControllerRecord> for proto::ControllerState {
             request: k.request,
             request_result: k.request_result,
             seq_regressions: k.seq_regressions,
+            law: k.law,
+            proposal: k.proposal,
+            proposed_voltage_v: Some(k.proposed_voltage_v),
         }
     }
 }
@@ -67,6 +70,7 @@ impl From<&TimingRecord> for proto::Timing {
             ipc_ns: t.ipc_ns,
             controller_ns: t.controller_ns,
             sample_age_ns: t.sample_age_ns,
+            mpc_ns: t.mpc_ns,
         }
     }
 }

@@ -160,8 +160,8 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
     );
 
     let controller = &log.channels[CHANNEL_CONTROLLER];
-    assert_eq!(controller.fields.len(), 6);
-    assert_eq!(controller.integers.len(), 6);
+    assert_eq!(controller.fields.len(), 7);
+    assert_eq!(controller.integers.len(), 8);
     for (k, name) in [
         "roll_rad",
         "roll_rate_rad_s",
@@ -206,10 +206,22 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
         controller.integers["seq_regressions"],
         expected_ints(n, |r| r.controller.seq_regressions)
     );
+    assert_eq!(
+        controller.integers["law"],
+        expected_ints(n, |r| u64::from(r.controller.law))
+    );
+    assert_eq!(
+        controller.integers["proposal"],
+        expected_ints(n, |r| u64::from(r.controller.proposal))
+    );
+    assert_eq!(
+        floats_bits(controller, "proposed_voltage_v"),
+        expected_bits(n, |r| r.controller.proposed_voltage_v)
+    );
 
     let timing = &log.channels[CHANNEL_TIMING];
     assert!(timing.fields.is_empty());
-    assert_eq!(timing.integers.len(), 9);
+    assert_eq!(timing.integers.len(), 10);
     assert_eq!(timing.integers["tick"], expected_ints(n, |r| r.timing.tick));
     assert_eq!(
         timing.integers["deadline_ns"],
@@ -242,6 +254,10 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
     assert_eq!(
         timing.integers["sample_age_ns"],
         expected_ints(n, |r| r.timing.sample_age_ns)
+    );
+    assert_eq!(
+        timing.integers["mpc_ns"],
+        expected_ints(n, |r| r.timing.mpc_ns)
     );
 
     let stats = &log.channels[CHANNEL_STATS];

@@ -72,6 +72,10 @@ pub fn tick_record(i: u64) -> TickRecord {
     r.controller.request_result = (i % 7 == 3) as u32 * (1 + (i % 6) as u32);
     // Cumulative, the full width included.
     r.controller.seq_regressions = if i % 50 == 48 { u64::MAX } else { i / 30 };
+    // The acting law and the MPC's proposal (0 on most ticks, as in a DLQR log).
+    r.controller.law = (i % 6) as u32;
+    r.controller.proposal = (i % 4) as u32;
+    r.controller.proposed_voltage_v = if i % 4 == 1 { 7.5 - x / 13.0 } else { 0.0 };
 
     r.timing.tick = i;
     r.timing.deadline_ns = deadline_ns;
@@ -82,6 +86,11 @@ pub fn tick_record(i: u64) -> TickRecord {
     r.timing.ipc_ns = 1_500 + (i * 613) % 4_000;
     r.timing.controller_ns = if i % 50 == 47 { u64::MAX } else { 40 + i % 23 };
     r.timing.sample_age_ns = (i % 11) * 90_000;
+    r.timing.mpc_ns = if i % 4 == 1 {
+        150_000 + (i % 17) * 1_000
+    } else {
+        0
+    };
     r
 }
 
