@@ -9,8 +9,11 @@
 //! - **bound**: the null-controllable region of the linearization under the input limit,
 //!   along the roll rate and the roll ([`standstill_control::null_controllable_strip`]
 //!   for one unstable mode, [`standstill_control::null_controllable_plane`] for two);
-//! - **certified**: the closed-form invariant ellipsoid of the clipped DLQR (weight `I`),
-//!   along the roll rate: what is proven, not simulated;
+//! - **certified**, per controller, along the roll rate: what is proven, not simulated.
+//!   Twice: the closed-form invariant ellipsoid of the unsaturated loop (weight `I`, the
+//!   loop never saturates on it), and the SDP's ellipsoid of the saturated loop
+//!   ([`crate::certified_ellipsoid_with`], one input only, kept inside |roll| <= 10 deg
+//!   and |pendulum| <= 30 deg where the linearization holds);
 //! - **simulated**, per controller ([`ControllerRecovery`]): the largest roll-rate push
 //!   recovered on the nonlinear model, by "settled" (upright within 5 s, the paper's
 //!   sense) and by "converges" (does not fall and ends in the certified region after
@@ -21,7 +24,10 @@
 //! The DLQR weights are Bryson's, with maxima read off the paper's figures (roll 5 deg,
 //! roll rate 30 deg/s, pendulum 90 deg and 330 deg/s, torque 6 N m, 30 V; for the
 //! handlebar steer 30 deg and 300 deg/s, 6 N m), at the paper's 0.01 s; "paper DLQR" is
-//! the paper's own weights where its preset has them. Everything runs at upright from
+//! the paper's own weights where its preset has them; "region-maximizing (SDP)" is the
+//! gain whose SDP ellipsoid is largest along the roll rate
+//! ([`crate::region_maximizing_gain_with`], one input only). Where a certificate cannot
+//! be had, the row's notes say why. Everything runs at upright from
 //! rest plus the push, RK4 at 1 ms, fallen at 45 deg.
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
