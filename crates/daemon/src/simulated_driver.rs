@@ -413,11 +413,20 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
         // Steps due: one, plus any the process was too late for, so that simulated time
         // keeps up with the wall clock.
         let due = 1 + now_ns.saturating_sub(deadline_ns) / step_ns;
+        // The first due step began a step before the deadline slept to.
+        let first_step_start_ns = deadline_ns.saturating_sub(step_ns);
         deadline_ns += due * step_ns;
+        // The voltage held before this iteration's command, and that command's stamp:
+        // after a late wake-up the steps caught up on began before the command was sent,
+        // and are driven by the voltage then (to the nearest step boundary), as the
+        // motor was.
+        let previous_voltage_v = voltage_v;
+        let mut command_stamp_ns = None;
         let t_s = steps_since_release as f64 * step_s;
 
         if let Some(command) = ipc::drain_newest(&subscriber) {
             last_command_ns = Some(now_ns);
+            command_stamp_ns = Some(command.stamp_ns);
             valid_until_ns = command.valid_until_ns;
             expired = false;
             voltage_v = if command.mode == COMMAND_MODE_VOLTAGE && command.voltage_v.is_finite() {
@@ -543,10 +552,23 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
             );
         }
 
+        let keep_history = matches!(publisher, SimPublisher::Raw(_));
+        let voltage_of_step = |j: u64| {
+            let start_ns = first_step_start_ns + j * step_ns;
+            match command_stamp_ns {
+                Some(stamp) if start_ns + step_ns / 2 < stamp => previous_voltage_v,
+                _ => voltage_v,
+            }
+        };
         if bicycle == Bicycle::Free {
-            let u = SVector::<f64, 1>::new(voltage_v);
-            for _ in 0..due {
+            // One step at a time, each recorded: the sensors' delay is in steps of
+            // simulated time, also across a catch-up.
+            for j in 0..due {
+                let u = SVector::<f64, 1>::new(voltage_of_step(j));
                 x = rk4_step(&model, &x, &u, step_s);
+                if keep_history && j + 1 < due {
+                    history.push_back((x, model.f(&x, &u)));
+                }
             }
             steps_since_release += due;
             if !x.iter().all(|v| v.is_finite()) || x[state::ROLL].abs() >= ON_THE_GROUND_RAD {
@@ -570,7 +592,14 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
             steps_since_release += due;
         }
 
-        if matches!(publisher, SimPublisher::Raw(_)) {
+        if keep_history {
+            // This iteration's last step (a held or fallen bicycle: one record per step
+            // too, it does not move).
+            if bicycle != Bicycle::Free {
+                for _ in 1..due {
+                    history.push_back((x, model.f(&x, &SVector::<f64, 1>::new(voltage_v))));
+                }
+            }
             history.push_back((x, model.f(&x, &SVector::<f64, 1>::new(voltage_v))));
             while history.len() > delay_steps + 1 {
                 history.pop_front();
