@@ -24,7 +24,7 @@ use nalgebra::{DMatrix, DVector, SVector};
 use standstill_certify::{
     CertifyError, CertifyOptions, certified_ellipsoid_with, dlqr_gain, region_maximizing_gain_with,
 };
-use standstill_control::{Complex64, StateBound, place};
+use standstill_control::{Complex64, place};
 use standstill_dynamics::{
     BikeParams, DynamicsError, LateralBike, Model, VerticalBike, WithMotor, builtin_preset,
     discrete_linearization, linearize, state,
@@ -57,22 +57,6 @@ fn unit(n: usize, i: usize) -> DVector<f64> {
     d
 }
 
-fn boxed() -> CertifyOptions {
-    CertifyOptions {
-        state_bounds: vec![
-            StateBound {
-                state_index: state::ROLL,
-                limit: 10f64.to_radians(),
-            },
-            StateBound {
-                state_index: state::PENDULUM_ANGLE,
-                limit: 30f64.to_radians(),
-            },
-        ],
-        ..CertifyOptions::default()
-    }
-}
-
 /// The certified extent along state `i` (others zero), deg or deg/s, of `gain` (or of
 /// the region-maximizing gain for `None`), as text.
 fn extent(
@@ -101,7 +85,7 @@ fn table(a: &DMatrix<f64>, b: &DMatrix<f64>, u_max: f64, rows: &[(&str, Option<D
         "gain", "roll rate deg/s", "roll deg", "boxed rate deg/s", "boxed roll deg"
     );
     let plain = CertifyOptions::default();
-    let boxed = boxed();
+    let boxed = CertifyOptions::within_linearization(true);
     for (name, gain) in rows {
         let g = gain.as_ref();
         println!(

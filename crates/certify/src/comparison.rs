@@ -34,10 +34,9 @@ use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use serde::Serialize;
 use standstill_control::{
     ConvergenceCriterion, Disturbance, NullControllablePlane, NullControllableStrip,
-    RecoveryCriteria, RecoverySearch, SimResult, SimSettings, StateBound, StateFeedback,
-    bryson_weights, digital_lqr, max_recoverable, max_recoverable_converging,
-    max_recoverable_converging_along, null_controllable_plane, null_controllable_strip,
-    simulate_judged,
+    RecoveryCriteria, RecoverySearch, SimResult, SimSettings, StateFeedback, bryson_weights,
+    digital_lqr, max_recoverable, max_recoverable_converging, max_recoverable_converging_along,
+    null_controllable_plane, null_controllable_strip, simulate_judged,
 };
 
 use crate::{
@@ -359,27 +358,6 @@ fn region_maximizing_design<const NX: usize, const NU: usize>(
     design_of_gain(plant, gain, limit, options, Some(e)).map(Ok)
 }
 
-/// The SDP's options for a row: the ellipsoid kept inside `|roll| <= 10 deg` and, where
-/// the state has a pendulum, `|pendulum| <= 30 deg`, where the linearization the
-/// certificate is for holds (without them it reaches states of 77 deg of roll on the
-/// small bicycle, from which the nonlinear model falls).
-fn sdp_options(pendulum: bool) -> CertifyOptions {
-    let mut state_bounds = vec![StateBound {
-        state_index: state::ROLL,
-        limit: 10f64.to_radians(),
-    }];
-    if pendulum {
-        state_bounds.push(StateBound {
-            state_index: state::PENDULUM_ANGLE,
-            limit: 30f64.to_radians(),
-        });
-    }
-    CertifyOptions {
-        state_bounds,
-        ..CertifyOptions::default()
-    }
-}
-
 /// The (roll, roll-rate) slice of a row for one controller's design (see
 /// [`PlaneSlice`]): along each direction of the plane, scaled by the bound's axis
 /// extents, the bound's, the ellipse's and the simulated extent.
@@ -600,7 +578,7 @@ where
     let (bound, region) = bound_of(model, limit)?;
     let settings = SimSettings::motor_model(5.0, limit);
     let plant = sampled_plant(model)?;
-    let options = sdp_options(true);
+    let options = CertifyOptions::within_linearization(true);
     let (q, r) = motor_bryson()?;
     let bryson = dlqr_design(model, &plant, (&q, &r), limit, &options)?;
     let mut designs = vec![("DLQR (Bryson)", bryson)];
@@ -681,7 +659,7 @@ fn benchmark_row<M: Model<NX, NU>, const NX: usize, const NU: usize>(
     let (q, r) = bryson_weights(max_state, &[STEER_TORQUE_LIMIT_NM; NU])?;
     let settings = SimSettings::torque_model(5.0, STEER_TORQUE_LIMIT_NM);
     let plant = sampled_plant(model)?;
-    let options = sdp_options(pendulum);
+    let options = CertifyOptions::within_linearization(pendulum);
     let limit = STEER_TORQUE_LIMIT_NM;
     let mut designs = vec![(
         "DLQR (Bryson)",

@@ -48,6 +48,29 @@ pub enum Auxiliary {
     Gain,
 }
 
+impl CertifyOptions {
+    /// The defaults, with the ellipsoid kept inside |roll| <= 10 deg and, for a state
+    /// with a pendulum, |pendulum angle| <= 30 deg: where the linearization the
+    /// certificate is for holds on the paper's bicycles (without them the small
+    /// bicycle's ellipsoid reaches 77 deg of roll, from which the nonlinear model falls).
+    pub fn within_linearization(pendulum: bool) -> Self {
+        let mut state_bounds = vec![StateBound {
+            state_index: state::ROLL,
+            limit: 10f64.to_radians(),
+        }];
+        if pendulum {
+            state_bounds.push(StateBound {
+                state_index: state::PENDULUM_ANGLE,
+                limit: 30f64.to_radians(),
+            });
+        }
+        Self {
+            state_bounds,
+            ..Self::default()
+        }
+    }
+}
+
 impl Default for CertifyOptions {
     fn default() -> Self {
         Self {

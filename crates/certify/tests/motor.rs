@@ -24,30 +24,12 @@ use standstill_certify::{
     certified_ellipsoid_with, region_maximizing_gain_with,
 };
 use standstill_control::{
-    Disturbance, FeedbackTiming, RecoveryCriteria, RecoverySearch, SimSettings, StateBound,
-    StateFeedback, invariant_ellipsoid, max_recoverable,
+    Disturbance, FeedbackTiming, RecoveryCriteria, RecoverySearch, SimSettings, StateFeedback,
+    invariant_ellipsoid, max_recoverable,
 };
-use standstill_dynamics::state;
 
 /// Long enough for the DLQR's slow pendulum mode to settle from the boundary.
 const HORIZON_S: f64 = 15.0;
-
-/// The boxes the ellipsoid must lie in: |roll| <= 10 deg, |pendulum angle| <= 30 deg.
-fn linear_box() -> CertifyOptions {
-    CertifyOptions {
-        state_bounds: vec![
-            StateBound {
-                state_index: state::ROLL,
-                limit: 10f64.to_radians(),
-            },
-            StateBound {
-                state_index: state::PENDULUM_ANGLE,
-                limit: 30f64.to_radians(),
-            },
-        ],
-        ..CertifyOptions::default()
-    }
-}
 
 /// Simulates `count` states of the ellipsoid (half uniform inside, half on the shell
 /// at 0.999 of the boundary, the hardest ones) and returns the ones that did not recover.
@@ -99,7 +81,7 @@ fn simulated_limit(plant: &DiscretePlant, e: &CertifiedEllipsoid, along: Disturb
 #[test]
 fn dlqr_ellipsoid_is_certified_and_every_sampled_state_recovers() {
     let (plant, k) = paper_plant_and_dlqr();
-    let options = linear_box();
+    let options = CertifyOptions::within_linearization(true);
     let e = certified_ellipsoid_with(
         &plant.a,
         &plant.b,
@@ -199,7 +181,7 @@ fn the_auxiliary_gain_enlarges_the_linear_region_ellipsoid_of_the_closed_form() 
 fn region_maximizing_gain_certifies_more_and_its_states_recover() {
     let (plant, k) = paper_plant_and_dlqr();
     let d = roll_rate_direction();
-    let options = linear_box();
+    let options = CertifyOptions::within_linearization(true);
     let dlqr = certified_ellipsoid_with(&plant.a, &plant.b, &k, plant.u_max, &d, &options)
         .expect("certified");
     let best = region_maximizing_gain_with(&plant.a, &plant.b, plant.u_max, &d, &options)
