@@ -6,7 +6,8 @@
 dense solves up to 25x slower, which would flatter us.)
 
 Times each operation several times and prints the medians side by side with their
-ratio as a markdown table:
+ratio as a markdown table (the calls of the two sides are timed in alternating blocks,
+see ``side_by_side``):
 
 - ``dlqr`` of the paper's 5-state motor model (linearized, discretized at 0.01 s, the
   paper's Q and R) against ``control.dlqr``;
@@ -51,6 +52,8 @@ R = 2.2404
 
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+# The length of one timed block of calls in ``side_by_side``.
+BLOCK_S = 5e-3
 
 
 def numpy_models(preset):
@@ -89,6 +92,33 @@ def median_time(fn, repeats):
     return statistics.median(samples)
 
 
+def side_by_side(ours, theirs, repeats):
+    """``(median of ours, median of theirs)``, per call, timed alternately in blocks.
+
+    A shared machine's load comes and goes over seconds (the same code then runs 2x
+    slower for a while): timing all of one side's samples and then the other's can put
+    the two under different loads. So each sample is a block of one side's calls, the
+    blocks alternate, and ``repeats`` blocks of each side are timed. A block is as many
+    calls as take about 5 ms (at least one): calling one function right after the other
+    would time both with caches the other has just evicted (a 19 us ``dlqr`` then takes
+    38 us), which is not how either is used in a loop.
+    """
+    def per_call(fn, calls):
+        start = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        return (time.perf_counter() - start) / calls
+
+    # The first calls warm up; the fastest of three sizes the block.
+    blocks = [max(1, round(BLOCK_S / min(per_call(fn, 1) for _ in range(3))))
+              for fn in (ours, theirs)]
+    mine, other = [], []
+    for _ in range(repeats):
+        mine.append(per_call(ours, blocks[0]))
+        other.append(per_call(theirs, blocks[1]))
+    return statistics.median(mine), statistics.median(other)
+
+
 def python_rk4(f, x0, u, dt, steps):
     x = np.array(x0, float)
     out = np.empty((x.size, steps + 1))
@@ -107,7 +137,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions")
     args = parser.parse_args()
-    fast, slow = (20, 2) if args.quick else (200, 5)
+    fast, slow = (5, 2) if args.quick else (40, 5)
 
     motor = ss.model("small-bike-lateral", motor=True)
     a, b = motor.linearize()
@@ -116,31 +146,49 @@ def main():
     sys_c = control.ss(a, b, np.eye(5), np.zeros((5, 1)))
     rows = []
 
-    rows.append(("dlqr, 5-state motor model", median_time(lambda: ss.dlqr(ad, bd, q, R), fast),
-                 median_time(lambda: control.dlqr(ad, bd, q, R), fast), "control.dlqr"))
-    rows.append(("c2d (ZOH), 5-state motor model", median_time(lambda: ss.c2d(a, b, 0.01), fast),
-                 median_time(lambda: control.c2d(sys_c, 0.01, method="zoh"), fast), "control.c2d"))
+    rows.append((
+        "dlqr, 5-state motor model",
+        *side_by_side(lambda: ss.dlqr(ad, bd, q, R),
+                      lambda: control.dlqr(ad, bd, q, R), fast),
+        "control.dlqr",
+    ))
+    rows.append((
+        "c2d (ZOH), 5-state motor model",
+        *side_by_side(lambda: ss.c2d(a, b, 0.01),
+                      lambda: control.c2d(sys_c, 0.01, method="zoh"), fast),
+        "control.c2d",
+    ))
     # The floor: the same arrays through the binding and back, with no solver.
-    rows.append(("binding floor with dlqr's arguments (4 in, 4 out)",
-                 median_time(lambda: _core._binding_floor(ad, bd, q, R), fast),
-                 median_time(lambda: control.dlqr(ad, bd, q, R), fast), "control.dlqr"))
-    rows.append(("binding floor with c2d's arguments (3 in, 3 out)",
-                 median_time(lambda: _core._binding_floor(a, b, 0.01), fast),
-                 median_time(lambda: control.c2d(sys_c, 0.01, method="zoh"), fast), "control.c2d"))
+    rows.append((
+        "binding floor with dlqr's arguments (4 in, 4 out)",
+        *side_by_side(lambda: _core._binding_floor(ad, bd, q, R),
+                      lambda: control.dlqr(ad, bd, q, R), fast),
+        "control.dlqr",
+    ))
+    rows.append((
+        "binding floor with c2d's arguments (3 in, 3 out)",
+        *side_by_side(lambda: _core._binding_floor(a, b, 0.01),
+                      lambda: control.c2d(sys_c, 0.01, method="zoh"), fast),
+        "control.c2d",
+    ))
     # Multi-input pole placement: a fixed random 6-state, 2-input pair, real poles.
     import scipy.signal
 
     rng = np.random.default_rng(6)
     a6, b6 = rng.standard_normal((6, 6)), rng.standard_normal((6, 2))
     p6 = list(-1.0 - 0.5 * np.arange(6))
-    rows.append(("place_poles (KNV0), 6 states, 2 inputs",
-                 median_time(lambda: ss.place_poles(a6, b6, p6), fast),
-                 median_time(lambda: scipy.signal.place_poles(a6, b6, p6, method="KNV0"), fast),
-                 "scipy place_poles KNV0"))
-    rows.append(("place, 6 states, 2 inputs",
-                 median_time(lambda: ss.place(a6, b6, p6), fast),
-                 median_time(lambda: control.place(a6, b6, p6), fast),
-                 "control.place (Tits-Yang)"))
+    rows.append((
+        "place_poles (KNV0), 6 states, 2 inputs",
+        *side_by_side(lambda: ss.place_poles(a6, b6, p6),
+                      lambda: scipy.signal.place_poles(a6, b6, p6, method="KNV0"), fast),
+        "scipy place_poles KNV0",
+    ))
+    rows.append((
+        "place, 6 states, 2 inputs",
+        *side_by_side(lambda: ss.place(a6, b6, p6),
+                      lambda: control.place(a6, b6, p6), fast),
+        "control.place (Tits-Yang)",
+    ))
 
     # 10 s of the nonlinear motor model at 1 kHz, constant 1 V input, from a small tilt.
     f_torque, f_motor = numpy_models("small-bike-lateral")
@@ -165,8 +213,8 @@ def main():
     ))
     rows.append((
         "10 s nonlinear simulation, fixed-step RK4 at 1 ms",
-        median_time(lambda: motor.simulate(x0, 10.0, 1e-3, u=u), slow),
-        median_time(lambda: python_rk4(f_motor, x0, u, 1e-3, 10000), slow),
+        *side_by_side(lambda: motor.simulate(x0, 10.0, 1e-3, u=u),
+                      lambda: python_rk4(f_motor, x0, u, 1e-3, 10000), slow),
         "RK4 loop in Python, numpy model",
     ))
 
@@ -215,8 +263,8 @@ def main():
                 "initial_points": designs}
     rows.append((
         f"one GA generation ({population} designs, 5 s closed loop each)",
-        median_time(lambda: ss.ga(problem, settings=settings, progress=False), slow),
-        median_time(python_generation, max(1, slow // 2)),
+        *side_by_side(lambda: ss.ga(problem, settings=settings, progress=False),
+                      python_generation, max(1, slow // 2)),
         "control.place + solve_ivp loop",
     ))
 

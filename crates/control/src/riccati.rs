@@ -34,9 +34,10 @@
 //! and its relative residual must be below `1e-8`, or the call fails.
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{Cholesky, DMatrix, DefaultAllocator, Dim, DimMin, OMatrix, SMatrix, SVD};
+use nalgebra::{Cholesky, DMatrix, DefaultAllocator, Dim, OMatrix, SMatrix, SVD};
 
 use crate::analysis::{TimeDomain, check_pair, unstabilizable_mode};
+use crate::linalg::small::{mul_to, mul_to_tr, mul_tr_to, solve_two_in_place};
 use crate::linalg::{
     KRONECKER_MAX, check_finite, check_shape, check_symmetric, eigenvalues_unchecked, norm_1,
     solve_lyapunov, solve_stein, symmetric_eigenvalues, symmetrize,
@@ -187,7 +188,9 @@ pub(crate) fn format_complex(z: Complex64) -> String {
 ///
 /// The iteration is the hot path of `dlqr`: up to 8 states it runs on fixed-size stack
 /// matrices (the same arithmetic, about three times faster at 5 states than on heap
-/// matrices), beyond that on heap matrices.
+/// matrices), beyond that on heap matrices. Its products and its solve are the plain
+/// loops of [`crate::linalg::small`] rather than nalgebra's `gemm` and `LU`, whose
+/// generic bookkeeping cost more than the arithmetic at these sizes.
 fn sda(p: &Problem) -> Result<(DMatrix<f64>, usize), ControlError> {
     macro_rules! on_the_stack {
         ($($size:literal)*) => {
@@ -213,8 +216,8 @@ fn doubling<D>(
     mut hk: OMatrix<f64, D, D>,
 ) -> Result<(OMatrix<f64, D, D>, usize), ControlError>
 where
-    D: DimMin<D, Output = D>,
-    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+    D: Dim,
+    DefaultAllocator: Allocator<D, D>,
 {
     let diverged = || ControlError::NotStabilizable {
         mode: "(the doubling iteration diverged)".into(),
@@ -225,38 +228,32 @@ where
     let mut w = zeros();
     let mut w_inv_a = zeros();
     let mut w_inv_g = zeros();
-    let mut akt = zeros();
     let mut tmp = zeros();
     let mut a_next = zeros();
     let mut g_next = zeros();
     let mut h_next = zeros();
     for iteration in 1..=SDA_MAX_ITERATIONS {
         // W = I + G_k H_k.
-        w.gemm(1.0, &gk, &hk, 0.0);
+        mul_to(&gk, &hk, &mut w, false);
         for i in 0..w.nrows() {
             w[(i, i)] += 1.0;
         }
-        let lu = w.clone().lu();
         // W^-1 A_k and W^-1 G_k.
         w_inv_a.copy_from(&ak);
         w_inv_g.copy_from(&gk);
-        if !lu.solve_mut(&mut w_inv_a)
-            || !lu.solve_mut(&mut w_inv_g)
-            || w_inv_a.iter().chain(w_inv_g.iter()).any(|v| !v.is_finite())
-        {
+        if !solve_two_in_place(&mut w, &mut w_inv_a, &mut w_inv_g) {
             return Err(diverged());
         }
         // A_{k+1} = A_k W^-1 A_k.
-        a_next.gemm(1.0, &ak, &w_inv_a, 0.0);
+        mul_to(&ak, &w_inv_a, &mut a_next, false);
         // G_{k+1} = G_k + A_k W^-1 G_k A_k'.
-        ak.transpose_to(&mut akt);
-        tmp.gemm(1.0, &ak, &w_inv_g, 0.0);
+        mul_to(&ak, &w_inv_g, &mut tmp, false);
         g_next.copy_from(&gk);
-        g_next.gemm(1.0, &tmp, &akt, 1.0);
+        mul_to_tr(&tmp, &ak, &mut g_next, true);
         // H_{k+1} = H_k + A_k' H_k W^-1 A_k.
-        tmp.gemm(1.0, &hk, &w_inv_a, 0.0);
+        mul_to(&hk, &w_inv_a, &mut tmp, false);
         h_next.copy_from(&hk);
-        h_next.gemm_tr(1.0, &ak, &tmp, 1.0);
+        mul_tr_to(&ak, &tmp, &mut h_next, true);
         symmetrize_in_place(&mut g_next);
         symmetrize_in_place(&mut h_next);
         if h_next.iter().chain(a_next.iter()).any(|v| !v.is_finite()) {
@@ -413,15 +410,29 @@ fn hewer_from_stabilizing_gain(
 
 /// The DARE residual (no cross term) and the sum of its terms' norms.
 fn dare_residual(p: &Problem, s: &DMatrix<f64>) -> Option<(DMatrix<f64>, f64, DMatrix<f64>)> {
-    let bt_s = p.b.transpose() * s;
-    let btsb_r = symmetrize(&(&bt_s * &p.b + &p.r));
+    // It runs twice per refined `dlqr`; written to allocate little (every product is
+    // formed once, the square ones by the small kernels).
+    let n = p.n;
+    let bt_s = p.b.tr_mul(s);
+    let mut btsb_r = &bt_s * &p.b + &p.r;
+    symmetrize_in_place(&mut btsb_r);
     let chol = Cholesky::new(btsb_r)?;
     // K = (B'SB + R)^-1 B'SA
-    let k = chol.solve(&(&bt_s * &p.a));
-    let at_s_a = p.a.transpose() * s * &p.a;
-    let correction = symmetrize(&((bt_s * &p.a).transpose() * &k));
-    let residual = symmetrize(&(&at_s_a - s - &correction + &p.q));
+    let bt_s_a = &bt_s * &p.a;
+    let k = chol.solve(&bt_s_a);
+    let mut s_a = DMatrix::<f64>::zeros(n, n);
+    mul_to(s, &p.a, &mut s_a, false);
+    let mut at_s_a = DMatrix::<f64>::zeros(n, n);
+    mul_tr_to(&p.a, &s_a, &mut at_s_a, false);
+    let mut correction = bt_s_a.tr_mul(&k);
+    symmetrize_in_place(&mut correction);
     let scale = at_s_a.norm() + s.norm() + correction.norm() + p.q.norm();
+    // The residual A'SA - S - correction + Q, in the buffer of A'SA.
+    let mut residual = at_s_a;
+    residual -= s;
+    residual -= &correction;
+    residual += &p.q;
+    symmetrize_in_place(&mut residual);
     Some((residual, scale, k))
 }
 

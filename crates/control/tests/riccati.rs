@@ -273,6 +273,41 @@ fn random_problem(
     (a, b, q, r)
 }
 
+/// Above 8 states the doubling iteration runs on heap matrices, through the same loops
+/// with run-time lengths and the general elimination: its solutions must satisfy the
+/// equation as those of the fixed sizes do.
+#[test]
+fn dare_on_heap_matrices_beyond_eight_states() {
+    let mut rng = ChaCha8Rng::seed_from_u64(20_261_224);
+    for n in 9..=14 {
+        let nu = 1 + n % 3;
+        let a = DMatrix::from_fn(n, n, |_, _| rng.random_range(-1.0..1.0) * 0.5);
+        let b = DMatrix::from_fn(n, nu, |_, _| rng.random_range(-1.0..1.0));
+        let l = DMatrix::from_fn(n, n, |_, _| rng.random_range(-1.0..1.0));
+        let q = &l * l.transpose() + DMatrix::identity(n, n) * 0.01;
+        let r = DMatrix::identity(nu, nu);
+        let d = dlqr(&a, &b, &q, &r, None)
+            .unwrap_or_else(|e| panic!("dlqr failed at {n} states: {e}\nA = {a}B = {b}"));
+        let res = dare_residual(&a, &b, &q, &r, &DMatrix::zeros(n, nu), &d.s);
+        assert!(res < 1e-12, "DARE residual {res:e} at {n} states");
+        assert!(
+            d.poles.iter().all(|p| p.norm() < 1.0),
+            "unstable at {n} states"
+        );
+        // The gain is the one of the returned S: K = (B'SB + R)^-1 B'SA.
+        let Some(k) = (b.transpose() * &d.s * &b + &r)
+            .lu()
+            .solve(&(b.transpose() * &d.s * &a))
+        else {
+            panic!("B'SB + R is singular at {n} states");
+        };
+        assert!(
+            (&k - &d.k).amax() < 1e-9 * k.amax().max(1.0),
+            "gain at {n} states"
+        );
+    }
+}
+
 #[test]
 fn random_stabilizable_systems_dare_and_care() {
     let mut rng = ChaCha8Rng::seed_from_u64(20_261_215);

@@ -8,6 +8,7 @@ use nalgebra::{DMatrix, DefaultAllocator, Dim, Hessenberg, OMatrix, SVD, Schur, 
 use crate::{Complex64, ControlError};
 
 mod hqr;
+pub(crate) mod small;
 
 /// Iteration cap of the Schur (QR) iteration, per eigenvalue (LAPACK uses 30).
 const SCHUR_ITERATIONS_PER_EIGENVALUE: usize = 60;
@@ -496,10 +497,10 @@ fn solve_symmetric_linear(
             rhs[column] = sign * 0.5 * (c[(p, q)] + c[(q, p)]);
         }
     }
-    let x = m.lu().solve(&rhs)?;
-    if !x.iter().all(|v| v.is_finite()) {
+    if !small::solve_in_place(np, m.as_mut_slice(), &mut [rhs.as_mut_slice()]) {
         return None;
     }
+    let x = rhs;
     Some(DMatrix::from_fn(n, n, |i, j| {
         x[packed_index(i.min(j), i.max(j))]
     }))
