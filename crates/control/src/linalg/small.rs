@@ -72,8 +72,8 @@ where
     }
 }
 
-/// Solves `w x1' = x1`, `w x2' = x2` in place by Gaussian elimination with partial
-/// pivoting (`w` is overwritten by its factors, with the inverse pivots on the
+/// Overwrites `x1` with `w^-1 x1` and `x2` with `w^-1 x2`, by Gaussian elimination with
+/// partial pivoting (`w` is overwritten by its factors, with the inverse pivots on the
 /// diagonal). `false` when `w` is singular to working precision (a zero pivot) or a
 /// result is not finite.
 ///
