@@ -15,7 +15,9 @@
 //! ([`standstill_log::CHANNEL_SCENE`]) and the events ([`standstill_log::CHANNEL_LOG`]),
 //! built by the same functions as in the log, and the per-tick `/sensor`, `/command`,
 //! `/controller` and `/timing` messages (at the view's rate), encoded by the same `From`
-//! conversions as the log writer's. So the layout in `docs/foxglove-layout.json` works
+//! conversions as the log writer's; in raw mode also `/raw` (the driver's raw sample)
+//! and `/estimate` (the estimator's state, innovations and NIS), advertised with the
+//! first tick that carries them. So the layout in `docs/foxglove-layout.json` works
 //! on a live daemon as on a log file, and a live message is byte for byte the log's
 //! message of the same tick.
 
@@ -27,15 +29,16 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use prost::Message as _;
+use standstill_log::foxglove::FoxgloveError;
 use standstill_log::foxglove::messages::{Log, SceneUpdate};
 use standstill_log::foxglove::{
     Channel, Context, PartialMetadata, RawChannel, Schema, WebSocketServer,
 };
 use standstill_log::{
-    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_LOG, CHANNEL_SCENE, CHANNEL_SENSOR,
-    CHANNEL_TIMING, ClockAnchor, FILE_DESCRIPTOR_SET, MESSAGE_ENCODING_PROTOBUF, SCHEMA_COMMAND,
-    SCHEMA_CONTROLLER, SCHEMA_ENCODING_PROTOBUF, SCHEMA_SENSOR, SCHEMA_TIMING, SceneGeometry,
-    TickRecord, bicycle_scene, event_log, proto,
+    CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_ESTIMATE, CHANNEL_LOG, CHANNEL_RAW, CHANNEL_SCENE,
+    CHANNEL_SENSOR, CHANNEL_TIMING, ClockAnchor, FILE_DESCRIPTOR_SET, MESSAGE_ENCODING_PROTOBUF,
+    SCHEMA_COMMAND, SCHEMA_CONTROLLER, SCHEMA_ENCODING_PROTOBUF, SCHEMA_ESTIMATE, SCHEMA_RAW,
+    SCHEMA_SENSOR, SCHEMA_TIMING, SceneGeometry, TickRecord, bicycle_scene, event_log, proto,
 };
 
 use crate::DaemonError;
@@ -207,17 +210,58 @@ impl LiveView {
     }
 }
 
+/// A per-tick channel of the log on `context`: protobuf, with the log's schema.
+fn per_tick_channel(
+    context: &Arc<Context>,
+    topic: &str,
+    schema: &str,
+) -> Result<Arc<RawChannel>, FoxgloveError> {
+    context
+        .channel_builder(topic)
+        .message_encoding(MESSAGE_ENCODING_PROTOBUF)
+        .schema(Schema::new(
+            schema,
+            SCHEMA_ENCODING_PROTOBUF,
+            FILE_DESCRIPTOR_SET,
+        ))
+        .build_raw()
+}
+
 /// The per-tick channels of the log, served at the view's rate.
 struct TickChannels {
     sensor: Arc<RawChannel>,
     command: Arc<RawChannel>,
     controller: Arc<RawChannel>,
     timing: Arc<RawChannel>,
+    /// Raw mode's `/raw` and `/estimate`, opened by the first tick that has them (a
+    /// daemon on the exact state never advertises them).
+    raw: Option<Arc<RawChannel>>,
+    estimate: Option<Arc<RawChannel>>,
 }
 
 impl TickChannels {
-    /// Sends one tick's four messages, encoded as the log writer encodes them.
-    fn send(&self, record: &TickRecord, stamp_ns: u64, scratch: &mut Vec<u8>) {
+    /// The four channels every tick has.
+    fn open(context: &Arc<Context>) -> Result<Self, FoxgloveError> {
+        Ok(Self {
+            sensor: per_tick_channel(context, CHANNEL_SENSOR, SCHEMA_SENSOR)?,
+            command: per_tick_channel(context, CHANNEL_COMMAND, SCHEMA_COMMAND)?,
+            controller: per_tick_channel(context, CHANNEL_CONTROLLER, SCHEMA_CONTROLLER)?,
+            timing: per_tick_channel(context, CHANNEL_TIMING, SCHEMA_TIMING)?,
+            raw: None,
+            estimate: None,
+        })
+    }
+
+    /// Sends one tick's messages, encoded as the log writer encodes them. A raw-mode
+    /// channel that cannot be opened is skipped (and tried again next tick): the view
+    /// then lacks it, the loop and the log are untouched.
+    fn send(
+        &mut self,
+        context: &Arc<Context>,
+        record: &TickRecord,
+        stamp_ns: u64,
+        scratch: &mut Vec<u8>,
+    ) {
         let mut send = |channel: &RawChannel, message: &dyn Fn(&mut Vec<u8>)| {
             // No client subscribed: nothing to encode.
             if !channel.has_sinks() {
@@ -240,6 +284,26 @@ impl TickChannels {
         send(&self.timing, &|buf| {
             let _ = proto::Timing::from(&record.timing).encode(buf);
         });
+        if let Some(raw) = &record.raw {
+            if self.raw.is_none() {
+                self.raw = per_tick_channel(context, CHANNEL_RAW, SCHEMA_RAW).ok();
+            }
+            if let Some(channel) = &self.raw {
+                send(channel, &|buf| {
+                    let _ = proto::RawSensorSample::from(raw).encode(buf);
+                });
+            }
+        }
+        if let Some(estimate) = &record.estimate {
+            if self.estimate.is_none() {
+                self.estimate = per_tick_channel(context, CHANNEL_ESTIMATE, SCHEMA_ESTIMATE).ok();
+            }
+            if let Some(channel) = &self.estimate {
+                send(channel, &|buf| {
+                    let _ = proto::Estimate::from(estimate).encode(buf);
+                });
+            }
+        }
     }
 }
 
@@ -271,26 +335,8 @@ fn live_thread(
     };
     let scene_channel: Channel<SceneUpdate> = context.channel_builder(CHANNEL_SCENE).build();
     let log_channel: Channel<Log> = context.channel_builder(CHANNEL_LOG).build();
-    let per_tick = |topic: &str, schema: &str| {
-        context
-            .channel_builder(topic)
-            .message_encoding(MESSAGE_ENCODING_PROTOBUF)
-            .schema(Schema::new(
-                schema,
-                SCHEMA_ENCODING_PROTOBUF,
-                FILE_DESCRIPTOR_SET,
-            ))
-            .build_raw()
-    };
-    let channels = (|| {
-        Ok::<_, standstill_log::foxglove::FoxgloveError>(TickChannels {
-            sensor: per_tick(CHANNEL_SENSOR, SCHEMA_SENSOR)?,
-            command: per_tick(CHANNEL_COMMAND, SCHEMA_COMMAND)?,
-            controller: per_tick(CHANNEL_CONTROLLER, SCHEMA_CONTROLLER)?,
-            timing: per_tick(CHANNEL_TIMING, SCHEMA_TIMING)?,
-        })
-    })();
-    let channels = match channels {
+    let channels = TickChannels::open(&context);
+    let mut channels = match channels {
         Ok(channels) => channels,
         Err(e) => {
             let _ = bound.send(Err(format!("cannot open the live channels: {e}")));
@@ -311,7 +357,7 @@ fn live_thread(
             let stamp = wall(record.timing.deadline_ns);
             let scene = bicycle_scene(&geometry, roll, pendulum_angle, stamp);
             scene_channel.log_with_time(&scene, stamp);
-            channels.send(&record, stamp, &mut scratch);
+            channels.send(&context, &record, stamp, &mut scratch);
             report.frames += 1;
         }
         while let Ok(change) = modes.pop() {

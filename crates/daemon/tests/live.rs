@@ -1,8 +1,10 @@
-//! The live view: while the demo runs with `--live`, a WebSocket client on the loopback
-//! address speaks the Foxglove protocol to the daemon, subscribes to the bicycle's
-//! scene, the event log and the per-tick channels, and receives them. Every scene it receives is checked
-//! against the log of the same run: the tick whose deadline is the scene's time (through
-//! the log's wall-clock anchor), drawn from that tick's logged roll and pendulum angle.
+//! The live view: while the demo runs with `--live` (on raw sensors, the default), a
+//! WebSocket client on the loopback address speaks the Foxglove protocol to the daemon,
+//! subscribes to the bicycle's scene, the event log and the per-tick channels (raw
+//! mode's `/raw` and `/estimate` among them), and receives them. Every scene it receives
+//! is checked against the log of the same run: the tick whose deadline is the scene's
+//! time (through the log's wall-clock anchor), drawn from that tick's logged roll and
+//! pendulum angle; every estimate is the logged one of its tick.
 
 mod common;
 
@@ -32,7 +34,7 @@ fn a_websocket_client_receives_the_bicycles_scene_while_the_demo_runs() {
     let log_path = dir.join("live.mcap");
     let port = free_port();
     let demo = Command::new(env!("CARGO_BIN_EXE_standstilld"))
-        .args(["demo", "--ideal", "--json", "--duration", "3", "--live"])
+        .args(["demo", "--json", "--duration", "3", "--live"])
         .arg(format!("127.0.0.1:{port}"))
         .arg("--log")
         .arg(&log_path)
@@ -47,6 +49,8 @@ fn a_websocket_client_receives_the_bicycles_scene_while_the_demo_runs() {
     let mut logs: Vec<(u64, Log)> = Vec::new();
     let mut controllers: Vec<(u64, proto::ControllerState)> = Vec::new();
     let mut commands = 0usize;
+    let mut estimates: Vec<proto::Estimate> = Vec::new();
+    let mut raws = 0usize;
     let deadline = Instant::now() + Duration::from_secs(60);
     while Instant::now() < deadline {
         match client.next() {
@@ -65,6 +69,14 @@ fn a_websocket_client_receives_the_bicycles_scene_while_the_demo_runs() {
                     prost::Message::decode(payload.as_slice()).expect("a ControllerState"),
                 )),
                 "/command" => commands += 1,
+                "/estimate" => {
+                    estimates.push(prost::Message::decode(payload.as_slice()).expect("an Estimate"))
+                }
+                "/raw" => {
+                    let _: proto::RawSensorSample =
+                        prost::Message::decode(payload.as_slice()).expect("a RawSensorSample");
+                    raws += 1;
+                }
                 _ => {}
             },
             Received::Other => {}
@@ -137,6 +149,37 @@ fn a_websocket_client_receives_the_bicycles_scene_while_the_demo_runs() {
         assert_eq!(
             message.pendulum_angle_rad.map(f64::to_bits),
             Some(angle[index].to_bits())
+        );
+    }
+    // Raw mode's channels come along too: each estimate is the logged one of its tick.
+    assert!(
+        topics.iter().any(|t| t == "/raw") && topics.iter().any(|t| t == "/estimate"),
+        "advertised: {topics:?}"
+    );
+    assert!(
+        estimates.len() >= 100 && raws >= 100,
+        "{} estimates, {raws} raw samples",
+        estimates.len()
+    );
+    let logged_estimate = channel(&log, "/estimate");
+    let estimate_ticks = ints(logged_estimate, "tick");
+    let estimate_roll = floats(logged_estimate, "roll_rad");
+    let estimate_nis = floats(logged_estimate, "nis");
+    for message in &estimates {
+        let index = estimate_ticks
+            .binary_search(&message.tick)
+            .unwrap_or_else(|_| panic!("no logged estimate of tick {}", message.tick));
+        assert_eq!(
+            message.roll_rad.map(f64::to_bits),
+            Some(estimate_roll[index].to_bits()),
+            "estimated roll of tick {}",
+            message.tick
+        );
+        assert_eq!(
+            message.nis.map(f64::to_bits),
+            Some(estimate_nis[index].to_bits()),
+            "NIS of tick {}",
+            message.tick
         );
     }
     // The arm is a mode change (waiting to balancing): it is on the event log.
