@@ -7,7 +7,8 @@
 //! are synthesized from that file, as `run` would, and the report says how much the
 //! commands differ. `--out` writes the replay as a log of its own (the logged samples
 //! and timing, the replayed commands and controller records, and the controller in its
-//! start-up event), which replays bit for bit in turn. The replay is open loop: the
+//! start-up event, beside the source's time of day, host, preset and rate, so that its
+//! report says when the ride was), which replays bit for bit in turn. The replay is open loop: the
 //! recorded bicycle does not react to another controller's commands.
 
 use std::path::{Path, PathBuf};
@@ -18,8 +19,8 @@ use standstill_controller::{
     Config, ControllerParams, ReplayedTick, gains, logged_params, replay, replay_ticks,
 };
 use standstill_log::{
-    CHANNEL_TIMING, ClockAnchor, LogContents, LogSummary, LogWriter, TickRecord, TimingRecord,
-    WriterOptions, read_log,
+    CHANNEL_TIMING, LogContents, LogSummary, LogWriter, TickRecord, TimingRecord, WriterOptions,
+    read_log,
 };
 
 use crate::DaemonError;
@@ -171,7 +172,18 @@ fn logged_timing(log: &LogContents, ticks: usize) -> Result<Vec<TimingRecord>, D
         .collect())
 }
 
-/// Writes the replayed ticks as a log at `path`.
+/// The fields of the source's start-up event that a replay carries into its own: they
+/// describe the ride (its time of day, host, bicycle and rate), not the controller.
+const RIDE_FIELDS: [&str; 4] = ["wall_clock_start", "host", "preset", "period_ns"];
+
+/// The start-up event's detail of a log, if it has a readable one.
+fn startup_detail(log: &LogContents) -> Option<serde_json::Value> {
+    let event = log.events.iter().find(|e| e.kind == "startup")?;
+    serde_json::from_str(&event.json).ok()
+}
+
+/// Writes the replayed ticks of `log` as a log at `path`, with `log`'s clock anchor and
+/// the [`RIDE_FIELDS`] of its start-up event.
 fn write_replay(
     path: &Path,
     source: &ReplayOptions,
@@ -179,25 +191,32 @@ fn write_replay(
     params: &ControllerParams,
     ticks: &[ReplayedTick],
     timing: &[TimingRecord],
-    clock: Option<ClockAnchor>,
+    log: &LogContents,
 ) -> Result<LogSummary, DaemonError> {
     // The source's clock anchor, so that the replayed ticks sit at the same time of
     // day as the logged ones in Foxglove, side by side.
     let options = WriterOptions {
-        clock,
+        clock: log.clock,
         ..WriterOptions::default()
     };
     let mut writer = LogWriter::create(path, &options)?;
-    writer.write_event(
-        rt::monotonic_ns(),
-        "startup",
-        &serde_json::json!({
-            "replay_of": source.log.display().to_string(),
-            "config_file": controller,
-            "controller": serde_json::to_value(params).unwrap_or(serde_json::Value::Null),
-            "pid": std::process::id(),
-        }),
-    )?;
+    let mut startup = serde_json::json!({
+        "replay_of": source.log.display().to_string(),
+        "config_file": controller,
+        "controller": serde_json::to_value(params).unwrap_or(serde_json::Value::Null),
+        "pid": std::process::id(),
+        "version": env!("CARGO_PKG_VERSION"),
+    });
+    // What the replay does not change: when, where and on which bicycle the ride ran,
+    // and at what rate (so that a report of the replay says when the ride was).
+    if let (Some(startup), Some(ride)) = (startup.as_object_mut(), startup_detail(log)) {
+        for key in RIDE_FIELDS {
+            if let Some(value) = ride.get(key) {
+                startup.insert(key.to_owned(), value.clone());
+            }
+        }
+    }
+    writer.write_event(rt::monotonic_ns(), "startup", &startup)?;
     for (t, timing) in ticks.iter().zip(timing) {
         writer.write_tick(&TickRecord {
             sensor: sensor_record(&t.sample),
@@ -249,15 +268,7 @@ pub fn replay_log(options: &ReplayOptions) -> Result<ReplayReport, DaemonError> 
         Some(path) => {
             let ticks = replay_ticks(&log, &params)?;
             let timing = logged_timing(&log, ticks.len())?;
-            let summary = write_replay(
-                path,
-                options,
-                &controller,
-                &params,
-                &ticks,
-                &timing,
-                log.clock,
-            )?;
+            let summary = write_replay(path, options, &controller, &params, &ticks, &timing, &log)?;
             Some((path.display().to_string(), summary.messages.values().sum()))
         }
     };

@@ -85,6 +85,26 @@ fn a_demo_log_replays_bit_for_bit_and_through_another_controller() {
         ints(channel(&original, "/timing"), "deadline_ns"),
         ints(channel(&written, "/timing"), "deadline_ns")
     );
+    // Its start-up event says when, where and on which bicycle the ride ran, as the
+    // source's does (a report of the replay has its time of day), and what replayed it.
+    let startup = |log: &standstill_log::LogContents| -> serde_json::Value {
+        let event = log
+            .events
+            .iter()
+            .find(|e| e.kind == "startup")
+            .expect("a startup event");
+        serde_json::from_str(&event.json).expect("JSON detail")
+    };
+    let (source_startup, replay_startup) = (startup(&original), startup(&written));
+    for key in ["wall_clock_start", "host", "preset", "period_ns"] {
+        assert!(
+            !source_startup[key].is_null(),
+            "the demo's startup lacks {key}"
+        );
+        assert_eq!(replay_startup[key], source_startup[key], "{key}");
+    }
+    assert_eq!(replay_startup["replay_of"], path(&log_path));
+    assert_eq!(replay_startup["config_file"], paper);
     let (code, again) = replay(&[path(&new_log)]);
     assert_eq!(code, Some(0), "{again}");
     assert_eq!(again["mismatches"], 0, "{again}");
