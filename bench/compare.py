@@ -241,8 +241,9 @@ def main():
     paper = problem.paper_design
     poles = paper[3:] * rng.uniform(0.8, 1.2, size=(population, 4))
     designs = [list(paper[:3]) + list(p) for p in poles]
-    falls = sum(not ss.closed_loop(bike, ss.place(a4, b4, p), x0_study, input_limit=6.0).recovered
-                for p in poles)
+    unrecovered = sum(
+        not ss.closed_loop(bike, ss.place(a4, b4, p), x0_study, input_limit=6.0).recovered
+        for p in poles)
 
     def fell(t, x):
         return abs(x[0]) - np.radians(45.0)
@@ -268,7 +269,8 @@ def main():
         "control.place + solve_ivp loop",
     ))
 
-    print(f"(GA generation: {falls} of {population} designs fall before 5 s)")
+    print(f"(GA generation: {unrecovered} of {population} designs are not recovered within 5 s, "
+          "that is balanced and settled; the GA's cost counts every run whole)")
     print(f"(input law: {law_overhead_us:.2f} us per call of u(t, x) over the compiled "
           f"constant input, {const_rk4 * 1e3:.3f} ms -> {law_rk4 * 1e3:.3f} ms for 10 001 calls)\n")
     print("| operation | standstill | python-control / scipy | baseline | speed-up |")

@@ -128,21 +128,40 @@ pub fn escape(text: &str) -> String {
     out
 }
 
-/// Tick positions at 1, 2 or 5 times a power of ten, about `target` of them, inside
-/// `range`.
+/// Tick positions at 1, 2 or 5 times a power of ten inside `range`: of those spacings,
+/// the one whose count of intervals over the range is nearest `target` (the larger
+/// spacing on a tie) among those that put at least two ticks inside.
+///
+/// The nearest, not the first spacing at least `span / target`: rounding up alone can
+/// more than double the spacing (21 becomes 50), and a range of +-42 with a target of 4
+/// then got the single tick 0.
 pub fn ticks(range: Range, target: usize) -> Vec<f64> {
-    let raw = range.span() / target.max(1) as f64;
+    let target = target.max(1) as f64;
+    let raw = range.span() / target;
     if !(raw.is_finite() && raw > 0.0) {
         return Vec::new();
     }
     let magnitude = 10f64.powf(raw.log10().floor());
-    let step = [1.0, 2.0, 5.0, 10.0]
-        .into_iter()
-        .map(|m| m * magnitude)
-        .find(|s| *s >= raw)
-        .unwrap_or(10.0 * magnitude);
-    let first = (range.min / step).ceil() as i64;
-    let last = (range.max / step).floor() as i64;
+    let inside = |step: f64| {
+        let first = (range.min / step).ceil() as i64;
+        let last = (range.max / step).floor() as i64;
+        (first, last)
+    };
+    // Candidates around the raw spacing, from the largest down (the smallest ones only
+    // win where the larger put fewer than two ticks inside).
+    let mut best: Option<(f64, f64)> = None;
+    for step in [10.0, 5.0, 2.0, 1.0, 0.5, 0.2, 0.1].map(|m| m * magnitude) {
+        let (first, last) = inside(step);
+        if last - first < 1 {
+            continue;
+        }
+        let miss = (range.span() / step - target).abs();
+        if best.is_none_or(|(_, best_miss)| miss < best_miss) {
+            best = Some((step, miss));
+        }
+    }
+    let step = best.map_or(magnitude, |(step, _)| step);
+    let (first, last) = inside(step);
     (first..=last).map(|k| k as f64 * step).collect()
 }
 
@@ -512,9 +531,27 @@ mod tests {
             },
             4,
         );
-        // A step of 0.2 (0.54 / 4 rounded up to 1, 2 or 5 times a power of ten).
+        // A step of 0.2: 2.7 intervals over the span, nearer 4 than the 5.4 of 0.1.
         assert_eq!(t.len(), 3, "{t:?}");
         assert!(t[0].abs() < 1e-12 && (t[2] - 0.4).abs() < 1e-12, "{t:?}");
+        // +-42 with a target of 4: a spacing of 20 (4.2 intervals), not 50 (one tick).
+        let t = ticks(
+            Range {
+                min: -42.0,
+                max: 42.0,
+            },
+            4,
+        );
+        assert_eq!(t, vec![-40.0, -20.0, 0.0, 20.0, 40.0]);
+        // A range narrower than the raw spacing's magnitude still gets two ticks.
+        let t = ticks(
+            Range {
+                min: 0.95,
+                max: 1.05,
+            },
+            1,
+        );
+        assert!(t.len() >= 2, "{t:?}");
         assert_eq!(tick_label(-0.0, 0.1), "0.0");
         assert_eq!(tick_label(2.0, 0.5), "2.0");
         assert_eq!(tick_label(20.0, 10.0), "20");
