@@ -227,6 +227,20 @@ fn per_tick_channel(
         .build_raw()
 }
 
+/// The channel in `slot`, opened on `context` first if it is not yet (`None` when that
+/// fails; it is tried again next time).
+fn opened<'a>(
+    slot: &'a mut Option<Arc<RawChannel>>,
+    context: &Arc<Context>,
+    topic: &str,
+    schema: &str,
+) -> Option<&'a Arc<RawChannel>> {
+    if slot.is_none() {
+        *slot = per_tick_channel(context, topic, schema).ok();
+    }
+    slot.as_ref()
+}
+
 /// The per-tick channels of the log, served at the view's rate.
 struct TickChannels {
     sensor: Arc<RawChannel>,
@@ -284,25 +298,24 @@ impl TickChannels {
         send(&self.timing, &|buf| {
             let _ = proto::Timing::from(&record.timing).encode(buf);
         });
-        if let Some(raw) = &record.raw {
-            if self.raw.is_none() {
-                self.raw = per_tick_channel(context, CHANNEL_RAW, SCHEMA_RAW).ok();
-            }
-            if let Some(channel) = &self.raw {
-                send(channel, &|buf| {
-                    let _ = proto::RawSensorSample::from(raw).encode(buf);
-                });
-            }
+        if let Some(raw) = &record.raw
+            && let Some(channel) = opened(&mut self.raw, context, CHANNEL_RAW, SCHEMA_RAW)
+        {
+            send(channel, &|buf| {
+                let _ = proto::RawSensorSample::from(raw).encode(buf);
+            });
         }
-        if let Some(estimate) = &record.estimate {
-            if self.estimate.is_none() {
-                self.estimate = per_tick_channel(context, CHANNEL_ESTIMATE, SCHEMA_ESTIMATE).ok();
-            }
-            if let Some(channel) = &self.estimate {
-                send(channel, &|buf| {
-                    let _ = proto::Estimate::from(estimate).encode(buf);
-                });
-            }
+        if let Some(estimate) = &record.estimate
+            && let Some(channel) = opened(
+                &mut self.estimate,
+                context,
+                CHANNEL_ESTIMATE,
+                SCHEMA_ESTIMATE,
+            )
+        {
+            send(channel, &|buf| {
+                let _ = proto::Estimate::from(estimate).encode(buf);
+            });
         }
     }
 }
