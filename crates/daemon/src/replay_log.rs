@@ -8,8 +8,8 @@
 //! commands differ. `--out` writes the replay as a log of its own (the logged samples
 //! and timing, the replayed commands and controller records, and the controller in its
 //! start-up event, beside the source's time of day, host, preset and rate, so that its
-//! report says when the ride was), which replays bit for bit in turn. The replay is open loop: the
-//! recorded bicycle does not react to another controller's commands.
+//! report says when the ride was), which replays bit for bit in turn. The replay is open
+//! loop: the recorded bicycle does not react to another controller's commands.
 
 use std::path::{Path, PathBuf};
 
