@@ -630,20 +630,13 @@ fn summarize_inner(
     let deadlines = ints(timing, "deadline_ns");
     let missed: u64 = ints(timing, "missed_ticks").iter().sum();
     let dropped_in_records = ints(timing, "dropped_records").last().copied().unwrap_or(0);
-    let shutdown = contents
-        .events
-        .iter()
-        .find(|e| e.kind == "shutdown")
-        .and_then(|e| serde_json::from_str::<serde_json::Value>(&e.json).ok());
+    let shutdown = contents.event_detail("shutdown");
     let dropped_at_shutdown = shutdown
         .as_ref()
         .and_then(|v| v["dropped_records"].as_u64())
         .unwrap_or(dropped_in_records);
     let controller_kind = contents
-        .events
-        .iter()
-        .find(|e| e.kind == "startup")
-        .and_then(|e| serde_json::from_str::<serde_json::Value>(&e.json).ok())
+        .event_detail("startup")
         .and_then(|v| v["controller_kind"].as_str().map(str::to_owned))
         .unwrap_or_else(|| "dlqr".to_owned());
     let laws = ints(controller, "law");

@@ -348,8 +348,7 @@ fn live_thread(
     };
     let scene_channel: Channel<SceneUpdate> = context.channel_builder(CHANNEL_SCENE).build();
     let log_channel: Channel<Log> = context.channel_builder(CHANNEL_LOG).build();
-    let channels = TickChannels::open(&context);
-    let mut channels = match channels {
+    let mut channels = match TickChannels::open(&context) {
         Ok(channels) => channels,
         Err(e) => {
             let _ = bound.send(Err(format!("cannot open the live channels: {e}")));

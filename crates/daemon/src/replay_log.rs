@@ -176,12 +176,6 @@ fn logged_timing(log: &LogContents, ticks: usize) -> Result<Vec<TimingRecord>, D
 /// describe the ride (its time of day, host, bicycle and rate), not the controller.
 const RIDE_FIELDS: [&str; 4] = ["wall_clock_start", "host", "preset", "period_ns"];
 
-/// The start-up event's detail of a log, if it has a readable one.
-fn startup_detail(log: &LogContents) -> Option<serde_json::Value> {
-    let event = log.events.iter().find(|e| e.kind == "startup")?;
-    serde_json::from_str(&event.json).ok()
-}
-
 /// Writes the replayed ticks of `log` as a log at `path`, with `log`'s clock anchor and
 /// the [`RIDE_FIELDS`] of its start-up event.
 fn write_replay(
@@ -209,7 +203,7 @@ fn write_replay(
     });
     // What the replay does not change: when, where and on which bicycle the ride ran,
     // and at what rate (so that a report of the replay says when the ride was).
-    if let (Some(startup), Some(ride)) = (startup.as_object_mut(), startup_detail(log)) {
+    if let (Some(startup), Some(ride)) = (startup.as_object_mut(), log.event_detail("startup")) {
         for key in RIDE_FIELDS {
             if let Some(value) = ride.get(key) {
                 startup.insert(key.to_owned(), value.clone());

@@ -140,6 +140,15 @@ pub struct LogContents {
     pub clock: Option<ClockAnchor>,
 }
 
+impl LogContents {
+    /// The JSON detail of the first event of `kind` (`"startup"`, `"shutdown"`, ...),
+    /// `None` when there is none or its detail is not JSON.
+    pub fn event_detail(&self, kind: &str) -> Option<serde_json::Value> {
+        let event = self.events.iter().find(|e| e.kind == kind)?;
+        serde_json::from_str(&event.json).ok()
+    }
+}
+
 /// Reads a standstilld MCAP log into columns, decoding the protobuf in Rust.
 ///
 /// A log cut short (the daemon killed mid-write, so there is no footer or summary)

@@ -138,6 +138,22 @@ fn store<const N: usize>(array: &[[f64; N]; N], m: &mut [f64]) {
     }
 }
 
+/// The pivot of elimination step `col`: the row of the largest entry of `column` on or
+/// below the diagonal, `None` when that entry is zero or not finite (singular to working
+/// precision).
+#[inline]
+fn pivot(column: &[f64], col: usize) -> Option<usize> {
+    let mut pivot_row = col;
+    let mut pivot_abs = column[col].abs();
+    for (row, v) in column.iter().enumerate().skip(col + 1) {
+        if v.abs() > pivot_abs {
+            pivot_row = row;
+            pivot_abs = v.abs();
+        }
+    }
+    (pivot_abs != 0.0 && pivot_abs.is_finite()).then_some(pivot_row)
+}
+
 /// [`solve_two_in_place`] on `N x N` column-major arrays (`m[column][row]`).
 fn solve_two_fixed<const N: usize>(
     w: &mut [[f64; N]; N],
@@ -145,18 +161,9 @@ fn solve_two_fixed<const N: usize>(
     x2: &mut [[f64; N]; N],
 ) -> bool {
     for col in 0..N {
-        // The pivot: the largest entry of this column on or below the diagonal.
-        let mut pivot_row = col;
-        let mut pivot_abs = w[col][col].abs();
-        for (row, v) in w[col].iter().enumerate().skip(col + 1) {
-            if v.abs() > pivot_abs {
-                pivot_row = row;
-                pivot_abs = v.abs();
-            }
-        }
-        if pivot_abs == 0.0 || !pivot_abs.is_finite() {
+        let Some(pivot_row) = pivot(&w[col], col) else {
             return false;
-        }
+        };
         if pivot_row != col {
             for c in 0..N {
                 w[c].swap(col, pivot_row);
@@ -208,19 +215,9 @@ fn solve_two_fixed<const N: usize>(
 /// `false` when `w` is singular to working precision or a result is not finite.
 pub(crate) fn solve_in_place(n: usize, w: &mut [f64], sides: &mut [&mut [f64]]) -> bool {
     for col in 0..n {
-        // The pivot: the largest entry of this column on or below the diagonal.
-        let column = &w[col * n..(col + 1) * n];
-        let mut pivot_row = col;
-        let mut pivot_abs = column[col].abs();
-        for (row, v) in column.iter().enumerate().skip(col + 1) {
-            if v.abs() > pivot_abs {
-                pivot_row = row;
-                pivot_abs = v.abs();
-            }
-        }
-        if pivot_abs == 0.0 || !pivot_abs.is_finite() {
+        let Some(pivot_row) = pivot(&w[col * n..(col + 1) * n], col) else {
             return false;
-        }
+        };
         if pivot_row != col {
             for column in w.chunks_exact_mut(n) {
                 column.swap(col, pivot_row);
