@@ -6,7 +6,7 @@ and does not use the paper's printed equations of motion. It
 
 - builds the lateral-pendulum bicycle's Lagrangian from the kinetic energy (4) of the
   paper (term by term as printed, plus the bicycle's own 1/2 I_r x_r'^2 of eq. 1) and the
-  corrected potential energy of NOTES.md,
+  corrected potential energy of docs/paper.md,
       PE = g (M H + m_n h_n) cos x_r + m_n g L sin n sin x_r,
 - builds the vertical-pendulum bicycle's Lagrangian from its geometry (two links pivoting
   on the ground line, the pendulum hinged at height L1 on the frame) -- not from the

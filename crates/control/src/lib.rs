@@ -87,7 +87,7 @@ pub use sim::{
 };
 
 // Metrics and recovery: scoring a run, judging it, the largest recoverable disturbance.
-pub use metrics::{Metrics, trapz_samples, trapz_time};
+pub use metrics::{Metrics, settling_time, trapz_samples, trapz_time};
 pub use recover::{
     ConvergenceCriterion, Disturbance, Outcome, RecoverableLimit, RecoveryCriteria, RecoverySearch,
     RecoveryStatus, SimResult, max_recoverable, max_recoverable_converging,

@@ -180,12 +180,9 @@ impl Metrics {
             prev = Some((t[k], r.abs(), w.abs(), power));
         }
 
-        let band = 0.02 * peak_roll_rad;
-        let settling_time_s = match (0..n).rev().find(|&k| roll(k).abs() > band) {
-            None => t.first().copied().or(Some(0.0)),
-            Some(j) if j + 1 < n => Some(t[j + 1]),
-            Some(_) => None,
-        };
+        let rolls: Vec<f64> = (0..n).map(roll).collect();
+        let settling_time_s =
+            settling_time(&t[..n], &rolls, 0.02 * peak_roll_rad).or((n == 0).then_some(0.0));
 
         Self {
             final_time_s: if n == 0 { 0.0 } else { t[n - 1] },
@@ -206,5 +203,28 @@ impl Metrics {
                 + 65.0 * peak_torque_nm
                 + 0.1 * sum_power,
         }
+    }
+}
+
+/// The settling time of `roll` sampled at times `t` within `band`: the time of the
+/// first sample from which |roll| stays within `band` to the end (a NaN counts as
+/// outside), the first sample's time when it never leaves it, `None` when the last
+/// sample is outside. The one definition of settling for the simulations' metrics,
+/// the offline loop and the demo's summary (which differ only in the band).
+///
+/// ```
+/// use standstill_control::settling_time;
+/// let t = [0.0, 0.1, 0.2, 0.3];
+/// assert_eq!(settling_time(&t, &[1.0, 0.5, 0.01, -0.01], 0.02), Some(0.2));
+/// assert_eq!(settling_time(&t, &[0.0, 0.0, 0.0, 1.0], 0.02), None);
+/// assert_eq!(settling_time(&t, &[0.0, f64::NAN, 0.0, 0.0], 0.02), Some(0.2));
+/// ```
+pub fn settling_time(t: &[f64], roll: &[f64], band: f64) -> Option<f64> {
+    let n = t.len().min(roll.len());
+    // `!(x <= band)`, not `x > band`: a NaN is outside every band.
+    match (0..n).rev().find(|&k| !(roll[k].abs() <= band)) {
+        None => t.first().copied(),
+        Some(j) if j + 1 < n => Some(t[j + 1]),
+        Some(_) => None,
     }
 }

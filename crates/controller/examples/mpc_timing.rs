@@ -11,9 +11,9 @@
 use std::time::Instant;
 
 use nalgebra::{SVector, Vector1};
-use standstill_controller::config::{Config, ControllerKind};
+use standstill_controller::config::{Config, ControllerKind, LoadedConfig};
 use standstill_controller::contract::SensorSample;
-use standstill_controller::{LoadedConfig, MpcController, gains};
+use standstill_controller::{MpcController, gains};
 use standstill_dynamics::rk4_step;
 
 /// Solves timed per variant.

@@ -133,6 +133,16 @@ pub enum SensorMode {
     Raw,
 }
 
+impl SensorMode {
+    /// `ideal` or `raw`, as the configuration spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Ideal => "ideal",
+            Self::Raw => "raw",
+        }
+    }
+}
+
 /// The daemon's state estimator in raw mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -142,6 +152,16 @@ pub enum EstimatorKind {
     /// Roll from a complementary filter of gyro and accelerometer, the pendulum rate
     /// from the encoder's difference, the current measured or from the motor model.
     Complementary,
+}
+
+impl EstimatorKind {
+    /// `kalman` or `complementary`, as the configuration spells it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Kalman => "kalman",
+            Self::Complementary => "complementary",
+        }
+    }
 }
 
 /// The sensors a bike computer has, and the estimator. The figures default to a

@@ -52,7 +52,7 @@
 
 use nalgebra::{SMatrix, SVector, Vector1};
 use serde::{Deserialize, Serialize};
-use standstill_dynamics::{Model, rk4_step};
+use standstill_dynamics::{LateralBike, Model, WithMotor, rk4_step};
 
 use crate::config::EstimatorKind;
 use crate::contract::{
@@ -95,36 +95,14 @@ pub enum EstimatorFault {
     NonFinite,
 }
 
-impl EstimatorFault {
-    /// The code the log's `/estimate` channel carries (1-4; 0 means none).
-    pub fn code(self) -> u32 {
-        match self {
-            Self::Diverged => 1,
-            Self::ImuStuck => 2,
-            Self::ImuSaturated => 3,
-            Self::NonFinite => 4,
-        }
-    }
-
-    /// The fault of a [`code`](Self::code); `None` for 0 or an unknown code.
-    pub fn from_code(code: u32) -> Option<Self> {
-        Some(match code {
-            1 => Self::Diverged,
-            2 => Self::ImuStuck,
-            3 => Self::ImuSaturated,
-            4 => Self::NonFinite,
-            _ => return None,
-        })
-    }
-
-    /// A short machine-readable name.
-    pub fn kind(self) -> &'static str {
-        match self {
-            Self::Diverged => "estimator_diverged",
-            Self::ImuStuck => "imu_stuck",
-            Self::ImuSaturated => "imu_saturated",
-            Self::NonFinite => "raw_non_finite",
-        }
+// The code the log's `/estimate` channel carries (0 means none) and the name the log's
+// events and the operator's messages use.
+crate::codes::wire_table! {
+    EstimatorFault {
+        Diverged = 1, "estimator_diverged";
+        ImuStuck = 2, "imu_stuck";
+        ImuSaturated = 3, "imu_saturated";
+        NonFinite = 4, "raw_non_finite";
     }
 }
 
@@ -659,6 +637,49 @@ fn complementary_update<M: Model<5, 1> + ?Sized>(
         ],
         error,
     )
+}
+
+/// The estimator the controller runs in raw mode: its parameters, the plant the gain
+/// was designed for, and its memory between ticks, so that a tick is one call
+/// ([`Estimator::update`]) and the command it led to another ([`Estimator::commanded`]).
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    params: EstimatorParams,
+    model: WithMotor<LateralBike>,
+    state: EstimatorState,
+}
+
+impl Estimator {
+    /// An estimator at its start state.
+    pub fn new(params: EstimatorParams, model: WithMotor<LateralBike>) -> Self {
+        Self {
+            params,
+            model,
+            state: EstimatorState::default(),
+        }
+    }
+
+    /// One tick on the newest raw sample (see [`estimate`]).
+    pub fn update(&mut self, raw: &RawSensorSample) -> Estimate {
+        let (next, out) = estimate(&self.params, &self.model, &self.state, raw);
+        self.state = next;
+        out
+    }
+
+    /// Records the command the tick gave ([`EstimatorState::commanded`]).
+    pub fn commanded(&mut self, command: &MotorCommand) {
+        self.state.commanded(command);
+    }
+
+    /// The parameters it runs with.
+    pub fn params(&self) -> &EstimatorParams {
+        &self.params
+    }
+
+    /// Its memory between ticks.
+    pub fn state(&self) -> &EstimatorState {
+        &self.state
+    }
 }
 
 #[cfg(test)]

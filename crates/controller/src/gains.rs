@@ -9,7 +9,8 @@ use std::path::Path;
 
 use crate::ControllerError;
 use crate::config::LoadedConfig;
-use crate::step::{ControllerParams, SafetyLimits};
+use crate::safety::SafetyLimits;
+use crate::step::ControllerParams;
 
 /// Where the gains came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -10,11 +10,17 @@
 //!   file and the key);
 //! - [`gains`]: the gains synthesized from the configured preset and weights by the
 //!   control crate's `digital_lqr`, checked for closed-loop stability;
-//! - [`step`](mod@step): the pure controller step with its safety state machine;
-//! - [`mpc`]: the MPC of `controller = "mpc"`, which the daemon's loop solves and
-//!   whose proposal the step uses while balancing (the DLQR law its fallback);
+//! - [`Controller`]: the controller as one value (parameters, safety state, estimator,
+//!   MPC) with the one composition of a tick ([`Controller::tick`]) that the daemon's
+//!   loop, the offline loop, a replay and the Python wheel run;
+//! - [`step()`]: the pure controller step with its safety state machine, whose
+//!   vocabulary is [`Mode`], [`SafeReason`], [`ArmAction`], [`RequestResult`];
+//! - [`MpcController`]: the MPC of `controller = "mpc"`, whose proposal
+//!   ([`Proposal`]) the step uses while balancing (the DLQR law its fallback, [`Law`]);
+//! - [`estimator`], [`estimator_design`]: raw mode's estimator and its design;
 //! - [`records`]: the payloads as the log records them;
-//! - [`replay`](mod@replay): a log's samples through the same step.
+//! - [`events`]: the log's events as types, written and read back the same way;
+//! - [`replay()`]: a log's samples through the same controller.
 //!
 //! The daemon (`standstill-daemon`) adds the iceoryx2 transport, the fixed-rate loop,
 //! the logger thread and the CLI; the Python wheel links this crate to replay logs.
@@ -23,40 +29,46 @@
 //!
 //! # Example
 //! ```
-//! use standstill_controller::contract::STATUS_ARM_SWITCH;
-//! use standstill_controller::{ArmAction, Config, ControllerState, SensorSample, TickInput, gains, step};
+//! use standstill_controller::config::Config;
+//! use standstill_controller::contract::{STATUS_ARM_SWITCH, SensorSample};
+//! use standstill_controller::{ArmAction, Controller, Measurement, Mode, NoClock, TickTime};
 //!
 //! let loaded = Config::load(None)?; // the built-in default configuration
-//! let params = gains::synthesize(&loaded)?.controller_params(&loaded);
-//! let sample = SensorSample { seq: 1, roll_rad: 0.01, ..Default::default() };
-//! // A person arms (the default configuration also requires the arming switch).
-//! let sample = SensorSample { status_flags: STATUS_ARM_SWITCH, ..sample };
-//! let tick = TickInput { request: ArmAction::Arm, ..Default::default() };
-//! let (state, command, _record) = step(&ControllerState::new(), &sample, tick, &params);
-//! assert_eq!(state.mode.name(), "balancing");
-//! assert!(command.voltage_v.abs() <= params.voltage_limit_v);
+//! let (mut controller, _design) = Controller::from_config(&loaded)?;
+//! // A sample with the arming switch closed (the default configuration requires it),
+//! // and a person arms.
+//! let sample = SensorSample { seq: 1, roll_rad: 0.01, status_flags: STATUS_ARM_SWITCH, ..Default::default() };
+//! let out = controller.tick(Measurement::State(sample), ArmAction::Arm, TickTime::default(), &NoClock);
+//! assert_eq!(out.state.mode, Mode::Balancing);
+//! assert!(out.command.voltage_v.abs() <= controller.params().voltage_limit_v);
 //! # Ok::<(), standstill_controller::ControllerError>(())
 //! ```
 #![forbid(unsafe_code)]
 
+mod codes;
 pub mod config;
 pub mod contract;
+mod controller;
 mod error;
 pub mod estimator;
 pub mod estimator_design;
+pub mod events;
 pub mod gains;
-pub mod mpc;
+mod law;
+mod mpc;
 pub mod records;
-pub mod replay;
-pub mod step;
+mod replay;
+mod safety;
+mod step;
 
-pub use config::{Config, LoadedConfig};
-pub use contract::{MotorCommand, SensorSample};
+pub use controller::{
+    Clock, Controller, Design, LoggedTick, Measurement, NoClock, TickOutput, TickTime,
+};
 pub use error::ControllerError;
-pub use gains::Synthesis;
+pub use law::{FallbackReason, Law, Proposal, ProposalKind};
 pub use mpc::MpcController;
 pub use replay::{Replay, ReplayedTick, logged_inputs, logged_params, replay, replay_ticks};
-pub use step::{
-    ArmAction, ControllerParams, ControllerState, FallbackReason, Law, Mode, Proposal,
-    RequestResult, SafeReason, SafetyLimits, SensorField, TickInput, step,
+pub use safety::{
+    ArmAction, Mode, ModeKind, RequestResult, SafeReason, SafeReasonKind, SafetyLimits, SensorField,
 };
+pub use step::{ControllerParams, ControllerState, TickInput, state_vector, step};

@@ -14,7 +14,8 @@ use crate::ControllerError;
 use crate::config::{ControllerKind, LoadedConfig};
 use crate::contract::SensorSample;
 use crate::gains::Synthesis;
-use crate::step::{ArmAction, Mode, state_vector};
+use crate::safety::{ArmAction, Mode};
+use crate::step::state_vector;
 
 /// The pendulum angle's index in the state `[roll, roll_rate, pendulum_angle,
 /// pendulum_rate, motor_torque]`.

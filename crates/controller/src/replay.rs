@@ -1,12 +1,12 @@
-//! Replaying a log: its samples through [`step`], tick by tick, as the daemon's loop
-//! fed them.
+//! Replaying a log: its samples through the [`Controller`], tick by tick, as the
+//! daemon's loop fed them.
 //!
 //! A log holds, per tick, the sample the loop used (`/sensor`), the tick's number and
 //! skipped deadlines (`/timing`), and the command with the tick's time as its stamp
 //! (`/command`), the arm request handled in it (`/controller`, `request`), and with
 //! `controller = "mpc"` the MPC's proposal (`/controller`, `proposal` and
 //! `proposed_voltage_v`: fed as logged, never solved again). That is
-//! every input of the pure [`step`], so the same parameters
+//! every input of the pure [`crate::step()`], so the same parameters
 //! reproduce the logged commands bit for bit; other parameters show what another
 //! controller would have commanded on the same data (open loop: the recorded bicycle
 //! does not react to the new commands).
@@ -21,9 +21,13 @@ use standstill_log::{
 
 use crate::ControllerError;
 use crate::contract::{MotorCommand, SensorSample};
+use crate::controller::{Controller, LoggedTick, Measurement, NoClock, TickTime};
 use crate::estimator::EstimatorFault;
+use crate::events::startup_of;
+use crate::law::Proposal;
 use crate::records::sample_of_record;
-use crate::step::{ArmAction, ControllerParams, ControllerState, Proposal, TickInput, step};
+use crate::safety::ArmAction;
+use crate::step::{ControllerParams, TickInput};
 
 /// The replay of a log: per tick, what the controller commands, beside what the log
 /// says was commanded.
@@ -37,7 +41,7 @@ pub struct Replay {
     pub voltage_unsaturated_v: Vec<f64>,
     /// The command mode (`COMMAND_MODE_OFF` or `COMMAND_MODE_VOLTAGE`).
     pub command_mode: Vec<u32>,
-    /// The controller's safety mode ([`crate::Mode::code`]: 0 waiting, 1 balancing,
+    /// The controller's safety mode ([`crate::ModeKind`]: 0 waiting, 1 balancing,
     /// 2 safe).
     pub mode: Vec<u32>,
     /// The logged voltage, V.
@@ -61,20 +65,11 @@ pub fn logged_params(log: &LogContents) -> Result<ControllerParams, ControllerEr
         what: "the log's controller".into(),
         reason,
     };
-    let startup = log
-        .events
-        .iter()
-        .find(|e| e.kind == "startup")
-        .ok_or_else(|| missing("the log has no start-up event".into()))?;
-    let detail: serde_json::Value = serde_json::from_str(&startup.json)
-        .map_err(|e| missing(format!("its start-up event is not JSON: {e}")))?;
-    let controller = detail.get("controller").ok_or_else(|| {
+    startup_of(log).map_err(missing)?.controller.ok_or_else(|| {
         missing(
             "its start-up event records no `controller` parameters; give a configuration".into(),
         )
-    })?;
-    serde_json::from_value(controller.clone())
-        .map_err(|e| missing(format!("its `controller` parameters do not parse: {e}")))
+    })
 }
 
 /// One channel of the log, or the error naming it.
@@ -181,9 +176,8 @@ pub fn logged_inputs(log: &LogContents) -> Result<Vec<(SensorSample, TickInput)>
                 missed_ticks: u32::try_from(missed[i]).unwrap_or(u32::MAX),
                 request: requests
                     .and_then(|r| r.get(i))
-                    .map_or(ArmAction::None, |&code| {
-                        ArmAction::from_code(u32::try_from(code).unwrap_or(0))
-                    }),
+                    .and_then(|&code| ArmAction::from_code(u32::try_from(code).ok()?))
+                    .unwrap_or_default(),
                 estimator_fault: estimator_faults
                     .and_then(|f| f.get(i))
                     .and_then(|&code| EstimatorFault::from_code(u32::try_from(code).ok()?)),
@@ -204,20 +198,20 @@ pub fn logged_inputs(log: &LogContents) -> Result<Vec<(SensorSample, TickInput)>
         .collect())
 }
 
-/// One replayed tick: its inputs from the log and what [`step`] made of them.
+/// One replayed tick: its inputs from the log and what the controller made of them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReplayedTick {
     /// The sample the loop used.
     pub sample: SensorSample,
     /// The tick as the loop ran it.
     pub input: TickInput,
-    /// The command the step returns.
+    /// The command the tick returns.
     pub command: MotorCommand,
-    /// The controller record the step returns.
+    /// The controller record the tick returns.
     pub record: ControllerRecord,
 }
 
-/// Feeds the logged samples through [`step`] with `params`, from the start state: one
+/// Feeds the logged samples through the controller with `params`, from the start state: one
 /// [`ReplayedTick`] per logged tick (what a new log of the replay is written from).
 ///
 /// # Errors
@@ -226,23 +220,32 @@ pub fn replay_ticks(
     log: &LogContents,
     params: &ControllerParams,
 ) -> Result<Vec<ReplayedTick>, ControllerError> {
-    let mut state = ControllerState::new();
+    let mut controller = Controller::for_replay(*params);
     Ok(logged_inputs(log)?
         .into_iter()
         .map(|(sample, input)| {
-            let (next, command, record) = step(&state, &sample, input, params);
-            state = next;
+            let logged = LoggedTick {
+                sample,
+                estimator_fault: input.estimator_fault,
+                proposal: input.proposal,
+            };
+            let time = TickTime {
+                tick: input.tick,
+                now_ns: input.now_ns,
+                missed_ticks: input.missed_ticks,
+            };
+            let out = controller.tick(Measurement::Logged(logged), input.request, time, &NoClock);
             ReplayedTick {
                 sample,
                 input,
-                command,
-                record,
+                command: out.command,
+                record: out.record,
             }
         })
         .collect())
 }
 
-/// Feeds the logged samples through [`step`] with `params`, from the start state, and
+/// Feeds the logged samples through the controller with `params`, from the start state, and
 /// compares the commands with the logged ones.
 ///
 /// # Example

@@ -35,384 +35,14 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::LimitsConfig;
 use crate::contract::{
     COMMAND_MODE_OFF, COMMAND_MODE_VOLTAGE, MotorCommand, STATUS_ARM_SWITCH, STATUS_FAULT_MASK,
     SensorSample,
 };
 use crate::estimator::EstimatorFault;
+use crate::law::{FallbackReason, Law, Proposal};
+use crate::safety::{ArmAction, Mode, RequestResult, SafeReason, SafetyLimits, SensorField};
 use standstill_log::ControllerRecord;
-
-/// A sensor value, for naming the one that is bad.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SensorField {
-    /// Roll angle.
-    Roll,
-    /// Roll rate.
-    RollRate,
-    /// Pendulum angle.
-    PendulumAngle,
-    /// Pendulum rate.
-    PendulumRate,
-    /// Motor current.
-    MotorCurrent,
-}
-
-impl SensorField {
-    /// The field's name in [`SensorSample`].
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Roll => "roll_rad",
-            Self::RollRate => "roll_rate_rad_s",
-            Self::PendulumAngle => "pendulum_angle_rad",
-            Self::PendulumRate => "pendulum_rate_rad_s",
-            Self::MotorCurrent => "motor_current_a",
-        }
-    }
-}
-
-/// Why the controller is in its safe state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum SafeReason {
-    /// The newest sample is older than the limit, by its own stamp.
-    StaleSample {
-        /// Its age at the tick's time, ns.
-        age_ns: u64,
-    },
-    /// The driver set a fault flag.
-    DriverFault {
-        /// The sample's status flags.
-        status_flags: u32,
-    },
-    /// A value is NaN or infinite.
-    NonFinite {
-        /// Which one.
-        field: SensorField,
-    },
-    /// A rate or the current is beyond what the hardware can produce: a sensor fault.
-    OutOfRange {
-        /// Which one.
-        field: SensorField,
-        /// Its value (SI units).
-        value: f64,
-    },
-    /// |roll| beyond its limit: the bicycle is falling.
-    RollLimit {
-        /// The roll angle, rad.
-        roll_rad: f64,
-    },
-    /// |pendulum angle| beyond its limit: the arm is at its stops.
-    PendulumLimit {
-        /// The pendulum angle, rad.
-        pendulum_angle_rad: f64,
-    },
-    /// New samples whose values are bit-identical for `repeated_samples` samples.
-    FrozenSensor {
-        /// Consecutive repeats.
-        repeated_samples: u32,
-    },
-    /// The arming switch on the bicycle opened while balancing (with
-    /// `arming.require_driver_switch`).
-    ArmSwitchOpen,
-    /// `consecutive` ticks in a row overran their deadline.
-    Overruns {
-        /// Consecutive overrun ticks.
-        consecutive: u32,
-    },
-    /// Raw mode: the estimator cannot be trusted (it diverged, or the IMU is stuck,
-    /// saturated or gives non-finite values).
-    Estimator {
-        /// Why.
-        fault: EstimatorFault,
-    },
-}
-
-/// The status code of an estimator fault is this plus the fault's own code.
-const ESTIMATOR_CODE_BASE: u32 = 9;
-
-impl SafeReason {
-    /// A short machine-readable name (`stale_sample`, `non_finite`, ...).
-    pub fn kind(&self) -> &'static str {
-        match self {
-            Self::StaleSample { .. } => "stale_sample",
-            Self::DriverFault { .. } => "driver_fault",
-            Self::NonFinite { .. } => "non_finite",
-            Self::OutOfRange { .. } => "out_of_range",
-            Self::RollLimit { .. } => "roll_limit",
-            Self::PendulumLimit { .. } => "pendulum_limit",
-            Self::FrozenSensor { .. } => "frozen_sensor",
-            Self::Overruns { .. } => "overruns",
-            Self::ArmSwitchOpen => "arm_switch_open",
-            Self::Estimator { fault } => fault.kind(),
-        }
-    }
-
-    /// The number the status service publishes (1-13; 0 means "not safe").
-    pub fn code(&self) -> u32 {
-        match self {
-            Self::StaleSample { .. } => 1,
-            Self::DriverFault { .. } => 2,
-            Self::NonFinite { .. } => 3,
-            Self::OutOfRange { .. } => 4,
-            Self::RollLimit { .. } => 5,
-            Self::PendulumLimit { .. } => 6,
-            Self::FrozenSensor { .. } => 7,
-            Self::Overruns { .. } => 8,
-            Self::ArmSwitchOpen => 9,
-            // 10-13: after the reasons above, in the estimator's own code order.
-            Self::Estimator { fault } => ESTIMATOR_CODE_BASE + fault.code(),
-        }
-    }
-
-    /// The [`kind`](Self::kind) of a [`code`](Self::code), for tools that read the
-    /// status service.
-    pub fn kind_of_code(code: u32) -> Option<&'static str> {
-        Some(match code {
-            1 => "stale_sample",
-            2 => "driver_fault",
-            3 => "non_finite",
-            4 => "out_of_range",
-            5 => "roll_limit",
-            6 => "pendulum_limit",
-            7 => "frozen_sensor",
-            8 => "overruns",
-            9 => "arm_switch_open",
-            code if code > ESTIMATOR_CODE_BASE => {
-                EstimatorFault::from_code(code - ESTIMATOR_CODE_BASE)?.kind()
-            }
-            _ => return None,
-        })
-    }
-}
-
-impl std::fmt::Display for SafeReason {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::StaleSample { age_ns } => write!(
-                f,
-                "stale sample: the newest is {:.1} ms old",
-                *age_ns as f64 / 1e6
-            ),
-            Self::DriverFault { status_flags } => {
-                write!(f, "driver fault flags {status_flags:#x}")
-            }
-            Self::NonFinite { field } => write!(f, "non-finite {}", field.name()),
-            Self::OutOfRange { field, value } => {
-                write!(f, "implausible {} = {value}", field.name())
-            }
-            Self::RollLimit { roll_rad } => {
-                write!(f, "roll {:.2} deg beyond its limit", roll_rad.to_degrees())
-            }
-            Self::PendulumLimit { pendulum_angle_rad } => write!(
-                f,
-                "pendulum angle {:.2} deg beyond its limit",
-                pendulum_angle_rad.to_degrees()
-            ),
-            Self::FrozenSensor { repeated_samples } => write!(
-                f,
-                "frozen sensor: {repeated_samples} new samples with identical values"
-            ),
-            Self::Overruns { consecutive } => {
-                write!(f, "{consecutive} consecutive ticks overran their deadline")
-            }
-            Self::ArmSwitchOpen => write!(f, "the arming switch opened while balancing"),
-            Self::Estimator { fault } => match fault {
-                EstimatorFault::Diverged => {
-                    write!(
-                        f,
-                        "the estimator diverged: its innovation is beyond its limit"
-                    )
-                }
-                EstimatorFault::ImuStuck => write!(f, "the IMU is stuck: its readings repeat"),
-                EstimatorFault::ImuSaturated => {
-                    write!(f, "the IMU is saturated: a reading at its full-scale range")
-                }
-                EstimatorFault::NonFinite => write!(f, "a raw sensor value is not finite"),
-            },
-        }
-    }
-}
-
-/// The safety mode.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Mode {
-    /// Disarmed, waiting for a person to arm: motor off. The start state, and where a
-    /// disarm leads from any mode.
-    Waiting,
-    /// Balancing: `V = -K x`, or the MPC's proposal (see [`Law`]).
-    Balancing,
-    /// Safe state: motor off, for the reason given. Latched: only a disarm leaves it
-    /// (to `Waiting`), and only a new arm engages again.
-    Safe(SafeReason),
-}
-
-/// What a person asks of the controller in a tick (from `standstilld arm` /
-/// `disarm`, over the daemon's arm service).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum ArmAction {
-    /// Nothing asked.
-    #[default]
-    None,
-    /// Engage.
-    Arm,
-    /// Disengage, and clear a latched safe state.
-    Disarm,
-}
-
-impl ArmAction {
-    /// The number logged in `ControllerRecord::request` (0 none, 1 arm, 2 disarm: the
-    /// contract's `ARM_ACTION_*`).
-    pub fn code(self) -> u32 {
-        match self {
-            Self::None => 0,
-            Self::Arm => crate::contract::ARM_ACTION_ARM,
-            Self::Disarm => crate::contract::ARM_ACTION_DISARM,
-        }
-    }
-
-    /// The action of a logged or requested code; unknown codes ask nothing.
-    pub fn from_code(code: u32) -> Self {
-        match code {
-            crate::contract::ARM_ACTION_ARM => Self::Arm,
-            crate::contract::ARM_ACTION_DISARM => Self::Disarm,
-            _ => Self::None,
-        }
-    }
-}
-
-/// What became of an arm or disarm request.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum RequestResult {
-    /// No request in this tick.
-    #[default]
-    None,
-    /// Done: armed (balancing) or disarmed (motor off).
-    Accepted,
-    /// Arm refused: no sample has arrived from the driver.
-    RefusedNoSample,
-    /// Arm refused: a fault condition is present (the status names it).
-    RefusedFault,
-    /// Arm refused: the bicycle is outside the engage envelope (not near upright, or
-    /// rolling too fast).
-    RefusedOutsideEnvelope,
-    /// Arm refused: the arming switch on the bicycle is open.
-    RefusedSwitchOpen,
-    /// Arm refused: a fault is latched; disarm first.
-    RefusedLatched,
-}
-
-impl RequestResult {
-    /// The number logged in `ControllerRecord::request_result` and published on the
-    /// status service.
-    pub fn code(self) -> u32 {
-        match self {
-            Self::None => 0,
-            Self::Accepted => 1,
-            Self::RefusedNoSample => 2,
-            Self::RefusedFault => 3,
-            Self::RefusedOutsideEnvelope => 4,
-            Self::RefusedSwitchOpen => 5,
-            Self::RefusedLatched => 6,
-        }
-    }
-
-    /// The result of a code (unknown codes read as `None`).
-    pub fn from_code(code: u32) -> Self {
-        match code {
-            1 => Self::Accepted,
-            2 => Self::RefusedNoSample,
-            3 => Self::RefusedFault,
-            4 => Self::RefusedOutsideEnvelope,
-            5 => Self::RefusedSwitchOpen,
-            6 => Self::RefusedLatched,
-            _ => Self::None,
-        }
-    }
-
-    /// Whether the request was refused.
-    pub fn is_refusal(self) -> bool {
-        !matches!(self, Self::None | Self::Accepted)
-    }
-
-    /// A sentence for the operator.
-    pub fn describe(self) -> &'static str {
-        match self {
-            Self::None => "no request",
-            Self::Accepted => "accepted",
-            Self::RefusedNoSample => "refused: no sample from the motor driver yet",
-            Self::RefusedFault => "refused: a fault condition is present",
-            Self::RefusedOutsideEnvelope => {
-                "refused: the bicycle is outside the engage envelope (hold it upright and still)"
-            }
-            Self::RefusedSwitchOpen => "refused: the arming switch on the bicycle is open",
-            Self::RefusedLatched => "refused: a fault is latched; disarm first",
-        }
-    }
-}
-
-impl Mode {
-    /// The number logged in `ControllerRecord::mode` (0 waiting, 1 balancing, 2 safe).
-    pub fn code(&self) -> u32 {
-        match self {
-            Self::Waiting => 0,
-            Self::Balancing => 1,
-            Self::Safe(_) => 2,
-        }
-    }
-
-    /// `waiting`, `balancing` or `safe`.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Waiting => "waiting",
-            Self::Balancing => "balancing",
-            Self::Safe(_) => "safe",
-        }
-    }
-}
-
-/// The limits the safety state machine applies, in SI units.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SafetyLimits {
-    /// Largest |roll|, rad.
-    pub max_roll_rad: f64,
-    /// Largest |pendulum angle|, rad.
-    pub max_pendulum_angle_rad: f64,
-    /// Largest plausible |roll rate|, rad/s.
-    pub max_roll_rate_rad_s: f64,
-    /// Largest plausible |pendulum rate|, rad/s.
-    pub max_pendulum_rate_rad_s: f64,
-    /// Largest plausible |motor current|, A.
-    pub max_motor_current_a: f64,
-    /// The oldest the newest sample may be, ns.
-    pub max_sample_age_ns: u64,
-    /// Consecutive bit-identical new samples tolerated.
-    pub frozen_ticks: u32,
-    /// Consecutive overrun ticks before the safe state.
-    pub max_consecutive_overruns: u32,
-    /// |roll| below which the bicycle is near upright, rad.
-    pub upright_roll_rad: f64,
-    /// |roll rate| below which it is held still, rad/s.
-    pub upright_roll_rate_rad_s: f64,
-}
-
-impl SafetyLimits {
-    /// The limits of a configuration (degrees converted to radians).
-    pub fn from_config(limits: &LimitsConfig) -> Self {
-        Self {
-            max_roll_rad: limits.max_roll_deg.to_radians(),
-            max_pendulum_angle_rad: limits.max_pendulum_angle_deg.to_radians(),
-            max_roll_rate_rad_s: limits.max_roll_rate_deg_s.to_radians(),
-            max_pendulum_rate_rad_s: limits.max_pendulum_rate_deg_s.to_radians(),
-            max_motor_current_a: limits.max_motor_current_a,
-            max_sample_age_ns: (limits.max_sample_age_ms * 1e6).round() as u64,
-            frozen_ticks: limits.frozen_ticks,
-            max_consecutive_overruns: limits.max_consecutive_overruns,
-            upright_roll_rad: limits.upright_roll_deg.to_radians(),
-            upright_roll_rate_rad_s: limits.upright_roll_rate_deg_s.to_radians(),
-        }
-    }
-}
 
 /// Everything [`step`] needs besides the state and the sample; fixed at start-up.
 ///
@@ -484,133 +114,6 @@ impl ControllerState {
             consecutive_overruns: 0,
             seq_regressions: 0,
             condition: None,
-        }
-    }
-}
-
-/// What the MPC proposes for a tick (`controller = "mpc"`): the daemon's loop solves
-/// it before the step, times the solve against its budget and hands the outcome in
-/// [`TickInput::proposal`]; [`step`] decides whether it acts (see [`Law`]). A replay
-/// feeds the logged proposal instead of solving again.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub enum Proposal {
-    /// No MPC ran (`controller = "dlqr"`, or not balancing): the DLQR law.
-    #[default]
-    None,
-    /// The MPC's first move, V (used when finite).
-    Voltage(f64),
-    /// The solve did not succeed (clarabel's status not solved, or the solver refused
-    /// the state).
-    NotSolved,
-    /// The solve gave this voltage, but after its time budget: not used.
-    OverBudget {
-        /// The late voltage, V.
-        voltage_v: f64,
-    },
-}
-
-impl Proposal {
-    /// The number logged in `ControllerRecord::proposal` (0 none, 1 voltage, 2 not
-    /// solved, 3 over budget).
-    pub fn code(self) -> u32 {
-        match self {
-            Self::None => 0,
-            Self::Voltage(_) => 1,
-            Self::NotSolved => 2,
-            Self::OverBudget { .. } => 3,
-        }
-    }
-
-    /// The voltage logged in `ControllerRecord::proposed_voltage_v` (0 when none).
-    pub fn voltage_v(self) -> f64 {
-        match self {
-            Self::Voltage(v) | Self::OverBudget { voltage_v: v } => v,
-            Self::None | Self::NotSolved => 0.0,
-        }
-    }
-
-    /// The proposal a log records (its code and voltage); unknown codes read as none.
-    pub fn from_logged(code: u32, voltage_v: f64) -> Self {
-        match code {
-            1 => Self::Voltage(voltage_v),
-            2 => Self::NotSolved,
-            3 => Self::OverBudget { voltage_v },
-            _ => Self::None,
-        }
-    }
-
-    /// The proposal of a solve that took `elapsed_ns` against a budget of `budget_ns`:
-    /// its voltage (`None`: the solve did not succeed), used only within the budget.
-    pub fn of_solve(voltage_v: Option<f64>, elapsed_ns: u64, budget_ns: u64) -> Self {
-        match voltage_v {
-            None => Self::NotSolved,
-            Some(v) if elapsed_ns > budget_ns => Self::OverBudget { voltage_v: v },
-            Some(v) => Self::Voltage(v),
-        }
-    }
-}
-
-/// Why the DLQR law acted in place of the MPC.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FallbackReason {
-    /// The solve did not succeed.
-    NotSolved,
-    /// The solve overran its time budget.
-    OverBudget,
-    /// The MPC's voltage was NaN or infinite.
-    NonFinite,
-}
-
-/// The law that set the tick's voltage.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Law {
-    /// None: the motor is off (waiting or safe; any proposal is ignored).
-    #[default]
-    Off,
-    /// The DLQR law `-K x`, no MPC proposal (`controller = "dlqr"`).
-    Dlqr,
-    /// The MPC's proposal.
-    Mpc,
-    /// The DLQR law `-K x` in place of the MPC's proposal, for the reason given.
-    Fallback(FallbackReason),
-}
-
-impl Law {
-    /// The number logged in `ControllerRecord::law` (0 off, 1 DLQR, 2 MPC, 3 fallback:
-    /// not solved, 4 fallback: over budget, 5 fallback: non-finite).
-    pub fn code(self) -> u32 {
-        match self {
-            Self::Off => 0,
-            Self::Dlqr => 1,
-            Self::Mpc => 2,
-            Self::Fallback(FallbackReason::NotSolved) => 3,
-            Self::Fallback(FallbackReason::OverBudget) => 4,
-            Self::Fallback(FallbackReason::NonFinite) => 5,
-        }
-    }
-
-    /// The law of a logged code (unknown codes read as `Off`).
-    pub fn from_code(code: u32) -> Self {
-        match code {
-            1 => Self::Dlqr,
-            2 => Self::Mpc,
-            3 => Self::Fallback(FallbackReason::NotSolved),
-            4 => Self::Fallback(FallbackReason::OverBudget),
-            5 => Self::Fallback(FallbackReason::NonFinite),
-            _ => Self::Off,
-        }
-    }
-
-    /// A short name: `off`, `dlqr`, `mpc`, `dlqr_fallback_not_solved`,
-    /// `dlqr_fallback_over_budget`, `dlqr_fallback_non_finite`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Off => "off",
-            Self::Dlqr => "dlqr",
-            Self::Mpc => "mpc",
-            Self::Fallback(FallbackReason::NotSolved) => "dlqr_fallback_not_solved",
-            Self::Fallback(FallbackReason::OverBudget) => "dlqr_fallback_over_budget",
-            Self::Fallback(FallbackReason::NonFinite) => "dlqr_fallback_non_finite",
         }
     }
 }
@@ -748,7 +251,7 @@ fn near_upright(sample: &SensorSample, limits: &SafetyLimits) -> bool {
 ///
 /// # Example
 /// ```
-/// # use standstill_controller::step::*;
+/// # use standstill_controller::{ArmAction, ControllerParams, ControllerState, Mode, SafetyLimits, TickInput, step};
 /// # use standstill_controller::contract::SensorSample;
 /// # use standstill_controller::config::LimitsConfig;
 /// let params = ControllerParams {
@@ -913,6 +416,7 @@ pub fn step(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::LimitsConfig;
     use crate::contract::{STATUS_SENSOR_FAULT, STATUS_SIMULATED};
 
     fn params() -> ControllerParams {
@@ -1015,7 +519,7 @@ mod tests {
     fn waits_without_samples() {
         let out = run(&[SensorSample::default(); 10]);
         assert_eq!(
-            RequestResult::from_code(out[0].2.request_result),
+            RequestResult::from_code(out[0].2.request_result).unwrap_or_default(),
             RequestResult::RefusedNoSample
         );
         for (s, c, r) in out {
@@ -1058,14 +562,14 @@ mod tests {
                 RequestResult::None // back inside, but nobody asked: still off
             };
             assert_eq!(
-                RequestResult::from_code(r.request_result),
+                RequestResult::from_code(r.request_result).unwrap_or_default(),
                 expected,
                 "tick {i}"
             );
         }
         assert_eq!(out[3].0.mode, Mode::Balancing);
         assert_eq!(
-            RequestResult::from_code(out[3].2.request_result),
+            RequestResult::from_code(out[3].2.request_result).unwrap_or_default(),
             RequestResult::Accepted
         );
         let out = [out[2], out[3]];
@@ -1334,7 +838,7 @@ mod tests {
         }
         // An arm while latched is refused.
         assert_eq!(
-            RequestResult::from_code(out[7].2.request_result),
+            RequestResult::from_code(out[7].2.request_result).unwrap_or_default(),
             RequestResult::RefusedLatched
         );
         // A disarm clears it, to waiting (still off), and only a new arm engages.
@@ -1374,7 +878,7 @@ mod tests {
         let samples = [sample(1), closed(2), closed(3), sample(4), closed(5)];
         let out = run_requests(&samples, &[Arm, Arm, No, No, Arm], &p);
         assert_eq!(
-            RequestResult::from_code(out[0].2.request_result),
+            RequestResult::from_code(out[0].2.request_result).unwrap_or_default(),
             RequestResult::RefusedSwitchOpen
         );
         assert_eq!(out[0].0.mode, Mode::Waiting);
@@ -1394,7 +898,7 @@ mod tests {
         let out = run_requests(&[bad], &[ArmAction::Arm], &params());
         assert_eq!(out[0].0.mode, Mode::Waiting);
         assert_eq!(
-            RequestResult::from_code(out[0].2.request_result),
+            RequestResult::from_code(out[0].2.request_result).unwrap_or_default(),
             RequestResult::RefusedFault
         );
     }
@@ -1432,45 +936,6 @@ mod tests {
         // Back from 3 to 1 counts; 1 -> 2 and the jump 2 -> 7 do not.
         assert_eq!(counts, [0, 0, 0, 1, 1, 1]);
         assert!(out.iter().all(|t| t.0.mode == Mode::Balancing));
-    }
-
-    #[test]
-    fn codes_round_trip() {
-        for a in [ArmAction::None, ArmAction::Arm, ArmAction::Disarm] {
-            assert_eq!(ArmAction::from_code(a.code()), a);
-        }
-        for code in 0..=6 {
-            assert_eq!(RequestResult::from_code(code).code(), code);
-        }
-        assert!(
-            RequestResult::RefusedLatched.is_refusal() && !RequestResult::Accepted.is_refusal()
-        );
-        let reasons = [
-            SafeReason::StaleSample { age_ns: 1 },
-            SafeReason::DriverFault { status_flags: 1 },
-            SafeReason::NonFinite {
-                field: SensorField::Roll,
-            },
-            SafeReason::OutOfRange {
-                field: SensorField::Roll,
-                value: 1.0,
-            },
-            SafeReason::RollLimit { roll_rad: 1.0 },
-            SafeReason::PendulumLimit {
-                pendulum_angle_rad: 1.0,
-            },
-            SafeReason::FrozenSensor {
-                repeated_samples: 1,
-            },
-            SafeReason::Overruns { consecutive: 1 },
-            SafeReason::ArmSwitchOpen,
-        ];
-        let codes: std::collections::BTreeSet<u32> = reasons.iter().map(SafeReason::code).collect();
-        assert_eq!(codes.len(), reasons.len(), "codes are distinct");
-        for r in reasons {
-            assert_eq!(SafeReason::kind_of_code(r.code()), Some(r.kind()));
-        }
-        assert_eq!(SafeReason::kind_of_code(0), None);
     }
 
     #[test]
@@ -1524,13 +989,13 @@ mod tests {
     #[test]
     fn a_finite_proposal_acts_while_balancing_and_anything_else_falls_back_to_minus_k_x() {
         let (_, dlqr, r) = balancing_with(Proposal::None);
-        assert_eq!(Law::from_code(r.law), Law::Dlqr);
+        assert_eq!(Law::of_logged(u64::from(r.law)), Law::Dlqr);
         assert_eq!((r.proposal, r.proposed_voltage_v), (0, 0.0));
         // The MPC's voltage acts, saturated like the DLQR's.
         let (s, c, r) = balancing_with(Proposal::Voltage(12.5));
         assert_eq!(s.mode, Mode::Balancing);
         assert_eq!((c.voltage_v, c.mode), (12.5, COMMAND_MODE_VOLTAGE));
-        assert_eq!(Law::from_code(r.law), Law::Mpc);
+        assert_eq!(Law::of_logged(u64::from(r.law)), Law::Mpc);
         assert_eq!((r.proposal, r.proposed_voltage_v), (1, 12.5));
         assert_eq!(r.voltage_unsaturated_v, 12.5);
         let (_, c, _) = balancing_with(Proposal::Voltage(45.0));
@@ -1558,7 +1023,11 @@ mod tests {
                 dlqr.voltage_v.to_bits(),
                 "{proposal:?}"
             );
-            assert_eq!(Law::from_code(r.law), Law::Fallback(reason), "{proposal:?}");
+            assert_eq!(
+                Law::of_logged(u64::from(r.law)),
+                Law::Fallback(reason),
+                "{proposal:?}"
+            );
             assert_eq!(r.proposal, proposal.code());
             // What was proposed is logged as it was, so that a replay feeds it again.
             let back = Proposal::from_logged(r.proposal, r.proposed_voltage_v);
@@ -1589,7 +1058,7 @@ mod tests {
             assert!(matches!(safe.mode, Mode::Safe(_)), "{proposal:?}");
             assert_eq!((c.voltage_v, c.mode), (0.0, COMMAND_MODE_OFF));
             assert_eq!(
-                (Law::from_code(r.law), r.voltage_unsaturated_v),
+                (Law::of_logged(u64::from(r.law)), r.voltage_unsaturated_v),
                 (Law::Off, 0.0)
             );
             let (still, c, r) = step(&safe, &sample(3), TickInput { proposal, ..tick }, &p);
@@ -1629,7 +1098,7 @@ mod tests {
         assert_eq!(c.voltage_v.to_bits(), dlqr.voltage_v.to_bits());
         assert_eq!(r.law, Law::Fallback(FallbackReason::OverBudget).code());
         for code in 0..=5 {
-            assert_eq!(Law::from_code(code).code(), code);
+            assert_eq!(Law::from_code(code).map(Law::code), Some(code));
         }
     }
 }

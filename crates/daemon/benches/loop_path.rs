@@ -10,7 +10,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use standstill_controller::config::LimitsConfig;
 use standstill_controller::contract::SensorSample;
 use standstill_controller::records::{command_record, sensor_record};
-use standstill_controller::step::{
+use standstill_controller::{
     ArmAction, ControllerParams, ControllerState, Proposal, SafetyLimits, TickInput, step,
 };
 use standstill_log::{TickRecord, TimingRecord};

@@ -8,7 +8,7 @@
 //! the nonlinear plant, the simulated sensors with the configuration's noise, the
 //! estimator and the deployed step, deterministic (seed `sim.seed`).
 
-use standstill_controller::LoadedConfig;
+use standstill_controller::config::LoadedConfig;
 use standstill_controller::config::{Config, EstimatorKind, SensorMode};
 use standstill_daemon::offline::{OfflineOptions, OfflineRun, run_offline};
 

@@ -14,8 +14,9 @@
 //! one law does or does not recover more.
 
 use standstill_control::RecoverySearch;
+use standstill_controller::config::LoadedConfig;
 use standstill_controller::config::{Config, ControllerKind, SensorMode};
-use standstill_controller::{Law, LoadedConfig, Mode};
+use standstill_controller::{Law, Mode};
 use standstill_daemon::offline::{
     OfflineOptions, OfflineRun, OfflineTick, largest_recovered_kick, run_offline,
 };

@@ -12,7 +12,7 @@ use serde::Serialize;
 use standstill_controller::contract::{
     ARM_ACTION_ARM, ARM_ACTION_DISARM, ArmRequest, DaemonStatus, STATUS_ARM_SWITCH,
 };
-use standstill_controller::{Mode, RequestResult, SafeReason};
+use standstill_controller::{Mode, RequestResult, SafeReasonKind};
 
 use crate::DaemonError;
 use crate::ipc;
@@ -62,7 +62,7 @@ impl StatusReport {
         Self {
             tick: status.tick,
             mode: mode_name(status.mode),
-            reason: SafeReason::kind_of_code(status.reason),
+            reason: SafeReasonKind::from_code(status.reason).map(SafeReasonKind::name),
             faults: status.faults,
             safe_ticks: status.safe_ticks,
             missed_ticks: status.missed_ticks,
@@ -178,7 +178,7 @@ pub fn request(
         while let Ok(Some(sample)) = subscriber.receive() {
             if sample.last_request_id == id {
                 return Ok((
-                    RequestResult::from_code(sample.last_request_result),
+                    RequestResult::from_code(sample.last_request_result).unwrap_or_default(),
                     *sample,
                 ));
             }
@@ -199,12 +199,12 @@ pub fn describe(action: Action, result: RequestResult, status: &DaemonStatus) ->
     };
     let mut text = format!("{verb}: {}", result.describe());
     if result == RequestResult::RefusedFault
-        && let Some(kind) = SafeReason::kind_of_code(status.reason)
+        && let Some(kind) = SafeReasonKind::from_code(status.reason).map(SafeReasonKind::name)
     {
         text.push_str(&format!(" ({kind})"));
     }
     if result == RequestResult::RefusedLatched
-        && let Some(kind) = SafeReason::kind_of_code(status.reason)
+        && let Some(kind) = SafeReasonKind::from_code(status.reason).map(SafeReasonKind::name)
     {
         text.push_str(&format!(" (latched: {kind})"));
     }

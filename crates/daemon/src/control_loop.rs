@@ -1,14 +1,19 @@
-//! `standstilld run`: the fixed-rate control loop.
+//! `standstilld run`: the fixed-rate control loop, in three parts: start (the
+//! controller, the services, the threads, the start-up event), tick, and finish (the
+//! motor off, the shutdown event, the run's figures).
 //!
 //! The loop sleeps to absolute deadlines on `CLOCK_MONOTONIC`; each tick it takes the
-//! newest sensor sample and at most one arm request, calls [`step()`], publishes the
+//! newest sensor sample and at most one arm request, runs the [`Controller`]'s tick
+//! (the one the offline loop, a replay and the Python wheel run), publishes the
 //! command, hands its status to the [`operator`](crate::operator) thread (which owns
 //! the arm and status services, so that a tool connecting never costs a tick) and
-//! pushes one [`TickRecord`] into a bounded lock-free queue. A tick that overruns its period
+//! pushes one [`TickRecord`] (and any mode change or request outcome) into a bounded
+//! lock-free queue. A tick that overruns its period
 //! makes the loop skip the deadlines it missed (counted in the next record's
 //! `missed_ticks`) instead of running late ticks in a burst. The loop's path
 //! allocates nothing, takes no lock and does no file I/O; the [`logger`](crate::logger)
-//! thread drains the queue into the MCAP file and prints the mode changes.
+//! thread drains the queues into the MCAP file, as typed events, and prints the mode
+//! changes.
 //!
 //! Each tick is timed in parts (wake latency, IPC, the controller's step, the sample's
 //! age) into the fixed-size histograms of [`timing`](crate::timing); once a second
@@ -28,28 +33,29 @@
 
 use std::io::Write as _;
 use std::net::SocketAddr;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
 
-use standstill_controller::config::RealtimeMode;
-use standstill_controller::config::SensorMode;
-use standstill_controller::contract::RawSensorSample;
-use standstill_controller::contract::{COMMAND_MODE_OFF, DaemonStatus, MotorCommand, SensorSample};
-use standstill_controller::estimator::{EstimatorState, estimate as run_estimator};
-use standstill_controller::estimator_design::design_estimator;
+use standstill_controller::config::{Config, LoadedConfig, RealtimeMode, SensorMode};
+use standstill_controller::contract::{
+    ArmRequest, COMMAND_MODE_OFF, DaemonStatus, MotorCommand, RawSensorSample, SensorSample,
+};
+use standstill_controller::estimator_design::EstimatorDesign;
+use standstill_controller::events::{RealtimeReport, RequestEvent, ShutdownEvent, StartupEvent};
 use standstill_controller::records::{command_record, estimate_record, raw_record, sensor_record};
 use standstill_controller::{
-    ArmAction, ControllerState, LoadedConfig, Mode, MpcController, Proposal, TickInput, gains, step,
+    ArmAction, Clock, Controller, Design, Measurement, Mode, MpcController, RequestResult,
+    TickOutput, TickTime,
 };
 use standstill_log::{
-    ClockAnchor, LogSummary, StatsRecord, TickRecord, TimingRecord, WriterOptions,
+    ClockAnchor, LogSummary, Percentiles, StatsRecord, TickRecord, TimingRecord, WriterOptions,
 };
 
 use crate::DaemonError;
 use crate::alloc_count;
 use crate::ipc;
-use crate::live::{LiveReport, LiveView};
+use crate::live::{LiveQueues, LiveReport, LiveView};
 use crate::log_files::{self, LogSink, LogTarget};
-use crate::logger::{Logger, LoggerQueues, ModeChange};
+use crate::logger::{Logger, LoggerQueues, LoopEvent, ModeChange};
 use crate::notify::Notifier;
 use crate::operator::{Operator, OperatorQueues};
 use crate::rt;
@@ -57,14 +63,6 @@ use crate::timing::{self, TickTiming, TimingWindow};
 
 /// How often the loop's timing summary goes to `/stats`, ns.
 const STATS_INTERVAL_NS: u64 = 1_000_000_000;
-
-/// The sensor subscriber of the configured `sensors.mode`.
-enum Sensors {
-    /// The exact state, on `<prefix>/sensor`.
-    Ideal(ipc::Sub<SensorSample>),
-    /// Raw measurements, on `<prefix>/raw`, for the estimator.
-    Raw(ipc::Sub<RawSensorSample>),
-}
 
 /// The loop thread's allocations so far (0 when the process does not count them).
 fn allocations() -> u64 {
@@ -132,544 +130,656 @@ pub fn next_deadline(deadline_ns: u64, period_ns: u64, now_ns: u64) -> (u64, u32
 /// A bad configuration or unstable gains (before anything starts), IPC set-up, the
 /// log file, the live view's address.
 pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, DaemonError> {
-    let config = &loaded.config;
-    let stop_after_s = options.stop_after_s;
-    // One reading of both clocks: the start-up event's `wall_clock_start` and the log's
-    // clock anchor (every MCAP log time = monotonic + this one offset) agree exactly.
-    let (start_unix_ns, start_monotonic_ns) = (log_files::unix_now_ns(), rt::monotonic_ns());
-    let wall_clock_start = log_files::clock_reading_json(start_unix_ns, start_monotonic_ns);
-    rt::install_termination_handlers().map_err(|source| DaemonError::Os {
-        context: "installing the SIGTERM/SIGINT handlers".into(),
-        source,
-    })?;
-    let stop = rt::termination_flag();
+    let mut daemon = Daemon::start(loaded, options)?;
+    while daemon.tick() {}
+    daemon.finish()
+}
 
-    let synthesis = gains::synthesize(loaded)?;
-    eprintln!("standstilld: config {}", loaded.origin);
-    eprintln!(
-        "standstilld: {}",
-        synthesis.report().replace('\n', "\nstandstilld: ")
-    );
-    let params = synthesis.controller_params(loaded);
-    // controller = "mpc": the MPC, set up (and its problem checked) before anything
-    // starts; its proposals reach the step through the tick's input.
-    let mut mpc = MpcController::from_config(loaded, &synthesis)?;
-    match &mpc {
-        Some(m) => eprintln!("standstilld: {}", m.describe()),
-        None => eprintln!(
-            "standstilld: controller dlqr: V = -K x, saturated at +-{} V",
-            params.voltage_limit_v
-        ),
-    }
-    // Raw mode: the estimator, designed and checked with the whole loop before anything
-    // starts (an unstable combination is a configuration error, exit 2).
-    let estimator = match config.sensors.mode {
-        SensorMode::Ideal => None,
-        SensorMode::Raw => {
-            let design = design_estimator(loaded, &synthesis)?;
-            eprintln!(
-                "standstilld: {}",
-                design.report().replace('\n', "\nstandstilld: ")
-            );
-            let model = gains::plant(&synthesis.preset, &loaded.origin)?;
-            Some((design, model))
+/// The sensor subscriber of the configured `sensors.mode`.
+enum Sensors {
+    /// The exact state, on `<prefix>/sensor`.
+    Ideal(ipc::Sub<SensorSample>),
+    /// Raw measurements, on `<prefix>/raw`, for the estimator.
+    Raw(ipc::Sub<RawSensorSample>),
+}
+
+impl Sensors {
+    /// The newest sample since the last tick, if any.
+    fn receive(&self) -> Measurement {
+        match self {
+            Self::Ideal(subscriber) => {
+                ipc::drain_newest(subscriber).map_or(Measurement::Nothing, Measurement::State)
+            }
+            Self::Raw(subscriber) => {
+                ipc::drain_newest(subscriber).map_or(Measurement::Nothing, Measurement::Raw)
+            }
         }
-    };
-    let torque_constant = synthesis.torque_constant_nm_per_a();
-
-    let endpoint = ipc::create_node("standstilld-run")?;
-    eprintln!(
-        "standstilld: cleaned up {} dead iceoryx2 node(s) at start-up ({} could not be)",
-        endpoint.dead_nodes_cleaned, endpoint.dead_nodes_failed
-    );
-    let prefix = &config.ipc.service_prefix;
-    let sensors = match config.sensors.mode {
-        SensorMode::Ideal => Sensors::Ideal(ipc::sensor_subscriber(&endpoint.node, prefix)?),
-        SensorMode::Raw => Sensors::Raw(ipc::raw_subscriber(&endpoint.node, prefix)?),
-    };
-    let publisher = ipc::command_publisher(&endpoint.node, prefix)?;
-
-    let clock = ClockAnchor::from_reading(start_unix_ns, start_monotonic_ns);
-    // The live view before the log is opened, so that an address it cannot bind stops
-    // the start-up without leaving a log behind; and, like the logger, before this
-    // thread switches to SCHED_FIFO (its server's runtime threads are created by its
-    // thread, and inherit the normal scheduler from it).
-    let (live, mut live_queues) = match options.live {
-        Some(address) => {
-            let (view, queues) = LiveView::spawn(
-                address,
-                log_files::scene_geometry(&synthesis.preset.bike),
-                clock,
-                config.rate_hz,
-            )?;
-            eprintln!(
-                "standstilld: live view on ws://{} (Foxglove: open connection, Foxglove WebSocket)",
-                view.address()
-            );
-            (Some(view), Some(queues))
-        }
-        None => (None, None),
-    };
-
-    // Opened before anything runs: an unwritable log directory or an existing
-    // explicit file is an error at start-up (exit 1, the path in the message).
-    let log_options = WriterOptions {
-        fsync: config.log.fsync,
-        // Half a second per chunk, so that a SIGKILL loses less than a second of log
-        // even when it falls just before a chunk would close.
-        max_chunk_duration_ns: Some(500_000_000),
-        clock: Some(clock),
-        scene: config
-            .log
-            .scene
-            .then(|| log_files::scene_geometry(&synthesis.preset.bike)),
-        ..WriterOptions::default()
-    };
-    let sink = LogSink::open(LogTarget::from_config(&config.log), log_options)?;
-    eprintln!("standstilld: log {}", sink.path().display());
-    // After the command publisher, so that a second daemon on the prefix has already
-    // been refused; the thread needs the sink's health for the status.
-    let (operator, operator_queues) = Operator::spawn(prefix, sink.health())?;
-    let OperatorQueues {
-        requests: mut arm_requests,
-        status: mut status_tx,
-    } = operator_queues;
-    let period_ns = (1e9 / config.rate_hz).round() as u64;
-
-    // Logger first, so that it keeps the normal scheduler when this thread switches
-    // to SCHED_FIFO (threads inherit the policy of their creator). Its first job is the
-    // start-up event, which waits for the real-time report.
-    let (startup_tx, startup_rx) = std::sync::mpsc::channel::<serde_json::Value>();
-    let (logger, queues) = Logger::spawn(sink, config.log.queue_capacity, startup_rx)?;
-    let LoggerQueues {
-        ticks: mut tick_tx,
-        modes: mut mode_tx,
-        stats: mut stats_tx,
-    } = queues;
-    let rt_report = rt::enable_realtime(
-        config.realtime.priority,
-        config.realtime.cpu,
-        config.realtime.mlock,
-    );
-    for warning in &rt_report.warnings {
-        eprintln!("standstilld: WARNING: {warning}");
     }
-    if rt_report.sched_fifo || rt_report.mlocked {
+
+    /// Connects to a driver that is already up.
+    fn connect_now(&self) {
+        match self {
+            Self::Ideal(subscriber) => ipc::connect_now(subscriber),
+            Self::Raw(subscriber) => ipc::connect_now(subscriber),
+        }
+    }
+}
+
+/// The loop's clock, `CLOCK_MONOTONIC`: the controller times the MPC with it.
+struct Monotonic;
+
+impl Clock for Monotonic {
+    fn now_ns(&self) -> u64 {
+        rt::monotonic_ns()
+    }
+}
+
+/// What the loop counts over the run.
+#[derive(Debug, Default)]
+struct Counters {
+    ticks_run: u64,
+    missed_total: u64,
+    dropped_records: u64,
+    dropped_events: u64,
+    publish_errors: u64,
+    dropped_stats: u64,
+}
+
+/// systemd's notifications: readiness, the watchdog and the status line.
+struct Systemd {
+    notifier: Notifier,
+    watchdog_interval_ns: Option<u64>,
+    last_watchdog_ns: u64,
+    last_status_ns: u64,
+    ready_sent: bool,
+}
+
+impl Systemd {
+    fn from_env() -> Self {
+        let notifier = Notifier::from_env();
+        Self {
+            watchdog_interval_ns: notifier.watchdog_ping_interval_ns(),
+            notifier,
+            last_watchdog_ns: 0,
+            last_status_ns: 0,
+            ready_sent: false,
+        }
+    }
+
+    /// After a tick: READY=1 once the sensor stream is healthy (fresh, valid samples;
+    /// balancing waits for a person to arm), a STATUS= line once a second (formatted
+    /// on the stack), the watchdog's ping when due.
+    fn after_tick(&mut self, out: &TickOutput, status: &DaemonStatus, done_ns: u64) {
+        if !self.ready_sent
+            && out.sample.seq != 0
+            && out.record.sample_age_ticks == 0
+            && out.state.condition.is_none()
+        {
+            self.notifier.notify("READY=1");
+            self.ready_sent = true;
+        }
+        if self.notifier.is_active() && done_ns.saturating_sub(self.last_status_ns) >= 1_000_000_000
+        {
+            self.last_status_ns = done_ns;
+            const LINE_BYTES: usize = 160;
+            let mut line = [0u8; LINE_BYTES];
+            let mut cursor: &mut [u8] = &mut line;
+            let mode = out.state.mode;
+            let reason = mode.safe_reason().map_or("", |r| r.kind().name());
+            let _ = write!(
+                cursor,
+                "STATUS={}{}{} tick {} faults {} missed {}",
+                mode.name(),
+                if reason.is_empty() { "" } else { ": " },
+                reason,
+                status.tick,
+                status.faults,
+                status.missed_ticks
+            );
+            let written = LINE_BYTES - cursor.len();
+            self.notifier.notify_bytes(&line[..written]);
+        }
+        if let Some(interval) = self.watchdog_interval_ns
+            && done_ns.saturating_sub(self.last_watchdog_ns) >= interval
+        {
+            self.notifier.notify("WATCHDOG=1");
+            self.last_watchdog_ns = done_ns;
+        }
+    }
+}
+
+/// The running daemon: its controller, services, threads and the loop's progress.
+struct Daemon {
+    controller: Controller,
+    sensors: Sensors,
+    publisher: ipc::Pub<MotorCommand>,
+    operator: Operator,
+    arm_requests: rtrb::Consumer<ArmRequest>,
+    status_tx: rtrb::Producer<DaemonStatus>,
+    status: DaemonStatus,
+    logger: Logger,
+    log: LoggerQueues,
+    live: Option<(LiveView, LiveQueues)>,
+    systemd: Systemd,
+    stop: &'static AtomicBool,
+    stop_at_ns: Option<u64>,
+    period_ns: u64,
+    deadline_ns: u64,
+    tick: u64,
+    missed: u32,
+    counters: Counters,
+    /// Boxed: 32 KiB each, allocated here rather than on the loop's path.
+    window: Box<TimingWindow>,
+    whole_run: Box<TimingWindow>,
+    /// `controller = "mpc"`: the whole run's distribution of the MPC's solve (each
+    /// tick's is on /timing as `mpc_ns`), reported at exit beside the other figures.
+    mpc_timing: Box<timing::Histogram>,
+    counting: bool,
+}
+
+impl Daemon {
+    /// Everything before the first tick: the controller designed and checked, the
+    /// services, the live view, the log, the operator and logger threads, the
+    /// start-up event, the real-time set-up.
+    fn start(loaded: &LoadedConfig, options: &RunOptions) -> Result<Self, DaemonError> {
+        let config = &loaded.config;
+        // One reading of both clocks: the start-up event's `wall_clock_start` and the
+        // log's clock anchor (every MCAP log time = monotonic + this one offset) agree
+        // exactly.
+        let (start_unix_ns, start_monotonic_ns) = (log_files::unix_now_ns(), rt::monotonic_ns());
+        rt::install_termination_handlers().map_err(|source| DaemonError::Os {
+            context: "installing the SIGTERM/SIGINT handlers".into(),
+            source,
+        })?;
+        let (controller, design) = Controller::from_config(loaded)?;
+        announce(loaded, &controller, &design);
+
+        let endpoint = ipc::create_node("standstilld-run")?;
         eprintln!(
-            "standstilld: real-time: SCHED_FIFO {}, mlockall {}, pinned {}",
-            rt_report.sched_fifo, rt_report.mlocked, rt_report.pinned
+            "standstilld: cleaned up {} dead iceoryx2 node(s) at start-up ({} could not be)",
+            endpoint.dead_nodes_cleaned, endpoint.dead_nodes_failed
         );
-    }
-    let startup_detail = serde_json::json!({
-        "config_file": loaded.origin,
-        "config": serde_json::to_value(config).unwrap_or(serde_json::Value::Null),
-        "synthesis": synthesis.to_json(),
-        // The exact parameters of the step, for a bit-exact replay of this log.
-        "controller": serde_json::to_value(params).unwrap_or(serde_json::Value::Null),
-        // The law that proposes the voltage while balancing (`dlqr` or `mpc`), and the
-        // MPC's set-up (null for the DLQR); its proposals are on /controller.
-        "controller_kind": config.controller.name(),
-        "mpc": mpc.as_ref().map(MpcController::to_json),
-        "sensor_mode": serde_json::to_value(config.sensors.mode).unwrap_or(serde_json::Value::Null),
-        // Raw mode: the estimator's exact parameters and its design's evidence.
-        "estimator": estimator.as_ref().map(|(design, _)| serde_json::json!({
-            "params": serde_json::to_value(&design.params).unwrap_or(serde_json::Value::Null),
-            "noise_std": design.noise_std,
-            "posterior_std": design.posterior_std,
-            "estimator_eigenvalues": design.estimator_eigenvalues.iter().map(|z| [z.re, z.im]).collect::<Vec<_>>(),
-            "closed_loop_eigenvalues": design.closed_loop_eigenvalues.iter().map(|z| [z.re, z.im]).collect::<Vec<_>>(),
-            "spectral_radius": design.spectral_radius,
-        })),
-        "period_ns": period_ns,
-        "service_prefix": prefix,
-        "dead_nodes_cleaned": endpoint.dead_nodes_cleaned,
-        "dead_nodes_failed": endpoint.dead_nodes_failed,
-        "realtime": {
-            "sched_fifo": rt_report.sched_fifo,
-            "mlocked": rt_report.mlocked,
-            "pinned": rt_report.pinned,
-            "warnings": rt_report.warnings,
-        },
-        "pid": std::process::id(),
-        "host": log_files::host_name(),
-        "version": env!("CARGO_PKG_VERSION"),
-        "preset": serde_json::to_value(&synthesis.preset).unwrap_or(serde_json::Value::Null),
-        "wall_clock_start": wall_clock_start,
-    });
-    let _ = startup_tx.send(startup_detail);
-    if config.realtime.mode == RealtimeMode::Required && !rt_report.warnings.is_empty() {
-        // Stop before the first command, and leave a whole log that says why (its
-        // start-up event holds the real-time report).
-        operator.finish();
-        if let Some(view) = live {
-            view.finish(0);
+        let prefix = &config.ipc.service_prefix;
+        let sensors = match config.sensors.mode {
+            SensorMode::Ideal => Sensors::Ideal(ipc::sensor_subscriber(&endpoint.node, prefix)?),
+            SensorMode::Raw => Sensors::Raw(ipc::raw_subscriber(&endpoint.node, prefix)?),
+        };
+        let publisher = ipc::command_publisher(&endpoint.node, prefix)?;
+
+        let clock = ClockAnchor::from_reading(start_unix_ns, start_monotonic_ns);
+        let geometry = log_files::scene_geometry(&design.synthesis.preset.bike);
+        // The live view before the log is opened, so that an address it cannot bind
+        // stops the start-up without leaving a log behind; and, like the logger, before
+        // this thread switches to SCHED_FIFO (its server's runtime threads are created
+        // by its thread, and inherit the normal scheduler from it).
+        let live = match options.live {
+            Some(address) => {
+                let (view, queues) =
+                    LiveView::spawn(address, geometry.clone(), clock, config.rate_hz)?;
+                eprintln!(
+                    "standstilld: live view on ws://{} (Foxglove: open connection, Foxglove WebSocket)",
+                    view.address()
+                );
+                Some((view, queues))
+            }
+            None => None,
+        };
+        // Opened before anything runs: an unwritable log directory or an existing
+        // explicit file is an error at start-up (exit 1, the path in the message).
+        let log_options = WriterOptions {
+            fsync: config.log.fsync,
+            // Half a second per chunk, so that a SIGKILL loses less than a second of
+            // log even when it falls just before a chunk would close.
+            max_chunk_duration_ns: Some(500_000_000),
+            clock: Some(clock),
+            scene: config.log.scene.then_some(geometry),
+            ..WriterOptions::default()
+        };
+        let sink = LogSink::open(LogTarget::from_config(&config.log), log_options)?;
+        eprintln!("standstilld: log {}", sink.path().display());
+        // After the command publisher, so that a second daemon on the prefix has
+        // already been refused; the thread needs the sink's health for the status.
+        let (operator, operator_queues) = Operator::spawn(prefix, sink.health())?;
+        let period_ns = (1e9 / config.rate_hz).round() as u64;
+
+        // Logger first, so that it keeps the normal scheduler when this thread switches
+        // to SCHED_FIFO (threads inherit the policy of their creator). Its first job is
+        // the start-up event, which waits for the real-time report.
+        let (startup_tx, startup_rx) = std::sync::mpsc::channel::<StartupEvent>();
+        let (logger, log) = Logger::spawn(sink, config.log.queue_capacity, startup_rx)?;
+        let rt_report = enable_realtime(config);
+        let startup = StartupEvent {
+            period_ns: Some(period_ns),
+            service_prefix: Some(prefix.clone()),
+            dead_nodes_cleaned: Some(endpoint.dead_nodes_cleaned),
+            dead_nodes_failed: Some(endpoint.dead_nodes_failed),
+            realtime: Some(rt_report.clone()),
+            wall_clock_start: Some(log_files::clock_reading(start_unix_ns, start_monotonic_ns)),
+            ..startup_event(loaded, &controller, &design)
+        };
+        let _ = startup_tx.send(startup);
+        if config.realtime.mode == RealtimeMode::Required && !rt_report.warnings.is_empty() {
+            // Stop before the first command, and leave a whole log that says why (its
+            // start-up event holds the real-time report).
+            operator.finish();
+            if let Some((view, _)) = live {
+                view.finish(0);
+            }
+            let mut sink = logger.finish()?;
+            let shutdown = ShutdownEvent {
+                ticks: Some(0),
+                reason: Some("realtime.mode = required, not achieved".into()),
+                log_io: Some(sink.io_errors().to_json()),
+                ..ShutdownEvent::default()
+            };
+            sink.write(rt::monotonic_ns(), &shutdown);
+            sink.finish()?;
+            return Err(DaemonError::RealtimeRequired {
+                failures: rt_report.warnings,
+            });
         }
-        let mut sink = logger.finish()?;
-        let log_io = sink.io_errors().to_json();
-        sink.write_event(
-            rt::monotonic_ns(),
-            "shutdown",
-            &serde_json::json!({ "ticks": 0, "reason": "realtime.mode = required, not achieved", "log_io": log_io }),
+        // Touch the stack the loop will use while memory is locked, so that its first
+        // deep call does not page-fault.
+        rt::prefault_stack();
+        // Connect to a driver that is already up now, so that iceoryx2's connection
+        // set-up (it maps the other side's memory and allocates) is not in the first
+        // tick.
+        sensors.connect_now();
+        ipc::connect_now(&publisher);
+        eprintln!(
+            "standstilld: running at {} Hz on services `{prefix}/sensor`, `{prefix}/command`, `{prefix}/arm` and `{prefix}/status`; disarmed until `standstilld arm`",
+            config.rate_hz
         );
-        sink.finish()?;
-        return Err(DaemonError::RealtimeRequired {
-            failures: rt_report.warnings,
-        });
+        let start_ns = rt::monotonic_ns();
+        let OperatorQueues {
+            requests: arm_requests,
+            status: status_tx,
+        } = operator_queues;
+        Ok(Self {
+            controller,
+            sensors,
+            publisher,
+            operator,
+            arm_requests,
+            status_tx,
+            status: DaemonStatus::default(),
+            logger,
+            log,
+            live,
+            systemd: Systemd::from_env(),
+            stop: rt::termination_flag(),
+            stop_at_ns: options.stop_after_s.map(|s| start_ns + (s * 1e9) as u64),
+            period_ns,
+            deadline_ns: start_ns + period_ns,
+            tick: 0,
+            missed: 0,
+            counters: Counters::default(),
+            window: Box::default(),
+            whole_run: Box::default(),
+            mpc_timing: Box::default(),
+            counting: alloc_count::thread_allocations().is_some(),
+        })
     }
-    // Touch the stack the loop will use while memory is locked, so that its first
-    // deep call does not page-fault.
-    rt::prefault_stack();
 
-    let notifier = Notifier::from_env();
-    let watchdog_interval_ns = notifier.watchdog_ping_interval_ns();
-    let mut last_watchdog_ns = 0u64;
-    let mut last_status_ns = 0u64;
-    let mut ready_sent = false;
-
-    let start_ns = rt::monotonic_ns();
-    let stop_at_ns = stop_after_s.map(|s| start_ns + (s * 1e9) as u64);
-    let mut deadline_ns = start_ns + period_ns;
-    let mut tick: u64 = 0;
-    let mut missed: u32 = 0;
-    let mut state = ControllerState::new();
-    let mut latest = SensorSample::default();
-    let mut latest_raw = RawSensorSample::default();
-    let mut estimator_state = EstimatorState::default();
-    let mut ticks_run: u64 = 0;
-    let mut missed_total: u64 = 0;
-    let mut dropped: u64 = 0;
-    let mut dropped_modes: u64 = 0;
-    let mut publish_errors: u64 = 0;
-    let mut status = DaemonStatus::default();
-    // Connect to a driver that is already up now, so that iceoryx2's connection
-    // set-up (it maps the other side's memory and allocates) is not in the first tick.
-    match &sensors {
-        Sensors::Ideal(subscriber) => ipc::connect_now(subscriber),
-        Sensors::Raw(subscriber) => ipc::connect_now(subscriber),
-    }
-    ipc::connect_now(&publisher);
-    // Boxed: 32 KiB each, allocated here rather than on the loop's path.
-    let mut window = Box::<TimingWindow>::default();
-    let mut whole_run = Box::<TimingWindow>::default();
-    // controller = "mpc": the whole run's distribution of the MPC's solve (each tick's
-    // is on /timing as `mpc_ns`), reported at exit beside the other figures.
-    let mut mpc_timing = Box::<timing::Histogram>::default();
-    let mut dropped_stats: u64 = 0;
-    let counting = alloc_count::thread_allocations().is_some();
-    eprintln!(
-        "standstilld: running at {} Hz on services `{prefix}/sensor`, `{prefix}/command`, `{prefix}/arm` and `{prefix}/status`; disarmed until `standstilld arm`",
-        config.rate_hz
-    );
-
-    while !stop.load(Ordering::Relaxed) {
-        rt::sleep_until_ns(deadline_ns, stop);
+    /// One tick: sleep to its deadline, take the newest sample and at most one arm
+    /// request, run the controller, publish the command, hand the status, the record
+    /// and any event on, and move to the next deadline. `false` when the loop is to
+    /// stop.
+    fn tick(&mut self) -> bool {
+        rt::sleep_until_ns(self.deadline_ns, self.stop);
         let wake_ns = rt::monotonic_ns();
-        if stop.load(Ordering::Relaxed) || stop_at_ns.is_some_and(|t| wake_ns >= t) {
-            break;
+        if self.stop.load(Ordering::Relaxed) || self.stop_at_ns.is_some_and(|t| wake_ns >= t) {
+            return false;
         }
         let allocations_at_wake = allocations();
-        match &sensors {
-            Sensors::Ideal(subscriber) => {
-                if let Some(sample) = ipc::drain_newest(subscriber) {
-                    latest = sample;
-                }
-            }
-            Sensors::Raw(subscriber) => {
-                if let Some(sample) = ipc::drain_newest(subscriber) {
-                    latest_raw = sample;
-                }
-            }
-        }
+        let measurement = self.sensors.receive();
         // One arm request per tick, oldest first, so that each gets its own tick,
         // result and status.
-        let request = arm_requests.pop().ok();
+        let request = self.arm_requests.pop().ok();
         let received_ns = rt::monotonic_ns();
-        // Raw mode: the estimate becomes the sample the step sees (its sequence number,
-        // stamp and flags are the raw sample's).
-        let estimate = estimator.as_ref().map(|(design, model)| {
-            let (next, estimate) =
-                run_estimator(&design.params, model, &estimator_state, &latest_raw);
-            estimator_state = next;
-            latest = estimate.as_sample(&latest_raw, torque_constant);
-            estimate
-        });
-        let action = request.map_or(ArmAction::None, |r| ArmAction::from_code(r.action));
-        // controller = "mpc": solved in the ticks that can end balancing (balancing and
-        // not disarmed, or an arm while waiting), timed against its budget; the step
-        // uses the proposal or falls back to -K x. (It allocates inside clarabel: the
-        // DLQR loop never comes here.)
-        let (proposal, mpc_ns) = match &mut mpc {
-            Some(m) if MpcController::solves_in(state.mode, action) => {
-                let start_ns = rt::monotonic_ns();
-                let voltage_v = m.solve(&latest);
-                let elapsed_ns = rt::monotonic_ns().saturating_sub(start_ns).max(1);
-                (
-                    Proposal::of_solve(voltage_v, elapsed_ns, m.budget_ns()),
-                    elapsed_ns,
-                )
-            }
-            _ => (Proposal::None, 0),
-        };
-        if mpc_ns > 0 {
-            mpc_timing.record(mpc_ns);
-        }
-        let input = TickInput {
-            tick,
+        let action = request
+            .and_then(|r| ArmAction::from_code(r.action))
+            .unwrap_or_default();
+        let time = TickTime {
+            tick: self.tick,
             now_ns: wake_ns,
-            missed_ticks: missed,
-            request: action,
-            estimator_fault: estimate.and_then(|e| e.fault),
-            proposal,
+            missed_ticks: self.missed,
         };
-        let (next, command, controller_record) = step(&state, &latest, input, &params);
-        estimator_state.commanded(&command);
+        // controller = "mpc": solved inside, timed against its budget. (It allocates
+        // inside clarabel: the DLQR loop never solves.)
+        let out = self.controller.tick(measurement, action, time, &Monotonic);
         let stepped_ns = rt::monotonic_ns();
         let allocations_before_send = allocations();
-        if publisher.send_copy(command).is_err() {
-            publish_errors += 1;
+        if self.publisher.send_copy(out.command).is_err() {
+            self.counters.publish_errors += 1;
         }
         let done_ns = rt::monotonic_ns();
         let send_allocations = allocations().saturating_sub(allocations_before_send);
 
-        if matches!(next.mode, Mode::Safe(_)) {
-            status.safe_ticks += 1;
-            if !matches!(state.mode, Mode::Safe(_)) {
-                status.faults += 1;
-            }
+        self.publish_status(&out, request, wake_ns);
+        if out.mpc_ns > 0 {
+            self.mpc_timing.record(out.mpc_ns);
         }
-        if let Some(r) = request {
-            status.last_request_id = r.id;
-            status.last_request_result = controller_record.request_result;
-        }
-        status.tick = tick;
-        status.stamp_ns = wake_ns;
-        status.missed_ticks = missed_total;
-        status.seq_regressions = next.seq_regressions;
-        status.dropped_records = dropped;
-        status.mode = next.mode.code();
-        status.reason = match next.mode {
-            Mode::Safe(reason) => reason.code(),
-            _ => next.condition.map_or(0, |c| c.code()),
-        };
-        status.driver_flags = latest.status_flags;
-        // A full queue means the operator thread is behind; the next tick's status
-        // replaces this one anyway.
-        let _ = status_tx.push(status);
-        let sample_age_ns = (latest.seq != 0).then(|| wake_ns.saturating_sub(latest.stamp_ns));
+        self.log_events(&out, request.map(|_| action), wake_ns);
+        let sample_age_ns =
+            (out.sample.seq != 0).then(|| wake_ns.saturating_sub(out.sample.stamp_ns));
         let ipc_ns = received_ns.saturating_sub(wake_ns) + done_ns.saturating_sub(stepped_ns);
         // The estimator and the step; the MPC's solve is apart, in `mpc_ns`.
         let controller_ns = stepped_ns
             .saturating_sub(received_ns)
-            .saturating_sub(mpc_ns);
-        if !ready_sent
-            && latest.seq != 0
-            && controller_record.sample_age_ticks == 0
-            && next.condition.is_none()
-        {
-            // The loop runs and the sensor stream is healthy (fresh, valid samples);
-            // balancing waits for a person to arm.
-            notifier.notify("READY=1");
-            ready_sent = true;
-        }
-
-        if next.mode != state.mode {
-            let change = ModeChange {
-                tick,
-                stamp_ns: wake_ns,
-                from: state.mode,
-                to: next.mode,
-            };
-            if mode_tx.push(change).is_err() {
-                dropped_modes += 1;
-            }
-            if let Some(live) = &mut live_queues {
-                live.offer_mode(change);
-            }
-        }
-        state = next;
-
+            .saturating_sub(out.mpc_ns);
         let record = TickRecord {
-            sensor: sensor_record(&latest),
-            raw: estimate.is_some().then(|| raw_record(&latest_raw)),
-            estimate: estimate.map(|e| estimate_record(tick, &e)),
-            command: command_record(&command),
-            controller: controller_record,
+            sensor: sensor_record(&out.sample),
+            raw: out.raw.as_ref().map(raw_record),
+            estimate: out.estimate.map(|e| estimate_record(self.tick, &e)),
+            command: command_record(&out.command),
+            controller: out.record,
             timing: TimingRecord {
-                tick,
-                deadline_ns,
-                wake_latency_ns: wake_ns.saturating_sub(deadline_ns),
+                tick: self.tick,
+                deadline_ns: self.deadline_ns,
+                wake_latency_ns: wake_ns.saturating_sub(self.deadline_ns),
                 compute_ns: done_ns.saturating_sub(wake_ns),
-                missed_ticks: missed,
-                dropped_records: dropped,
+                missed_ticks: self.missed,
+                dropped_records: self.counters.dropped_records,
                 ipc_ns,
                 controller_ns,
                 sample_age_ns: sample_age_ns.unwrap_or(0),
-                mpc_ns,
+                mpc_ns: out.mpc_ns,
             },
         };
-        if let Some(live) = &mut live_queues {
+        if let Some((_, live)) = &mut self.live {
             live.offer_tick(&record);
         }
-        if tick_tx.push(record).is_err() {
-            dropped += 1;
+        if self.log.ticks.push(record).is_err() {
+            self.counters.dropped_records += 1;
         }
-        ticks_run += 1;
-
-        // A STATUS= line for `systemctl status` once a second, formatted on the stack.
-        if notifier.is_active() && done_ns.saturating_sub(last_status_ns) >= 1_000_000_000 {
-            last_status_ns = done_ns;
-            const LINE_BYTES: usize = 160;
-            let mut line = [0u8; LINE_BYTES];
-            let mut cursor: &mut [u8] = &mut line;
-            let reason = match next.mode {
-                Mode::Safe(reason) => reason.kind(),
-                _ => "",
-            };
-            let _ = write!(
-                cursor,
-                "STATUS={}{}{} tick {} faults {} missed {}",
-                next.mode.name(),
-                if reason.is_empty() { "" } else { ": " },
-                reason,
-                tick,
-                status.faults,
-                missed_total
-            );
-            let written = LINE_BYTES - cursor.len();
-            notifier.notify_bytes(&line[..written]);
-        }
-        if let Some(interval) = watchdog_interval_ns
-            && done_ns.saturating_sub(last_watchdog_ns) >= interval
-        {
-            notifier.notify("WATCHDOG=1");
-            last_watchdog_ns = done_ns;
-        }
+        self.counters.ticks_run += 1;
+        self.systemd.after_tick(&out, &self.status, done_ns);
 
         // Counted last, so that the whole tick (IPC, step, status, queues, systemd's
         // notifications) is in the allocation count; the summary below belongs to the
         // next tick's count.
-        window.record(&TickTiming {
+        self.window.record(&TickTiming {
             wake_ns,
-            wake_latency_ns: wake_ns.saturating_sub(deadline_ns),
+            wake_latency_ns: wake_ns.saturating_sub(self.deadline_ns),
             ipc_ns,
             controller_ns,
             sample_age_ns,
-            missed_ticks: missed,
+            missed_ticks: self.missed,
             allocations: allocations()
                 .saturating_sub(allocations_at_wake)
                 .saturating_sub(send_allocations),
             send_allocations,
         });
-        if wake_ns.saturating_sub(window.start_ns) >= STATS_INTERVAL_NS {
-            if stats_tx.push(window.summary(dropped)).is_err() {
-                dropped_stats += 1;
+        if wake_ns.saturating_sub(self.window.start_ns) >= STATS_INTERVAL_NS {
+            if self
+                .log
+                .stats
+                .push(self.window.summary(self.counters.dropped_records))
+                .is_err()
+            {
+                self.counters.dropped_stats += 1;
             }
-            whole_run.merge(&window);
-            window.clear();
+            self.whole_run.merge(&self.window);
+            self.window.clear();
         }
 
-        let (next_deadline_ns, skipped) = next_deadline(deadline_ns, period_ns, rt::monotonic_ns());
-        missed = skipped;
-        missed_total += u64::from(skipped);
-        tick += 1 + u64::from(skipped);
-        deadline_ns = next_deadline_ns;
+        let (next_deadline_ns, skipped) =
+            next_deadline(self.deadline_ns, self.period_ns, rt::monotonic_ns());
+        self.missed = skipped;
+        self.counters.missed_total += u64::from(skipped);
+        self.tick += 1 + u64::from(skipped);
+        self.deadline_ns = next_deadline_ns;
+        true
     }
 
-    whole_run.merge(&window);
-    let run_timing = whole_run.summary(dropped);
-    let mpc_percentiles = mpc.as_ref().map(|_| mpc_timing.percentiles());
-    notifier.notify("STOPPING=1");
-    // Leave the motor off: a driver that is still listening stops at once rather than
-    // after its dead-man time.
-    let off = MotorCommand {
-        seq: tick,
-        stamp_ns: rt::monotonic_ns(),
-        valid_until_ns: 0,
-        voltage_v: 0.0,
-        mode: COMMAND_MODE_OFF,
-        reserved: 0,
-    };
-    let _ = publisher.send_copy(off);
-    // The operator thread publishes the last status (the final mode) before it stops.
-    let operator_counts = operator.finish();
-    let live_report = live.map(|view| view.finish(live_queues.as_ref().map_or(0, |q| q.dropped)));
+    /// Hands the tick's status to the operator thread (a full queue means it is
+    /// behind; the next tick's status replaces this one anyway).
+    fn publish_status(&mut self, out: &TickOutput, request: Option<ArmRequest>, wake_ns: u64) {
+        let status = &mut self.status;
+        if matches!(out.state.mode, Mode::Safe(_)) {
+            status.safe_ticks += 1;
+            if !matches!(out.previous_mode, Mode::Safe(_)) {
+                status.faults += 1;
+            }
+        }
+        if let Some(r) = request {
+            status.last_request_id = r.id;
+            status.last_request_result = out.record.request_result;
+        }
+        status.tick = self.tick;
+        status.stamp_ns = wake_ns;
+        status.missed_ticks = self.counters.missed_total;
+        status.seq_regressions = out.state.seq_regressions;
+        status.dropped_records = self.counters.dropped_records;
+        status.mode = out.state.mode.code();
+        status.reason = match out.state.mode {
+            Mode::Safe(reason) => reason.code(),
+            _ => out.state.condition.map_or(0, |c| c.code()),
+        };
+        status.driver_flags = out.sample.status_flags;
+        let _ = self.status_tx.push(*status);
+    }
 
-    let mut sink = logger.finish()?;
-    let log_io = sink.io_errors().clone();
-    if log_io.errors > 0 {
+    /// The tick's events for the log (and the live view): a request's outcome, a
+    /// change of the safety mode.
+    fn log_events(&mut self, out: &TickOutput, request: Option<ArmAction>, wake_ns: u64) {
+        if let Some(action) = request {
+            let result = RequestResult::from_code(out.record.request_result).unwrap_or_default();
+            let event = RequestEvent {
+                tick: self.tick,
+                action,
+                result,
+            };
+            if self
+                .log
+                .events
+                .push(LoopEvent::Request(wake_ns, event))
+                .is_err()
+            {
+                self.counters.dropped_events += 1;
+            }
+        }
+        if out.state.mode != out.previous_mode {
+            let change = ModeChange {
+                tick: self.tick,
+                stamp_ns: wake_ns,
+                from: out.previous_mode,
+                to: out.state.mode,
+            };
+            if self.log.events.push(LoopEvent::Mode(change)).is_err() {
+                self.counters.dropped_events += 1;
+            }
+            if let Some((_, live)) = &mut self.live {
+                live.offer_mode(change);
+            }
+        }
+    }
+
+    /// After the last tick: the motor off, the threads stopped, the shutdown event
+    /// and the run's figures.
+    fn finish(mut self) -> Result<RunStats, DaemonError> {
+        self.whole_run.merge(&self.window);
+        let counters = &self.counters;
+        let run_timing = self.whole_run.summary(counters.dropped_records);
+        let mpc_percentiles = self.controller.mpc().map(|_| self.mpc_timing.percentiles());
+        self.systemd.notifier.notify("STOPPING=1");
+        // Leave the motor off: a driver that is still listening stops at once rather
+        // than after its dead-man time.
+        let off = MotorCommand {
+            seq: self.tick,
+            stamp_ns: rt::monotonic_ns(),
+            valid_until_ns: 0,
+            voltage_v: 0.0,
+            mode: COMMAND_MODE_OFF,
+            reserved: 0,
+        };
+        let _ = self.publisher.send_copy(off);
+        // The operator thread publishes the last status (the final mode) before it stops.
+        let operator_counts = self.operator.finish();
+        let live_report = self.live.map(|(view, queues)| view.finish(queues.dropped));
+
+        let mut sink = self.logger.finish()?;
+        let log_io = sink.io_errors().clone();
+        if log_io.errors > 0 {
+            eprintln!(
+                "standstilld: the log lost {} records and {} events to write errors (first: {})",
+                log_io.dropped_records,
+                log_io.dropped_events,
+                log_io.first_error.as_deref().unwrap_or("")
+            );
+        }
+        let log_files = sink.files().to_vec();
+        let shutdown = ShutdownEvent {
+            ticks: Some(counters.ticks_run),
+            missed_ticks: Some(counters.missed_total),
+            dropped_records: Some(counters.dropped_records),
+            dropped_mode_changes: Some(counters.dropped_events),
+            publish_errors: Some(counters.publish_errors),
+            final_mode: Some(self.controller.state().mode.kind()),
+            log_io: Some(log_io.to_json()),
+            timing: Some(run_timing),
+            mpc_timing: Some(mpc_percentiles),
+            allocation_counting: Some(self.counting),
+            dropped_stats: Some(counters.dropped_stats),
+            operator: Some(operator_counts.to_json()),
+            live: Some(
+                live_report
+                    .as_ref()
+                    .map_or(serde_json::Value::Null, LiveReport::to_json),
+            ),
+            ..ShutdownEvent::default()
+        };
+        sink.write(rt::monotonic_ns(), &shutdown);
+        // The footer is attempted even after write errors; the first one is returned.
+        let log = sink.finish()?;
+        let stats = RunStats {
+            ticks: counters.ticks_run,
+            missed_ticks: counters.missed_total,
+            dropped_records: counters.dropped_records,
+            dropped_mode_changes: counters.dropped_events,
+            publish_errors: counters.publish_errors,
+            timing: run_timing,
+            loop_allocations: self.counting.then_some(run_timing.loop_allocations),
+            send_allocations: self.counting.then_some(run_timing.send_allocations),
+            log,
+            live: live_report,
+        };
+        print_summary(&stats, &log_files, mpc_percentiles.as_ref());
+        Ok(stats)
+    }
+}
+
+/// The start-up lines for the operator: the configuration, the gains, the law, the
+/// estimator.
+fn announce(loaded: &LoadedConfig, controller: &Controller, design: &Design) {
+    eprintln!("standstilld: config {}", loaded.origin);
+    let lines = |text: String| text.replace('\n', "\nstandstilld: ");
+    eprintln!("standstilld: {}", lines(design.synthesis.report()));
+    match controller.mpc() {
+        Some(m) => eprintln!("standstilld: {}", m.describe()),
+        None => eprintln!(
+            "standstilld: controller dlqr: V = -K x, saturated at +-{} V",
+            controller.params().voltage_limit_v
+        ),
+    }
+    if let Some(estimator) = &design.estimator {
+        eprintln!("standstilld: {}", lines(estimator.report()));
+    }
+}
+
+/// The real-time set-up of `[realtime]`, its warnings printed.
+fn enable_realtime(config: &Config) -> RealtimeReport {
+    let report = rt::enable_realtime(
+        config.realtime.priority,
+        config.realtime.cpu,
+        config.realtime.mlock,
+    );
+    for warning in &report.warnings {
+        eprintln!("standstilld: WARNING: {warning}");
+    }
+    if report.sched_fifo || report.mlocked {
         eprintln!(
-            "standstilld: the log lost {} records and {} events to write errors (first: {})",
-            log_io.dropped_records,
-            log_io.dropped_events,
-            log_io.first_error.as_deref().unwrap_or("")
+            "standstilld: real-time: SCHED_FIFO {}, mlockall {}, pinned {}",
+            report.sched_fifo, report.mlocked, report.pinned
         );
     }
-    let log_files = sink.files().to_vec();
-    sink.write_event(
-        rt::monotonic_ns(),
-        "shutdown",
-        &serde_json::json!({
-            "ticks": ticks_run,
-            "missed_ticks": missed_total,
-            "dropped_records": dropped,
-            "dropped_mode_changes": dropped_modes,
-            "publish_errors": publish_errors,
-            "final_mode": state.mode.name(),
-            "log_io": log_io.to_json(),
-            "timing": serde_json::to_value(run_timing).unwrap_or(serde_json::Value::Null),
-            "mpc_timing": mpc_percentiles
-                .map(|p| serde_json::to_value(p).unwrap_or(serde_json::Value::Null)),
-            "allocation_counting": counting,
-            "dropped_stats": dropped_stats,
-            "operator": operator_counts.to_json(),
-            "live": live_report.as_ref().map(LiveReport::to_json),
-        }),
-    );
-    // The footer is attempted even after write errors; the first one is returned.
-    let log = sink.finish()?;
+    report
+}
+
+/// What the start-up event says of the configuration and the controller.
+fn startup_event(loaded: &LoadedConfig, controller: &Controller, design: &Design) -> StartupEvent {
+    let config = &loaded.config;
+    let json = |value: Result<serde_json::Value, serde_json::Error>| value.ok();
+    StartupEvent {
+        config_file: Some(loaded.origin.clone()),
+        config: json(serde_json::to_value(config)),
+        synthesis: Some(design.synthesis.to_json()),
+        // The exact parameters of the step, for a bit-exact replay of this log.
+        controller: Some(*controller.params()),
+        // The law that proposes the voltage while balancing, and the MPC's set-up
+        // (null for the DLQR); its proposals are on /controller.
+        controller_kind: Some(config.controller),
+        mpc: controller.mpc().map(MpcController::to_json),
+        sensor_mode: Some(config.sensors.mode),
+        // Raw mode: the estimator's exact parameters and its design's evidence.
+        estimator: design.estimator.as_ref().map(estimator_json),
+        pid: Some(std::process::id()),
+        host: Some(log_files::host_name()),
+        version: Some(env!("CARGO_PKG_VERSION").to_owned()),
+        preset: json(serde_json::to_value(&design.synthesis.preset)),
+        ..StartupEvent::default()
+    }
+}
+
+/// The estimator's design as the start-up event records it.
+fn estimator_json(design: &EstimatorDesign) -> serde_json::Value {
+    let pairs =
+        |zs: &[standstill_control::Complex64]| zs.iter().map(|z| [z.re, z.im]).collect::<Vec<_>>();
+    serde_json::json!({
+        "params": serde_json::to_value(&design.params).ok(),
+        "noise_std": design.noise_std,
+        "posterior_std": design.posterior_std,
+        "estimator_eigenvalues": pairs(&design.estimator_eigenvalues),
+        "closed_loop_eigenvalues": pairs(&design.closed_loop_eigenvalues),
+        "spectral_radius": design.spectral_radius,
+    })
+}
+
+/// The run's figures for the operator, at exit.
+fn print_summary(stats: &RunStats, log_files: &[std::path::PathBuf], mpc: Option<&Percentiles>) {
     eprintln!(
-        "standstilld: stopped after {ticks_run} ticks, {missed_total} missed, {dropped} records dropped; log {}",
+        "standstilld: stopped after {} ticks, {} missed, {} records dropped; log {}",
+        stats.ticks,
+        stats.missed_ticks,
+        stats.dropped_records,
         log_files
             .iter()
             .map(|p| p.display().to_string())
             .collect::<Vec<_>>()
             .join(", ")
     );
-    for line in timing::report_lines(&run_timing) {
+    for line in timing::report_lines(&stats.timing) {
         eprintln!("standstilld: {line}");
     }
-    if let Some(p) = &mpc_percentiles {
+    if let Some(p) = mpc {
         eprintln!(
             "standstilld: timing mpc count={} p50={} p99={} p99.9={} max={}",
             p.count, p.p50_ns, p.p99_ns, p.p999_ns, p.max_ns
         );
     }
-    if let Some(live) = &live_report {
+    if let Some(live) = &stats.live {
         eprintln!(
             "standstilld: live view: {} frames, {} events, at most {} client(s), {} dropped",
             live.frames, live.events, live.clients_max, live.dropped
         );
     }
-    let loop_allocations = counting.then_some(run_timing.loop_allocations);
-    let send_allocations = counting.then_some(run_timing.send_allocations);
-    match (loop_allocations, send_allocations) {
+    match (stats.loop_allocations, stats.send_allocations) {
         (Some(ours), Some(sends)) => eprintln!(
             "standstilld: loop allocations {ours} (outside iceoryx2's send), {sends} in iceoryx2's send_copy"
         ),
         _ => eprintln!("standstilld: loop allocations not counted"),
     }
-    Ok(RunStats {
-        ticks: ticks_run,
-        missed_ticks: missed_total,
-        dropped_records: dropped,
-        dropped_mode_changes: dropped_modes,
-        publish_errors,
-        timing: run_timing,
-        loop_allocations,
-        send_allocations,
-        log,
-        live: live_report,
-    })
 }
 
 #[cfg(test)]

@@ -7,7 +7,6 @@
 //! balanced), reads the MCAP log back with `standstill_log::read_log` and summarizes
 //! it.
 
-use standstill_controller::config::SensorMode;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -15,7 +14,12 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
+use standstill_control::settling_time;
+use standstill_controller::config::SensorMode;
+use standstill_controller::events::{FaultEvent, ModeEvent, ShutdownEvent, StartupEvent};
+use standstill_controller::{ModeKind, SafeReasonKind};
 use standstill_log::{LogContents, read_log};
+use standstill_report::timing::nearest_rank;
 
 use standstill_controller::RequestResult;
 
@@ -77,16 +81,12 @@ impl Percentiles {
         if values_ns.is_empty() {
             return Self::default();
         }
-        let mut sorted = values_ns.to_vec();
-        sorted.sort_unstable();
-        let rank = |p: f64| {
-            let k = ((p * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
-            sorted[k - 1] as f64 / 1000.0
-        };
+        let mut sorted: Vec<f64> = values_ns.iter().map(|&ns| ns as f64 / 1000.0).collect();
+        sorted.sort_unstable_by(f64::total_cmp);
         Self {
-            p50_us: rank(0.50),
-            p99_us: rank(0.99),
-            max_us: sorted[sorted.len() - 1] as f64 / 1000.0,
+            p50_us: nearest_rank(&sorted, 0.50),
+            p99_us: nearest_rank(&sorted, 0.99),
+            max_us: nearest_rank(&sorted, 1.0),
         }
     }
 }
@@ -332,7 +332,7 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
         source,
     })?;
     // Check the configuration here, so that a bad one fails before any child starts.
-    let loaded = standstill_controller::Config::load(options.config.as_deref())?;
+    let loaded = standstill_controller::config::Config::load(options.config.as_deref())?;
     let mut config = loaded.config.clone();
     config.rate_hz = options.rate_hz;
     config.sim.initial_roll_rate_deg_s = options.kick_deg_s;
@@ -630,19 +630,17 @@ fn summarize_inner(
     let deadlines = ints(timing, "deadline_ns");
     let missed: u64 = ints(timing, "missed_ticks").iter().sum();
     let dropped_in_records = ints(timing, "dropped_records").last().copied().unwrap_or(0);
-    let shutdown = contents.event_detail("shutdown");
-    let dropped_at_shutdown = shutdown
-        .as_ref()
-        .and_then(|v| v["dropped_records"].as_u64())
-        .unwrap_or(dropped_in_records);
-    let controller_kind = contents
-        .event_detail("startup")
-        .and_then(|v| v["controller_kind"].as_str().map(str::to_owned))
-        .unwrap_or_else(|| "dlqr".to_owned());
+    let shutdown = ShutdownEvent::of(&contents).unwrap_or_default();
+    let dropped_at_shutdown = shutdown.dropped_records.unwrap_or(dropped_in_records);
+    let controller_kind = StartupEvent::of(&contents)
+        .and_then(|s| s.controller_kind)
+        .unwrap_or_default()
+        .name()
+        .to_owned();
     let laws = ints(controller, "law");
     let count_law = |pred: fn(standstill_controller::Law) -> bool| {
         laws.iter()
-            .filter(|&&code| pred(standstill_controller::Law::from_code(code as u32)))
+            .filter(|&&code| pred(standstill_controller::Law::of_logged(code)))
             .count() as u64
     };
     let mpc_ticks = count_law(|l| l == standstill_controller::Law::Mpc);
@@ -652,9 +650,9 @@ fn summarize_inner(
         .filter(|&ns| ns > 0)
         .collect();
     let loop_allocations = shutdown
-        .as_ref()
-        .filter(|v| v["allocation_counting"] == true)
-        .and_then(|v| v["timing"]["loop_allocations"].as_u64());
+        .timing
+        .filter(|_| shutdown.allocation_counting == Some(true))
+        .map(|t| t.loop_allocations);
     let release_ns = release_stamp_ns
         .or_else(|| deadlines.first().copied())
         .unwrap_or(0);
@@ -687,14 +685,9 @@ fn summarize_inner(
     // Settled: within 2 % of the peak, or within three times that RMS when the noise
     // keeps the roll wider than 2 % of the peak.
     let band = (0.02 * peak_roll).max(3.0 * final_rms_roll);
-    let settling_time_s = match after
-        .iter()
-        .rposition(|&i| roll[i].abs() > band || roll[i].is_nan())
-    {
-        None => after.first().map(|&i| t_of(deadlines[i]).max(0.0)),
-        Some(k) if k + 1 < after.len() => Some(t_of(deadlines[after[k + 1]])),
-        Some(_) => None,
-    };
+    let after_t: Vec<f64> = after.iter().map(|&i| t_of(deadlines[i]).max(0.0)).collect();
+    let after_roll: Vec<f64> = after.iter().map(|&i| roll[i]).collect();
+    let settling_time_s = settling_time(&after_t, &after_roll, band);
     let peak_pendulum_rate = after
         .iter()
         .filter_map(|&i| pendulum_rate.get(i))
@@ -703,31 +696,32 @@ fn summarize_inner(
     let peak_voltage = voltage.iter().map(|v| v.abs()).fold(0.0, f64::max);
 
     let mut faults = Vec::new();
-    for event in &contents.events {
-        if event.kind != "mode" {
-            continue;
-        }
-        let Ok(detail) = serde_json::from_str::<serde_json::Value>(&event.json) else {
-            continue;
-        };
-        if detail["to"] == "safe" {
+    for (stamp_ns, event) in ModeEvent::all(&contents) {
+        if event.to == ModeKind::Safe {
             faults.push(FaultEntry {
                 source: "daemon".into(),
-                t_s: t_of(event.stamp_ns),
-                kind: detail["reason_kind"].as_str().unwrap_or("").to_owned(),
-                detail: detail["reason"].as_str().unwrap_or("").to_owned(),
+                t_s: t_of(stamp_ns),
+                kind: event
+                    .reason_kind
+                    .map_or("", SafeReasonKind::name)
+                    .to_owned(),
+                detail: event.reason.unwrap_or_default(),
             });
         }
     }
     let mut dead_man_events_s = Vec::new();
     for event in sim_events {
         match event.event.as_str() {
-            "fault" => faults.push(FaultEntry {
-                source: "sim".into(),
-                t_s: event.t_s,
-                kind: event.json["kind"].as_str().unwrap_or("").to_owned(),
-                detail: format!("injected at t = {} s", event.json["at_s"]),
-            }),
+            "fault" => {
+                if let Ok(fault) = serde_json::from_value::<FaultEvent>(event.json.clone()) {
+                    faults.push(FaultEntry {
+                        source: "sim".into(),
+                        t_s: event.t_s,
+                        kind: fault.kind,
+                        detail: format!("injected at t = {} s", fault.at_s),
+                    });
+                }
+            }
             "fell" => faults.push(FaultEntry {
                 source: "sim".into(),
                 t_s: event.t_s,

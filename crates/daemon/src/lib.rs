@@ -4,25 +4,33 @@
 //! configuration, the gains, the pure step with its safety state machine, the
 //! contract's payloads) is `standstill-controller`; this crate adds what moves it:
 //!
-//! - [`ipc`]: the contract's iceoryx2 services (names, buffer sizes), opened the same
-//!   way by both sides;
-//! - [`control_loop`]: `standstilld run`, the fixed-rate loop around the step;
+//! The modules the binary, the tests and the benches use are public; the rest are the
+//! crate's own (`pub(crate)`), and named here without links:
+//!
+//! - [`ipc`]: the contract's iceoryx2 services (one description per service), opened
+//!   the same way by both sides;
+//! - [`control_loop`]: `standstilld run`, the fixed-rate loop around the controller's
+//!   tick, in start, tick and finish;
 //! - [`arming`]: `standstilld arm`, `disarm` and `status`, the operator's side;
-//! - [`operator`]: the daemon's thread that receives the arm requests and publishes
-//!   the status, so that the loop never handles an operator's connection;
-//! - [`logger`]: the logger thread that drains the loop's queues into the MCAP log;
+//! - `operator`: the daemon's thread that receives the arm requests and publishes the
+//!   status, so that the loop never handles an operator's connection;
+//! - `logger`: the logger thread that drains the loop's queues into the MCAP log, as
+//!   typed events;
 //! - [`log_files`]: where the log goes (one file, or a rotated directory with
 //!   retention) and what a write error costs;
+//! - `live`: the live view over the Foxglove WebSocket protocol;
 //! - [`simulated_driver`]: `standstilld sim`, the simulated motor driver, with fault
 //!   injection;
+//! - `sensor_chain` and `raw_sensors`: the simulated sensors from the plant to a sample
+//!   (delay, stamps, faults; the raw measurement's noise), for the simulated driver and
+//!   the offline loop alike;
+//! - [`offline`]: the closed loop of plant, sensors and the controller in one thread
+//!   (the estimator's tests and tables);
 //! - [`demo`]: the main job, `sim` and `run` as two processes, and its summary;
 //! - [`replay_log`]: `standstilld replay`, a log through its own or another controller;
-//! - [`raw_sensors`] and [`offline`]: the simulated bike computer's sensors, and the
-//!   closed loop of plant, sensors, estimator and step in one thread (the estimator's
-//!   tests and tables);
-//! - [`rt`] and [`notify`]: the real-time set-up, clocks and signals, and systemd's
+//! - [`rt`] and `notify`: the real-time set-up, clocks and signals, and systemd's
 //!   notifications;
-//! - [`timing`]: the loop's fixed-size timing histograms and its `/stats` summaries;
+//! - `timing`: the loop's fixed-size timing histograms and its `/stats` summaries;
 //! - [`alloc_count`]: the counting allocator `standstilld` installs, so that the
 //!   running loop reports its own allocations.
 #![deny(unsafe_code)]
@@ -33,16 +41,17 @@ pub mod control_loop;
 pub mod demo;
 mod error;
 pub mod ipc;
-pub mod live;
+pub(crate) mod live;
 pub mod log_files;
-pub mod logger;
-pub mod notify;
+pub(crate) mod logger;
+pub(crate) mod notify;
 pub mod offline;
-pub mod operator;
-pub mod raw_sensors;
+pub(crate) mod operator;
+pub(crate) mod raw_sensors;
 pub mod replay_log;
 pub mod rt;
+pub(crate) mod sensor_chain;
 pub mod simulated_driver;
-pub mod timing;
+pub(crate) mod timing;
 
 pub use error::DaemonError;

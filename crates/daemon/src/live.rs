@@ -29,6 +29,7 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use prost::Message as _;
+use standstill_controller::events::LogEvent as _;
 use standstill_log::foxglove::FoxgloveError;
 use standstill_log::foxglove::messages::{Log, SceneUpdate};
 use standstill_log::foxglove::{
@@ -374,7 +375,11 @@ fn live_thread(
         }
         while let Ok(change) = modes.pop() {
             let stamp = wall(change.stamp_ns);
-            log_channel.log_with_time(&event_log(stamp, "mode", &change.to_json()), stamp);
+            let event = change.event();
+            if let Ok(detail) = serde_json::to_value(&event) {
+                let line = event_log(stamp, event.kind(), event.level(), &detail);
+                log_channel.log_with_time(&line, stamp);
+            }
             report.events += 1;
         }
         report.clients_max = report.clients_max.max(server.client_count());

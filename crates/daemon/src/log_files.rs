@@ -14,6 +14,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use standstill_controller::config::LogConfig;
+use standstill_controller::events::{
+    ClockReading, LogEvent, LogFileRef, StartupEvent, write_event,
+};
 use standstill_dynamics::BikeParams;
 use standstill_log::{
     LogError, LogSummary, LogWriter, PendulumKind, SceneGeometry, StatsRecord, TickRecord,
@@ -96,7 +99,7 @@ pub struct LogSink {
     options: WriterOptions,
     writer: LogWriter,
     files: Vec<PathBuf>,
-    startup: Option<serde_json::Value>,
+    startup: Option<StartupEvent>,
     /// Log time of the first tick in the current file.
     file_start_ns: Option<u64>,
     /// The current file has failed a write (mcap refuses every later one).
@@ -195,31 +198,27 @@ impl LogSink {
     /// Writes the start-up event into the current file and keeps it for the top of
     /// every later file; each copy gets a `log_file` member (index, path, previous
     /// file) and is otherwise the same.
-    pub fn write_startup(&mut self, stamp_ns: u64, detail: serde_json::Value) {
-        self.startup = Some(detail);
+    pub fn write_startup(&mut self, stamp_ns: u64, startup: StartupEvent) {
+        self.startup = Some(startup);
         self.write_startup_copy(stamp_ns);
     }
 
     fn write_startup_copy(&mut self, stamp_ns: u64) {
-        let Some(detail) = &self.startup else {
+        let Some(startup) = &self.startup else {
             return;
         };
-        let mut detail = detail.clone();
-        if let Some(object) = detail.as_object_mut() {
-            let index = self.files.len() - 1;
-            let previous = index
-                .checked_sub(1)
-                .map(|i| self.files[i].display().to_string());
-            object.insert(
-                "log_file".into(),
-                serde_json::json!({
-                    "index": index,
-                    "path": self.writer.path().display().to_string(),
-                    "previous": previous,
-                }),
-            );
-        }
-        self.write_event(stamp_ns, "startup", &detail);
+        let index = self.files.len() - 1;
+        let copy = StartupEvent {
+            log_file: Some(LogFileRef {
+                index: index as u64,
+                path: self.writer.path().display().to_string(),
+                previous: index
+                    .checked_sub(1)
+                    .map(|i| self.files[i].display().to_string()),
+            }),
+            ..startup.clone()
+        };
+        self.write(stamp_ns, &copy);
     }
 
     /// Writes one tick, first starting a new file when the current one is due (in
@@ -236,9 +235,9 @@ impl LogSink {
         }
     }
 
-    /// Writes one event; a failure is counted, never returned.
-    pub fn write_event(&mut self, stamp_ns: u64, kind: &str, detail: &serde_json::Value) {
-        if let Err(e) = self.writer.write_event(stamp_ns, kind, detail) {
+    /// Writes one event ([`write_event`]); a failure is counted, never returned.
+    pub fn write<E: LogEvent>(&mut self, stamp_ns: u64, event: &E) {
+        if let Err(e) = write_event(&mut self.writer, stamp_ns, event) {
             self.counts.dropped_events += 1;
             self.note_error(e);
         }
@@ -487,15 +486,15 @@ pub fn utc_compact(unix_ns: u64) -> String {
     format!("{y:04}{mo:02}{d:02}T{h:02}{mi:02}{s:02}Z")
 }
 
-/// A wall-clock reading with the monotonic time it was taken at, as JSON
-/// (`utc`, `unix_ns`, `monotonic_ns`): the pair maps any logged monotonic stamp to
-/// wall-clock time.
-pub fn clock_reading_json(unix_ns: u64, monotonic_ns: u64) -> serde_json::Value {
-    serde_json::json!({
-        "utc": utc_rfc3339(unix_ns),
-        "unix_ns": unix_ns,
-        "monotonic_ns": monotonic_ns,
-    })
+/// A wall-clock reading with the monotonic time it was taken at: the pair maps any
+/// logged monotonic stamp to wall-clock time.
+pub fn clock_reading(unix_ns: u64, monotonic_ns: u64) -> ClockReading {
+    ClockReading {
+        utc: utc_rfc3339(unix_ns),
+        unix_ns,
+        monotonic_ns,
+        tick: None,
+    }
 }
 
 /// The machine's host name (Linux: `/proc/sys/kernel/hostname`), or `unknown`.
@@ -563,7 +562,10 @@ mod tests {
             ..WriterOptions::default()
         };
         let mut sink = LogSink::open(LogTarget::Directory(policy), options).expect("open");
-        let detail = serde_json::json!({"controller": {"k": [1.5, -2.0]}, "pid": 7});
+        let detail = StartupEvent {
+            pid: Some(7),
+            ..StartupEvent::default()
+        };
         sink.write_startup(5, detail.clone());
         let n = 3_000;
         for i in 0..n {
@@ -599,9 +601,9 @@ mod tests {
             );
             let first = log.events.first().expect("an event");
             assert_eq!(first.kind, "startup");
-            let startup: serde_json::Value = serde_json::from_str(&first.json).expect("json");
-            assert_eq!(startup["controller"], detail["controller"]);
-            assert_eq!(startup["log_file"]["index"], index);
+            let startup: StartupEvent = serde_json::from_str(&first.json).expect("json");
+            assert_eq!(startup.pid, detail.pid);
+            assert_eq!(startup.log_file.map(|f| f.index), Some(index as u64));
             assert_eq!(log.clock, Some(clock), "{}", file.display());
             // The limit is checked per closed chunk, on top of what every file holds
             // anyway (the schemas, written at the start and again in the summary: the

@@ -2,9 +2,10 @@
 //! itself never touches a file.
 //!
 //! The loop hands over plain data through three bounded lock-free queues (rtrb): one
-//! [`TickRecord`] per tick, a [`ModeChange`] per change of the safety mode, and a
-//! [`StatsRecord`] (the loop's timing) once a second. The
-//! thread writes the start-up event first (it waits for it, so that the log begins
+//! [`TickRecord`] per tick, a [`LoopEvent`] per change of the safety mode and per arm
+//! or disarm request, and a [`StatsRecord`] (the loop's timing) once a second. The
+//! thread writes them as the typed events of `standstill_controller::events`; it
+//! writes the start-up event first (it waits for it, so that the log begins
 //! with the configuration and the gains), then drains the queues until the loop says
 //! it is done, and hands the writer back for the shutdown event.
 
@@ -14,10 +15,11 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use standstill_controller::Mode;
+use standstill_controller::events::{ClockReading, ModeEvent, RequestEvent, StartupEvent};
 use standstill_log::{StatsRecord, TickRecord};
 
 use crate::DaemonError;
-use crate::log_files::{LogSink, clock_reading_json};
+use crate::log_files::{LogSink, clock_reading};
 use crate::rt;
 
 /// A mode change, handed from the loop to the logger thread (plain data, no
@@ -35,23 +37,19 @@ pub struct ModeChange {
 }
 
 impl ModeChange {
-    /// The JSON detail of the `mode` event.
-    pub fn to_json(&self) -> serde_json::Value {
-        let (reason_kind, reason) = match &self.to {
-            Mode::Safe(reason) => (
-                serde_json::Value::from(reason.kind()),
-                serde_json::Value::from(reason.to_string()),
-            ),
-            _ => (serde_json::Value::Null, serde_json::Value::Null),
-        };
-        serde_json::json!({
-            "tick": self.tick,
-            "from": self.from.name(),
-            "to": self.to.name(),
-            "reason_kind": reason_kind,
-            "reason": reason,
-        })
+    /// The log's event of the change.
+    pub fn event(&self) -> ModeEvent {
+        ModeEvent::new(self.tick, self.from, self.to)
     }
+}
+
+/// What the loop tells the log besides its ticks, in the order it happened.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LoopEvent {
+    /// The safety mode changed.
+    Mode(ModeChange),
+    /// An arm or disarm request was handled, at this `CLOCK_MONOTONIC` time, ns.
+    Request(u64, RequestEvent),
 }
 
 /// The loop's side of the logger's queues.
@@ -59,8 +57,8 @@ impl ModeChange {
 pub struct LoggerQueues {
     /// One record per tick.
     pub ticks: rtrb::Producer<TickRecord>,
-    /// One change per change of the safety mode.
-    pub modes: rtrb::Producer<ModeChange>,
+    /// One event per change of the safety mode and per request.
+    pub events: rtrb::Producer<LoopEvent>,
     /// The loop's timing, once a second.
     pub stats: rtrb::Producer<StatsRecord>,
 }
@@ -68,7 +66,7 @@ pub struct LoggerQueues {
 /// The logger's side of the queues.
 struct Consumers {
     ticks: rtrb::Consumer<TickRecord>,
-    modes: rtrb::Consumer<ModeChange>,
+    events: rtrb::Consumer<LoopEvent>,
     stats: rtrb::Consumer<StatsRecord>,
 }
 
@@ -76,7 +74,7 @@ struct Consumers {
 fn logger_thread(sink: &mut LogSink, queues: &mut Consumers, done: &AtomicBool) {
     let Consumers {
         ticks,
-        modes,
+        events,
         stats,
     } = queues;
     loop {
@@ -84,23 +82,15 @@ fn logger_thread(sink: &mut LogSink, queues: &mut Consumers, done: &AtomicBool) 
         // is written.
         let finished = done.load(Ordering::Acquire);
         let mut idle = true;
-        while let Ok(change) = modes.pop() {
+        while let Ok(event) = events.pop() {
             idle = false;
-            let detail = change.to_json();
-            match &change.to {
-                Mode::Safe(reason) => eprintln!(
-                    "standstilld: tick {}: {} -> safe: {reason}",
-                    change.tick,
-                    change.from.name()
-                ),
-                to => eprintln!(
-                    "standstilld: tick {}: {} -> {}",
-                    change.tick,
-                    change.from.name(),
-                    to.name()
-                ),
+            match event {
+                LoopEvent::Mode(change) => {
+                    print_mode_change(&change);
+                    sink.write(change.stamp_ns, &change.event());
+                }
+                LoopEvent::Request(stamp_ns, request) => sink.write(stamp_ns, &request),
             }
-            sink.write_event(change.stamp_ns, "mode", &detail);
         }
         while let Ok(record) = ticks.pop() {
             idle = false;
@@ -120,33 +110,44 @@ fn logger_thread(sink: &mut LogSink, queues: &mut Consumers, done: &AtomicBool) 
     }
 }
 
+/// The operator's line for a mode change.
+fn print_mode_change(change: &ModeChange) {
+    match &change.to {
+        Mode::Safe(reason) => eprintln!(
+            "standstilld: tick {}: {} -> safe: {reason}",
+            change.tick,
+            change.from.name()
+        ),
+        to => eprintln!(
+            "standstilld: tick {}: {} -> {}",
+            change.tick,
+            change.from.name(),
+            to.name()
+        ),
+    }
+}
+
 /// Adds `first_tick` to the start-up detail: the first tick's number, its deadline
 /// (`CLOCK_MONOTONIC`) and that deadline in wall-clock time, mapped through the
 /// `wall_clock_start` reading of the detail (so no clock is read on the loop's path).
-fn with_first_tick(mut detail: serde_json::Value, first: Option<&TickRecord>) -> serde_json::Value {
-    let start = &detail["wall_clock_start"];
-    let first_tick = match (
-        first,
-        start["unix_ns"].as_u64(),
-        start["monotonic_ns"].as_u64(),
-    ) {
-        (Some(record), Some(unix_ns), Some(monotonic_ns)) => {
+fn with_first_tick(mut startup: StartupEvent, first: Option<&TickRecord>) -> StartupEvent {
+    let first_tick = match (first, &startup.wall_clock_start) {
+        (Some(record), Some(start)) => {
             let deadline = record.timing.deadline_ns;
-            let unix = if deadline >= monotonic_ns {
-                unix_ns.saturating_add(deadline - monotonic_ns)
+            let unix = if deadline >= start.monotonic_ns {
+                start.unix_ns.saturating_add(deadline - start.monotonic_ns)
             } else {
-                unix_ns.saturating_sub(monotonic_ns - deadline)
+                start.unix_ns.saturating_sub(start.monotonic_ns - deadline)
             };
-            let mut reading = clock_reading_json(unix, deadline);
-            reading["tick"] = record.timing.tick.into();
-            reading
+            Some(ClockReading {
+                tick: Some(record.timing.tick),
+                ..clock_reading(unix, deadline)
+            })
         }
-        _ => serde_json::Value::Null,
+        _ => None,
     };
-    if let Some(object) = detail.as_object_mut() {
-        object.insert("first_tick".into(), first_tick);
-    }
-    detail
+    startup.first_tick = Some(first_tick);
+    startup
 }
 
 /// The running logger thread.
@@ -169,16 +170,16 @@ impl Logger {
     pub fn spawn(
         mut sink: LogSink,
         tick_capacity: usize,
-        startup: std::sync::mpsc::Receiver<serde_json::Value>,
+        startup: std::sync::mpsc::Receiver<StartupEvent>,
     ) -> Result<(Self, LoggerQueues), DaemonError> {
         let (tick_tx, tick_rx) = rtrb::RingBuffer::<TickRecord>::new(tick_capacity);
-        let (mode_tx, mode_rx) = rtrb::RingBuffer::<ModeChange>::new(256);
+        let (event_tx, event_rx) = rtrb::RingBuffer::<LoopEvent>::new(256);
         // A minute of summaries: the logger never falls that far behind unless the
         // disk hangs, and then the tick queue overflows first.
         let (stats_tx, stats_rx) = rtrb::RingBuffer::<StatsRecord>::new(64);
         let mut consumers = Consumers {
             ticks: tick_rx,
-            modes: mode_rx,
+            events: event_rx,
             stats: stats_rx,
         };
         let done = Arc::new(AtomicBool::new(false));
@@ -206,7 +207,7 @@ impl Logger {
         };
         let queues = LoggerQueues {
             ticks: tick_tx,
-            modes: mode_tx,
+            events: event_tx,
             stats: stats_tx,
         };
         Ok((Self { handle, done }, queues))
@@ -226,6 +227,7 @@ impl Logger {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use standstill_controller::{ModeKind, SafeReasonKind};
 
     #[test]
     fn a_mode_change_names_its_reason() {
@@ -235,9 +237,29 @@ mod tests {
             from: Mode::Balancing,
             to: Mode::Safe(standstill_controller::SafeReason::StaleSample { age_ns: 60_000_000 }),
         };
-        let json = change.to_json();
-        assert_eq!(json["reason_kind"], "stale_sample");
-        assert_eq!(json["to"], "safe");
-        assert_eq!(json["tick"], 7);
+        let event = change.event();
+        assert_eq!(event.reason_kind, Some(SafeReasonKind::StaleSample));
+        assert_eq!(
+            (event.from, event.to, event.tick),
+            (ModeKind::Balancing, ModeKind::Safe, 7)
+        );
+    }
+
+    #[test]
+    fn the_first_tick_is_mapped_to_the_wall_clock() {
+        let startup = StartupEvent {
+            wall_clock_start: Some(clock_reading(5_000_000_000, 1_000)),
+            ..StartupEvent::default()
+        };
+        let mut record = TickRecord::default();
+        record.timing.tick = 3;
+        record.timing.deadline_ns = 2_000;
+        let first = with_first_tick(startup.clone(), Some(&record)).first_tick;
+        let first = first.flatten().expect("a first tick");
+        assert_eq!(
+            (first.unix_ns, first.monotonic_ns, first.tick),
+            (5_000_001_000, 2_000, Some(3))
+        );
+        assert_eq!(with_first_tick(startup, None).first_tick, Some(None));
     }
 }

@@ -11,7 +11,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use standstill_controller::config::SensorMode;
-use standstill_controller::{Config, ControllerError, LoadedConfig, gains};
+use standstill_controller::config::{Config, LoadedConfig};
+use standstill_controller::{ControllerError, gains};
 use standstill_daemon::DaemonError;
 use standstill_daemon::alloc_count::CountingAllocator;
 use standstill_daemon::arming::{self, Action, StatusReport};

@@ -4,35 +4,32 @@
 //! `examples/estimator_table.rs` run; the daemon and the simulated driver run the same
 //! pieces across two processes.
 //!
-//! Each tick (at `rate_hz`): the sensors sample the plant as it was `sim.sensor_delay_ms`
-//! earlier; in raw mode the estimator turns that into a state (in ideal mode the state
-//! is exact, delayed the same); [`step()`] computes the command; the plant is integrated
-//! with RK4 at `sim.step_s`, the voltage held. The bicycle is held upright and still
+//! Each tick (at `rate_hz`): the [`sensor_chain`](crate::sensor_chain) the simulated
+//! driver uses samples the plant as it was `sim.sensor_delay_ms` earlier (the sample
+//! the driver would have published last before the tick); the [`Controller`] the
+//! daemon's loop runs makes the command of it (in raw mode through its estimator); the
+//! plant is integrated with RK4 at `sim.step_s`, the voltage held. The bicycle is held upright and still
 //! for `hold_s` (as a person holds it before arming: the estimator meanwhile learns the
 //! gyro's bias), then armed; when the controller engages it is released with the
 //! kick, as the simulated driver does.
 //!
-//! With `controller = "mpc"` the MPC is solved in the same ticks as the daemon's loop
-//! solves it ([`MpcController::solves_in`]). There is no real time here: every solve
-//! counts as within its budget (a solve that fails still falls back to `-K x`), so an
+//! With `controller = "mpc"` the controller solves the MPC in the same ticks as in the
+//! daemon's loop. There is no real time here ([`NoClock`]): every solve counts as
+//! within its budget (a solve that fails still falls back to `-K x`), so an
 //! offline run shows what the law does, not what the machine's timing does.
 //! [`largest_recovered_kick`] bisects the largest push a configuration recovers from.
 
 use nalgebra::{SVector, Vector1};
-use standstill_control::{RecoverableLimit, RecoverySearch, search_recoverable};
+use standstill_control::{RecoverableLimit, RecoverySearch, search_recoverable, settling_time};
 use standstill_controller::config::{LoadedConfig, SensorMode};
-use standstill_controller::contract::{
-    COMMAND_MODE_VOLTAGE, STATUS_ARM_SWITCH, STATUS_SIMULATED, SensorSample,
-};
-use standstill_controller::estimator::{Estimate, EstimatorState, estimate};
-use standstill_controller::estimator_design::{EstimatorDesign, design_estimator};
-use standstill_controller::{
-    ArmAction, ControllerState, Law, Mode, MpcController, Proposal, TickInput, gains, step,
-};
+use standstill_controller::contract::{COMMAND_MODE_VOLTAGE, STATUS_ARM_SWITCH, STATUS_SIMULATED};
+use standstill_controller::estimator::Estimate;
+use standstill_controller::estimator_design::EstimatorDesign;
+use standstill_controller::{ArmAction, Controller, Law, Mode, NoClock, TickTime, gains};
 use standstill_dynamics::{Model, rk4_step, state};
 
 use crate::DaemonError;
-use crate::raw_sensors::RawSensorSim;
+use crate::sensor_chain::{SensorChain, SensorFaults};
 
 /// Roll at which the bicycle lies on the ground and the run ends.
 const ON_THE_GROUND_RAD: f64 = 80.0 * std::f64::consts::PI / 180.0;
@@ -132,7 +129,7 @@ impl OfflineRun {
     /// The first safe state's reason kind, if any.
     pub fn safe_reason(&self) -> Option<(f64, &'static str)> {
         self.ticks.iter().find_map(|t| match t.mode {
-            Mode::Safe(reason) => Some((t.t_s, reason.kind())),
+            Mode::Safe(reason) => Some((t.t_s, reason.kind().name())),
             _ => None,
         })
     }
@@ -140,10 +137,9 @@ impl OfflineRun {
     /// Time from which |roll| stays within `band_rad`, s; `None` when it does not by
     /// the end.
     pub fn settling_time_within(&self, band_rad: f64) -> Option<f64> {
-        match self.ticks.iter().rposition(|t| t.truth[0].abs() > band_rad) {
-            None => self.ticks.first().map(|t| t.t_s),
-            Some(last) => (last + 1 < self.ticks.len()).then(|| self.ticks[last + 1].t_s),
-        }
+        let t: Vec<f64> = self.ticks.iter().map(|t| t.t_s).collect();
+        let roll: Vec<f64> = self.ticks.iter().map(|t| t.truth[0]).collect();
+        settling_time(&t, &roll, band_rad)
     }
 
     /// The largest value of `f` over the run.
@@ -188,38 +184,19 @@ pub fn run_offline(
     options: &OfflineOptions,
 ) -> Result<OfflineRun, DaemonError> {
     let config = &loaded.config;
-    let synthesis = gains::synthesize(loaded)?;
-    let params = synthesis.controller_params(loaded);
-    let model = gains::plant(&synthesis.preset, &loaded.origin)?;
-    let kt = synthesis.torque_constant_nm_per_a();
-    let raw_mode = options.mode.unwrap_or(config.sensors.mode) == SensorMode::Raw;
-    let design = if raw_mode {
-        Some(design_estimator(loaded, &synthesis)?)
-    } else {
-        None
-    };
-    let mut sensors = RawSensorSim::new(config, kt);
-    let mut mpc = MpcController::from_config(loaded, &synthesis)?;
-
-    let dt = synthesis.dt_s;
-    let step_s = config.sim.step_s;
-    let substeps = (dt / step_s).round().max(1.0) as usize;
+    let mode = options.mode.unwrap_or(config.sensors.mode);
+    let (mut controller, design) = Controller::with_sensor_mode(loaded, mode)?;
+    let model = gains::plant(&design.synthesis.preset, &loaded.origin)?;
+    let kt = design.synthesis.torque_constant_nm_per_a();
+    let dt = design.synthesis.dt_s;
+    let substeps = (dt / config.sim.step_s).round().max(1.0) as usize;
     let step_s = dt / substeps as f64;
-    let delay_steps = (config.sim.sensor_delay_ms * 1e-3 / step_s).round() as usize;
+    let mut sensors = SensorChain::new(config, mode, step_s, kt);
     let dt_ns = (dt * 1e9).round() as u64;
-    let delay_ns = (config.sim.sensor_delay_ms * 1e6).round() as u64;
     let base_ns = 1_000_000_000u64;
 
     let mut x = SVector::<f64, 5>::zeros();
-    let mut voltage = 0.0;
-    // The plant's states (and derivatives) at the last integration steps, newest last,
-    // for the sensors' delay.
-    let mut history: std::collections::VecDeque<(SVector<f64, 5>, SVector<f64, 5>)> =
-        std::collections::VecDeque::from([(x, model.f(&x, &Vector1::new(voltage)))]);
-    let mut controller = ControllerState::new();
-    let mut estimator = EstimatorState::default();
     let mut released_at: Option<u64> = None;
-    let mut held_imu: Option<standstill_controller::contract::RawSensorSample> = None;
     let mut ticks = Vec::new();
     let mut fell = false;
     let total_ticks = (options.duration_s / dt).round() as u64 + 1;
@@ -245,97 +222,55 @@ pub fn run_offline(
             sensors.noise_mut().step_gyro_bias(size.to_radians());
             bias_stepped = true;
         }
-        let (x_seen, x_dot_seen) = history[history.len() - 1 - delay_steps.min(history.len() - 1)];
-        let stamp_ns = now_ns - delay_ns.min(now_ns);
-
-        let (sample, estimate_out, estimator_fault) = if let Some(design) = &design {
-            let mut raw = sensors.measure(&x_seen, &x_dot_seen, stamp_ns, stamp_ns, flags);
-            let fault = options
-                .imu_fault
-                .filter(|(at, _)| released_at.is_some() && t_s >= *at);
-            match fault {
-                Some((_, ImuFault::Stuck)) => {
-                    let held = *held_imu.get_or_insert(raw);
-                    raw.gyro_rad_s = held.gyro_rad_s;
-                    raw.accel_m_s2 = held.accel_m_s2;
-                }
-                Some((_, ImuFault::Saturated)) => {
-                    raw.gyro_rad_s[0] = config.sensors.gyro_range_deg_s.to_radians();
-                }
-                None => {}
-            }
-            let (next, out) = estimate(&design.params, &model, &estimator, &raw);
-            estimator = next;
-            (out.as_sample(&raw, kt), Some(out), out.fault)
-        } else {
-            let sample = SensorSample {
-                seq: tick + 1,
-                stamp_ns,
-                roll_rad: x_seen[state::ROLL],
-                roll_rate_rad_s: x_seen[state::ROLL_RATE],
-                pendulum_angle_rad: x_seen[state::PENDULUM_ANGLE],
-                pendulum_rate_rad_s: x_seen[state::PENDULUM_RATE],
-                motor_current_a: x_seen[state::MOTOR_TORQUE] / kt,
-                status_flags: flags,
-                reserved: 0,
-            };
-            (sample, None, None)
+        let fault = options
+            .imu_fault
+            .filter(|(at, _)| released_at.is_some() && t_s >= *at)
+            .map(|(_, fault)| fault);
+        let faults = SensorFaults {
+            frozen: fault == Some(ImuFault::Stuck),
+            gyro_saturated: fault == Some(ImuFault::Saturated),
+            ..SensorFaults::default()
         };
+        // The newest sample the driver would have published by the tick.
+        let measurement = sensors.measure(now_ns, flags, faults).measurement();
         let request = if tick == arm_tick {
             ArmAction::Arm
         } else {
             ArmAction::None
         };
-        // No real time offline: the solve counts as taking no time against its budget.
-        let proposal = match &mut mpc {
-            Some(m) if MpcController::solves_in(controller.mode, request) => {
-                Proposal::of_solve(m.solve(&sample), 0, m.budget_ns())
-            }
-            _ => Proposal::None,
-        };
-        let input = TickInput {
+        let time = TickTime {
             tick,
             now_ns,
             missed_ticks: 0,
-            request,
-            estimator_fault,
-            proposal,
         };
-        let (next, command, record) = step(&controller, &sample, input, &params);
-        controller = next;
-        estimator.commanded(&command);
-        voltage = if command.mode == COMMAND_MODE_VOLTAGE {
-            command.voltage_v
+        let out = controller.tick(measurement, request, time, &NoClock);
+        let voltage = if out.command.mode == COMMAND_MODE_VOLTAGE {
+            out.command.voltage_v
         } else {
             0.0
         };
-        if released_at.is_none() && controller.mode == Mode::Balancing {
+        if released_at.is_none() && out.state.mode == Mode::Balancing {
             released_at = Some(tick);
             x[state::ROLL_RATE] = options.kick_deg_s.to_radians();
-            if let Some(newest) = history.back_mut() {
-                *newest = (x, model.f(&x, &Vector1::new(voltage)));
-            }
+            sensors.overwrite_newest(x, model.f(&x, &Vector1::new(voltage)));
         }
         if released_at.is_some() {
+            let used = &out.sample;
             ticks.push(OfflineTick {
                 t_s,
                 truth: std::array::from_fn(|i| x[i]),
                 used: [
-                    sample.roll_rad,
-                    sample.roll_rate_rad_s,
-                    sample.pendulum_angle_rad,
-                    sample.pendulum_rate_rad_s,
-                    sample.motor_current_a * kt,
+                    used.roll_rad,
+                    used.roll_rate_rad_s,
+                    used.pendulum_angle_rad,
+                    used.pendulum_rate_rad_s,
+                    used.motor_current_a * kt,
                 ],
-                true_bias_rad_s: if design.is_some() {
-                    sensors.gyro_bias_rad_s()
-                } else {
-                    0.0
-                },
-                estimate: estimate_out,
+                true_bias_rad_s: sensors.gyro_bias_rad_s(),
+                estimate: out.estimate,
                 voltage_v: voltage,
-                mode: controller.mode,
-                law: Law::from_code(record.law),
+                mode: out.state.mode,
+                law: Law::of_logged(u64::from(out.record.law)),
             });
         }
         if released_at.is_some_and(|r| tick - r >= total_ticks - 1) {
@@ -344,10 +279,7 @@ pub fn run_offline(
         let u = Vector1::new(voltage);
         for _ in 0..substeps {
             x = rk4_step(&model, &x, &u, step_s);
-            history.push_back((x, model.f(&x, &u)));
-            if history.len() > delay_steps + 1 {
-                history.pop_front();
-            }
+            sensors.record(x, model.f(&x, &u));
         }
         if x[state::ROLL].abs() >= ON_THE_GROUND_RAD {
             fell = true;
@@ -360,7 +292,7 @@ pub fn run_offline(
     }
     Ok(OfflineRun {
         ticks,
-        estimator: design,
+        estimator: design.estimator,
         fell,
     })
 }

@@ -14,9 +14,11 @@
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
+use standstill_controller::config::Config;
+use standstill_controller::events::{ShutdownEvent, StartupEvent, write_event};
 use standstill_controller::records::{command_record, sensor_record};
 use standstill_controller::{
-    Config, ControllerParams, ReplayedTick, gains, logged_params, replay, replay_ticks,
+    ControllerParams, ReplayedTick, gains, logged_params, replay, replay_ticks,
 };
 use standstill_log::{
     CHANNEL_TIMING, LogContents, LogSummary, LogWriter, TickRecord, TimingRecord, WriterOptions,
@@ -172,12 +174,9 @@ fn logged_timing(log: &LogContents, ticks: usize) -> Result<Vec<TimingRecord>, D
         .collect())
 }
 
-/// The fields of the source's start-up event that a replay carries into its own: they
-/// describe the ride (its time of day, host, bicycle and rate), not the controller.
-const RIDE_FIELDS: [&str; 4] = ["wall_clock_start", "host", "preset", "period_ns"];
-
 /// Writes the replayed ticks of `log` as a log at `path`, with `log`'s clock anchor and
-/// the [`RIDE_FIELDS`] of its start-up event.
+/// the fields of its start-up event that describe the ride (its time of day, host,
+/// bicycle and rate), not the controller.
 fn write_replay(
     path: &Path,
     source: &ReplayOptions,
@@ -194,23 +193,20 @@ fn write_replay(
         ..WriterOptions::default()
     };
     let mut writer = LogWriter::create(path, &options)?;
-    let mut startup = serde_json::json!({
-        "replay_of": source.log.display().to_string(),
-        "config_file": controller,
-        "controller": serde_json::to_value(params).unwrap_or(serde_json::Value::Null),
-        "pid": std::process::id(),
-        "version": env!("CARGO_PKG_VERSION"),
-    });
-    // What the replay does not change: when, where and on which bicycle the ride ran,
-    // and at what rate (so that a report of the replay says when the ride was).
-    if let (Some(startup), Some(ride)) = (startup.as_object_mut(), log.event_detail("startup")) {
-        for key in RIDE_FIELDS {
-            if let Some(value) = ride.get(key) {
-                startup.insert(key.to_owned(), value.clone());
-            }
-        }
-    }
-    writer.write_event(rt::monotonic_ns(), "startup", &startup)?;
+    let ride = StartupEvent::of(log).unwrap_or_default();
+    let startup = StartupEvent {
+        replay_of: Some(source.log.display().to_string()),
+        config_file: Some(controller.to_owned()),
+        controller: Some(*params),
+        pid: Some(std::process::id()),
+        version: Some(env!("CARGO_PKG_VERSION").to_owned()),
+        wall_clock_start: ride.wall_clock_start,
+        host: ride.host,
+        preset: ride.preset,
+        period_ns: ride.period_ns,
+        ..StartupEvent::default()
+    };
+    write_event(&mut writer, rt::monotonic_ns(), &startup)?;
     for (t, timing) in ticks.iter().zip(timing) {
         writer.write_tick(&TickRecord {
             sensor: sensor_record(&t.sample),
@@ -221,11 +217,12 @@ fn write_replay(
             estimate: None,
         })?;
     }
-    writer.write_event(
-        rt::monotonic_ns(),
-        "shutdown",
-        &serde_json::json!({ "ticks": ticks.len(), "replay": true }),
-    )?;
+    let shutdown = ShutdownEvent {
+        ticks: Some(ticks.len() as u64),
+        replay: Some(true),
+        ..ShutdownEvent::default()
+    };
+    write_event(&mut writer, rt::monotonic_ns(), &shutdown)?;
     Ok(writer.finish()?)
 }
 

@@ -46,18 +46,9 @@ pub fn sleep_until_ns(deadline_ns: u64, stop: &AtomicBool) {
     }
 }
 
-/// What [`enable_realtime`] achieved; the warnings say what was not permitted.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct RealtimeReport {
-    /// `SCHED_FIFO` at the requested priority is in force for the calling thread.
-    pub sched_fifo: bool,
-    /// All memory is locked.
-    pub mlocked: bool,
-    /// The calling thread is pinned to the requested CPU.
-    pub pinned: bool,
-    /// One line per setting that could not be applied.
-    pub warnings: Vec<String>,
-}
+/// What [`enable_realtime`] achieved (the start-up event's `realtime`); the warnings
+/// say what was not permitted.
+pub use standstill_controller::events::RealtimeReport;
 
 /// Applies the real-time settings to the calling thread (and `mlockall` to the
 /// process). Nothing here is fatal: a development machine without the privileges

@@ -7,14 +7,15 @@
 //! `valid_until_ns` has passed (about two control periods), and, as a last resort,
 //! when no command has arrived for `sim.dead_man_s`.
 //!
-//! The sample is the exact state ([`SensorSample`] on `<prefix>/sensor`) with
-//! `sensors.mode = "ideal"`, or with `"raw"` what a bike computer measures
-//! ([`RawSensorSample`] on `<prefix>/raw`, from [`crate::raw_sensors`]): the IMU on the
-//! frame with the datasheet noise, the gyro's drifting bias, the quantized encoder, the
-//! current sense with its offset, all `sim.sensor_delay_ms` old and the IMU's instant
-//! jittered by up to `sim.sensor_jitter_us`. In raw mode `nan` makes the gyro's roll
-//! axis NaN and `freeze` repeats the IMU's readings (a stuck IMU; the encoder and the
-//! current stay live).
+//! The sample ([`crate::sensor_chain`], shared with the offline loop) is the plant as
+//! it was `sim.sensor_delay_ms` ago: the exact state ([`SensorSample`] on
+//! `<prefix>/sensor`) with `sensors.mode = "ideal"`, or with `"raw"` what a bike
+//! computer measures ([`RawSensorSample`] on `<prefix>/raw`, from
+//! [`crate::raw_sensors`]): the IMU on the frame with the datasheet noise, the gyro's
+//! drifting bias, the quantized encoder, the current sense with its offset, the IMU's
+//! instant jittered by up to `sim.sensor_jitter_us`. In raw mode `nan` makes the gyro's
+//! roll axis NaN and `freeze` repeats the IMU's readings (a stuck IMU; the encoder and
+//! the current stay live).
 //!
 //! The bicycle starts upright and at rest, held by hand, until the first command in
 //! voltage mode arrives; then it is let go with a push of
@@ -53,24 +54,25 @@
 //! | `switch@T:D`     | the arming switch is open during `[T, T+D)` (`STATUS_ARM_SWITCH` cleared) |
 //! | `exit@T`         | at `T` the driver exits (status 0), as if it crashed |
 
-use std::collections::VecDeque;
 use std::str::FromStr;
 use std::sync::atomic::Ordering;
 
 use nalgebra::SVector;
 use standstill_dynamics::{LateralBike, Model, WithMotor, rk4_step, state};
 
+use standstill_controller::config::LoadedConfig;
 use standstill_controller::config::SensorMode;
 use standstill_controller::contract::{
     COMMAND_MODE_VOLTAGE, RawSensorSample, STATUS_ARM_SWITCH, STATUS_DEAD_MAN_ACTIVE,
     STATUS_SIMULATED, SensorSample,
 };
-use standstill_controller::{LoadedConfig, gains};
+use standstill_controller::events::{FaultEvent, LogEvent as _};
+use standstill_controller::gains;
 
 use crate::DaemonError;
 use crate::ipc;
-use crate::raw_sensors::RawSensorSim;
 use crate::rt;
+use crate::sensor_chain::{SensorChain, SensorFaults, SimSample};
 
 /// What a fault does.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -299,17 +301,6 @@ fn emit(event: &str, stamp_ns: u64, t_s: f64, detail: serde_json::Value) {
     println!("{object}");
 }
 
-/// The sample the driver measures from the plant state `x`.
-fn measure(x: &SVector<f64, 5>, torque_constant: f64) -> [f64; 5] {
-    [
-        x[state::ROLL],
-        x[state::ROLL_RATE],
-        x[state::PENDULUM_ANGLE],
-        x[state::PENDULUM_RATE],
-        x[state::MOTOR_TORQUE] / torque_constant,
-    ]
-}
-
 /// The sensor publisher of the configured `sensors.mode`.
 enum SimPublisher {
     /// The exact state on `<prefix>/sensor`.
@@ -348,16 +339,9 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
         SensorMode::Raw => SimPublisher::Raw(ipc::raw_publisher(&endpoint.node, prefix)?),
     };
     let subscriber = ipc::command_subscriber(&endpoint.node, prefix)?;
-    // Raw mode: the bike computer's sensors, and the plant's recent states for their
-    // delay (`sim.sensor_delay_ms`, in whole integration steps).
-    let mut sensors = RawSensorSim::new(config, torque_constant);
-    let delay_steps = (config.sim.sensor_delay_ms * 1e-3 / config.sim.step_s).round() as usize;
-    let delay_ns = (config.sim.sensor_delay_ms * 1e6).round() as u64;
-    let jitter_ns = config.sim.sensor_jitter_us * 1e3;
-    let mut history: VecDeque<(SVector<f64, 5>, SVector<f64, 5>)> = VecDeque::new();
-    let mut frozen_raw: Option<RawSensorSample> = None;
-
     let step_s = config.sim.step_s;
+    // The bike computer's sensors, with their delay in whole integration steps.
+    let mut sensors = SensorChain::new(config, config.sensors.mode, step_s, torque_constant);
     let step_ns = (step_s * 1e9).round() as u64;
     let publish_every = ((1.0 / config.sim.sensor_rate_hz) / step_s)
         .round()
@@ -398,7 +382,6 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
     let mut valid_until_ns = 0u64;
     let mut expired = false;
     let mut started = vec![false; options.faults.len()];
-    let mut frozen: Option<[f64; 5]> = None;
     let mut deadline_ns = start_ns + step_ns;
 
     let exit_reason = loop {
@@ -499,15 +482,16 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
             }
             if !*started {
                 *started = true;
+                let event = FaultEvent {
+                    kind: fault.name().to_owned(),
+                    at_s: fault.at_s,
+                    bicycle: bicycle.name().to_owned(),
+                };
                 emit(
-                    "fault",
+                    event.kind(),
                     now_ns,
                     t_s,
-                    serde_json::json!({
-                        "kind": fault.name(),
-                        "at_s": fault.at_s,
-                        "bicycle": bicycle.name(),
-                    }),
+                    serde_json::to_value(&event).unwrap_or_default(),
                 );
                 match fault.kind {
                     FaultKind::Kick { roll_rate_deg_s } if bicycle == Bicycle::Free => {
@@ -552,7 +536,6 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
             );
         }
 
-        let keep_history = matches!(publisher, SimPublisher::Raw(_));
         let voltage_of_step = |j: u64| {
             let start_ns = first_step_start_ns + j * step_ns;
             match command_stamp_ns {
@@ -566,8 +549,8 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
             for j in 0..due {
                 let u = SVector::<f64, 1>::new(voltage_of_step(j));
                 x = rk4_step(&model, &x, &u, step_s);
-                if keep_history && j + 1 < due {
-                    history.push_back((x, model.f(&x, &u)));
+                if j + 1 < due {
+                    sensors.record(x, model.f(&x, &u));
                 }
             }
             steps_since_release += due;
@@ -592,19 +575,14 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
             steps_since_release += due;
         }
 
-        if keep_history {
-            // This iteration's last step (a held or fallen bicycle: one record per step
-            // too, it does not move).
-            if bicycle != Bicycle::Free {
-                for _ in 1..due {
-                    history.push_back((x, model.f(&x, &SVector::<f64, 1>::new(voltage_v))));
-                }
-            }
-            history.push_back((x, model.f(&x, &SVector::<f64, 1>::new(voltage_v))));
-            while history.len() > delay_steps + 1 {
-                history.pop_front();
+        // This iteration's last step (a held or fallen bicycle: one record per step too,
+        // it does not move).
+        if bicycle != Bicycle::Free {
+            for _ in 1..due {
+                sensors.record(x, model.f(&x, &SVector::<f64, 1>::new(voltage_v)));
             }
         }
+        sensors.record(x, model.f(&x, &SVector::<f64, 1>::new(voltage_v)));
         let previous_count = step_count;
         step_count += due;
         let publish = previous_count / publish_every != step_count / publish_every;
@@ -617,52 +595,22 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
             if config.sim.arm_switch && !switch_open {
                 status |= STATUS_ARM_SWITCH;
             }
-            let publisher = match &publisher {
-                SimPublisher::Ideal(publisher) => publisher,
-                SimPublisher::Raw(raw_publisher) => {
-                    // The plant as it was `delay` ago; the IMU's instant jitters.
-                    let (x_seen, x_dot_seen) = history.front().copied().unwrap_or_default();
-                    let stamp_ns = now_ns.saturating_sub(delay_ns);
-                    let imu_stamp_ns =
-                        stamp_ns.saturating_sub((jitter_ns * sensors.noise_mut().uniform()) as u64);
-                    let mut raw =
-                        sensors.measure(&x_seen, &x_dot_seen, imu_stamp_ns, stamp_ns, status);
-                    if freeze_now {
-                        // A stuck IMU: the same gyro and accelerometer readings; the
-                        // counter, the encoder and the current stay live.
-                        let held = *frozen_raw.get_or_insert(raw);
-                        raw.gyro_rad_s = held.gyro_rad_s;
-                        raw.accel_m_s2 = held.accel_m_s2;
-                    } else {
-                        frozen_raw = None;
-                    }
-                    if nan_roll_rate {
-                        raw.gyro_rad_s[0] = f64::NAN;
-                    }
-                    let _ = raw_publisher.send_copy(raw);
-                    continue;
-                }
-            };
-            let measured = measure(&x, torque_constant);
-            let values = if freeze_now {
-                *frozen.get_or_insert(measured)
-            } else {
-                frozen = None;
-                measured
-            };
-            let sample = SensorSample {
-                seq,
-                stamp_ns: now_ns,
-                roll_rad: values[0],
-                roll_rate_rad_s: if nan_roll_rate { f64::NAN } else { values[1] },
-                pendulum_angle_rad: values[2],
-                pendulum_rate_rad_s: values[3],
-                motor_current_a: values[4],
-                status_flags: status,
-                reserved: 0,
+            let faults = SensorFaults {
+                nan_roll_rate,
+                frozen: freeze_now,
+                gyro_saturated: false,
             };
             // A failed send (no subscriber yet) is not an error for a driver.
-            let _ = publisher.send_copy(sample);
+            match (&publisher, sensors.measure(now_ns, status, faults)) {
+                (SimPublisher::Ideal(publisher), SimSample::State(sample)) => {
+                    let _ = publisher.send_copy(sample);
+                }
+                (SimPublisher::Raw(publisher), SimSample::Raw(raw)) => {
+                    let _ = publisher.send_copy(raw);
+                }
+                // The chain measures in the publisher's mode.
+                _ => {}
+            }
         }
     };
     let t_s = steps_since_release as f64 * step_s;

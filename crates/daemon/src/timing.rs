@@ -80,16 +80,6 @@ impl Histogram {
         self.max = self.max.max(value_ns);
     }
 
-    /// Values counted.
-    pub fn count(&self) -> u64 {
-        self.count
-    }
-
-    /// The largest value counted (0 when empty).
-    pub fn max(&self) -> u64 {
-        self.max
-    }
-
     /// The value at quantile `q` (0 to 1): the upper bound of the bucket that holds
     /// the `ceil(q * count)`-th smallest value, never above the maximum; 0 when empty.
     pub fn quantile(&self, q: f64) -> u64 {
@@ -310,9 +300,9 @@ mod tests {
                 "q {q}: {got} vs exact {exact}"
             );
         }
-        assert_eq!(h.max(), *values.last().unwrap_or(&0));
-        assert_eq!(h.quantile(1.0), h.max());
-        assert_eq!(h.count(), 10_000);
+        assert_eq!(h.percentiles().max_ns, *values.last().unwrap_or(&0));
+        assert_eq!(h.quantile(1.0), h.percentiles().max_ns);
+        assert_eq!(h.percentiles().count, 10_000);
     }
 
     #[test]
@@ -325,7 +315,7 @@ mod tests {
         assert_eq!(h.quantile(0.5), 3);
         assert_eq!(h.quantile(0.99), 7);
         h.clear();
-        assert_eq!(h.count(), 0);
+        assert_eq!(h.percentiles().count, 0);
         assert_eq!(h.quantile(0.5), 0);
     }
 

@@ -128,7 +128,7 @@ fn the_demo_balances_from_10_deg_s_and_logs_every_tick() {
     }
     assert_eq!(replayed.mismatches, 0);
     // The recorded gains are the ones the default configuration synthesizes.
-    let loaded = standstill_controller::Config::load(None).expect("default config");
+    let loaded = standstill_controller::config::Config::load(None).expect("default config");
     let synthesized = standstill_controller::gains::synthesize(&loaded).expect("gains");
     let logged = standstill_controller::logged_params(&log).expect("logged params");
     assert_eq!(logged.gains, synthesized.gains);

@@ -132,11 +132,11 @@ fn the_mpc_balances_from_10_deg_s_logs_its_solves_and_replays_bit_for_bit() {
             (Law::Fallback(FallbackReason::OverBudget), 3)
         };
         assert_eq!(proposals[i], expected, "tick {i}: {} ns", mpc_ns[i]);
-        assert_eq!(Law::from_code(laws[i] as u32), law, "tick {i}");
+        assert_eq!(Law::of_logged(laws[i]), law, "tick {i}");
     }
     let by_mpc = balancing
         .iter()
-        .filter(|&&i| Law::from_code(laws[i] as u32) == Law::Mpc)
+        .filter(|&&i| Law::of_logged(laws[i]) == Law::Mpc)
         .count();
     assert!(
         by_mpc * 2 > balancing.len(),
@@ -200,7 +200,7 @@ fn a_budget_of_zero_makes_every_tick_a_dlqr_fallback_recorded_as_such() {
         assert!(mpc_ns[i] > 0, "tick {i}");
         assert_eq!(proposals[i], 3, "tick {i}: over budget");
         assert_eq!(
-            Law::from_code(laws[i] as u32),
+            Law::of_logged(laws[i]),
             Law::Fallback(FallbackReason::OverBudget),
             "tick {i}"
         );

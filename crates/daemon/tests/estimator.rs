@@ -5,9 +5,10 @@
 //! safe state, and the design's whole-loop check refuses an estimator that would
 //! destabilize the loop.
 
+use standstill_controller::config::LoadedConfig;
 use standstill_controller::config::{Config, EstimatorKind, SensorMode};
 use standstill_controller::estimator_design::design_estimator;
-use standstill_controller::{ControllerError, LoadedConfig, gains};
+use standstill_controller::{ControllerError, gains};
 use standstill_daemon::offline::{ImuFault, OfflineOptions, run_offline};
 
 fn raw_config(kind: EstimatorKind) -> LoadedConfig {

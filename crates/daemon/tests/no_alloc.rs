@@ -26,7 +26,7 @@ use standstill_daemon::alloc_count::{CountingAllocator, thread_allocations};
 use standstill_controller::config::LimitsConfig;
 use standstill_controller::contract::SensorSample;
 use standstill_controller::records::{command_record, sensor_record};
-use standstill_controller::step::{
+use standstill_controller::{
     ArmAction, ControllerParams, ControllerState, Proposal, SafetyLimits, TickInput, step,
 };
 use standstill_log::{TickRecord, TimingRecord};

@@ -4,8 +4,9 @@
 //! recovers and the next one, within the tolerance, does not.
 
 use standstill_control::RecoverySearch;
+use standstill_controller::config::LoadedConfig;
 use standstill_controller::config::{Config, ControllerKind, SensorMode};
-use standstill_controller::{Law, LoadedConfig, Mode};
+use standstill_controller::{Law, Mode};
 use standstill_daemon::offline::{OfflineOptions, largest_recovered_kick, run_offline};
 
 fn loaded(kind: ControllerKind) -> LoadedConfig {

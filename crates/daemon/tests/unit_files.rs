@@ -91,8 +91,9 @@ fn the_units_verify_clean_and_are_hardened() {
     let rtprio: u32 = setting(&text, "LimitRTPRIO")
         .and_then(|v| v.parse().ok())
         .expect("LimitRTPRIO");
-    let loaded = standstill_controller::Config::load(Some(&deploy().join("standstilld.toml")))
-        .expect("the shipped configuration loads");
+    let loaded =
+        standstill_controller::config::Config::load(Some(&deploy().join("standstilld.toml")))
+            .expect("the shipped configuration loads");
     assert!(
         loaded.config.realtime.priority <= rtprio,
         "realtime.priority {} > LimitRTPRIO {rtprio}",

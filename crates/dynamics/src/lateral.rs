@@ -2,7 +2,7 @@
 //!
 //! Generalized coordinates `q = [x_r, n]`: roll about the rear-wheel ground line and the
 //! pendulum angle about its own hinge at height `h_n`. From the kinetic energy (4) and
-//! the corrected potential energy (NOTES.md)
+//! the corrected potential energy (`docs/paper.md`)
 //!
 //! ```text
 //! KE = 1/2 q'^T M(n) q'
@@ -19,7 +19,7 @@
 //! rhs2 = U + 1/2 (Ixx'' - Iyy) sin 2n x_r'^2 - m_n g L cos n sin x_r
 //! ```
 //!
-//! which are the paper's (9) and (10) with the misprints of NOTES.md corrected. The 2x2
+//! which are the paper's (9) and (10), misprints corrected (`docs/paper.md`). The 2x2
 //! system is solved in closed form at every evaluation (it is positive definite for all
 //! positive parameters: `det M >= Ir'' Izz'' - (m_n L h_n)^2 > 0`), with one division,
 //! and each angle's sine and cosine come from one inline `sin_cos` (`trig.rs`).

@@ -3,7 +3,7 @@
 //! The paper's bicycles as exact, allocation-free models on fixed-size nalgebra types:
 //!
 //! - [`LateralBike`]: the lateral-pendulum bicycle, eqs. (4)-(11) of the paper with the
-//!   corrected potential energy (see `shared/paper/NOTES.md`), state
+//!   corrected potential energy (see `docs/paper.md`), state
 //!   `[roll, roll_rate, pendulum_angle, pendulum_rate]`, input the motor torque.
 //! - [`VerticalBike`]: the two-link vertical-pendulum bicycle, eqs. (11)-(12), same state
 //!   layout, input the torque on the pendulum joint.
@@ -22,7 +22,7 @@
 //!
 //! Two places where the models depart from the paper's printed text, both derived and
 //! pinned by tests (`scripts/derive_models.py` derives every model from its Lagrangian
-//! with sympy): the lateral bike's potential energy is NOTES.md's corrected
+//! with sympy): the lateral bike's potential energy is `docs/paper.md`'s corrected
 //! `g (M H + m_n h_n) cos x_r + m_n g L sin n sin x_r`, and the vertical bike's mass
 //! matrix has `M12 = g + b cos th2`, not the printed `a + b cos th2` (see [`VerticalBike`]).
 //!

@@ -76,8 +76,8 @@ pub use record::{
     Percentiles, RawRecord, SensorRecord, StatsRecord, TickRecord, TimingRecord,
 };
 pub use scene::{
-    CHANNEL_LOG, CHANNEL_SCENE, LOG_NAME, PendulumKind, SCENE_ENTITY_ID, SCENE_FRAME,
-    SceneGeometry, bicycle_scene, event_level, event_log, set_bicycle_pose, timestamp,
+    CHANNEL_LOG, CHANNEL_SCENE, EventLevel, LOG_NAME, PendulumKind, SCENE_ENTITY_ID, SCENE_FRAME,
+    SceneGeometry, bicycle_scene, event_log, set_bicycle_pose, timestamp,
 };
 pub use schema::{
     EVENT_JSON_SCHEMA, FILE_DESCRIPTOR_SET, MESSAGE_ENCODING_JSON, MESSAGE_ENCODING_PROTOBUF,

@@ -116,7 +116,7 @@ pub struct TimingRecord {
 /// The distribution of one timing figure over a window of ticks: percentiles as the
 /// upper bounds of histogram buckets (the daemon's are about 3 % wide), the maximum
 /// exact.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Percentiles {
     /// Values counted.
     pub count: u64,
@@ -131,7 +131,7 @@ pub struct Percentiles {
 }
 
 /// The loop's timing over a window (a second, in the daemon), on [`CHANNEL_STATS`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub struct StatsRecord {
     /// Wake time of the window's first tick, `CLOCK_MONOTONIC`, ns.
     pub window_start_ns: u64,

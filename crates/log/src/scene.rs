@@ -312,26 +312,41 @@ fn skeleton(geometry: &SceneGeometry) -> SceneEntity {
     }
 }
 
-/// The Foxglove log level of an event: a `fault` is an error; a `safe` event, and a
-/// `mode` change whose `detail.to` is `"safe"` (how the daemon reports entering the
-/// safe state), a warning; everything else (start-up, other mode changes, shutdown)
-/// information.
-pub fn event_level(kind: &str, detail: &serde_json::Value) -> log::Level {
-    match kind {
-        "fault" => log::Level::Error,
-        "safe" => log::Level::Warning,
-        "mode" if detail["to"] == "safe" => log::Level::Warning,
-        _ => log::Level::Info,
+/// How much an event matters, for a viewer (Foxglove's log level).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum EventLevel {
+    /// What happened in the normal course (start-up, arming, shutdown).
+    #[default]
+    Info,
+    /// The controller stopped the motor, or refused a request.
+    Warning,
+    /// A fault.
+    Error,
+}
+
+impl EventLevel {
+    /// Foxglove's level.
+    fn foxglove(self) -> log::Level {
+        match self {
+            Self::Info => log::Level::Info,
+            Self::Warning => log::Level::Warning,
+            Self::Error => log::Level::Error,
+        }
     }
 }
 
-/// An event as a Foxglove log line (level from the kind: fault/safe -> error/warning,
-/// else info; see [`event_level`]): the message is `kind: detail` with the detail as compact JSON, the name
-/// [`LOG_NAME`], stamped `timestamp_ns` (the time Foxglove shows).
-pub fn event_log(timestamp_ns: u64, kind: &str, detail: &serde_json::Value) -> Log {
+/// An event as a Foxglove log line at `level`: the message is `kind: detail` with the
+/// detail as compact JSON, the name [`LOG_NAME`], stamped `timestamp_ns` (the time
+/// Foxglove shows).
+pub fn event_log(
+    timestamp_ns: u64,
+    kind: &str,
+    level: EventLevel,
+    detail: &serde_json::Value,
+) -> Log {
     Log {
         timestamp: Some(timestamp(timestamp_ns)),
-        level: event_level(kind, detail) as i32,
+        level: level.foxglove() as i32,
         message: format!("{kind}: {detail}"),
         name: LOG_NAME.to_string(),
         file: String::new(),
@@ -527,19 +542,19 @@ mod tests {
     }
 
     #[test]
-    fn event_levels() {
+    fn an_event_line_carries_its_level() {
         let detail = serde_json::json!({"code": 3});
-        let line = event_log(5_000_000_001, "fault", &detail);
+        let line = event_log(5_000_000_001, "fault", EventLevel::Error, &detail);
         assert_eq!(line.level, log::Level::Error as i32);
         assert_eq!(line.message, r#"fault: {"code":3}"#);
         assert_eq!(line.name, LOG_NAME);
         assert_eq!(line.timestamp.expect("set").total_nanos(), 5_000_000_001);
-        let none = serde_json::Value::Null;
-        assert_eq!(event_level("safe", &none), log::Level::Warning);
-        assert_eq!(event_level("startup", &none), log::Level::Info);
-        let to_safe = serde_json::json!({"from": "balancing", "to": "safe"});
-        assert_eq!(event_level("mode", &to_safe), log::Level::Warning);
-        let armed = serde_json::json!({"from": "idle", "to": "balancing"});
-        assert_eq!(event_level("mode", &armed), log::Level::Info);
+        for (level, foxglove) in [
+            (EventLevel::Info, log::Level::Info),
+            (EventLevel::Warning, log::Level::Warning),
+            (EventLevel::Error, log::Level::Error),
+        ] {
+            assert_eq!(event_log(0, "x", level, &detail).level, foxglove as i32);
+        }
     }
 }

@@ -19,7 +19,8 @@ use crate::{
         CHANNEL_SENSOR, CHANNEL_STATS, CHANNEL_TIMING, Percentiles, StatsRecord, TickRecord,
     },
     scene::{
-        CHANNEL_LOG, CHANNEL_SCENE, SceneGeometry, bicycle_scene, event_log, set_bicycle_pose,
+        CHANNEL_LOG, CHANNEL_SCENE, EventLevel, SceneGeometry, bicycle_scene, event_log,
+        set_bicycle_pose,
     },
     schema::{
         EVENT_JSON_SCHEMA, FILE_DESCRIPTOR_SET, MESSAGE_ENCODING_JSON, MESSAGE_ENCODING_PROTOBUF,
@@ -262,14 +263,14 @@ struct EventMessage<'a> {
 /// # Example
 ///
 /// ```
-/// use standstill_log::{LogWriter, TickRecord, WriterOptions, read_log};
+/// use standstill_log::{EventLevel, LogWriter, TickRecord, WriterOptions, read_log};
 ///
 /// # fn main() -> Result<(), standstill_log::LogError> {
 /// # let dir = std::env::temp_dir().join(format!("standstill-doc-w-{}", std::process::id()));
 /// # std::fs::create_dir_all(&dir).map_err(|e| standstill_log::LogError::Io { path: dir.display().to_string(), source: e })?;
 /// let path = dir.join("run.mcap");
 /// let mut writer = LogWriter::create(&path, &WriterOptions::default())?;
-/// writer.write_event(0, "startup", &serde_json::json!({"rate_hz": 100}))?;
+/// writer.write_event(0, "startup", EventLevel::Info, &serde_json::json!({"rate_hz": 100}))?;
 /// for tick in 0..100_u64 {
 ///     let mut record = TickRecord::default();
 ///     record.timing.tick = tick;
@@ -615,11 +616,11 @@ impl LogWriter {
     /// Writes one event on [`CHANNEL_EVENTS`] as the JSON object
     /// `{"stamp_ns": stamp_ns, "kind": kind, "detail": detail}`, at log time `stamp_ns`
     /// (offset by the [`ClockAnchor`]), and the same event as a Foxglove log line
-    /// ([`event_log`]) on [`CHANNEL_LOG`] at the same log time.
+    /// ([`event_log`], at `level`) on [`CHANNEL_LOG`] at the same log time.
     ///
-    /// `kind` says what happened (the daemon uses `startup`, `mode`, `fault`,
-    /// `shutdown`); `detail` is any JSON value (the gains and the config at start-up,
-    /// the old and new mode with the reason, ...).
+    /// `kind` says what happened; `detail` is any JSON value. The daemon's events are
+    /// types (`standstill_controller::events`), written through one function that
+    /// gives their kind, level and detail.
     ///
     /// # Errors
     ///
@@ -628,6 +629,7 @@ impl LogWriter {
         &mut self,
         stamp_ns: u64,
         kind: &str,
+        level: EventLevel,
         detail: &serde_json::Value,
     ) -> Result<(), LogError> {
         self.scratch.clear();
@@ -647,6 +649,7 @@ impl LogWriter {
         let line = event_log(
             stamp_ns.saturating_add_signed(self.clock_offset_ns),
             kind,
+            level,
             detail,
         );
         self.scratch.clear();

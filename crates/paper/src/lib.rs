@@ -1,6 +1,6 @@
 //! # standstill-paper
 //!
-//! The paper's claims 1-4 (numbered as in `shared/paper/NOTES.md`), run on the
+//! The paper's claims 1-4 (numbered as in `docs/paper.md`), run on the
 //! project's own models and solvers (`standstill-control`) with the paper's own
 //! parameters, poles and weights, and, beside them, what our own optimizer achieves
 //! under the same actuator limit.

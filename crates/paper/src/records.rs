@@ -17,7 +17,7 @@ pub enum Figure {
 /// One line of the claims report, one of the records of `paper_claims.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ClaimRecord {
-    /// The claim's number in NOTES.md (1-4).
+    /// The claim's number as `docs/paper.md` numbers them (1-4).
     pub claim: u8,
     /// Which model (and design) or printed plant the figure comes from.
     pub plant: String,

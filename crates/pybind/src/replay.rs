@@ -6,9 +6,8 @@ use std::path::{Path, PathBuf};
 use numpy::IntoPyArray;
 use numpy::ndarray::Array1;
 use pyo3::prelude::*;
-use standstill_controller::{
-    Config, ControllerError, ControllerParams, Replay, gains, logged_params,
-};
+use standstill_controller::config::Config;
+use standstill_controller::{ControllerError, ControllerParams, Replay, gains, logged_params};
 
 use crate::errors::controller_error;
 use crate::log::log_path;

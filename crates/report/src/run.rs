@@ -8,10 +8,12 @@
 //! own first tick.
 
 use serde_json::Value;
-use standstill_controller::step::{ArmAction, ControllerParams, RequestResult};
+use standstill_controller::config::SensorMode;
+use standstill_controller::events::{Event as LogEvent, ModeEvent, ShutdownEvent, StartupEvent};
+use standstill_controller::{ArmAction, ControllerParams, ModeKind, RequestResult, SafeReasonKind};
 use standstill_log::{
     CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_ESTIMATE, CHANNEL_EVENTS, CHANNEL_RAW,
-    CHANNEL_SENSOR, CHANNEL_STATS, CHANNEL_TIMING, ChannelColumns, LogContents,
+    CHANNEL_SENSOR, CHANNEL_STATS, CHANNEL_TIMING, ChannelColumns, EventLevel, LogContents,
 };
 
 /// The controller's safety mode as `/controller` logs it.
@@ -115,10 +117,10 @@ pub struct Run {
     pub modes: Vec<ModeSpan>,
     /// The events, in file order.
     pub events: Vec<Event>,
-    /// The start-up event's detail (`Null` when there is none).
-    pub startup: Value,
-    /// The shutdown event's detail (`Null` when there is none).
-    pub shutdown: Value,
+    /// The start-up event (`None` when there is none, or it does not read).
+    pub startup: Option<StartupEvent>,
+    /// The shutdown event (`None` when there is none, or it does not read).
+    pub shutdown: Option<ShutdownEvent>,
     /// The controller's exact parameters as the start-up event records them (read as
     /// a replay reads them), when it does.
     pub params: Option<ControllerParams>,
@@ -147,16 +149,8 @@ impl Run {
         let label = std::path::Path::new(path)
             .file_name()
             .map_or_else(|| path.to_owned(), |n| n.to_string_lossy().into_owned());
-        let detail_of = |kind: &str| {
-            contents
-                .events
-                .iter()
-                .find(|e| e.kind == kind)
-                .and_then(|e| serde_json::from_str::<Value>(&e.json).ok())
-                .unwrap_or(Value::Null)
-        };
-        let startup = detail_of("startup");
-        let shutdown = detail_of("shutdown");
+        let startup = StartupEvent::of(&contents);
+        let shutdown = ShutdownEvent::of(&contents);
         // A tick's time is its deadline; without `/timing`, its command's publication
         // stamp (the same clock, a few microseconds later).
         let deadlines = integers(&contents, CHANNEL_TIMING, "deadline_ns");
@@ -167,7 +161,10 @@ impl Run {
             deadlines
         };
         let origin_ns = stamps.first().copied();
-        let logged_period_s = startup["period_ns"].as_u64().map(|ns| ns as f64 * 1e-9);
+        let logged_period_s = startup
+            .as_ref()
+            .and_then(|s| s.period_ns)
+            .map(|ns| ns as f64 * 1e-9);
         let period_s = logged_period_s
             .or_else(|| match stamps {
                 [a, b, ..] if b > a => Some((b - a) as f64 * 1e-9),
@@ -185,7 +182,7 @@ impl Run {
         let mut run = Run {
             path: path.to_owned(),
             label,
-            limits: limits_of(params.as_ref(), &startup),
+            limits: limits_of(params.as_ref(), startup.as_ref()),
             params,
             params_error,
             time_from_commands,
@@ -264,39 +261,53 @@ impl Run {
     /// The reason of the `mode` event that went safe in `tick` (or, when no event
     /// names that tick, the last one before it).
     fn safe_reason(&self, tick: Option<u64>) -> Option<String> {
-        let changes: Vec<Value> = self
-            .contents
-            .events
-            .iter()
-            .filter(|e| e.kind == "mode")
-            .filter_map(|e| serde_json::from_str::<Value>(&e.json).ok())
-            .filter(|d| d["to"] == "safe")
+        let changes: Vec<ModeEvent> = ModeEvent::all(&self.contents)
+            .into_iter()
+            .map(|(_, e)| e)
+            .filter(|e| e.to == ModeKind::Safe)
             .collect();
-        let exact = changes
-            .iter()
-            .find(|d| tick.is_some() && d["tick"].as_u64() == tick);
+        let exact = changes.iter().find(|e| Some(e.tick) == tick);
         let before = changes
             .iter()
             .rev()
-            .find(|d| d["tick"].as_u64().zip(tick).is_some_and(|(a, b)| a <= b));
+            .find(|e| tick.is_some_and(|t| e.tick <= t));
         exact.or(before).map(reason_text)
     }
 
-    /// The `/events` messages and the operator's arm and disarm requests (which
-    /// `/controller` logs in the tick that handled them, accepted or refused), in
-    /// time order.
+    /// The `/events` messages in time order, with the operator's arm and disarm
+    /// requests: the `request` and `refusal` events, or in a log written before they
+    /// existed, the ticks of `/controller` that handled one.
     fn events_of(&self, run: usize) -> Vec<Event> {
-        let mut events = self.requests(run);
+        let logged_requests = self
+            .contents
+            .events
+            .iter()
+            .any(|e| e.kind == "request" || e.kind == "refusal");
+        let mut events = if logged_requests {
+            Vec::new()
+        } else {
+            self.requests(run)
+        };
         events.extend(self.contents.events.iter().enumerate().map(|(i, e)| {
-            let detail: Value = serde_json::from_str(&e.json).unwrap_or(Value::Null);
-            let fault = e.kind == "fault" || (e.kind == "mode" && detail["to"] == "safe");
+            let event = LogEvent::decode(&e.kind, &e.json).ok();
+            let (kind, summary) = match &event {
+                Some(LogEvent::Request(r)) => (
+                    action_word(r.action).to_owned(),
+                    request_summary(r.action, Some(r.tick), r.result),
+                ),
+                Some(event) => (e.kind.clone(), summary_of(event)),
+                None => (e.kind.clone(), shortened(&e.json)),
+            };
             Event {
                 id: format!("ev-{run}-{i}"),
                 run,
                 t_s: self.time_of(e.stamp_ns),
-                kind: e.kind.clone(),
-                summary: summary_of(&e.kind, &detail, &e.json),
-                fault,
+                kind,
+                summary,
+                fault: event.is_some_and(|e| {
+                    e.level() == EventLevel::Error
+                        || matches!(&e, LogEvent::Mode(m) if m.to == ModeKind::Safe)
+                }),
             }
         }));
         // Stable: a request stays before the mode change it caused in the same tick;
@@ -317,24 +328,17 @@ impl Run {
             .enumerate()
             .filter(|(_, (request, _))| **request != 0)
             .map(|(i, (&request, &result))| {
-                let action = ArmAction::from_code(u32::try_from(request).unwrap_or(0));
-                let result = RequestResult::from_code(u32::try_from(result).unwrap_or(0));
-                let kind = match action {
-                    ArmAction::Arm => "arm",
-                    ArmAction::Disarm => "disarm",
-                    ArmAction::None => "request",
-                };
+                let action =
+                    ArmAction::from_code(u32::try_from(request).unwrap_or(0)).unwrap_or_default();
+                let result = RequestResult::from_code(u32::try_from(result).unwrap_or(0))
+                    .unwrap_or_default();
                 let tick = ticks.get(i).copied();
                 Event {
                     id: format!("ev-{run}-t{}", tick.unwrap_or(i as u64)),
                     run,
                     t_s: self.t_s.get(i).copied().unwrap_or(f64::NAN),
-                    kind: kind.to_owned(),
-                    summary: format!(
-                        "{kind} request{}: {}",
-                        tick.map_or(String::new(), |t| format!(" in tick {t}")),
-                        result.describe()
-                    ),
+                    kind: action_word(action).to_owned(),
+                    summary: request_summary(action, tick, result),
                     fault: false,
                 }
             })
@@ -352,7 +356,8 @@ impl Run {
             };
             missing.push(format!("truncated: {at}; {recovery}"));
         }
-        let raw = self.startup["sensor_mode"] == "raw";
+        let startup = self.startup.as_ref();
+        let raw = startup.and_then(|s| s.sensor_mode) == Some(SensorMode::Raw);
         let mut expected: Vec<&str> = PER_TICK.to_vec();
         expected.push(CHANNEL_STATS);
         if raw {
@@ -373,19 +378,19 @@ impl Run {
         if self.contents.events.is_empty() {
             missing.push(format!("channel {CHANNEL_EVENTS} has no event"));
         }
-        if self.startup.is_null() {
+        if startup.is_none() {
             missing.push(
                 "no startup event: identity, configuration, gains and limits unknown".to_owned(),
             );
-        } else if self.startup["wall_clock_start"].is_null() {
+        } else if startup.is_some_and(|s| s.wall_clock_start.is_none()) {
             missing.push("the startup event has no wall_clock_start: when is unknown".to_owned());
         }
-        if let (false, Some(error)) = (self.startup.is_null(), &self.params_error) {
+        if let (true, Some(error)) = (startup.is_some(), &self.params_error) {
             missing.push(format!(
                 "no controller parameters ({error}): the limits are the configuration's, if any"
             ));
         }
-        if self.shutdown.is_null() {
+        if self.shutdown.is_none() {
             missing.push(
                 "no shutdown event: the run did not stop cleanly (or the log was cut)".to_owned(),
             );
@@ -442,7 +447,7 @@ fn seconds_between(origin_ns: u64, stamp_ns: u64) -> f64 {
 
 /// The limits the controller applied: its exact parameters (SI) as a replay reads
 /// them, else the configuration's (degrees) in the start-up event, else none.
-fn limits_of(params: Option<&ControllerParams>, startup: &Value) -> Limits {
+fn limits_of(params: Option<&ControllerParams>, startup: Option<&StartupEvent>) -> Limits {
     if let Some(p) = params {
         return Limits {
             roll_rad: Some(p.limits.max_roll_rad),
@@ -453,22 +458,26 @@ fn limits_of(params: Option<&ControllerParams>, startup: &Value) -> Limits {
             current_a: Some(p.limits.max_motor_current_a),
         };
     }
-    let config = &startup["config"]["limits"];
-    let deg = |key: &str| config[key].as_f64().map(f64::to_radians);
+    let Some(config) = startup.and_then(StartupEvent::limits) else {
+        return Limits::default();
+    };
     Limits {
-        roll_rad: deg("max_roll_deg"),
-        roll_rate_rad_s: deg("max_roll_rate_deg_s"),
-        pendulum_angle_rad: deg("max_pendulum_angle_deg"),
-        pendulum_rate_rad_s: deg("max_pendulum_rate_deg_s"),
+        roll_rad: Some(config.max_roll_deg.to_radians()),
+        roll_rate_rad_s: Some(config.max_roll_rate_deg_s.to_radians()),
+        pendulum_angle_rad: Some(config.max_pendulum_angle_deg.to_radians()),
+        pendulum_rate_rad_s: Some(config.max_pendulum_rate_deg_s.to_radians()),
         // The saturation is the preset motor's, which the configuration does not hold.
         voltage_v: None,
-        current_a: config["max_motor_current_a"].as_f64(),
+        current_a: Some(config.max_motor_current_a),
     }
 }
 
 /// A safe transition's reason: its kind and the daemon's sentence.
-fn reason_text(detail: &Value) -> String {
-    match (detail["reason_kind"].as_str(), detail["reason"].as_str()) {
+fn reason_text(event: &ModeEvent) -> String {
+    match (
+        event.reason_kind.map(SafeReasonKind::name),
+        event.reason.as_deref(),
+    ) {
         (Some(kind), Some(text)) => format!("{kind}: {text}"),
         (Some(kind), None) => kind.to_owned(),
         (None, Some(text)) => text.to_owned(),
@@ -476,33 +485,62 @@ fn reason_text(detail: &Value) -> String {
     }
 }
 
+/// The events table's word for a request.
+fn action_word(action: ArmAction) -> &'static str {
+    match action {
+        ArmAction::Arm => "arm",
+        ArmAction::Disarm => "disarm",
+        ArmAction::None => "request",
+    }
+}
+
+/// One line for a request: what was asked, in which tick, what became of it.
+fn request_summary(action: ArmAction, tick: Option<u64>, result: RequestResult) -> String {
+    format!(
+        "{} request{}: {}",
+        action_word(action),
+        tick.map_or(String::new(), |t| format!(" in tick {t}")),
+        result.describe()
+    )
+}
+
+/// An event's JSON, shortened, for an event this report has no words for.
+fn shortened(json: &str) -> String {
+    let mut text: String = json.chars().take(160).collect();
+    if json.chars().count() > 160 {
+        text.push_str("...");
+    }
+    text
+}
+
+/// `name value` for each field that is there.
+fn parts(fields: &[(&str, Option<String>)]) -> Vec<String> {
+    fields
+        .iter()
+        .filter_map(|(name, v)| v.as_ref().map(|v| format!("{name} {v}")))
+        .collect()
+}
+
 /// One line for the events table.
-fn summary_of(kind: &str, detail: &Value, json: &str) -> String {
-    match kind {
-        "mode" => {
-            let from = detail["from"].as_str().unwrap_or("?");
-            let to = detail["to"].as_str().unwrap_or("?");
-            let tick = detail["tick"]
-                .as_u64()
-                .map_or(String::new(), |t| format!(" in tick {t}"));
-            if to == "safe" {
-                format!("{from} -> safe{tick}: {}", reason_text(detail))
+fn summary_of(event: &LogEvent) -> String {
+    match event {
+        LogEvent::Mode(e) => {
+            let tick = format!(" in tick {}", e.tick);
+            if e.to == ModeKind::Safe {
+                format!("{} -> safe{tick}: {}", e.from.name(), reason_text(e))
             } else {
-                format!("{from} -> {to}{tick}")
+                format!("{} -> {}{tick}", e.from.name(), e.to.name())
             }
         }
-        "startup" => {
-            let mut parts = Vec::new();
-            if let Some(of) = detail["replay_of"].as_str() {
-                parts.push(format!("replay of {of}"));
-            }
-            for (key, name) in [("host", "host"), ("version", "version"), ("pid", "pid")] {
-                if let Some(v) = scalar(&detail[key]) {
-                    parts.push(format!("{name} {v}"));
-                }
-            }
-            if let Some(file) = detail["log_file"]["index"].as_u64() {
-                parts.push(format!("log file #{file}"));
+        LogEvent::Startup(e) => {
+            let mut parts = parts(&[
+                ("replay of", e.replay_of.clone()),
+                ("host", e.host.clone()),
+                ("version", e.version.clone()),
+                ("pid", e.pid.map(|p| p.to_string())),
+            ]);
+            if let Some(file) = &e.log_file {
+                parts.push(format!("log file #{}", file.index));
             }
             if parts.is_empty() {
                 "started".to_owned()
@@ -510,33 +548,23 @@ fn summary_of(kind: &str, detail: &Value, json: &str) -> String {
                 parts.join(", ")
             }
         }
-        "shutdown" => {
-            let mut parts = Vec::new();
-            for key in [
-                "ticks",
-                "missed_ticks",
-                "dropped_records",
-                "final_mode",
-                "reason",
-            ] {
-                if let Some(v) = scalar(&detail[key]) {
-                    parts.push(format!("{} {v}", key.replace('_', " ")));
-                }
-            }
+        LogEvent::Shutdown(e) => {
+            let parts = parts(&[
+                ("ticks", e.ticks.map(|v| v.to_string())),
+                ("missed ticks", e.missed_ticks.map(|v| v.to_string())),
+                ("dropped records", e.dropped_records.map(|v| v.to_string())),
+                ("final mode", e.final_mode.map(|m| m.name().to_owned())),
+                ("reason", e.reason.clone()),
+            ]);
             if parts.is_empty() {
                 "stopped".to_owned()
             } else {
                 parts.join(", ")
             }
         }
-        _ => {
-            // An event this report has no words for: its JSON, shortened.
-            let mut text: String = json.chars().take(160).collect();
-            if json.chars().count() > 160 {
-                text.push_str("...");
-            }
-            text
-        }
+        LogEvent::Request(r) => request_summary(r.action, Some(r.tick), r.result),
+        LogEvent::Fault(f) => format!("{} injected at t = {} s ({})", f.kind, f.at_s, f.bicycle),
+        LogEvent::Other { detail, .. } => shortened(&detail.to_string()),
     }
 }
 

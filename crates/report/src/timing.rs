@@ -124,8 +124,10 @@ impl Timing {
             label: run.label.clone(),
             ticks: run.integers(CHANNEL_TIMING, "tick").len(),
             missed_deadlines: run.integers(CHANNEL_TIMING, "missed_ticks").iter().sum(),
-            dropped_records: run.shutdown["dropped_records"]
-                .as_u64()
+            dropped_records: run
+                .shutdown
+                .as_ref()
+                .and_then(|s| s.dropped_records)
                 .unwrap_or(dropped_in_ticks),
             distributions,
             stats: stats_summary(run),

@@ -7,9 +7,9 @@ use std::f64::consts::PI;
 use std::path::PathBuf;
 
 use serde_json::json;
-use standstill_controller::step::{ControllerParams, SafetyLimits};
+use standstill_controller::{ControllerParams, SafetyLimits};
 use standstill_log::{
-    LogError, LogWriter, Percentiles, StatsRecord, TickRecord, WriterOptions, read_log,
+    EventLevel, LogError, LogWriter, Percentiles, StatsRecord, TickRecord, WriterOptions, read_log,
     read_log_bytes,
 };
 use standstill_report::{Report, ReportError, report, write_report};
@@ -82,6 +82,7 @@ fn write_log(path: &std::path::Path, sign: f64, options: &WriterOptions) {
     w.write_event(
         BASE_NS - 2_000_000,
         "startup",
+        EventLevel::Info,
         &json!({
             "host": "testbike",
             "version": "9.9.9",
@@ -102,6 +103,7 @@ fn write_log(path: &std::path::Path, sign: f64, options: &WriterOptions) {
             w.write_event(
                 deadline,
                 "mode",
+                EventLevel::Info,
                 &json!({"tick": i, "from": "waiting", "to": "balancing", "reason_kind": null, "reason": null}),
             )
             .expect("mode");
@@ -110,6 +112,7 @@ fn write_log(path: &std::path::Path, sign: f64, options: &WriterOptions) {
             w.write_event(
                 deadline,
                 "mode",
+                EventLevel::Info,
                 &json!({"tick": i, "from": "balancing", "to": "safe", "reason_kind": "roll_limit",
                         "reason": "roll 16.0 deg beyond the limit of 15.0 deg"}),
             )
@@ -172,6 +175,7 @@ fn write_log(path: &std::path::Path, sign: f64, options: &WriterOptions) {
     w.write_event(
         BASE_NS + TICKS * PERIOD_NS,
         "shutdown",
+        EventLevel::Info,
         &json!({"ticks": TICKS, "final_mode": "safe"}),
     )
     .expect("shutdown");

@@ -5,7 +5,7 @@
 //! crate's reader.
 
 use standstill_log::{
-    ClockAnchor, PendulumKind, Percentiles, SceneGeometry, StatsRecord, TickRecord,
+    ClockAnchor, EventLevel, PendulumKind, Percentiles, SceneGeometry, StatsRecord, TickRecord,
 };
 
 /// Log time of tick 0, ns: large enough that stamps exceed 2^32.
@@ -167,7 +167,7 @@ pub fn write_pattern(
             }
         }
         while let Some((after, kind, detail)) = next_event.next_if(|e| e.0 <= i) {
-            writer.write_event(event_stamp_ns(*after), kind, detail)?;
+            writer.write_event(event_stamp_ns(*after), kind, EventLevel::Info, detail)?;
         }
     }
     Ok(())
