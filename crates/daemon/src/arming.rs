@@ -123,7 +123,7 @@ fn mode_name(code: u32) -> &'static str {
 /// IPC set-up, or [`DaemonError::NoDaemon`] when no status arrives in time.
 pub fn status(prefix: &str, timeout: Duration) -> Result<DaemonStatus, DaemonError> {
     let endpoint = ipc::create_node("standstilld-status")?;
-    let subscriber = ipc::status_subscriber(&endpoint.node, prefix)?;
+    let subscriber = ipc::STATUS.subscriber(&endpoint.node, prefix)?;
     let start = Instant::now();
     loop {
         if let Some(status) = ipc::drain_newest(&subscriber) {
@@ -138,7 +138,7 @@ pub fn status(prefix: &str, timeout: Duration) -> Result<DaemonStatus, DaemonErr
 
 fn no_daemon(prefix: &str, timeout: Duration) -> DaemonError {
     DaemonError::NoDaemon {
-        service: ipc::status_service_name(prefix),
+        service: ipc::STATUS.service_name(prefix),
         waited_ms: u64::try_from(timeout.as_millis()).unwrap_or(u64::MAX),
     }
 }
@@ -155,8 +155,8 @@ pub fn request(
 ) -> Result<(RequestResult, DaemonStatus), DaemonError> {
     let endpoint = ipc::create_node("standstilld-arm")?;
     // Subscribe first: the answer is a status published after the request.
-    let subscriber = ipc::status_subscriber(&endpoint.node, prefix)?;
-    let publisher = ipc::arm_publisher(&endpoint.node, prefix)?;
+    let subscriber = ipc::STATUS.subscriber(&endpoint.node, prefix)?;
+    let publisher = ipc::ARM.publisher(&endpoint.node, prefix)?;
     let stamp_ns = rt::monotonic_ns();
     // Unique enough among a handful of tools on one machine: the pid in the high bits,
     // the time in the low ones, never 0.

@@ -301,10 +301,10 @@ impl Daemon {
         );
         let prefix = &config.ipc.service_prefix;
         let sensors = match config.sensors.mode {
-            SensorMode::Ideal => Sensors::Ideal(ipc::sensor_subscriber(&endpoint.node, prefix)?),
-            SensorMode::Raw => Sensors::Raw(ipc::raw_subscriber(&endpoint.node, prefix)?),
+            SensorMode::Ideal => Sensors::Ideal(ipc::SENSOR.subscriber(&endpoint.node, prefix)?),
+            SensorMode::Raw => Sensors::Raw(ipc::RAW.subscriber(&endpoint.node, prefix)?),
         };
-        let publisher = ipc::command_publisher(&endpoint.node, prefix)?;
+        let publisher = ipc::COMMAND.publisher(&endpoint.node, prefix)?;
 
         let clock = ClockAnchor::from_reading(start_unix_ns, start_monotonic_ns);
         let geometry = log_files::scene_geometry(&design.synthesis.preset.bike);

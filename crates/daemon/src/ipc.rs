@@ -1,25 +1,33 @@
-//! The transport of the contract: its iceoryx2 (0.10) services, opened the same way on
-//! both sides.
+//! The transport of the contract: its iceoryx2 (0.10) services, each described once by
+//! a [`Channel`] and opened the same way on both sides.
 //!
-//! | service                 | payload           | publisher          | subscriber         |
-//! |-------------------------|-------------------|--------------------|--------------------|
-//! | `<prefix>/sensor`       | [`SensorSample`]  | the motor driver   | `standstilld run`  |
-//! | `<prefix>/raw`          | [`RawSensorSample`] | the motor driver (raw mode) | `standstilld run` |
-//! | `<prefix>/command`      | [`MotorCommand`]  | `standstilld run`  | the motor driver   |
+//! | service                          | payload               | publisher                                                            | subscriber                             |
+//! |----------------------------------|-----------------------|----------------------------------------------------------------------|----------------------------------------|
+//! | `<prefix>/sensor` ([`SENSOR`])   | [`SensorSample`]      | the motor driver                                                     | `standstilld run`                      |
+//! | `<prefix>/raw` ([`RAW`])         | [`RawSensorSample`]   | the motor driver, in raw mode                                        | `standstilld run`, in raw mode         |
+//! | `<prefix>/command` ([`COMMAND`]) | [`MotorCommand`]      | `standstilld run`                                                    | the motor driver                       |
+//! | `<prefix>/arm` ([`ARM`])         | [`ArmRequest`]        | `standstilld arm`, `disarm` (up to [`MAX_ARM_PUBLISHERS`] at once)   | `standstilld run`'s operator thread    |
+//! | `<prefix>/status` ([`STATUS`])   | [`DaemonStatus`]      | `standstilld run`'s operator thread, every millisecond               | `standstilld arm`, `disarm`, `status`  |
 //!
 //! The payloads, their layout, frames and signs are `standstill_controller::contract`
-//! (mirrored for C in `include/standstill_ipc.h`). `<prefix>` is the configured service
-//! prefix (`standstill` by default); the demo and the tests use a unique one per run so
-//! that parallel instances never collide. Both services are publish-subscribe with safe
+//! (the sensor, raw and command services are mirrored for C in
+//! `include/standstill_ipc.h`). `<prefix>` is the configured service prefix
+//! (`standstill` by default); the demo and the tests use a unique one per run so that
+//! parallel instances never collide. Every service is publish-subscribe with safe
 //! overflow (the oldest unread sample is overwritten, so a reader always finds the
 //! newest), a subscriber buffer of [`SUBSCRIBER_BUFFER_SIZE`] and no history: a late
-//! joiner waits for the next sample. Each admits one publisher: a second `run`, or a
+//! joiner waits for the next sample. Either side opens the service, or creates it when
+//! it is the first. All but the arm service admit one publisher: a second `run`, or a
 //! second driver, on the same prefix fails to start with
-//! [`DaemonError::AlreadyRunning`].
+//! [`DaemonError::AlreadyRunning`]; several operators' tools may ask to arm at once.
+
+use core::fmt::Debug;
+use core::marker::PhantomData;
 
 use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 use standstill_controller::contract::{
     ArmRequest, DaemonStatus, MotorCommand, RawSensorSample, SensorSample,
 };
@@ -29,37 +37,11 @@ use crate::DaemonError;
 /// Depth of each subscriber's buffer; with safe overflow the newest samples are kept.
 pub const SUBSCRIBER_BUFFER_SIZE: usize = 16;
 
-/// The name of the sensor service under `prefix` (`<prefix>/sensor`).
-pub fn sensor_service_name(prefix: &str) -> String {
-    format!("{}/sensor", prefix.trim_end_matches('/'))
-}
-
-/// The name of the raw-sensor service under `prefix` (`<prefix>/raw`): the driver's
-/// [`RawSensorSample`]s, for the daemon's estimator.
-pub fn raw_service_name(prefix: &str) -> String {
-    format!("{}/raw", prefix.trim_end_matches('/'))
-}
-
-/// The name of the command service under `prefix` (`<prefix>/command`).
-pub fn command_service_name(prefix: &str) -> String {
-    format!("{}/command", prefix.trim_end_matches('/'))
-}
-
-/// The name of the arm service under `prefix` (`<prefix>/arm`): [`ArmRequest`]s from
-/// `standstilld arm` / `disarm` to the daemon.
-pub fn arm_service_name(prefix: &str) -> String {
-    format!("{}/arm", prefix.trim_end_matches('/'))
-}
-
-/// The name of the status service under `prefix` (`<prefix>/status`): the daemon's
-/// [`DaemonStatus`], the loop's newest, published every millisecond by the daemon's
-/// operator thread.
-pub fn status_service_name(prefix: &str) -> String {
-    format!("{}/status", prefix.trim_end_matches('/'))
-}
-
 /// How many tools may hold an arm publisher at once.
 pub const MAX_ARM_PUBLISHERS: usize = 4;
+
+/// How many nodes may use one service at once.
+const MAX_NODES: usize = 8;
 
 /// The iceoryx2 service flavour: inter-process, single-threaded ports.
 pub(crate) type IpcService = ipc::Service;
@@ -67,6 +49,190 @@ pub(crate) type IpcService = ipc::Service;
 pub(crate) type Pub<T> = Publisher<IpcService, T, ()>;
 /// A subscriber of `T` on one of the contract's services.
 pub(crate) type Sub<T> = Subscriber<IpcService, T, ()>;
+
+/// One of the contract's services, described once for both sides: its payload `T`, its
+/// name under the prefix, who publishes and who subscribes, and how many of each it
+/// admits. The five are the constants [`SENSOR`], [`RAW`], [`COMMAND`], [`ARM`] and
+/// [`STATUS`]; each side opens its port with `publisher` or `subscriber` (crate-only,
+/// as the ports' types are), which set the same service up (safe overflow,
+/// [`SUBSCRIBER_BUFFER_SIZE`], no history), opening it or creating it when first.
+#[derive(Debug)]
+pub struct Channel<T> {
+    /// The service's name after the prefix, with its leading `/` (`/sensor`).
+    pub suffix: &'static str,
+    /// What it carries, as error messages name its ports (`sensor`, `raw-sensor`).
+    pub what: &'static str,
+    /// Who publishes (`motor driver`, `standstilld run`); named by
+    /// [`DaemonError::AlreadyRunning`] when the service is `exclusive`.
+    pub publisher_role: &'static str,
+    /// Who subscribes.
+    pub subscriber_role: &'static str,
+    /// How many publishers the service admits at once.
+    pub max_publishers: usize,
+    /// How many subscribers the service admits at once.
+    pub max_subscribers: usize,
+    /// Whether a publisher beyond `max_publishers` is a second process in the same
+    /// role (one daemon and one driver per bike), refused with
+    /// [`DaemonError::AlreadyRunning`]; otherwise it is an ordinary IPC error.
+    pub exclusive: bool,
+    payload: PhantomData<fn() -> T>,
+}
+
+impl<T> Clone for Channel<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<T> Copy for Channel<T> {}
+
+/// The driver's measurements, the exact state (`sensors.mode = "ideal"`).
+pub const SENSOR: Channel<SensorSample> = Channel {
+    suffix: "/sensor",
+    what: "sensor",
+    publisher_role: "motor driver",
+    subscriber_role: "standstilld run",
+    max_publishers: 1,
+    max_subscribers: 4,
+    exclusive: true,
+    payload: PhantomData,
+};
+
+/// The driver's raw measurements, for the daemon's estimator (`sensors.mode = "raw"`).
+pub const RAW: Channel<RawSensorSample> = Channel {
+    suffix: "/raw",
+    what: "raw-sensor",
+    publisher_role: "motor driver",
+    subscriber_role: "standstilld run",
+    max_publishers: 1,
+    max_subscribers: 4,
+    exclusive: true,
+    payload: PhantomData,
+};
+
+/// The daemon's motor commands, to the driver.
+pub const COMMAND: Channel<MotorCommand> = Channel {
+    suffix: "/command",
+    what: "command",
+    publisher_role: "standstilld run",
+    subscriber_role: "motor driver",
+    max_publishers: 1,
+    max_subscribers: 4,
+    exclusive: true,
+    payload: PhantomData,
+};
+
+/// Arm and disarm requests from the operator's tools to the daemon's operator thread;
+/// several tools may ask at once.
+pub const ARM: Channel<ArmRequest> = Channel {
+    suffix: "/arm",
+    what: "arm",
+    publisher_role: "standstilld arm / disarm",
+    subscriber_role: "standstilld run",
+    max_publishers: MAX_ARM_PUBLISHERS,
+    max_subscribers: 4,
+    exclusive: false,
+    payload: PhantomData,
+};
+
+/// The daemon's status (the loop's newest, published every millisecond by its operator
+/// thread), for `arm`, `disarm` and `status`.
+pub const STATUS: Channel<DaemonStatus> = Channel {
+    suffix: "/status",
+    what: "status",
+    publisher_role: "standstilld run",
+    subscriber_role: "standstilld arm / disarm / status",
+    max_publishers: 1,
+    max_subscribers: 4,
+    exclusive: true,
+    payload: PhantomData,
+};
+
+impl<T> Channel<T> {
+    /// The service's name under `prefix` (`<prefix>/sensor`; a trailing `/` of the
+    /// prefix is dropped).
+    pub fn service_name(&self, prefix: &str) -> String {
+        format!("{}{}", prefix.trim_end_matches('/'), self.suffix)
+    }
+}
+
+impl<T: Debug + ZeroCopySend> Channel<T> {
+    /// Opens the service under `prefix`, or creates it when this side is the first.
+    fn open(
+        &self,
+        node: &Node<IpcService>,
+        prefix: &str,
+    ) -> Result<PortFactory<IpcService, T, ()>, DaemonError> {
+        let name = self.service_name(prefix);
+        let service_name: ServiceName = name
+            .as_str()
+            .try_into()
+            .map_err(|e| DaemonError::ipc(format!("service name `{name}`"), e))?;
+        node.service_builder(&service_name)
+            .publish_subscribe::<T>()
+            .enable_safe_overflow(true)
+            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER_SIZE)
+            .history_size(0)
+            .max_publishers(self.max_publishers)
+            .max_subscribers(self.max_subscribers)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| DaemonError::ipc(format!("opening service `{name}`"), e))
+    }
+
+    /// This side's publisher on the service under `prefix`.
+    ///
+    /// # Errors
+    /// [`DaemonError::AlreadyRunning`] when the service is `exclusive` and another
+    /// process publishes there already; [`DaemonError::Ipc`] otherwise.
+    pub(crate) fn publisher(
+        &self,
+        node: &Node<IpcService>,
+        prefix: &str,
+    ) -> Result<Pub<T>, DaemonError> {
+        self.open(node, prefix)?
+            .publisher_builder()
+            .create()
+            .map_err(|error| {
+                let service = self.service_name(prefix);
+                match error {
+                    PublisherCreateError::ExceedsMaxSupportedPublishers if self.exclusive => {
+                        DaemonError::AlreadyRunning {
+                            service,
+                            role: self.publisher_role,
+                        }
+                    }
+                    other => DaemonError::ipc(
+                        format!("creating the {} publisher of `{service}`", self.what),
+                        other,
+                    ),
+                }
+            })
+    }
+
+    /// This side's subscriber on the service under `prefix`, with a buffer of
+    /// [`SUBSCRIBER_BUFFER_SIZE`].
+    ///
+    /// # Errors
+    /// [`DaemonError::Ipc`].
+    pub(crate) fn subscriber(
+        &self,
+        node: &Node<IpcService>,
+        prefix: &str,
+    ) -> Result<Sub<T>, DaemonError> {
+        self.open(node, prefix)?
+            .subscriber_builder()
+            .buffer_size(SUBSCRIBER_BUFFER_SIZE)
+            .create()
+            .map_err(|e| {
+                let service = self.service_name(prefix);
+                DaemonError::ipc(
+                    format!("creating the {} subscriber of `{service}`", self.what),
+                    e,
+                )
+            })
+    }
+}
 
 /// A node of this process, after cleaning up what dead nodes left behind.
 pub(crate) struct Endpoint {
@@ -97,179 +263,6 @@ pub(crate) fn create_node(name: &str) -> Result<Endpoint, DaemonError> {
         dead_nodes_cleaned: cleanup.cleanups,
         dead_nodes_failed: cleanup.failed_cleanups,
     })
-}
-
-fn service_name(name: &str) -> Result<ServiceName, DaemonError> {
-    name.try_into()
-        .map_err(|e| DaemonError::ipc(format!("service name `{name}`"), e))
-}
-
-macro_rules! open_service {
-    ($node:expr, $name:expr, $payload:ty) => {{ open_service!($node, $name, $payload, 1) }};
-    ($node:expr, $name:expr, $payload:ty, $max_publishers:expr) => {{
-        let name = service_name(&$name)?;
-        $node
-            .service_builder(&name)
-            .publish_subscribe::<$payload>()
-            .enable_safe_overflow(true)
-            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER_SIZE)
-            .history_size(0)
-            // One driver publishes samples, one daemon commands and reports its status:
-            // a second of either is refused when it creates its publisher
-            // (`publisher_error`). Several operators' tools may ask to arm.
-            .max_publishers($max_publishers)
-            .max_subscribers(4)
-            .max_nodes(8)
-            .open_or_create()
-            .map_err(|e| DaemonError::ipc(format!("opening service `{}`", $name), e))
-    }};
-}
-
-/// The error of a publisher that could not be created: a second publisher on a
-/// service that admits one is named as such (one daemon and one driver per bike).
-fn publisher_error(error: PublisherCreateError, service: &str, role: &'static str) -> DaemonError {
-    match error {
-        PublisherCreateError::ExceedsMaxSupportedPublishers => DaemonError::AlreadyRunning {
-            service: service.to_owned(),
-            role,
-        },
-        other => DaemonError::ipc(format!("creating the publisher of `{service}`"), other),
-    }
-}
-
-/// The sensor service's publisher (the driver side).
-pub(crate) fn sensor_publisher(
-    node: &Node<IpcService>,
-    prefix: &str,
-) -> Result<Pub<SensorSample>, DaemonError> {
-    let service = open_service!(node, sensor_service_name(prefix), SensorSample)?;
-    service
-        .publisher_builder()
-        .create()
-        .map_err(|e| publisher_error(e, &sensor_service_name(prefix), "motor driver"))
-}
-
-/// The sensor service's subscriber (the daemon side).
-pub(crate) fn sensor_subscriber(
-    node: &Node<IpcService>,
-    prefix: &str,
-) -> Result<Sub<SensorSample>, DaemonError> {
-    let service = open_service!(node, sensor_service_name(prefix), SensorSample)?;
-    service
-        .subscriber_builder()
-        .buffer_size(SUBSCRIBER_BUFFER_SIZE)
-        .create()
-        .map_err(|e| DaemonError::ipc("creating the sensor subscriber", e))
-}
-
-/// The raw-sensor service's publisher (the driver side, in raw mode).
-pub(crate) fn raw_publisher(
-    node: &Node<IpcService>,
-    prefix: &str,
-) -> Result<Pub<RawSensorSample>, DaemonError> {
-    let service = open_service!(node, raw_service_name(prefix), RawSensorSample)?;
-    service
-        .publisher_builder()
-        .create()
-        .map_err(|e| publisher_error(e, &raw_service_name(prefix), "motor driver"))
-}
-
-/// The raw-sensor service's subscriber (the daemon side, in raw mode).
-pub(crate) fn raw_subscriber(
-    node: &Node<IpcService>,
-    prefix: &str,
-) -> Result<Sub<RawSensorSample>, DaemonError> {
-    let service = open_service!(node, raw_service_name(prefix), RawSensorSample)?;
-    service
-        .subscriber_builder()
-        .buffer_size(SUBSCRIBER_BUFFER_SIZE)
-        .create()
-        .map_err(|e| DaemonError::ipc("creating the raw-sensor subscriber", e))
-}
-
-/// The command service's publisher (the daemon side).
-pub(crate) fn command_publisher(
-    node: &Node<IpcService>,
-    prefix: &str,
-) -> Result<Pub<MotorCommand>, DaemonError> {
-    let service = open_service!(node, command_service_name(prefix), MotorCommand)?;
-    service
-        .publisher_builder()
-        .create()
-        .map_err(|e| publisher_error(e, &command_service_name(prefix), "standstilld run"))
-}
-
-/// The command service's subscriber (the driver side).
-pub(crate) fn command_subscriber(
-    node: &Node<IpcService>,
-    prefix: &str,
-) -> Result<Sub<MotorCommand>, DaemonError> {
-    let service = open_service!(node, command_service_name(prefix), MotorCommand)?;
-    service
-        .subscriber_builder()
-        .buffer_size(SUBSCRIBER_BUFFER_SIZE)
-        .create()
-        .map_err(|e| DaemonError::ipc("creating the command subscriber", e))
-}
-
-/// The arm service's publisher (an operator's tool).
-pub(crate) fn arm_publisher(
-    node: &Node<IpcService>,
-    prefix: &str,
-) -> Result<Pub<ArmRequest>, DaemonError> {
-    let service = open_service!(
-        node,
-        arm_service_name(prefix),
-        ArmRequest,
-        MAX_ARM_PUBLISHERS
-    )?;
-    service
-        .publisher_builder()
-        .create()
-        .map_err(|e| DaemonError::ipc("creating the arm publisher", e))
-}
-
-/// The arm service's subscriber (the daemon side).
-pub(crate) fn arm_subscriber(
-    node: &Node<IpcService>,
-    prefix: &str,
-) -> Result<Sub<ArmRequest>, DaemonError> {
-    let service = open_service!(
-        node,
-        arm_service_name(prefix),
-        ArmRequest,
-        MAX_ARM_PUBLISHERS
-    )?;
-    service
-        .subscriber_builder()
-        .buffer_size(SUBSCRIBER_BUFFER_SIZE)
-        .create()
-        .map_err(|e| DaemonError::ipc("creating the arm subscriber", e))
-}
-
-/// The status service's publisher (the daemon side; one per bike).
-pub(crate) fn status_publisher(
-    node: &Node<IpcService>,
-    prefix: &str,
-) -> Result<Pub<DaemonStatus>, DaemonError> {
-    let service = open_service!(node, status_service_name(prefix), DaemonStatus)?;
-    service
-        .publisher_builder()
-        .create()
-        .map_err(|e| publisher_error(e, &status_service_name(prefix), "standstilld run"))
-}
-
-/// The status service's subscriber (any tool).
-pub(crate) fn status_subscriber(
-    node: &Node<IpcService>,
-    prefix: &str,
-) -> Result<Sub<DaemonStatus>, DaemonError> {
-    let service = open_service!(node, status_service_name(prefix), DaemonStatus)?;
-    service
-        .subscriber_builder()
-        .buffer_size(SUBSCRIBER_BUFFER_SIZE)
-        .create()
-        .map_err(|e| DaemonError::ipc("creating the status subscriber", e))
 }
 
 /// Sets up the port's connections to the other side's ports that exist now (iceoryx2
@@ -309,8 +302,43 @@ mod tests {
 
     #[test]
     fn service_names_sit_under_the_prefix() {
-        assert_eq!(sensor_service_name("standstill"), "standstill/sensor");
-        assert_eq!(command_service_name("a/b/"), "a/b/command");
+        assert_eq!(SENSOR.service_name("standstill"), "standstill/sensor");
+        assert_eq!(COMMAND.service_name("a/b/"), "a/b/command");
+        let names = [
+            RAW.service_name("p"),
+            ARM.service_name("p"),
+            STATUS.service_name("p"),
+        ];
+        assert_eq!(names, ["p/raw", "p/arm", "p/status"]);
+    }
+
+    #[test]
+    fn a_second_publisher_is_refused_by_role_except_among_the_arm_tools() {
+        let prefix = format!("standstill-unit-ipc-{}", std::process::id());
+        let endpoint = create_node("standstilld-ipc-test").expect("a node");
+        let node = &endpoint.node;
+        let _status = STATUS
+            .publisher(node, &prefix)
+            .expect("the status publisher");
+        match STATUS.publisher(node, &prefix).map(|_| ()) {
+            Err(DaemonError::AlreadyRunning { service, role }) => {
+                assert_eq!(service, format!("{prefix}/status"));
+                assert_eq!(role, "standstilld run");
+            }
+            other => panic!("a second status publisher: {other:?}"),
+        }
+        let _subscriber = STATUS
+            .subscriber(node, &prefix)
+            .expect("a status subscriber");
+        let _tools: Vec<Pub<ArmRequest>> = (0..MAX_ARM_PUBLISHERS)
+            .map(|_| ARM.publisher(node, &prefix).expect("an arm tool"))
+            .collect();
+        // One tool too many is an IPC error, not another daemon.
+        match ARM.publisher(node, &prefix).map(|_| ()) {
+            Err(DaemonError::Ipc { context, .. }) => assert!(context.contains("arm"), "{context}"),
+            other => panic!("one arm tool too many: {other:?}"),
+        }
+        let _requests = ARM.subscriber(node, &prefix).expect("the arm subscriber");
     }
 
     #[test]

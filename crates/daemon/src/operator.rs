@@ -101,8 +101,8 @@ impl Operator {
                     // iceoryx2's `ipc` ports are single-threaded: this thread opens and
                     // keeps its own node and ports.
                     let ports = ipc::create_node("standstilld-operator").and_then(|endpoint| {
-                        let requests = ipc::arm_subscriber(&endpoint.node, &prefix)?;
-                        let status = ipc::status_publisher(&endpoint.node, &prefix)?;
+                        let requests = ipc::ARM.subscriber(&endpoint.node, &prefix)?;
+                        let status = ipc::STATUS.publisher(&endpoint.node, &prefix)?;
                         Ok((endpoint, requests, status))
                     });
                     let (_endpoint, requests, status) = match ports {

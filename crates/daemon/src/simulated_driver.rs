@@ -335,10 +335,10 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
     );
     let prefix = &config.ipc.service_prefix;
     let publisher = match config.sensors.mode {
-        SensorMode::Ideal => SimPublisher::Ideal(ipc::sensor_publisher(&endpoint.node, prefix)?),
-        SensorMode::Raw => SimPublisher::Raw(ipc::raw_publisher(&endpoint.node, prefix)?),
+        SensorMode::Ideal => SimPublisher::Ideal(ipc::SENSOR.publisher(&endpoint.node, prefix)?),
+        SensorMode::Raw => SimPublisher::Raw(ipc::RAW.publisher(&endpoint.node, prefix)?),
     };
-    let subscriber = ipc::command_subscriber(&endpoint.node, prefix)?;
+    let subscriber = ipc::COMMAND.subscriber(&endpoint.node, prefix)?;
     let step_s = config.sim.step_s;
     // The bike computer's sensors, with their delay in whole integration steps.
     let mut sensors = SensorChain::new(config, config.sensors.mode, step_s, torque_constant);

@@ -7,9 +7,7 @@ use std::mem::{align_of, offset_of, size_of};
 use std::process::Command;
 
 use standstill_controller::contract::*;
-use standstill_daemon::ipc::{
-    SUBSCRIBER_BUFFER_SIZE, command_service_name, raw_service_name, sensor_service_name,
-};
+use standstill_daemon::ipc::{COMMAND, RAW, SENSOR, SUBSCRIBER_BUFFER_SIZE};
 
 const PROGRAM: &str = r#"
 #include <stddef.h>
@@ -208,7 +206,7 @@ fn the_c_header_matches_the_rust_layout() {
             n(offset_of!(RawSensorSample, reserved)),
         ),
         ("flag.raw_current", RAW_CURRENT_MEASURED.to_string()),
-        ("suffix.raw", raw_service_name("").to_string()),
+        ("suffix.raw", RAW.service_name("").to_string()),
         ("flag.sensor_fault", STATUS_SENSOR_FAULT.to_string()),
         ("flag.motor_fault", STATUS_MOTOR_FAULT.to_string()),
         ("flag.simulated", STATUS_SIMULATED.to_string()),
@@ -217,8 +215,8 @@ fn the_c_header_matches_the_rust_layout() {
         ("mode.off", COMMAND_MODE_OFF.to_string()),
         ("mode.voltage", COMMAND_MODE_VOLTAGE.to_string()),
         ("buffer", SUBSCRIBER_BUFFER_SIZE.to_string()),
-        ("suffix.sensor", sensor_service_name("").to_string()),
-        ("suffix.command", command_service_name("").to_string()),
+        ("suffix.sensor", SENSOR.service_name("").to_string()),
+        ("suffix.command", COMMAND.service_name("").to_string()),
     ];
     for (key, rust) in &expected {
         assert_eq!(
