@@ -290,8 +290,18 @@ fn spawn(exe: &Path, args: &[String], capture_stdout: bool) -> Result<Child, Dae
     })
 }
 
-/// Sends SIGTERM and waits up to `grace` for the exit; kills it after that.
-fn terminate(child: &mut Child, grace: Duration) -> Result<ExitStatus, DaemonError> {
+/// The daemon child, as the demo's errors name it.
+const RUN: &str = "standstilld run";
+/// The simulator child, as the demo's errors name it.
+const SIM: &str = "standstilld sim";
+
+/// Sends SIGTERM to `child` (named `name`) and waits up to `grace` for the exit; kills
+/// it after that.
+fn terminate(
+    child: &mut Child,
+    name: &'static str,
+    grace: Duration,
+) -> Result<ExitStatus, DaemonError> {
     if let Ok(Some(status)) = child.try_wait() {
         return Ok(status);
     }
@@ -307,9 +317,11 @@ fn terminate(child: &mut Child, grace: Duration) -> Result<ExitStatus, DaemonErr
                     context: "waiting for a child".into(),
                     source,
                 })?;
-                return Err(DaemonError::Demo(format!(
-                    "a child did not stop within {grace:?} of SIGTERM and was killed ({status})"
-                )));
+                return Err(DaemonError::DemoChildKilled {
+                    child: name,
+                    grace,
+                    status,
+                });
             }
             Err(source) => {
                 return Err(DaemonError::Os {
@@ -481,15 +493,15 @@ fn demo_with_config(
     let mut run_child = match spawn(exe, &run_args, false) {
         Ok(c) => c,
         Err(e) => {
-            let _ = terminate(&mut sim_child, Duration::from_secs(5));
+            let _ = terminate(&mut sim_child, SIM, Duration::from_secs(5));
             return Err(e);
         }
     };
 
     let result = supervise(options, unique, &mut run_child, &mut sim_child, &events_rx);
     // Whatever happened, stop both: the daemon first, then the driver.
-    let run_status = terminate(&mut run_child, Duration::from_secs(15));
-    let sim_status = terminate(&mut sim_child, Duration::from_secs(5));
+    let run_status = terminate(&mut run_child, RUN, Duration::from_secs(15));
+    let sim_status = terminate(&mut sim_child, SIM, Duration::from_secs(5));
     if let Some(reader) = reader {
         let _ = reader.join();
     }
@@ -499,15 +511,17 @@ fn demo_with_config(
     let run_status = run_status?;
     let sim_status = sim_status?;
     if !run_status.success() {
-        return Err(DaemonError::Demo(format!(
-            "`standstilld run` failed ({run_status}); see its messages above"
-        )));
+        return Err(DaemonError::DemoChildFailed {
+            child: RUN,
+            status: run_status,
+        });
     }
     let exit_fault = options.faults.iter().any(|f| f.starts_with("exit@"));
     if !sim_status.success() && !exit_fault {
-        return Err(DaemonError::Demo(format!(
-            "`standstilld sim` failed ({sim_status}); see its messages above"
-        )));
+        return Err(DaemonError::DemoChildFailed {
+            child: SIM,
+            status: sim_status,
+        });
     }
     let contents = read_log(log)?;
     Ok(summarize(
@@ -568,23 +582,19 @@ fn supervise(
             received.push(event);
         }
         if let Ok(Some(status)) = run_child.try_wait() {
-            return Err(DaemonError::Demo(format!(
-                "`standstilld run` exited early ({status}); see its messages above"
-            )));
+            return Err(DaemonError::DemoChildExited { child: RUN, status });
         }
         if let Ok(Some(status)) = sim_child.try_wait()
             && !(sim_may_exit && released_at.is_some())
         {
-            return Err(DaemonError::Demo(format!(
-                "`standstilld sim` exited early ({status}); see its messages above"
-            )));
+            return Err(DaemonError::DemoChildExited { child: SIM, status });
         }
         match released_at {
             None if started.elapsed() > start_timeout => {
-                return Err(DaemonError::Demo(format!(
-                    "the daemon did not start balancing within {start_timeout:?}{}",
-                    last_refusal.map_or(String::new(), |r| format!(" (last answer: {r})"))
-                )));
+                return Err(DaemonError::DemoNotBalancing {
+                    waited: start_timeout,
+                    last_answer: last_refusal,
+                });
             }
             Some(t) if t.elapsed().as_secs_f64() >= options.duration_s => return Ok(received),
             _ => std::thread::sleep(Duration::from_millis(20)),

@@ -40,13 +40,14 @@ pub enum DaemonError {
         waited_ms: u64,
     },
     /// The control crate refused a computation (e.g. a recovery search's settings).
-    #[error("control: {0}")]
+    #[error(transparent)]
     Control(#[from] standstill_control::ControlError),
-    /// The MCAP log could not be written or read.
-    #[error("log: {0}")]
+    /// The MCAP log could not be written or read (the message names the file).
+    #[error(transparent)]
     Log(#[from] standstill_log::LogError),
-    /// `standstilld report`: a log could not be read or its page not written.
-    #[error("report: {0}")]
+    /// `standstilld report`: a log could not be read or its page not written (the
+    /// message names the file).
+    #[error(transparent)]
     Report(#[from] standstill_report::ReportError),
     /// A fault specification given to `sim --fault` is malformed.
     #[error("bad --fault `{spec}`: {reason}")]
@@ -67,9 +68,43 @@ pub enum DaemonError {
     /// The demo's effective configuration could not be written as TOML.
     #[error("cannot write the demo's configuration: {0}")]
     DemoConfig(#[source] toml::ser::Error),
-    /// A child process of the demo failed (exited early or did not stop).
-    #[error("demo: {0}")]
-    Demo(String),
+    /// A child process of the demo exited while the demo still needed it.
+    #[error("demo: `{child}` exited early ({status}); see its messages above")]
+    DemoChildExited {
+        /// `standstilld run` or `standstilld sim`.
+        child: &'static str,
+        /// How it exited.
+        status: std::process::ExitStatus,
+    },
+    /// A child process of the demo ended with a failure after it was stopped.
+    #[error("demo: `{child}` failed ({status}); see its messages above")]
+    DemoChildFailed {
+        /// `standstilld run` or `standstilld sim`.
+        child: &'static str,
+        /// How it exited.
+        status: std::process::ExitStatus,
+    },
+    /// A child process of the demo did not stop on SIGTERM and was killed.
+    #[error("demo: `{child}` did not stop within {grace:?} of SIGTERM and was killed ({status})")]
+    DemoChildKilled {
+        /// `standstilld run` or `standstilld sim`.
+        child: &'static str,
+        /// How long it was given.
+        grace: std::time::Duration,
+        /// How it ended.
+        status: std::process::ExitStatus,
+    },
+    /// The demo's daemon never started balancing (no arm accepted, or no release).
+    #[error(
+        "demo: the daemon did not start balancing within {waited:?}{}",
+        last_answer.as_ref().map_or(String::new(), |a| format!(" (last answer: {a})"))
+    )]
+    DemoNotBalancing {
+        /// How long the demo waited.
+        waited: std::time::Duration,
+        /// The daemon's last answer to an arm request, as `standstilld arm` prints it.
+        last_answer: Option<String>,
+    },
     /// `realtime.mode = "required"` and a real-time setting could not be applied.
     #[error(
         "real time is required (realtime.mode = \"required\") but not achieved: {}",
@@ -113,5 +148,80 @@ impl DaemonError {
             context: context.into(),
             source: Box::new(error),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The message and its chain of sources, as a reporter that walks `source()`
+    /// prints them.
+    fn chain(error: &dyn std::error::Error) -> Vec<String> {
+        let mut messages = vec![error.to_string()];
+        let mut source = error.source();
+        while let Some(e) = source {
+            messages.push(e.to_string());
+            source = e.source();
+        }
+        messages
+    }
+
+    #[test]
+    fn a_wrapped_error_says_its_message_once() {
+        let log = standstill_log::LogError::AlreadyExists {
+            path: "run.mcap".into(),
+        };
+        let inner = log.to_string();
+        let report = standstill_report::ReportError::WouldOverwrite {
+            path: "run.mcap".into(),
+        };
+        let report_inner = report.to_string();
+        let control = standstill_control::ControlError::InvalidArgument {
+            what: "tolerance",
+            reason: "must be positive".into(),
+        };
+        let control_inner = control.to_string();
+        for (error, inner) in [
+            (DaemonError::from(log), inner),
+            (DaemonError::from(report), report_inner),
+            (DaemonError::from(control), control_inner),
+        ] {
+            // `standstilld` prints the message alone: it is the inner one, whole.
+            assert_eq!(error.to_string(), inner);
+            let all = chain(&error).join(": ");
+            assert_eq!(all.matches(&inner).count(), 1, "{all}");
+        }
+    }
+
+    #[test]
+    fn the_demos_errors_name_the_child_and_how_it_ended() {
+        use std::os::unix::process::ExitStatusExt;
+        let status = std::process::ExitStatus::from_raw(256);
+        let e = DaemonError::DemoChildFailed {
+            child: "standstilld run",
+            status,
+        };
+        assert_eq!(
+            e.to_string(),
+            "demo: `standstilld run` failed (exit status: 1); see its messages above"
+        );
+        let e = DaemonError::DemoNotBalancing {
+            waited: std::time::Duration::from_secs(30),
+            last_answer: None,
+        };
+        assert_eq!(
+            e.to_string(),
+            "demo: the daemon did not start balancing within 30s"
+        );
+        let e = DaemonError::DemoNotBalancing {
+            waited: std::time::Duration::from_secs(30),
+            last_answer: Some("arm refused: latched".into()),
+        };
+        assert!(
+            e.to_string()
+                .ends_with(" (last answer: arm refused: latched)"),
+            "{e}"
+        );
     }
 }
