@@ -25,6 +25,7 @@ use standstill_controller::RequestResult;
 
 use crate::DaemonError;
 use crate::arming::{self, Action};
+use crate::log_files;
 use crate::rt;
 
 /// The demo's options.
@@ -38,7 +39,9 @@ pub struct DemoOptions {
     pub kick_deg_s: f64,
     /// Control-loop rate, Hz.
     pub rate_hz: f64,
-    /// Where the MCAP log goes.
+    /// Where the MCAP log goes: this file (the previous one moved aside to
+    /// [`previous_log_path`]), or, when this is an existing directory, a new file in it
+    /// ([`demo_log_path`]).
     pub log: PathBuf,
     /// Faults for the simulator (`--fault` specs, see `sim`).
     pub faults: Vec<String>,
@@ -111,7 +114,7 @@ pub struct DemoSummary {
     /// [`crate::offline::BALANCED_RMS_ROLL_DEG`], never in the safe state, both
     /// children well.
     pub balanced: bool,
-    /// The log file.
+    /// The log file written (inside `--log` when that is a directory).
     pub log: String,
     /// The control-loop rate, Hz.
     pub rate_hz: f64,
@@ -364,16 +367,7 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
         rt::monotonic_ns() % 1_000_000_000_000
     );
     config.ipc.service_prefix = unique.clone();
-    let log = options.log.clone();
-    if let Some(parent) = log.parent()
-        && !parent.as_os_str().is_empty()
-    {
-        std::fs::create_dir_all(parent).map_err(|source| DaemonError::Os {
-            context: format!("creating the directory of {}", log.display()),
-            source,
-        })?;
-    }
-    rotate_previous_demo_log(&log)?;
+    let log = demo_log_path(&options.log)?;
     config.log.path = Some(log.clone());
     // Both children read the same effective configuration from one file.
     let config_text = toml::to_string(&config).map_err(DaemonError::DemoConfig)?;
@@ -385,6 +379,31 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
     let result = demo_with_config(options, &exe, &config_path, &unique, &log);
     let _ = std::fs::remove_file(&config_path);
     result
+}
+
+/// The file the demo's log goes to for `--log PATH`. An existing directory gets a new
+/// file, named as `run` names the files of its log directory
+/// ([`log_files::new_file_path`]), so that every demo run keeps its log there. Any
+/// other path is the file itself: its directory is created when missing, and a
+/// previous log there is moved aside to [`previous_log_path`].
+///
+/// # Errors
+/// A directory that cannot be created, a previous log that cannot be moved, a log
+/// directory whose every name is taken.
+pub fn demo_log_path(path: &Path) -> Result<PathBuf, DaemonError> {
+    if path.is_dir() {
+        return Ok(log_files::new_file_path(path)?);
+    }
+    if let Some(parent) = path.parent()
+        && !parent.as_os_str().is_empty()
+    {
+        std::fs::create_dir_all(parent).map_err(|source| DaemonError::Os {
+            context: format!("creating the directory of {}", path.display()),
+            source,
+        })?;
+    }
+    rotate_previous_demo_log(path)?;
+    Ok(path.to_path_buf())
 }
 
 /// Where the demo moves the previous log at `log`: `NAME.prev.mcap` beside it.

@@ -385,29 +385,38 @@ impl LogSink {
     }
 }
 
-/// Creates a new file in `dir` named by the current UTC time and this process,
-/// `standstilld-20261216T221530Z-<pid>.mcap`, with `-1`, `-2`, ... before the
-/// extension when that name is taken (two files within one second). A file whose
-/// header cannot be written is removed again, so a full disk does not fill the
-/// directory with empty files.
-fn new_file_in(dir: &Path, options: &WriterOptions) -> Result<LogWriter, LogError> {
+/// How many numbered names (`-1`, `-2`, ...) are tried after the first is taken.
+const MAX_NAME_ATTEMPTS: u32 = 10_000;
+
+/// The names a new file of the log directory `dir` takes, in the order they are tried:
+/// `standstilld-20261216T221530Z-<pid>.mcap` by the current UTC time and this
+/// process, then `-1`, `-2`, ... before the extension when that name is taken (two
+/// files within one second).
+fn file_names_in(dir: &Path) -> impl Iterator<Item = PathBuf> + '_ {
     let stem = format!(
         "{FILE_PREFIX}{}-{}",
         utc_compact(unix_now_ns()),
         std::process::id()
     );
-    let mut attempt = 0_u32;
-    loop {
-        let name = if attempt == 0 {
+    (0..=MAX_NAME_ATTEMPTS).map(move |attempt| {
+        dir.join(if attempt == 0 {
             format!("{stem}{FILE_SUFFIX}")
         } else {
             format!("{stem}-{attempt}{FILE_SUFFIX}")
-        };
-        let path = dir.join(name);
+        })
+    })
+}
+
+/// Creates a new file in `dir`, the first of [`file_names_in`] that does not exist
+/// (created with `O_EXCL`, so a name taken meanwhile is skipped). A file whose header
+/// cannot be written is removed again, so a full disk does not fill the directory with
+/// empty files.
+fn new_file_in(dir: &Path, options: &WriterOptions) -> Result<LogWriter, LogError> {
+    let mut taken = None;
+    for path in file_names_in(dir) {
         match LogWriter::create(&path, options) {
             Ok(writer) => return Ok(writer),
-            Err(LogError::AlreadyExists { .. }) if attempt < 10_000 => attempt += 1,
-            Err(e @ LogError::AlreadyExists { .. }) => return Err(e),
+            Err(e @ LogError::AlreadyExists { .. }) => taken = Some(e),
             Err(e) => {
                 if !matches!(e, LogError::Io { .. }) {
                     // The file was created, its header was not written.
@@ -417,6 +426,32 @@ fn new_file_in(dir: &Path, options: &WriterOptions) -> Result<LogWriter, LogErro
             }
         }
     }
+    Err(taken.unwrap_or_else(|| LogError::AlreadyExists {
+        path: dir.display().to_string(),
+    }))
+}
+
+/// The path a new log file in `dir` would have now, named as `run` names the files
+/// of its log directory (the first of those names that does not exist), for a process
+/// that hands the file to another: the demo gives it to `run` as `log.path`, which
+/// creates it and refuses to start if a file appeared there meanwhile.
+///
+/// # Errors
+/// [`LogError::AlreadyExists`] when every name is taken.
+pub fn new_file_path(dir: &Path) -> Result<PathBuf, LogError> {
+    let mut last = None;
+    for path in file_names_in(dir) {
+        if std::fs::symlink_metadata(&path).is_err() {
+            return Ok(path);
+        }
+        last = Some(path);
+    }
+    Err(LogError::AlreadyExists {
+        path: last
+            .unwrap_or_else(|| dir.to_path_buf())
+            .display()
+            .to_string(),
+    })
 }
 
 /// What the log's `/scene` draws of a preset's bicycle: its centre-of-mass height, the
@@ -691,6 +726,30 @@ mod tests {
             .expect_err("cannot create a directory under a file");
         assert!(e.to_string().contains("not-a-dir"), "{e}");
         let _ = std::fs::remove_file(&file);
+    }
+
+    #[test]
+    fn a_new_file_path_is_a_free_name_of_the_directory() {
+        let dir = scratch("new-path");
+        std::fs::create_dir_all(&dir).expect("mkdir");
+        let first = new_file_path(&dir).expect("a free name");
+        assert_eq!(first.parent(), Some(dir.as_path()));
+        let name = first
+            .file_name()
+            .expect("name")
+            .to_string_lossy()
+            .into_owned();
+        assert!(
+            name.starts_with(FILE_PREFIX) && name.ends_with(FILE_SUFFIX),
+            "{name}"
+        );
+        assert!(!first.exists());
+        // Once taken, the next is another name (`-1`, or the next second's).
+        std::fs::write(&first, b"taken").expect("write");
+        let second = new_file_path(&dir).expect("another free name");
+        assert_ne!(first, second);
+        assert!(!second.exists());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -127,7 +127,9 @@ enum Cmd {
         /// Control-loop rate, Hz.
         #[arg(long, default_value_t = 100.0)]
         rate: f64,
-        /// Where to write the MCAP log.
+        /// Where to write the MCAP log: a file (a previous one there is moved to
+        /// NAME.prev.mcap), or an existing directory (a new file in it each run, named
+        /// as `run` names its log directory's files; the summary names it).
         #[arg(long, default_value = "standstill-demo.mcap")]
         log: PathBuf,
         /// Print the summary as one JSON object.

@@ -134,3 +134,66 @@ fn the_demo_balances_from_10_deg_s_and_logs_every_tick() {
     assert_eq!(logged.gains, synthesized.gains);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--log DIR` on an existing directory: each run writes a new file in it, named as
+/// `run` names the files of its log directory, and says which; the directory stays a
+/// directory, so the next run works too.
+#[test]
+fn the_demo_writes_a_new_log_in_a_directory_each_run() {
+    use standstill_daemon::log_files::{FILE_PREFIX, FILE_SUFFIX};
+    let dir = scratch_dir("demo-dir");
+    let logs = dir.join("logs");
+    std::fs::create_dir_all(&logs).expect("create the log directory");
+    let mut written = Vec::new();
+    for run in 0..2 {
+        let (output, summary) = run_demo(&logs, &["--ideal", "--duration", "2"]);
+        assert!(
+            output.status.success(),
+            "run {run} failed: {}; {summary}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        assert!(
+            logs.is_dir(),
+            "run {run}: {} is no directory",
+            logs.display()
+        );
+        let path = std::path::PathBuf::from(summary["log"].as_str().expect("the log's path"));
+        assert_eq!(path.parent(), Some(logs.as_path()), "{summary}");
+        let name = path
+            .file_name()
+            .expect("a file name")
+            .to_string_lossy()
+            .into_owned();
+        assert!(
+            name.starts_with(FILE_PREFIX) && name.ends_with(FILE_SUFFIX),
+            "{name}"
+        );
+        let log = read_log(&path).expect("the run's log reads back");
+        assert!(log.recovery.complete, "{}", log.recovery);
+        assert_eq!(
+            summary["ticks"].as_u64(),
+            Some(channel(&log, "/timing").len() as u64),
+            "{summary}"
+        );
+        written.push(path);
+    }
+    assert_ne!(written[0], written[1]);
+    let mut in_dir: Vec<std::path::PathBuf> = std::fs::read_dir(&logs)
+        .expect("read the log directory")
+        .map(|e| e.expect("an entry").path())
+        .collect();
+    in_dir.sort();
+    written.sort();
+    assert_eq!(
+        in_dir, written,
+        "the directory holds the two logs, and only them"
+    );
+    assert!(in_dir.iter().all(|p| p.is_file()));
+    // Nothing was moved aside next to the directory.
+    let beside: Vec<_> = std::fs::read_dir(&dir)
+        .expect("read the scratch directory")
+        .map(|e| e.expect("an entry").file_name())
+        .collect();
+    assert_eq!(beside, [std::ffi::OsString::from("logs")]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
