@@ -1,13 +1,15 @@
 //! Arming with the real binary: nothing moves until `standstilld arm`; an arm is
 //! refused with its reason while the bicycle's switch is open, a fault is latched, or
-//! the bicycle is outside the engage envelope; a fault latches the safe state until
-//! `disarm`; `status` reports the mode; and the log, requests included, replays bit
-//! for bit.
+//! a fault condition is present (the fallen bicycle's roll); a fault latches the safe
+//! state until `disarm`; `status` reports the mode; and the log, requests included,
+//! replays bit for bit. The waits read the daemon's own tick count and the
+//! simulator's events, never the test's clock, and the log's checks its own stamps.
 
 mod common;
 
+use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use common::*;
 use standstill_log::read_log;
@@ -46,6 +48,42 @@ fn start(args: &[&str], prefix: &str, config: &std::path::Path) -> Child {
         .expect("start standstilld")
 }
 
+/// How long a wait for the daemon may take before the test fails (a bound on a daemon
+/// that never gets there, not a measure of anything).
+const WITHIN: Duration = Duration::from_secs(60);
+
+/// Ticks the daemon runs unarmed before the test arms it: 1.5 s at 100 Hz.
+const UNARMED_TICKS: u64 = 150;
+
+/// The simulator's JSON events (its standard output), on a channel.
+fn sim_events(sim: &mut Child) -> std::sync::mpsc::Receiver<serde_json::Value> {
+    let stdout = sim.stdout.take().expect("sim stdout");
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            if let Ok(v) = serde_json::from_str(&line)
+                && tx.send(v).is_err()
+            {
+                break;
+            }
+        }
+    });
+    rx
+}
+
+/// Waits for the simulator's next event named `name`.
+fn wait_for_event(events: &std::sync::mpsc::Receiver<serde_json::Value>, name: &str) {
+    let start = Instant::now();
+    while start.elapsed() < WITHIN {
+        if let Ok(event) = events.recv_timeout(Duration::from_millis(100))
+            && event["event"] == name
+        {
+            return;
+        }
+    }
+    panic!("no `{name}` event from the simulator within {WITHIN:?}");
+}
+
 fn stop(children: [&mut Child; 2]) {
     for child in children {
         let _ = standstill_daemon::rt::send_signal(child.id(), libc::SIGTERM);
@@ -69,7 +107,8 @@ fn an_open_arming_switch_refuses_the_arm_with_its_reason() {
     .expect("write");
     let mut sim = start(&["sim"], &prefix, &config);
     let mut run = start(&["run"], &prefix, &config);
-    std::thread::sleep(Duration::from_millis(1000));
+    // The daemon is up and has the driver's samples (so the switch is what refuses).
+    wait_for_status(&prefix, WITHIN, "fed by the driver", has_sim_sample);
     let (code, out) = tool(&["arm"], &prefix);
     assert_eq!(code, Some(5), "{out}");
     assert!(out.contains("arming switch"), "{out}");
@@ -103,15 +142,19 @@ fn nothing_moves_unarmed_and_a_fault_latches_until_disarm() {
         .args(["sim", "--fault", "switch@1.0:0.3", "--prefix", &prefix])
         .args(["--stop-after-s", "60", "--config"])
         .arg(&config)
-        .stdout(Stdio::null())
+        .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
         .expect("start sim");
+    let sim_events = sim_events(&mut sim);
     let mut run = start(&["run"], &prefix, &config);
 
-    // A healthy, upright bicycle, and nobody armed: waiting, motor off.
-    std::thread::sleep(Duration::from_millis(1500));
-    assert_eq!(status(&prefix)["mode"], "waiting");
+    // A healthy, upright bicycle, and nobody armed: waiting, motor off, for 1.5 s of
+    // the daemon's own time (150 ticks at 100 Hz), however long it took to start.
+    let s = wait_for_status(&prefix, WITHIN, "150 ticks into its run", |s| {
+        status_tick(s) >= UNARMED_TICKS && has_sim_sample(s)
+    });
+    assert_eq!(s["mode"], "waiting", "{s}");
 
     let (code, out) = tool(&["arm"], &prefix);
     assert_eq!(code, Some(0), "{out}");
@@ -122,9 +165,9 @@ fn nothing_moves_unarmed_and_a_fault_latches_until_disarm() {
     assert_eq!(status(&prefix)["mode"], "balancing");
 
     // The switch opens: safe, and it stays safe after the switch closes again.
-    std::thread::sleep(Duration::from_millis(2000));
-    let s = status(&prefix);
-    assert_eq!(s["mode"], "safe", "{s}");
+    let s = wait_for_status(&prefix, WITHIN, "safe with the switch closed again", |s| {
+        s["mode"] == "safe" && s["arm_switch_closed"] == true
+    });
     assert_eq!(s["reason"], "arm_switch_open", "{s}");
     assert_eq!(s["arm_switch_closed"], true, "the switch closed again: {s}");
     assert_eq!(s["faults"], 1, "{s}");
@@ -132,31 +175,55 @@ fn nothing_moves_unarmed_and_a_fault_latches_until_disarm() {
     assert_eq!(code, Some(5), "{out}");
     assert!(out.contains("latched"), "{out}");
 
-    // Disarm clears it. With the motor off since the fault, the simulated bicycle has
-    // fallen over meanwhile, so a new arm is refused: outside the engage envelope.
+    // Disarm clears it. With the motor off since the fault, the simulated bicycle falls
+    // over; once the simulator says it lies on the ground, a new arm is refused with
+    // the fault condition its roll is. (Outside the engage envelope but inside the
+    // roll limit it is for only about 0.35 s of the fall, too short a window for a
+    // test to aim at; the step's unit tests cover that refusal.)
+    wait_for_event(&sim_events, "fell");
     let (code, out) = tool(&["disarm"], &prefix);
     assert_eq!(code, Some(0), "{out}");
     assert_eq!(status(&prefix)["mode"], "waiting");
     let (code, out) = tool(&["arm"], &prefix);
     assert_eq!(code, Some(5), "{out}");
-    assert!(out.contains("engage envelope"), "{out}");
+    assert!(out.contains("roll_limit"), "{out}");
     assert_eq!(status(&prefix)["mode"], "waiting");
     std::thread::sleep(Duration::from_millis(300));
     stop([&mut run, &mut sim]);
 
     let log = read_log(&log_path).expect("log");
     let modes = modes(&log);
-    let command_modes = ints(channel(&log, "/command"), "mode");
+    let command = channel(&log, "/command");
+    let command_modes = ints(command, "mode");
+    let voltages = floats(command, "voltage_v");
     let requests = ints(channel(&log, "/controller"), "request");
     let first_arm = requests
         .iter()
         .position(|&r| r == 1)
         .expect("an arm request");
-    assert!(first_arm > 100, "1.5 s unarmed first");
+    // 1.5 s unarmed first, by the log's own stamps: the arm came after the status of
+    // tick 150, and nothing was commanded, nothing moved, before it.
+    let unarmed_s = log_seconds(&log, 0, first_arm);
+    assert!(unarmed_s >= 1.5, "armed {unarmed_s} s into the log");
     assert!(command_modes[..first_arm].iter().all(|&m| m == 0));
+    assert!(voltages[..first_arm].iter().all(|&v| v == 0.0));
     assert!(modes[..first_arm].iter().all(|&m| m == 0));
+    let sensor = channel(&log, "/sensor");
+    let seq = ints(sensor, "seq");
+    assert!(seq[first_arm] > seq[0], "the driver's samples kept coming");
+    for name in [
+        "roll_rad",
+        "roll_rate_rad_s",
+        "pendulum_angle_rad",
+        "pendulum_rate_rad_s",
+    ] {
+        assert!(
+            floats(sensor, name)[..first_arm].iter().all(|&x| x == 0.0),
+            "{name}: the bicycle moved before the arm"
+        );
+    }
     // Every request the tools sent is in the log, with its result: arm accepted, arm
-    // refused (latched), disarm accepted, arm refused (outside the envelope).
+    // refused (latched), disarm accepted, arm refused (a fault condition: the roll).
     let results = ints(channel(&log, "/controller"), "request_result");
     let sent: Vec<(u64, u64)> = requests
         .iter()
@@ -164,7 +231,7 @@ fn nothing_moves_unarmed_and_a_fault_latches_until_disarm() {
         .filter(|(r, _)| **r != 0)
         .map(|(r, x)| (*r, *x))
         .collect();
-    assert_eq!(sent, [(1, 1), (1, 6), (2, 1), (1, 4)], "{sent:?}");
+    assert_eq!(sent, [(1, 1), (1, 6), (2, 1), (1, 3)], "{sent:?}");
     // The log, requests included, replays bit for bit through its own controller.
     let params = standstill_controller::logged_params(&log).expect("params");
     let replay = standstill_controller::replay(&log, &params).expect("replay");

@@ -47,8 +47,12 @@ fn the_demo_balances_from_10_deg_s_and_logs_every_tick() {
     );
     let timing = channel(&log, "/timing");
     let ticks = timing.len();
-    assert!(ticks >= 900, "only {ticks} ticks in a 10 s run at 100 Hz");
     assert_eq!(summary["ticks"].as_u64(), Some(ticks as u64));
+    // The demo balanced for its 10 s after the release (the first balancing tick's
+    // command), by the log's own stamps, however many ticks a loaded machine skipped.
+    let released = modes(&log).iter().position(|&m| m == 1).expect("balancing");
+    let balanced_s = log_seconds(&log, released, ticks - 1);
+    assert!(balanced_s >= 9.9, "{balanced_s} s logged after the release");
     for name in ["/sensor", "/command", "/controller"] {
         assert_eq!(
             channel(&log, name).len(),

@@ -119,11 +119,14 @@ fn the_mpc_balances_from_10_deg_s_logs_its_solves_and_replays_bit_for_bit() {
     let proposals = ints(controller, "proposal");
     let mpc_ns = ints(channel(&log, "/timing"), "mpc_ns");
     let balancing: Vec<usize> = (0..modes.len()).filter(|&i| modes[i] == 1).collect();
-    assert!(
-        balancing.len() >= 500,
-        "{} balancing ticks",
-        balancing.len()
+    // Balancing for the demo's 6 s, by the log's own stamps (a loaded machine skips
+    // ticks, not time).
+    let (first, last) = (
+        *balancing.first().expect("balancing ticks"),
+        *balancing.last().expect("balancing ticks"),
     );
+    let balanced_s = log_seconds(&log, first, last);
+    assert!(balanced_s >= 5.9, "balancing for {balanced_s} s");
     for &i in &balancing {
         assert!(mpc_ns[i] > 0, "tick {i}: no MPC solve time");
         let (law, expected) = if mpc_ns[i] <= budget_ns {
@@ -190,11 +193,12 @@ fn a_budget_of_zero_makes_every_tick_a_dlqr_fallback_recorded_as_such() {
     let proposals = ints(controller, "proposal");
     let mpc_ns = ints(channel(&log, "/timing"), "mpc_ns");
     let balancing: Vec<usize> = (0..modes.len()).filter(|&i| modes[i] == 1).collect();
-    assert!(
-        balancing.len() >= 300,
-        "{} balancing ticks",
-        balancing.len()
+    let (first, last) = (
+        *balancing.first().expect("balancing ticks"),
+        *balancing.last().expect("balancing ticks"),
     );
+    let balanced_s = log_seconds(&log, first, last);
+    assert!(balanced_s >= 3.9, "balancing for {balanced_s} s");
     for &i in &balancing {
         // Solved (it took time), too late: the late voltage logged, -K x commanded.
         assert!(mpc_ns[i] > 0, "tick {i}");

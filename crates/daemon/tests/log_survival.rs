@@ -47,6 +47,9 @@ fn wait_for(rx: &Receiver<serde_json::Value>, name: &str, timeout: Duration) -> 
     false
 }
 
+/// How long a wait for the daemon may take before the test fails.
+const WITHIN: Duration = Duration::from_secs(60);
+
 fn stop(mut child: Child) -> std::process::ExitStatus {
     let _ = standstill_daemon::rt::send_signal(child.id(), libc::SIGTERM);
     child.wait().expect("exits")
@@ -70,7 +73,12 @@ fn after_sigkill_every_tick_older_than_a_second_is_on_disk() {
         wait_for(&events, "released", Duration::from_secs(30)),
         "the daemon never started balancing"
     );
-    std::thread::sleep(Duration::from_secs(3));
+    // 3 s of the loop's own time balancing (300 ticks at 100 Hz), however loaded the
+    // machine is, then the kill.
+    let armed = status_tick(&wait_for_status(&prefix, WITHIN, "up", |_| true));
+    let before_kill = wait_for_status(&prefix, WITHIN, "3 s further", |s| {
+        status_tick(s) >= armed + 300
+    });
     let kill_ns = monotonic_ns();
     run.kill().expect("SIGKILL run");
     let _ = run.wait();
@@ -81,7 +89,7 @@ fn after_sigkill_every_tick_older_than_a_second_is_on_disk() {
     let ticks = ints(timing, "tick");
     let deadlines = ints(timing, "deadline_ns");
     let missed = ints(timing, "missed_ticks");
-    assert!(ticks.len() > 200, "{} ticks recovered", ticks.len());
+
     // Consecutive: each tick follows the one before, skipping only the deadlines the
     // loop itself missed (counted in the record), so no record is missing in between.
     for i in 1..ticks.len() {
@@ -103,6 +111,13 @@ fn after_sigkill_every_tick_older_than_a_second_is_on_disk() {
     assert!(
         lost_ns < 1_000_000_000,
         "the last recovered tick is {lost_ns} ns before the kill"
+    );
+    // The kill came after the status of a tick 3 s into the run, so the log holds at
+    // least 2 s of its own time.
+    let span_s = log_seconds(&log, 0, ticks.len() - 1);
+    assert!(
+        span_s >= 2.0,
+        "{span_s} s of log recovered; the daemon had reached {before_kill}"
     );
     // The start-up event is there, with the parameters a replay needs.
     assert!(standstill_controller::logged_params(&log).is_ok());
@@ -193,16 +208,11 @@ fn a_log_that_cannot_be_written_does_not_stop_the_loop() {
         .expect("start run under ulimit");
     arm(&prefix);
     assert!(wait_for(&events, "released", Duration::from_secs(30)));
-    std::thread::sleep(Duration::from_secs(4));
-    // The status service says so while it runs.
-    let status = Command::new(BIN)
-        .args(["status", "--prefix", &prefix, "--json"])
-        .output()
-        .expect("standstilld status");
-    assert!(status.status.success());
-    let status: serde_json::Value = serde_json::from_slice(&status.stdout).expect("json");
-    assert!(status["log_errors"].as_u64() > Some(0), "{status}");
-    assert!(status["log_lost"].as_u64() > Some(0), "{status}");
+    // The status service says so while it runs: the limit is reached about 1.5 s into
+    // the log, whenever that is on the test's clock.
+    let status = wait_for_status(&prefix, WITHIN, "counting lost records", |s| {
+        s["log_errors"].as_u64() > Some(0) && s["log_lost"].as_u64() > Some(0)
+    });
     assert_eq!(status["mode"], "balancing", "{status}");
     let pid = run.id();
     let _ = standstill_daemon::rt::send_signal(pid, libc::SIGTERM);

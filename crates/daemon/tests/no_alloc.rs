@@ -16,11 +16,11 @@
 
 mod common;
 
-use std::io::Read as _;
+use std::io::{BufRead, BufReader, Read as _};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use common::{BIN, arm, channel, ints, scratch_dir};
+use common::{BIN, arm, channel, ints, log_seconds, scratch_dir, status_tick, wait_for_status};
 use standstill_daemon::alloc_count::{CountingAllocator, thread_allocations};
 
 use standstill_controller::config::LimitsConfig;
@@ -139,6 +139,9 @@ fn report_value(line: &str, key: &str) -> Option<u64> {
         .and_then(|v| v.parse().ok())
 }
 
+/// How long a wait for the daemon may take before the test fails.
+const WITHIN: Duration = Duration::from_secs(120);
+
 #[test]
 fn the_running_daemon_allocates_nothing_in_thousands_of_ticks() {
     let dir = scratch_dir("no-alloc-process");
@@ -154,12 +157,18 @@ fn the_running_daemon_allocates_nothing_in_thousands_of_ticks() {
             "--stop-after-s",
             "60",
         ])
-        .stdout(Stdio::null())
+        .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
         .expect("start sim");
     // The driver first, as on a bike: the loop connects to it before its first tick.
-    std::thread::sleep(Duration::from_millis(300));
+    // Its `start` event says its ports are open; the rest of its output is drained.
+    let mut sim_out = BufReader::new(sim.stdout.take().expect("sim stdout")).lines();
+    let started = sim_out.by_ref().map_while(Result::ok).any(|line| {
+        serde_json::from_str::<serde_json::Value>(&line).is_ok_and(|v| v["event"] == "start")
+    });
+    assert!(started, "the simulator never started");
+    std::thread::spawn(move || sim_out.for_each(drop));
     let mut run = Command::new(BIN)
         .args([
             "run",
@@ -177,17 +186,17 @@ fn the_running_daemon_allocates_nothing_in_thousands_of_ticks() {
         .spawn()
         .expect("start run");
     arm(&prefix);
-    // Operator tools come and go while it balances: their connections are the
-    // operator thread's, not the loop's.
-    for _ in 0..3 {
-        std::thread::sleep(Duration::from_millis(1_000));
-        let status = Command::new(BIN)
-            .args(["status", "--prefix", &prefix, "--json"])
-            .output()
-            .expect("standstilld status");
-        assert!(status.status.success(), "status answered");
-    }
-    std::thread::sleep(Duration::from_millis(1_500));
+    // Operator tools come and go while it balances (each poll below is a `status`
+    // tool connecting): their connections are the operator thread's, not the loop's.
+    // The run lasts until the loop itself has run 3000 ticks balancing and 6 s in all,
+    // by its own counts (`tick` includes the skipped deadlines, `missed_ticks` counts
+    // them), however loaded the machine is.
+    let ran = |s: &serde_json::Value| status_tick(s) - s["missed_ticks"].as_u64().unwrap_or(0);
+    let armed = wait_for_status(&prefix, WITHIN, "balancing", |s| s["mode"] == "balancing");
+    let ran_at_arm = ran(&armed);
+    wait_for_status(&prefix, WITHIN, "3000 ticks balancing", |s| {
+        s["mode"] == "balancing" && ran(s) >= ran_at_arm + 3_000 && status_tick(s) >= 6_000
+    });
     let _ = standstill_daemon::rt::send_signal(run.id(), libc::SIGTERM);
     let mut stderr = String::new();
     run.stderr
@@ -204,9 +213,12 @@ fn the_running_daemon_allocates_nothing_in_thousands_of_ticks() {
     assert!(ticks >= 3_000, "thousands of ticks: {ticks}");
     let modes = ints(channel(&log, "/controller"), "mode");
     assert!(
-        modes.iter().filter(|&&m| m == 1).count() > 2_000,
+        modes.iter().filter(|&&m| m == 1).count() >= 3_000,
         "balanced for most of the run"
     );
+    // At least 6 s of the log's own time, so several one-second /stats windows.
+    let span_s = log_seconds(&log, 0, ticks as usize - 1);
+    assert!(span_s >= 5.99, "{span_s} s of log");
 
     // Every one-second window, the first included: nothing allocated outside iceoryx2's
     // send, and at most one allocation per send (iceoryx2 0.10's sample state).

@@ -236,8 +236,14 @@ fn a_second_daemon_or_driver_on_the_same_services_refuses_to_start() {
     let log = dir.join("first.mcap");
     let mut sim = spawn(&["sim"]);
     let mut run = spawn(&["run", "--log", log.to_str().expect("utf-8 path")]);
-    // Let both create their publishers.
-    std::thread::sleep(Duration::from_millis(1500));
+    // Both have their publishers: the daemon answers on its status service (its
+    // command publisher comes first) and has had the driver's samples.
+    wait_for_status(
+        &prefix,
+        Duration::from_secs(60),
+        "fed by the driver",
+        has_sim_sample,
+    );
     let second = |args: &[&str]| {
         Command::new(BIN)
             .args(args)

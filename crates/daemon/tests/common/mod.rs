@@ -66,6 +66,75 @@ pub fn arm(prefix: &str) {
     panic!("could not arm the daemon on {prefix}: {last}");
 }
 
+/// The status of the daemon on `prefix` (`standstilld status --json`), or `None` while
+/// no daemon answers there.
+pub fn daemon_status(prefix: &str) -> Option<serde_json::Value> {
+    let output = Command::new(BIN)
+        .args([
+            "status",
+            "--json",
+            "--prefix",
+            prefix,
+            "--timeout-ms",
+            "500",
+        ])
+        .output()
+        .expect("start standstilld status");
+    if !output.status.success() {
+        return None;
+    }
+    serde_json::from_slice(&output.stdout).ok()
+}
+
+/// Polls the status of the daemon on `prefix` until `done` holds of it, and returns
+/// that status; panics after `within` naming `what` and the last status.
+///
+/// The conditions read the daemon's own counts (its `tick`, at the loop's rate, with
+/// the skipped deadlines included), so a test waits for "1.5 s of the loop" rather
+/// than sleeping 1.5 s of its own and hoping the daemon was running meanwhile;
+/// `within` only bounds a daemon that never gets there.
+pub fn wait_for_status(
+    prefix: &str,
+    within: std::time::Duration,
+    what: &str,
+    done: impl Fn(&serde_json::Value) -> bool,
+) -> serde_json::Value {
+    let start = std::time::Instant::now();
+    let mut last = None;
+    while start.elapsed() < within {
+        if let Some(status) = daemon_status(prefix) {
+            if done(&status) {
+                return status;
+            }
+            last = Some(status);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    panic!("the daemon on {prefix}: not {what} within {within:?}; last status {last:?}");
+}
+
+/// The `tick` of a status.
+pub fn status_tick(status: &serde_json::Value) -> u64 {
+    status["tick"]
+        .as_u64()
+        .unwrap_or_else(|| panic!("no tick in {status}"))
+}
+
+/// Whether a status says the daemon has had a sample from the simulated driver (its
+/// flags carry the driver's `STATUS_SIMULATED`).
+pub fn has_sim_sample(status: &serde_json::Value) -> bool {
+    status["driver_flags"]
+        .as_u64()
+        .is_some_and(|f| f & u64::from(standstill_controller::contract::STATUS_SIMULATED) != 0)
+}
+
+/// Seconds of log time between two records of a channel, from their `/timing`
+/// deadlines (the loop's own `CLOCK_MONOTONIC` stamps).
+pub fn log_seconds(log: &LogContents, from: usize, to: usize) -> f64 {
+    let deadlines = ints(channel(log, "/timing"), "deadline_ns");
+    (deadlines[to] as f64 - deadlines[from] as f64) * 1e-9
+}
+
 /// A column of a channel, or a panic naming it.
 pub fn floats<'a>(c: &'a ChannelColumns, name: &str) -> &'a [f64] {
     c.fields
