@@ -221,8 +221,9 @@ impl Metrics {
 /// ```
 pub fn settling_time(t: &[f64], roll: &[f64], band: f64) -> Option<f64> {
     let n = t.len().min(roll.len());
-    // `!(x <= band)`, not `x > band`: a NaN is outside every band.
-    match (0..n).rev().find(|&k| !(roll[k].abs() <= band)) {
+    // A NaN is outside every band.
+    let outside = |k: usize| roll[k].is_nan() || roll[k].abs() > band;
+    match (0..n).rev().find(|&k| outside(k)) {
         None => t.first().copied(),
         Some(j) if j + 1 < n => Some(t[j + 1]),
         Some(_) => None,

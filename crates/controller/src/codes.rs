@@ -6,8 +6,8 @@
 //! `from_code`, `name` and `ALL`, so that a code cannot be given twice to two variants
 //! by two hand-written functions that drift apart: the compiler checks that the table
 //! covers every variant (the `match` of `code` is exhaustive) and that no code repeats
-//! (the `match` of `from_code` would have an unreachable arm, which the crate's lints
-//! deny), and the tests check that every row reads back.
+//! (the `match` of `from_code` would have an unreachable arm, which the macro makes an
+//! error), and the tests check that every row reads back.
 
 /// Implements `code`, `from_code`, `name` and `ALL` for a fieldless enum (or one whose
 /// variants carry a fieldless enum, written `Variant(Inner::Case)`) from one table.
@@ -34,6 +34,7 @@ macro_rules! wire_table {
             }
 
             /// The value of a wire code; `None` for a code the table does not have.
+            #[deny(unreachable_patterns)]
             pub const fn from_code(code: u32) -> Option<Self> {
                 match code {
                     $( $code => Some(Self::$variant $( ( $inner ) )?), )*

@@ -3,11 +3,12 @@
 //!
 //! This module is the one place that defines them. A motor driver written in C or C++
 //! includes `include/standstill_ipc.h` (same layout, checked by a test). The transport
-//! (the iceoryx2 services `<prefix>/sensor` and `<prefix>/command`, their buffer
-//! sizes) belongs to the daemon (`standstill-daemon`'s `ipc` module); with the cargo
-//! feature `ipc` these types also derive iceoryx2's `ZeroCopySend` under the type names
-//! `standstill.SensorSample.v1`, `standstill.RawSensorSample.v1` and
-//! `standstill.MotorCommand.v2`, which the C side must use too.
+//! (the iceoryx2 services `<prefix>/sensor`, `/raw`, `/command`, `/arm` and `/status`,
+//! their buffer sizes) belongs to the daemon (`standstill-daemon`'s `ipc` module); with
+//! the cargo feature `ipc` these types also derive iceoryx2's `ZeroCopySend` under the
+//! type names `standstill.SensorSample.v1`, `standstill.RawSensorSample.v1`,
+//! `standstill.MotorCommand.v2`, `standstill.ArmRequest.v1` and
+//! `standstill.DaemonStatus.v2`, which the C side must use too.
 //!
 //! A driver publishes either the exact state ([`SensorSample`], on `<prefix>/sensor`:
 //! the simulator's ideal mode, or a driver that estimates on its own) or its raw

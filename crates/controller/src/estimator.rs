@@ -1,10 +1,11 @@
 //! The state estimator of raw mode: from what a bike computer measures (a gyro and an
 //! accelerometer on the frame, an encoder on the pendulum, maybe a current sense) to
 //! the state `[roll, roll_rate, pendulum_angle, pendulum_rate, motor_torque]` the gain
-//! needs. Pure and allocation-free like [`crate::step()`]: the daemon calls
-//! [`estimate`] on each tick's newest [`RawSensorSample`], gives the step the
-//! [`SensorSample`] it forms ([`Estimate::as_sample`]), and tells the estimator the
-//! voltage it commanded ([`EstimatorState::commanded`]).
+//! needs. Pure and allocation-free like [`crate::step()`]: the [`crate::Controller`]'s
+//! tick runs [`Estimator::update`] (that is, [`estimate`]) on each tick's newest
+//! [`RawSensorSample`], gives the step the [`SensorSample`] it forms
+//! ([`Estimate::as_sample`]), and tells the estimator the voltage it commanded
+//! ([`EstimatorState::commanded`]).
 //!
 //! # What the accelerometer feels
 //!

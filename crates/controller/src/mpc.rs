@@ -1,9 +1,10 @@
 //! The MPC of `controller = "mpc"`: the control crate's clarabel [`Mpc`] on the same
 //! discrete plant as the DLQR ([`Synthesis`]), set up from `[mpc]` at start-up.
 //!
-//! The daemon's loop solves it each balancing tick, before the step, and times the
-//! solve; the step stays pure and allocation-free and only decides whether the
-//! proposal acts ([`crate::step::Proposal`], [`crate::step::Law`]). A solve allocates
+//! The [`crate::Controller`]'s tick solves it in each tick that can end balancing,
+//! before the step, and times the solve with the caller's clock; the step stays pure
+//! and allocation-free and only decides whether the proposal acts ([`crate::Proposal`],
+//! [`crate::Law`]). A solve allocates
 //! inside clarabel: that is accepted for `controller = "mpc"` only; the default DLQR
 //! loop never calls it.
 
@@ -113,8 +114,8 @@ impl MpcController {
     /// Whether a tick that starts in `mode` with the request `action` solves the MPC:
     /// exactly the ticks whose step can end balancing (balancing and not disarmed, or an
     /// arm while waiting), so that no solve is wasted on a tick whose motor stays off.
-    /// The daemon's loop and the offline loop both ask this, so that they solve in the
-    /// same ticks.
+    /// [`crate::Controller::tick`] asks this, so the daemon's loop and the offline loop
+    /// solve in the same ticks.
     pub fn solves_in(mode: Mode, action: ArmAction) -> bool {
         matches!(
             (mode, action),

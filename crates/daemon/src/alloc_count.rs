@@ -41,23 +41,27 @@ impl CountingAllocator {
 // the allocator's contract is `System`'s; the counting touches only a thread-local
 // `Cell` and an atomic, neither of which allocates.
 unsafe impl GlobalAlloc for CountingAllocator {
+    // SAFETY: the trait's own contract; this implementation only counts and forwards.
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         Self::count();
         // SAFETY: the caller's contract for `alloc` is passed on unchanged.
         unsafe { System.alloc(layout) }
     }
 
+    // SAFETY: as for `alloc`.
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
         Self::count();
         // SAFETY: as for `alloc`.
         unsafe { System.alloc_zeroed(layout) }
     }
 
+    // SAFETY: as for `alloc`.
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         // SAFETY: `ptr` came from `System` with `layout` (every allocation here does).
         unsafe { System.dealloc(ptr, layout) }
     }
 
+    // SAFETY: as for `alloc`.
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
         Self::count();
         // SAFETY: as for `alloc` and `dealloc`.

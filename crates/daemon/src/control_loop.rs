@@ -47,7 +47,8 @@ use standstill_controller::{
     TickOutput, TickTime,
 };
 use standstill_log::{
-    ClockAnchor, LogSummary, Percentiles, StatsRecord, TickRecord, TimingRecord, WriterOptions,
+    ClockAnchor, LogSummary, Percentiles, SceneGeometry, StatsRecord, TickRecord, TimingRecord,
+    WriterOptions,
 };
 
 use crate::DaemonError;
@@ -275,6 +276,9 @@ struct Daemon {
     /// tick's is on /timing as `mpc_ns`), reported at exit beside the other figures.
     mpc_timing: Box<timing::Histogram>,
     counting: bool,
+    /// The node the services were opened on, kept for the whole run (and dropped after
+    /// them).
+    _endpoint: ipc::Endpoint,
 }
 
 impl Daemon {
@@ -313,30 +317,10 @@ impl Daemon {
         // this thread switches to SCHED_FIFO (its server's runtime threads are created
         // by its thread, and inherit the normal scheduler from it).
         let live = match options.live {
-            Some(address) => {
-                let (view, queues) =
-                    LiveView::spawn(address, geometry.clone(), clock, config.rate_hz)?;
-                eprintln!(
-                    "standstilld: live view on ws://{} (Foxglove: open connection, Foxglove WebSocket)",
-                    view.address()
-                );
-                Some((view, queues))
-            }
+            Some(address) => Some(open_live(address, geometry, clock, config.rate_hz)?),
             None => None,
         };
-        // Opened before anything runs: an unwritable log directory or an existing
-        // explicit file is an error at start-up (exit 1, the path in the message).
-        let log_options = WriterOptions {
-            fsync: config.log.fsync,
-            // Half a second per chunk, so that a SIGKILL loses less than a second of
-            // log even when it falls just before a chunk would close.
-            max_chunk_duration_ns: Some(500_000_000),
-            clock: Some(clock),
-            scene: config.log.scene.then_some(geometry),
-            ..WriterOptions::default()
-        };
-        let sink = LogSink::open(LogTarget::from_config(&config.log), log_options)?;
-        eprintln!("standstilld: log {}", sink.path().display());
+        let sink = open_log(config, clock, geometry)?;
         // After the command publisher, so that a second daemon on the prefix has
         // already been refused; the thread needs the sink's health for the status.
         let (operator, operator_queues) = Operator::spawn(prefix, sink.health())?;
@@ -359,24 +343,12 @@ impl Daemon {
         };
         let _ = startup_tx.send(startup);
         if config.realtime.mode == RealtimeMode::Required && !rt_report.warnings.is_empty() {
-            // Stop before the first command, and leave a whole log that says why (its
-            // start-up event holds the real-time report).
-            operator.finish();
-            if let Some((view, _)) = live {
-                view.finish(0);
-            }
-            let mut sink = logger.finish()?;
-            let shutdown = ShutdownEvent {
-                ticks: Some(0),
-                reason: Some("realtime.mode = required, not achieved".into()),
-                log_io: Some(sink.io_errors().to_json()),
-                ..ShutdownEvent::default()
-            };
-            sink.write(rt::monotonic_ns(), &shutdown);
-            sink.finish()?;
-            return Err(DaemonError::RealtimeRequired {
-                failures: rt_report.warnings,
-            });
+            return Err(stop_before_the_first_tick(
+                operator,
+                live,
+                logger,
+                rt_report.warnings,
+            ));
         }
         // Touch the stack the loop will use while memory is locked, so that its first
         // deep call does not page-fault.
@@ -418,6 +390,7 @@ impl Daemon {
             whole_run: Box::default(),
             mpc_timing: Box::default(),
             counting: alloc_count::thread_allocations().is_some(),
+            _endpoint: endpoint,
         })
     }
 
@@ -511,26 +484,31 @@ impl Daemon {
                 .saturating_sub(send_allocations),
             send_allocations,
         });
+        self.summarize_window(wake_ns);
+        self.next_deadline();
+        true
+    }
+
+    /// Once a second: the window's timing summary to `/stats`, merged into the run's.
+    fn summarize_window(&mut self, wake_ns: u64) {
         if wake_ns.saturating_sub(self.window.start_ns) >= STATS_INTERVAL_NS {
-            if self
-                .log
-                .stats
-                .push(self.window.summary(self.counters.dropped_records))
-                .is_err()
-            {
+            let summary = self.window.summary(self.counters.dropped_records);
+            if self.log.stats.push(summary).is_err() {
                 self.counters.dropped_stats += 1;
             }
             self.whole_run.merge(&self.window);
             self.window.clear();
         }
+    }
 
+    /// The next deadline later than now; the deadlines skipped are counted, not run.
+    fn next_deadline(&mut self) {
         let (next_deadline_ns, skipped) =
             next_deadline(self.deadline_ns, self.period_ns, rt::monotonic_ns());
         self.missed = skipped;
         self.counters.missed_total += u64::from(skipped);
         self.tick += 1 + u64::from(skipped);
         self.deadline_ns = next_deadline_ns;
-        true
     }
 
     /// Hands the tick's status to the operator thread (a full queue means it is
@@ -668,6 +646,71 @@ impl Daemon {
         print_summary(&stats, &log_files, mpc_percentiles.as_ref());
         Ok(stats)
     }
+}
+
+/// The live view on `address` (`run --live`).
+fn open_live(
+    address: SocketAddr,
+    geometry: SceneGeometry,
+    clock: ClockAnchor,
+    rate_hz: f64,
+) -> Result<(LiveView, LiveQueues), DaemonError> {
+    let (view, queues) = LiveView::spawn(address, geometry, clock, rate_hz)?;
+    eprintln!(
+        "standstilld: live view on ws://{} (Foxglove: open connection, Foxglove WebSocket)",
+        view.address()
+    );
+    Ok((view, queues))
+}
+
+/// The log of `[log]`, opened before anything runs: an unwritable log directory or an
+/// existing explicit file is an error at start-up (exit 1, the path in the message).
+fn open_log(
+    config: &Config,
+    clock: ClockAnchor,
+    geometry: SceneGeometry,
+) -> Result<LogSink, DaemonError> {
+    let options = WriterOptions {
+        fsync: config.log.fsync,
+        // Half a second per chunk, so that a SIGKILL loses less than a second of log
+        // even when it falls just before a chunk would close.
+        max_chunk_duration_ns: Some(500_000_000),
+        clock: Some(clock),
+        scene: config.log.scene.then_some(geometry),
+        ..WriterOptions::default()
+    };
+    let sink = LogSink::open(LogTarget::from_config(&config.log), options)?;
+    eprintln!("standstilld: log {}", sink.path().display());
+    Ok(sink)
+}
+
+/// `realtime.mode = "required"` not achieved: stops before the first command, and
+/// leaves a whole log that says why (its start-up event holds the real-time report).
+fn stop_before_the_first_tick(
+    operator: Operator,
+    live: Option<(LiveView, LiveQueues)>,
+    logger: Logger,
+    failures: Vec<String>,
+) -> DaemonError {
+    operator.finish();
+    if let Some((view, _)) = live {
+        view.finish(0);
+    }
+    let mut sink = match logger.finish() {
+        Ok(sink) => sink,
+        Err(e) => return e,
+    };
+    let shutdown = ShutdownEvent {
+        ticks: Some(0),
+        reason: Some("realtime.mode = required, not achieved".into()),
+        log_io: Some(sink.io_errors().to_json()),
+        ..ShutdownEvent::default()
+    };
+    sink.write(rt::monotonic_ns(), &shutdown);
+    if let Err(e) = sink.finish() {
+        return e.into();
+    }
+    DaemonError::RealtimeRequired { failures }
 }
 
 /// The start-up lines for the operator: the configuration, the gains, the law, the

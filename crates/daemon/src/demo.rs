@@ -659,9 +659,9 @@ fn summarize_inner(
     let deadlines = ints(timing, "deadline_ns");
     let missed: u64 = ints(timing, "missed_ticks").iter().sum();
     let dropped_in_records = ints(timing, "dropped_records").last().copied().unwrap_or(0);
-    let shutdown = ShutdownEvent::of(&contents).unwrap_or_default();
+    let shutdown = ShutdownEvent::of(contents).unwrap_or_default();
     let dropped_at_shutdown = shutdown.dropped_records.unwrap_or(dropped_in_records);
-    let controller_kind = StartupEvent::of(&contents)
+    let controller_kind = StartupEvent::of(contents)
         .and_then(|s| s.controller_kind)
         .unwrap_or_default()
         .name()
@@ -725,7 +725,7 @@ fn summarize_inner(
     let peak_voltage = voltage.iter().map(|v| v.abs()).fold(0.0, f64::max);
 
     let mut faults = Vec::new();
-    for (stamp_ns, event) in ModeEvent::all(&contents) {
+    for (stamp_ns, event) in ModeEvent::all(contents) {
         if event.to == ModeKind::Safe {
             faults.push(FaultEntry {
                 source: "daemon".into(),

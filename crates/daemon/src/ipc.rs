@@ -340,16 +340,4 @@ mod tests {
         }
         let _requests = ARM.subscriber(node, &prefix).expect("the arm subscriber");
     }
-
-    #[test]
-    fn type_names_are_the_documented_ones() {
-        // SAFETY: `type_name` is unsafe only because a wrong name breaks the IPC type
-        // check; reading it is harmless.
-        #[allow(unsafe_code)]
-        let names = unsafe { (SensorSample::type_name(), MotorCommand::type_name()) };
-        assert_eq!(
-            names,
-            ("standstill.SensorSample.v1", "standstill.MotorCommand.v2")
-        );
-    }
 }

@@ -58,7 +58,7 @@ pub struct OperatorCounts {
 
 impl OperatorCounts {
     /// The JSON form, for the shutdown event.
-    pub fn to_json(&self) -> serde_json::Value {
+    pub fn to_json(self) -> serde_json::Value {
         serde_json::json!({
             "requests": self.requests,
             "dropped_requests": self.dropped_requests,

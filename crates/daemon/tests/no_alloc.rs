@@ -11,7 +11,8 @@
 //!   thread).
 //!
 //! `controller = "mpc"` is outside this guarantee: clarabel allocates inside each solve,
-//! which the loop runs before the step, so an MPC run's `/stats` count its allocations.
+//! which the controller's tick runs before the step, so an MPC run's `/stats` count its
+//! allocations.
 //! The step itself, with whatever proposal, allocates nothing (the first test).
 
 mod common;
