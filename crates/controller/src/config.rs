@@ -1,9 +1,12 @@
-//! The daemon's configuration: one TOML file (example: `deploy/standstilld.toml`).
+//! The controller's configuration: the sections of the daemon's TOML file (example:
+//! `deploy/standstilld.toml`) that decide what the motor does: the preset, the rate,
+//! the law and its gains, the MPC, the limits, arming and the sensors.
 //!
-//! The whole file's schema lives here, beside the controller it configures, so that
-//! every reader of a configuration (the daemon, `standstilld check`, the wheel's
-//! `replay`) parses it the same way and rejects the same mistakes. The sections that
-//! only the daemon acts on (`ipc`, `log`, `realtime`, `sim`) are plain data here.
+//! The schema lives here, beside the controller it configures, so that every reader
+//! of a configuration (the daemon, `standstilld check`, the wheel's `replay`) parses
+//! it the same way and rejects the same mistakes. The sections only the daemon acts
+//! on ([`DAEMON_SECTIONS`]: `ipc`, `log`, `realtime`, `sim`) are the daemon's own
+//! (`standstill-daemon`'s `config` module); this parser accepts them unread.
 //!
 //! Every section has defaults, so an empty file is the default configuration; every
 //! key that is given is checked. Unknown keys are rejected by the parser (the message
@@ -11,6 +14,7 @@
 //! message names the dotted key and the bound). `check` and `run` both go through
 //! [`Config::load`], so they report the same errors.
 
+use serde::de::IgnoredAny;
 use serde::{Deserialize, Serialize};
 use standstill_control::bryson_weights;
 use std::path::{Path, PathBuf};
@@ -38,16 +42,35 @@ pub struct Config {
     pub limits: LimitsConfig,
     /// How a person arms the controller.
     pub arming: ArmingConfig,
-    /// Shared-memory service names.
-    pub ipc: IpcConfig,
-    /// The MCAP log.
-    pub log: LogConfig,
-    /// Real-time settings of the control thread.
-    pub realtime: RealtimeConfig,
     /// What the driver measures, and how the daemon estimates the state from it.
     pub sensors: SensorsConfig,
-    /// The simulated motor driver (`standstilld sim`).
-    pub sim: SimConfig,
+    // The daemon's own sections ([`DAEMON_SECTIONS`]): accepted whatever they hold and
+    // left to the daemon, which parses and checks them from the same text.
+    #[serde(rename = "ipc", skip_serializing)]
+    daemon_ipc: Unread,
+    #[serde(rename = "log", skip_serializing)]
+    daemon_log: Unread,
+    #[serde(rename = "realtime", skip_serializing)]
+    daemon_realtime: Unread,
+    #[serde(rename = "sim", skip_serializing)]
+    daemon_sim: Unread,
+}
+
+/// The sections of a configuration file that only the daemon reads (its transport,
+/// its log, its real-time set-up, its simulated driver): this parser accepts them
+/// without looking inside, so that a daemon's file configures the controller
+/// anywhere (the wheel's replay, `standstilld check`); `standstill-daemon` parses and
+/// checks them.
+pub const DAEMON_SECTIONS: [&str; 4] = ["ipc", "log", "realtime", "sim"];
+
+/// A section this parser accepts without reading it (any value; all are equal).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+struct Unread;
+
+impl<'de> Deserialize<'de> for Unread {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        IgnoredAny::deserialize(deserializer).map(|_| Unread)
+    }
 }
 
 /// The law that sets the voltage while balancing.
@@ -356,170 +379,6 @@ impl Default for ArmingConfig {
     }
 }
 
-/// Shared-memory service names.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct IpcConfig {
-    /// Prefix of the iceoryx2 service names (`<prefix>/sensor`, `<prefix>/command`).
-    pub service_prefix: String,
-}
-
-impl Default for IpcConfig {
-    fn default() -> Self {
-        Self {
-            service_prefix: "standstill".to_owned(),
-        }
-    }
-}
-
-/// The MCAP log.
-///
-/// Two modes. By default (`path` absent) `run` writes into the directory `dir`, one new
-/// file per run named by its wall-clock start in UTC
-/// (`standstilld-20261216T221530Z-<pid>.mcap`), rotated to a new file when it exceeds
-/// `max_file_bytes` or spans `max_age_s`, and the oldest `standstilld-*.mcap` files
-/// of `dir` are deleted while the directory holds more than `retention_bytes`. When
-/// `path` is given (`run --log PATH`, the demo, the tests), `run` writes that one file
-/// and nothing else: no rotation, no retention, `dir` is not used. Either way a log is
-/// never overwritten: an existing `path` is refused at start-up.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LogConfig {
-    /// One explicit log file (relative to the working directory); when given, `dir`
-    /// and the rotation keys do not apply. It must not exist.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub path: Option<PathBuf>,
-    /// The directory of the rotated logs (relative to the working directory; created
-    /// when missing).
-    pub dir: PathBuf,
-    /// Rotate to a new file once the current one holds more than this, bytes.
-    pub max_file_bytes: u64,
-    /// Rotate to a new file once the current one spans this much log time, s.
-    pub max_age_s: f64,
-    /// After opening a file, delete the oldest `standstilld-*.mcap` files of `dir`
-    /// until they total at most this, bytes (the file being written is never deleted);
-    /// 0 keeps everything.
-    pub retention_bytes: u64,
-    /// `chunk`: `fdatasync` every closed chunk (about once a second); `never`: only at
-    /// the end of a file.
-    pub fsync: standstill_log::FsyncPolicy,
-    /// Capacity of the queue from the loop to the logger thread, records.
-    pub queue_capacity: usize,
-    /// Draw the bicycle on `/scene` (`foxglove.SceneUpdate`, at most 100 Hz) for
-    /// Foxglove's 3D panel; `false` leaves the channel out, for a smaller log
-    /// (`BENCHMARKS.md` has the sizes).
-    pub scene: bool,
-}
-
-/// Smallest `log.max_file_bytes`: a few chunks, so that a file is more than its start-up
-/// event.
-pub const MIN_LOG_FILE_BYTES: u64 = 64 * 1024;
-
-impl Default for LogConfig {
-    fn default() -> Self {
-        Self {
-            path: None,
-            dir: PathBuf::from("logs"),
-            // About 20 min at 100 Hz in raw mode with the scene (~570 bytes per tick,
-            // BENCHMARKS.md), about 27 min without it (~410 bytes per tick).
-            max_file_bytes: 64 * 1024 * 1024,
-            max_age_s: 3600.0,
-            retention_bytes: 4 * 1024 * 1024 * 1024,
-            fsync: standstill_log::FsyncPolicy::Chunk,
-            queue_capacity: 8192,
-            scene: true,
-        }
-    }
-}
-
-/// Whether the real-time settings are a condition of running.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum RealtimeMode {
-    /// Every setting asked for (`mlockall`, `SCHED_FIFO`, CPU pinning) must succeed, or
-    /// `run` exits with the reason before it commands anything: the choice for a bike.
-    Required,
-    /// A setting that fails is reported once, and the loop runs without it: the choice
-    /// for a development machine without the privileges.
-    #[default]
-    BestEffort,
-}
-
-/// Real-time settings of the control thread.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RealtimeConfig {
-    /// `required` or `best-effort` (see [`RealtimeMode`]).
-    pub mode: RealtimeMode,
-    /// `SCHED_FIFO` priority (1 to 99); 0 keeps the normal scheduler.
-    pub priority: u32,
-    /// CPU to pin the control thread to; none leaves it free.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub cpu: Option<usize>,
-    /// Lock all memory (`mlockall`) so that the loop never page-faults.
-    pub mlock: bool,
-}
-
-impl Default for RealtimeConfig {
-    fn default() -> Self {
-        Self {
-            mode: RealtimeMode::BestEffort,
-            priority: 80,
-            cpu: None,
-            mlock: true,
-        }
-    }
-}
-
-/// The simulated motor driver.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SimConfig {
-    /// Integration step of the plant (RK4, input held over the step), s.
-    pub step_s: f64,
-    /// Rate at which the simulator publishes sensor samples, Hz (at most 1/step_s).
-    pub sensor_rate_hz: f64,
-    /// The simulator zeroes the motor when no command has arrived for this long, s.
-    pub dead_man_s: f64,
-    /// Roll rate of the push the bicycle gets when it is let go, deg/s.
-    pub initial_roll_rate_deg_s: f64,
-    /// The simulated arming switch is closed (`STATUS_ARM_SWITCH` set), except during
-    /// a `switch@T:D` fault.
-    pub arm_switch: bool,
-    /// Raw mode: the gyro's bias at the start, deg/s (a BMI088 is within +-1 deg/s);
-    /// it then drifts as `sensors.gyro_bias_walk_deg_s_rt_s` says.
-    pub gyro_bias_deg_s: f64,
-    /// Raw mode: every noise figure of `[sensors]` multiplied by this (1 = the
-    /// datasheet's; the benchmarks also run 3).
-    pub noise_scale: f64,
-    /// Raw mode: offset of the current sense, A.
-    pub current_offset_a: f64,
-    /// Raw mode: how old the measurements are when the sample is published, ms.
-    pub sensor_delay_ms: f64,
-    /// Raw mode: the IMU's sampling instant varies uniformly by up to this, us.
-    pub sensor_jitter_us: f64,
-    /// Seed of the noise (the same seed, the same noise).
-    pub seed: u64,
-}
-
-impl Default for SimConfig {
-    fn default() -> Self {
-        Self {
-            step_s: 0.001,
-            sensor_rate_hz: 1000.0,
-            dead_man_s: 0.05,
-            initial_roll_rate_deg_s: 10.0,
-            arm_switch: true,
-            gyro_bias_deg_s: 0.5,
-            noise_scale: 1.0,
-            current_offset_a: 0.02,
-            sensor_delay_ms: 1.0,
-            sensor_jitter_us: 50.0,
-            seed: 1,
-        }
-    }
-}
-
 impl Default for Config {
     fn default() -> Self {
         Self {
@@ -530,11 +389,11 @@ impl Default for Config {
             mpc: MpcConfig::default(),
             limits: LimitsConfig::default(),
             arming: ArmingConfig::default(),
-            ipc: IpcConfig::default(),
-            log: LogConfig::default(),
-            realtime: RealtimeConfig::default(),
             sensors: SensorsConfig::default(),
-            sim: SimConfig::default(),
+            daemon_ipc: Unread,
+            daemon_log: Unread,
+            daemon_realtime: Unread,
+            daemon_sim: Unread,
         }
     }
 }
@@ -549,6 +408,41 @@ pub struct LoadedConfig {
     pub origin: String,
     /// The directory relative paths in the file are taken from.
     pub base_dir: PathBuf,
+}
+
+impl LoadedConfig {
+    /// The configuration in `text`, named `origin` in errors, with relative paths taken
+    /// from the working directory.
+    ///
+    /// # Errors
+    /// As [`Config::from_toml_str`].
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ControllerError> {
+        Ok(Self {
+            config: Config::from_toml_str(text, origin)?,
+            origin: origin.to_owned(),
+            base_dir: PathBuf::from("."),
+        })
+    }
+
+    /// The configuration in `text`, the contents of the file `path` (whose directory
+    /// the relative paths in it are taken from).
+    ///
+    /// # Errors
+    /// As [`Config::from_toml_str`].
+    pub fn from_text(text: &str, path: &Path) -> Result<Self, ControllerError> {
+        let origin = path.display().to_string();
+        let config = Config::from_toml_str(text, &origin)?;
+        let base_dir = path
+            .parent()
+            .map(Path::to_path_buf)
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or_else(|| PathBuf::from("."));
+        Ok(Self {
+            config,
+            origin,
+            base_dir,
+        })
+    }
 }
 
 impl Config {
@@ -568,22 +462,11 @@ impl Config {
                 base_dir: PathBuf::from("."),
             });
         };
-        let origin = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| ControllerError::ConfigIo {
-            path: origin.clone(),
+            path: path.display().to_string(),
             source,
         })?;
-        let config = Self::from_toml_str(&text, &origin)?;
-        let base_dir = path
-            .parent()
-            .map(Path::to_path_buf)
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or_else(|| PathBuf::from("."));
-        Ok(LoadedConfig {
-            config,
-            origin,
-            base_dir,
-        })
+        LoadedConfig::from_text(&text, path)
     }
 
     /// Parses and validates TOML text; `origin` names the file in errors.
@@ -761,61 +644,6 @@ impl Config {
         )?;
         positive("limits.upright_roll_rate_deg_s", l.upright_roll_rate_deg_s)?;
 
-        let prefix = &self.ipc.service_prefix;
-        if prefix.is_empty()
-            || prefix.len() > 200
-            || !prefix
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || "/_-.".contains(c))
-        {
-            return Err(bad(
-                "ipc.service_prefix",
-                format!("`{prefix}` must be 1-200 characters of [A-Za-z0-9/_.-]"),
-            ));
-        }
-        let log = &self.log;
-        if log.path.as_ref().is_some_and(|p| p.as_os_str().is_empty()) {
-            return Err(bad("log.path", "must not be empty".into()));
-        }
-        if log.dir.as_os_str().is_empty() {
-            return Err(bad("log.dir", "must not be empty".into()));
-        }
-        if log.max_file_bytes < MIN_LOG_FILE_BYTES {
-            return Err(bad(
-                "log.max_file_bytes",
-                format!(
-                    "{} is below the minimum {MIN_LOG_FILE_BYTES}",
-                    log.max_file_bytes
-                ),
-            ));
-        }
-        in_range("log.max_age_s", log.max_age_s, 1.0, 1e7)?;
-        if log.retention_bytes != 0 && log.retention_bytes < log.max_file_bytes {
-            return Err(bad(
-                "log.retention_bytes",
-                format!(
-                    "{} is below log.max_file_bytes ({}); give at least that, or 0 to keep everything",
-                    log.retention_bytes, log.max_file_bytes
-                ),
-            ));
-        }
-        if !(16..=1 << 22).contains(&self.log.queue_capacity) {
-            return Err(bad(
-                "log.queue_capacity",
-                format!("{} is outside [16, 4194304]", self.log.queue_capacity),
-            ));
-        }
-        if self.realtime.priority > 99 {
-            return Err(bad(
-                "realtime.priority",
-                format!("{} is outside [0, 99]", self.realtime.priority),
-            ));
-        }
-        if let Some(cpu) = self.realtime.cpu
-            && cpu >= 1024
-        {
-            return Err(bad("realtime.cpu", format!("{cpu} is not a CPU number")));
-        }
         let n = &self.sensors;
         in_range("sensors.imu_height_m", n.imu_height_m, 0.0, 3.0)?;
         in_range(
@@ -876,21 +704,6 @@ impl Config {
                 format!("{} is outside [2, 10000]", n.imu_stuck_samples),
             ));
         }
-        let s = &self.sim;
-        in_range("sim.step_s", s.step_s, 1e-5, 0.01)?;
-        in_range("sim.sensor_rate_hz", s.sensor_rate_hz, 1.0, 1.0 / s.step_s)?;
-        in_range("sim.dead_man_s", s.dead_man_s, 0.001, 10.0)?;
-        in_range(
-            "sim.initial_roll_rate_deg_s",
-            s.initial_roll_rate_deg_s,
-            -500.0,
-            500.0,
-        )?;
-        in_range("sim.gyro_bias_deg_s", s.gyro_bias_deg_s, -100.0, 100.0)?;
-        in_range("sim.noise_scale", s.noise_scale, 0.0, 100.0)?;
-        in_range("sim.current_offset_a", s.current_offset_a, -10.0, 10.0)?;
-        in_range("sim.sensor_delay_ms", s.sensor_delay_ms, 0.0, 100.0)?;
-        in_range("sim.sensor_jitter_us", s.sensor_jitter_us, 0.0, 10_000.0)?;
         Ok(())
     }
 }
@@ -913,20 +726,30 @@ mod tests {
     }
 
     #[test]
-    fn the_shipped_example_is_the_default_but_requires_real_time_and_raw_sensors() {
-        // deploy/standstilld.toml spells out every default, so that the file documents
-        // what an empty configuration means, except two deliberate choices for the
-        // bike: real time is required there, and the daemon estimates from raw sensors.
+    fn the_shipped_example_is_the_default_but_on_raw_sensors() {
+        // deploy/standstilld.toml spells out every default of the controller's sections,
+        // except one deliberate choice for the bike: the daemon estimates from raw
+        // sensors. (Its daemon sections are the daemon's to check.)
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../deploy/standstilld.toml");
         let loaded = Config::load(Some(Path::new(path))).expect("the example config loads");
-        assert_eq!(loaded.config.realtime.mode, RealtimeMode::Required);
         assert_eq!(loaded.config.sensors.mode, SensorMode::Raw);
         let mut expected = Config::default();
-        expected.realtime.mode = RealtimeMode::Required;
         expected.sensors.mode = SensorMode::Raw;
         assert_eq!(loaded.config, expected);
-        let e = err_text("[realtime]\nmode = \"sometimes\"");
-        assert!(e.contains("sometimes") && e.contains("best-effort"), "{e}");
+    }
+
+    #[test]
+    fn the_daemon_sections_are_accepted_unread_and_not_written_back() {
+        let text = "[ipc]\nservice_prefix = \"x\"\n[log]\nanything = 1\n[realtime]\n[sim]\nstep_s = \"?\"\n";
+        let c = Config::from_toml_str(text, "t.toml").expect("the daemon's sections pass");
+        assert_eq!(c, Config::default());
+        let back = toml::to_string(&c).expect("serializes");
+        for section in DAEMON_SECTIONS {
+            assert!(!back.contains(&format!("[{section}]")), "{back}");
+        }
+        // Anything else at the top level is still refused, with its name.
+        let e = err_text("[simulator]\nstep_s = 0.001\n");
+        assert!(e.contains("simulator"), "{e}");
     }
 
     #[test]
@@ -982,39 +805,11 @@ mod tests {
                 "[gains]\nq_diag = [1.0, 1.0, 1.0, 1.0, 1.0]\nr = 1.0\nk = [1.0, 1.0, 1.0, 1.0, 1.0]",
                 "gains.k",
             ),
-            ("[ipc]\nservice_prefix = \"a b\"", "ipc.service_prefix"),
-            ("[realtime]\npriority = 120", "realtime.priority"),
-            ("[sim]\nsensor_rate_hz = 5000.0", "sim.sensor_rate_hz"),
-            ("[log]\npath = \"\"", "log.path"),
-            ("[log]\ndir = \"\"", "log.dir"),
-            ("[log]\nmax_file_bytes = 1000", "log.max_file_bytes"),
-            ("[log]\nmax_age_s = 0.0", "log.max_age_s"),
-            (
-                "[log]\nmax_file_bytes = 1000000\nretention_bytes = 999999",
-                "log.retention_bytes",
-            ),
         ];
         for (text, key) in cases {
             let e = err_text(text);
             assert!(e.contains(&format!("`{key}`")), "{text}: {e}");
         }
-    }
-
-    #[test]
-    fn the_log_keys_parse() {
-        let c = Config::from_toml_str(
-            "[log]\npath = \"one.mcap\"\nfsync = \"never\"\nretention_bytes = 0\n",
-            "t.toml",
-        )
-        .expect("valid");
-        assert_eq!(c.log.path.as_deref(), Some(Path::new("one.mcap")));
-        assert_eq!(c.log.fsync, standstill_log::FsyncPolicy::Never);
-        assert_eq!(c.log.retention_bytes, 0);
-        let e = err_text("[log]\nfsync = \"always\"");
-        assert!(e.contains("always") && e.contains("chunk"), "{e}");
-        // A configuration written back (the demo does) reads back the same.
-        let text = toml::to_string(&c).expect("serializes");
-        assert_eq!(Config::from_toml_str(&text, "back.toml").expect("valid"), c);
     }
 
     #[test]

@@ -294,11 +294,7 @@ mod tests {
     use crate::contract::{COMMAND_MODE_VOLTAGE, STATUS_ARM_SWITCH};
 
     fn loaded(text: &str) -> LoadedConfig {
-        LoadedConfig {
-            config: Config::from_toml_str(text, "test.toml").expect("valid config"),
-            origin: "test.toml".into(),
-            base_dir: ".".into(),
-        }
+        LoadedConfig::from_toml_str(text, "test.toml").expect("valid config")
     }
 
     fn at(tick: u64) -> TickTime {

@@ -242,11 +242,7 @@ mod tests {
     use crate::config::Config;
 
     fn loaded(text: &str) -> LoadedConfig {
-        LoadedConfig {
-            config: Config::from_toml_str(text, "test.toml").expect("valid config"),
-            origin: "test.toml".into(),
-            base_dir: ".".into(),
-        }
+        LoadedConfig::from_toml_str(text, "test.toml").expect("valid config")
     }
 
     /// `||(A - B K)^n x0||` for a unit initial state, by plain iteration.

@@ -176,11 +176,7 @@ mod tests {
     use crate::gains::synthesize;
 
     fn loaded(text: &str) -> LoadedConfig {
-        LoadedConfig {
-            config: Config::from_toml_str(text, "test.toml").expect("valid config"),
-            origin: "test.toml".into(),
-            base_dir: ".".into(),
-        }
+        LoadedConfig::from_toml_str(text, "test.toml").expect("valid config")
     }
 
     #[test]

@@ -8,8 +8,8 @@
 //! the nonlinear plant, the simulated sensors with the configuration's noise, the
 //! estimator and the deployed step, deterministic (seed `sim.seed`).
 
-use standstill_controller::config::LoadedConfig;
-use standstill_controller::config::{Config, EstimatorKind, SensorMode};
+use standstill_controller::config::{EstimatorKind, SensorMode};
+use standstill_daemon::config::DaemonConfig;
 use standstill_daemon::offline::{OfflineOptions, OfflineRun, run_offline};
 
 /// The variants of the table: (label, mode, estimator, noise scale).
@@ -41,7 +41,7 @@ const VARIANTS: [(&str, SensorMode, EstimatorKind, f64); 5] = [
     ),
 ];
 
-fn run(loaded: &LoadedConfig, kick: f64, duration: f64) -> anyhow::Result<OfflineRun> {
+fn run(loaded: &DaemonConfig, kick: f64, duration: f64) -> anyhow::Result<OfflineRun> {
     Ok(run_offline(
         loaded,
         &OfflineOptions {
@@ -56,7 +56,7 @@ fn run(loaded: &LoadedConfig, kick: f64, duration: f64) -> anyhow::Result<Offlin
 /// ([`OfflineRun::recovered`]), by bisection between one it does and one it does not
 /// (NaN when it does not even recover from 1 deg/s: its roll at rest wobbles beyond
 /// the criterion).
-fn largest_recovered_kick(loaded: &LoadedConfig) -> anyhow::Result<f64> {
+fn largest_recovered_kick(loaded: &DaemonConfig) -> anyhow::Result<f64> {
     let (mut good, mut bad) = (1.0, 80.0);
     if !run(loaded, good, 5.0)?.recovered() {
         return Ok(f64::NAN);
@@ -74,16 +74,16 @@ fn largest_recovered_kick(loaded: &LoadedConfig) -> anyhow::Result<f64> {
 
 fn main() -> anyhow::Result<()> {
     let path = std::env::args().nth(1);
-    let base = Config::load(path.as_deref().map(std::path::Path::new))?;
+    let base = DaemonConfig::load(path.as_deref().map(std::path::Path::new))?;
     println!(
         "| state | largest recovered kick (deg/s) | settling time, 10 deg/s kick (s) | peak voltage, 10 deg/s kick (V) | RMS roll at rest (deg) | roll error RMS / max, 10 deg/s kick (deg) | roll error RMS / max at rest (deg) |"
     );
     println!("|---|---:|---:|---:|---:|---:|---:|");
     for (label, mode, kind, scale) in VARIANTS {
         let mut loaded = base.clone();
-        loaded.config.sensors.mode = mode;
-        loaded.config.sensors.estimator = kind;
-        loaded.config.sim.noise_scale = scale;
+        loaded.controller.config.sensors.mode = mode;
+        loaded.controller.config.sensors.estimator = kind;
+        loaded.sim.noise_scale = scale;
         let kick = largest_recovered_kick(&loaded)?;
         let pushed = run(&loaded, 10.0, 5.0)?;
         // "At rest": a touch (0.5 deg/s), then 20 s; the RMS from 5 s on.

@@ -14,9 +14,9 @@
 //! one law does or does not recover more.
 
 use standstill_control::RecoverySearch;
-use standstill_controller::config::LoadedConfig;
 use standstill_controller::config::{Config, ControllerKind, SensorMode};
 use standstill_controller::{Law, Mode};
+use standstill_daemon::config::DaemonConfig;
 use standstill_daemon::offline::{
     OfflineOptions, OfflineRun, OfflineTick, largest_recovered_kick, run_offline,
 };
@@ -91,11 +91,8 @@ fn main() -> anyhow::Result<()> {
     println!("| --- | --- | --- | --- |");
     for limit_deg in PENDULUM_LIMITS_DEG {
         for (label, kind, boxed) in LAWS {
-            let mut loaded = LoadedConfig {
-                config: base.config.clone(),
-                origin: base.origin.clone(),
-                base_dir: base.base_dir.clone(),
-            };
+            let mut daemon = DaemonConfig::with_controller(base.clone());
+            let loaded = &mut daemon.controller;
             let c = &mut loaded.config;
             c.limits.max_pendulum_angle_deg = limit_deg;
             c.controller = kind;
@@ -103,13 +100,13 @@ fn main() -> anyhow::Result<()> {
             c.mpc.max_pendulum_angle_deg = boxed.then_some(limit_deg);
             c.validate(&loaded.origin)?;
             let voltage_limit_v =
-                standstill_controller::gains::synthesize(&loaded)?.voltage_limit_v();
+                standstill_controller::gains::synthesize(loaded)?.voltage_limit_v();
             let started = std::time::Instant::now();
-            let limit = largest_recovered_kick(&loaded, &options, &search)?;
+            let limit = largest_recovered_kick(&daemon, &options, &search)?;
             let why = match limit.failed {
                 Some(kick) => {
                     let run = run_offline(
-                        &loaded,
+                        &daemon,
                         &OfflineOptions {
                             kick_deg_s: kick,
                             ..options.clone()

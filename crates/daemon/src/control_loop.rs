@@ -35,7 +35,7 @@ use std::io::Write as _;
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use standstill_controller::config::{Config, LoadedConfig, RealtimeMode, SensorMode};
+use standstill_controller::config::{LoadedConfig, SensorMode};
 use standstill_controller::contract::{
     ArmRequest, COMMAND_MODE_OFF, DaemonStatus, MotorCommand, RawSensorSample, SensorSample,
 };
@@ -53,6 +53,7 @@ use standstill_log::{
 
 use crate::DaemonError;
 use crate::alloc_count;
+use crate::config::{DaemonConfig, LogConfig, RealtimeConfig, RealtimeMode};
 use crate::ipc;
 use crate::live::{LiveQueues, LiveReport, LiveView};
 use crate::log_files::{self, LogSink, LogTarget};
@@ -130,8 +131,8 @@ pub fn next_deadline(deadline_ns: u64, period_ns: u64, now_ns: u64) -> (u64, u32
 /// # Errors
 /// A bad configuration or unstable gains (before anything starts), IPC set-up, the
 /// log file, the live view's address.
-pub fn run(loaded: &LoadedConfig, options: &RunOptions) -> Result<RunStats, DaemonError> {
-    let mut daemon = Daemon::start(loaded, options)?;
+pub fn run(config: &DaemonConfig, options: &RunOptions) -> Result<RunStats, DaemonError> {
+    let mut daemon = Daemon::start(config, options)?;
     while daemon.tick() {}
     daemon.finish()
 }
@@ -285,8 +286,8 @@ impl Daemon {
     /// Everything before the first tick: the controller designed and checked, the
     /// services, the live view, the log, the operator and logger threads, the
     /// start-up event, the real-time set-up.
-    fn start(loaded: &LoadedConfig, options: &RunOptions) -> Result<Self, DaemonError> {
-        let config = &loaded.config;
+    fn start(daemon: &DaemonConfig, options: &RunOptions) -> Result<Self, DaemonError> {
+        let (loaded, config) = (&daemon.controller, daemon.config());
         // One reading of both clocks: the start-up event's `wall_clock_start` and the
         // log's clock anchor (every MCAP log time = monotonic + this one offset) agree
         // exactly.
@@ -303,7 +304,7 @@ impl Daemon {
             "standstilld: cleaned up {} dead iceoryx2 node(s) at start-up ({} could not be)",
             endpoint.dead_nodes_cleaned, endpoint.dead_nodes_failed
         );
-        let prefix = &config.ipc.service_prefix;
+        let prefix = &daemon.ipc.service_prefix;
         let sensors = match config.sensors.mode {
             SensorMode::Ideal => Sensors::Ideal(ipc::SENSOR.subscriber(&endpoint.node, prefix)?),
             SensorMode::Raw => Sensors::Raw(ipc::RAW.subscriber(&endpoint.node, prefix)?),
@@ -320,7 +321,7 @@ impl Daemon {
             Some(address) => Some(open_live(address, geometry, clock, config.rate_hz)?),
             None => None,
         };
-        let sink = open_log(config, clock, geometry)?;
+        let sink = open_log(&daemon.log, clock, geometry)?;
         // After the command publisher, so that a second daemon on the prefix has
         // already been refused; the thread needs the sink's health for the status.
         let (operator, operator_queues) = Operator::spawn(prefix, sink.health())?;
@@ -330,8 +331,8 @@ impl Daemon {
         // to SCHED_FIFO (threads inherit the policy of their creator). Its first job is
         // the start-up event, which waits for the real-time report.
         let (startup_tx, startup_rx) = std::sync::mpsc::channel::<StartupEvent>();
-        let (logger, log) = Logger::spawn(sink, config.log.queue_capacity, startup_rx)?;
-        let rt_report = enable_realtime(config);
+        let (logger, log) = Logger::spawn(sink, daemon.log.queue_capacity, startup_rx)?;
+        let rt_report = enable_realtime(&daemon.realtime);
         let startup = StartupEvent {
             period_ns: Some(period_ns),
             service_prefix: Some(prefix.clone()),
@@ -339,10 +340,10 @@ impl Daemon {
             dead_nodes_failed: Some(endpoint.dead_nodes_failed),
             realtime: Some(rt_report.clone()),
             wall_clock_start: Some(log_files::clock_reading(start_unix_ns, start_monotonic_ns)),
-            ..startup_event(loaded, &controller, &design)
+            ..startup_event(daemon, &controller, &design)
         };
         let _ = startup_tx.send(startup);
-        if config.realtime.mode == RealtimeMode::Required && !rt_report.warnings.is_empty() {
+        if daemon.realtime.mode == RealtimeMode::Required && !rt_report.warnings.is_empty() {
             return Err(stop_before_the_first_tick(
                 operator,
                 live,
@@ -663,23 +664,23 @@ fn open_live(
     Ok((view, queues))
 }
 
-/// The log of `[log]`, opened before anything runs: an unwritable log directory or an
+/// The log of `[log]` (`config`), opened before anything runs: an unwritable log directory or an
 /// existing explicit file is an error at start-up (exit 1, the path in the message).
 fn open_log(
-    config: &Config,
+    config: &LogConfig,
     clock: ClockAnchor,
     geometry: SceneGeometry,
 ) -> Result<LogSink, DaemonError> {
     let options = WriterOptions {
-        fsync: config.log.fsync,
+        fsync: config.fsync,
         // Half a second per chunk, so that a SIGKILL loses less than a second of log
         // even when it falls just before a chunk would close.
         max_chunk_duration_ns: Some(500_000_000),
         clock: Some(clock),
-        scene: config.log.scene.then_some(geometry),
+        scene: config.scene.then_some(geometry),
         ..WriterOptions::default()
     };
-    let sink = LogSink::open(LogTarget::from_config(&config.log), options)?;
+    let sink = LogSink::open(LogTarget::from_config(config), options)?;
     eprintln!("standstilld: log {}", sink.path().display());
     Ok(sink)
 }
@@ -731,13 +732,9 @@ fn announce(loaded: &LoadedConfig, controller: &Controller, design: &Design) {
     }
 }
 
-/// The real-time set-up of `[realtime]`, its warnings printed.
-fn enable_realtime(config: &Config) -> RealtimeReport {
-    let report = rt::enable_realtime(
-        config.realtime.priority,
-        config.realtime.cpu,
-        config.realtime.mlock,
-    );
+/// The real-time set-up of `[realtime]` (`config`), its warnings printed.
+fn enable_realtime(config: &RealtimeConfig) -> RealtimeReport {
+    let report = rt::enable_realtime(config.priority, config.cpu, config.mlock);
     for warning in &report.warnings {
         eprintln!("standstilld: WARNING: {warning}");
     }
@@ -751,12 +748,16 @@ fn enable_realtime(config: &Config) -> RealtimeReport {
 }
 
 /// What the start-up event says of the configuration and the controller.
-fn startup_event(loaded: &LoadedConfig, controller: &Controller, design: &Design) -> StartupEvent {
-    let config = &loaded.config;
+fn startup_event(daemon: &DaemonConfig, controller: &Controller, design: &Design) -> StartupEvent {
+    let (loaded, config) = (&daemon.controller, daemon.config());
     let json = |value: Result<serde_json::Value, serde_json::Error>| value.ok();
     StartupEvent {
         config_file: Some(loaded.origin.clone()),
-        config: json(serde_json::to_value(config)),
+        // The whole file's document: the controller's sections and the daemon's.
+        config: daemon
+            .to_table()
+            .ok()
+            .and_then(|t| json(serde_json::to_value(t))),
         synthesis: Some(design.synthesis.to_json()),
         // The exact parameters of the step, for a bit-exact replay of this log.
         controller: Some(*controller.params()),

@@ -25,6 +25,7 @@ use standstill_controller::RequestResult;
 
 use crate::DaemonError;
 use crate::arming::{self, Action};
+use crate::config::DaemonConfig;
 use crate::log_files;
 use crate::rt;
 
@@ -347,16 +348,18 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
         source,
     })?;
     // Check the configuration here, so that a bad one fails before any child starts.
-    let loaded = standstill_controller::config::Config::load(options.config.as_deref())?;
-    let mut config = loaded.config.clone();
+    let mut daemon = DaemonConfig::load(options.config.as_deref())?;
+    daemon.sim.initial_roll_rate_deg_s = options.kick_deg_s;
+    let loaded = &mut daemon.controller;
+    let config = &mut loaded.config;
     config.rate_hz = options.rate_hz;
-    config.sim.initial_roll_rate_deg_s = options.kick_deg_s;
     config.sensors.mode = options.sensors;
     // A preset file named relative to the configuration stays the same file.
     if config.preset.ends_with(".toml") && Path::new(&config.preset).is_relative() {
         config.preset = loaded.base_dir.join(&config.preset).display().to_string();
     }
     config.validate(&loaded.origin)?;
+    daemon.validate()?;
     for spec in &options.faults {
         crate::simulated_driver::parse_fault(spec)?;
     }
@@ -366,11 +369,14 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
         std::process::id(),
         rt::monotonic_ns() % 1_000_000_000_000
     );
-    config.ipc.service_prefix = unique.clone();
+    daemon.ipc.service_prefix = unique.clone();
     let log = demo_log_path(&options.log)?;
-    config.log.path = Some(log.clone());
+    daemon.log.path = Some(log.clone());
     // Both children read the same effective configuration from one file.
-    let config_text = toml::to_string(&config).map_err(DaemonError::DemoConfig)?;
+    let config_text = daemon
+        .to_table()
+        .and_then(|table| toml::to_string(&table))
+        .map_err(DaemonError::DemoConfig)?;
     let config_path = std::env::temp_dir().join(format!("{unique}.toml"));
     std::fs::write(&config_path, config_text).map_err(|source| DaemonError::Os {
         context: format!("writing {}", config_path.display()),

@@ -11,6 +11,7 @@
 //!   the same way by both sides;
 //! - [`control_loop`]: `standstilld run`, the fixed-rate loop around the controller's
 //!   tick, in start, tick and finish;
+//! - [`config`]: the daemon's configuration, the controller's sections and its own;
 //! - [`arming`]: `standstilld arm`, `disarm` and `status`, the operator's side;
 //! - `operator`: the daemon's thread that receives the arm requests and publishes the
 //!   status, so that the loop never handles an operator's connection;
@@ -37,6 +38,7 @@
 
 pub mod alloc_count;
 pub mod arming;
+pub mod config;
 pub mod control_loop;
 pub mod demo;
 mod error;

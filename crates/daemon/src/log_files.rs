@@ -13,7 +13,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{SystemTime, UNIX_EPOCH};
 
-use standstill_controller::config::LogConfig;
+use crate::config::LogConfig;
 use standstill_controller::events::{
     ClockReading, LogEvent, LogFileRef, StartupEvent, write_event,
 };

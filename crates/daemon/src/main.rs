@@ -11,11 +11,11 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use standstill_controller::config::SensorMode;
-use standstill_controller::config::{Config, LoadedConfig};
 use standstill_controller::{ControllerError, gains};
 use standstill_daemon::DaemonError;
 use standstill_daemon::alloc_count::CountingAllocator;
 use standstill_daemon::arming::{self, Action, StatusReport};
+use standstill_daemon::config::DaemonConfig;
 use standstill_daemon::control_loop::{self, RunOptions};
 use standstill_daemon::demo::{DemoOptions, demo};
 use standstill_daemon::replay_log::{ReplayOptions, replay_log};
@@ -73,8 +73,7 @@ impl Target {
         if let Some(prefix) = &self.prefix {
             return Ok(prefix.clone());
         }
-        Ok(Config::load(self.config.as_deref())?
-            .config
+        Ok(DaemonConfig::load(self.config.as_deref())?
             .ipc
             .service_prefix)
     }
@@ -206,15 +205,22 @@ enum Cmd {
     },
 }
 
-fn load(overrides: &Overrides) -> Result<LoadedConfig, DaemonError> {
-    let mut loaded = Config::load(overrides.config.as_deref())?;
+fn load(overrides: &Overrides) -> Result<DaemonConfig, DaemonError> {
+    let mut loaded = DaemonConfig::load(overrides.config.as_deref())?;
     if let Some(prefix) = &overrides.prefix {
-        loaded.config.ipc.service_prefix = prefix.clone();
+        loaded.ipc.service_prefix = prefix.clone();
     }
     if let Some(rate) = overrides.rate_hz {
-        loaded.config.rate_hz = rate;
+        loaded.controller.config.rate_hz = rate;
     }
     Ok(loaded)
+}
+
+/// Checks a configuration changed by the command line, as a file is checked.
+fn validate(config: &DaemonConfig) -> Result<(), ControllerError> {
+    let loaded = &config.controller;
+    loaded.config.validate(&loaded.origin)?;
+    config.validate()
 }
 
 /// `arm` / `disarm`: the request, the daemon's answer printed, exit 5 when refused.
@@ -256,9 +262,9 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
         } => {
             let mut loaded = load(&overrides)?;
             if let Some(log) = log {
-                loaded.config.log.path = Some(log);
+                loaded.log.path = Some(log);
             }
-            loaded.config.validate(&loaded.origin)?;
+            validate(&loaded)?;
             control_loop::run(
                 &loaded,
                 &RunOptions {
@@ -276,9 +282,9 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
         } => {
             let mut loaded = load(&overrides)?;
             if let Some(kick) = kick {
-                loaded.config.sim.initial_roll_rate_deg_s = kick;
+                loaded.sim.initial_roll_rate_deg_s = kick;
             }
-            loaded.config.validate(&loaded.origin)?;
+            validate(&loaded)?;
             let faults = faults
                 .iter()
                 .map(|s| parse_fault(s))
@@ -380,7 +386,8 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Cmd::Check { config } => {
-            let loaded = Config::load(Some(&config))?;
+            // The whole file, the daemon's sections too.
+            let loaded = DaemonConfig::load(Some(&config))?.controller;
             let synthesis = gains::synthesize(&loaded)?;
             println!("{}: configuration is valid", loaded.origin);
             println!("{}", synthesis.report());

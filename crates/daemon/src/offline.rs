@@ -21,7 +21,7 @@
 
 use nalgebra::{SVector, Vector1};
 use standstill_control::{RecoverableLimit, RecoverySearch, search_recoverable, settling_time};
-use standstill_controller::config::{LoadedConfig, SensorMode};
+use standstill_controller::config::SensorMode;
 use standstill_controller::contract::{COMMAND_MODE_VOLTAGE, STATUS_ARM_SWITCH, STATUS_SIMULATED};
 use standstill_controller::estimator::Estimate;
 use standstill_controller::estimator_design::EstimatorDesign;
@@ -29,6 +29,7 @@ use standstill_controller::{ArmAction, Controller, Law, Mode, NoClock, TickTime,
 use standstill_dynamics::{Model, rk4_step, state};
 
 use crate::DaemonError;
+use crate::config::DaemonConfig;
 use crate::sensor_chain::{SensorChain, SensorFaults};
 
 /// Roll at which the bicycle lies on the ground and the run ends.
@@ -180,11 +181,11 @@ impl OfflineRun {
 /// # Errors
 /// A configuration whose gains or estimator cannot be designed.
 pub fn run_offline(
-    loaded: &LoadedConfig,
+    config: &DaemonConfig,
     options: &OfflineOptions,
 ) -> Result<OfflineRun, DaemonError> {
-    let config = &loaded.config;
-    let mode = options.mode.unwrap_or(config.sensors.mode);
+    let loaded = &config.controller;
+    let mode = options.mode.unwrap_or(loaded.config.sensors.mode);
     let (mut controller, design) = Controller::with_sensor_mode(loaded, mode)?;
     let model = gains::plant(&design.synthesis.preset, &loaded.origin)?;
     let kt = design.synthesis.torque_constant_nm_per_a();
@@ -309,7 +310,7 @@ pub fn run_offline(
 /// A configuration that cannot be designed, or search settings the control crate
 /// refuses.
 pub fn largest_recovered_kick(
-    loaded: &LoadedConfig,
+    config: &DaemonConfig,
     options: &OfflineOptions,
     search: &RecoverySearch,
 ) -> Result<RecoverableLimit, DaemonError> {
@@ -318,6 +319,6 @@ pub fn largest_recovered_kick(
             kick_deg_s,
             ..options.clone()
         };
-        Ok(run_offline(loaded, &probe)?.recovered())
+        Ok(run_offline(config, &probe)?.recovered())
     })
 }

@@ -9,11 +9,13 @@
 //! assumes ([`standstill_controller::estimator_design::measurement_noise_std`]).
 
 use nalgebra::SVector;
-use standstill_controller::config::{Config, SensorsConfig};
+use standstill_controller::config::SensorsConfig;
 use standstill_controller::contract::{RAW_CURRENT_MEASURED, RawSensorSample};
 use standstill_controller::estimator_design::measurement_noise_std;
 use standstill_dynamics::sensors::{FrameImu, NoiseFigures, SensorNoise, encoder_count};
 use standstill_dynamics::{GRAVITY_M_S2, state};
+
+use crate::config::DaemonConfig;
 
 /// The sensors of the simulated bicycle.
 #[derive(Debug, Clone)]
@@ -29,9 +31,9 @@ pub struct RawSensorSim {
 
 /// The noise figures of `sensors` at `rate_hz`, scaled by `scale`, with the simulator's
 /// initial bias and current offset.
-pub fn noise_figures(config: &Config, scale: f64) -> NoiseFigures {
-    let sensors: &SensorsConfig = &config.sensors;
-    let [gyro, accel, _, current] = measurement_noise_std(sensors, config.rate_hz);
+pub fn noise_figures(config: &DaemonConfig, scale: f64) -> NoiseFigures {
+    let sensors: &SensorsConfig = &config.config().sensors;
+    let [gyro, accel, _, current] = measurement_noise_std(sensors, config.config().rate_hz);
     NoiseFigures {
         gyro_std_rad_s: scale * gyro,
         accel_std_m_s2: scale * accel,
@@ -44,18 +46,18 @@ pub fn noise_figures(config: &Config, scale: f64) -> NoiseFigures {
 
 impl RawSensorSim {
     /// The sensors `config` describes, for a motor with `torque_constant_nm_per_a`.
-    pub fn new(config: &Config, torque_constant_nm_per_a: f64) -> Self {
+    pub fn new(config: &DaemonConfig, torque_constant_nm_per_a: f64) -> Self {
         Self {
             imu: FrameImu {
-                height_m: config.sensors.imu_height_m,
+                height_m: config.config().sensors.imu_height_m,
                 gravity_m_s2: GRAVITY_M_S2,
             },
             noise: SensorNoise::new(
                 noise_figures(config, config.sim.noise_scale),
                 config.sim.seed,
             ),
-            counts_per_rev: 4 * config.sensors.encoder_lines,
-            current_measured: config.sensors.current_measured,
+            counts_per_rev: 4 * config.config().sensors.encoder_lines,
+            current_measured: config.config().sensors.current_measured,
             torque_constant_nm_per_a,
             seq: 0,
             last_imu_ns: None,

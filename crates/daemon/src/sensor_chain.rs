@@ -13,11 +13,12 @@ use std::collections::VecDeque;
 
 use nalgebra::SVector;
 use standstill_controller::Measurement;
-use standstill_controller::config::{Config, SensorMode};
+use standstill_controller::config::SensorMode;
 use standstill_controller::contract::{RawSensorSample, SensorSample};
 use standstill_dynamics::sensors::SensorNoise;
 use standstill_dynamics::state;
 
+use crate::config::DaemonConfig;
 use crate::raw_sensors::RawSensorSim;
 
 /// The plant's state and its derivative at one integration step.
@@ -76,7 +77,7 @@ impl SensorChain {
     /// The sensors of `config` in `mode`, for a plant integrated at `step_s` with a
     /// motor of `torque_constant_nm_per_a`, starting upright and at rest.
     pub fn new(
-        config: &Config,
+        config: &DaemonConfig,
         mode: SensorMode,
         step_s: f64,
         torque_constant_nm_per_a: f64,
@@ -86,7 +87,7 @@ impl SensorChain {
             mode,
             raw: RawSensorSim::new(config, torque_constant_nm_per_a),
             torque_constant_nm_per_a,
-            gyro_range_rad_s: config.sensors.gyro_range_deg_s.to_radians(),
+            gyro_range_rad_s: config.config().sensors.gyro_range_deg_s.to_radians(),
             delay_steps,
             delay_ns: (config.sim.sensor_delay_ms * 1e6).round() as u64,
             jitter_ns: config.sim.sensor_jitter_us * 1e3,
@@ -191,9 +192,10 @@ impl SensorChain {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use standstill_controller::config::SensorsConfig;
 
     fn chain(mode: SensorMode) -> SensorChain {
-        let mut config = Config::default();
+        let mut config = DaemonConfig::from_toml_str("", "test.toml").expect("the default");
         config.sim.sensor_delay_ms = 2.0;
         SensorChain::new(&config, mode, 1e-3, 5.5)
     }
@@ -259,7 +261,7 @@ mod tests {
         };
         assert_eq!(
             saturated.gyro_rad_s[0],
-            Config::default().sensors.gyro_range_deg_s.to_radians()
+            SensorsConfig::default().gyro_range_deg_s.to_radians()
         );
         let faults = SensorFaults {
             nan_roll_rate: true,

@@ -60,7 +60,6 @@ use std::sync::atomic::Ordering;
 use nalgebra::SVector;
 use standstill_dynamics::{LateralBike, Model, WithMotor, rk4_step, state};
 
-use standstill_controller::config::LoadedConfig;
 use standstill_controller::config::SensorMode;
 use standstill_controller::contract::{
     COMMAND_MODE_VOLTAGE, RawSensorSample, STATUS_ARM_SWITCH, STATUS_DEAD_MAN_ACTIVE,
@@ -70,6 +69,7 @@ use standstill_controller::events::{FaultEvent, LogEvent as _};
 use standstill_controller::gains;
 
 use crate::DaemonError;
+use crate::config::DaemonConfig;
 use crate::ipc;
 use crate::rt;
 use crate::sensor_chain::{SensorChain, SensorFaults, SimSample};
@@ -316,8 +316,8 @@ const ON_THE_GROUND_RAD: f64 = 80.0 * std::f64::consts::PI / 180.0;
 ///
 /// # Errors
 /// A bad configuration, IPC set-up.
-pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonError> {
-    let config = &loaded.config;
+pub fn sim(config: &DaemonConfig, options: &SimOptions) -> Result<(), DaemonError> {
+    let loaded = &config.controller;
     rt::install_termination_handlers().map_err(|source| DaemonError::Os {
         context: "installing the SIGTERM/SIGINT handlers".into(),
         source,
@@ -334,20 +334,20 @@ pub fn sim(loaded: &LoadedConfig, options: &SimOptions) -> Result<(), DaemonErro
         endpoint.dead_nodes_cleaned
     );
     let prefix = &config.ipc.service_prefix;
-    let publisher = match config.sensors.mode {
+    let publisher = match loaded.config.sensors.mode {
         SensorMode::Ideal => SimPublisher::Ideal(ipc::SENSOR.publisher(&endpoint.node, prefix)?),
         SensorMode::Raw => SimPublisher::Raw(ipc::RAW.publisher(&endpoint.node, prefix)?),
     };
     let subscriber = ipc::COMMAND.subscriber(&endpoint.node, prefix)?;
     let step_s = config.sim.step_s;
     // The bike computer's sensors, with their delay in whole integration steps.
-    let mut sensors = SensorChain::new(config, config.sensors.mode, step_s, torque_constant);
+    let mut sensors = SensorChain::new(config, loaded.config.sensors.mode, step_s, torque_constant);
     let step_ns = (step_s * 1e9).round() as u64;
     let publish_every = ((1.0 / config.sim.sensor_rate_hz) / step_s)
         .round()
         .max(1.0) as u64;
     let dead_man_ns = (config.sim.dead_man_s * 1e9).round() as u64;
-    let control_period_s = 1.0 / config.rate_hz;
+    let control_period_s = 1.0 / loaded.config.rate_hz;
     let kick_rad_s = config.sim.initial_roll_rate_deg_s.to_radians();
 
     let start_ns = rt::monotonic_ns();

@@ -5,16 +5,16 @@
 //! safe state, and the design's whole-loop check refuses an estimator that would
 //! destabilize the loop.
 
-use standstill_controller::config::LoadedConfig;
-use standstill_controller::config::{Config, EstimatorKind, SensorMode};
+use standstill_controller::config::{EstimatorKind, SensorMode};
 use standstill_controller::estimator_design::design_estimator;
 use standstill_controller::{ControllerError, gains};
+use standstill_daemon::config::DaemonConfig;
 use standstill_daemon::offline::{ImuFault, OfflineOptions, run_offline};
 
-fn raw_config(kind: EstimatorKind) -> LoadedConfig {
-    let mut loaded = Config::load(None).expect("the built-in config");
-    loaded.config.sensors.mode = SensorMode::Raw;
-    loaded.config.sensors.estimator = kind;
+fn raw_config(kind: EstimatorKind) -> DaemonConfig {
+    let mut loaded = DaemonConfig::load(None).expect("the built-in config");
+    loaded.controller.config.sensors.mode = SensorMode::Raw;
+    loaded.controller.config.sensors.estimator = kind;
     loaded
 }
 
@@ -56,7 +56,7 @@ fn the_kalman_roll_error_stays_within_its_own_noise_bound_over_a_minute() {
         .collect();
     let mean_nis = nis.iter().sum::<f64>() / nis.len() as f64;
     eprintln!("mean normalized innovation squared {mean_nis:.2} (expected 4)");
-    assert!(mean_nis < 4.0 * loaded.config.sensors.innovation_limit);
+    assert!(mean_nis < 4.0 * loaded.controller.config.sensors.innovation_limit);
 }
 
 #[test]
@@ -104,7 +104,7 @@ fn a_step_of_the_gyro_bias_is_tracked() {
 #[test]
 fn a_stuck_or_saturated_imu_latches_the_safe_state_at_once() {
     let loaded = raw_config(EstimatorKind::Kalman);
-    let stuck_after = loaded.config.sensors.imu_stuck_samples;
+    let stuck_after = loaded.controller.config.sensors.imu_stuck_samples;
     for (fault, kind, within_ticks) in [
         (ImuFault::Stuck, "imu_stuck", stuck_after),
         (ImuFault::Saturated, "imu_saturated", 1),
@@ -121,7 +121,7 @@ fn a_stuck_or_saturated_imu_latches_the_safe_state_at_once() {
         .expect("runs");
         let (at, reason) = run.safe_reason().expect("went safe");
         assert_eq!(reason, kind);
-        let dt = 1.0 / loaded.config.rate_hz;
+        let dt = 1.0 / loaded.controller.config.rate_hz;
         assert!(
             at >= 1.0 - 1e-9 && at <= 1.0 + f64::from(within_ticks) * dt + 1e-9,
             "{kind} at {at} s"
@@ -175,9 +175,9 @@ fn the_whole_loop_check_accepts_both_estimators_and_refuses_a_fast_complementary
         (EstimatorKind::Complementary, false),
     ] {
         let mut loaded = raw_config(kind);
-        loaded.config.sensors.current_measured = current;
-        let synthesis = gains::synthesize(&loaded).expect("gains");
-        let design = design_estimator(&loaded, &synthesis).expect("a stable loop");
+        loaded.controller.config.sensors.current_measured = current;
+        let synthesis = gains::synthesize(&loaded.controller).expect("gains");
+        let design = design_estimator(&loaded.controller, &synthesis).expect("a stable loop");
         assert!(design.spectral_radius < 1.0);
         assert_eq!(design.closed_loop_eigenvalues.len(), 11);
         assert!(design.estimator_eigenvalues.iter().all(|z| z.norm() < 1.0));
@@ -202,9 +202,13 @@ fn the_whole_loop_check_accepts_both_estimators_and_refuses_a_fast_complementary
     // With the accelerometer 0.5 m up, a complementary filter of 0.5 s feeds the roll
     // acceleration back into the loop: refused, with the spectral radius.
     let mut loaded = raw_config(EstimatorKind::Complementary);
-    loaded.config.sensors.complementary_time_constant_s = 0.5;
-    let synthesis = gains::synthesize(&loaded).expect("gains");
-    match design_estimator(&loaded, &synthesis) {
+    loaded
+        .controller
+        .config
+        .sensors
+        .complementary_time_constant_s = 0.5;
+    let synthesis = gains::synthesize(&loaded.controller).expect("gains");
+    match design_estimator(&loaded.controller, &synthesis) {
         Err(ControllerError::UnstableClosedLoop {
             spectral_radius, ..
         }) => assert!(spectral_radius > 1.0),

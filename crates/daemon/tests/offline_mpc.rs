@@ -4,22 +4,20 @@
 //! recovers and the next one, within the tolerance, does not.
 
 use standstill_control::RecoverySearch;
-use standstill_controller::config::LoadedConfig;
-use standstill_controller::config::{Config, ControllerKind, SensorMode};
+use standstill_controller::config::{ControllerKind, SensorMode};
 use standstill_controller::{Law, Mode};
+use standstill_daemon::config::DaemonConfig;
 use standstill_daemon::offline::{OfflineOptions, largest_recovered_kick, run_offline};
 
-fn loaded(kind: ControllerKind) -> LoadedConfig {
-    let config = Config {
-        controller: kind,
-        ..Config::default()
-    };
-    config.validate("test.toml").expect("valid");
-    LoadedConfig {
-        config,
-        origin: "test.toml".into(),
-        base_dir: ".".into(),
-    }
+fn loaded(kind: ControllerKind) -> DaemonConfig {
+    let mut config = DaemonConfig::from_toml_str("", "test.toml").expect("the default");
+    config.controller.config.controller = kind;
+    config
+        .controller
+        .config
+        .validate("test.toml")
+        .expect("valid");
+    config
 }
 
 fn ideal(kick_deg_s: f64) -> OfflineOptions {

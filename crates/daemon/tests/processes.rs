@@ -8,7 +8,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::*;
-use standstill_controller::config::SimConfig;
+use standstill_daemon::config::SimConfig;
 
 #[test]
 fn killing_run_makes_the_sim_zero_the_motor_within_its_dead_man_time() {

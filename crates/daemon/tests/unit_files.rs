@@ -92,12 +92,12 @@ fn the_units_verify_clean_and_are_hardened() {
         .and_then(|v| v.parse().ok())
         .expect("LimitRTPRIO");
     let loaded =
-        standstill_controller::config::Config::load(Some(&deploy().join("standstilld.toml")))
+        standstill_daemon::config::DaemonConfig::load(Some(&deploy().join("standstilld.toml")))
             .expect("the shipped configuration loads");
     assert!(
-        loaded.config.realtime.priority <= rtprio,
+        loaded.realtime.priority <= rtprio,
         "realtime.priority {} > LimitRTPRIO {rtprio}",
-        loaded.config.realtime.priority
+        loaded.realtime.priority
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
