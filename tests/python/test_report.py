@@ -84,11 +84,13 @@ def test_the_command_and_the_wheel_give_the_same_page(page, demo_log):
     assert identity["version"] == ss.__version__
     assert identity["preset"] == "small-bike-lateral"
     assert identity["sensor mode"].startswith("raw")
-    # Every event of the log, in order, with the demo's arm request (accepted, in the
-    # tick the controller started balancing), and the timing over every tick.
+    # Every event of the log, in order: the demo's arm request is on /events (kind
+    # `request`: accepted, in the tick the controller started balancing) and the report
+    # names it by its action; and the timing over every tick.
     log = ss.read_log(demo_log)
-    logged = [e for e in report.events if e["kind"] not in ("arm", "disarm")]
-    assert [e["kind"] for e in logged] == [e["kind"] for e in log.events]
+    kinds = [e["kind"] for e in log.events]
+    assert kinds.count("request") == 1 and "refusal" not in kinds, kinds
+    assert [e["kind"] for e in report.events] == ["arm" if k == "request" else k for k in kinds]
     assert report.events[0]["kind"] == "startup" and report.events[-1]["kind"] == "shutdown"
     arms = [e for e in report.events if e["kind"] == "arm"]
     assert len(arms) == 1 and arms[0]["summary"].endswith(": accepted"), arms
