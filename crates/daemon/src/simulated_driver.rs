@@ -62,7 +62,7 @@ use standstill_dynamics::{LateralBike, Model, WithMotor, rk4_step, state};
 
 use standstill_controller::config::SensorMode;
 use standstill_controller::contract::{
-    COMMAND_MODE_VOLTAGE, RawSensorSample, STATUS_ARM_SWITCH, STATUS_DEAD_MAN_ACTIVE,
+    COMMAND_MODE_VOLTAGE, MotorCommand, RawSensorSample, STATUS_ARM_SWITCH, STATUS_DEAD_MAN_ACTIVE,
     STATUS_SIMULATED, SensorSample,
 };
 use standstill_controller::events::{FaultEvent, LogEvent as _};
@@ -317,128 +317,258 @@ const ON_THE_GROUND_RAD: f64 = 80.0 * std::f64::consts::PI / 180.0;
 /// # Errors
 /// A bad configuration, IPC set-up.
 pub fn sim(config: &DaemonConfig, options: &SimOptions) -> Result<(), DaemonError> {
-    let loaded = &config.controller;
-    rt::install_termination_handlers().map_err(|source| DaemonError::Os {
-        context: "installing the SIGTERM/SIGINT handlers".into(),
-        source,
-    })?;
-    let stop = rt::termination_flag();
-    let preset = gains::load_preset(loaded)?;
-    let model: WithMotor<LateralBike> = gains::plant(&preset, &loaded.origin)?;
-    let torque_constant = preset.motor.torque_constant_nm_per_a;
-    let voltage_limit = preset.motor.voltage_limit_v;
-
-    let endpoint = ipc::create_node("standstilld-sim")?;
-    eprintln!(
-        "standstilld sim: cleaned up {} dead iceoryx2 node(s) at start-up",
-        endpoint.dead_nodes_cleaned
-    );
-    let prefix = &config.ipc.service_prefix;
-    let publisher = match loaded.config.sensors.mode {
-        SensorMode::Ideal => SimPublisher::Ideal(ipc::SENSOR.publisher(&endpoint.node, prefix)?),
-        SensorMode::Raw => SimPublisher::Raw(ipc::RAW.publisher(&endpoint.node, prefix)?),
-    };
-    let subscriber = ipc::COMMAND.subscriber(&endpoint.node, prefix)?;
-    let step_s = config.sim.step_s;
-    // The bike computer's sensors, with their delay in whole integration steps.
-    let mut sensors = SensorChain::new(config, loaded.config.sensors.mode, step_s, torque_constant);
-    let step_ns = (step_s * 1e9).round() as u64;
-    let publish_every = ((1.0 / config.sim.sensor_rate_hz) / step_s)
-        .round()
-        .max(1.0) as u64;
-    let dead_man_ns = (config.sim.dead_man_s * 1e9).round() as u64;
-    let control_period_s = 1.0 / loaded.config.rate_hz;
-    let kick_rad_s = config.sim.initial_roll_rate_deg_s.to_radians();
-
-    let start_ns = rt::monotonic_ns();
-    emit(
-        "start",
-        start_ns,
-        0.0,
-        serde_json::json!({
-            "preset": preset.name,
-            "service_prefix": prefix,
-            "step_s": step_s,
-            "sensor_rate_hz": config.sim.sensor_rate_hz,
-            "dead_man_s": config.sim.dead_man_s,
-            "faults": options.faults.iter().map(|f| f.name()).collect::<Vec<_>>(),
-            "respawn_after_s": options.respawn.map(RespawnDelay::seconds),
-        }),
-    );
-    let stop_at_ns = options.stop_after_s.map(|s| start_ns + (s * 1e9) as u64);
-
-    let mut x = SVector::<f64, 5>::zeros();
-    let mut bicycle = Bicycle::Held;
-    // Simulated time starts at the first release (and, with `--respawn`, never stops).
-    let mut released_once = false;
-    let mut respawns: u64 = 0;
-    let mut steps_since_release: u64 = 0;
-    let mut step_count: u64 = 0;
-    let mut seq: u64 = 0;
-    let mut voltage_v = 0.0;
-    let mut last_command_ns: Option<u64> = None;
-    let mut dead_man_active = false;
-    // The newest command's own limit (`valid_until_ns`; 0 = none), and whether it ran out.
-    let mut valid_until_ns = 0u64;
-    let mut expired = false;
-    let mut started = vec![false; options.faults.len()];
-    let mut deadline_ns = start_ns + step_ns;
-
-    let exit_reason = loop {
-        rt::sleep_until_ns(deadline_ns, stop);
-        let now_ns = rt::monotonic_ns();
-        if stop.load(Ordering::Relaxed) {
-            break "signal";
+    let mut driver = Driver::start(config, options)?;
+    loop {
+        match driver.step() {
+            Step::Continue => {}
+            Step::Stop(reason) => {
+                driver.finish(reason);
+                return Ok(());
+            }
+            // An `exit` fault: the driver is gone, as if it crashed (its stop event said so).
+            Step::Exited => return Ok(()),
         }
-        if stop_at_ns.is_some_and(|t| now_ns >= t) {
-            break "stop_after";
+    }
+}
+
+/// What one iteration of the driver's loop ended with.
+enum Step {
+    /// Go on.
+    Continue,
+    /// Stop cleanly, for this reason (`signal`, `stop_after`).
+    Stop(&'static str),
+    /// An `exit` fault fired.
+    Exited,
+}
+
+/// The motor's side of the driver: the newest command, what it may do, and the dead-man.
+#[derive(Debug, Default)]
+struct Motor {
+    /// The voltage applied now, V.
+    voltage_v: f64,
+    /// When the newest command arrived, `CLOCK_MONOTONIC` ns.
+    last_command_ns: Option<u64>,
+    /// No command for `sim.dead_man_s`: the motor is held at zero.
+    dead_man_active: bool,
+    /// The newest command's own limit (`valid_until_ns`; 0 = none).
+    valid_until_ns: u64,
+    /// It ran out.
+    expired: bool,
+}
+
+/// The faults in effect in one iteration.
+#[derive(Debug, Default)]
+struct ActiveFaults {
+    publish_blocked: bool,
+    nan_roll_rate: bool,
+    freeze: bool,
+    switch_open: bool,
+}
+
+/// The running simulated driver: the plant, the sensors, the motor, the faults, the
+/// services.
+struct Driver {
+    model: WithMotor<LateralBike>,
+    voltage_limit_v: f64,
+    publisher: SimPublisher,
+    subscriber: ipc::Sub<MotorCommand>,
+    sensors: SensorChain,
+    step_s: f64,
+    step_ns: u64,
+    publish_every: u64,
+    dead_man_ns: u64,
+    control_period_s: f64,
+    kick_deg_s: f64,
+    arm_switch: bool,
+    faults: Vec<Fault>,
+    started: Vec<bool>,
+    respawn: Option<RespawnDelay>,
+    stop: &'static std::sync::atomic::AtomicBool,
+    stop_at_ns: Option<u64>,
+    deadline_ns: u64,
+    x: SVector<f64, 5>,
+    bicycle: Bicycle,
+    /// Simulated time starts at the first release (and, with `--respawn`, never stops).
+    released_once: bool,
+    respawns: u64,
+    steps_since_release: u64,
+    step_count: u64,
+    seq: u64,
+    motor: Motor,
+    /// The node the services were opened on, kept for the whole run.
+    _endpoint: ipc::Endpoint,
+}
+
+impl Driver {
+    /// The plant of the configured preset, upright and held; the services; the `start`
+    /// event.
+    fn start(config: &DaemonConfig, options: &SimOptions) -> Result<Self, DaemonError> {
+        let loaded = &config.controller;
+        rt::install_termination_handlers().map_err(|source| DaemonError::Os {
+            context: "installing the SIGTERM/SIGINT handlers".into(),
+            source,
+        })?;
+        let preset = gains::load_preset(loaded)?;
+        let model: WithMotor<LateralBike> = gains::plant(&preset, &loaded.origin)?;
+        let torque_constant = preset.motor.torque_constant_nm_per_a;
+
+        let endpoint = ipc::create_node("standstilld-sim")?;
+        eprintln!(
+            "standstilld sim: cleaned up {} dead iceoryx2 node(s) at start-up",
+            endpoint.dead_nodes_cleaned
+        );
+        let prefix = &config.ipc.service_prefix;
+        let mode = loaded.config.sensors.mode;
+        let publisher = match mode {
+            SensorMode::Ideal => {
+                SimPublisher::Ideal(ipc::SENSOR.publisher(&endpoint.node, prefix)?)
+            }
+            SensorMode::Raw => SimPublisher::Raw(ipc::RAW.publisher(&endpoint.node, prefix)?),
+        };
+        let subscriber = ipc::COMMAND.subscriber(&endpoint.node, prefix)?;
+        let sim = &config.sim;
+        let step_s = sim.step_s;
+        let step_ns = (step_s * 1e9).round() as u64;
+        let start_ns = rt::monotonic_ns();
+        emit(
+            "start",
+            start_ns,
+            0.0,
+            serde_json::json!({
+                "preset": preset.name,
+                "service_prefix": prefix,
+                "step_s": step_s,
+                "sensor_rate_hz": sim.sensor_rate_hz,
+                "dead_man_s": sim.dead_man_s,
+                "faults": options.faults.iter().map(|f| f.name()).collect::<Vec<_>>(),
+                "respawn_after_s": options.respawn.map(RespawnDelay::seconds),
+            }),
+        );
+        Ok(Self {
+            voltage_limit_v: preset.motor.voltage_limit_v,
+            publisher,
+            subscriber,
+            // The bike computer's sensors, with their delay in whole integration steps.
+            sensors: SensorChain::new(config, mode, step_s, torque_constant),
+            step_s,
+            step_ns,
+            publish_every: ((1.0 / sim.sensor_rate_hz) / step_s).round().max(1.0) as u64,
+            dead_man_ns: (sim.dead_man_s * 1e9).round() as u64,
+            control_period_s: 1.0 / loaded.config.rate_hz,
+            kick_deg_s: sim.initial_roll_rate_deg_s,
+            arm_switch: sim.arm_switch,
+            faults: options.faults.clone(),
+            started: vec![false; options.faults.len()],
+            respawn: options.respawn,
+            stop: rt::termination_flag(),
+            stop_at_ns: options.stop_after_s.map(|s| start_ns + (s * 1e9) as u64),
+            deadline_ns: start_ns + step_ns,
+            x: SVector::zeros(),
+            bicycle: Bicycle::Held,
+            released_once: false,
+            respawns: 0,
+            steps_since_release: 0,
+            step_count: 0,
+            seq: 0,
+            motor: Motor::default(),
+            model,
+            _endpoint: endpoint,
+        })
+    }
+
+    /// Simulated time since the first release, s.
+    fn t_s(&self) -> f64 {
+        self.steps_since_release as f64 * self.step_s
+    }
+
+    /// One iteration: sleep to the next step's deadline, take the newest command, watch
+    /// its limits, apply the faults due, stand a fallen bicycle up when due, integrate
+    /// the steps due, publish a sample when one is due.
+    fn step(&mut self) -> Step {
+        rt::sleep_until_ns(self.deadline_ns, self.stop);
+        let now_ns = rt::monotonic_ns();
+        if self.stop.load(Ordering::Relaxed) {
+            return Step::Stop("signal");
+        }
+        if self.stop_at_ns.is_some_and(|t| now_ns >= t) {
+            return Step::Stop("stop_after");
         }
         // Steps due: one, plus any the process was too late for, so that simulated time
         // keeps up with the wall clock.
-        let due = 1 + now_ns.saturating_sub(deadline_ns) / step_ns;
+        let due = 1 + now_ns.saturating_sub(self.deadline_ns) / self.step_ns;
         // The first due step began a step before the deadline slept to.
-        let first_step_start_ns = deadline_ns.saturating_sub(step_ns);
-        deadline_ns += due * step_ns;
+        let first_step_start_ns = self.deadline_ns.saturating_sub(self.step_ns);
+        self.deadline_ns += due * self.step_ns;
         // The voltage held before this iteration's command, and that command's stamp:
         // after a late wake-up the steps caught up on began before the command was sent,
         // and are driven by the voltage then (to the nearest step boundary), as the
         // motor was.
-        let previous_voltage_v = voltage_v;
-        let mut command_stamp_ns = None;
-        let t_s = steps_since_release as f64 * step_s;
+        let previous_voltage_v = self.motor.voltage_v;
+        let t_s = self.t_s();
+        let command_stamp_ns = self.take_command(now_ns, t_s);
+        self.watch_the_command(now_ns, t_s);
+        let Some(active) = self.apply_faults(now_ns, t_s) else {
+            return Step::Exited;
+        };
+        self.respawn_if_due(now_ns, t_s);
+        let voltage_v = self.motor.voltage_v;
+        let step_ns = self.step_ns;
+        let voltage_of_step = |j: u64| {
+            let start_ns = first_step_start_ns + j * step_ns;
+            match command_stamp_ns {
+                Some(stamp) if start_ns + step_ns / 2 < stamp => previous_voltage_v,
+                _ => voltage_v,
+            }
+        };
+        self.integrate(due, voltage_of_step, now_ns, t_s);
+        self.publish_if_due(due, now_ns, &active);
+        Step::Continue
+    }
 
-        if let Some(command) = ipc::drain_newest(&subscriber) {
-            last_command_ns = Some(now_ns);
-            command_stamp_ns = Some(command.stamp_ns);
-            valid_until_ns = command.valid_until_ns;
-            expired = false;
-            voltage_v = if command.mode == COMMAND_MODE_VOLTAGE && command.voltage_v.is_finite() {
-                command.voltage_v.clamp(-voltage_limit, voltage_limit)
-            } else {
-                0.0
-            };
-            if dead_man_active {
-                dead_man_active = false;
-                emit("dead_man_cleared", now_ns, t_s, serde_json::json!({}));
-            }
-            if bicycle == Bicycle::Held && command.mode == COMMAND_MODE_VOLTAGE {
-                bicycle = Bicycle::Free;
-                released_once = true;
-                x[state::ROLL_RATE] = kick_rad_s;
-                emit(
-                    "released",
-                    now_ns,
-                    t_s,
-                    serde_json::json!({ "roll_rate_deg_s": config.sim.initial_roll_rate_deg_s }),
-                );
-            }
+    /// The newest command, if one arrived: its voltage (clamped; zero unless in voltage
+    /// mode), its limit; the first in voltage mode lets a held bicycle go. Returns its
+    /// stamp.
+    fn take_command(&mut self, now_ns: u64, t_s: f64) -> Option<u64> {
+        let command = ipc::drain_newest(&self.subscriber)?;
+        let motor = &mut self.motor;
+        motor.last_command_ns = Some(now_ns);
+        motor.valid_until_ns = command.valid_until_ns;
+        motor.expired = false;
+        motor.voltage_v = if command.mode == COMMAND_MODE_VOLTAGE && command.voltage_v.is_finite() {
+            command
+                .voltage_v
+                .clamp(-self.voltage_limit_v, self.voltage_limit_v)
+        } else {
+            0.0
+        };
+        if motor.dead_man_active {
+            motor.dead_man_active = false;
+            emit("dead_man_cleared", now_ns, t_s, serde_json::json!({}));
         }
-        if let Some(last) = last_command_ns
-            && !dead_man_active
-            && now_ns.saturating_sub(last) > dead_man_ns
+        if self.bicycle == Bicycle::Held && command.mode == COMMAND_MODE_VOLTAGE {
+            self.bicycle = Bicycle::Free;
+            self.released_once = true;
+            self.x[state::ROLL_RATE] = self.kick_deg_s.to_radians();
+            emit(
+                "released",
+                now_ns,
+                t_s,
+                serde_json::json!({ "roll_rate_deg_s": self.kick_deg_s }),
+            );
+        }
+        Some(command.stamp_ns)
+    }
+
+    /// The driver's obligations: the dead-man (no command for `sim.dead_man_s`) and the
+    /// command's own limit (`valid_until_ns`) each zero the motor.
+    fn watch_the_command(&mut self, now_ns: u64, t_s: f64) {
+        let motor = &mut self.motor;
+        if let Some(last) = motor.last_command_ns
+            && !motor.dead_man_active
+            && now_ns.saturating_sub(last) > self.dead_man_ns
         {
-            dead_man_active = true;
-            voltage_v = 0.0;
+            motor.dead_man_active = true;
+            motor.voltage_v = 0.0;
             emit(
                 "dead_man",
                 now_ns,
@@ -446,38 +576,38 @@ pub fn sim(config: &DaemonConfig, options: &SimOptions) -> Result<(), DaemonErro
                 serde_json::json!({
                     "last_command_stamp_ns": last,
                     "since_last_command_s": (now_ns - last) as f64 * 1e-9,
-                    "voltage_v": voltage_v,
+                    "voltage_v": motor.voltage_v,
                 }),
             );
         }
-        if dead_man_active {
-            voltage_v = 0.0;
+        if motor.dead_man_active {
+            motor.voltage_v = 0.0;
         }
-        // The driver's obligation: a command holds only until its `valid_until_ns`.
-        if valid_until_ns != 0 && now_ns > valid_until_ns {
-            if !expired {
-                expired = true;
+        if motor.valid_until_ns != 0 && now_ns > motor.valid_until_ns {
+            if !motor.expired {
+                motor.expired = true;
                 emit(
                     "command_expired",
                     now_ns,
                     t_s,
                     serde_json::json!({
-                        "valid_until_ns": valid_until_ns,
-                        "since_last_command_s": last_command_ns
+                        "valid_until_ns": motor.valid_until_ns,
+                        "since_last_command_s": motor.last_command_ns
                             .map_or(0.0, |last| now_ns.saturating_sub(last) as f64 * 1e-9),
                     }),
                 );
             }
-            voltage_v = 0.0;
+            motor.voltage_v = 0.0;
         }
+    }
 
-        // Faults by simulated time.
-        let mut publish_blocked = false;
-        let mut nan_roll_rate = false;
-        let mut freeze_now = false;
-        let mut switch_open = false;
-        for (fault, started) in options.faults.iter().zip(started.iter_mut()) {
-            if !released_once || t_s < fault.at_s {
+    /// The faults by simulated time: each starts with its event (a kick pushes a free
+    /// bicycle; `exit` stops the driver: `None`), and those whose window is open act on
+    /// this iteration.
+    fn apply_faults(&mut self, now_ns: u64, t_s: f64) -> Option<ActiveFaults> {
+        let mut active = ActiveFaults::default();
+        for (fault, started) in self.faults.iter().zip(self.started.iter_mut()) {
+            if !self.released_once || t_s < fault.at_s {
                 continue;
             }
             if !*started {
@@ -485,7 +615,7 @@ pub fn sim(config: &DaemonConfig, options: &SimOptions) -> Result<(), DaemonErro
                 let event = FaultEvent {
                     kind: fault.name().to_owned(),
                     at_s: fault.at_s,
-                    bicycle: bicycle.name().to_owned(),
+                    bicycle: self.bicycle.name().to_owned(),
                 };
                 emit(
                     event.kind(),
@@ -494,8 +624,8 @@ pub fn sim(config: &DaemonConfig, options: &SimOptions) -> Result<(), DaemonErro
                     serde_json::to_value(&event).unwrap_or_default(),
                 );
                 match fault.kind {
-                    FaultKind::Kick { roll_rate_deg_s } if bicycle == Bicycle::Free => {
-                        x[state::ROLL_RATE] += roll_rate_deg_s.to_radians();
+                    FaultKind::Kick { roll_rate_deg_s } if self.bicycle == Bicycle::Free => {
+                        self.x[state::ROLL_RATE] += roll_rate_deg_s.to_radians();
                     }
                     FaultKind::Exit => {
                         emit(
@@ -504,64 +634,69 @@ pub fn sim(config: &DaemonConfig, options: &SimOptions) -> Result<(), DaemonErro
                             t_s,
                             serde_json::json!({ "reason": "exit_fault" }),
                         );
-                        return Ok(());
+                        return None;
                     }
                     _ => {}
                 }
             }
-            if t_s < fault.end_s(control_period_s) {
+            if t_s < fault.end_s(self.control_period_s) {
                 match fault.kind {
-                    FaultKind::Dropout { .. } => publish_blocked = true,
-                    FaultKind::Nan { .. } => nan_roll_rate = true,
-                    FaultKind::Freeze { .. } => freeze_now = true,
-                    FaultKind::SwitchOpen { .. } => switch_open = true,
+                    FaultKind::Dropout { .. } => active.publish_blocked = true,
+                    FaultKind::Nan { .. } => active.nan_roll_rate = true,
+                    FaultKind::Freeze { .. } => active.freeze = true,
+                    FaultKind::SwitchOpen { .. } => active.switch_open = true,
                     FaultKind::Kick { .. } | FaultKind::Exit => {}
                 }
             }
         }
+        Some(active)
+    }
 
-        if bicycle.respawn_due(options.respawn, now_ns) {
-            let lay_s = match bicycle {
-                Bicycle::OnGround { since_ns } => now_ns.saturating_sub(since_ns) as f64 * 1e-9,
-                _ => 0.0,
-            };
-            bicycle = Bicycle::Held;
-            x = SVector::<f64, 5>::zeros();
-            respawns += 1;
-            emit(
-                "respawned",
-                now_ns,
-                t_s,
-                serde_json::json!({ "on_the_ground_s": lay_s, "respawns": respawns }),
-            );
+    /// `--respawn`: a bicycle on the ground long enough is stood up, held, at rest.
+    fn respawn_if_due(&mut self, now_ns: u64, t_s: f64) {
+        if !self.bicycle.respawn_due(self.respawn, now_ns) {
+            return;
         }
-
-        let voltage_of_step = |j: u64| {
-            let start_ns = first_step_start_ns + j * step_ns;
-            match command_stamp_ns {
-                Some(stamp) if start_ns + step_ns / 2 < stamp => previous_voltage_v,
-                _ => voltage_v,
-            }
+        let lay_s = match self.bicycle {
+            Bicycle::OnGround { since_ns } => now_ns.saturating_sub(since_ns) as f64 * 1e-9,
+            _ => 0.0,
         };
-        if bicycle == Bicycle::Free {
+        self.bicycle = Bicycle::Held;
+        self.x = SVector::<f64, 5>::zeros();
+        self.respawns += 1;
+        emit(
+            "respawned",
+            now_ns,
+            t_s,
+            serde_json::json!({ "on_the_ground_s": lay_s, "respawns": self.respawns }),
+        );
+    }
+
+    /// The `due` steps: a free bicycle integrated one step at a time with the voltage
+    /// of each (a fall ends it on the ground); each step recorded for the sensors'
+    /// delay, whatever the bicycle does.
+    fn integrate(&mut self, due: u64, voltage_of_step: impl Fn(u64) -> f64, now_ns: u64, t_s: f64) {
+        let model = &self.model;
+        if self.bicycle == Bicycle::Free {
             // One step at a time, each recorded: the sensors' delay is in steps of
             // simulated time, also across a catch-up.
             for j in 0..due {
                 let u = SVector::<f64, 1>::new(voltage_of_step(j));
-                x = rk4_step(&model, &x, &u, step_s);
+                self.x = rk4_step(model, &self.x, &u, self.step_s);
                 if j + 1 < due {
-                    sensors.record(x, model.f(&x, &u));
+                    self.sensors.record(self.x, model.f(&self.x, &u));
                 }
             }
-            steps_since_release += due;
+            self.steps_since_release += due;
+            let x = &mut self.x;
             if !x.iter().all(|v| v.is_finite()) || x[state::ROLL].abs() >= ON_THE_GROUND_RAD {
-                bicycle = Bicycle::OnGround { since_ns: now_ns };
+                self.bicycle = Bicycle::OnGround { since_ns: now_ns };
                 let roll = if x[state::ROLL].is_finite() {
                     x[state::ROLL].clamp(-ON_THE_GROUND_RAD, ON_THE_GROUND_RAD)
                 } else {
                     ON_THE_GROUND_RAD
                 };
-                x = SVector::<f64, 5>::zeros();
+                *x = SVector::<f64, 5>::zeros();
                 x[state::ROLL] = roll;
                 emit(
                     "fell",
@@ -570,64 +705,75 @@ pub fn sim(config: &DaemonConfig, options: &SimOptions) -> Result<(), DaemonErro
                     serde_json::json!({ "roll_deg": roll.to_degrees() }),
                 );
             }
-        } else if released_once && options.respawn.is_some() {
+        } else if self.released_once && self.respawn.is_some() {
             // Held again or on the ground: with `--respawn` the clock of the faults runs on.
-            steps_since_release += due;
+            self.steps_since_release += due;
         }
-
         // This iteration's last step (a held or fallen bicycle: one record per step too,
         // it does not move).
-        if bicycle != Bicycle::Free {
+        let u = SVector::<f64, 1>::new(self.motor.voltage_v);
+        if self.bicycle != Bicycle::Free {
             for _ in 1..due {
-                sensors.record(x, model.f(&x, &SVector::<f64, 1>::new(voltage_v)));
+                self.sensors.record(self.x, model.f(&self.x, &u));
             }
         }
-        sensors.record(x, model.f(&x, &SVector::<f64, 1>::new(voltage_v)));
-        let previous_count = step_count;
-        step_count += due;
-        let publish = previous_count / publish_every != step_count / publish_every;
-        if publish && !publish_blocked {
-            seq += 1;
-            let mut status = STATUS_SIMULATED;
-            if dead_man_active {
-                status |= STATUS_DEAD_MAN_ACTIVE;
-            }
-            if config.sim.arm_switch && !switch_open {
-                status |= STATUS_ARM_SWITCH;
-            }
-            let faults = SensorFaults {
-                nan_roll_rate,
-                frozen: freeze_now,
-                gyro_saturated: false,
-            };
-            // A failed send (no subscriber yet) is not an error for a driver.
-            match (&publisher, sensors.measure(now_ns, status, faults)) {
-                (SimPublisher::Ideal(publisher), SimSample::State(sample)) => {
-                    let _ = publisher.send_copy(sample);
-                }
-                (SimPublisher::Raw(publisher), SimSample::Raw(raw)) => {
-                    let _ = publisher.send_copy(raw);
-                }
-                // The chain measures in the publisher's mode.
-                _ => {}
-            }
+        self.sensors.record(self.x, model.f(&self.x, &u));
+    }
+
+    /// A sample, when the steps just integrated crossed a publishing instant and no
+    /// dropout blocks it. A failed send (no subscriber yet) is not an error for a
+    /// driver.
+    fn publish_if_due(&mut self, due: u64, now_ns: u64, active: &ActiveFaults) {
+        let previous_count = self.step_count;
+        self.step_count += due;
+        let publish = previous_count / self.publish_every != self.step_count / self.publish_every;
+        if !publish || active.publish_blocked {
+            return;
         }
-    };
-    let t_s = steps_since_release as f64 * step_s;
-    emit(
-        "stop",
-        rt::monotonic_ns(),
-        t_s,
-        serde_json::json!({
-            "reason": exit_reason,
-            "roll_deg": x[state::ROLL].to_degrees(),
-            "voltage_v": voltage_v,
-            "samples": seq,
-            "energy_j": model.energy(&x),
-            "respawns": respawns,
-        }),
-    );
-    Ok(())
+        self.seq += 1;
+        let mut status = STATUS_SIMULATED;
+        if self.motor.dead_man_active {
+            status |= STATUS_DEAD_MAN_ACTIVE;
+        }
+        if self.arm_switch && !active.switch_open {
+            status |= STATUS_ARM_SWITCH;
+        }
+        let faults = SensorFaults {
+            nan_roll_rate: active.nan_roll_rate,
+            frozen: active.freeze,
+            gyro_saturated: false,
+        };
+        match (
+            &self.publisher,
+            self.sensors.measure(now_ns, status, faults),
+        ) {
+            (SimPublisher::Ideal(publisher), SimSample::State(sample)) => {
+                let _ = publisher.send_copy(sample);
+            }
+            (SimPublisher::Raw(publisher), SimSample::Raw(raw)) => {
+                let _ = publisher.send_copy(raw);
+            }
+            // The chain measures in the publisher's mode.
+            _ => {}
+        }
+    }
+
+    /// The `stop` event, with the bicycle's last state.
+    fn finish(self, reason: &'static str) {
+        emit(
+            "stop",
+            rt::monotonic_ns(),
+            self.t_s(),
+            serde_json::json!({
+                "reason": reason,
+                "roll_deg": self.x[state::ROLL].to_degrees(),
+                "voltage_v": self.motor.voltage_v,
+                "samples": self.seq,
+                "energy_j": self.model.energy(&self.x),
+                "respawns": self.respawns,
+            }),
+        );
+    }
 }
 
 #[cfg(test)]
