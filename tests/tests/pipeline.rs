@@ -7,10 +7,10 @@
 //! nonlinear closed loop from a tiny kick against the linear discrete recursion.
 
 use nalgebra::{DMatrix, SMatrix, SVector};
-use standstill_control::{
-    FeedbackTiming, RecoveryCriteria, SimSettings, StateFeedback, TimeDomain, dlqr, is_stable,
-    simulate, simulate_judged,
-};
+use standstill_control::analysis::{TimeDomain, is_stable};
+use standstill_control::recovery::{RecoveryCriteria, simulate_judged};
+use standstill_control::riccati::dlqr;
+use standstill_control::simulation::{FeedbackTiming, SimSettings, StateFeedback, simulate};
 use standstill_dynamics::{
     BikeParams, DopriOptions, LateralBike, Model, WithMotor, builtin_preset, c2d, dopri5, linearize,
 };

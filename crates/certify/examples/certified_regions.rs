@@ -24,7 +24,8 @@ use nalgebra::{DMatrix, DVector, SVector};
 use standstill_certify::{
     CertifyError, CertifyOptions, certified_ellipsoid_with, dlqr_gain, region_maximizing_gain_with,
 };
-use standstill_control::{Complex64, place};
+use standstill_control::Complex64;
+use standstill_control::placement::place;
 use standstill_dynamics::{
     BikeParams, DynamicsError, LateralBike, Model, VerticalBike, WithMotor, builtin_preset,
     discrete_linearization, linearize, state,

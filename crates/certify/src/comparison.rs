@@ -7,8 +7,9 @@
 //!
 //! Per row ([`MechanismRow`]):
 //! - **bound**: the null-controllable region of the linearization under the input limit,
-//!   along the roll rate and the roll ([`standstill_control::null_controllable_strip`]
-//!   for one unstable mode, [`standstill_control::null_controllable_plane`] for two);
+//!   along the roll rate and the roll
+//!   ([`standstill_control::bounds::null_controllable_strip`] for one unstable mode,
+//!   [`standstill_control::bounds::null_controllable_plane`] for two);
 //! - **certified**, per controller, along the roll rate: what is proven, not simulated.
 //!   Twice: the closed-form invariant ellipsoid of the unsaturated loop (weight `I`, the
 //!   loop never saturates on it), and the SDP's ellipsoid of the saturated loop
@@ -32,12 +33,15 @@
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 use serde::Serialize;
-use standstill_control::{
-    ConvergenceCriterion, Disturbance, NullControllablePlane, NullControllableStrip,
-    RecoveryCriteria, RecoverySearch, SimResult, SimSettings, StateFeedback, bryson_weights,
-    digital_lqr, max_recoverable, max_recoverable_converging, max_recoverable_converging_along,
-    null_controllable_plane, null_controllable_strip, simulate_judged,
+use standstill_control::bounds::{
+    NullControllablePlane, NullControllableStrip, null_controllable_plane, null_controllable_strip,
 };
+use standstill_control::digital::{bryson_weights, digital_lqr};
+use standstill_control::recovery::{
+    ConvergenceCriterion, Disturbance, RecoveryCriteria, RecoverySearch, SimResult,
+    max_recoverable, max_recoverable_converging, max_recoverable_converging_along, simulate_judged,
+};
+use standstill_control::simulation::{SimSettings, StateFeedback};
 
 use crate::{
     CertifiedEllipsoid, CertifyError, CertifyOptions, certified_ellipsoid_with,

@@ -32,7 +32,7 @@
 //! decrease strict without depending on the units of the state. With `Y = K Q` (so
 //! `H = K`) the two vertices coincide and the LMIs describe the largest Lyapunov
 //! ellipsoid on which the feedback never saturates, the closed-form certificate of
-//! `standstill_control::invariant_ellipsoid`; a free `Y` can only enlarge it.
+//! `standstill_control::constrained::invariant_ellipsoid`; a free `Y` can only enlarge it.
 //!
 //! For [`region_maximizing_gain`] the first vertex is a free `W = -K Q` beside `Y`, and
 //! the gain is `K = -W Q^-1`.

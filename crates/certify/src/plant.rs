@@ -67,7 +67,7 @@ pub fn discrete_motor_plant(preset: &Preset, dt_s: f64) -> Result<DiscretePlant,
 ///
 /// # Errors
 /// [`CertifyError::Shape`] if `q_diag` does not have one entry per state; what
-/// `standstill_control::dlqr` returns.
+/// `standstill_control::riccati::dlqr` returns.
 pub fn dlqr_gain(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
@@ -85,5 +85,5 @@ pub fn dlqr_gain(
     }
     let q = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(q_diag));
     let r = DMatrix::from_element(1, 1, r);
-    Ok(standstill_control::dlqr(a, b, &q, &r, None)?.k)
+    Ok(standstill_control::riccati::dlqr(a, b, &q, &r, None)?.k)
 }

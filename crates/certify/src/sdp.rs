@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::{Cholesky, DMatrix, DVector, SymmetricEigen};
-use standstill_control::StateBound;
+use standstill_control::constrained::StateBound;
 use standstill_dynamics::state;
 
 use crate::CertifyError;
@@ -634,12 +634,16 @@ fn provisional_scaling(
     let identity = DMatrix::<f64>::identity(n, n);
     let gain = match k {
         Some(k) => k.clone(),
-        None => match standstill_control::dlqr(a, b, &identity, &DMatrix::identity(1, 1), None) {
-            Ok(design) => design.k,
-            Err(_) => return ones,
-        },
+        None => {
+            match standstill_control::riccati::dlqr(a, b, &identity, &DMatrix::identity(1, 1), None)
+            {
+                Ok(design) => design.k,
+                Err(_) => return ones,
+            }
+        }
     };
-    let Ok(set) = standstill_control::invariant_ellipsoid(a, b, &gain, &identity, &[u_max], &[])
+    let Ok(set) =
+        standstill_control::constrained::invariant_ellipsoid(a, b, &gain, &identity, &[u_max], &[])
     else {
         return ones;
     };

@@ -23,10 +23,11 @@ use standstill_certify::{
     Auxiliary, CertifiedEllipsoid, CertifyOptions, DiscretePlant, certified_ellipsoid,
     certified_ellipsoid_with, region_maximizing_gain_with,
 };
-use standstill_control::{
-    Disturbance, FeedbackTiming, RecoveryCriteria, RecoverySearch, SimSettings, StateFeedback,
-    invariant_ellipsoid, max_recoverable,
+use standstill_control::constrained::invariant_ellipsoid;
+use standstill_control::recovery::{
+    Disturbance, RecoveryCriteria, RecoverySearch, max_recoverable,
 };
+use standstill_control::simulation::{FeedbackTiming, SimSettings, StateFeedback};
 
 /// Long enough for the DLQR's slow pendulum mode to settle from the boundary.
 const HORIZON_S: f64 = 15.0;

@@ -6,10 +6,11 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use standstill_control::{
+use standstill_control::design::{
     DlqrDesignSettings, PendulumMechanism, PoleDesignSettings, dlqr_feedback,
-    pole_placement_feedback, simulate_judged,
+    pole_placement_feedback,
 };
+use standstill_control::recovery::simulate_judged;
 
 fn closed_loop(c: &mut Criterion) {
     // The paper's poles and DLQR weights, from the preset (one source of truth).

@@ -7,7 +7,7 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{DMatrix, DVector, Vector1, Vector5};
-use standstill_control::{Mpc, MpcSettings, StateBound};
+use standstill_control::constrained::{Mpc, MpcSettings, StateBound};
 use standstill_dynamics::{BikeParams, LateralBike, WithMotor, builtin_preset, c2d, linearize};
 
 /// `(A, B, Q, R)` of a discrete design problem.

@@ -5,7 +5,10 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::DMatrix;
-use standstill_control::{Complex64, TimeDomain, dlqr, eigenvalues, is_stabilizable, place};
+use standstill_control::Complex64;
+use standstill_control::analysis::{TimeDomain, eigenvalues, is_stabilizable};
+use standstill_control::placement::place;
+use standstill_control::riccati::dlqr;
 
 /// The paper's DLQR study as the preset holds it: its printed discrete (A, B) of the
 /// motor model (dt = 0.01 s) and its weights Q, R.

@@ -24,11 +24,14 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use nalgebra::SVector;
-use standstill_control::{
-    ControlError, DlqrDesignSettings, GenerationStats, MapAxis, PoleDesignSettings,
-    RecoveryCriteria, RunSummary, SimSettings, StateFeedback, design_pendulum, dlqr_feedback,
-    no_progress, recovery_map,
+use standstill_control::ControlError;
+use standstill_control::batch::{MapAxis, RunSummary, recovery_map};
+use standstill_control::design::{
+    DlqrDesignSettings, PoleDesignSettings, design_pendulum, dlqr_feedback,
 };
+use standstill_control::optimize::{GenerationStats, no_progress};
+use standstill_control::recovery::RecoveryCriteria;
+use standstill_control::simulation::{SimSettings, StateFeedback};
 use standstill_dynamics::{LateralBike, LateralParams, WithMotor, builtin_preset, state};
 
 /// The CPU time (user + system) of the threads of this process whose name starts with

@@ -7,7 +7,8 @@
 use std::process::ExitCode;
 use std::time::Instant;
 
-use standstill_control::{PoleDesignSettings, design_pendulum, no_progress};
+use standstill_control::design::{PoleDesignSettings, design_pendulum};
+use standstill_control::optimize::no_progress;
 
 fn main() -> ExitCode {
     let settings = match PoleDesignSettings::paper_lateral("small-bike-lateral") {

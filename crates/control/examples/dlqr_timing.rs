@@ -18,7 +18,8 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use nalgebra::{DMatrix, DVector, SVector};
-use standstill_control::{ControlError, dare, dlqr};
+use standstill_control::ControlError;
+use standstill_control::riccati::{dare, dlqr};
 use standstill_dynamics::{BikeParams, LateralBike, WithMotor, builtin_preset, c2d, linearize};
 
 /// A DLQR problem `(A, B, Q, R)`.

@@ -6,7 +6,7 @@
 
 use std::time::Instant;
 
-use standstill_control::{
+use standstill_control::constrained::{
     ClosedLoopRun, ComparisonSettings, StateBound, WeightRule, compare_mpc_dlqr,
 };
 use standstill_dynamics::{builtin_preset, state};

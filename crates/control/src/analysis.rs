@@ -33,7 +33,8 @@ impl TimeDomain {
 ///
 /// # Example
 /// ```
-/// use standstill_control::{eigenvalues, Complex64};
+/// use standstill_control::Complex64;
+/// use standstill_control::analysis::eigenvalues;
 /// use nalgebra::DMatrix;
 /// let rotation = DMatrix::from_row_slice(2, 2, &[0.0, 2.0, -2.0, 0.0]);
 /// let mut eig = eigenvalues(&rotation)?;
@@ -64,7 +65,7 @@ pub fn spectral_radius(a: &DMatrix<f64>) -> Result<f64, ControlError> {
 ///
 /// # Example
 /// ```
-/// use standstill_control::{is_stable, TimeDomain};
+/// use standstill_control::analysis::{is_stable, TimeDomain};
 /// use nalgebra::DMatrix;
 /// let a = DMatrix::from_row_slice(2, 2, &[0.5, 1.0, 0.0, -0.9]);
 /// assert!(is_stable(&a, TimeDomain::Discrete)?);
@@ -104,7 +105,7 @@ pub(crate) fn check_pair(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<usize, Co
 ///
 /// # Example
 /// ```
-/// use standstill_control::is_controllable;
+/// use standstill_control::analysis::is_controllable;
 /// use nalgebra::DMatrix;
 /// // The double integrator driven through its velocity is controllable...
 /// let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);
@@ -152,7 +153,7 @@ pub(crate) fn unstabilizable_mode(
 ///
 /// # Example
 /// ```
-/// use standstill_control::{is_stabilizable, TimeDomain};
+/// use standstill_control::analysis::{is_stabilizable, TimeDomain};
 /// use nalgebra::DMatrix;
 /// // Mode 2 cannot be reached by the input: stabilizable only while it is stable.
 /// let b = DMatrix::from_row_slice(2, 1, &[1.0, 0.0]);

@@ -22,10 +22,10 @@ use standstill_dynamics::Model;
 
 use crate::ControlError;
 use crate::metrics::Metrics;
-use crate::recover::{
+use crate::recovery::{
     Disturbance, Outcome, RecoverableLimit, RecoveryCriteria, RecoverySearch, max_recoverable,
 };
-use crate::sim::{SimSettings, StateFeedback, Termination, simulate};
+use crate::simulation::{SimSettings, StateFeedback, Termination, simulate};
 
 /// Most runs one rayon task takes. A run is a whole simulation (tens of microseconds at
 /// least), so tasks this small cost nothing in scheduling, and no thread is left idle at
@@ -143,13 +143,14 @@ where
     })
 }
 
-/// [`crate::simulate_judged`] from every initial state of `x0s`, in parallel; the
+/// [`crate::recovery::simulate_judged`] from every initial state of `x0s`, in parallel; the
 /// summaries in the order of `x0s`, the same bits on any number of threads.
 ///
 /// # Example
 /// ```
-/// # use standstill_control::{simulate_judged, simulate_judged_batch, RecoveryCriteria,
-/// #     SimSettings, StateFeedback};
+/// # use standstill_control::batch::simulate_judged_batch;
+/// # use standstill_control::recovery::{simulate_judged, RecoveryCriteria};
+/// # use standstill_control::simulation::{SimSettings, StateFeedback};
 /// # use standstill_dynamics::{Model, nalgebra::{SMatrix, SVector}};
 /// # struct Unstable;
 /// # impl Model<2, 1> for Unstable {
@@ -214,14 +215,15 @@ where
 /// every other state from `base`), in parallel, in row-major order (see
 /// [`RecoveryMap::cells`]), the same bits on any number of threads.
 ///
-/// A cell is exactly the run [`crate::simulate_judged`] makes from its initial state,
-/// and the cell whose value along [`Disturbance::state_index`] equals `base + magnitude`
-/// is the probe [`max_recoverable`] makes at that magnitude.
+/// A cell is exactly the run [`crate::recovery::simulate_judged`] makes from its initial
+/// state, and the cell whose value along [`Disturbance::state_index`] equals
+/// `base + magnitude` is the probe [`max_recoverable`] makes at that magnitude.
 ///
 /// # Example
 /// ```
-/// # use standstill_control::{recovery_map, MapAxis, RecoveryCriteria, SimSettings,
-/// #     StateFeedback};
+/// # use standstill_control::batch::{recovery_map, MapAxis};
+/// # use standstill_control::recovery::RecoveryCriteria;
+/// # use standstill_control::simulation::{SimSettings, StateFeedback};
 /// # use standstill_dynamics::{Model, nalgebra::{SMatrix, SVector}};
 /// # struct Unstable;
 /// # impl Model<2, 1> for Unstable {
@@ -307,8 +309,9 @@ where
 ///
 /// # Example
 /// ```
-/// # use standstill_control::{max_recoverable_batch, Disturbance, RecoveryCriteria,
-/// #     RecoverySearch, SimSettings, StateFeedback};
+/// # use standstill_control::batch::max_recoverable_batch;
+/// # use standstill_control::recovery::{Disturbance, RecoveryCriteria, RecoverySearch};
+/// # use standstill_control::simulation::{SimSettings, StateFeedback};
 /// # use standstill_dynamics::{Model, nalgebra::{SMatrix, SVector}};
 /// # struct Unstable;
 /// # impl Model<2, 1> for Unstable {

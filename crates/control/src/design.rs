@@ -2,18 +2,20 @@
 //!
 //! 1. [`design_pendulum`] on a [`LateralParams`] bicycle: the pendulum's mechanism (mass,
 //!    length, hinge height) and four real closed-loop poles, by the genetic algorithm,
-//!    minimizing the paper's first cost ([`crate::Metrics::cost_area`]) under a torque limit;
+//!    minimizing the paper's first cost ([`crate::metrics::Metrics::cost_area`]) under a
+//!    torque limit;
 //! 2. the same on a [`VerticalParams`] bicycle;
 //! 3. [`design_dlqr`]: the diagonal of `Q` and `R` of the digital LQR on the motor model,
 //!    searched in log10 space by the GA followed by pattern search, minimizing the
-//!    paper's second cost ([`crate::Metrics::cost_dlqr`]) under the 30 V limit.
+//!    paper's second cost ([`crate::metrics::Metrics::cost_dlqr`]) under the 30 V limit.
 //!
 //! **Fitness.** A design is scored by one nonlinear closed-loop [`simulate_judged`] from
 //! the study's initial condition, judged by the settings' `recovery` criteria: its cost
-//! if the run is [`Outcome::Recovered`]; `NOT_SETTLED_PENALTY + cost` if it stayed within the limits without settling;
-//! `FELL_PENALTY * (2 - t_fall / T)` if it fell (falling later scores better); and
-//! `INFEASIBLE_PENALTY` if no controller exists (pole placement or the Riccati solver
-//! fails, or the run blew up). Nothing panics on a bad design.
+//! if the run is [`Outcome::Recovered`]; `1e3 + cost` if it stayed within the limits
+//! without settling; `1e6 (2 - t_fall / T)` if it fell (falling later scores better); and
+//! `1e9` if no controller exists (pole placement or the Riccati solver fails, or the run
+//! blew up). Nothing panics on a bad design. [`DesignEvaluation`] keeps the run and the
+//! reason for an infeasible design, so the verdict is read from those, not the fitness.
 //!
 //! **Mechanism changes.** When the optimizer changes the pendulum's mass `m` or length
 //! `L`, its inertia about its centre of mass is scaled as `m L^2` from the preset's value
@@ -26,21 +28,22 @@ use standstill_dynamics::{
 };
 use std::ops::ControlFlow;
 
+use crate::digital::digital_lqr;
 use crate::optimize::{
     Bounds, GaSettings, GenerationStats, OptimResult, PatternSettings, genetic_algorithm,
     pattern_search,
 };
-use crate::{
-    Complex64, ControlError, MechanismLimits, Outcome, RecoveryCriteria, SimResult, SimSettings,
-    StateFeedback, digital_lqr, place, simulate_judged,
-};
+use crate::placement::place;
+use crate::recovery::{Outcome, RecoveryCriteria, SimResult, simulate_judged};
+use crate::simulation::{MechanismLimits, SimSettings, StateFeedback};
+use crate::{Complex64, ControlError};
 
 /// Fitness of a design for which no controller exists.
-pub const INFEASIBLE_PENALTY: f64 = 1e9;
+pub(crate) const INFEASIBLE_PENALTY: f64 = 1e9;
 /// Base fitness of a design whose bicycle fell; see the module docs.
-pub const FELL_PENALTY: f64 = 1e6;
+pub(crate) const FELL_PENALTY: f64 = 1e6;
 /// Added to the cost of a run that stayed up but did not settle.
-pub const NOT_SETTLED_PENALTY: f64 = 1e3;
+pub(crate) const NOT_SETTLED_PENALTY: f64 = 1e3;
 
 /// A bicycle whose pendulum mechanism the design problem changes.
 pub trait PendulumMechanism: Copy + Send + Sync {
@@ -295,7 +298,7 @@ pub fn pole_placement_feedback<B: Model<4, 1>>(
     let b = DMatrix::from_fn(4, 1, |i, j| b[(i, j)]);
     let poles: Vec<Complex64> = poles.iter().map(|p| Complex64::new(*p, 0.0)).collect();
     let k = place(&a, &b, &poles)?;
-    StateFeedback::from_dmatrix(&k, crate::FeedbackTiming::Continuous)
+    StateFeedback::from_dmatrix(&k, crate::simulation::FeedbackTiming::Continuous)
 }
 
 /// One scored design.
@@ -333,7 +336,7 @@ fn infeasible<const NX: usize>(why: String) -> DesignEvaluation<NX> {
 ///
 /// # Example
 /// ```
-/// # use standstill_control::{PoleDesignSettings, evaluate_pole_design};
+/// # use standstill_control::design::{PoleDesignSettings, evaluate_pole_design};
 /// let settings = PoleDesignSettings::paper_lateral("small-bike-lateral")?;
 /// // The paper's own design: 6.6 kg, 0.15 m, 0.13 m and its poles.
 /// let e = evaluate_pole_design(&settings, &[6.6, 0.15, 0.13, -19.7726, -15.4665, -21.7665, -11.1548]);
@@ -393,7 +396,8 @@ pub struct PoleDesign<P> {
 ///
 /// # Example
 /// ```
-/// # use standstill_control::{GaSettings, PoleDesignSettings, design_pendulum, no_progress};
+/// # use standstill_control::design::{PoleDesignSettings, design_pendulum};
+/// # use standstill_control::optimize::{GaSettings, no_progress};
 /// let mut settings = PoleDesignSettings::paper_lateral("small-bike-lateral")?;
 /// // A tiny search for the example; the defaults are the paper-sized GA.
 /// settings.ga = GaSettings { population: 6, generations: 2, elite_count: 1, ..GaSettings::default() };
@@ -560,7 +564,7 @@ pub fn evaluate_dlqr_design(settings: &DlqrDesignSettings, design: &[f64]) -> De
 ///
 /// # Example
 /// ```
-/// # use standstill_control::{DlqrDesignSettings, evaluate_dlqr_weights};
+/// # use standstill_control::design::{DlqrDesignSettings, evaluate_dlqr_weights};
 /// let settings = DlqrDesignSettings::paper()?;
 /// let e = evaluate_dlqr_weights(&settings, &[5.9619e6, 2.4446, 3.4464, 7.8203e5, 9.7913e7], 2.2404);
 /// assert!(e.feedback.is_some());
@@ -612,8 +616,8 @@ pub struct DlqrDesign {
 ///
 /// # Example
 /// ```
-/// # use standstill_control::{DlqrDesignSettings, GaSettings, PatternSettings, design_dlqr,
-/// #     no_progress};
+/// # use standstill_control::design::{DlqrDesignSettings, design_dlqr};
+/// # use standstill_control::optimize::{GaSettings, PatternSettings, no_progress};
 /// let mut settings = DlqrDesignSettings::paper()?;
 /// settings.ga = GaSettings { population: 6, generations: 2, elite_count: 1, ..GaSettings::default() };
 /// settings.pattern = PatternSettings { max_evaluations: 12, ..PatternSettings::default() };
@@ -651,8 +655,33 @@ where
     })
 }
 
-/// A gain as a plain row, for reports.
-pub fn gain_row<const NX: usize>(feedback: &StateFeedback<NX, 1>) -> Vec<f64> {
-    let k: &SMatrix<f64, 1, NX> = &feedback.gain;
-    k.iter().copied().collect()
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_designs_get_penalties_not_panics() {
+        let s = PoleDesignSettings::paper_lateral("small-bike-lateral").unwrap();
+        // Wrong length, non-finite.
+        assert_eq!(
+            evaluate_pole_design(&s, &[1.0, 2.0]).fitness,
+            INFEASIBLE_PENALTY
+        );
+        let nan = [6.6, 0.15, 0.13, f64::NAN, -1.0, -2.0, -3.0];
+        assert_eq!(evaluate_pole_design(&s, &nan).fitness, INFEASIBLE_PENALTY);
+        // An unstable "design" (poles in the right half plane) falls: a fall penalty.
+        let unstable = [6.6, 0.15, 0.13, 1.0, 2.0, 3.0, 4.0];
+        let e = evaluate_pole_design(&s, &unstable);
+        assert!(matches!(
+            e.run.as_ref().unwrap().outcome,
+            Outcome::Fell { .. }
+        ));
+        assert!(e.fitness >= FELL_PENALTY && e.fitness <= 2.0 * FELL_PENALTY);
+        // A non-positive weight is a Riccati error: infeasible.
+        let d = DlqrDesignSettings::paper().unwrap();
+        let e = evaluate_dlqr_weights(&d, &[1.0; 5], -1.0);
+        assert_eq!(e.fitness, INFEASIBLE_PENALTY);
+        assert!(e.infeasible.is_some());
+    }
 }

@@ -10,7 +10,9 @@
 use nalgebra::{DMatrix, SMatrix, SVector};
 use standstill_dynamics::{Model, discrete_linearization};
 
-use crate::{Complex64, ControlError, dlqe, dlqr};
+use crate::estimation::dlqe;
+use crate::riccati::dlqr;
+use crate::{Complex64, ControlError};
 
 /// A digital LQR designed on a model: the discrete plant it was designed on and the
 /// gain, with the Riccati solver's evidence.
@@ -37,7 +39,7 @@ pub struct DigitalLqr<const NX: usize, const NU: usize> {
 ///
 /// # Example
 /// ```
-/// # use standstill_control::{bryson_weights, digital_lqr};
+/// # use standstill_control::digital::{bryson_weights, digital_lqr};
 /// # use standstill_dynamics::{builtin_preset, BikeParams, LateralBike, WithMotor};
 /// # use standstill_dynamics::nalgebra::{SMatrix, SVector, Vector1, Vector5};
 /// let preset = builtin_preset("small-bike-lateral")?;
@@ -108,14 +110,14 @@ impl<const NX: usize, const NU: usize> DigitalLqr<NX, NU> {
 /// `NX` states and `NY` measurements, for an estimator that runs without allocating
 /// (the gain is designed once, at start-up; only the design allocates).
 ///
-/// The fields are those of [`crate::KalmanGain`]: with the innovation
+/// The fields are those of [`crate::estimation::KalmanGain`]: with the innovation
 /// `e[n] = y[n] - C x^[n|n-1] - D u[n]`, the predictor is
 /// `x^[n+1|n] = A x^[n|n-1] + B u[n] + L e[n]` and the current estimator
 /// `x^[n|n] = x^[n|n-1] + M e[n]`, `x^[n+1|n] = A x^[n|n] + B u[n] + F e[n]`.
 ///
 /// # Example
 /// ```
-/// # use standstill_control::DigitalKalman;
+/// # use standstill_control::digital::DigitalKalman;
 /// # use standstill_dynamics::nalgebra::{Matrix1, Matrix2, Matrix1x2, Vector2};
 /// // A position-velocity model sampled at 10 ms, its position measured, the
 /// // acceleration white noise.
@@ -195,7 +197,7 @@ impl<const NX: usize, const NY: usize> DigitalKalman<NX, NY> {
 ///
 /// # Example
 /// ```
-/// # use standstill_control::bryson_weights;
+/// # use standstill_control::digital::bryson_weights;
 /// let (q, r) = bryson_weights(&[0.5, 2.0], &[10.0])?;
 /// assert_eq!((q, r), (vec![4.0, 0.25], vec![0.01]));
 /// # Ok::<(), standstill_control::ControlError>(())

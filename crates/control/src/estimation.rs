@@ -15,7 +15,8 @@ use nalgebra::{Cholesky, DMatrix};
 
 use crate::analysis::{TimeDomain, unstabilizable_mode};
 use crate::linalg::{check_finite, check_shape, check_square, symmetric_eigenvalues, symmetrize};
-use crate::{Complex64, ControlError, LqrSolution, dlqr, lqr};
+use crate::riccati::{LqrSolution, dlqr, lqr};
+use crate::{Complex64, ControlError};
 
 /// A discrete-time steady-state Kalman filter: both forms of its gain, its covariances
 /// and its poles.
@@ -57,7 +58,7 @@ pub struct KalmanGain {
     /// The estimator's poles: the eigenvalues of `A - L C` (python-control's `E`), all
     /// inside the unit circle.
     pub poles: Vec<Complex64>,
-    /// The relative residual of the Riccati equation at `P` (see [`crate::dare`]).
+    /// The relative residual of the Riccati equation at `P` (see [`crate::riccati::dare`]).
     pub residual: f64,
 }
 
@@ -73,7 +74,7 @@ pub struct LqeSolution {
     /// The estimator's poles: the eigenvalues of `A - L C`, all in the open left
     /// half-plane.
     pub poles: Vec<Complex64>,
-    /// The relative residual of the Riccati equation at `P` (see [`crate::care`]).
+    /// The relative residual of the Riccati equation at `P` (see [`crate::riccati::care`]).
     pub residual: f64,
 }
 
@@ -329,7 +330,7 @@ fn dual_error(error: ControlError, what: &'static str, boundary: &str) -> Contro
 ///
 /// # Example
 /// ```
-/// use standstill_control::dlqe;
+/// use standstill_control::estimation::dlqe;
 /// use nalgebra::DMatrix;
 /// // A random walk measured directly: x[n+1] = x[n] + w[n], y[n] = x[n] + v[n].
 /// let one = DMatrix::from_element(1, 1, 1.0);
@@ -407,7 +408,7 @@ pub fn dlqe(
 ///
 /// # Example
 /// ```
-/// use standstill_control::lqe;
+/// use standstill_control::estimation::lqe;
 /// use nalgebra::DMatrix;
 /// // x' = a x + w, y = x + v: P = a r + sqrt(a^2 r^2 + q r), L = P / r, and the pole
 /// // a - L = -sqrt(a^2 + q / r).

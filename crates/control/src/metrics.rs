@@ -36,7 +36,7 @@ use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 use standstill_dynamics::state;
 
-use crate::sim::{ActuatorKind, SimRun, Trajectory};
+use crate::simulation::{ActuatorKind, SimRun, Trajectory};
 
 /// Metrics of one run; see the module docs for the definitions.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -69,7 +69,7 @@ pub struct Metrics {
 ///
 /// # Example
 /// ```
-/// let area = standstill_control::trapz_time(&[0.0, 1.0, 3.0], &[0.0, 2.0, 2.0]);
+/// let area = standstill_control::metrics::trapz_time(&[0.0, 1.0, 3.0], &[0.0, 2.0, 2.0]);
 /// assert_eq!(area, 1.0 + 4.0);
 /// ```
 pub fn trapz_time(t: &[f64], y: &[f64]) -> f64 {
@@ -83,7 +83,7 @@ pub fn trapz_time(t: &[f64], y: &[f64]) -> f64 {
 ///
 /// # Example
 /// ```
-/// assert_eq!(standstill_control::trapz_samples(&[1.0, 3.0, 5.0]), 2.0 + 4.0);
+/// assert_eq!(standstill_control::metrics::trapz_samples(&[1.0, 3.0, 5.0]), 2.0 + 4.0);
 /// ```
 pub fn trapz_samples(y: &[f64]) -> f64 {
     y.windows(2).map(|w| 0.5 * (w[0] + w[1])).sum()
@@ -94,7 +94,7 @@ fn comp<const N: usize>(x: &SVector<f64, N>, i: usize) -> f64 {
 }
 
 impl Metrics {
-    /// The metrics of a run of [`crate::simulate`], by the actuator it ran with.
+    /// The metrics of a run of [`crate::simulation::simulate`], by its actuator.
     pub fn of_run<const NX: usize, const NU: usize>(run: &SimRun<NX, NU>) -> Self {
         Self::from_trajectory(&run.trajectory, run.actuator)
     }
@@ -103,7 +103,8 @@ impl Metrics {
     ///
     /// # Example
     /// ```
-    /// # use standstill_control::{ActuatorKind, Metrics, Trajectory};
+    /// # use standstill_control::metrics::Metrics;
+    /// # use standstill_control::simulation::{ActuatorKind, Trajectory};
     /// # use standstill_dynamics::nalgebra::SVector;
     /// let mut run = Trajectory::<4, 1>::default();
     /// for (k, roll) in [0.1, 0.05, -0.01, 0.0].into_iter().enumerate() {
@@ -213,7 +214,7 @@ impl Metrics {
 /// the offline loop and the demo's summary (which differ only in the band).
 ///
 /// ```
-/// use standstill_control::settling_time;
+/// use standstill_control::metrics::settling_time;
 /// let t = [0.0, 0.1, 0.2, 0.3];
 /// assert_eq!(settling_time(&t, &[1.0, 0.5, 0.01, -0.01], 0.02), Some(0.2));
 /// assert_eq!(settling_time(&t, &[0.0, 0.0, 0.0, 1.0], 0.02), None);

@@ -758,7 +758,7 @@ fn dare_singular_weight(
 ///
 /// # Example
 /// ```
-/// use standstill_control::dlqr;
+/// use standstill_control::riccati::dlqr;
 /// use nalgebra::DMatrix;
 /// // A discretized double integrator, dt = 0.1 s.
 /// let a = DMatrix::from_row_slice(2, 2, &[1.0, 0.1, 0.0, 1.0]);
@@ -1008,7 +1008,7 @@ pub fn care(
 ///
 /// # Example
 /// ```
-/// use standstill_control::lqr;
+/// use standstill_control::riccati::lqr;
 /// use nalgebra::DMatrix;
 /// // The double integrator with Q = I, R = 1: K = [1, sqrt(3)].
 /// let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);

@@ -2,10 +2,10 @@
 #![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
 use nalgebra::DMatrix;
-use standstill_control::{
-    Complex64, ControlError, TimeDomain, eigenvalues, is_controllable, is_stabilizable, is_stable,
-    spectral_radius,
+use standstill_control::analysis::{
+    TimeDomain, eigenvalues, is_controllable, is_stabilizable, is_stable, spectral_radius,
 };
+use standstill_control::{Complex64, ControlError};
 
 /// Whether every expected eigenvalue is matched by a distinct computed one within `tol`
 /// (relative to max(|lambda|, 1)).

@@ -3,12 +3,17 @@
 #![allow(clippy::unwrap_used)]
 
 use nalgebra::SVector;
-use standstill_control::{
-    ControlError, Disturbance, DlqrDesignSettings, MapAxis, Metrics, RecoverableLimit,
-    RecoveryCriteria, RecoveryMap, RecoverySearch, RunSummary, SimSettings, StateFeedback,
-    dlqr_feedback, max_recoverable, max_recoverable_batch, recovery_map, simulate_judged,
-    simulate_judged_batch,
+use standstill_control::ControlError;
+use standstill_control::batch::{
+    MapAxis, RecoveryMap, RunSummary, max_recoverable_batch, recovery_map, simulate_judged_batch,
 };
+use standstill_control::design::{DlqrDesignSettings, dlqr_feedback};
+use standstill_control::metrics::Metrics;
+use standstill_control::recovery::{
+    Disturbance, RecoverableLimit, RecoveryCriteria, RecoverySearch, max_recoverable,
+    simulate_judged,
+};
+use standstill_control::simulation::{SimSettings, StateFeedback};
 use standstill_dynamics::{LateralBike, WithMotor, builtin_preset, state};
 
 /// The paper's DLQR on the 5-state motor model, with its study's simulation settings.

@@ -4,8 +4,9 @@
 //! nonlinear model with the bang-bang input at the edge.
 
 use nalgebra::{DMatrix, DVector, SVector, Vector1};
-use standstill_control::{
-    ControlError, NullControllableStrip, null_controllable_plane, null_controllable_strip,
+use standstill_control::ControlError;
+use standstill_control::bounds::{
+    NullControllableStrip, null_controllable_plane, null_controllable_strip,
     null_controllable_strip_discrete,
 };
 use standstill_dynamics::{
@@ -270,7 +271,7 @@ fn two_decoupled_unstable_modes_have_the_closed_form_extent() {
 /// The edge point collinear with `v` in the modes' plane, found on the edge curve and
 /// its mirror image by a scan and bisection in `tau`: the independent check of
 /// [`NullControllablePlane::extent_along`]'s support-function minimum.
-fn edge_extent(plane: &standstill_control::NullControllablePlane, v: [f64; 2]) -> f64 {
+fn edge_extent(plane: &standstill_control::bounds::NullControllablePlane, v: [f64; 2]) -> f64 {
     let cross = |tau: f64, sign: f64| {
         let z = plane.edge_point(0, tau).expect("one input");
         sign * (v[0] * z[1] - v[1] * z[0])

@@ -2,7 +2,9 @@
 //! the invariant ellipsoid against its defining properties; both on the nonlinear bike.
 
 use nalgebra::{DMatrix, DVector, Vector1, Vector5};
-use standstill_control::{ControlError, Mpc, MpcSettings, MpcStatus, StateBound, dlqr};
+use standstill_control::ControlError;
+use standstill_control::constrained::{Mpc, MpcSettings, MpcStatus, StateBound};
+use standstill_control::riccati::dlqr;
 use standstill_dynamics::{BikeParams, LateralBike, WithMotor, builtin_preset, c2d, linearize};
 
 /// The paper's motor-driven small bike, linearized upright and discretized at 0.01 s,
@@ -370,7 +372,7 @@ fn bad_arguments_are_errors() {
 
 mod invariant {
     use super::*;
-    use standstill_control::{
+    use standstill_control::constrained::{
         ComparisonSettings, WeightRule, invariant_ellipsoid, run_dlqr, run_mpc, solve_stein,
     };
     use standstill_dynamics::state;
@@ -585,7 +587,7 @@ mod invariant {
         let mut settings = ComparisonSettings::new(preset, WeightRule::bryson_from_paper_figures());
         settings.kick_tolerance_rad_s = 1f64.to_radians();
         settings.max_kick_rad_s = 60f64.to_radians();
-        let c = standstill_control::compare_mpc_dlqr(&settings).expect("comparison");
+        let c = standstill_control::constrained::compare_mpc_dlqr(&settings).expect("comparison");
         for (name, cmp) in [("DLQR", &c.dlqr), ("MPC", &c.mpc)] {
             assert!(cmp.largest_run.recovered, "{name}");
             let failed = cmp.failed_run.as_ref().expect("60 deg/s should fail");

@@ -3,11 +3,12 @@
 #![allow(clippy::unwrap_used)]
 
 use nalgebra::{DMatrix, DVector, SVector, Vector1};
-use standstill_control::{
-    ConvergenceCriterion, Disturbance, DlqrDesignSettings, Outcome, RecoveryCriteria,
-    RecoverySearch, RecoveryStatus, StateFeedback, Termination, Trajectory, dlqr_feedback,
-    max_recoverable, max_recoverable_converging, simulate,
+use standstill_control::design::{DlqrDesignSettings, dlqr_feedback};
+use standstill_control::recovery::{
+    ConvergenceCriterion, Disturbance, Outcome, RecoveryCriteria, RecoverySearch, RecoveryStatus,
+    max_recoverable, max_recoverable_converging,
 };
+use standstill_control::simulation::{StateFeedback, Termination, Trajectory, simulate};
 use standstill_dynamics::{LateralBike, WithMotor, builtin_preset, c2d, linearize, state};
 
 /// The paper's DLQR on the motor model and its discrete linear loop.
@@ -172,7 +173,7 @@ fn the_paper_dlqr_converges_from_far_more_than_it_settles_from() {
     assert!(converging.recovered > 2.0 * settled.recovered);
     // Just inside: the longer run ends closer to upright still (it keeps converging);
     // just outside: it falls, whatever the horizon.
-    let long = standstill_control::SimSettings {
+    let long = standstill_control::simulation::SimSettings {
         duration_s: 2.0 * criterion.horizon_s(settings.duration_s),
         ..settings
     };

@@ -1,11 +1,13 @@
-//! The design problems: scoring, penalties, and the designs' controllers.
+//! The design problems: scoring and the designs' controllers (the penalties, which are
+//! private, are checked by the unit tests of `src/design.rs`).
 #![allow(clippy::unwrap_used)]
 
-use standstill_control::{
-    DlqrDesignSettings, FELL_PENALTY, GaSettings, INFEASIBLE_PENALTY, Outcome, PatternSettings,
-    PendulumMechanism, PoleDesignSettings, design_dlqr, design_pendulum, evaluate_dlqr_weights,
-    evaluate_pole_design, no_progress, pole_placement_feedback,
+use standstill_control::design::{
+    DlqrDesignSettings, PendulumMechanism, PoleDesignSettings, design_dlqr, design_pendulum,
+    evaluate_dlqr_weights, evaluate_pole_design, pole_placement_feedback,
 };
+use standstill_control::optimize::{GaSettings, PatternSettings, no_progress};
+use standstill_control::recovery::Outcome;
 use standstill_dynamics::linearize;
 use standstill_dynamics::nalgebra::{Matrix4, SVector};
 
@@ -64,31 +66,6 @@ fn small_disturbances_recover_under_the_papers_controllers() {
     let run = e.run.unwrap();
     assert_eq!(run.outcome, Outcome::Recovered);
     assert_eq!(e.fitness, run.metrics.cost_dlqr);
-}
-
-#[test]
-fn bad_designs_get_penalties_not_panics() {
-    let s = PoleDesignSettings::paper_lateral("small-bike-lateral").unwrap();
-    // Wrong length, non-finite.
-    assert_eq!(
-        evaluate_pole_design(&s, &[1.0, 2.0]).fitness,
-        INFEASIBLE_PENALTY
-    );
-    let nan = [6.6, 0.15, 0.13, f64::NAN, -1.0, -2.0, -3.0];
-    assert_eq!(evaluate_pole_design(&s, &nan).fitness, INFEASIBLE_PENALTY);
-    // An unstable "design" (poles in the right half plane) falls: a fall penalty.
-    let unstable = [6.6, 0.15, 0.13, 1.0, 2.0, 3.0, 4.0];
-    let e = evaluate_pole_design(&s, &unstable);
-    assert!(matches!(
-        e.run.as_ref().unwrap().outcome,
-        Outcome::Fell { .. }
-    ));
-    assert!(e.fitness >= FELL_PENALTY && e.fitness <= 2.0 * FELL_PENALTY);
-    // A non-positive weight is a Riccati error: infeasible.
-    let d = DlqrDesignSettings::paper().unwrap();
-    let e = evaluate_dlqr_weights(&d, &[1.0; 5], -1.0);
-    assert_eq!(e.fitness, INFEASIBLE_PENALTY);
-    assert!(e.infeasible.is_some());
 }
 
 #[test]
@@ -161,7 +138,7 @@ fn a_design_run_is_bit_identical_at_one_and_two_threads() {
         pool.install(|| design_pendulum(&s, &mut no_progress).unwrap())
     };
     let (one, two) = (run(1), run(2));
-    let bits = |d: &standstill_control::PoleDesign<_>| -> Vec<u64> {
+    let bits = |d: &standstill_control::design::PoleDesign<_>| -> Vec<u64> {
         d.ga.x
             .iter()
             .chain(d.ga.history.iter().map(|h| &h.mean))

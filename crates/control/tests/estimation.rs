@@ -8,7 +8,10 @@ use nalgebra::{DMatrix, SMatrix, SVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
-use standstill_control::{ControlError, DigitalKalman, dlqe, dlqr, lqe, lqr};
+use standstill_control::ControlError;
+use standstill_control::digital::DigitalKalman;
+use standstill_control::estimation::{dlqe, lqe};
+use standstill_control::riccati::{dlqr, lqr};
 
 fn m(rows: usize, cols: usize, entries: &[f64]) -> DMatrix<f64> {
     DMatrix::from_row_slice(rows, cols, entries)

@@ -5,7 +5,7 @@
 use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use standstill_control::{
+use standstill_control::optimize::{
     Bounds, GaSettings, GenerationStats, HybridResult, PatternSettings, StopReason,
     genetic_algorithm, hybrid, no_progress, pattern_search,
 };

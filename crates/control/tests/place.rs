@@ -6,7 +6,9 @@
 use nalgebra::DMatrix;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use standstill_control::{Complex64, ControlError, eigenvalues, place};
+use standstill_control::analysis::eigenvalues;
+use standstill_control::placement::place;
+use standstill_control::{Complex64, ControlError};
 
 /// Largest relative distance from a requested pole to its matched achieved eigenvalue
 /// (greedy nearest matching), relative to max(|pole|, 1).

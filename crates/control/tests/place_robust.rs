@@ -7,7 +7,8 @@
 use nalgebra::{DMatrix, Schur};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use standstill_control::{Complex64, ControlError, PlaceSettings, Placement, place, place_robust};
+use standstill_control::placement::{PlaceSettings, Placement, place, place_robust};
+use standstill_control::{Complex64, ControlError};
 
 fn real(x: f64) -> Complex64 {
     Complex64::new(x, 0.0)

@@ -5,7 +5,8 @@
 use nalgebra::{DMatrix, SymmetricEigen};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use standstill_control::{ControlError, care, dare, dlqr, lqr};
+use standstill_control::ControlError;
+use standstill_control::riccati::{care, dare, dlqr, lqr};
 
 fn m(rows: usize, cols: usize, entries: &[f64]) -> DMatrix<f64> {
     DMatrix::from_row_slice(rows, cols, entries)
@@ -370,7 +371,7 @@ fn every_error_case_returns_its_error() {
         &DMatrix<f64>,
         &DMatrix<f64>,
         Option<&DMatrix<f64>>,
-    ) -> Result<standstill_control::RiccatiSolution, ControlError>;
+    ) -> Result<standstill_control::riccati::RiccatiSolution, ControlError>;
     for (solve, continuous) in [(dare as Solver, false), (care as Solver, true)] {
         // Shapes.
         assert!(matches!(
@@ -525,7 +526,7 @@ fn dlqr_on_the_discretized_motor_model_with_the_papers_weights() {
     let b = DMatrix::from_column_slice(5, 1, b.as_slice());
     let (study, _, _, q, r) = papers_dlqr_study();
     let (ad, bd) = c2d(&a, &b, study.dt_s).unwrap();
-    assert!(standstill_control::is_controllable(&ad, &bd).unwrap());
+    assert!(standstill_control::analysis::is_controllable(&ad, &bd).unwrap());
     let d = dlqr(&ad, &bd, &q, &r, None).unwrap();
     let res = dare_residual(&ad, &bd, &q, &r, &DMatrix::zeros(5, 1), &d.s);
     assert!(res < 1e-12, "{res:e}");

@@ -8,9 +8,10 @@
 use nalgebra::DMatrix;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use standstill_control::{
-    ControlError, TimeDomain, care, care_descriptor, dare, dare_descriptor, dlqr,
-    integral_augmentation, lqr,
+use standstill_control::ControlError;
+use standstill_control::analysis::TimeDomain;
+use standstill_control::riccati::{
+    care, care_descriptor, dare, dare_descriptor, dlqr, integral_augmentation, lqr,
 };
 
 fn m(rows: usize, cols: usize, entries: &[f64]) -> DMatrix<f64> {

@@ -4,7 +4,8 @@
 #![allow(clippy::unwrap_used)] // tests: a failed unwrap is a failed test
 
 use nalgebra::{DMatrix, DVector};
-use standstill_control::{ControlError, care, dare, dlqr};
+use standstill_control::ControlError;
+use standstill_control::riccati::{care, dare, dlqr};
 
 fn m(rows: usize, cols: usize, entries: &[f64]) -> DMatrix<f64> {
     DMatrix::from_row_slice(rows, cols, entries)

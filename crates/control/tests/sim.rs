@@ -2,10 +2,14 @@
 #![allow(clippy::unwrap_used)]
 
 use nalgebra::{SMatrix, SVector};
-use standstill_control::{
-    ActuatorKind, ControlError, Disturbance, Metrics, Outcome, RecoveryCriteria, RecoverySearch,
-    RecoveryStatus, SensorModel, SimResult, SimSettings, StateFeedback, Termination, Trajectory,
-    max_recoverable, simulate, simulate_judged,
+use standstill_control::ControlError;
+use standstill_control::metrics::Metrics;
+use standstill_control::recovery::{
+    Disturbance, Outcome, RecoveryCriteria, RecoverySearch, RecoveryStatus, SimResult,
+    max_recoverable, simulate_judged,
+};
+use standstill_control::simulation::{
+    ActuatorKind, SensorModel, SimSettings, StateFeedback, Termination, Trajectory, simulate,
 };
 use standstill_dynamics::Model;
 

@@ -16,7 +16,7 @@
 
 use serde::de::IgnoredAny;
 use serde::{Deserialize, Serialize};
-use standstill_control::bryson_weights;
+use standstill_control::digital::bryson_weights;
 use std::path::{Path, PathBuf};
 
 use crate::ControllerError;

@@ -6,7 +6,9 @@
 //! rather than trusting that).
 
 use nalgebra::{DMatrix, SMatrix, Vector1, Vector5};
-use standstill_control::{Complex64, dlqe, eigenvalues, spectral_radius};
+use standstill_control::Complex64;
+use standstill_control::analysis::{eigenvalues, spectral_radius};
+use standstill_control::estimation::dlqe;
 use standstill_dynamics::{GRAVITY_M_S2, linearize};
 
 use crate::ControllerError;

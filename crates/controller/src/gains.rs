@@ -3,7 +3,9 @@
 //! closed-loop stability either way.
 
 use nalgebra::{DMatrix, SMatrix, SVector, Vector1, Vector5};
-use standstill_control::{Complex64, digital_lqr, eigenvalues, spectral_radius};
+use standstill_control::Complex64;
+use standstill_control::analysis::{eigenvalues, spectral_radius};
+use standstill_control::digital::digital_lqr;
 use standstill_dynamics::{LateralBike, Preset, WithMotor, builtin_preset, discrete_linearization};
 use std::path::Path;
 

@@ -9,7 +9,7 @@
 //! loop never calls it.
 
 use nalgebra::{DMatrix, DVector};
-use standstill_control::{Mpc, MpcSettings, StateBound};
+use standstill_control::constrained::{Mpc, MpcSettings, StateBound};
 
 use crate::ControllerError;
 use crate::config::{ControllerKind, LoadedConfig};

@@ -13,7 +13,7 @@
 //! the voltage sat at its limit and how far the pendulum swung: the evidence for why
 //! one law does or does not recover more.
 
-use standstill_control::RecoverySearch;
+use standstill_control::recovery::RecoverySearch;
 use standstill_controller::config::{Config, ControllerKind, SensorMode};
 use standstill_controller::{Law, Mode};
 use standstill_daemon::config::DaemonConfig;

@@ -14,7 +14,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
-use standstill_control::settling_time;
+use standstill_control::metrics::settling_time;
 use standstill_controller::config::SensorMode;
 use standstill_controller::events::{FaultEvent, ModeEvent, ShutdownEvent, StartupEvent};
 use standstill_controller::{ModeKind, SafeReasonKind};

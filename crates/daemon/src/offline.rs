@@ -20,7 +20,8 @@
 //! [`largest_recovered_kick`] bisects the largest push a configuration recovers from.
 
 use nalgebra::{SVector, Vector1};
-use standstill_control::{RecoverableLimit, RecoverySearch, search_recoverable, settling_time};
+use standstill_control::metrics::settling_time;
+use standstill_control::recovery::{RecoverableLimit, RecoverySearch, search_recoverable};
 use standstill_controller::config::SensorMode;
 use standstill_controller::contract::{COMMAND_MODE_VOLTAGE, STATUS_ARM_SWITCH, STATUS_SIMULATED};
 use standstill_controller::estimator::Estimate;

@@ -3,7 +3,7 @@
 //! Riccati solution), and the largest-push search finds a boundary: the push it reports
 //! recovers and the next one, within the tolerance, does not.
 
-use standstill_control::RecoverySearch;
+use standstill_control::recovery::RecoverySearch;
 use standstill_controller::config::{ControllerKind, SensorMode};
 use standstill_controller::{Law, Mode};
 use standstill_daemon::config::DaemonConfig;

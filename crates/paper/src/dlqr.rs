@@ -2,11 +2,13 @@
 //! and our GA + pattern search's, all under the motor's voltage limit.
 
 use nalgebra::{SMatrix, SVector};
-use standstill_control::{
-    ActuatorKind, ControlError, DigitalLqr, Disturbance, DlqrDesignSettings, Metrics, Outcome,
-    RecoverySearch, StateFeedback, design_dlqr, evaluate_dlqr_weights, max_recoverable,
-    no_progress,
-};
+use standstill_control::ControlError;
+use standstill_control::design::{DlqrDesignSettings, design_dlqr, evaluate_dlqr_weights};
+use standstill_control::digital::DigitalLqr;
+use standstill_control::metrics::Metrics;
+use standstill_control::optimize::no_progress;
+use standstill_control::recovery::{Disturbance, Outcome, RecoverySearch, max_recoverable};
+use standstill_control::simulation::{ActuatorKind, StateFeedback};
 use standstill_dynamics::Preset;
 
 use crate::presets::{dlqr_study, reported};

@@ -1,7 +1,9 @@
 //! Claims 1 and 3: the lateral pendulum on the small bike (initial roll rate) and on the
 //! large bike (initial roll).
 
-use standstill_control::{ControlError, Disturbance, PoleDesignSettings};
+use standstill_control::ControlError;
+use standstill_control::design::PoleDesignSettings;
+use standstill_control::recovery::Disturbance;
 use standstill_dynamics::{LateralParams, Preset};
 
 use crate::pole_study::{PoleStudy, RunRecords, push_pole_run_records};

@@ -22,8 +22,9 @@
 //! Conventions: pole-placement studies use continuous state feedback on the torque model
 //! (the paper's Simulink setting), the DLQR study a digital controller at the preset's
 //! period with ZOH on the motor model; all runs are nonlinear, RK4 at 1 ms, 5 s long,
-//! judged by [`standstill_control::RecoveryCriteria`] (fallen at 45 deg roll). "Peak
-//! pendulum rate within 20 % of the paper's" is our reading of the paper's "around".
+//! judged by [`standstill_control::recovery::RecoveryCriteria`] (fallen at 45 deg
+//! roll). "Peak pendulum rate within 20 % of the paper's" is our reading of the
+//! paper's "around".
 //!
 //! Modules: the records ([`ClaimRecord`], [`Figure`]); the settings
 //! ([`ClaimsSettings`]); the presets read ([`PaperPresets`]); the printed plant

@@ -2,11 +2,13 @@
 //! GA's designs on one preset, and the records of one design's run.
 
 use nalgebra::SVector;
-use standstill_control::{
-    ControlError, Disturbance, PendulumMechanism, PoleDesign, PoleDesignSettings, RecoverableLimit,
-    SimResult, design_pendulum, evaluate_pole_design, max_recoverable, no_progress,
+use standstill_control::ControlError;
+use standstill_control::design::{
+    PendulumMechanism, PoleDesign, PoleDesignSettings, design_pendulum, evaluate_pole_design,
     pole_placement_feedback,
 };
+use standstill_control::optimize::no_progress;
+use standstill_control::recovery::{Disturbance, RecoverableLimit, SimResult, max_recoverable};
 
 use crate::records::{ClaimRecord, Figure};
 use crate::settings::ClaimsSettings;

@@ -1,7 +1,8 @@
 //! The paper's printed discrete plant (read from the preset) and its sampled simulation.
 
 use nalgebra::{SMatrix, SVector};
-use standstill_control::{ControlError, Termination, Trajectory};
+use standstill_control::ControlError;
+use standstill_control::simulation::{Termination, Trajectory};
 use standstill_dynamics::Preset;
 
 use crate::presets::dlqr_study;

@@ -1,6 +1,7 @@
 //! How hard the study searches: its horizon, optimizers and recovery searches.
 
-use standstill_control::{GaSettings, PatternSettings, RecoverySearch};
+use standstill_control::optimize::{GaSettings, PatternSettings};
+use standstill_control::recovery::RecoverySearch;
 
 /// Settings of [`crate::paper_claims`].
 #[derive(Debug, Clone, PartialEq)]

@@ -1,6 +1,6 @@
 //! Wording shared by the records of every claim.
 
-use standstill_control::{Outcome, RecoverableLimit};
+use standstill_control::recovery::{Outcome, RecoverableLimit};
 
 pub(crate) fn outcome_text(o: &Outcome) -> String {
     match o {

@@ -1,7 +1,9 @@
 //! Claim 2: the vertical pendulum on the small bike recovers from the preset's small
 //! initial roll rate but not from the one the paper says fails.
 
-use standstill_control::{ControlError, Disturbance, PendulumMechanism, PoleDesignSettings};
+use standstill_control::ControlError;
+use standstill_control::design::{PendulumMechanism, PoleDesignSettings};
+use standstill_control::recovery::Disturbance;
 use standstill_dynamics::{Preset, VerticalParams};
 
 use crate::pole_study::{PoleStudy, RunRecords, push_pole_run_records};

@@ -1,7 +1,8 @@
 //! The claims report runs with reduced settings and yields sound records for each claim.
 #![allow(clippy::unwrap_used)]
 
-use standstill_control::{ActuatorKind, Metrics, Termination};
+use standstill_control::metrics::Metrics;
+use standstill_control::simulation::{ActuatorKind, Termination};
 use standstill_dynamics::builtin_preset;
 use standstill_dynamics::nalgebra::{SMatrix, SVector};
 use standstill_paper::{

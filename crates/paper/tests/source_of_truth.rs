@@ -3,10 +3,13 @@
 //! are those of the edited designs.
 #![allow(clippy::unwrap_used)]
 
-use standstill_control::{
-    ActuatorKind, DigitalLqr, DlqrDesignSettings, Metrics, PendulumMechanism, PoleDesignSettings,
-    evaluate_dlqr_weights, evaluate_pole_design,
+use standstill_control::design::{
+    DlqrDesignSettings, PendulumMechanism, PoleDesignSettings, evaluate_dlqr_weights,
+    evaluate_pole_design,
 };
+use standstill_control::digital::DigitalLqr;
+use standstill_control::metrics::Metrics;
+use standstill_control::simulation::ActuatorKind;
 use standstill_dynamics::nalgebra::{SMatrix, SVector};
 use standstill_paper::{
     ClaimRecord, ClaimsSettings, Figure, PaperPresets, paper_claims, paper_claims_on,

@@ -11,10 +11,10 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 use rayon::prelude::*;
-use standstill_control::{
-    ActuatorKind, MapAxis, Metrics, RecoverableLimit, RecoverySearch, RunSummary, StateFeedback,
-    Trajectory,
-};
+use standstill_control::batch::{MapAxis, RunSummary};
+use standstill_control::metrics::Metrics;
+use standstill_control::recovery::{RecoverableLimit, RecoverySearch};
+use standstill_control::simulation::{ActuatorKind, StateFeedback, Trajectory};
 use standstill_dynamics::DopriStats;
 
 use crate::closed_loop::{loop_args, outcome_text, search_args, status_text};
@@ -786,7 +786,7 @@ pub fn recovery_map(
     let plant = &model.plant;
     let map = run_in(py, pool.as_ref(), || {
         with_plant!(plant, |m, NX, NU| {
-            standstill_control::recovery_map(
+            standstill_control::batch::recovery_map(
                 m,
                 &args.feedback::<NX, NU>(),
                 &pad::<NX>(&base),
@@ -1002,7 +1002,7 @@ pub fn max_recoverable_batch<'py>(
                 })
                 .collect();
             let base: SVector<f64, NX> = pad(&base);
-            standstill_control::max_recoverable_batch(
+            standstill_control::batch::max_recoverable_batch(
                 m,
                 &feedbacks,
                 &base,

@@ -5,9 +5,11 @@ use numpy::IntoPyArray;
 use numpy::ndarray::Array2;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use standstill_control::{
-    ActuatorKind, Disturbance, FeedbackTiming, MechanismLimits, Outcome, RecoveryCriteria,
-    RecoverySearch, RecoveryStatus, SensorModel, SimResult, SimSettings, StateFeedback,
+use standstill_control::recovery::{
+    Disturbance, Outcome, RecoveryCriteria, RecoverySearch, RecoveryStatus, SimResult,
+};
+use standstill_control::simulation::{
+    ActuatorKind, FeedbackTiming, MechanismLimits, SensorModel, SimSettings, StateFeedback,
     Termination,
 };
 
@@ -369,7 +371,7 @@ pub fn closed_loop(
         .detach(|| {
             with_plant!(plant, |m, NX, NU| {
                 let x0: SVector<f64, NX> = pad(&x0);
-                standstill_control::simulate_judged(
+                standstill_control::recovery::simulate_judged(
                     m,
                     &args.feedback::<NX, NU>(),
                     &x0,
@@ -484,7 +486,7 @@ pub fn max_recoverable<'py>(
                 if converges {
                     let criterion = convergence_criterion::<_, NX, NU>(m, &args)?;
                     let horizon = criterion.horizon_s(settings.duration_s);
-                    standstill_control::max_recoverable_converging(
+                    standstill_control::recovery::max_recoverable_converging(
                         m,
                         &args.feedback::<NX, NU>(),
                         &pad::<NX>(&base),
@@ -495,7 +497,7 @@ pub fn max_recoverable<'py>(
                     )
                     .map(|limit| (limit, horizon))
                 } else {
-                    standstill_control::max_recoverable(
+                    standstill_control::recovery::max_recoverable(
                         m,
                         &args.feedback::<NX, NU>(),
                         &pad::<NX>(&base),
@@ -524,7 +526,7 @@ pub fn max_recoverable<'py>(
 fn convergence_criterion<M, const NX: usize, const NU: usize>(
     model: &M,
     args: &LoopArgs,
-) -> Result<standstill_control::ConvergenceCriterion, standstill_control::ControlError>
+) -> Result<standstill_control::recovery::ConvergenceCriterion, standstill_control::ControlError>
 where
     M: standstill_dynamics::Model<NX, NU>,
 {
@@ -534,7 +536,7 @@ where
     let period = args.period_s.unwrap_or(args.internal_step_s);
     let (a_d, b_d) = standstill_dynamics::c2d(&a, &b, period)?;
     let limit = args.input_limit.unwrap_or(f64::INFINITY);
-    standstill_control::ConvergenceCriterion::for_linear_loop(
+    standstill_control::recovery::ConvergenceCriterion::for_linear_loop(
         &a_d,
         &b_d,
         &args.gain,

@@ -8,7 +8,8 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyUntypedArray};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyList;
-use standstill_control::{LqrSolution, TimeDomain};
+use standstill_control::analysis::TimeDomain;
+use standstill_control::riccati::LqrSolution;
 
 use crate::convert::{
     MatrixPair, complex_to_py, complex_vector, expect_shape, expect_square, matrix, matrix_to_py,
@@ -156,8 +157,9 @@ fn design<'py>(
             )));
         }
         integrators = c.nrows();
-        (args.a, args.b) = standstill_control::integral_augmentation(&args.a, &args.b, &c, domain)
-            .map_err(control_error)?;
+        (args.a, args.b) =
+            standstill_control::riccati::integral_augmentation(&args.a, &args.b, &c, domain)
+                .map_err(control_error)?;
     }
     let size = nx + integrators;
     if integrators > 0 && args.q.shape() != (size, size) {
@@ -174,8 +176,8 @@ fn design<'py>(
         expect_shape(n, "N", size, nu)?;
     }
     let solver = match domain {
-        TimeDomain::Discrete => standstill_control::dlqr,
-        TimeDomain::Continuous => standstill_control::lqr,
+        TimeDomain::Discrete => standstill_control::riccati::dlqr,
+        TimeDomain::Continuous => standstill_control::riccati::lqr,
     };
     let solution = py
         .detach(|| solver(&args.a, &args.b, &args.q, &args.r, args.n.as_ref()))
@@ -251,13 +253,19 @@ fn riccati_solution(
     };
     let discrete = function == "dare";
     py.detach(|| match (&e, discrete) {
-        (None, true) => standstill_control::dare(&a, &b, &q, &r, cross.as_ref()).map(|x| x.s),
-        (None, false) => standstill_control::care(&a, &b, &q, &r, cross.as_ref()).map(|x| x.s),
+        (None, true) => {
+            standstill_control::riccati::dare(&a, &b, &q, &r, cross.as_ref()).map(|x| x.s)
+        }
+        (None, false) => {
+            standstill_control::riccati::care(&a, &b, &q, &r, cross.as_ref()).map(|x| x.s)
+        }
         (Some(e), true) => {
-            standstill_control::dare_descriptor(&a, &b, &q, &r, cross.as_ref(), e).map(|x| x.s)
+            standstill_control::riccati::dare_descriptor(&a, &b, &q, &r, cross.as_ref(), e)
+                .map(|x| x.s)
         }
         (Some(e), false) => {
-            standstill_control::care_descriptor(&a, &b, &q, &r, cross.as_ref(), e).map(|x| x.s)
+            standstill_control::riccati::care_descriptor(&a, &b, &q, &r, cross.as_ref(), e)
+                .map(|x| x.s)
         }
     })
     .map_err(control_error)
@@ -525,7 +533,7 @@ pub fn place<'py>(
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let (a, b, poles) = place_args(A, B, poles)?;
     let k = py
-        .detach(|| standstill_control::place(&a, &b, &poles))
+        .detach(|| standstill_control::placement::place(&a, &b, &poles))
         .map_err(control_error)?;
     Ok(matrix_to_py(py, &k))
 }
@@ -650,12 +658,12 @@ pub fn place_poles(
         )));
     }
     let (a, b, poles) = place_args(A, B, poles)?;
-    let settings = standstill_control::PlaceSettings {
+    let settings = standstill_control::placement::PlaceSettings {
         max_iterations: maxiter,
         rtol,
     };
     let placed = py
-        .detach(|| standstill_control::place_robust(&a, &b, &poles, &settings))
+        .detach(|| standstill_control::placement::place_robust(&a, &b, &poles, &settings))
         .map_err(control_error)?;
     let x = &placed.eigenvectors;
     let x_py = Array2::from_shape_fn(x.shape(), |(i, j)| x[(i, j)]).into_pyarray(py);
@@ -799,7 +807,7 @@ pub fn eigvals<'py>(
 ) -> PyResult<Bound<'py, PyArray1<Complex64>>> {
     let a = matrix(A, "A")?;
     expect_square(&a, "A")?;
-    let values = standstill_control::eigenvalues(&a).map_err(control_error)?;
+    let values = standstill_control::analysis::eigenvalues(&a).map_err(control_error)?;
     Ok(complex_to_py(py, values))
 }
 
@@ -817,7 +825,7 @@ pub fn eigvals<'py>(
 #[allow(non_snake_case)]
 pub fn is_controllable(A: &Bound<'_, PyAny>, B: &Bound<'_, PyAny>) -> PyResult<bool> {
     let (a, b) = system_args(A, B)?;
-    standstill_control::is_controllable(&a, &b).map_err(control_error)
+    standstill_control::analysis::is_controllable(&a, &b).map_err(control_error)
 }
 
 /// Whether every mode of ``(A, B)`` that is not stable is controllable.
@@ -847,7 +855,7 @@ pub fn is_stabilizable(
     } else {
         TimeDomain::Continuous
     };
-    standstill_control::is_stabilizable(&a, &b, domain).map_err(control_error)
+    standstill_control::analysis::is_stabilizable(&a, &b, domain).map_err(control_error)
 }
 
 /// `(A, G, C, QN, RN, NN)` of an estimator call, from either of python-control's call
@@ -963,7 +971,7 @@ type Estimator<'py> = Gains<'py>;
 fn run_dlqe<'py>(py: Python<'py>, args: EstimatorArgs) -> PyResult<Estimator<'py>> {
     let kf = py
         .detach(|| {
-            standstill_control::dlqe(
+            standstill_control::estimation::dlqe(
                 &args.a,
                 &args.g,
                 &args.c,
@@ -1113,7 +1121,7 @@ pub fn lqe<'py>(
     }
     let kb = py
         .detach(|| {
-            standstill_control::lqe(
+            standstill_control::estimation::lqe(
                 &args.a,
                 &args.g,
                 &args.c,

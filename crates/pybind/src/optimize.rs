@@ -8,11 +8,14 @@ use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use standstill_control::{
-    Bounds, ControlError, DlqrDesignSettings, GaSettings, GenerationStats, OptimResult,
-    PatternSettings, PoleDesignSettings, StopReason, evaluate_dlqr_design, evaluate_pole_design,
-    gain_row,
+use standstill_control::ControlError;
+use standstill_control::design::{
+    DlqrDesignSettings, PoleDesignSettings, evaluate_dlqr_design, evaluate_pole_design,
 };
+use standstill_control::optimize::{
+    Bounds, GaSettings, GenerationStats, OptimResult, PatternSettings, StopReason,
+};
+use standstill_control::simulation::StateFeedback;
 use standstill_dynamics::{LateralParams, VerticalParams, builtin_preset};
 use standstill_paper::ClaimsSettings;
 
@@ -218,10 +221,15 @@ trait WithMech: Sized {
     fn with_mech(&self, x: &[f64]) -> Self;
 }
 
-impl<P: standstill_control::PendulumMechanism> WithMech for P {
+impl<P: standstill_control::design::PendulumMechanism> WithMech for P {
     fn with_mech(&self, x: &[f64]) -> Self {
         self.with_mechanism([x[0], x[1], x[2]])
     }
+}
+
+/// A single-input gain as a plain row, for the evaluation's dict.
+fn gain_row<const NX: usize>(feedback: &StateFeedback<NX, 1>) -> Vec<f64> {
+    feedback.gain.iter().copied().collect()
 }
 
 impl PyDesignProblem {
@@ -621,7 +629,7 @@ pub fn ga(
     let progress = Progress::new(py, progress, Some(settings.generations), "GA")?;
     let result = run.drive(py, &progress, |mut report| {
         let f = |x: &[f64]| run.value(x);
-        standstill_control::genetic_algorithm(&f, &run.bounds, &settings, &mut report)
+        standstill_control::optimize::genetic_algorithm(&f, &run.bounds, &settings, &mut report)
     })?;
     Ok(result.into())
 }
@@ -660,7 +668,14 @@ pub fn pattern_search(
     let progress = Progress::new(py, progress, None, "pattern search")?;
     let result = run.drive(py, &progress, |mut report| {
         let f = |x: &[f64]| run.value(x);
-        standstill_control::pattern_search(&f, &run.bounds, &x0, None, &settings, &mut report)
+        standstill_control::optimize::pattern_search(
+            &f,
+            &run.bounds,
+            &x0,
+            None,
+            &settings,
+            &mut report,
+        )
     })?;
     Ok(result.into())
 }
@@ -700,7 +715,7 @@ pub fn hybrid(
     let progress = Progress::new(py, progress, None, "GA + pattern search")?;
     let result = run.drive(py, &progress, |mut report| {
         let f = |x: &[f64]| run.value(x);
-        standstill_control::hybrid(&f, &run.bounds, &ga, &pattern, &mut report)
+        standstill_control::optimize::hybrid(&f, &run.bounds, &ga, &pattern, &mut report)
     })?;
     Ok((result.ga.into(), result.pattern.into()))
 }

@@ -6,9 +6,8 @@ use nalgebra::{DMatrix, DVector, SVector, SymmetricEigen};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use standstill_certify::{CertifiedEllipsoid, DiscretePlant, discrete_motor_plant, dlqr_gain};
-use standstill_control::{
-    FeedbackTiming, RecoveryCriteria, SimSettings, StateFeedback, simulate_judged,
-};
+use standstill_control::recovery::{RecoveryCriteria, simulate_judged};
+use standstill_control::simulation::{FeedbackTiming, SimSettings, StateFeedback};
 use standstill_dynamics::{builtin_preset, state};
 
 /// The paper's study: `small-bike-lateral`'s motor model at its DLQR period, the DLQR

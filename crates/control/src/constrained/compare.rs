@@ -17,9 +17,10 @@
 use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector1, Vector5};
 use standstill_dynamics::{BikeParams, LateralBike, Preset, WithMotor, rk4_step, state};
 
+use crate::ControlError;
 use crate::constrained::invariant::{InvariantEllipsoid, invariant_ellipsoid};
 use crate::constrained::mpc::{Mpc, MpcSettings, StateBound};
-use crate::{ControlError, bryson_weights, digital_lqr};
+use crate::digital::{bryson_weights, digital_lqr};
 
 /// Where the weights `Q` (diagonal) and `R` of both controllers come from.
 #[derive(Debug, Clone, PartialEq)]
@@ -450,7 +451,7 @@ fn largest_kick(
 ///
 /// # Example
 /// ```no_run
-/// use standstill_control::{ComparisonSettings, WeightRule, compare_mpc_dlqr};
+/// use standstill_control::constrained::{ComparisonSettings, WeightRule, compare_mpc_dlqr};
 /// let preset = standstill_dynamics::builtin_preset("small-bike-lateral")?;
 /// let result = compare_mpc_dlqr(&ComparisonSettings::new(preset, WeightRule::Paper))?;
 /// println!(

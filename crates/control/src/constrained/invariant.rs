@@ -27,9 +27,10 @@
 
 use nalgebra::{Cholesky, DMatrix, DVector};
 
+use crate::ControlError;
+use crate::analysis::spectral_radius;
 use crate::constrained::mpc::StateBound;
 use crate::linalg::solve_stein as solve_stein_core;
-use crate::{ControlError, spectral_radius};
 
 /// Largest accepted relative residual of the Stein solution.
 const STEIN_RESIDUAL_LIMIT: f64 = 1e-10;
@@ -164,7 +165,7 @@ impl InvariantEllipsoid {
 /// # Example
 /// ```
 /// use nalgebra::DMatrix;
-/// use standstill_control::solve_stein;
+/// use standstill_control::constrained::solve_stein;
 /// // Scalar: a^2 p - p + q = 0, p = q / (1 - a^2).
 /// let (p, residual) = solve_stein(&DMatrix::from_element(1, 1, 0.5), &DMatrix::from_element(1, 1, 3.0))?;
 /// assert!((p[(0, 0)] - 4.0).abs() < 1e-12 && residual < 1e-14);
@@ -235,7 +236,8 @@ pub fn solve_stein(
 /// # Example
 /// ```
 /// use nalgebra::{DMatrix, DVector};
-/// use standstill_control::{dlqr, invariant_ellipsoid};
+/// use standstill_control::constrained::invariant_ellipsoid;
+/// use standstill_control::riccati::dlqr;
 /// let a = DMatrix::from_row_slice(2, 2, &[1.0, 0.1, 0.0, 1.0]);
 /// let b = DMatrix::from_row_slice(2, 1, &[0.005, 0.1]);
 /// let (q, r) = (DMatrix::identity(2, 2), DMatrix::identity(1, 1));

@@ -11,7 +11,7 @@
 //! `k = 1..N`. With `S` as terminal weight the finite-horizon problem without active
 //! constraints has the infinite-horizon LQR's solution, so the first move is `-K x`
 //! (python-control's `dlqr` gain): that is what makes the unconstrained MPC testable
-//! against [`crate::dlqr`].
+//! against [`crate::riccati::dlqr`].
 //!
 //! Condensed form: the decision variables are the `N * nu` inputs `U = [u_0; ...; u_{N-1}]`
 //! and the predicted states are `X = Phi x0 + Gamma U` (`X = [x_1; ...; x_N]`). Then
@@ -28,7 +28,8 @@ use clarabel::solver::{
 };
 use nalgebra::{DMatrix, DVector};
 
-use crate::{ControlError, dlqr};
+use crate::ControlError;
+use crate::riccati::dlqr;
 
 /// Largest horizon accepted: the condensed matrices grow as `(N nx)^2` and a horizon of
 /// more than a thousand ticks is a mistake rather than a design.
@@ -138,7 +139,8 @@ pub struct MpcStep {
 /// # Example
 /// ```
 /// use nalgebra::{DMatrix, DVector};
-/// use standstill_control::{Mpc, MpcSettings, dlqr};
+/// use standstill_control::constrained::{Mpc, MpcSettings};
+/// use standstill_control::riccati::dlqr;
 /// // A discretized double integrator, dt = 0.1 s, input limited to |u| <= 1.
 /// let a = DMatrix::from_row_slice(2, 2, &[1.0, 0.1, 0.0, 1.0]);
 /// let b = DMatrix::from_row_slice(2, 1, &[0.005, 0.1]);
@@ -252,7 +254,7 @@ impl Mpc {
     /// [`ControlError::Shape`] for mismatched matrices or limits,
     /// [`ControlError::NonFinite`], [`ControlError::InvalidArgument`] for a horizon
     /// outside `1..=1000`, a non-positive or non-finite limit, or a state index out of
-    /// range, and whatever [`crate::dare`] returns for the weights (for example
+    /// range, and whatever [`crate::riccati::dare`] returns for the weights (for example
     /// [`ControlError::RNotPositiveDefinite`]) or a plant that is not stabilizable;
     /// [`ControlError::Inaccurate`] if the solver cannot be set up.
     pub fn new(

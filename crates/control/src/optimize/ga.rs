@@ -159,7 +159,7 @@ fn tournament(rng: &mut ChaCha8Rng, fitness: &[f64], size: usize) -> usize {
 ///
 /// # Example
 /// ```
-/// # use standstill_control::{Bounds, GaSettings, genetic_algorithm, no_progress};
+/// # use standstill_control::optimize::{Bounds, GaSettings, genetic_algorithm, no_progress};
 /// let f = |x: &[f64]| (x[0] - 1.0).powi(2) + (x[1] + 2.0).powi(2);
 /// let bounds = Bounds::uniform(2, -5.0, 5.0)?;
 /// let settings = GaSettings { population: 40, generations: 60, seed: 1, ..GaSettings::default() };

@@ -7,6 +7,9 @@
 //! reduced in index order. The objective must be a pure function of its argument; then
 //! the same seed gives the same result bit for bit at any thread count. A non-finite
 //! objective value is treated as `+inf` (worst).
+//!
+//! Each takes a progress callback, as do the design problems of [`crate::design`]: it sees
+//! every generation or iteration and may stop the run. [`no_progress`] never stops it.
 
 mod ga;
 mod pattern;
@@ -194,7 +197,7 @@ pub fn no_progress(_: &GenerationStats) -> ControlFlow<()> {
 ///
 /// # Example
 /// ```
-/// # use standstill_control::{Bounds, GaSettings, PatternSettings, hybrid, no_progress};
+/// # use standstill_control::optimize::{Bounds, GaSettings, PatternSettings, hybrid, no_progress};
 /// let sphere = |x: &[f64]| x.iter().map(|v| (v - 0.5) * (v - 0.5)).sum::<f64>();
 /// let bounds = Bounds::uniform(3, -5.0, 5.0)?;
 /// let ga = GaSettings { population: 30, generations: 40, ..GaSettings::default() };

@@ -80,7 +80,7 @@ impl PatternSettings {
 ///
 /// # Example
 /// ```
-/// # use standstill_control::{Bounds, PatternSettings, no_progress, pattern_search};
+/// # use standstill_control::optimize::{Bounds, PatternSettings, no_progress, pattern_search};
 /// let f = |x: &[f64]| (x[0] - 1.0).powi(2) + 10.0 * (x[1] + 2.0).powi(2);
 /// let bounds = Bounds::uniform(2, -5.0, 5.0)?;
 /// let r = pattern_search(&f, &bounds, &[4.0, 4.0], None, &PatternSettings::default(),

@@ -13,8 +13,8 @@
 //!    condition number grows exponentially with `n`) is ever formed.
 //! 2. **Controllability** is read off the form: `(A, b)` is controllable exactly when
 //!    `beta` and every subdiagonal entry `h_(i+1,i)` are nonzero. The decision is
-//!    relative (`10 n eps ||A||_F`), as in [`crate::is_controllable`]'s staircase, of
-//!    which this form is the single-input case.
+//!    relative (`10 n eps ||A||_F`), as in [`crate::analysis::is_controllable`]'s
+//!    staircase, of which this form is the single-input case.
 //! 3. **The gain in Hessenberg coordinates.** For `(H, e1)` the controllability matrix is
 //!    upper triangular with diagonal `1, h21, h21 h32, ...`, so the last row of its
 //!    inverse is `e_n' / (h21 h32 ... h_(n,n-1))` and Ackermann's formula collapses to
@@ -100,7 +100,9 @@ fn factors(poles: &[Complex64]) -> Result<Vec<Factor>, ControlError> {
 ///
 /// # Example
 /// ```
-/// use standstill_control::{place, eigenvalues, Complex64};
+/// use standstill_control::Complex64;
+/// use standstill_control::analysis::eigenvalues;
+/// use standstill_control::placement::place;
 /// use nalgebra::DMatrix;
 /// // An inverted pendulum x'' = x + u: poles at -2 +- 1i.
 /// let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 1.0, 0.0]);
@@ -354,7 +356,8 @@ pub struct Placement {
 ///
 /// # Example
 /// ```
-/// use standstill_control::{place_robust, PlaceSettings, Complex64};
+/// use standstill_control::Complex64;
+/// use standstill_control::placement::{place_robust, PlaceSettings};
 /// use nalgebra::DMatrix;
 /// // Two decoupled double integrators, two inputs.
 /// let a = DMatrix::from_row_slice(4, 4, &[
@@ -410,7 +413,7 @@ pub fn place_robust(
         });
     }
     check_multiplicity(&ordered, range.rank)?;
-    if !crate::is_controllable(a, b)? {
+    if !crate::analysis::is_controllable(a, b)? {
         return Err(ControlError::NotControllable);
     }
     let bases = ordered

@@ -7,9 +7,10 @@
 //! line are fixed-size or allocated once per run; only the output trajectory grows.
 //!
 //! [`simulate`] only runs: it returns the trajectory and how the run ended. Scoring it
-//! ([`crate::Metrics::of_run`]) and judging it ([`crate::SimResult::judge`],
-//! [`crate::simulate_judged`]) are done afterwards, by the modules that depend on this
-//! one, so that this module depends on neither.
+//! ([`crate::metrics::Metrics::of_run`]) and judging it
+//! ([`crate::recovery::SimResult::judge`], [`crate::recovery::simulate_judged`]) are done
+//! afterwards, by the modules that depend on this one, so that this module depends on
+//! neither.
 
 use nalgebra::{SMatrix, SVector};
 use rand::SeedableRng;
@@ -73,8 +74,8 @@ impl<const NX: usize, const NU: usize> StateFeedback<NX, NU> {
         }
     }
 
-    /// Builds the gain from a dynamically sized `K` as [`crate::dlqr`] and [`crate::place`]
-    /// return it.
+    /// Builds the gain from a dynamically sized `K` as [`crate::riccati::dlqr`] and
+    /// [`crate::placement::place`] return it.
     ///
     /// # Errors
     /// [`ControlError::Shape`] if `k` is not NU x NX.
@@ -359,7 +360,7 @@ fn check_settings<const NX: usize>(s: &SimSettings<NX>) -> Result<(), ControlErr
 ///
 /// # Example
 /// ```
-/// # use standstill_control::{simulate, SimSettings, StateFeedback, Termination};
+/// # use standstill_control::simulation::{simulate, SimSettings, StateFeedback, Termination};
 /// # use standstill_dynamics::{Model, nalgebra::{SMatrix, SVector}};
 /// // x'' = u, a double integrator, under a digital PD law at 10 ms.
 /// struct DoubleIntegrator;

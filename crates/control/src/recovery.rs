@@ -1,8 +1,9 @@
 //! What "recovered" means, and the largest disturbance a design recovers from.
 //!
 //! **Recovered** (defined here and only here): the run covered the whole horizon without
-//! leaving the mechanism's limits (|roll| under [`crate::MechanismLimits::max_roll_rad`],
-//! |pendulum angle| under its limit where one is set, the state finite), and over the
+//! leaving the mechanism's limits (|roll| under
+//! [`crate::simulation::MechanismLimits::max_roll_rad`], |pendulum angle| under its limit
+//! where one is set, the state finite), and over the
 //! final [`RecoveryCriteria::final_window_s`] of the horizon every recorded sample has
 //! `|roll| <= roll_tolerance_rad` and `|roll_rate| <= roll_rate_tolerance_rad_s`: it has
 //! converged to upright. The defaults are 0.5 deg and 2 deg/s over the last 1 s.
@@ -13,23 +14,23 @@
 //! a user means by "recovers" ([`ConvergenceCriterion`]): the run stays inside the
 //! same limits and, by the end of a horizon long enough for the loop's slowest pole,
 //! its state is inside the certified invariant ellipsoid of the linear loop
-//! ([`crate::invariant_ellipsoid`]), where the feedback never saturates and the state
-//! provably decays. [`max_recoverable`] searches with the first,
+//! ([`crate::constrained::invariant_ellipsoid`]), where the feedback never saturates and
+//! the state provably decays. [`max_recoverable`] searches with the first,
 //! [`max_recoverable_converging`] with the second; a figure says which.
 //!
-//! A run of [`crate::simulate`] is judged afterwards: [`SimResult::judge`] scores it
-//! ([`Metrics`]) and gives the verdict ([`Outcome`]); [`simulate_judged`] does both in
-//! one call, the common case.
+//! A run of [`crate::simulation::simulate`] is judged afterwards: [`SimResult::judge`]
+//! scores it ([`Metrics`]) and gives the verdict ([`Outcome`]); [`simulate_judged`] does
+//! both in one call, the common case.
 
 use nalgebra::{DMatrix, DVector, SVector};
 use serde::{Deserialize, Serialize};
 use standstill_dynamics::{Model, state};
 
 use crate::ControlError;
+use crate::analysis::spectral_radius;
 use crate::constrained::{InvariantEllipsoid, invariant_ellipsoid};
 use crate::metrics::Metrics;
-use crate::sim::{SimRun, SimSettings, StateFeedback, Termination, Trajectory, simulate};
-use crate::spectral_radius;
+use crate::simulation::{SimRun, SimSettings, StateFeedback, Termination, Trajectory, simulate};
 
 /// When a completed run counts as converged to upright.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -106,7 +107,8 @@ impl RecoveryCriteria {
     ///
     /// # Example
     /// ```
-    /// # use standstill_control::{Outcome, RecoveryCriteria, Termination, Trajectory};
+    /// # use standstill_control::recovery::{Outcome, RecoveryCriteria};
+    /// # use standstill_control::simulation::{Termination, Trajectory};
     /// # use standstill_dynamics::nalgebra::SVector;
     /// let mut run = Trajectory::<2, 1>::default();
     /// for k in 0..=30 {
@@ -209,8 +211,9 @@ impl ConvergenceCriterion {
     /// model discretized at any short period).
     ///
     /// # Errors
-    /// Those of [`crate::invariant_ellipsoid`] (shapes, an unstable linear loop, bad
-    /// limits); [`ControlError::InvalidArgument`] for a period that is not positive.
+    /// Those of [`crate::constrained::invariant_ellipsoid`] (shapes, an unstable linear
+    /// loop, bad limits); [`ControlError::InvalidArgument`] for a period that is not
+    /// positive.
     pub fn for_linear_loop(
         a_d: &DMatrix<f64>,
         b_d: &DMatrix<f64>,
@@ -380,8 +383,8 @@ pub struct RecoverableLimit {
 ///
 /// # Example
 /// ```
-/// # use standstill_control::{max_recoverable, Disturbance, RecoveryCriteria, RecoverySearch, RecoveryStatus,
-/// #     SimSettings, StateFeedback};
+/// # use standstill_control::recovery::{max_recoverable, Disturbance, RecoveryCriteria, RecoverySearch, RecoveryStatus};
+/// # use standstill_control::simulation::{SimSettings, StateFeedback};
 /// # use standstill_dynamics::{Model, nalgebra::{SMatrix, SVector}};
 /// // roll' = roll + u, |u| <= 1, u = -3 roll: recovers iff |roll0| < 1.
 /// struct Unstable;
