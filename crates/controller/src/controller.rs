@@ -290,7 +290,6 @@ impl Controller {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
     use crate::contract::{COMMAND_MODE_VOLTAGE, STATUS_ARM_SWITCH};
 
     fn loaded(text: &str) -> LoadedConfig {

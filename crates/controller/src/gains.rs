@@ -241,7 +241,6 @@ pub fn state_names() -> [&'static str; 5] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
 
     fn loaded(text: &str) -> LoadedConfig {
         LoadedConfig::from_toml_str(text, "test.toml").expect("valid config")

@@ -172,7 +172,6 @@ impl MpcController {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
     use crate::gains::synthesize;
 
     fn loaded(text: &str) -> LoadedConfig {
