@@ -319,20 +319,20 @@ const ON_THE_GROUND_RAD: f64 = 80.0 * std::f64::consts::PI / 180.0;
 pub fn sim(config: &DaemonConfig, options: &SimOptions) -> Result<(), DaemonError> {
     let mut driver = Driver::start(config, options)?;
     loop {
-        match driver.step() {
-            Step::Continue => {}
-            Step::Stop(reason) => {
+        match driver.advance() {
+            Progress::Continue => {}
+            Progress::Stop(reason) => {
                 driver.finish(reason);
                 return Ok(());
             }
             // An `exit` fault: the driver is gone, as if it crashed (its stop event said so).
-            Step::Exited => return Ok(()),
+            Progress::Exited => return Ok(()),
         }
     }
 }
 
 /// What one iteration of the driver's loop ended with.
-enum Step {
+enum Progress {
     /// Go on.
     Continue,
     /// Stop cleanly, for this reason (`signal`, `stop_after`).
@@ -484,14 +484,14 @@ impl Driver {
     /// One iteration: sleep to the next step's deadline, take the newest command, watch
     /// its limits, apply the faults due, stand a fallen bicycle up when due, integrate
     /// the steps due, publish a sample when one is due.
-    fn step(&mut self) -> Step {
+    fn advance(&mut self) -> Progress {
         rt::sleep_until_ns(self.deadline_ns, self.stop);
         let now_ns = rt::monotonic_ns();
         if self.stop.load(Ordering::Relaxed) {
-            return Step::Stop("signal");
+            return Progress::Stop("signal");
         }
         if self.stop_at_ns.is_some_and(|t| now_ns >= t) {
-            return Step::Stop("stop_after");
+            return Progress::Stop("stop_after");
         }
         // Steps due: one, plus any the process was too late for, so that simulated time
         // keeps up with the wall clock.
@@ -508,7 +508,7 @@ impl Driver {
         let command_stamp_ns = self.take_command(now_ns, t_s);
         self.watch_the_command(now_ns, t_s);
         let Some(active) = self.apply_faults(now_ns, t_s) else {
-            return Step::Exited;
+            return Progress::Exited;
         };
         self.respawn_if_due(now_ns, t_s);
         let voltage_v = self.motor.voltage_v;
@@ -522,7 +522,7 @@ impl Driver {
         };
         self.integrate(due, voltage_of_step, now_ns, t_s);
         self.publish_if_due(due, now_ns, &active);
-        Step::Continue
+        Progress::Continue
     }
 
     /// The newest command, if one arrived: its voltage (clamped; zero unless in voltage
