@@ -211,11 +211,6 @@ impl Controller {
         self.estimator.as_ref()
     }
 
-    /// The newest sample the step used (raw mode: the newest estimate as a sample).
-    pub fn sample(&self) -> &SensorSample {
-        &self.sample
-    }
-
     /// One tick (see the module docs). Allocation-free unless the MPC is solved.
     pub fn tick(
         &mut self,

@@ -671,16 +671,6 @@ impl Estimator {
     pub fn commanded(&mut self, command: &MotorCommand) {
         self.state.commanded(command);
     }
-
-    /// The parameters it runs with.
-    pub fn params(&self) -> &EstimatorParams {
-        &self.params
-    }
-
-    /// Its memory between ticks.
-    pub fn state(&self) -> &EstimatorState {
-        &self.state
-    }
 }
 
 #[cfg(test)]

@@ -191,14 +191,14 @@ impl StartupEvent {
     /// The configuration's estimator (`sensors.estimator`), when it records one.
     pub fn estimator_kind(&self) -> Option<EstimatorKind> {
         let sensors = self.config.as_ref()?.get("sensors")?;
-        serde_json::from_value(sensors.get("estimator")?.clone()).ok()
+        EstimatorKind::deserialize(sensors.get("estimator")?).ok()
     }
 }
 
 /// One section of a configuration document, read as its type (`None` when absent or
 /// of another shape).
 fn section<T: DeserializeOwned>(config: &Value, key: &str) -> Option<T> {
-    serde_json::from_value(config.get(key)?.clone()).ok()
+    T::deserialize(config.get(key)?).ok()
 }
 
 /// A change of the safety mode (kind `mode`), in the tick that made it.

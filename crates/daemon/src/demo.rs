@@ -13,7 +13,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use standstill_control::metrics::settling_time;
 use standstill_controller::config::SensorMode;
 use standstill_controller::events::{FaultEvent, ModeEvent, ShutdownEvent, StartupEvent};
@@ -748,7 +748,7 @@ fn summarize_inner(
     for event in sim_events {
         match event.event.as_str() {
             "fault" => {
-                if let Ok(fault) = serde_json::from_value::<FaultEvent>(event.json.clone()) {
+                if let Ok(fault) = FaultEvent::deserialize(&event.json) {
                     faults.push(FaultEntry {
                         source: "sim".into(),
                         t_s: event.t_s,

@@ -7,9 +7,8 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use common::*;
 use standstill_log::read_log;
@@ -55,33 +54,12 @@ const WITHIN: Duration = Duration::from_secs(60);
 /// Ticks the daemon runs unarmed before the test arms it: 1.5 s at 100 Hz.
 const UNARMED_TICKS: u64 = 150;
 
-/// The simulator's JSON events (its standard output), on a channel.
-fn sim_events(sim: &mut Child) -> std::sync::mpsc::Receiver<serde_json::Value> {
-    let stdout = sim.stdout.take().expect("sim stdout");
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            if let Ok(v) = serde_json::from_str(&line)
-                && tx.send(v).is_err()
-            {
-                break;
-            }
-        }
-    });
-    rx
-}
-
 /// Waits for the simulator's next event named `name`.
 fn wait_for_event(events: &std::sync::mpsc::Receiver<serde_json::Value>, name: &str) {
-    let start = Instant::now();
-    while start.elapsed() < WITHIN {
-        if let Ok(event) = events.recv_timeout(Duration::from_millis(100))
-            && event["event"] == name
-        {
-            return;
-        }
-    }
-    panic!("no `{name}` event from the simulator within {WITHIN:?}");
+    assert!(
+        wait_for_sim_event(events, name, WITHIN),
+        "no `{name}` event from the simulator within {WITHIN:?}"
+    );
 }
 
 fn stop(children: [&mut Child; 2]) {

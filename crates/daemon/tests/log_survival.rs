@@ -4,11 +4,10 @@
 
 mod common;
 
-use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::mpsc::Receiver;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use common::*;
 use standstill_daemon::rt::monotonic_ns;
@@ -21,30 +20,8 @@ fn start_sim(prefix: &str) -> (Child, Receiver<serde_json::Value>) {
         .stderr(Stdio::inherit())
         .spawn()
         .expect("start sim");
-    let stdout = sim.stdout.take().expect("sim stdout");
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            if let Ok(v) = serde_json::from_str(&line)
-                && tx.send(v).is_err()
-            {
-                break;
-            }
-        }
-    });
+    let rx = sim_events(&mut sim);
     (sim, rx)
-}
-
-fn wait_for(rx: &Receiver<serde_json::Value>, name: &str, timeout: Duration) -> bool {
-    let start = Instant::now();
-    while start.elapsed() < timeout {
-        if let Ok(event) = rx.recv_timeout(Duration::from_millis(100))
-            && event["event"] == name
-        {
-            return true;
-        }
-    }
-    false
 }
 
 /// How long a wait for the daemon may take before the test fails.
@@ -70,7 +47,7 @@ fn after_sigkill_every_tick_older_than_a_second_is_on_disk() {
         .expect("start run");
     arm(&prefix);
     assert!(
-        wait_for(&events, "released", Duration::from_secs(30)),
+        wait_for_sim_event(&events, "released", Duration::from_secs(30)),
         "the daemon never started balancing"
     );
     // 3 s of the loop's own time balancing (300 ticks at 100 Hz), however loaded the
@@ -207,7 +184,11 @@ fn a_log_that_cannot_be_written_does_not_stop_the_loop() {
         .spawn()
         .expect("start run under ulimit");
     arm(&prefix);
-    assert!(wait_for(&events, "released", Duration::from_secs(30)));
+    assert!(wait_for_sim_event(
+        &events,
+        "released",
+        Duration::from_secs(30)
+    ));
     // The status service says so while it runs: the limit is reached about 1.5 s into
     // the log, whenever that is on the test's clock.
     let status = wait_for_status(&prefix, WITHIN, "counting lost records", |s| {

@@ -3,8 +3,11 @@
 
 pub mod foxglove_client;
 
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Child, Command, Output};
+use std::sync::mpsc::Receiver;
+use std::time::{Duration, Instant};
 
 use standstill_controller::contract::SensorSample;
 use standstill_controller::{Replay, logged_inputs, logged_params};
@@ -12,6 +15,40 @@ use standstill_log::{ChannelColumns, LogContents};
 
 /// The binary under test.
 pub const BIN: &str = env!("CARGO_BIN_EXE_standstilld");
+
+/// The simulator's JSON events (its standard output, which `sim` must have piped), on
+/// a channel.
+pub fn sim_events(sim: &mut Child) -> Receiver<serde_json::Value> {
+    let stdout = sim.stdout.take().expect("sim stdout");
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            if let Ok(v) = serde_json::from_str(&line)
+                && tx.send(v).is_err()
+            {
+                break;
+            }
+        }
+    });
+    rx
+}
+
+/// Whether the simulator's event named `name` comes within `timeout`.
+pub fn wait_for_sim_event(
+    events: &Receiver<serde_json::Value>,
+    name: &str,
+    timeout: Duration,
+) -> bool {
+    let start = Instant::now();
+    while start.elapsed() < timeout {
+        if let Ok(event) = events.recv_timeout(Duration::from_millis(100))
+            && event["event"] == name
+        {
+            return true;
+        }
+    }
+    false
+}
 
 /// A fresh directory for one test's files.
 pub fn scratch_dir(test: &str) -> PathBuf {
