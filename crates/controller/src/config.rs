@@ -166,23 +166,23 @@ impl SensorMode {
     }
 }
 
-/// The daemon's state estimator in raw mode.
+/// The daemon's state estimator in raw mode. There is one: the complementary filter
+/// the project had was removed (it wobbled the bicycle by 1.7 deg RMS at rest, because
+/// the encoder's difference fed its quantization into the gain's pendulum-rate term and
+/// any filter on it destabilized the loop; see `docs/estimator.md`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum EstimatorKind {
-    /// A steady-state Kalman filter on the linear model with a gyro-bias state.
+    /// An extended Kalman filter on the motor model, with the gyro's bias and the
+    /// current sense's offset as states, on every sample.
     Kalman,
-    /// Roll from a complementary filter of gyro and accelerometer, the pendulum rate
-    /// from the encoder's difference, the current measured or from the motor model.
-    Complementary,
 }
 
 impl EstimatorKind {
-    /// `kalman` or `complementary`, as the configuration spells it.
+    /// `kalman`, as the configuration spells it.
     pub fn name(self) -> &'static str {
         match self {
             Self::Kalman => "kalman",
-            Self::Complementary => "complementary",
         }
     }
 }
@@ -197,7 +197,7 @@ impl EstimatorKind {
 pub struct SensorsConfig {
     /// `ideal` (exact state) or `raw` (measurements and the estimator).
     pub mode: SensorMode,
-    /// The estimator of raw mode: `kalman` or `complementary`.
+    /// The estimator of raw mode: `kalman` (the only one).
     pub estimator: EstimatorKind,
     /// Height of the IMU above the ground line, on the frame's centre plane, m.
     pub imu_height_m: f64,
@@ -217,15 +217,38 @@ pub struct SensorsConfig {
     pub current_measured: bool,
     /// RMS noise of the current sense, A.
     pub current_noise_a: f64,
-    /// Time constant of the complementary filter's crossover, s (long: the
-    /// accelerometer also feels the roll acceleration the pendulum causes, and a short
-    /// one feeds that back into the loop; the design checks the whole loop).
-    pub complementary_time_constant_s: f64,
-    /// The Kalman filter's trust in the model: RMS of the unmodelled roll
-    /// acceleration (wind, a hand, model error), rad/s^2.
-    pub model_roll_acc_noise_rad_s2: f64,
-    /// The same for the pendulum's acceleration (friction, cogging), rad/s^2.
-    pub model_pendulum_acc_noise_rad_s2: f64,
+    /// The driver's sample rate, Hz: the noise of one sample is for it (the
+    /// estimator uses every sample).
+    pub sample_rate_hz: f64,
+    /// The Kalman filter's trust in the model: the density of the unmodelled roll
+    /// acceleration (wind, a hand, model error), rad/s^2/sqrt(Hz). A push is no part
+    /// of it: the filter detects pushes (`push_gate_sigma`).
+    pub model_roll_acc_noise_rad_s2_rt_hz: f64,
+    /// The same for the pendulum's acceleration (friction, cogging), rad/s^2/sqrt(Hz).
+    pub model_pendulum_acc_noise_rad_s2_rt_hz: f64,
+    /// The current sense's offset random walk, A/sqrt(s) (the filter estimates the
+    /// offset).
+    pub current_offset_walk_a_rt_s: f64,
+    /// The standard deviation of the gyro's bias before the first sample, deg/s.
+    pub initial_gyro_bias_deg_s: f64,
+    /// The standard deviation of the current sense's offset before the first sample, A.
+    pub initial_current_offset_a: f64,
+    /// A gyro innovation beyond this many of its standard deviations is a push.
+    pub push_gate_sigma: f64,
+    /// The standard deviation of a push's change of roll rate, deg/s: what the filter
+    /// adds to the rates' covariance when it detects one.
+    pub push_roll_rate_deg_s: f64,
+    /// Arming waits until the standard deviations of the gyro bias's and the current
+    /// offset's estimates have each come within this factor of their steady-state
+    /// values (the filter's covariance has settled) or below the good-enough values
+    /// that follow, and the averaged innovation is within twice its expected value.
+    pub arm_settled_ratio: f64,
+    /// A gyro bias's standard deviation that is good enough to arm whether or not it
+    /// has settled, deg/s.
+    pub arm_gyro_bias_std_deg_s: f64,
+    /// A current offset's standard deviation that is good enough to arm whether or not
+    /// it has settled, A.
+    pub arm_current_offset_std_a: f64,
     /// The estimator's innovation fault: the normalized innovation squared, averaged
     /// over `innovation_window_s`, above this many times its expected value (the number
     /// of measurements) latches the safe state.
@@ -251,9 +274,17 @@ impl Default for SensorsConfig {
             encoder_lines: 1024,
             current_measured: true,
             current_noise_a: 0.01,
-            complementary_time_constant_s: 2.0,
-            model_roll_acc_noise_rad_s2: 1.0,
-            model_pendulum_acc_noise_rad_s2: 5.0,
+            sample_rate_hz: 1000.0,
+            model_roll_acc_noise_rad_s2_rt_hz: 0.0003,
+            model_pendulum_acc_noise_rad_s2_rt_hz: 0.0003,
+            current_offset_walk_a_rt_s: 1e-4,
+            initial_gyro_bias_deg_s: 1.0,
+            initial_current_offset_a: 0.05,
+            push_gate_sigma: 6.0,
+            push_roll_rate_deg_s: 30.0,
+            arm_settled_ratio: 1.5,
+            arm_gyro_bias_std_deg_s: 0.02,
+            arm_current_offset_std_a: 0.002,
             innovation_limit: 10.0,
             innovation_window_s: 0.5,
             imu_stuck_samples: 5,
@@ -674,22 +705,57 @@ impl Config {
         }
         in_range("sensors.current_noise_a", n.current_noise_a, 1e-6, 10.0)?;
         in_range(
-            "sensors.complementary_time_constant_s",
-            n.complementary_time_constant_s,
-            0.01,
-            100.0,
-        )?;
-        in_range(
-            "sensors.model_roll_acc_noise_rad_s2",
-            n.model_roll_acc_noise_rad_s2,
-            1e-6,
-            1e4,
-        )?;
-        in_range(
-            "sensors.model_pendulum_acc_noise_rad_s2",
-            n.model_pendulum_acc_noise_rad_s2,
-            1e-6,
+            "sensors.sample_rate_hz",
+            n.sample_rate_hz,
+            self.rate_hz,
             1e5,
+        )?;
+        for (field, value, max) in [
+            (
+                "sensors.model_roll_acc_noise_rad_s2_rt_hz",
+                n.model_roll_acc_noise_rad_s2_rt_hz,
+                1e4,
+            ),
+            (
+                "sensors.model_pendulum_acc_noise_rad_s2_rt_hz",
+                n.model_pendulum_acc_noise_rad_s2_rt_hz,
+                1e5,
+            ),
+            (
+                "sensors.current_offset_walk_a_rt_s",
+                n.current_offset_walk_a_rt_s,
+                10.0,
+            ),
+            (
+                "sensors.initial_gyro_bias_deg_s",
+                n.initial_gyro_bias_deg_s,
+                1e3,
+            ),
+            (
+                "sensors.initial_current_offset_a",
+                n.initial_current_offset_a,
+                100.0,
+            ),
+            ("sensors.push_roll_rate_deg_s", n.push_roll_rate_deg_s, 1e4),
+            (
+                "sensors.arm_gyro_bias_std_deg_s",
+                n.arm_gyro_bias_std_deg_s,
+                100.0,
+            ),
+            (
+                "sensors.arm_current_offset_std_a",
+                n.arm_current_offset_std_a,
+                10.0,
+            ),
+        ] {
+            in_range(field, value, 1e-9, max)?;
+        }
+        in_range("sensors.push_gate_sigma", n.push_gate_sigma, 3.0, 1e3)?;
+        in_range(
+            "sensors.arm_settled_ratio",
+            n.arm_settled_ratio,
+            1.01,
+            100.0,
         )?;
         in_range("sensors.innovation_limit", n.innovation_limit, 1.5, 1e6)?;
         in_range(

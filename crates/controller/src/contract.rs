@@ -8,7 +8,7 @@
 //! the cargo feature `ipc` these types also derive iceoryx2's `ZeroCopySend` under the
 //! type names `standstill.SensorSample.v1`, `standstill.RawSensorSample.v1`,
 //! `standstill.MotorCommand.v2`, `standstill.ArmRequest.v1` and
-//! `standstill.DaemonStatus.v2`, which the C side must use too.
+//! `standstill.DaemonStatus.v3`, which the C side must use too.
 //!
 //! A driver publishes either the exact state ([`SensorSample`], on `<prefix>/sensor`:
 //! the simulator's ideal mode, or a driver that estimates on its own) or its raw
@@ -97,14 +97,16 @@ pub struct ArmRequest {
 /// millisecond), for
 /// `standstilld status` and any local tool.
 ///
-/// 96 bytes, 8-byte aligned, no implicit padding. Version 2 added the log's health
-/// (`dropped_records`, `log_errors`, `log_lost`); iceoryx2 refuses to connect a v1 tool
-/// to a v2 daemon by the type name.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// 128 bytes, 8-byte aligned, no implicit padding. Version 2 added the log's health
+/// (`dropped_records`, `log_errors`, `log_lost`), version 3 the estimator's
+/// (`dropped_samples`, the bias's and the offset's standard deviations, whether it has
+/// converged); iceoryx2 refuses to connect a tool of one version to a daemon of
+/// another by the type name.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(
     feature = "ipc",
     derive(ZeroCopySend),
-    type_name("standstill.DaemonStatus.v2")
+    type_name("standstill.DaemonStatus.v3")
 )]
 #[repr(C)]
 pub struct DaemonStatus {
@@ -138,6 +140,19 @@ pub struct DaemonStatus {
     pub last_request_result: u32,
     /// The newest sample's status flags.
     pub driver_flags: u32,
+    /// Raw mode: raw samples the estimator dropped since the start (duplicated, out
+    /// of order, or more than a tick takes).
+    pub dropped_samples: u64,
+    /// Raw mode: the standard deviation of the gyro bias's estimate, rad/s (0 in ideal
+    /// mode).
+    pub gyro_bias_std_rad_s: f64,
+    /// Raw mode: the standard deviation of the current offset's estimate, A.
+    pub current_offset_std_a: f64,
+    /// 1 when the estimator has converged (an arm is not held back for it) or there is
+    /// none (ideal mode), 0 while it converges.
+    pub estimator_converged: u32,
+    /// Zero.
+    pub reserved: u32,
 }
 
 /// One measurement from the motor driver, published on `<prefix>/sensor`.
@@ -272,7 +287,7 @@ mod tests {
         assert_eq!(offset_of!(MotorCommand, valid_until_ns), 16);
         assert_eq!(offset_of!(MotorCommand, mode), 32);
         assert_eq!(size_of::<ArmRequest>(), 2 * 8 + 2 * 4);
-        assert_eq!(size_of::<DaemonStatus>(), 10 * 8 + 4 * 4);
+        assert_eq!(size_of::<DaemonStatus>(), 13 * 8 + 6 * 4);
         assert_eq!(size_of::<RawSensorSample>(), 3 * 8 + 6 * 8 + 8 + 8 + 4 * 4);
         assert_eq!(align_of::<RawSensorSample>(), 8);
         assert_eq!(offset_of!(RawSensorSample, accel_m_s2), 48);

@@ -7,9 +7,10 @@
 //!
 //! 1. the measurement is kept as the newest (a tick without one keeps the last: the
 //!    step judges its age by its own stamp);
-//! 2. raw mode: the estimator runs on the newest raw sample, every tick, and its
-//!    estimate becomes the sample the step sees (its sequence number, stamp and flags
-//!    are the raw sample's);
+//! 2. raw mode: the estimator runs on every raw sample that arrived since the
+//!    previous tick and predicts on to the tick's time, every tick; its estimate
+//!    becomes the sample the step sees (its sequence number, stamp and flags are the
+//!    newest raw sample's), and until it has converged an arm is refused;
 //! 3. `controller = "mpc"`: the MPC is solved in the ticks whose step can end
 //!    balancing ([`MpcController::solves_in`]), timed by the caller's [`Clock`]
 //!    against its budget;
@@ -25,7 +26,7 @@ use standstill_log::ControllerRecord;
 use crate::ControllerError;
 use crate::config::{LoadedConfig, SensorMode};
 use crate::contract::{MotorCommand, RawSensorSample, SensorSample};
-use crate::estimator::{Estimate, Estimator, EstimatorFault};
+use crate::estimator::{Estimate, Estimator, EstimatorFault, RawBatch};
 use crate::estimator_design::{EstimatorDesign, design_estimator};
 use crate::gains::{self, Synthesis};
 use crate::law::Proposal;
@@ -41,9 +42,10 @@ pub enum Measurement {
     Nothing,
     /// A sample of the state (`sensors.mode = "ideal"`).
     State(SensorSample),
-    /// A raw sample for the estimator (`sensors.mode = "raw"`); a controller without
-    /// an estimator keeps it but steps on its newest state sample.
-    Raw(RawSensorSample),
+    /// The raw samples that arrived since the previous tick, for the estimator
+    /// (`sensors.mode = "raw"`); a controller without an estimator keeps the newest
+    /// but steps on its newest state sample.
+    Raw(RawBatch),
     /// A logged tick, replayed (see the module docs).
     Logged(LoggedTick),
 }
@@ -55,6 +57,8 @@ pub struct LoggedTick {
     pub sample: SensorSample,
     /// The estimator's fault in that tick.
     pub estimator_fault: Option<EstimatorFault>,
+    /// The estimator had not converged in that tick (an arm was refused for it).
+    pub estimator_not_converged: bool,
     /// The MPC's proposal in that tick.
     pub proposal: Proposal,
 }
@@ -220,10 +224,20 @@ impl Controller {
         clock: &impl Clock,
     ) -> TickOutput {
         let mut logged = None;
+        let mut batch_of_tick = RawBatch::default();
         match measurement {
             Measurement::Nothing => {}
             Measurement::State(sample) => self.sample = sample,
-            Measurement::Raw(raw) => self.raw = raw,
+            Measurement::Raw(batch) => {
+                // The newest by its stamp (a sample out of order is the estimator's to
+                // drop).
+                for raw in batch.samples() {
+                    if raw.seq != 0 && (self.raw.seq == 0 || raw.stamp_ns > self.raw.stamp_ns) {
+                        self.raw = *raw;
+                    }
+                }
+                batch_of_tick = batch;
+            }
             Measurement::Logged(tick) => {
                 self.sample = tick.sample;
                 logged = Some(tick);
@@ -231,7 +245,7 @@ impl Controller {
         }
         let estimate = match (&mut self.estimator, logged) {
             (Some(estimator), None) => {
-                let out = estimator.update(&self.raw);
+                let out = estimator.update(&batch_of_tick, time.now_ns);
                 self.sample = out.as_sample(&self.raw, self.params.torque_constant_nm_per_a);
                 Some(out)
             }
@@ -251,9 +265,12 @@ impl Controller {
             }
             (None, _) => (Proposal::None, 0),
         };
-        let estimator_fault = match logged {
-            Some(tick) => tick.estimator_fault,
-            None => estimate.and_then(|e| e.fault),
+        let (estimator_fault, estimator_not_converged) = match logged {
+            Some(tick) => (tick.estimator_fault, tick.estimator_not_converged),
+            None => (
+                estimate.and_then(|e| e.fault),
+                estimate.is_some_and(|e| !e.converged),
+            ),
         };
         let input = TickInput {
             tick: time.tick,
@@ -261,6 +278,7 @@ impl Controller {
             missed_ticks: time.missed_ticks,
             request,
             estimator_fault,
+            estimator_not_converged,
             proposal,
         };
         let previous_mode = self.state.mode;
@@ -400,7 +418,12 @@ mod tests {
             status_flags: STATUS_ARM_SWITCH,
             ..Default::default()
         };
-        let out = controller.tick(Measurement::Raw(raw), ArmAction::None, at(0), &NoClock);
+        let out = controller.tick(
+            Measurement::Raw(RawBatch::of(raw)),
+            ArmAction::None,
+            at(0),
+            &NoClock,
+        );
         let estimate = out.estimate.expect("an estimate");
         assert_eq!(out.raw, Some(raw));
         assert_eq!(
@@ -428,6 +451,7 @@ mod tests {
         let logged = LoggedTick {
             sample: sample(1),
             estimator_fault: None,
+            estimator_not_converged: false,
             proposal: Proposal::Voltage(1.25),
         };
         let out = replay.tick(Measurement::Logged(logged), ArmAction::Arm, at(1), &NoClock);

@@ -2,54 +2,68 @@
 //! accelerometer on the frame, an encoder on the pendulum, maybe a current sense) to
 //! the state `[roll, roll_rate, pendulum_angle, pendulum_rate, motor_torque]` the gain
 //! needs. Pure and allocation-free like [`crate::step()`]: the [`crate::Controller`]'s
-//! tick runs [`Estimator::update`] (that is, [`estimate`]) on each tick's newest
-//! [`RawSensorSample`], gives the step the [`SensorSample`] it forms
-//! ([`Estimate::as_sample`]), and tells the estimator the voltage it commanded
-//! ([`EstimatorState::commanded`]).
+//! tick runs [`Estimator::update`] (that is, [`estimate`]) on every raw sample that
+//! arrived since the previous tick ([`RawBatch`]), gives the step the [`SensorSample`]
+//! it forms ([`Estimate::as_sample`]), and tells the estimator the voltage it
+//! commanded ([`EstimatorState::commanded`]).
 //!
-//! # What the accelerometer feels
+//! # The filter
 //!
-//! Fixed on the frame at height `h` above the ground line, it measures the specific
-//! force of its point, which moves on a circle about that line:
-//! `f_y = g sin(roll) - h roll_acc` and `f_z = g cos(roll) - h roll_rate^2` (body frame;
-//! see the contract's frames). The pendulum's reaction reaches it through `roll_acc`,
-//! which the model gives as a linear function of the state: so the Kalman filter uses
-//! `f_y` as a linear measurement, while the complementary filter's `atan2(f_y, f_z)`
-//! carries `h roll_acc / g` as an error.
+//! An extended Kalman filter with its covariance, on the motor model, with seven
+//! states: the plant's five, the gyro's bias and the current sense's offset (both
+//! random walks). It runs at the driver's rate, sample by sample, by the samples' own
+//! stamps:
 //!
-//! # The two estimators
+//! 1. **Predict** from the previous sample's stamp to this one's: the mean with the
+//!    nonlinear model (RK4, each command's voltage from the command's stamp on), the
+//!    covariance with the model's Jacobian at upright (`P = F P F' + Q dt`, `F =
+//!    exp(A dt)` by scaling and squaring).
+//! 2. **Detect a push.** The model has no pushes: a hand on the saddle changes the roll
+//!    rate in an instant. A gyro innovation beyond `push_gate_sigma` standard
+//!    deviations is taken to be one, and the rates' covariance gets the variance of a
+//!    push (`push_roll_rate_deg_s`) before the update, so the filter follows it within
+//!    a sample instead of trusting a model that no longer describes the bicycle. The
+//!    model noise can therefore stay as small as the model is good, which is what
+//!    makes the estimate (and so the motor) quiet at rest.
+//! 3. **Update** with each measurement in turn (`y = [gyro_x, f_y, encoder angle,
+//!    current]`; the current's row unused without a current sense), each with its
+//!    scalar gain: the sum of the scalar normalized innovations squared is the joint
+//!    one, `nis = v' S^-1 v`.
 //!
-//! - [`EstimatorKind::Kalman`]: a constant-gain extended Kalman filter. Its gain is the
-//!   steady-state Kalman gain of the discrete linear model at upright, augmented with
-//!   the gyro's bias (a random walk): state `z = [x; bias]`, measurements `y = [gyro_x,
-//!   f_y, encoder angle, current]` (the current's row unused when it is not measured, so
-//!   the model supplies it); the design is
-//!   [`crate::estimator_design::design_estimator`]. On each new sample it predicts
-//!   with the nonlinear model over the time since the previous one, by the samples'
-//!   own stamps (RK4, each command's voltage from the command's stamp on, so the
-//!   previous tick's up to this tick's command), and compares the
-//!   measurements with their nonlinear prediction (`g sin(roll) - h f(x, u)_roll_acc`
-//!   for the accelerometer), then updates with the gain `M = P C' (C P C' + R)^-1`.
-//!   A linear prediction would not do: in a hard recovery the pendulum swings at
-//!   several rad/s, its centrifugal reaction is far from the linearization, and the
-//!   innovations grow by orders of magnitude. Its normalized innovation squared
-//!   `nis = v' S^-1 v` (`S = C P C' + R`), averaged over `innovation_window_s`, has the
+//! After the tick's samples the mean is predicted on to the tick's own time (the
+//! sensors' delay and the time the samples waited), so that the gain acts on the
+//! bicycle as it is when the command goes out.
+//!
+//! The accelerometer, fixed on the frame at height `h` above the ground line, measures
+//! the specific force of its point: `f_y = g sin(roll) - h roll_acc` (body frame; see
+//! the contract's frames). The pendulum's reaction reaches it through `roll_acc`, which
+//! the model gives as a function of the state and the voltage: the filter predicts it
+//! with the nonlinear model.
+//!
+//! # Checks
+//!
+//! - The normalized innovation squared, averaged over `innovation_window_s`, has the
 //!   number of measurements as its expected value; above `innovation_limit` times that,
-//!   the filter no longer describes the bicycle and [`EstimatorFault::Diverged`] latches
-//!   the safe state.
-//! - [`EstimatorKind::Complementary`]: roll from the gyro integrated and pulled towards
-//!   the accelerometer's `atan2(f_y, f_z)` with time constant `tau` (proportional gain
-//!   `1/tau`, and an integral gain `1/(4 tau^2)` that estimates the gyro's bias:
-//!   critically damped), the pendulum rate from the encoder's difference over the
-//!   period, the current measured or predicted by the model. The accelerometer's
-//!   `h roll_acc / g` enters it as an error correlated with the control, which is why
-//!   its time constant must be long (2 s by default: below about 1.5 s, at
-//!   `imu_height_m = 0.5`, the whole loop is unstable, as the design's check shows). It has no statistical innovation, so no divergence
-//!   check; the IMU checks below apply to both.
+//!   or with more than [`MAX_PUSHES_IN_WINDOW`] pushes within the window (a filter that
+//!   needs a push every few samples does not describe the bicycle),
+//!   [`EstimatorFault::Diverged`] latches the safe state.
+//! - A stuck IMU (every gyro and accelerometer value bit-for-bit the same for
+//!   `imu_stuck_samples` new samples: a live MEMS sensor's noise never repeats), a
+//!   saturated one (a reading at or beyond its full-scale range) and non-finite values
+//!   are faults too.
+//! - A sample stamped at or before the newest one used (duplicated, or out of order)
+//!   is dropped and counted ([`Estimate::dropped_samples`]), never integrated twice.
 //!
-//! Both detect a stuck IMU (every gyro and accelerometer value bit-for-bit the same for
-//! `imu_stuck_samples` new samples: a live MEMS sensor's noise never repeats), a
-//! saturated one (a reading at or beyond its full-scale range) and non-finite values.
+//! # Convergence
+//!
+//! The filter starts with the gyro's bias and the current's offset unknown
+//! (`initial_gyro_bias_deg_s`, `initial_current_offset_a`). It has converged
+//! ([`Estimate::converged`]) when the standard deviation of each has come within
+//! `arm_settled_ratio` of its steady-state value or below a good-enough one
+//! (`arm_gyro_bias_std_deg_s`, `arm_current_offset_std_a`; together the design's
+//! [`EstimatorParams::arm_gyro_bias_std_rad_s`] and
+//! [`EstimatorParams::arm_current_offset_std_a`]), and the averaged innovation is within
+//! twice its expected value; until then the step refuses to arm.
 
 use nalgebra::{SMatrix, SVector, Vector1};
 use serde::{Deserialize, Serialize};
@@ -60,17 +74,30 @@ use crate::contract::{
     COMMAND_MODE_VOLTAGE, MotorCommand, RAW_CURRENT_MEASURED, RawSensorSample, SensorSample,
 };
 
-/// States of the Kalman filter: the plant's five and the gyro's bias.
-pub const ESTIMATED_STATES: usize = 6;
+/// States of the Kalman filter: the plant's five, the gyro's bias, the current's
+/// offset.
+pub const ESTIMATED_STATES: usize = 7;
 /// Measurements: gyro x, accelerometer y, encoder angle, motor current.
 pub const MEASUREMENTS: usize = 4;
 /// Index of the gyro's bias in the Kalman state.
 pub const BIAS: usize = 5;
+/// Index of the current sense's offset in the Kalman state.
+pub const CURRENT_OFFSET: usize = 6;
 /// Commands the estimator holds that are newer than its newest sample (one per tick;
 /// more than this many ticks without a new sample and the oldest is taken to have
 /// acted from the start of the interval, by when the step has gone safe on the
 /// sample's age anyway).
 pub const PENDING_COMMANDS: usize = 4;
+/// The most raw samples one tick takes: at 1 kHz and 100 Hz a tick has 10, a late one
+/// more; beyond this many the oldest are dropped (and counted).
+pub const RAW_BATCH: usize = 32;
+/// Pushes within `innovation_window_s` that mean the filter no longer describes the
+/// bicycle.
+pub const MAX_PUSHES_IN_WINDOW: usize = 4;
+/// The averaged innovation, in multiples of its expected value, below which the filter
+/// may count as converged.
+pub const CONVERGED_NIS_RATIO: f64 = 2.0;
+
 /// Indices of the measurements in `y` (and of the innovation).
 pub mod measurement {
     /// The gyro's x axis (roll rate plus bias), rad/s.
@@ -79,14 +106,15 @@ pub mod measurement {
     pub const ACCEL: usize = 1;
     /// The encoder's angle, rad.
     pub const ENCODER: usize = 2;
-    /// The motor current, A.
+    /// The motor current (torque over `k_t` plus the offset), A.
     pub const CURRENT: usize = 3;
 }
 
 /// Why the estimate cannot be trusted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum EstimatorFault {
-    /// The Kalman filter's averaged normalized innovation exceeded its limit.
+    /// The Kalman filter's averaged normalized innovation exceeded its limit, or it
+    /// needed too many pushes.
     Diverged,
     /// The IMU's readings repeated bit for bit.
     ImuStuck,
@@ -107,6 +135,65 @@ crate::codes::wire_table! {
     }
 }
 
+/// The raw samples that arrived for one tick, oldest first, in a fixed-size buffer (no
+/// allocation). When more than [`RAW_BATCH`] arrive the oldest are dropped and counted.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RawBatch {
+    samples: [RawSensorSample; RAW_BATCH],
+    len: usize,
+    overflowed: u32,
+}
+
+impl Default for RawBatch {
+    fn default() -> Self {
+        Self {
+            samples: [RawSensorSample::default(); RAW_BATCH],
+            len: 0,
+            overflowed: 0,
+        }
+    }
+}
+
+impl RawBatch {
+    /// A batch of one sample.
+    pub fn of(sample: RawSensorSample) -> Self {
+        let mut batch = Self::default();
+        batch.push(sample);
+        batch
+    }
+
+    /// Appends a sample; a full batch drops its oldest.
+    pub fn push(&mut self, sample: RawSensorSample) {
+        if self.len == RAW_BATCH {
+            self.samples.copy_within(1.., 0);
+            self.len -= 1;
+            self.overflowed = self.overflowed.saturating_add(1);
+        }
+        self.samples[self.len] = sample;
+        self.len += 1;
+    }
+
+    /// The samples, oldest first.
+    pub fn samples(&self) -> &[RawSensorSample] {
+        &self.samples[..self.len]
+    }
+
+    /// The newest sample.
+    pub fn newest(&self) -> Option<&RawSensorSample> {
+        self.samples().last()
+    }
+
+    /// No sample.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Samples dropped because the batch was full.
+    pub fn overflowed(&self) -> u32 {
+        self.overflowed
+    }
+}
+
 /// Everything the estimator needs, fixed at start-up (and logged, so that a replay
 /// runs the same estimator). Matrices are row-major.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -116,16 +203,18 @@ pub struct EstimatorParams {
     pub kind: EstimatorKind,
     /// The loop's period, s.
     pub dt_s: f64,
-    /// RK4 steps per period of the prediction.
-    pub prediction_substeps: u32,
+    /// The driver's nominal sample period, s (the noise per sample is for it).
+    pub sample_period_s: f64,
+    /// The longest RK4 step of the prediction, s.
+    pub max_prediction_step_s: f64,
     /// Height of the IMU above the ground line, m.
     pub imu_height_m: f64,
     /// Gravity, m/s^2.
     pub gravity_m_s2: f64,
     /// Motor torque constant, N m/A.
     pub torque_constant_nm_per_a: f64,
-    /// The augmented discrete model at upright, `z+ = A z + B u`, that the gain was
-    /// designed on (the filter itself predicts with the nonlinear model).
+    /// The augmented continuous model at upright, `z' = A z + B u` (its Jacobian: the
+    /// covariance's prediction; the mean's is nonlinear).
     pub a: [[f64; ESTIMATED_STATES]; ESTIMATED_STATES],
     /// Its input column.
     pub b: [f64; ESTIMATED_STATES],
@@ -133,16 +222,19 @@ pub struct EstimatorParams {
     pub c: [[f64; ESTIMATED_STATES]; MEASUREMENTS],
     /// Its feed-through.
     pub d: [f64; MEASUREMENTS],
-    /// The Kalman filter's measurement-update gain `M` (zero column for an unused
-    /// measurement).
-    pub gain: [[f64; MEASUREMENTS]; ESTIMATED_STATES],
-    /// `S^-1`, the inverse covariance of the innovation (zero rows and columns for an
-    /// unused measurement).
-    pub innovation_information: [[f64; MEASUREMENTS]; MEASUREMENTS],
+    /// The variance of one sample's noise of each measurement.
+    pub noise_variance: [f64; MEASUREMENTS],
+    /// The process noise's intensity on each state, per second (`Q dt` over an
+    /// interval `dt`).
+    pub process_noise: [f64; ESTIMATED_STATES],
+    /// The standard deviation of each state at the first sample.
+    pub initial_std: [f64; ESTIMATED_STATES],
+    /// A gyro innovation beyond this many standard deviations is a push.
+    pub push_gate_sigma: f64,
+    /// The standard deviation of a push's roll rate, rad/s (added to the covariance).
+    pub push_roll_rate_rad_s: f64,
     /// The current is measured (else the model supplies it).
     pub current_measured: bool,
-    /// The complementary filter's time constant, s.
-    pub complementary_time_constant_s: f64,
     /// The divergence limit, in multiples of the expected innovation.
     pub innovation_limit: f64,
     /// Averaging time of the innovation check, s.
@@ -153,6 +245,11 @@ pub struct EstimatorParams {
     pub gyro_range_rad_s: f64,
     /// Accelerometer full-scale range, m/s^2.
     pub accel_range_m_s2: f64,
+    /// Converged: the gyro bias's standard deviation below this, rad/s.
+    pub arm_gyro_bias_std_rad_s: f64,
+    /// Converged: the current offset's standard deviation below this, A (ignored
+    /// without a current sense).
+    pub arm_current_offset_std_a: f64,
 }
 
 impl EstimatorParams {
@@ -166,12 +263,14 @@ impl EstimatorParams {
     }
 }
 
-/// The estimator's memory between ticks.
+/// The estimator's memory between samples.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EstimatorState {
-    /// The estimate `[roll, roll_rate, pendulum_angle, pendulum_rate, motor_torque,
-    /// gyro_bias]`.
+    /// The estimate at the newest sample's stamp: `[roll, roll_rate, pendulum_angle,
+    /// pendulum_rate, motor_torque, gyro_bias, current_offset]`.
     pub z: [f64; ESTIMATED_STATES],
+    /// Its covariance.
+    pub p: [[f64; ESTIMATED_STATES]; ESTIMATED_STATES],
     /// The voltage in effect at the newest sample's stamp, V: the prediction to the
     /// next sample starts with it.
     pub voltage_v: f64,
@@ -185,13 +284,23 @@ pub struct EstimatorState {
     pub nis_average: f64,
     /// Sequence number of the newest raw sample used (0 before the first).
     pub last_seq: u64,
+    /// Stamp of the newest raw sample used, ns.
+    pub last_stamp_ns: u64,
+    /// The encoder's count at the newest sample used.
+    pub last_count: i64,
+    /// Samples whose estimate the encoder's interval had to pull back (see
+    /// [`encoder_measurement`]).
+    pub encoder_clips: u64,
     /// The IMU's readings of the newest sample, as bits (for the stuck check).
     pub last_imu_bits: [u64; 6],
     /// New samples in a row with the same IMU readings.
     pub stuck_samples: u32,
-    /// The encoder angle and stamp of the newest sample (for the complementary
-    /// filter's rate).
-    pub last_encoder: (f64, u64),
+    /// Samples dropped: duplicated, out of order, or beyond a tick's batch.
+    pub dropped_samples: u64,
+    /// Pushes detected since the start.
+    pub pushes: u64,
+    /// The stamps of the newest pushes, newest last (0: none).
+    pub push_stamps_ns: [u64; MAX_PUSHES_IN_WINDOW],
 }
 
 impl EstimatorState {
@@ -277,7 +386,7 @@ fn input_schedule(state: &EstimatorState, elapsed_s: f64, timed: bool) -> InputS
         schedule.len = 1;
         return schedule;
     }
-    let start_ns = state.last_encoder.1;
+    let start_ns = state.last_stamp_ns;
     let mut voltage_v = state.voltage_v;
     let mut from_s = 0.0;
     for &(stamp_ns, next_v) in state.pending() {
@@ -298,23 +407,61 @@ fn input_schedule(state: &EstimatorState, elapsed_s: f64, timed: bool) -> InputS
 }
 
 /// What the estimator gives a tick.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Estimate {
-    /// The estimated state `[roll, roll_rate, pendulum_angle, pendulum_rate,
-    /// motor_torque]`.
+    /// The estimated state at the tick's time `[roll, roll_rate, pendulum_angle,
+    /// pendulum_rate, motor_torque]` (predicted on from the newest sample).
     pub state: [f64; 5],
     /// The estimated gyro bias, rad/s.
     pub gyro_bias_rad_s: f64,
-    /// The innovation `y - C z- - D u` (Kalman), or for the complementary filter the
-    /// accelerometer roll minus the estimate in its first entry; zeros for a tick
-    /// without a new sample.
+    /// The estimated current offset, A.
+    pub current_offset_a: f64,
+    /// The standard deviation of each estimated state at the newest sample (the square
+    /// roots of the covariance's diagonal).
+    pub std: [f64; ESTIMATED_STATES],
+    /// The newest sample's innovation `y - h(z-)`; zeros for a tick without a sample.
     pub innovation: [f64; MEASUREMENTS],
-    /// Normalized innovation squared of this tick (Kalman; 0 otherwise).
+    /// Each sample's innovations of this tick, normalized by their standard deviation
+    /// (oldest first; the first [`samples`](Self::samples) rows are in use).
+    pub normalized_innovations: [[f64; MEASUREMENTS]; RAW_BATCH],
+    /// The normalized innovation squared, averaged over this tick's samples (0 for a
+    /// tick without one).
     pub nis: f64,
-    /// Its running average.
+    /// Its running average over `innovation_window_s`.
     pub nis_average: f64,
+    /// Samples this tick used.
+    pub samples: u32,
+    /// Samples dropped since the start (duplicated, out of order, beyond a batch).
+    pub dropped_samples: u64,
+    /// Pushes detected since the start.
+    pub pushes: u64,
+    /// Samples since the start whose estimate the encoder's interval pulled back.
+    pub encoder_clips: u64,
+    /// The bias and offset are known well enough to arm (see the module docs).
+    pub converged: bool,
     /// A fault that makes the estimate unusable.
     pub fault: Option<EstimatorFault>,
+}
+
+impl Default for Estimate {
+    fn default() -> Self {
+        Self {
+            state: [0.0; 5],
+            gyro_bias_rad_s: 0.0,
+            current_offset_a: 0.0,
+            std: [0.0; ESTIMATED_STATES],
+            innovation: [0.0; MEASUREMENTS],
+            normalized_innovations: [[0.0; MEASUREMENTS]; RAW_BATCH],
+            nis: 0.0,
+            nis_average: 0.0,
+            samples: 0,
+            dropped_samples: 0,
+            pushes: 0,
+            encoder_clips: 0,
+            converged: false,
+            fault: None,
+        }
+    }
 }
 
 impl Estimate {
@@ -339,6 +486,34 @@ impl Estimate {
             reserved: 0,
         }
     }
+
+    /// The gyro bias's standard deviation, rad/s.
+    pub fn gyro_bias_std_rad_s(&self) -> f64 {
+        self.std[BIAS]
+    }
+
+    /// The current offset's standard deviation, A.
+    pub fn current_offset_std_a(&self) -> f64 {
+        self.std[CURRENT_OFFSET]
+    }
+
+    /// The tick's normalized innovations in use.
+    pub fn normalized_innovations(&self) -> &[[f64; MEASUREMENTS]] {
+        &self.normalized_innovations[..self.samples as usize]
+    }
+
+    /// Why an arm would wait for the estimator, for the operator: `None` when it has
+    /// converged.
+    pub fn not_converged_reason(&self) -> Option<String> {
+        (!self.converged).then(|| {
+            format!(
+                "estimator not converged: gyro bias sigma {:.3} deg/s, current offset sigma {:.1} mA, innovation average {:.2}",
+                self.gyro_bias_std_rad_s().to_degrees(),
+                1e3 * self.current_offset_std_a(),
+                self.nis_average
+            )
+        })
+    }
 }
 
 /// The encoder's angle of a raw sample, rad.
@@ -346,76 +521,320 @@ pub fn encoder_angle_rad(raw: &RawSensorSample) -> f64 {
     raw.encoder_count as f64 * std::f64::consts::TAU / f64::from(raw.encoder_counts_per_rev)
 }
 
-/// One tick of the estimator on the newest raw sample, with `model` the plant the gain
-/// was designed for. A sample seen before (same sequence number), none yet (`seq` 0)
-/// or a faulty one leaves the estimate where it was.
+/// What one sample did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum SampleOutcome {
+    /// No sample (sequence number 0).
+    Seen,
+    /// Stamped at or before the newest sample used: dropped.
+    Dropped,
+    /// The first sample: the estimate starts from it.
+    Started,
+    /// A fault: the estimate stays where it was.
+    Fault(EstimatorFault),
+    /// Predicted to and updated with it.
+    Updated {
+        innovation: [f64; MEASUREMENTS],
+        normalized: [f64; MEASUREMENTS],
+        nis: f64,
+    },
+}
+
+/// One tick of the estimator on the samples that arrived since the previous one, with
+/// `model` the plant the gain was designed for and `now_ns` the tick's time (the
+/// estimate is predicted on to it). Each sample is used in turn (see the module docs);
+/// a tick without one predicts on from the newest.
 pub fn estimate<M: Model<5, 1> + ?Sized>(
     params: &EstimatorParams,
     model: &M,
     state: &EstimatorState,
-    raw: &RawSensorSample,
+    batch: &RawBatch,
+    now_ns: u64,
 ) -> (EstimatorState, Estimate) {
     let mut next = *state;
-    let fresh = raw.seq != 0 && raw.seq != state.last_seq;
-    let mut innovation = [0.0; MEASUREMENTS];
-    let mut nis = 0.0;
-    let mut fault = None;
-
-    if fresh {
-        fault = imu_fault(params, state, raw, &mut next);
-    }
-    let first = state.last_seq == 0;
-    let (elapsed, timed) = elapsed_s(params, state, raw);
-    let schedule = input_schedule(state, elapsed, timed);
-    match (fresh, fault) {
-        (true, None) if first => next.z = initial_state(params, raw),
-        (true, None) => match params.kind {
-            EstimatorKind::Kalman => {
-                let (z, v, n) = kalman_update(params, model, state, raw, &schedule);
-                next.z = z;
-                innovation = v;
-                nis = n;
-                let alpha = (elapsed / params.innovation_window_s).min(1.0);
-                next.nis_average = state.nis_average + alpha * (nis - state.nis_average);
-                let expected = params.measurements_used() as f64;
-                if next.nis_average > params.innovation_limit * expected {
-                    fault = Some(EstimatorFault::Diverged);
+    let mut out = Estimate::default();
+    next.dropped_samples = next
+        .dropped_samples
+        .saturating_add(u64::from(batch.overflowed()));
+    let mut nis_sum = 0.0;
+    for raw in batch.samples() {
+        match update_sample(params, model, &mut next, raw) {
+            SampleOutcome::Seen | SampleOutcome::Started => {}
+            SampleOutcome::Dropped => next.dropped_samples = next.dropped_samples.saturating_add(1),
+            SampleOutcome::Fault(fault) => out.fault = out.fault.or(Some(fault)),
+            SampleOutcome::Updated {
+                innovation,
+                normalized,
+                nis,
+            } => {
+                out.innovation = innovation;
+                out.normalized_innovations[out.samples as usize] = normalized;
+                out.samples += 1;
+                nis_sum += nis;
+                if diverged(params, &next) {
+                    out.fault = out.fault.or(Some(EstimatorFault::Diverged));
                 }
             }
-            EstimatorKind::Complementary => {
-                let (z, e) = complementary_update(params, model, state, raw, &schedule, elapsed);
-                next.z = z;
-                innovation[0] = e;
+        }
+    }
+    if out.samples > 0 {
+        out.nis = nis_sum / f64::from(out.samples);
+    }
+    out.state = extrapolate(params, model, &next, now_ns);
+    out.gyro_bias_rad_s = next.z[BIAS];
+    out.current_offset_a = next.z[CURRENT_OFFSET];
+    out.std = std::array::from_fn(|i| next.p[i][i].max(0.0).sqrt());
+    out.nis_average = next.nis_average;
+    out.dropped_samples = next.dropped_samples;
+    out.pushes = next.pushes;
+    out.encoder_clips = next.encoder_clips;
+    out.converged = next.last_seq != 0 && converged(params, &out);
+    (next, out)
+}
+
+/// Whether the averaged innovation or the pushes say the filter no longer describes
+/// the bicycle.
+fn diverged(params: &EstimatorParams, state: &EstimatorState) -> bool {
+    let expected = params.measurements_used() as f64;
+    let window_ns = (params.innovation_window_s * 1e9) as u64;
+    let oldest_push = state.push_stamps_ns[0];
+    state.nis_average > params.innovation_limit * expected
+        || (oldest_push != 0 && state.last_stamp_ns.saturating_sub(oldest_push) < window_ns)
+}
+
+/// The convergence test of the module docs.
+fn converged(params: &EstimatorParams, out: &Estimate) -> bool {
+    let offset_known =
+        !params.current_measured || out.current_offset_std_a() <= params.arm_current_offset_std_a;
+    out.gyro_bias_std_rad_s() <= params.arm_gyro_bias_std_rad_s
+        && offset_known
+        && out.nis_average <= CONVERGED_NIS_RATIO * params.measurements_used() as f64
+}
+
+/// One raw sample: the checks, then predict and update (or start).
+fn update_sample<M: Model<5, 1> + ?Sized>(
+    params: &EstimatorParams,
+    model: &M,
+    state: &mut EstimatorState,
+    raw: &RawSensorSample,
+) -> SampleOutcome {
+    if raw.seq == 0 {
+        return SampleOutcome::Seen;
+    }
+    let first = state.last_seq == 0;
+    if !first && raw.stamp_ns <= state.last_stamp_ns {
+        return SampleOutcome::Dropped;
+    }
+    let before = *state;
+    if let Some(fault) = imu_fault(params, &before, raw, state) {
+        // The estimate stays where the last good sample put it (the step goes safe on
+        // the fault or on the sample's age); the next is predicted to from there.
+        return SampleOutcome::Fault(fault);
+    }
+    if first {
+        state.z = initial_state(params, raw);
+        state.p = diagonal(&params.initial_std.map(|s| s * s));
+        state.nis_average = params.measurements_used() as f64;
+        state.last_seq = raw.seq;
+        state.last_stamp_ns = raw.stamp_ns;
+        state.last_count = raw.encoder_count;
+        state.settle_all();
+        return SampleOutcome::Started;
+    }
+    let (elapsed, timed) = elapsed_s(params, &before, raw);
+    let schedule = input_schedule(&before, elapsed, timed);
+    let prior_z = predict(params, model, &before.z, &schedule);
+    let mut p = to_matrix(&before.p);
+    let f = transition(params, elapsed);
+    p = f * p * f.transpose();
+    for i in 0..ESTIMATED_STATES {
+        p[(i, i)] += params.process_noise[i] * elapsed;
+    }
+    let update = measurement_update(
+        params,
+        model,
+        prior_z,
+        p,
+        raw,
+        schedule.end_voltage_v(),
+        elapsed,
+        state,
+    );
+    let alpha = (elapsed / params.innovation_window_s).min(1.0);
+    state.nis_average += alpha * (update.2 - state.nis_average);
+    state.last_seq = raw.seq;
+    state.last_stamp_ns = raw.stamp_ns;
+    state.last_count = raw.encoder_count;
+    if timed {
+        state.settle_at(raw.stamp_ns);
+    } else {
+        state.settle_all();
+    }
+    SampleOutcome::Updated {
+        innovation: update.0,
+        normalized: update.1,
+        nis: update.2,
+    }
+}
+
+/// The measurement update at a sample, one measurement at a time, with the push
+/// detection on the gyro and the encoder's edges ([`encoder_measurement`]): writes the
+/// posterior into `state` and gives the innovation, the normalized innovation (NaN for
+/// a measurement this sample did not have) and the normalized innovation squared.
+#[allow(clippy::too_many_arguments)]
+fn measurement_update<M: Model<5, 1> + ?Sized>(
+    params: &EstimatorParams,
+    model: &M,
+    prior_z: [f64; ESTIMATED_STATES],
+    prior_p: SMatrix<f64, ESTIMATED_STATES, ESTIMATED_STATES>,
+    raw: &RawSensorSample,
+    voltage_v: f64,
+    elapsed_s: f64,
+    state: &mut EstimatorState,
+) -> ([f64; MEASUREMENTS], [f64; MEASUREMENTS], f64) {
+    let y = measurements(params, raw);
+    let mut z = SVector::<f64, ESTIMATED_STATES>::from(prior_z);
+    let mut p = prior_p;
+    let mut innovation = [0.0; MEASUREMENTS];
+    let mut normalized = [f64::NAN; MEASUREMENTS];
+    let mut nis = 0.0;
+    for i in 0..params.measurements_used() {
+        let h = SVector::<f64, ESTIMATED_STATES>::from(params.c[i]);
+        let (v, noise_variance, statistical) = if i == measurement::ENCODER {
+            match encoder_measurement(raw, state.last_count, z[2], z[3], elapsed_s) {
+                EncoderMeasurement::Edge {
+                    angle_rad,
+                    variance,
+                } => (angle_rad - z[2], variance, true),
+                EncoderMeasurement::Outside {
+                    centre_rad,
+                    variance,
+                } => {
+                    state.encoder_clips = state.encoder_clips.saturating_add(1);
+                    (centre_rad - z[2], variance, false)
+                }
+                EncoderMeasurement::Inside => continue,
             }
-        },
-        // Nothing new, or a faulty sample: the estimate stays where the last good
-        // sample put it (the step goes safe on the fault or on the sample's age), and
-        // the next sample is predicted to from there.
-        _ => {}
-    }
-    if fresh {
-        next.last_seq = raw.seq;
-        next.last_encoder = (encoder_angle_rad(raw), raw.stamp_ns);
-        // The next prediction starts at this sample's stamp, with the voltage then.
-        if timed {
-            next.settle_at(raw.stamp_ns);
         } else {
-            next.settle_all();
+            let predicted = predicted_measurement(params, model, &z, voltage_v, i);
+            (y[i] - predicted, params.noise_variance[i], true)
+        };
+        let mut ph = p * h;
+        let mut s = h.dot(&ph) + noise_variance;
+        if i == measurement::GYRO && v * v > params.push_gate_sigma.powi(2) * s {
+            // A push: the rates may have changed by anything like a push's size.
+            let push = params.push_roll_rate_rad_s.powi(2);
+            p[(1, 1)] += push;
+            p[(3, 3)] += push;
+            ph = p * h;
+            s = h.dot(&ph) + noise_variance;
+            state.pushes = state.pushes.saturating_add(1);
+            state.push_stamps_ns.copy_within(1.., 0);
+            state.push_stamps_ns[MAX_PUSHES_IN_WINDOW - 1] = raw.stamp_ns;
         }
-        if first && fault.is_none() {
-            // Start the innovation average at its expected value.
-            next.nis_average = params.measurements_used() as f64;
+        let k = ph / s;
+        z += k * v;
+        p -= k * ph.transpose();
+        innovation[i] = v;
+        if statistical {
+            normalized[i] = v / s.sqrt();
+            nis += v * v / s;
         }
     }
-    let estimate = Estimate {
-        state: std::array::from_fn(|i| next.z[i]),
-        gyro_bias_rad_s: next.z[BIAS],
-        innovation,
-        nis,
-        nis_average: next.nis_average,
-        fault,
-    };
-    (next, estimate)
+    // Keep the covariance symmetric against rounding.
+    let p = (p + p.transpose()) * 0.5;
+    state.z = std::array::from_fn(|i| z[i]);
+    state.p = std::array::from_fn(|i| std::array::from_fn(|j| p[(i, j)]));
+    (innovation, normalized, nis)
+}
+
+/// The standard deviation of where a quadrature encoder's edge lies, in counts: the
+/// lines of a real disc are not spaced perfectly (the simulated one's are).
+const ENCODER_EDGE_STD_COUNTS: f64 = 0.001;
+
+/// What one sample's encoder count says about the pendulum's angle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum EncoderMeasurement {
+    /// The count changed: the angle crossed an edge since the previous sample. With
+    /// one count of change, the angle now is the edge plus the rate times the time
+    /// since the crossing (uniform over the interval); with more, the count's centre
+    /// with the quantization's variance (the motion makes it white).
+    Edge { angle_rad: f64, variance: f64 },
+    /// The count did not change and the estimate lies in its interval: nothing new.
+    Inside,
+    /// The count did not change but the estimate left its interval: the count's
+    /// centre, with the variance of a uniform spread over the count, pulls it back
+    /// (not a statistical innovation: it is taken only when the estimate is outside).
+    Outside { centre_rad: f64, variance: f64 },
+}
+
+/// The encoder's measurement at a sample, against the estimate's angle and rate.
+///
+/// Treating the count's quantization as white noise is wrong at rest: the pendulum
+/// then moves by less than a count between samples, so the quantization error is a
+/// slow sawtooth, and a filter that averages it as white noise is sure of an angle
+/// that is wrong by up to half a count, with innovations correlated from sample to
+/// sample (lag-1 autocorrelation 0.85-0.9 measured). An edge, instead, places the
+/// angle precisely at the instant it is crossed.
+fn encoder_measurement(
+    raw: &RawSensorSample,
+    last_count: i64,
+    angle_rad: f64,
+    rate_rad_s: f64,
+    elapsed_s: f64,
+) -> EncoderMeasurement {
+    let q = std::f64::consts::TAU / f64::from(raw.encoder_counts_per_rev);
+    let count = raw.encoder_count;
+    let edge_variance = (ENCODER_EDGE_STD_COUNTS * q).powi(2);
+    match count - last_count {
+        0 => {
+            let centre = count as f64 * q;
+            if (angle_rad - centre).abs() > 0.5 * q {
+                // Somewhere in the count, as far as it knows: the count's centre with
+                // the variance of a uniform spread over it. (Pinning the estimate to
+                // the edge instead, with an edge's small variance, claimed knowledge
+                // the count does not give, and through the covariance moved the roll
+                // by up to 0.07 deg in a tick.)
+                EncoderMeasurement::Outside {
+                    centre_rad: centre,
+                    variance: q * q / 12.0,
+                }
+            } else {
+                EncoderMeasurement::Inside
+            }
+        }
+        step @ (-1 | 1) => {
+            let edge = (count as f64 - 0.5 * step as f64) * q;
+            // Crossed at a uniform instant of the interval, moving at about the rate
+            // (its sign as the step's: a rate the other way cannot have crossed).
+            let travel = (rate_rad_s * elapsed_s).abs().min(q);
+            EncoderMeasurement::Edge {
+                angle_rad: edge + step as f64 * 0.5 * travel,
+                variance: travel * travel / 12.0 + edge_variance,
+            }
+        }
+        _ => EncoderMeasurement::Edge {
+            angle_rad: count as f64 * q,
+            variance: q * q / 12.0,
+        },
+    }
+}
+
+/// The mean predicted from the newest sample on to `now_ns` with the commands given
+/// since: what the step acts on.
+fn extrapolate<M: Model<5, 1> + ?Sized>(
+    params: &EstimatorParams,
+    model: &M,
+    state: &EstimatorState,
+    now_ns: u64,
+) -> [f64; 5] {
+    let ahead_s = now_ns.saturating_sub(state.last_stamp_ns) as f64 * 1e-9;
+    if state.last_seq == 0 || ahead_s <= 0.0 || ahead_s > 10.0 * params.dt_s {
+        return std::array::from_fn(|i| state.z[i]);
+    }
+    let schedule = input_schedule(state, ahead_s, true);
+    let z = predict(params, model, &state.z, &schedule);
+    std::array::from_fn(|i| z[i])
 }
 
 /// The IMU checks of a new sample (and the bookkeeping of the stuck check).
@@ -460,7 +879,7 @@ fn imu_fault(
 
 /// The state of the first sample: roll from the accelerometer's direction (the bicycle
 /// is near rest when the daemon starts), its rate from the gyro, the pendulum from the
-/// encoder, the torque from the current when measured, no bias.
+/// encoder, the torque from the current when measured, no bias, no offset.
 fn initial_state(params: &EstimatorParams, raw: &RawSensorSample) -> [f64; ESTIMATED_STATES] {
     let torque = if params.current_measured && raw.raw_flags & RAW_CURRENT_MEASURED != 0 {
         params.torque_constant_nm_per_a * raw.motor_current_a
@@ -474,40 +893,37 @@ fn initial_state(params: &EstimatorParams, raw: &RawSensorSample) -> [f64; ESTIM
         0.0,
         torque,
         0.0,
+        0.0,
     ]
 }
 
-/// The time from the last sample the estimate is of to this one, by the samples' own
-/// stamps: the loop takes the newest of the driver's samples, and under load the
-/// spacing of those it takes varies by milliseconds, which in a hard recovery is
-/// several standard deviations of the gyro's noise. A first sample, a stamp that goes
-/// back or one more than ten periods on (a driver restarting) count one period, and
-/// are not timed: the stamps do not place the commands in the interval.
+/// The time from the newest sample used to this one, by the samples' own stamps. A
+/// stamp more than ten loop periods on (a driver restarting) counts one sample period
+/// and is not timed: the stamps do not place the commands in the interval.
 fn elapsed_s(
     params: &EstimatorParams,
     state: &EstimatorState,
     raw: &RawSensorSample,
 ) -> (f64, bool) {
-    let (_, last_stamp_ns) = state.last_encoder;
-    let elapsed = raw.stamp_ns.saturating_sub(last_stamp_ns) as f64 * 1e-9;
-    if last_stamp_ns == 0 || !(elapsed > 0.0 && elapsed <= 10.0 * params.dt_s) {
-        (params.dt_s, false)
+    let elapsed = raw.stamp_ns.saturating_sub(state.last_stamp_ns) as f64 * 1e-9;
+    if !(elapsed > 0.0 && elapsed <= 10.0 * params.dt_s) {
+        (params.sample_period_s, false)
     } else {
         (elapsed, true)
     }
 }
 
-/// The model's prediction from the last estimate over the schedule's pieces, each
-/// voltage held over its piece (the bias carried over), in RK4 steps of at most
-/// `dt / prediction_substeps`.
+/// The model's prediction of the mean from `z` over the schedule's pieces, each
+/// voltage held over its piece (bias and offset carried over), in RK4 steps of at most
+/// `max_prediction_step_s`.
 fn predict<M: Model<5, 1> + ?Sized>(
     params: &EstimatorParams,
     model: &M,
-    state: &EstimatorState,
+    z: &[f64; ESTIMATED_STATES],
     schedule: &InputSchedule,
 ) -> [f64; ESTIMATED_STATES] {
-    let mut x = SVector::<f64, 5>::from_fn(|i, _| state.z[i]);
-    let longest = params.dt_s / f64::from(params.prediction_substeps.max(1));
+    let mut x = SVector::<f64, 5>::from_fn(|i, _| z[i]);
+    let longest = params.max_prediction_step_s;
     for &(duration_s, voltage_v) in schedule.pieces() {
         let u = Vector1::new(voltage_v);
         let substeps = (duration_s / longest).ceil().max(1.0);
@@ -516,30 +932,51 @@ fn predict<M: Model<5, 1> + ?Sized>(
             x = rk4_step(model, &x, &u, h);
         }
     }
-    [x[0], x[1], x[2], x[3], x[4], state.z[BIAS]]
+    [x[0], x[1], x[2], x[3], x[4], z[BIAS], z[CURRENT_OFFSET]]
 }
 
-/// The measurements' prediction at `z` with voltage `u`: the nonlinear accelerometer
-/// model, the others as the linear rows say.
-fn predicted_measurements<M: Model<5, 1> + ?Sized>(
+/// `exp(A dt)` of the augmented linear model, by scaling and squaring a fourth-order
+/// Taylor series (`|A dt / 2^s| <= 1/4`: the truncation is below 1e-5 of the result).
+fn transition(
+    params: &EstimatorParams,
+    dt: f64,
+) -> SMatrix<f64, ESTIMATED_STATES, ESTIMATED_STATES> {
+    let a = to_matrix(&params.a);
+    let norm = a.abs().row_sum().max() * dt;
+    let squarings = if norm > 0.25 {
+        (norm / 0.25).log2().ceil() as u32
+    } else {
+        0
+    };
+    let x = a * (dt / f64::from(1u32 << squarings.min(30)));
+    let identity = SMatrix::<f64, ESTIMATED_STATES, ESTIMATED_STATES>::identity();
+    let x2 = x * x;
+    let mut f = identity + x + x2 * 0.5 + x2 * x * (1.0 / 6.0) + x2 * x2 * (1.0 / 24.0);
+    for _ in 0..squarings.min(30) {
+        f = f * f;
+    }
+    f
+}
+
+/// The prediction of measurement `i` at `z` with voltage `u`: the nonlinear
+/// accelerometer model, the others linear.
+fn predicted_measurement<M: Model<5, 1> + ?Sized>(
     params: &EstimatorParams,
     model: &M,
-    z: &[f64; ESTIMATED_STATES],
+    z: &SVector<f64, ESTIMATED_STATES>,
     u: f64,
-) -> [f64; MEASUREMENTS] {
-    let x = SVector::<f64, 5>::from_fn(|i, _| z[i]);
-    let roll_acc = model.f(&x, &Vector1::new(u))[1];
-    let current = if params.current_measured {
-        z[4] / params.torque_constant_nm_per_a
-    } else {
-        0.0
-    };
-    [
-        z[1] + z[BIAS],
-        params.gravity_m_s2 * z[0].sin() - params.imu_height_m * roll_acc,
-        z[2],
-        current,
-    ]
+    i: usize,
+) -> f64 {
+    match i {
+        measurement::GYRO => z[1] + z[BIAS],
+        measurement::ACCEL => {
+            let x = SVector::<f64, 5>::from_fn(|j, _| z[j]);
+            let roll_acc = model.f(&x, &Vector1::new(u))[1];
+            params.gravity_m_s2 * z[0].sin() - params.imu_height_m * roll_acc
+        }
+        measurement::ENCODER => z[2],
+        _ => z[4] / params.torque_constant_nm_per_a + z[CURRENT_OFFSET],
+    }
 }
 
 /// The measurements of a raw sample, in the order of [`measurement`] (the current 0
@@ -558,86 +995,14 @@ fn measurements(params: &EstimatorParams, raw: &RawSensorSample) -> [f64; MEASUR
     ]
 }
 
-/// Predict and update: the new estimate, the innovation and its normalized square.
-fn kalman_update<M: Model<5, 1> + ?Sized>(
-    params: &EstimatorParams,
-    model: &M,
-    state: &EstimatorState,
-    raw: &RawSensorSample,
-    schedule: &InputSchedule,
-) -> ([f64; ESTIMATED_STATES], [f64; MEASUREMENTS], f64) {
-    let prior_z = predict(params, model, state, schedule);
-    let prior = SVector::<f64, ESTIMATED_STATES>::from(prior_z);
-    let y = SVector::<f64, MEASUREMENTS>::from(measurements(params, raw));
-    let predicted = SVector::<f64, MEASUREMENTS>::from(predicted_measurements(
-        params,
-        model,
-        &prior_z,
-        schedule.end_voltage_v(),
-    ));
-    // Without a current sense both the measurement and its prediction are 0.
-    let v = y - predicted;
-    let m = SMatrix::<f64, ESTIMATED_STATES, MEASUREMENTS>::from_fn(|i, j| params.gain[i][j]);
-    let s_inv = SMatrix::<f64, MEASUREMENTS, MEASUREMENTS>::from_fn(|i, j| {
-        params.innovation_information[i][j]
-    });
-    let posterior = prior + m * v;
-    let nis = v.dot(&(s_inv * v));
-    (
-        std::array::from_fn(|i| posterior[i]),
-        std::array::from_fn(|i| v[i]),
-        nis,
-    )
+fn to_matrix(
+    rows: &[[f64; ESTIMATED_STATES]; ESTIMATED_STATES],
+) -> SMatrix<f64, ESTIMATED_STATES, ESTIMATED_STATES> {
+    SMatrix::from_fn(|i, j| rows[i][j])
 }
 
-/// The complementary filter's update: the new estimate and the accelerometer's roll
-/// minus the gyro's prediction.
-fn complementary_update<M: Model<5, 1> + ?Sized>(
-    params: &EstimatorParams,
-    model: &M,
-    state: &EstimatorState,
-    raw: &RawSensorSample,
-    schedule: &InputSchedule,
-    elapsed_s: f64,
-) -> ([f64; ESTIMATED_STATES], f64) {
-    let dt = elapsed_s;
-    let tau = params.complementary_time_constant_s;
-    let (kp, ki) = (1.0 / tau, 1.0 / (4.0 * tau * tau));
-    let [roll, _, _, pendulum_rate, _, bias] = state.z;
-    let rate = raw.gyro_rad_s[0] - bias;
-    let accel_roll = raw.accel_m_s2[1].atan2(raw.accel_m_s2[2]);
-    let error = accel_roll - (roll + rate * dt);
-    let roll = roll + rate * dt + kp * dt * error;
-    let bias = bias - ki * dt * error;
-
-    let angle = encoder_angle_rad(raw);
-    let (last_angle, last_stamp) = state.last_encoder;
-    let elapsed = raw.stamp_ns.saturating_sub(last_stamp) as f64 * 1e-9;
-    // The plain difference: any low-pass on it adds a lag that, with the gain's large
-    // pendulum-rate entry, destabilizes the loop (the design's whole-loop check shows
-    // it: a first-order filter of two periods gives a spectral radius above 1).
-    let pendulum_rate = if elapsed > 0.0 {
-        (angle - last_angle) / elapsed
-    } else {
-        pendulum_rate
-    };
-    let torque = if params.current_measured && raw.raw_flags & RAW_CURRENT_MEASURED != 0 {
-        params.torque_constant_nm_per_a * raw.motor_current_a
-    } else {
-        // The motor's part of the model, from the last estimate and voltage.
-        predict(params, model, state, schedule)[4]
-    };
-    (
-        [
-            roll,
-            raw.gyro_rad_s[0] - bias,
-            angle,
-            pendulum_rate,
-            torque,
-            bias,
-        ],
-        error,
-    )
+fn diagonal(values: &[f64; ESTIMATED_STATES]) -> [[f64; ESTIMATED_STATES]; ESTIMATED_STATES] {
+    std::array::from_fn(|i| std::array::from_fn(|j| if i == j { values[i] } else { 0.0 }))
 }
 
 /// The estimator the controller runs in raw mode: its parameters, the plant the gain
@@ -660,9 +1025,10 @@ impl Estimator {
         }
     }
 
-    /// One tick on the newest raw sample (see [`estimate`]).
-    pub fn update(&mut self, raw: &RawSensorSample) -> Estimate {
-        let (next, out) = estimate(&self.params, &self.model, &self.state, raw);
+    /// One tick on the samples since the previous one, at the tick's time `now_ns`
+    /// (see [`estimate`]).
+    pub fn update(&mut self, batch: &RawBatch, now_ns: u64) -> Estimate {
+        let (next, out) = estimate(&self.params, &self.model, &self.state, batch, now_ns);
         self.state = next;
         out
     }
@@ -670,6 +1036,11 @@ impl Estimator {
     /// Records the command the tick gave ([`EstimatorState::commanded`]).
     pub fn commanded(&mut self, command: &MotorCommand) {
         self.state.commanded(command);
+    }
+
+    /// Its parameters.
+    pub fn params(&self) -> &EstimatorParams {
+        &self.params
     }
 }
 
@@ -709,6 +1080,20 @@ mod tests {
         }
     }
 
+    fn run(
+        params: &EstimatorParams,
+        model: &impl Model<5, 1>,
+        state: &EstimatorState,
+        samples: &[RawSensorSample],
+    ) -> (EstimatorState, Estimate) {
+        let mut batch = RawBatch::default();
+        for s in samples {
+            batch.push(*s);
+        }
+        let now_ns = samples.last().map_or(0, |s| s.stamp_ns);
+        estimate(params, model, state, &batch, now_ns)
+    }
+
     #[test]
     fn the_sample_is_stamped_by_its_older_measurement() {
         let e = Estimate::default();
@@ -723,26 +1108,59 @@ mod tests {
     }
 
     #[test]
-    fn a_sample_seen_before_changes_nothing_and_counts_no_repeat() {
+    fn duplicated_and_out_of_order_samples_are_dropped_and_counted() {
         let (params, model) = raw_design();
-        let (first, _) = estimate(&params, &model, &EstimatorState::default(), &upright(1));
-        assert_eq!(first.last_seq, 1);
-        // The same sample again: no update (no innovation), the estimate where it was,
-        // the IMU's repeat not counted.
-        let (again, out) = estimate(&params, &model, &first, &upright(1));
-        assert_eq!(out.innovation, [0.0; MEASUREMENTS]);
+        let (first, out) = run(&params, &model, &EstimatorState::default(), &[upright(1)]);
+        assert_eq!(
+            (first.last_seq, out.samples, out.dropped_samples),
+            (1, 0, 0)
+        );
+        // The same sample again, and one stamped before it under a new sequence number:
+        // neither is used, both are counted, the estimate is where it was.
+        let older = RawSensorSample {
+            seq: 7,
+            stamp_ns: 500_000,
+            ..upright(1)
+        };
+        let (again, out) = run(&params, &model, &first, &[upright(1), older]);
+        assert_eq!(out.samples, 0);
+        assert_eq!(out.dropped_samples, 2);
         assert_eq!(again.z, first.z);
-        assert_eq!(again.stuck_samples, 0);
+        assert_eq!(again.p, first.p);
         assert_eq!(again.last_seq, 1);
-        // New samples with identical IMU readings are counted, and the limit is a fault.
-        let mut state = again;
+        // In one batch, a duplicate between two new samples is dropped and the two are
+        // used in order.
+        let (next, out) = run(
+            &params,
+            &model,
+            &again,
+            &[upright(2), upright(2), upright(3)],
+        );
+        assert_eq!((out.samples, out.dropped_samples), (2, 3));
+        assert_eq!(next.last_seq, 3);
+        // A batch beyond its capacity keeps the newest and counts the rest.
+        let mut batch = RawBatch::default();
+        for seq in 0..(RAW_BATCH as u64 + 3) {
+            batch.push(upright(10 + seq));
+        }
+        assert_eq!(batch.samples().len(), RAW_BATCH);
+        assert_eq!(batch.overflowed(), 3);
+        assert_eq!(batch.samples()[0].seq, 13);
+        let (_, out) = estimate(&params, &model, &next, &batch, 0);
+        assert_eq!(out.dropped_samples, 3 + 3);
+    }
+
+    #[test]
+    fn repeated_imu_readings_are_a_stuck_imu() {
+        let (params, model) = raw_design();
+        let (mut state, _) = run(&params, &model, &EstimatorState::default(), &[upright(1)]);
         let mut faults = Vec::new();
         for seq in 2..2 + u64::from(params.imu_stuck_samples) {
             let raw = RawSensorSample {
                 gyro_rad_s: upright(1).gyro_rad_s,
                 ..upright(seq)
             };
-            let (next, out) = estimate(&params, &model, &state, &raw);
+            let (next, out) = run(&params, &model, &state, &[raw]);
             state = next;
             faults.push(out.fault);
         }
@@ -759,7 +1177,7 @@ mod tests {
     }
 
     /// The bicycle's exact measurements at state `x` under voltage `u` (no noise, no
-    /// bias, an encoder fine enough not to matter).
+    /// bias, no offset, an encoder fine enough not to matter).
     fn exact_sample(
         params: &EstimatorParams,
         model: &impl Model<5, 1>,
@@ -776,7 +1194,9 @@ mod tests {
             seq,
             stamp_ns,
             imu_stamp_ns: stamp_ns,
-            gyro_rad_s: [x[1], 0.0, 0.0],
+            // The y axis is no measurement of the filter's: a dither on it keeps a
+            // bicycle at rest from looking like a stuck IMU.
+            gyro_rad_s: [x[1], 1e-12 * seq as f64, 0.0],
             accel_m_s2: [
                 0.0,
                 g * x[0].sin() - h * roll_acc,
@@ -792,32 +1212,40 @@ mod tests {
     }
 
     #[test]
-    fn each_command_acts_from_its_stamp_even_on_a_late_tick() {
+    fn each_command_acts_from_its_stamp_and_the_estimate_reaches_the_tick() {
         // The oracle: a bicycle integrated finely with each voltage from its command's
-        // stamp, measured exactly 1.8 ms before each tick. Whatever the tick's timing,
-        // the filter's prediction of those measurements is then exact up to RK4's error:
-        // no innovation. The commands alternate by 20 V, as on the sensors' noise, and
-        // tick 12 runs 9 ms late (the case that once tripped the divergence check).
+        // stamp, measured exactly every millisecond, 1.8 ms old when a tick takes it.
+        // Whatever the tick's timing, the filter's prediction of those measurements is
+        // then exact up to RK4's error: no innovation. The commands alternate by 20 V,
+        // and tick 12 runs 9 ms late (the case that once tripped the divergence
+        // check). The estimate each tick gives is predicted to the tick's time: it
+        // matches the truth then.
         let (params, model) = raw_design();
         assert!(params.current_measured);
         let period_ns = (params.dt_s * 1e9).round() as u64;
         let delay_ns = 1_800_000;
         let wake_ns = |k: u64| 1_000_000_000 + k * period_ns + if k == 12 { 9_000_000 } else { 0 };
-        // Events in time order: (time, Some(voltage) for a command, None for a sample).
+        // Events in time order: (time, Some(voltage) for a tick's command, None for a
+        // sample).
         let mut events = Vec::new();
         for k in 0..30u64 {
-            events.push((wake_ns(k) - delay_ns, None));
             events.push((wake_ns(k), Some(if k % 2 == 0 { 10.0 } else { -10.0 })));
         }
-        events.sort_by_key(|e| e.0);
+        let mut t = wake_ns(0) - period_ns;
+        while t < wake_ns(29) {
+            events.push((t, None));
+            t += 1_000_000;
+        }
+        events.sort_by_key(|e| (e.0, e.1.is_some()));
         let mut x = SVector::<f64, 5>::zeros();
         let mut u = 0.0;
         let mut t_ns = events[0].0;
         let mut state = EstimatorState::default();
         let mut seq = 0;
         let mut worst = [0.0f64; MEASUREMENTS];
+        let mut arrived: Vec<RawSensorSample> = Vec::new();
+        let mut worst_tick_error = 0.0f64;
         for (at_ns, command) in events {
-            // The truth up to the event, in steps of at most 10 us.
             let span = (at_ns - t_ns) as f64 * 1e-9;
             let steps = (span / 1e-5).ceil().max(1.0);
             for _ in 0..steps as u32 {
@@ -827,15 +1255,27 @@ mod tests {
             match command {
                 None => {
                     seq += 1;
-                    let raw = exact_sample(&params, &model, &x, u, seq, at_ns);
-                    let (next, out) = estimate(&params, &model, &state, &raw);
-                    assert_eq!(out.fault, None, "sample {seq}");
-                    for (w, v) in worst.iter_mut().zip(out.innovation) {
-                        *w = w.max(v.abs());
-                    }
-                    state = next;
+                    arrived.push(exact_sample(&params, &model, &x, u, seq, at_ns));
                 }
                 Some(voltage_v) => {
+                    // The tick takes the samples at least the delay old.
+                    let (ready, later): (Vec<_>, Vec<_>) =
+                        arrived.iter().partition(|s| s.stamp_ns + delay_ns <= at_ns);
+                    arrived = later;
+                    let mut batch = RawBatch::default();
+                    for s in &ready {
+                        batch.push(*s);
+                    }
+                    let (next, out) = estimate(&params, &model, &state, &batch, at_ns);
+                    assert_eq!(out.fault, None, "tick at {at_ns}");
+                    assert_eq!(out.pushes, 0);
+                    if state.last_seq != 0 {
+                        for (w, n) in worst.iter_mut().zip(out.innovation) {
+                            *w = w.max(n.abs());
+                        }
+                        worst_tick_error = worst_tick_error.max((out.state[1] - x[1]).abs());
+                    }
+                    state = next;
                     u = voltage_v;
                     state.commanded(&MotorCommand {
                         stamp_ns: at_ns,
@@ -846,25 +1286,85 @@ mod tests {
                 }
             }
         }
-        // Against the innovation's own standard deviation: below 1e-4 of it (RK4 at the
-        // filter's substeps leaves a few 1e-6; the voltage held over the whole interval,
-        // as before, left 0.2 sigma on the gyro and 2.4 to 3.6 on the others).
-        let s = SMatrix::<f64, MEASUREMENTS, MEASUREMENTS>::from_fn(|i, j| {
-            params.innovation_information[i][j]
-        })
-        .try_inverse()
-        .expect("S");
+        // Against each measurement's noise: below 1e-3 of it (RK4 at the filter's steps
+        // leaves a few 1e-6).
         for (i, w) in worst.iter().enumerate() {
-            let sigma = s[(i, i)].sqrt();
+            let sigma = params.noise_variance[i].sqrt();
             assert!(
-                *w < 1e-4 * sigma,
+                *w < 1e-3 * sigma,
                 "measurement {i}: {w} against sigma {sigma}"
             );
         }
-        // A command the estimator has not yet passed stays pending (the next sample is
-        // before it), and none is lost.
-        assert_eq!(state.pending_commands, 1);
-        assert_eq!(state.pending[0].1, -10.0);
+        // The roll rate at the tick, from samples 1.8 ms or more old, within 1e-3 of
+        // the gyro's noise of one sample (without the prediction to the tick it would
+        // be off by the roll acceleration times the delay).
+        assert!(
+            worst_tick_error < 1e-3 * params.noise_variance[0].sqrt(),
+            "{worst_tick_error}"
+        );
+    }
+
+    #[test]
+    fn a_still_bicycle_converges_within_two_seconds_and_not_at_once() {
+        let (params, model) = raw_design();
+        let mut state = EstimatorState::default();
+        let mut converged_at = None;
+        for k in 1..=3000u64 {
+            let raw = RawSensorSample {
+                seq: k,
+                stamp_ns: 1_000_000 * k,
+                imu_stamp_ns: 1_000_000 * k,
+                // Never bit-identical (the stuck check), but no real noise.
+                gyro_rad_s: [1e-9 * (k % 7) as f64, 0.0, 0.0],
+                accel_m_s2: [0.0, 0.0, 9.81],
+                encoder_counts_per_rev: 4096,
+                raw_flags: RAW_CURRENT_MEASURED,
+                ..RawSensorSample::default()
+            };
+            let (next, out) = run(&params, &model, &state, &[raw]);
+            state = next;
+            if out.converged && converged_at.is_none() {
+                converged_at = Some(k);
+                assert!(out.not_converged_reason().is_none());
+            }
+            if k == 100 {
+                assert!(!out.converged, "converged after 0.1 s");
+                let reason = out.not_converged_reason().expect("a reason");
+                assert!(reason.contains("gyro bias sigma"), "{reason}");
+            }
+        }
+        let at = converged_at.expect("converged within 3 s") as f64 * 1e-3;
+        assert!(at < 2.0, "converged after {at} s");
+    }
+
+    #[test]
+    fn a_push_is_followed_within_a_few_samples() {
+        // The exact measurements of a bicycle whose roll rate jumps by 10 deg/s: the
+        // filter, whose model has no pushes, detects it and follows.
+        let (params, model) = raw_design();
+        let mut state = EstimatorState::default();
+        let mut x = SVector::<f64, 5>::zeros();
+        let mut errors = Vec::new();
+        for k in 1..=600u64 {
+            if k == 500 {
+                x[1] = 10f64.to_radians();
+            }
+            let raw = exact_sample(&params, &model, &x, 0.0, k, 1_000_000 * k);
+            let (next, out) = run(&params, &model, &state, &[raw]);
+            assert_eq!(out.fault, None, "sample {k}");
+            state = next;
+            if k >= 500 {
+                errors.push((out.state[1] - x[1]).abs());
+            }
+            x = rk4_step(&model, &x, &Vector1::new(0.0), 1e-3);
+        }
+        assert!(state.pushes >= 1);
+        // Within 5 samples the rate is within 1 % of the push.
+        assert!(
+            errors[5..].iter().all(|e| *e < 0.01 * 10f64.to_radians()),
+            "{:?}",
+            &errors[..10]
+        );
     }
 
     #[test]
@@ -888,7 +1388,7 @@ mod tests {
         assert_eq!(state.pending(), &[(50, 4.0), (60, 5.0)]);
         // The schedule over the next 20 ns from a sample stamped 45: 3 V for 5 ns,
         // 4 V for 10, 5 V for 5.
-        state.last_encoder.1 = 45;
+        state.last_stamp_ns = 45;
         let schedule = input_schedule(&state, 20e-9, true);
         let pieces: Vec<(f64, f64)> = schedule.pieces().to_vec();
         assert_eq!(pieces.len(), 3);
@@ -901,5 +1401,23 @@ mod tests {
         state.commanded(&MotorCommand::default());
         state.settle_all();
         assert_eq!((state.voltage_v, state.pending_commands), (0.0, 0));
+    }
+
+    #[test]
+    fn the_transition_matches_the_matrix_exponential() {
+        let (params, _) = raw_design();
+        for dt in [1e-3, 1e-2, 0.05] {
+            let f = transition(&params, dt);
+            let a = nalgebra::DMatrix::from_fn(ESTIMATED_STATES, ESTIMATED_STATES, |i, j| {
+                params.a[i][j] * dt
+            });
+            let e = standstill_dynamics::expm(&a).expect("expm");
+            let err = (0..ESTIMATED_STATES)
+                .flat_map(|i| (0..ESTIMATED_STATES).map(move |j| (i, j)))
+                .map(|(i, j)| (f[(i, j)] - e[(i, j)]).abs())
+                .fold(0.0, f64::max);
+            // The covariance's prediction needs far less than this.
+            assert!(err < 1e-7 * e.amax().max(1.0), "dt {dt}: {err}");
+        }
     }
 }

@@ -1,20 +1,36 @@
-//! The estimator's design at start-up: the augmented model, the measurement model of
-//! the sensors, their noise, and the steady-state Kalman gain from the control crate's
-//! Riccati solver on the dual problem; then the check that plant, estimator and gain
-//! together are stable (the separation principle says the closed loop's eigenvalues are
-//! the controller's and the estimator's; the check computes them from the whole loop
-//! rather than trusting that).
+//! The estimator's design at start-up: the augmented model (the plant's five states,
+//! the gyro's bias and the current sense's offset), the measurement model of the
+//! sensors, their noise per sample at the driver's rate, the model's noise, and the
+//! evidence that the filter and the loop around it work: the steady-state Kalman gain
+//! at the sample rate (from the control crate's Riccati solver on the dual problem),
+//! the time the bias and offset take to converge from a still bicycle, and the check
+//! that plant, estimator and gain together are stable (the separation principle says
+//! the closed loop's eigenvalues are the controller's and the estimator's; the check
+//! computes them from the whole loop, sample by sample within each tick, rather than
+//! trusting that).
 
 use nalgebra::{DMatrix, SMatrix, Vector1, Vector5};
 use standstill_control::Complex64;
 use standstill_control::analysis::{eigenvalues, spectral_radius};
 use standstill_control::estimation::dlqe;
-use standstill_dynamics::{GRAVITY_M_S2, linearize};
+use standstill_dynamics::{GRAVITY_M_S2, expm, linearize};
 
 use crate::ControllerError;
-use crate::config::{EstimatorKind, LoadedConfig, SensorsConfig};
-use crate::estimator::{BIAS, ESTIMATED_STATES, EstimatorParams, MEASUREMENTS, measurement};
+use crate::config::{LoadedConfig, SensorsConfig};
+use crate::estimator::{
+    BIAS, CURRENT_OFFSET, ESTIMATED_STATES, EstimatorParams, MEASUREMENTS, measurement,
+};
 use crate::gains::{Synthesis, eigenvalue_lines, plant};
+
+/// The motor torque's process noise, N m/sqrt(s): the motor model is good (a current
+/// sense measures its torque directly), so a little, for what it leaves out.
+const TORQUE_NOISE_DENSITY: f64 = 0.001;
+/// The pendulum rate's standard deviation at the first sample, rad/s (the bicycle is
+/// near rest when the daemon starts).
+const INITIAL_PENDULUM_RATE_STD: f64 = 0.2;
+/// The roll's standard deviation at the first sample, rad (from the accelerometer's
+/// direction, which a roll acceleration tilts).
+const INITIAL_ROLL_STD: f64 = 0.05;
 
 /// The designed estimator and the evidence that the loop around it is stable.
 #[derive(Debug, Clone, PartialEq)]
@@ -24,33 +40,42 @@ pub struct EstimatorDesign {
     /// The standard deviations of one sample's measurement noise the design assumed,
     /// in the order of [`measurement`] (SI units; the current's 0 when not measured).
     pub noise_std: [f64; MEASUREMENTS],
-    /// Eigenvalues of the estimator's error dynamics `(I - M C) A` (Kalman), or of
-    /// the complementary filter's roll and bias loop.
+    /// Samples per tick the design assumed (the driver's rate over the loop's).
+    pub samples_per_tick: usize,
+    /// Eigenvalues of the steady-state filter's error dynamics per sample.
     pub estimator_eigenvalues: Vec<Complex64>,
-    /// The Kalman filter's own prediction of its error after an update: the square
-    /// roots of the diagonal of `(I - M C) P`, in the order of the estimated state
-    /// (`None` for the complementary filter, which has no such model).
-    pub posterior_std: Option<[f64; ESTIMATED_STATES]>,
-    /// Eigenvalues of the whole loop: plant, estimator and gain (11 states).
+    /// The steady-state filter's own prediction of its error after an update: the
+    /// square roots of the diagonal of its posterior covariance, in the order of the
+    /// estimated state.
+    pub posterior_std: [f64; ESTIMATED_STATES],
+    /// The time from the first sample of a still bicycle until the bias's and the
+    /// offset's standard deviations are below their arming limits, s (`None`: not
+    /// within a minute).
+    pub convergence_time_s: Option<f64>,
+    /// Eigenvalues of the whole loop over one tick: plant, estimator and gain (12
+    /// states).
     pub closed_loop_eigenvalues: Vec<Complex64>,
     /// Their largest modulus (< 1: stable).
     pub spectral_radius: f64,
 }
 
 /// The standard deviation of one sample of a sensor with white-noise density
-/// `density` (per sqrt(Hz)), filtered to the loop's Nyquist frequency: the driver
-/// delivers one sample a period, low-pass filtered to half the loop's rate.
-pub fn sample_noise_std(density: f64, rate_hz: f64) -> f64 {
-    density * (rate_hz / 2.0).sqrt()
+/// `density` (per sqrt(Hz)) sampled at `sample_rate_hz`, its anti-aliasing filter at
+/// half that rate.
+pub fn sample_noise_std(density: f64, sample_rate_hz: f64) -> f64 {
+    density * (sample_rate_hz / 2.0).sqrt()
 }
 
 /// The noise of one sample of each measurement, SI units, from the `[sensors]`
-/// figures at `rate_hz`.
-pub fn measurement_noise_std(sensors: &SensorsConfig, rate_hz: f64) -> [f64; MEASUREMENTS] {
-    let gyro = sample_noise_std(sensors.gyro_noise_density_deg_s_rt_hz.to_radians(), rate_hz);
+/// figures at `sample_rate_hz`.
+pub fn measurement_noise_std(sensors: &SensorsConfig, sample_rate_hz: f64) -> [f64; MEASUREMENTS] {
+    let gyro = sample_noise_std(
+        sensors.gyro_noise_density_deg_s_rt_hz.to_radians(),
+        sample_rate_hz,
+    );
     let accel = sample_noise_std(
         sensors.accel_noise_density_ug_rt_hz * 1e-6 * GRAVITY_M_S2,
-        rate_hz,
+        sample_rate_hz,
     );
     // Quantization: uniform over one count.
     let count = std::f64::consts::TAU / f64::from(4 * sensors.encoder_lines);
@@ -76,10 +101,10 @@ pub fn design_estimator(
 ) -> Result<EstimatorDesign, ControllerError> {
     let sensors = &loaded.config.sensors;
     let dt = synthesis.dt_s;
+    let sample_period = 1.0 / sensors.sample_rate_hz;
     let kt = synthesis.torque_constant_nm_per_a();
     let h = sensors.imu_height_m;
     let model = plant(&synthesis.preset, &loaded.origin)?;
-    // The roll acceleration's row of the continuous model: what the accelerometer adds.
     let (ac, bc) = linearize(&model, &Vector5::zeros(), &Vector1::zeros());
     let synthesis_error = |step| move |source| ControllerError::Synthesis { step, source };
 
@@ -87,12 +112,10 @@ pub fn design_estimator(
     let mut b = [0.0; ESTIMATED_STATES];
     for i in 0..5 {
         for (j, entry) in a[i].iter_mut().enumerate().take(5) {
-            *entry = synthesis.a_discrete[(i, j)];
+            *entry = ac[(i, j)];
         }
-        b[i] = synthesis.b_discrete[(i, 0)];
+        b[i] = bc[(i, 0)];
     }
-    a[BIAS][BIAS] = 1.0;
-
     let mut c = [[0.0; ESTIMATED_STATES]; MEASUREMENTS];
     let mut d = [0.0; MEASUREMENTS];
     c[measurement::GYRO][1] = 1.0;
@@ -106,35 +129,46 @@ pub fn design_estimator(
     c[measurement::ENCODER][2] = 1.0;
     if sensors.current_measured {
         c[measurement::CURRENT][4] = 1.0 / kt;
+        c[measurement::CURRENT][CURRENT_OFFSET] = 1.0;
+    } else {
+        // Without a current sense the offset is no quantity at all: a decaying mode
+        // that nothing excites or measures, 0 throughout (a mode at 1 that no
+        // measurement sees would leave the Riccati equation without a solution).
+        a[CURRENT_OFFSET][CURRENT_OFFSET] = -1.0;
     }
 
-    let noise_std = measurement_noise_std(sensors, loaded.config.rate_hz);
-    let ny = if sensors.current_measured { 4 } else { 3 };
-    let (gain, innovation_information, estimator_eigenvalues, posterior_std) =
-        match sensors.estimator {
-            EstimatorKind::Kalman => {
-                let k = kalman_gain(sensors, dt, &a, &c, &noise_std, ny)
-                    .map_err(synthesis_error("the estimator's Riccati equation"))?;
-                (k.gain, k.information, k.poles, Some(k.posterior_std))
-            }
-            EstimatorKind::Complementary => {
-                // The roll/bias loop `e -> (1/tau, 1/(4 tau^2))`, discretized: a
-                // double pole at 1 - dt / (2 tau).
-                let pole = 1.0 - dt / (2.0 * sensors.complementary_time_constant_s);
-                (
-                    [[0.0; MEASUREMENTS]; ESTIMATED_STATES],
-                    [[0.0; MEASUREMENTS]; MEASUREMENTS],
-                    vec![Complex64::new(pole, 0.0); 2],
-                    None,
-                )
-            }
-        };
+    let noise_std = measurement_noise_std(sensors, sensors.sample_rate_hz);
+    let mut process_noise = [0.0; ESTIMATED_STATES];
+    process_noise[1] = sensors.model_roll_acc_noise_rad_s2_rt_hz.powi(2);
+    process_noise[3] = sensors.model_pendulum_acc_noise_rad_s2_rt_hz.powi(2);
+    process_noise[4] = TORQUE_NOISE_DENSITY.powi(2);
+    process_noise[BIAS] = sensors.gyro_bias_walk_deg_s_rt_s.to_radians().powi(2);
+    process_noise[CURRENT_OFFSET] = if sensors.current_measured {
+        sensors.current_offset_walk_a_rt_s.powi(2)
+    } else {
+        0.0
+    };
+    let count = std::f64::consts::TAU / f64::from(4 * sensors.encoder_lines);
+    let initial_std = [
+        INITIAL_ROLL_STD,
+        sensors.initial_gyro_bias_deg_s.to_radians() + noise_std[measurement::GYRO],
+        count,
+        INITIAL_PENDULUM_RATE_STD,
+        kt * (sensors.initial_current_offset_a + noise_std[measurement::CURRENT]),
+        sensors.initial_gyro_bias_deg_s.to_radians(),
+        if sensors.current_measured {
+            sensors.initial_current_offset_a
+        } else {
+            0.0
+        },
+    ];
     let params = EstimatorParams {
         kind: sensors.estimator,
         dt_s: dt,
+        sample_period_s: sample_period,
         // RK4 steps of at most 2 ms: accurate for the motor's and the pendulum's
         // time constants (tens of ms) at every loop rate.
-        prediction_substeps: (dt / 0.002).ceil().max(1.0) as u32,
+        max_prediction_step_s: 0.002,
         imu_height_m: h,
         gravity_m_s2: GRAVITY_M_S2,
         torque_constant_nm_per_a: kt,
@@ -142,17 +176,47 @@ pub fn design_estimator(
         b,
         c,
         d,
-        gain,
-        innovation_information,
+        noise_variance: noise_std.map(|s| s * s),
+        process_noise,
+        initial_std,
+        push_gate_sigma: sensors.push_gate_sigma,
+        push_roll_rate_rad_s: sensors.push_roll_rate_deg_s.to_radians(),
         current_measured: sensors.current_measured,
-        complementary_time_constant_s: sensors.complementary_time_constant_s,
         innovation_limit: sensors.innovation_limit,
         innovation_window_s: sensors.innovation_window_s,
         imu_stuck_samples: sensors.imu_stuck_samples,
         gyro_range_rad_s: sensors.gyro_range_deg_s.to_radians(),
         accel_range_m_s2: sensors.accel_range_g * GRAVITY_M_S2,
+        // Set from the steady state below.
+        arm_gyro_bias_std_rad_s: f64::INFINITY,
+        arm_current_offset_std_a: f64::INFINITY,
     };
-    let closed = whole_loop(&params, &synthesis.gains);
+    let discrete =
+        DiscreteModel::of(&params, sample_period).map_err(|_| ControllerError::Synthesis {
+            step: "the estimator's discrete model",
+            source: standstill_control::ControlError::Inaccurate {
+                what: "exp(A T) of the estimator's model",
+                detail: "the matrix exponential failed".into(),
+            },
+        })?;
+    let kalman = steady_state(&params, &discrete)
+        .map_err(synthesis_error("the estimator's Riccati equation"))?;
+    let mut params = params;
+    // Settled (within the ratio of its steady state) or good enough, whichever comes
+    // first.
+    params.arm_gyro_bias_std_rad_s = (sensors.arm_settled_ratio * kalman.posterior_std[BIAS])
+        .max(sensors.arm_gyro_bias_std_deg_s.to_radians());
+    params.arm_current_offset_std_a = (sensors.arm_settled_ratio
+        * kalman.posterior_std[CURRENT_OFFSET])
+        .max(sensors.arm_current_offset_std_a);
+    let samples_per_tick = (dt / sample_period).round().max(1.0) as usize;
+    let closed = whole_loop(
+        &params,
+        &discrete,
+        &kalman.gain,
+        &synthesis.gains,
+        samples_per_tick,
+    );
     let closed_loop_eigenvalues =
         eigenvalues(&closed).map_err(synthesis_error("eigenvalues of the whole loop"))?;
     let rho =
@@ -164,166 +228,174 @@ pub fn design_estimator(
         });
     }
     Ok(EstimatorDesign {
+        convergence_time_s: convergence_time(&params, &discrete),
         params,
         noise_std,
-        estimator_eigenvalues,
-        posterior_std,
+        samples_per_tick,
+        estimator_eigenvalues: kalman.poles,
+        posterior_std: kalman.posterior_std,
         closed_loop_eigenvalues,
         spectral_radius: rho,
     })
 }
 
-/// The steady-state Kalman filter's pieces.
+/// The augmented model over one sample period: `z+ = F z + G u`, and the process
+/// noise's covariance over it.
+struct DiscreteModel {
+    f: DMatrix<f64>,
+    g: DMatrix<f64>,
+    q: DMatrix<f64>,
+}
+
+impl DiscreteModel {
+    /// Zero-order hold of the continuous model at period `t`; `Q = diag(q) t`, as the
+    /// filter predicts its covariance.
+    fn of(params: &EstimatorParams, t: f64) -> Result<Self, standstill_dynamics::DynamicsError> {
+        let n = ESTIMATED_STATES;
+        // exp([[A, B], [0, 0]] t) holds exp(A t) and the integral of exp(A s) B.
+        let mut m = DMatrix::zeros(n + 1, n + 1);
+        for i in 0..n {
+            for j in 0..n {
+                m[(i, j)] = params.a[i][j] * t;
+            }
+            m[(i, n)] = params.b[i] * t;
+        }
+        let e = expm(&m)?;
+        Ok(Self {
+            f: e.view((0, 0), (n, n)).into_owned(),
+            g: e.view((0, n), (n, 1)).into_owned(),
+            q: DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+                n,
+                params.process_noise.iter().map(|q| q * t),
+            )),
+        })
+    }
+}
+
+/// The steady-state Kalman filter's pieces, at the sample rate.
 struct KalmanPieces {
-    gain: [[f64; MEASUREMENTS]; ESTIMATED_STATES],
-    information: [[f64; MEASUREMENTS]; MEASUREMENTS],
+    gain: DMatrix<f64>,
     poles: Vec<Complex64>,
     posterior_std: [f64; ESTIMATED_STATES],
 }
 
-/// The update gain, `S^-1`, the error dynamics' eigenvalues and the posterior
-/// standard deviations of the steady-state Kalman filter, by the discrete Riccati
-/// equation of the dual problem.
-fn kalman_gain(
-    sensors: &SensorsConfig,
-    dt: f64,
-    a: &[[f64; ESTIMATED_STATES]; ESTIMATED_STATES],
-    c: &[[f64; ESTIMATED_STATES]; MEASUREMENTS],
-    noise_std: &[f64; MEASUREMENTS],
-    ny: usize,
+/// The update gain, the error dynamics' eigenvalues and the posterior standard
+/// deviations of the steady-state filter, by the discrete Riccati equation of the dual
+/// problem (the filter's own covariance converges to its solution at rest).
+fn steady_state(
+    params: &EstimatorParams,
+    model: &DiscreteModel,
 ) -> Result<KalmanPieces, standstill_control::ControlError> {
     let n = ESTIMATED_STATES;
-    let a = DMatrix::from_fn(n, n, |i, j| a[i][j]);
-    let c = DMatrix::from_fn(ny, n, |i, j| c[i][j]);
-    let r = DMatrix::from_fn(
-        ny,
-        ny,
-        |i, j| if i == j { noise_std[i].powi(2) } else { 0.0 },
-    );
-    // Process noise: random accelerations of the roll and the pendulum over a period,
-    // a little on the torque, and the bias's random walk.
-    let mut q = DMatrix::zeros(n, n);
-    q[(1, 1)] = (sensors.model_roll_acc_noise_rad_s2 * dt).powi(2);
-    q[(3, 3)] = (sensors.model_pendulum_acc_noise_rad_s2 * dt).powi(2);
-    q[(4, 4)] = 1e-6;
-    q[(BIAS, BIAS)] = sensors.gyro_bias_walk_deg_s_rt_s.to_radians().powi(2) * dt;
-    // The control crate's steady-state Kalman filter (the Riccati equation of the
-    // dual problem), with G = I: the process noise is given on the state directly.
-    let kalman = dlqe(&a, &DMatrix::identity(n, n), &c, &q, &r, None)?;
-    let m = &kalman.m;
-    let s_inv = kalman
-        .innovation_covariance
-        .clone()
-        .try_inverse()
-        .ok_or_else(|| standstill_control::ControlError::Inaccurate {
-            what: "the innovation covariance C P C' + R",
-            detail: "singular".into(),
-        })?;
-    let posterior_std: [f64; ESTIMATED_STATES] =
-        std::array::from_fn(|i| kalman.p_updated[(i, i)].max(0.0).sqrt());
-    // The error dynamics of the update form, (I - M C) A, have the eigenvalues of the
-    // predictor's A - L C (python-control's E): A (I - M C) is similar to it.
-    let poles = kalman.poles.clone();
-    let mut gain = [[0.0; MEASUREMENTS]; ESTIMATED_STATES];
-    let mut information = [[0.0; MEASUREMENTS]; MEASUREMENTS];
-    for i in 0..n {
-        for j in 0..ny {
-            gain[i][j] = m[(i, j)];
+    let ny = params.measurements_used();
+    let c = DMatrix::from_fn(ny, n, |i, j| params.c[i][j]);
+    let r = DMatrix::from_fn(ny, ny, |i, j| {
+        if i == j {
+            params.noise_variance[i]
+        } else {
+            0.0
         }
-    }
-    for i in 0..ny {
-        for j in 0..ny {
-            information[i][j] = s_inv[(i, j)];
-        }
-    }
+    });
+    let kalman = dlqe(&model.f, &DMatrix::identity(n, n), &c, &model.q, &r, None)?;
+    let posterior_std = std::array::from_fn(|i| kalman.p_updated[(i, i)].max(0.0).sqrt());
     Ok(KalmanPieces {
-        gain,
-        information,
-        poles,
+        gain: kalman.m.clone(),
+        poles: kalman.poles.clone(),
         posterior_std,
     })
 }
 
-/// The linear loop of plant `x`, estimator `z` and gain (`u = -K z[..5]`), one tick:
-/// predict with `u`, measure the plant after the step, update. Built column by column
-/// from the same update the estimator runs, so it checks the loop that runs. For the
-/// complementary filter the estimator is modelled by its linear roll/bias loop, with
-/// the rates and the pendulum as measured (its linearization about upright).
-fn whole_loop(params: &EstimatorParams, gains: &[f64; 5]) -> DMatrix<f64> {
-    let n = 5 + ESTIMATED_STATES;
-    let a = SMatrix::<f64, ESTIMATED_STATES, ESTIMATED_STATES>::from_fn(|i, j| params.a[i][j]);
-    let b = SMatrix::<f64, ESTIMATED_STATES, 1>::from_fn(|i, _| params.b[i]);
-    let c = SMatrix::<f64, MEASUREMENTS, ESTIMATED_STATES>::from_fn(|i, j| params.c[i][j]);
-    let d = SMatrix::<f64, MEASUREMENTS, 1>::from_fn(|i, _| params.d[i]);
-    let m = SMatrix::<f64, ESTIMATED_STATES, MEASUREMENTS>::from_fn(|i, j| params.gain[i][j]);
-    let mut columns = DMatrix::zeros(n, n);
-    for k in 0..n {
-        let mut x = SMatrix::<f64, ESTIMATED_STATES, 1>::zeros();
-        let mut z = SMatrix::<f64, ESTIMATED_STATES, 1>::zeros();
+/// The time the filter's covariance, started at its initial one on a still bicycle,
+/// takes to bring the bias's and the offset's standard deviations below their arming
+/// limits, s; `None` when a minute does not. The same recursion the filter runs,
+/// without the data (the covariance does not depend on it, but for pushes and the
+/// encoder's edges, of which a still pendulum has none).
+fn convergence_time(params: &EstimatorParams, model: &DiscreteModel) -> Option<f64> {
+    let n = ESTIMATED_STATES;
+    let f = SMatrix::<f64, ESTIMATED_STATES, ESTIMATED_STATES>::from_fn(|i, j| model.f[(i, j)]);
+    let mut p = SMatrix::<f64, ESTIMATED_STATES, ESTIMATED_STATES>::from_fn(|i, j| {
+        if i == j {
+            params.initial_std[i].powi(2)
+        } else {
+            0.0
+        }
+    });
+    let samples = (60.0 / params.sample_period_s).round() as usize;
+    for k in 1..=samples {
+        p = f * p * f.transpose();
+        for i in 0..n {
+            p[(i, i)] += params.process_noise[i] * params.sample_period_s;
+        }
+        for i in (0..params.measurements_used()).filter(|&i| i != measurement::ENCODER) {
+            let h = nalgebra::SVector::<f64, ESTIMATED_STATES>::from(params.c[i]);
+            let ph = p * h;
+            let s = h.dot(&ph) + params.noise_variance[i];
+            p -= ph * ph.transpose() / s;
+        }
+        let bias_ok = p[(BIAS, BIAS)].sqrt() <= params.arm_gyro_bias_std_rad_s;
+        let offset_ok = !params.current_measured
+            || p[(CURRENT_OFFSET, CURRENT_OFFSET)].sqrt() <= params.arm_current_offset_std_a;
+        if bias_ok && offset_ok {
+            return Some(k as f64 * params.sample_period_s);
+        }
+    }
+    None
+}
+
+/// The linear loop of plant `x`, estimator `z` and gain over one tick: the voltage
+/// `u = -K z[..5]` held, then `samples` times the plant advances one sample period and
+/// the estimator predicts and updates with the steady-state gain. Built column by
+/// column from the same update the estimator runs, so it checks the loop that runs.
+fn whole_loop(
+    params: &EstimatorParams,
+    model: &DiscreteModel,
+    gain: &DMatrix<f64>,
+    gains: &[f64; 5],
+    samples: usize,
+) -> DMatrix<f64> {
+    let n = ESTIMATED_STATES;
+    let ny = params.measurements_used();
+    let f = &model.f;
+    let g = &model.g;
+    let c = DMatrix::from_fn(ny, n, |i, j| params.c[i][j]);
+    let d = DMatrix::from_fn(ny, 1, |i, _| params.d[i]);
+    let mut columns = DMatrix::zeros(5 + n, 5 + n);
+    for k in 0..5 + n {
+        let mut x = DMatrix::zeros(n, 1);
+        let mut z = DMatrix::zeros(n, 1);
         if k < 5 {
             x[k] = 1.0;
         } else {
             z[k - 5] = 1.0;
         }
         let u: f64 = -(0..5).map(|i| gains[i] * z[i]).sum::<f64>();
-        // The plant (its bias entry stays 0: the true bias is a constant offset).
-        let mut x_next = a * x + b * u;
-        x_next[BIAS] = 0.0;
-        let z_next = match params.kind {
-            EstimatorKind::Kalman => {
-                let prior = a * z + b * u;
-                let y = c * x_next + d * u;
-                prior + m * (y - c * prior - d * u)
-            }
-            EstimatorKind::Complementary => {
-                let dt = params.dt_s;
-                let tau = params.complementary_time_constant_s;
-                let (kp, ki) = (1.0 / tau, 1.0 / (4.0 * tau * tau));
-                // Gyro = true rate (the bias is a state of the filter only); the
-                // accelerometer's roll linearized, atan2(f_y, f_z) ~ f_y / g: its linear
-                // row over g, which is roll - h roll_acc / g.
-                let accel_roll = ((c * x_next)[measurement::ACCEL] + d[measurement::ACCEL] * u)
-                    / params.gravity_m_s2;
-                let rate = x_next[1] - z[BIAS];
-                let error = accel_roll - (z[0] + rate * dt);
-                let mut next = SMatrix::<f64, ESTIMATED_STATES, 1>::zeros();
-                next[0] = z[0] + rate * dt + kp * dt * error;
-                next[BIAS] = z[BIAS] - ki * dt * error;
-                next[1] = x_next[1] - next[BIAS];
-                next[2] = x_next[2];
-                // The encoder's difference over the period.
-                next[3] = (x_next[2] - z[2]) / dt;
-                next[4] = if params.current_measured {
-                    x_next[4]
-                } else {
-                    (a * z + b * u)[4]
-                };
-                next
-            }
-        };
-        for i in 0..5 {
-            columns[(i, k)] = x_next[i];
+        for _ in 0..samples {
+            // The plant (its bias and offset stay 0: the truth is a constant offset).
+            x = f * &x + g * u;
+            x[BIAS] = 0.0;
+            x[CURRENT_OFFSET] = 0.0;
+            let prior = f * &z + g * u;
+            let y = &c * &x + &d * u;
+            z = &prior + gain * (y - &c * &prior - &d * u);
         }
-        for i in 0..ESTIMATED_STATES {
-            columns[(5 + i, k)] = z_next[i];
+        for i in 0..5 {
+            columns[(i, k)] = x[i];
+        }
+        for i in 0..n {
+            columns[(5 + i, k)] = z[i];
         }
     }
     columns
 }
 
 impl EstimatorDesign {
-    /// A human-readable report: the assumed noise, the estimator's poles and the
-    /// whole loop's.
+    /// A human-readable report: the assumed noise, the estimator's poles, its
+    /// convergence and the whole loop's poles.
     pub fn report(&self) -> String {
-        let kind = match self.params.kind {
-            EstimatorKind::Kalman => {
-                "steady-state Kalman filter (6 states: the plant's and the gyro bias)"
-            }
-            EstimatorKind::Complementary => "complementary filter",
-        };
         let [gyro, accel, encoder, current] = self.noise_std;
         let mut out = format!(
-            "estimator: {kind}\n  noise per sample: gyro {:.3e} rad/s, accel {:.3e} m/s^2, encoder {:.3e} rad, current {}\nestimator eigenvalues:\n",
+            "estimator: extended Kalman filter (7 states: the plant's, the gyro bias, the current offset), {} samples a tick\n  noise per sample: gyro {:.3e} rad/s, accel {:.3e} m/s^2, encoder {:.3e} rad, current {}\n  converges (bias sigma <= {:.3} deg/s{}) {}\nestimator eigenvalues (per sample):\n",
+            self.samples_per_tick,
             gyro,
             accel,
             encoder,
@@ -331,10 +403,23 @@ impl EstimatorDesign {
                 format!("{current:.3e} A")
             } else {
                 "not measured (from the model)".to_string()
+            },
+            self.params.arm_gyro_bias_std_rad_s.to_degrees(),
+            if self.params.current_measured {
+                format!(
+                    ", offset sigma <= {:.1} mA",
+                    1e3 * self.params.arm_current_offset_std_a
+                )
+            } else {
+                String::new()
+            },
+            match self.convergence_time_s {
+                Some(t) => format!("{t:.2} s after the first sample of a still bicycle"),
+                None => "not within a minute".to_string(),
             }
         );
         out.push_str(&eigenvalue_lines(&self.estimator_eigenvalues));
-        out.push_str("eigenvalues of plant, estimator and gain together:\n");
+        out.push_str("eigenvalues of plant, estimator and gain together (per tick):\n");
         out.push_str(&eigenvalue_lines(&self.closed_loop_eigenvalues));
         out.push_str(&format!(
             "spectral radius {:.6} < 1: the loop with the estimator is stable",

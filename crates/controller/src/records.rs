@@ -82,6 +82,13 @@ pub fn estimate_record(tick: u64, e: &Estimate) -> EstimateRecord {
         nis: e.nis,
         nis_average: e.nis_average,
         fault: e.fault.map_or(0, |f| f.code()),
+        current_offset_a: e.current_offset_a,
+        gyro_bias_std_rad_s: e.gyro_bias_std_rad_s(),
+        current_offset_std_a: e.current_offset_std_a(),
+        samples: e.samples,
+        dropped_samples: e.dropped_samples,
+        pushes: e.pushes,
+        converged: e.converged,
     }
 }
 

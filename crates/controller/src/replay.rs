@@ -148,6 +148,13 @@ pub fn logged_inputs(log: &LogContents) -> Result<Vec<(SensorSample, TickInput)>
         .get(CHANNEL_ESTIMATE)
         .filter(|c| !c.is_empty())
         .and_then(|c| c.integers.get("fault"));
+    // And whether it had converged (an arm before it had was refused); a log written
+    // before the column existed has none, and its arms were not held back.
+    let estimator_converged = log
+        .channels
+        .get(CHANNEL_ESTIMATE)
+        .filter(|c| !c.is_empty())
+        .and_then(|c| c.integers.get("converged"));
     // The MPC's proposals (controller = "mpc"); a DLQR log's are all 0 (none), and a
     // log written before proposals existed has none either.
     let controller = log.channels.get(CHANNEL_CONTROLLER);
@@ -181,6 +188,9 @@ pub fn logged_inputs(log: &LogContents) -> Result<Vec<(SensorSample, TickInput)>
                 estimator_fault: estimator_faults
                     .and_then(|f| f.get(i))
                     .and_then(|&code| EstimatorFault::from_code(u32::try_from(code).ok()?)),
+                estimator_not_converged: estimator_converged
+                    .and_then(|c| c.get(i))
+                    .is_some_and(|&converged| converged == 0),
                 proposal: proposals
                     .and_then(|p| p.get(i))
                     .map_or(Proposal::None, |&code| {
@@ -227,6 +237,7 @@ pub fn replay_ticks(
             let logged = LoggedTick {
                 sample,
                 estimator_fault: input.estimator_fault,
+                estimator_not_converged: input.estimator_not_converged,
                 proposal: input.proposal,
             };
             let time = TickTime {

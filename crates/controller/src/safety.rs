@@ -327,6 +327,9 @@ pub enum RequestResult {
     RefusedSwitchOpen,
     /// Arm refused: a fault is latched; disarm first.
     RefusedLatched,
+    /// Arm refused: the estimator has not converged (raw mode; the status gives its
+    /// bias's and offset's standard deviations).
+    RefusedNotConverged,
 }
 
 // `ControllerRecord::request_result` and the status service's `last_request_result`.
@@ -339,6 +342,7 @@ wire_table! {
         RefusedOutsideEnvelope = 4, "refused_outside_envelope";
         RefusedSwitchOpen = 5, "refused_switch_open";
         RefusedLatched = 6, "refused_latched";
+        RefusedNotConverged = 7, "refused_not_converged";
     }
 }
 
@@ -360,6 +364,9 @@ impl RequestResult {
             }
             Self::RefusedSwitchOpen => "refused: the arming switch on the bicycle is open",
             Self::RefusedLatched => "refused: a fault is latched; disarm first",
+            Self::RefusedNotConverged => {
+                "refused: the estimator has not converged (hold the bicycle still a moment)"
+            }
         }
     }
 }

@@ -131,6 +131,9 @@ pub struct TickInput {
     pub request: ArmAction,
     /// Raw mode: the estimator's fault in this tick, if any (`None` in ideal mode).
     pub estimator_fault: Option<EstimatorFault>,
+    /// Raw mode: the estimator has not converged yet (its bias or offset not known
+    /// well enough), so an arm is refused (`false` in ideal mode).
+    pub estimator_not_converged: bool,
     /// `controller = "mpc"`: the MPC's proposal for this tick (`Proposal::None` for
     /// the DLQR law). Used only while balancing, and only when it is a finite voltage;
     /// otherwise the DLQR law acts.
@@ -332,6 +335,8 @@ pub fn step(
                 Some(RequestResult::RefusedSwitchOpen)
             } else if !near_upright(sample, limits) {
                 Some(RequestResult::RefusedOutsideEnvelope)
+            } else if tick.estimator_not_converged {
+                Some(RequestResult::RefusedNotConverged)
             } else {
                 None
             };
@@ -438,6 +443,7 @@ mod tests {
             missed_ticks: 0,
             request: ArmAction::Arm,
             estimator_fault: None,
+            estimator_not_converged: false,
             proposal: Proposal::None,
         }
     }
@@ -476,6 +482,7 @@ mod tests {
                 missed_ticks: 0,
                 request: requests.get(i).copied().unwrap_or_default(),
                 estimator_fault: None,
+                estimator_not_converged: false,
                 proposal: Proposal::None,
             };
             let r = step(&state, s, tick, p);
@@ -794,6 +801,7 @@ mod tests {
                         ArmAction::None
                     },
                     estimator_fault: None,
+                    estimator_not_converged: false,
                     proposal: Proposal::None,
                 },
                 &p,
@@ -963,6 +971,7 @@ mod tests {
             missed_ticks: 0,
             request: ArmAction::None,
             estimator_fault: None,
+            estimator_not_converged: false,
             proposal: Proposal::None,
         };
         let (_, c, r) = step(&ControllerState::new(), &sample(1), tick, &params());

@@ -1,45 +1,34 @@
-//! The table of balancing on raw sensors: for the exact state and each estimator, at
-//! the default noise and at 3x, the largest recovered kick, the settling time and peak
-//! voltage of a 10 deg/s kick, the RMS roll at rest, and the roll estimate's error.
+//! The table of balancing on raw sensors: for each lateral preset, balancing on the
+//! exact state and on the estimator at the datasheet noise and at three times it, what
+//! the motor does at rest (the voltage's RMS, its peak to peak and the RMS of its change
+//! from tick to tick, from 2 s after arming), the true roll at rest, the peak roll after
+//! an arm at the first moment the daemon allows it, the largest recovered push, the
+//! settling time of a 10 deg/s push, and the filter's consistency (mean normalized
+//! innovation squared against its degrees of freedom, and the largest lag-1
+//! autocorrelation of a normalized innovation).
 //!
 //! `cargo run --release -p standstill-daemon --example estimator_table [-- CONFIG.toml]`
 //!
-//! Every figure comes from the offline closed loop (`standstill_daemon::offline`):
-//! the nonlinear plant, the simulated sensors with the configuration's noise, the
-//! estimator and the deployed step, deterministic (seed `sim.seed`).
+//! Every figure comes from the offline closed loop (`standstill_daemon::offline`): the
+//! nonlinear plant, the simulated sensors, the estimator on every sample and the
+//! deployed step, deterministic (seed `sim.seed`). "3x noise" multiplies the noise
+//! figures of `[sensors]`, which the simulator draws from and the filter is designed
+//! on.
 
-use standstill_controller::config::{EstimatorKind, SensorMode};
+use standstill_controller::config::SensorMode;
 use standstill_daemon::config::DaemonConfig;
-use standstill_daemon::offline::{OfflineOptions, OfflineRun, run_offline};
+use standstill_daemon::offline::{
+    Consistency, OfflineOptions, OfflineRun, consistency, run_offline, with_noise_scaled,
+};
 
-/// The variants of the table: (label, mode, estimator, noise scale).
-const VARIANTS: [(&str, SensorMode, EstimatorKind, f64); 5] = [
-    ("exact state", SensorMode::Ideal, EstimatorKind::Kalman, 1.0),
-    (
-        "Kalman, 1x noise",
-        SensorMode::Raw,
-        EstimatorKind::Kalman,
-        1.0,
-    ),
-    (
-        "Kalman, 3x noise",
-        SensorMode::Raw,
-        EstimatorKind::Kalman,
-        3.0,
-    ),
-    (
-        "complementary, 1x noise",
-        SensorMode::Raw,
-        EstimatorKind::Complementary,
-        1.0,
-    ),
-    (
-        "complementary, 3x noise",
-        SensorMode::Raw,
-        EstimatorKind::Complementary,
-        3.0,
-    ),
+/// The variants of the table: (label, mode, noise factor).
+const VARIANTS: [(&str, SensorMode, f64); 3] = [
+    ("exact state", SensorMode::Ideal, 1.0),
+    ("raw sensors, 1x noise", SensorMode::Raw, 1.0),
+    ("raw sensors, 3x noise", SensorMode::Raw, 3.0),
 ];
+
+const PRESETS: [&str; 2] = ["small-bike-lateral", "large-bike-lateral"];
 
 fn run(loaded: &DaemonConfig, kick: f64, duration: f64) -> anyhow::Result<OfflineRun> {
     Ok(run_offline(
@@ -53,9 +42,7 @@ fn run(loaded: &DaemonConfig, kick: f64, duration: f64) -> anyhow::Result<Offlin
 }
 
 /// The largest kick (deg/s, to 0.25) the bicycle recovers from within 5 s
-/// ([`OfflineRun::recovered`]), by bisection between one it does and one it does not
-/// (NaN when it does not even recover from 1 deg/s: its roll at rest wobbles beyond
-/// the criterion).
+/// ([`OfflineRun::recovered`]), by bisection.
 fn largest_recovered_kick(loaded: &DaemonConfig) -> anyhow::Result<f64> {
     let (mut good, mut bad) = (1.0, 80.0);
     if !run(loaded, good, 5.0)?.recovered() {
@@ -76,43 +63,75 @@ fn main() -> anyhow::Result<()> {
     let path = std::env::args().nth(1);
     let base = DaemonConfig::load(path.as_deref().map(std::path::Path::new))?;
     println!(
-        "| state | largest recovered kick (deg/s) | settling time, 10 deg/s kick (s) | peak voltage, 10 deg/s kick (V) | RMS roll at rest (deg) | roll error RMS / max, 10 deg/s kick (deg) | roll error RMS / max at rest (deg) |"
+        "| preset | balancing on | voltage RMS at rest (V) | peak to peak (V) | tick-to-tick RMS (V) | true roll RMS at rest (deg) | peak roll, arm when allowed (deg) | arm after (s) | largest recovered kick (deg/s) | settling, 10 deg/s (s) | mean NIS / dof [95 % band], 60 s at rest | the same, 60 s from a 10 deg/s push | largest lag-1 autocorrelation |"
     );
-    println!("|---|---:|---:|---:|---:|---:|---:|");
-    for (label, mode, kind, scale) in VARIANTS {
-        let mut loaded = base.clone();
-        loaded.controller.config.sensors.mode = mode;
-        loaded.controller.config.sensors.estimator = kind;
-        loaded.sim.noise_scale = scale;
-        let kick = largest_recovered_kick(&loaded)?;
-        let pushed = run(&loaded, 10.0, 5.0)?;
-        // "At rest": a touch (0.5 deg/s), then 20 s; the RMS from 5 s on.
-        let rest = run(&loaded, 0.5, 20.0)?;
-        let rest_rms = rest.rms_from(5.0, |t| t.truth[0]);
-        // Settled: within 2 % of the peak roll, or within three times the RMS roll at
-        // rest when the noise keeps it wider than that.
-        let band = (0.02 * pushed.peak(|t| t.truth[0].abs())).max(3.0 * rest_rms);
-        let (err_rms, err_max) = pushed.roll_error_from(0.0);
-        let (rest_err_rms, rest_err_max) = rest.roll_error_from(5.0);
-        println!(
-            "| {label} | {} | {} | {:.2} | {:.4} | {:.3} / {:.3} | {:.4} / {:.4} |",
-            if kick.is_nan() {
-                "none (not even 1 deg/s)".to_string()
-            } else {
-                format!("{kick:.2}")
-            },
-            pushed
-                .settling_time_within(band)
-                .map_or_else(|| "not settled".to_string(), |t| format!("{t:.2}")),
-            pushed.peak(|t| t.voltage_v.abs()),
-            rest_rms.to_degrees(),
-            err_rms.to_degrees(),
-            err_max.to_degrees(),
-            rest_err_rms.to_degrees(),
-            rest_err_max.to_degrees(),
-        );
-        if let Some((t, reason)) = pushed.safe_reason() {
-            println!("|   ({label}: safe at {t:.2} s: {reason}) | | | | | | |");
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for preset in PRESETS {
+        for (label, mode, factor) in VARIANTS {
+            let mut loaded = with_noise_scaled(&base, factor);
+            loaded.controller.config.preset = preset.to_owned();
+            loaded.controller.config.sensors.mode = mode;
+            let rest = run(&loaded, 0.0, 60.0)?;
+            let voltage = rest.command_at_rest(2.0);
+            let first = run_offline(
+                &loaded,
+                &OfflineOptions {
+                    duration_s: 5.0,
+                    kick_deg_s: 0.0,
+                    hold_s: 0.0,
+                    arm_when_allowed: true,
+                    ..OfflineOptions::default()
+                },
+            )?;
+            let kick = largest_recovered_kick(&loaded)?;
+            // Settling as before this table measured it: a 5 s run, within 2 % of the
+            // peak roll or three times the RMS roll at rest, whichever is wider.
+            let settle = run(&loaded, 10.0, 5.0)?;
+            let pushed = run(&loaded, 10.0, 60.0)?;
+            let rest_rms = rest.rms_from(2.0, |t| t.truth[0]);
+            let band = (0.02 * settle.peak(|t| t.truth[0].abs())).max(3.0 * rest_rms);
+            let nis = |c: Option<Consistency>| {
+                c.map_or("-".to_string(), |c| {
+                    format!(
+                        "{:.3} / {:.3} [{:.3}, {:.3}]{}",
+                        c.mean_nis,
+                        c.mean_dof,
+                        c.band.0,
+                        c.band.1,
+                        if c.in_band() { "" } else { " (outside)" }
+                    )
+                })
+            };
+            let rest_c = consistency(&rest, 0.0);
+            let push_c = consistency(&pushed, 0.0);
+            println!(
+                "| {preset} | {label} | {:.3} | {:.3} | {:.3} | {:.4} | {:.3} | {:.2} | {} | {} | {} | {} | {} |",
+                voltage.rms_v,
+                voltage.peak_to_peak_v,
+                voltage.tick_to_tick_rms_v,
+                rest_rms.to_degrees(),
+                first.peak(|t| t.truth[0].abs()).to_degrees(),
+                first.armed_after_s,
+                if kick.is_nan() {
+                    "none".to_string()
+                } else {
+                    format!("{kick:.2}")
+                },
+                settle
+                    .settling_time_within(band)
+                    .map_or_else(|| "not settled".to_string(), |t| format!("{t:.2}")),
+                nis(rest_c),
+                nis(push_c),
+                match (rest_c, push_c) {
+                    (Some(a), Some(b)) => format!("{:.3}", a.worst_lag1().max(b.worst_lag1())),
+                    _ => "-".to_string(),
+                },
+            );
+            for (what, r) in [("rest", &rest), ("push", &pushed), ("first arm", &first)] {
+                if let Some((t, reason)) = r.safe_reason() {
+                    println!("| ({preset}, {label}, {what}: safe at {t:.2} s: {reason}) |");
+                }
+            }
         }
     }
     Ok(())

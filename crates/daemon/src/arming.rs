@@ -28,7 +28,7 @@ pub enum Action {
 }
 
 /// The daemon's status as a tool shows it.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct StatusReport {
     /// The tick of the status.
     pub tick: u64,
@@ -54,6 +54,15 @@ pub struct StatusReport {
     pub arm_switch_closed: bool,
     /// The driver's status flags.
     pub driver_flags: u32,
+    /// Raw mode: whether the estimator has converged (`true` in ideal mode).
+    pub estimator_converged: bool,
+    /// Raw mode: the gyro bias estimate's standard deviation, deg/s.
+    pub gyro_bias_std_deg_s: f64,
+    /// Raw mode: the current offset estimate's standard deviation, mA.
+    pub current_offset_std_ma: f64,
+    /// Raw mode: raw samples dropped (duplicated, out of order, more than a tick
+    /// takes) since the daemon started.
+    pub dropped_samples: u64,
 }
 
 impl StatusReport {
@@ -72,13 +81,17 @@ impl StatusReport {
             log_lost: status.log_lost,
             arm_switch_closed: status.driver_flags & STATUS_ARM_SWITCH != 0,
             driver_flags: status.driver_flags,
+            estimator_converged: status.estimator_converged != 0,
+            gyro_bias_std_deg_s: status.gyro_bias_std_rad_s.to_degrees(),
+            current_offset_std_ma: 1e3 * status.current_offset_std_a,
+            dropped_samples: status.dropped_samples,
         }
     }
 
     /// One line per fact.
     pub fn to_text(&self) -> String {
         format!(
-            "mode            {}{}\nreason          {}\nfaults          {} ({} ticks safe)\nmissed ticks    {}\nseq regressions {}\nlog             {}\narming switch   {}\ntick            {}\n",
+            "mode            {}{}\nreason          {}\nfaults          {} ({} ticks safe)\nmissed ticks    {}\nseq regressions {}\nlog             {}\narming switch   {}\nestimator       {}\ntick            {}\n",
             self.mode,
             if self.mode == "waiting" {
                 " (disarmed)"
@@ -103,7 +116,24 @@ impl StatusReport {
             } else {
                 "open"
             },
+            self.estimator_text(),
             self.tick
+        )
+    }
+
+    /// The estimator's line: converged or not, with its bias's and offset's standard
+    /// deviations and the samples it dropped.
+    fn estimator_text(&self) -> String {
+        format!(
+            "{} (gyro bias sigma {:.3} deg/s, current offset sigma {:.2} mA, {} samples dropped)",
+            if self.estimator_converged {
+                "converged"
+            } else {
+                "not converged"
+            },
+            self.gyro_bias_std_deg_s,
+            self.current_offset_std_ma,
+            self.dropped_samples
         )
     }
 }
@@ -207,6 +237,13 @@ pub fn describe(action: Action, result: RequestResult, status: &DaemonStatus) ->
         && let Some(kind) = SafeReasonKind::from_code(status.reason).map(SafeReasonKind::name)
     {
         text.push_str(&format!(" (latched: {kind})"));
+    }
+    if result == RequestResult::RefusedNotConverged {
+        text = format!(
+            "{verb}: refused: estimator not converged: gyro bias sigma {:.3} deg/s, current offset sigma {:.2} mA (hold the bicycle still a moment)",
+            status.gyro_bias_std_rad_s.to_degrees(),
+            1e3 * status.current_offset_std_a
+        );
     }
     if result == RequestResult::Accepted {
         text.push_str(&format!("; now {}", mode_name(status.mode)));

@@ -146,14 +146,19 @@ enum Sensors {
 }
 
 impl Sensors {
-    /// The newest sample since the last tick, if any.
+    /// The newest state sample since the last tick, or every raw sample, if any.
     fn receive(&self) -> Measurement {
         match self {
             Self::Ideal(subscriber) => {
                 ipc::drain_newest(subscriber).map_or(Measurement::Nothing, Measurement::State)
             }
             Self::Raw(subscriber) => {
-                ipc::drain_newest(subscriber).map_or(Measurement::Nothing, Measurement::Raw)
+                let batch = ipc::drain_raw(subscriber);
+                if batch.is_empty() {
+                    Measurement::Nothing
+                } else {
+                    Measurement::Raw(batch)
+                }
             }
         }
     }
@@ -537,6 +542,15 @@ impl Daemon {
             _ => out.state.condition.map_or(0, |c| c.code()),
         };
         status.driver_flags = out.sample.status_flags;
+        match &out.estimate {
+            Some(e) => {
+                status.dropped_samples = e.dropped_samples;
+                status.gyro_bias_std_rad_s = e.gyro_bias_std_rad_s();
+                status.current_offset_std_a = e.current_offset_std_a();
+                status.estimator_converged = u32::from(e.converged);
+            }
+            None => status.estimator_converged = 1,
+        }
         let _ = self.status_tx.push(*status);
     }
 

@@ -35,7 +35,9 @@ use standstill_controller::contract::{
 use crate::DaemonError;
 
 /// Depth of each subscriber's buffer; with safe overflow the newest samples are kept.
-pub const SUBSCRIBER_BUFFER_SIZE: usize = 16;
+/// As deep as the estimator's batch: at 1 kHz a 100 Hz tick takes 10 raw samples, a
+/// late one more, and the estimator uses every one.
+pub const SUBSCRIBER_BUFFER_SIZE: usize = standstill_controller::estimator::RAW_BATCH;
 
 /// How many tools may hold an arm publisher at once.
 pub const MAX_ARM_PUBLISHERS: usize = 4;
@@ -284,8 +286,20 @@ pub(crate) fn receive_oldest<T: Copy + core::fmt::Debug + ZeroCopySend>(
     }
 }
 
+/// Every sample waiting on `subscriber`, oldest first, into a raw batch (a full batch
+/// drops its oldest and counts them). A receive error ends the batch.
+pub(crate) fn drain_raw(
+    subscriber: &Sub<RawSensorSample>,
+) -> standstill_controller::estimator::RawBatch {
+    let mut batch = standstill_controller::estimator::RawBatch::default();
+    while let Ok(Some(sample)) = subscriber.receive() {
+        batch.push(*sample);
+    }
+    batch
+}
+
 /// Takes every pending sample and returns the newest (the loop wants the latest
-/// measurement, not a backlog). A receive error counts as nothing received.
+/// state, not a backlog). A receive error counts as nothing received.
 pub(crate) fn drain_newest<T: Copy + core::fmt::Debug + ZeroCopySend>(
     subscriber: &Sub<T>,
 ) -> Option<T> {

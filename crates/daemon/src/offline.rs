@@ -31,7 +31,7 @@ use standstill_dynamics::{Model, rk4_step, state};
 
 use crate::DaemonError;
 use crate::config::DaemonConfig;
-use crate::sensor_chain::{SensorChain, SensorFaults};
+use crate::sensor_chain::{PublishedSamples, SensorChain, SensorFaults};
 
 /// Roll at which the bicycle lies on the ground and the run ends.
 const ON_THE_GROUND_RAD: f64 = 80.0 * std::f64::consts::PI / 180.0;
@@ -60,6 +60,9 @@ pub struct OfflineOptions {
     pub bias_step: Option<(f64, f64)>,
     /// An IMU fault from a time after the release, s.
     pub imu_fault: Option<(f64, ImuFault)>,
+    /// Arm at the first tick the controller allows from `hold_s` on (an arm request
+    /// every tick until one is accepted), rather than once at `hold_s`.
+    pub arm_when_allowed: bool,
 }
 
 impl Default for OfflineOptions {
@@ -71,6 +74,7 @@ impl Default for OfflineOptions {
             mode: None,
             bias_step: None,
             imu_fault: None,
+            arm_when_allowed: false,
         }
     }
 }
@@ -97,11 +101,24 @@ pub struct OfflineTick {
     pub law: Law,
 }
 
+/// What the motor was told at rest.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandAtRest {
+    /// RMS of the voltage, V.
+    pub rms_v: f64,
+    /// Its largest minus its smallest, V.
+    pub peak_to_peak_v: f64,
+    /// RMS of its change from one tick to the next, V.
+    pub tick_to_tick_rms_v: f64,
+}
+
 /// A whole offline run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OfflineRun {
     /// Every tick, from the release.
     pub ticks: Vec<OfflineTick>,
+    /// The time from the first tick to the release (the arm accepted), s.
+    pub armed_after_s: f64,
     /// The estimator's design (raw mode).
     pub estimator: Option<EstimatorDesign>,
     /// The bicycle fell (|roll| reached 80 deg).
@@ -126,6 +143,34 @@ impl OfflineRun {
             && !self.ticks.is_empty()
             && self.ticks.iter().all(|t| !matches!(t.mode, Mode::Safe(_)))
             && self.rms_from(end - 1.0, |t| t.truth[0]) < BALANCED_RMS_ROLL_DEG.to_radians()
+    }
+
+    /// The voltage's statistics over the ticks from `from_s` on.
+    pub fn command_at_rest(&self, from_s: f64) -> CommandAtRest {
+        let v: Vec<f64> = self
+            .ticks
+            .iter()
+            .filter(|t| t.t_s >= from_s)
+            .map(|t| t.voltage_v)
+            .collect();
+        let rms = |values: &[f64]| {
+            if values.is_empty() {
+                0.0
+            } else {
+                (values.iter().map(|x| x * x).sum::<f64>() / values.len() as f64).sqrt()
+            }
+        };
+        let changes: Vec<f64> = v.windows(2).map(|w| w[1] - w[0]).collect();
+        let (lo, hi) = v
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+                (lo.min(*x), hi.max(*x))
+            });
+        CommandAtRest {
+            rms_v: rms(&v),
+            peak_to_peak_v: if v.is_empty() { 0.0 } else { hi - lo },
+            tick_to_tick_rms_v: rms(&changes),
+        }
     }
 
     /// The first safe state's reason kind, if any.
@@ -177,6 +222,166 @@ impl OfflineRun {
     }
 }
 
+/// `config` with its sensors `factor` times as noisy, the estimator told so: the
+/// densities of the gyro's and the accelerometer's noise, the gyro bias's walk and the
+/// current's noise in `[sensors]` (which the simulator draws from too; the encoder's
+/// quantization stays).
+pub fn with_noise_scaled(config: &DaemonConfig, factor: f64) -> DaemonConfig {
+    let mut scaled = config.clone();
+    let sensors = &mut scaled.controller.config.sensors;
+    sensors.gyro_noise_density_deg_s_rt_hz *= factor;
+    sensors.accel_noise_density_ug_rt_hz *= factor;
+    sensors.gyro_bias_walk_deg_s_rt_s *= factor;
+    sensors.current_noise_a *= factor;
+    scaled
+}
+
+/// The filter's consistency over a run (raw mode): the normalized innovation squared
+/// of every sample, against the chi-square distribution its model gives it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Consistency {
+    /// Samples.
+    pub samples: usize,
+    /// The mean normalized innovation squared per sample.
+    pub mean_nis: f64,
+    /// The mean number of measurements per sample (its degrees of freedom: the
+    /// gyro, the accelerometer and the current every sample, the encoder at its
+    /// edges).
+    pub mean_dof: f64,
+    /// The 95 % band of `mean_nis` if the filter is consistent: the 2.5 % and 97.5 %
+    /// quantiles of a chi-square variable with every sample's degrees of freedom
+    /// together, over the number of samples.
+    pub band: (f64, f64),
+    /// Each measurement's lag-1 autocorrelation of its normalized innovation, from one
+    /// of its innovations to the next (in the order of the estimator's
+    /// `measurement`).
+    pub lag1: [f64; 4],
+}
+
+impl Consistency {
+    /// The mean lies inside its band.
+    pub fn in_band(&self) -> bool {
+        (self.band.0..=self.band.1).contains(&self.mean_nis)
+    }
+
+    /// The largest magnitude of a lag-1 autocorrelation.
+    pub fn worst_lag1(&self) -> f64 {
+        self.lag1.iter().map(|r| r.abs()).fold(0.0, f64::max)
+    }
+}
+
+/// The filter's consistency over the ticks of `run` from `from_s` on (`None` in ideal
+/// mode or without two samples).
+pub fn consistency(run: &OfflineRun, from_s: f64) -> Option<Consistency> {
+    let series: Vec<[f64; 4]> = run
+        .ticks
+        .iter()
+        .filter(|t| t.t_s >= from_s)
+        .filter_map(|t| t.estimate)
+        .flat_map(|e| e.normalized_innovations().to_vec())
+        .collect();
+    if series.len() < 2 {
+        return None;
+    }
+    let measured = |n: &f64| n.is_finite();
+    let dof: usize = series
+        .iter()
+        .map(|n| n.iter().filter(|v| measured(v)).count())
+        .sum();
+    let nis: f64 = series
+        .iter()
+        .flat_map(|n| n.iter().filter(|v| measured(v)))
+        .map(|v| v * v)
+        .sum();
+    let count = series.len() as f64;
+    let lag1 = std::array::from_fn(|i| {
+        let x: Vec<f64> = series.iter().map(|n| n[i]).filter(measured).collect();
+        if x.len() < 2 {
+            0.0
+        } else {
+            lag1_autocorrelation(&x)
+        }
+    });
+    Some(Consistency {
+        samples: series.len(),
+        mean_nis: nis / count,
+        mean_dof: dof as f64 / count,
+        band: (
+            chi_square_quantile(0.025, dof as f64) / count,
+            chi_square_quantile(0.975, dof as f64) / count,
+        ),
+        lag1,
+    })
+}
+
+/// The `p` quantile of a chi-square distribution with `k` degrees of freedom, by
+/// Wilson and Hilferty's cube-root normal approximation (relative error below 1e-3
+/// from `k` = 10 on; the bands here have thousands).
+pub fn chi_square_quantile(p: f64, k: f64) -> f64 {
+    let z = standard_normal_quantile(p);
+    let c = 2.0 / (9.0 * k);
+    k * (1.0 - c + z * c.sqrt()).powi(3)
+}
+
+/// The standard normal distribution's `p` quantile, by Acklam's rational
+/// approximation (relative error below 1.2e-9).
+fn standard_normal_quantile(p: f64) -> f64 {
+    const A: [f64; 6] = [
+        -3.969_683_028_665_376e1,
+        2.209_460_984_245_205e2,
+        -2.759_285_104_469_687e2,
+        1.383_577_518_672_69e2,
+        -3.066_479_806_614_716e1,
+        2.506_628_277_459_239,
+    ];
+    const B: [f64; 5] = [
+        -5.447_609_879_822_406e1,
+        1.615_858_368_580_409e2,
+        -1.556_989_798_598_866e2,
+        6.680_131_188_771_972e1,
+        -1.328_068_155_288_572e1,
+    ];
+    const C: [f64; 6] = [
+        -7.784_894_002_430_293e-3,
+        -3.223_964_580_411_365e-1,
+        -2.400_758_277_161_838,
+        -2.549_732_539_343_734,
+        4.374_664_141_464_968,
+        2.938_163_982_698_783,
+    ];
+    const D: [f64; 4] = [
+        7.784_695_709_041_462e-3,
+        3.224_671_290_700_398e-1,
+        2.445_134_137_142_996,
+        3.754_408_661_907_416,
+    ];
+    let tail = |q: f64| {
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
+    if p < 0.02425 {
+        tail((-2.0 * p.ln()).sqrt())
+    } else if p > 1.0 - 0.02425 {
+        -tail((-2.0 * (1.0 - p).ln()).sqrt())
+    } else {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    }
+}
+
+/// The lag-1 autocorrelation of a series (its mean removed).
+pub fn lag1_autocorrelation(x: &[f64]) -> f64 {
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    let d: Vec<f64> = x.iter().map(|v| v - mean).collect();
+    let variance: f64 = d.iter().map(|v| v * v).sum();
+    if variance == 0.0 {
+        return 0.0;
+    }
+    d.windows(2).map(|w| w[0] * w[1]).sum::<f64>() / variance
+}
+
 /// Runs the loop of `loaded` offline.
 ///
 /// # Errors
@@ -202,7 +407,13 @@ pub fn run_offline(
     let mut ticks = Vec::new();
     let mut fell = false;
     let total_ticks = (options.duration_s / dt).round() as u64 + 1;
-    let max_ticks = (options.hold_s / dt).round() as u64 + total_ticks + 20;
+    // Arming when allowed may wait for the estimator: up to 10 s more.
+    let wait_ticks = if options.arm_when_allowed {
+        (10.0 / dt).round() as u64
+    } else {
+        0
+    };
+    let max_ticks = (options.hold_s / dt).round() as u64 + total_ticks + 20 + wait_ticks;
     let mut bias_stepped = false;
     let arm_tick = (options.hold_s / dt).round() as u64;
     // The driver's flags: simulated, and the arming switch as the simulator sets it.
@@ -212,6 +423,14 @@ pub fn run_offline(
         } else {
             0
         };
+    // The driver publishes every `publish_every` integration steps, as the simulated
+    // driver does; each tick is given what was published since the previous one.
+    let publish_every = ((1.0 / config.sim.sensor_rate_hz) / step_s)
+        .round()
+        .max(1.0) as u64;
+    let mut step_index = 0u64;
+    let mut published = PublishedSamples::default();
+    published.push(sensors.measure(base_ns, flags, SensorFaults::default()));
 
     for tick in 0..max_ticks {
         let now_ns = base_ns + tick * dt_ns;
@@ -233,9 +452,11 @@ pub fn run_offline(
             gyro_saturated: fault == Some(ImuFault::Saturated),
             ..SensorFaults::default()
         };
-        // The newest sample the driver would have published by the tick.
-        let measurement = sensors.measure(now_ns, flags, faults).measurement();
-        let request = if tick == arm_tick {
+        // The samples the driver published since the previous tick.
+        let measurement = published.take();
+        let request = if tick == arm_tick
+            || (options.arm_when_allowed && tick > arm_tick && released_at.is_none())
+        {
             ArmAction::Arm
         } else {
             ArmAction::None
@@ -279,20 +500,26 @@ pub fn run_offline(
             break;
         }
         let u = Vector1::new(voltage);
-        for _ in 0..substeps {
+        for substep in 1..=substeps {
             x = rk4_step(&model, &x, &u, step_s);
             sensors.record(x, model.f(&x, &u));
+            step_index += 1;
+            if step_index % publish_every == 0 {
+                let at_ns = now_ns + (substep as f64 * step_s * 1e9).round() as u64;
+                published.push(sensors.measure(at_ns, flags, faults));
+            }
         }
         if x[state::ROLL].abs() >= ON_THE_GROUND_RAD {
             fell = true;
             break;
         }
-        if released_at.is_none() && tick > arm_tick + 10 {
+        if released_at.is_none() && !options.arm_when_allowed && tick > arm_tick + 10 {
             // The arm was refused: nothing to run.
             break;
         }
     }
     Ok(OfflineRun {
+        armed_after_s: released_at.map_or(f64::NAN, |r| r as f64 * dt),
         ticks,
         estimator: design.estimator,
         fell,

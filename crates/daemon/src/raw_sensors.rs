@@ -4,9 +4,10 @@
 //! bias and its random walk, the encoder's quantization and the current sense's offset.
 //! Used by the simulated driver in raw mode and by the offline closed loop.
 //!
-//! The white noise of one sample is the density times `sqrt(rate_hz / 2)`: the driver
-//! low-pass filters its IMU to the loop's Nyquist frequency, as the estimator's design
-//! assumes ([`standstill_controller::estimator_design::measurement_noise_std`]).
+//! The white noise of one sample is the density times `sqrt(sensor_rate_hz / 2)`: the
+//! driver low-pass filters its IMU to its own Nyquist frequency (`sim.sensor_rate_hz`),
+//! as the estimator's design assumes at `sensors.sample_rate_hz`
+//! ([`standstill_controller::estimator_design::measurement_noise_std`]).
 
 use nalgebra::SVector;
 use standstill_controller::config::SensorsConfig;
@@ -33,7 +34,7 @@ pub struct RawSensorSim {
 /// initial bias and current offset.
 pub fn noise_figures(config: &DaemonConfig, scale: f64) -> NoiseFigures {
     let sensors: &SensorsConfig = &config.config().sensors;
-    let [gyro, accel, _, current] = measurement_noise_std(sensors, config.config().rate_hz);
+    let [gyro, accel, _, current] = measurement_noise_std(sensors, config.sim.sensor_rate_hz);
     NoiseFigures {
         gyro_std_rad_s: scale * gyro,
         accel_std_m_s2: scale * accel,

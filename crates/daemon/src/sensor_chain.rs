@@ -15,6 +15,7 @@ use nalgebra::SVector;
 use standstill_controller::Measurement;
 use standstill_controller::config::SensorMode;
 use standstill_controller::contract::{RawSensorSample, SensorSample};
+use standstill_controller::estimator::RawBatch;
 use standstill_dynamics::sensors::SensorNoise;
 use standstill_dynamics::state;
 
@@ -46,12 +47,30 @@ pub enum SimSample {
     Raw(RawSensorSample),
 }
 
-impl SimSample {
-    /// What the controller is given for it.
-    pub fn measurement(self) -> Measurement {
-        match self {
-            Self::State(sample) => Measurement::State(sample),
-            Self::Raw(raw) => Measurement::Raw(raw),
+/// The samples published between two ticks, as the controller is given them: the
+/// newest state sample, or every raw sample.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PublishedSamples {
+    state: Option<SensorSample>,
+    raw: RawBatch,
+}
+
+impl PublishedSamples {
+    /// Adds a published sample.
+    pub fn push(&mut self, sample: SimSample) {
+        match sample {
+            SimSample::State(state) => self.state = Some(state),
+            SimSample::Raw(raw) => self.raw.push(raw),
+        }
+    }
+
+    /// What the controller is given for the tick, emptying the collection.
+    pub fn take(&mut self) -> Measurement {
+        let taken = std::mem::take(self);
+        match (taken.state, taken.raw.is_empty()) {
+            (Some(state), _) => Measurement::State(state),
+            (None, false) => Measurement::Raw(taken.raw),
+            (None, true) => Measurement::Nothing,
         }
     }
 }

@@ -25,10 +25,12 @@ use common::{BIN, arm, channel, ints, log_seconds, scratch_dir, status_tick, wai
 use standstill_daemon::alloc_count::{CountingAllocator, thread_allocations};
 
 use standstill_controller::config::LimitsConfig;
-use standstill_controller::contract::SensorSample;
+use standstill_controller::contract::{RawSensorSample, SensorSample};
+use standstill_controller::estimator::RawBatch;
 use standstill_controller::records::{command_record, sensor_record};
 use standstill_controller::{
-    ArmAction, ControllerParams, ControllerState, Proposal, SafetyLimits, TickInput, step,
+    ArmAction, Controller, ControllerParams, ControllerState, Measurement, NoClock, Proposal,
+    SafetyLimits, TickInput, TickTime, step,
 };
 use standstill_log::{TickRecord, TimingRecord};
 
@@ -88,6 +90,7 @@ fn step_and_queue_push_allocate_nothing() {
             missed_ticks: 0,
             request,
             estimator_fault: None,
+            estimator_not_converged: false,
             // The DLQR law and each outcome of an MPC solve, in turn.
             proposal: match tick % 5 {
                 0 => Proposal::None,
@@ -131,6 +134,63 @@ fn step_and_queue_push_allocate_nothing() {
     let v: Vec<u64> = Vec::with_capacity(16);
     assert!(allocations() > probe);
     drop(v);
+}
+
+/// Raw mode: the controller's tick with the estimator on every sample (ten a tick,
+/// as at 1 kHz) allocates nothing either, while it converges, balances and latches a
+/// fault.
+#[test]
+fn the_estimators_tick_allocates_nothing() {
+    let mut loaded = standstill_controller::config::LoadedConfig::from_toml_str(
+        "[sensors]\nmode = \"raw\"\n",
+        "test.toml",
+    )
+    .expect("config");
+    loaded.config.arming.require_driver_switch = false;
+    let (mut controller, _) = Controller::from_config(&loaded).expect("controller");
+    let raw = |seq: u64| RawSensorSample {
+        seq,
+        stamp_ns: 1_000_000_000 + seq * 1_000_000,
+        imu_stamp_ns: 1_000_000_000 + seq * 1_000_000,
+        gyro_rad_s: [
+            1e-4 * ((seq * 7919) % 13) as f64,
+            1e-5 * (seq % 5) as f64,
+            0.0,
+        ],
+        accel_m_s2: [0.0, 1e-3 * ((seq * 104_729) % 11) as f64, 9.81],
+        motor_current_a: 0.02,
+        encoder_count: (seq / 50 % 3) as i64,
+        encoder_counts_per_rev: 4096,
+        raw_flags: standstill_controller::contract::RAW_CURRENT_MEASURED,
+        ..RawSensorSample::default()
+    };
+    let mut allocated = 0;
+    for tick in 0..600u64 {
+        let mut batch = RawBatch::default();
+        for k in 0..10 {
+            batch.push(raw(tick * 10 + k + 1));
+        }
+        if tick == 500 {
+            batch.push(RawSensorSample {
+                gyro_rad_s: [f64::NAN, 0.0, 0.0],
+                ..raw(tick * 10 + 11)
+            });
+        }
+        let request = match tick {
+            50 | 300 => ArmAction::Arm,
+            _ => ArmAction::None,
+        };
+        let time = TickTime {
+            tick,
+            now_ns: 1_000_000_000 + (tick + 1) * 10_000_000,
+            missed_ticks: 0,
+        };
+        let before = allocations();
+        let out = controller.tick(Measurement::Raw(batch), request, time, &NoClock);
+        allocated += allocations() - before;
+        assert!(out.estimate.is_some_and(|e| e.samples > 0));
+    }
+    assert_eq!(allocated, 0, "the raw tick allocated {allocated} times");
 }
 
 /// `key=value` of an exit-report line (`standstilld: timing <name> count=.. p50=..`).

@@ -495,8 +495,18 @@ impl Kind {
                     "innovation_current",
                     "nis",
                     "nis_average",
+                    "current_offset_a",
+                    "gyro_bias_std_rad_s",
+                    "current_offset_std_a",
                 ],
-                &["tick", "fault"],
+                &[
+                    "tick",
+                    "fault",
+                    "samples",
+                    "dropped_samples",
+                    "pushes",
+                    "converged",
+                ],
             ),
             Kind::Event => (&[], &[]),
         }
@@ -588,7 +598,7 @@ impl Builder {
         // sends them.
         let stats_row;
         let (raw_floats, raw_integers): ([f64; 8], [u64; 6]);
-        let (estimate_floats, estimate_integers): ([f64; 12], [u64; 2]);
+        let (estimate_floats, estimate_integers): ([f64; 15], [u64; 6]);
         let (floats, integers): (&[f64], &[u64]) = match self.kind {
             Kind::Sensor => {
                 let m = proto::SensorSample::decode(data)?;
@@ -694,8 +704,18 @@ impl Builder {
                     m.innovation_current.unwrap_or_default(),
                     m.nis.unwrap_or_default(),
                     m.nis_average.unwrap_or_default(),
+                    m.current_offset_a.unwrap_or_default(),
+                    m.gyro_bias_std_rad_s.unwrap_or_default(),
+                    m.current_offset_std_a.unwrap_or_default(),
                 ];
-                estimate_integers = [m.tick, u64::from(m.fault)];
+                estimate_integers = [
+                    m.tick,
+                    u64::from(m.fault),
+                    u64::from(m.samples),
+                    m.dropped_samples,
+                    m.pushes,
+                    u64::from(m.converged),
+                ];
                 (&estimate_floats, &estimate_integers)
             }
             // Events are not columns; `ReadState` routes them elsewhere.

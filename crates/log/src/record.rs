@@ -202,6 +202,20 @@ pub struct EstimateRecord {
     pub nis_average: f64,
     /// The estimator's fault code (0 none; see the controller's `EstimatorFault`).
     pub fault: u32,
+    /// The estimated current-sense offset, A.
+    pub current_offset_a: f64,
+    /// The standard deviation of the gyro bias's estimate, rad/s.
+    pub gyro_bias_std_rad_s: f64,
+    /// The standard deviation of the current offset's estimate, A.
+    pub current_offset_std_a: f64,
+    /// Raw samples used in the tick.
+    pub samples: u32,
+    /// Raw samples dropped since the start.
+    pub dropped_samples: u64,
+    /// Pushes detected since the start.
+    pub pushes: u64,
+    /// Whether the estimator had converged.
+    pub converged: bool,
 }
 
 /// Everything one tick logs; the loop pushes one of these to the logger queue.

@@ -115,6 +115,13 @@ impl From<&EstimateRecord> for proto::Estimate {
             nis: Some(e.nis),
             nis_average: Some(e.nis_average),
             fault: e.fault,
+            current_offset_a: Some(e.current_offset_a),
+            gyro_bias_std_rad_s: Some(e.gyro_bias_std_rad_s),
+            current_offset_std_a: Some(e.current_offset_std_a),
+            samples: e.samples,
+            dropped_samples: e.dropped_samples,
+            pushes: e.pushes,
+            converged: u32::from(e.converged),
         }
     }
 }

@@ -465,6 +465,13 @@ fn raw_samples_and_estimates_round_trip_bit_for_bit() {
             nis: i as f64 / 7.0,
             nis_average: 4.0,
             fault: (i % 5) as u32,
+            current_offset_a: 0.02 + i as f64 * 1e-6,
+            gyro_bias_std_rad_s: 3.5e-4 / (1.0 + i as f64),
+            current_offset_std_a: 2e-3,
+            samples: (i % 12) as u32,
+            dropped_samples: i / 3,
+            pushes: i / 11,
+            converged: i % 4 != 0,
         })
     };
     for i in 0..n {
@@ -579,6 +586,28 @@ fn raw_samples_and_estimates_round_trip_bit_for_bit() {
     );
     assert_eq!(bits(&e.fields["nis"]), want_e(&|x| x.nis));
     assert_eq!(bits(&e.fields["nis_average"]), want_e(&|x| x.nis_average));
+    for (name, field) in [
+        (
+            "current_offset_a",
+            (|x| x.current_offset_a) as fn(&EstimateRecord) -> f64,
+        ),
+        ("gyro_bias_std_rad_s", |x| x.gyro_bias_std_rad_s),
+        ("current_offset_std_a", |x| x.current_offset_std_a),
+    ] {
+        assert_eq!(bits(&e.fields[name]), want_e(&field), "{name}");
+    }
+    for (name, field) in [
+        ("samples", (|i| i % 12) as fn(u64) -> u64),
+        ("dropped_samples", |i| i / 3),
+        ("pushes", |i| i / 11),
+        ("converged", |i| u64::from(i % 4 != 0)),
+    ] {
+        assert_eq!(
+            e.integers[name],
+            ticks.iter().map(|&i| field(i)).collect::<Vec<_>>(),
+            "{name}"
+        );
+    }
     assert_eq!(e.integers["tick"], ticks);
     assert_eq!(
         e.integers["fault"],
