@@ -6,6 +6,16 @@
 //! it for the duration, stops both with SIGTERM (the daemon first, so that its log ends
 //! balanced), reads the MCAP log back with `standstill_log::read_log` and summarizes
 //! it.
+//!
+//! The summary's rolls (peak, final, the last second's RMS) and its verdict are the
+//! bicycle's true ones, from the simulator's last `truth` event
+//! ([`crate::simulated_driver::SimTruth`]); the log's `/sensor` channel holds what the
+//! daemon balanced on (in raw mode its estimate), which the summary reports beside them
+//! ([`DemoSummary::sensor_roll`]) and falls back to, saying so, when the simulator
+//! reported no truth. The settling time is the `/sensor` roll's (the simulator reports
+//! its truth once a second, too coarse for it). The command at rest
+//! ([`CommandAtRest`]) is the log's `/command` from [`AT_REST_AFTER_S`] after the
+//! release on.
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -28,6 +38,7 @@ use crate::arming::{self, Action};
 use crate::config::DaemonConfig;
 use crate::log_files;
 use crate::rt;
+use crate::simulated_driver::SimTruth;
 
 /// The demo's options.
 #[derive(Debug, Clone, PartialEq)]
@@ -108,12 +119,86 @@ pub struct FaultEntry {
     pub detail: String,
 }
 
+/// Where the summary's rolls come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RollSource {
+    /// The simulator's `truth` event: the bicycle's true roll.
+    Simulator,
+    /// The log's `/sensor` channel (in raw mode the estimate): the simulator reported no
+    /// truth.
+    Sensor,
+}
+
+/// Peak, final and last-second RMS roll, deg.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RollFigures {
+    /// Largest |roll| after the push, deg.
+    pub peak_roll_deg: f64,
+    /// The last roll, deg.
+    pub final_roll_deg: f64,
+    /// RMS roll over the last second, deg.
+    pub final_rms_roll_deg: f64,
+}
+
+/// Seconds after the release from which the command is taken to be at rest (the push
+/// recovered): [`CommandAtRest`]'s window starts there.
+pub const AT_REST_AFTER_S: f64 = 2.0;
+
+/// The motor command once the push is over: the log's `/command` voltages from
+/// [`AT_REST_AFTER_S`] after the release (or, without a release event, after arming) to
+/// the end. How much the motor is still driven, and how much of that is tick-to-tick
+/// chatter (the estimate's noise through the gains) rather than a slow lean.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CommandAtRest {
+    /// Where the window starts: the `/command` records stamped at or after this
+    /// `CLOCK_MONOTONIC` time, ns.
+    pub from_stamp_ns: u64,
+    /// Commands in the window.
+    pub commands: u64,
+    /// RMS voltage, V.
+    pub rms_v: f64,
+    /// Largest minus smallest voltage, V.
+    pub peak_to_peak_v: f64,
+    /// RMS of the change between consecutive commands, V.
+    pub tick_to_tick_rms_v: f64,
+}
+
+impl CommandAtRest {
+    /// The figures of `voltages_v` (consecutive commands), their window starting at
+    /// `from_stamp_ns`; `None` for fewer than two commands (no change to measure).
+    pub fn of(from_stamp_ns: u64, voltages_v: &[f64]) -> Option<Self> {
+        if voltages_v.len() < 2 {
+            return None;
+        }
+        let rms = |values: &mut dyn Iterator<Item = f64>, n: usize| {
+            (values.map(|v| v * v).sum::<f64>() / n as f64).sqrt()
+        };
+        let (min, max) = voltages_v
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                (lo.min(v), hi.max(v))
+            });
+        Some(Self {
+            from_stamp_ns,
+            commands: voltages_v.len() as u64,
+            rms_v: rms(&mut voltages_v.iter().copied(), voltages_v.len()),
+            peak_to_peak_v: max - min,
+            tick_to_tick_rms_v: rms(
+                &mut voltages_v.windows(2).map(|w| w[1] - w[0]),
+                voltages_v.len() - 1,
+            ),
+        })
+    }
+}
+
 /// The demo's result.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DemoSummary {
-    /// Whether the bicycle balanced: the RMS roll over the last second below
-    /// [`crate::offline::BALANCED_RMS_ROLL_DEG`], never in the safe state, both
-    /// children well.
+    /// Whether the bicycle balanced: the RMS roll over the last second
+    /// ([`Self::final_rms_roll_deg`], the true one when the simulator reported it) below
+    /// [`crate::offline::BALANCED_RMS_ROLL_DEG`], the bicycle never fell (by the
+    /// simulator's truth), never in the safe state, both children well.
     pub balanced: bool,
     /// The log file written (inside `--log` when that is a directory).
     pub log: String,
@@ -153,19 +238,37 @@ pub struct DemoSummary {
     /// Heap allocations of the loop's thread outside iceoryx2's send, from the
     /// shutdown event; `None` when the log does not say.
     pub loop_allocations: Option<u64>,
-    /// Largest |roll| after the push, deg.
+    /// Largest |roll| after the push, deg: the true one ([`Self::roll_source`]).
     pub peak_roll_deg: f64,
-    /// Roll at the last tick, deg.
+    /// Roll at the end, deg: the true one as of the newest command the simulator
+    /// received ([`SimTruth::as_of_ns`]), or `/sensor`'s at the last tick.
     pub final_roll_deg: f64,
-    /// RMS roll over the last second, deg: below
-    /// [`crate::offline::BALANCED_RMS_ROLL_DEG`] (and no safe state) is balanced.
+    /// RMS roll over the last second, deg: the true one over the simulator's last
+    /// second of steps ([`SimTruth::rms_roll_last_second_deg`]), or `/sensor`'s over
+    /// the last second of ticks. Below
+    /// [`crate::offline::BALANCED_RMS_ROLL_DEG`] (and no fall, no safe state) is
+    /// balanced.
     pub final_rms_roll_deg: f64,
+    /// Where the three rolls above come from: `simulator` (its truth) or `sensor` (the
+    /// log's `/sensor`, only when the simulator reported no truth).
+    pub roll_source: RollSource,
+    /// The simulator's last `truth` event, as it reported it; `None` when it reported
+    /// none (it never let the bicycle go, or died before its first).
+    pub truth: Option<SimTruth>,
+    /// The same figures from the log's `/sensor`: what the daemon balanced on, in raw
+    /// mode its estimate, in ideal mode the state a sensor delay ago.
+    pub sensor_roll: RollFigures,
     /// What the daemon balanced on: `raw` (the estimate) or `ideal` (the exact state);
-    /// the rolls above are the ones it used.
+    /// [`Self::sensor_roll`] and the settling time are of what it used.
     pub sensors: SensorMode,
-    /// Time after the push from which |roll| stays within 2 % of its peak, s; `None`
-    /// when it never does.
+    /// Time after the push from which the `/sensor` roll (what the daemon used, see
+    /// [`Self::sensors`]; not the truth, which the simulator reports only once a second)
+    /// stays within 2 % of its peak, or three times its final RMS, s; `None` when it
+    /// never does.
     pub settling_time_s: Option<f64>,
+    /// The command from [`AT_REST_AFTER_S`] after the release on; `None` when fewer
+    /// than two commands were logged then.
+    pub command_at_rest: Option<CommandAtRest>,
     /// Largest |pendulum rate| after the push, deg/s.
     pub peak_pendulum_rate_deg_s: f64,
     /// Largest |voltage| commanded, V.
@@ -227,19 +330,67 @@ impl DemoSummary {
                 "  loop allocations {n} (outside iceoryx2's send)\n"
             ));
         }
+        let estimate = match self.sensors {
+            SensorMode::Raw => "the estimate",
+            SensorMode::Ideal => "the state a sensor delay ago",
+        };
+        let source = match (self.roll_source, &self.truth) {
+            (RollSource::Simulator, Some(truth)) if truth.at_stop => {
+                "true roll, from the simulator".to_owned()
+            }
+            (RollSource::Simulator, Some(truth)) => format!(
+                "true roll, from the simulator as of t = {:.2} s: it stopped without its last report",
+                truth.as_of_t_s
+            ),
+            _ => match self.sensors {
+                SensorMode::Raw => "estimate: the simulator reported no truth".to_owned(),
+                SensorMode::Ideal => {
+                    "from /sensor, the state a sensor delay ago: the simulator reported no truth"
+                        .to_owned()
+                }
+            },
+        };
         out.push_str(&format!(
-            "  peak roll       {:.3} deg\n",
+            "  peak roll       {:.3} deg ({source})\n",
             self.peak_roll_deg
         ));
         out.push_str(&format!(
             "  final roll      {:.4} deg (RMS over the last second {:.4} deg)\n",
             self.final_roll_deg, self.final_rms_roll_deg
         ));
+        if self.roll_source == RollSource::Simulator {
+            let s = &self.sensor_roll;
+            out.push_str(&format!(
+                "  /sensor roll    peak {:.3} deg, final {:.4} deg, RMS over the last second {:.4} deg ({estimate})\n",
+                s.peak_roll_deg, s.final_roll_deg, s.final_rms_roll_deg
+            ));
+        }
         out.push_str(&match self.settling_time_s {
             Some(t) => format!(
-                "  settling time   {t:.2} s (|roll| within 2 % of its peak, or 3x the final RMS)\n"
+                "  settling time   {t:.2} s (of the /sensor roll, {estimate}: |roll| within 2 % of its peak, or 3x its final RMS)\n"
             ),
-            None => "  settling time   not settled\n".to_owned(),
+            None => "  settling time   not settled (the /sensor roll)\n".to_owned(),
+        });
+        // On the exact state the command at rest is micro-volts: three significant
+        // digits, not three decimals.
+        let volts = |v: f64| {
+            if v == 0.0 || v.abs() >= 0.01 {
+                format!("{v:.3}")
+            } else {
+                format!("{v:.2e}")
+            }
+        };
+        out.push_str(&match &self.command_at_rest {
+            Some(c) => format!(
+                "  command at rest: RMS {} V, peak to peak {} V, tick-to-tick RMS {} V ({} commands from {AT_REST_AFTER_S} s after the release)\n",
+                volts(c.rms_v),
+                volts(c.peak_to_peak_v),
+                volts(c.tick_to_tick_rms_v),
+                c.commands
+            ),
+            None => format!(
+                "  command at rest: fewer than two commands from {AT_REST_AFTER_S} s after the release\n"
+            ),
         });
         out.push_str(&format!(
             "  peak pendulum rate {:.1} deg/s, peak voltage {:.2} V\n",
@@ -688,7 +839,16 @@ fn summarize_inner(
         .timing
         .filter(|_| shutdown.allocation_counting == Some(true))
         .map(|t| t.loop_allocations);
+    let command_stamps = ints(command, "stamp_ns");
+    let modes = ints(controller, "mode");
+    // Without the simulator's release event: the first balancing tick's command (the
+    // one that would have released it), else the first tick.
+    let armed_ns = modes
+        .iter()
+        .position(|&m| m == u64::from(ModeKind::Balancing.code()))
+        .and_then(|i| command_stamps.get(i).copied());
     let release_ns = release_stamp_ns
+        .or(armed_ns)
         .or_else(|| deadlines.first().copied())
         .unwrap_or(0);
     let t_of = |stamp_ns: u64| (stamp_ns as f64 - release_ns as f64) * 1e-9;
@@ -717,6 +877,36 @@ fn summarize_inner(
     } else {
         (last_second.iter().map(|r| r * r).sum::<f64>() / last_second.len() as f64).sqrt()
     };
+    let sensor_roll = RollFigures {
+        peak_roll_deg: peak_roll.to_degrees(),
+        final_roll_deg: final_roll.to_degrees(),
+        final_rms_roll_deg: final_rms_roll.to_degrees(),
+    };
+    // The simulator's newest report of the truth: the last `truth` event it printed.
+    let truth = sim_events
+        .iter()
+        .rev()
+        .filter(|e| e.event == "truth")
+        .find_map(|e| SimTruth::deserialize(&e.json).ok());
+    let (rolls, roll_source) = match &truth {
+        Some(t) => (
+            RollFigures {
+                peak_roll_deg: t.peak_roll_deg,
+                final_roll_deg: t.final_roll_deg,
+                final_rms_roll_deg: t.rms_roll_last_second_deg,
+            },
+            RollSource::Simulator,
+        ),
+        None => (sensor_roll, RollSource::Sensor),
+    };
+    let rest_from_ns = release_ns.saturating_add((AT_REST_AFTER_S * 1e9).round() as u64);
+    let at_rest: Vec<f64> = command_stamps
+        .iter()
+        .zip(&voltage)
+        .filter(|&(&stamp, _)| stamp >= rest_from_ns)
+        .map(|(_, &v)| v)
+        .collect();
+    let command_at_rest = CommandAtRest::of(rest_from_ns, &at_rest);
     // Settled: within 2 % of the peak, or within three times that RMS when the noise
     // keeps the roll wider than 2 % of the peak.
     let band = (0.02 * peak_roll).max(3.0 * final_rms_roll);
@@ -773,8 +963,9 @@ fn summarize_inner(
         .map(|&last| t_of(last).max(0.0))
         .unwrap_or(0.0);
     let went_safe = faults.iter().any(|f| f.source == "daemon");
-    let balanced = final_rms_roll.is_finite()
-        && final_rms_roll < crate::offline::BALANCED_RMS_ROLL_DEG.to_radians()
+    let balanced = rolls.final_rms_roll_deg.is_finite()
+        && rolls.final_rms_roll_deg < crate::offline::BALANCED_RMS_ROLL_DEG
+        && !truth.is_some_and(|t| t.fell)
         && !went_safe
         && !roll.is_empty();
 
@@ -802,11 +993,15 @@ fn summarize_inner(
         mpc_ticks,
         mpc_fallback_ticks,
         loop_allocations,
-        peak_roll_deg: peak_roll.to_degrees(),
-        final_roll_deg: final_roll.to_degrees(),
-        final_rms_roll_deg: final_rms_roll.to_degrees(),
+        peak_roll_deg: rolls.peak_roll_deg,
+        final_roll_deg: rolls.final_roll_deg,
+        final_rms_roll_deg: rolls.final_rms_roll_deg,
+        roll_source,
+        truth,
+        sensor_roll,
         sensors: options.sensors,
         settling_time_s,
+        command_at_rest,
         peak_pendulum_rate_deg_s: peak_pendulum_rate.to_degrees(),
         peak_voltage_v: peak_voltage,
         faults,
@@ -827,5 +1022,212 @@ mod tests {
         let p = Percentiles::of_ns(&[7000]);
         assert_eq!((p.p50_us, p.p99_us, p.max_us), (7.0, 7.0, 7.0));
         assert_eq!(Percentiles::of_ns(&[]), Percentiles::default());
+    }
+
+    #[test]
+    fn the_command_at_rest_by_hand() {
+        // 0, 3, 4, 1 V: RMS sqrt((0 + 9 + 16 + 1) / 4) = sqrt(6.5); peak to peak 4 - 0;
+        // the changes 3, 1, -3: RMS sqrt((9 + 1 + 9) / 3) = sqrt(19 / 3).
+        let c = CommandAtRest::of(42, &[0.0, 3.0, 4.0, 1.0]).expect("four commands");
+        assert_eq!((c.from_stamp_ns, c.commands), (42, 4));
+        assert!((c.rms_v - 6.5_f64.sqrt()).abs() < 1e-12, "{c:?}");
+        assert!((c.peak_to_peak_v - 4.0).abs() < 1e-12, "{c:?}");
+        assert!(
+            (c.tick_to_tick_rms_v - (19.0_f64 / 3.0).sqrt()).abs() < 1e-12,
+            "{c:?}"
+        );
+        // A constant command: its RMS is its value, with no spread and no change.
+        let c = CommandAtRest::of(0, &[-2.0; 5]).expect("five commands");
+        assert_eq!(
+            (c.rms_v, c.peak_to_peak_v, c.tick_to_tick_rms_v),
+            (2.0, 0.0, 0.0)
+        );
+        // Alternating +-1 V: RMS 1, peak to peak 2, every change 2.
+        let c = CommandAtRest::of(0, &[1.0, -1.0, 1.0, -1.0]).expect("four commands");
+        assert_eq!(
+            (c.rms_v, c.peak_to_peak_v, c.tick_to_tick_rms_v),
+            (1.0, 2.0, 2.0)
+        );
+        // One command has no change.
+        assert_eq!(CommandAtRest::of(0, &[1.0]), None);
+        assert_eq!(CommandAtRest::of(0, &[]), None);
+    }
+
+    /// A log of `n` ticks at 100 Hz from 1 s (`CLOCK_MONOTONIC`), the roll on `/sensor`
+    /// `roll(i)` rad, the command `voltage(i)` V stamped at the tick's deadline.
+    fn synthetic_log(
+        n: usize,
+        roll: impl Fn(usize) -> f64,
+        voltage: impl Fn(usize) -> f64,
+    ) -> LogContents {
+        let stamps: Vec<u64> = (0..n as u64)
+            .map(|i| 1_000_000_000 + i * 10_000_000)
+            .collect();
+        let columns = |fields: Vec<(&str, Vec<f64>)>, integers: Vec<(&str, Vec<u64>)>| {
+            standstill_log::ChannelColumns {
+                log_time_ns: stamps.clone(),
+                fields: fields.into_iter().map(|(k, v)| (k.to_owned(), v)).collect(),
+                integers: integers
+                    .into_iter()
+                    .map(|(k, v)| (k.to_owned(), v))
+                    .collect(),
+            }
+        };
+        let mut channels = std::collections::BTreeMap::new();
+        channels.insert(
+            standstill_log::CHANNEL_SENSOR.to_owned(),
+            columns(vec![("roll_rad", (0..n).map(&roll).collect())], vec![]),
+        );
+        channels.insert(
+            standstill_log::CHANNEL_COMMAND.to_owned(),
+            columns(
+                vec![("voltage_v", (0..n).map(&voltage).collect())],
+                vec![("stamp_ns", stamps.clone())],
+            ),
+        );
+        channels.insert(
+            standstill_log::CHANNEL_CONTROLLER.to_owned(),
+            columns(vec![], vec![("mode", vec![1; n])]),
+        );
+        channels.insert(
+            standstill_log::CHANNEL_TIMING.to_owned(),
+            columns(vec![], vec![("deadline_ns", stamps.clone())]),
+        );
+        LogContents {
+            channels,
+            events: Vec::new(),
+            recovery: standstill_log::Recovery {
+                complete: true,
+                messages: 0,
+                chunks: 0,
+                bytes_read: 0,
+                bytes_total: 0,
+                stop_reason: None,
+            },
+            clock_offset_ns: None,
+            clock: None,
+        }
+    }
+
+    fn event(name: &str, stamp_ns: u64, json: serde_json::Value) -> SimEvent {
+        SimEvent {
+            event: name.to_owned(),
+            stamp_ns,
+            t_s: 0.0,
+            json,
+        }
+    }
+
+    #[test]
+    fn the_rolls_are_the_simulators_truth_and_the_sensor_only_without_it() {
+        // 3 s of ticks; the logged roll (an estimate gone wild) 100 deg throughout.
+        let log = synthetic_log(
+            300,
+            |_| 100_f64.to_radians(),
+            |i| if i % 2 == 0 { 1.0 } else { -1.0 },
+        );
+        let options = DemoOptions::default();
+        let path = Path::new("synthetic.mcap");
+        let released = event("released", 1_000_000_000, serde_json::json!({}));
+        let truth = |fell: bool| SimTruth {
+            as_of_ns: 3_990_000_000,
+            as_of_t_s: 2.99,
+            peak_roll_deg: 5.0,
+            rms_roll_last_second_deg: 0.25,
+            rms_window_s: 1.0,
+            final_roll_deg: -0.125,
+            falls: u64::from(fell),
+            fell,
+            at_stop: true,
+        };
+        let truth_event = |t: SimTruth| {
+            event(
+                "truth",
+                t.as_of_ns,
+                serde_json::to_value(t).unwrap_or_default(),
+            )
+        };
+        // An older periodic report, then the last one: the last is taken.
+        let older = SimTruth {
+            peak_roll_deg: 1.0,
+            at_stop: false,
+            ..truth(false)
+        };
+        let events = [
+            released.clone(),
+            truth_event(older),
+            truth_event(truth(false)),
+        ];
+        let summary = summarize_inner(
+            &log,
+            Some(1_000_000_000),
+            &events,
+            &options,
+            path,
+            [Some(0); 2],
+        );
+        assert_eq!(summary.roll_source, RollSource::Simulator);
+        assert_eq!(summary.truth, Some(truth(false)));
+        assert_eq!(
+            (
+                summary.peak_roll_deg,
+                summary.final_roll_deg,
+                summary.final_rms_roll_deg
+            ),
+            (5.0, -0.125, 0.25)
+        );
+        assert!((summary.sensor_roll.peak_roll_deg - 100.0).abs() < 1e-9);
+        assert!(summary.balanced, "{}", summary.to_text());
+        let text = summary.to_text();
+        assert!(
+            text.contains("peak roll       5.000 deg (true roll, from the simulator)"),
+            "{text}"
+        );
+        // From 2 s after the release: the ticks from 3 s on, +-1 V alternating.
+        let rest = summary.command_at_rest.expect("the command at rest");
+        assert_eq!((rest.from_stamp_ns, rest.commands), (3_000_000_000, 100));
+        assert_eq!(
+            (rest.rms_v, rest.peak_to_peak_v, rest.tick_to_tick_rms_v),
+            (1.0, 2.0, 2.0)
+        );
+        assert!(
+            text.contains(
+                "command at rest: RMS 1.000 V, peak to peak 2.000 V, tick-to-tick RMS 2.000 V"
+            ),
+            "{text}"
+        );
+
+        // A bicycle that fell did not balance, whatever its last second.
+        let events = [released.clone(), truth_event(truth(true))];
+        let summary = summarize_inner(
+            &log,
+            Some(1_000_000_000),
+            &events,
+            &options,
+            path,
+            [Some(0); 2],
+        );
+        assert!(!summary.balanced, "{}", summary.to_text());
+
+        // No truth: the logged roll, and the text says it is the estimate.
+        let summary = summarize_inner(
+            &log,
+            Some(1_000_000_000),
+            &[released],
+            &options,
+            path,
+            [Some(0); 2],
+        );
+        assert_eq!(
+            (summary.roll_source, summary.truth),
+            (RollSource::Sensor, None)
+        );
+        assert!((summary.peak_roll_deg - 100.0).abs() < 1e-9);
+        assert!(!summary.balanced);
+        let text = summary.to_text();
+        assert!(
+            text.contains("(estimate: the simulator reported no truth)"),
+            "{text}"
+        );
     }
 }

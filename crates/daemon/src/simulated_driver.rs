@@ -24,9 +24,23 @@
 //!
 //! Events go to standard output as one JSON object per line (`{"event": "released",
 //! ...}`, `fault`, `command_expired`, `dead_man`, `dead_man_cleared`, `fell`,
-//! `respawned`, `stop`), each with its `CLOCK_MONOTONIC` stamp and the simulated time,
-//! for the demo and the tests to read. A `fault` event says what the bicycle was doing
-//! when the fault started (`"bicycle"`: `free`, `held` or `on_ground`).
+//! `respawned`, `truth`, `stop`), each with its `CLOCK_MONOTONIC` stamp and the simulated
+//! time, for the demo and the tests to read. A `fault` event says what the bicycle was
+//! doing when the fault started (`"bicycle"`: `free`, `held` or `on_ground`).
+//!
+//! # The truth (`truth` events)
+//!
+//! What the daemon logs on `/sensor` is what it balanced on: in raw mode its estimate,
+//! which after a fall can be anything. The driver alone knows the bicycle's true state,
+//! and reports its roll as a [`SimTruth`]: the peak |roll| since the first release, the
+//! RMS roll over the last second of its steps (a bicycle on the ground counts at its
+//! 80 deg, though simulated time then stops), the roll itself and the falls, all
+//! *as of the newest command's arrival*, so that the report covers the stretch the
+//! daemon's log covers (the demo stops the daemon first, and the bicycle the driver
+//! then holds without commands is no longer the daemon's). A `truth` event comes once
+//! per second of steps since the first release (so that a driver killed or exited early
+//! still leaves one) and at a clean stop, just before the `stop` event (`at_stop:
+//! true`).
 //!
 //! # After a fall (`--respawn S`)
 //!
@@ -54,10 +68,12 @@
 //! | `switch@T:D`     | the arming switch is open during `[T, T+D)` (`STATUS_ARM_SWITCH` cleared) |
 //! | `exit@T`         | at `T` the driver exits (status 0), as if it crashed |
 
+use std::collections::VecDeque;
 use std::str::FromStr;
 use std::sync::atomic::Ordering;
 
 use nalgebra::SVector;
+use serde::{Deserialize, Serialize};
 use standstill_dynamics::{LateralBike, Model, WithMotor, rk4_step, state};
 
 use standstill_controller::config::SensorMode;
@@ -301,6 +317,141 @@ fn emit(event: &str, stamp_ns: u64, t_s: f64, detail: serde_json::Value) {
     println!("{object}");
 }
 
+/// The bicycle's true roll, from the plant's state, as a `truth` event reports it (see
+/// the module docs): the figures cover the time from the first release to the arrival
+/// of the newest command ([`SimTruth::as_of_ns`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SimTruth {
+    /// When the newest command arrived, which the figures are as of: `CLOCK_MONOTONIC`,
+    /// ns.
+    pub as_of_ns: u64,
+    /// Simulated time then, s after the first release.
+    pub as_of_t_s: f64,
+    /// Largest |roll| since the first release, deg.
+    pub peak_roll_deg: f64,
+    /// RMS roll over the driver's last second of steps (all of them when less has
+    /// passed since the first release; a bicycle on the ground counts at its 80 deg),
+    /// deg.
+    pub rms_roll_last_second_deg: f64,
+    /// The time that RMS is over, s (1 s once a second has passed).
+    pub rms_window_s: f64,
+    /// The roll, deg.
+    pub final_roll_deg: f64,
+    /// Falls (|roll| reached 80 deg) since the first release.
+    pub falls: u64,
+    /// Whether the bicycle fell at all (`falls > 0`).
+    pub fell: bool,
+    /// `true` for the report of a clean stop, `false` for the periodic ones.
+    pub at_stop: bool,
+}
+
+/// What the driver keeps of the true roll to report a [`SimTruth`]: every step since
+/// the first release, whatever the bicycle does, goes through [`TruthTracker::record`].
+#[derive(Debug, Clone)]
+struct TruthTracker {
+    /// The roll of each step of the last second of simulated time, rad, oldest first.
+    last_second_rad: VecDeque<f64>,
+    /// Steps in a second of simulated time.
+    steps_per_second: usize,
+    /// The integration step, s.
+    step_s: f64,
+    /// Largest |roll| recorded, rad.
+    peak_rad: f64,
+    /// Falls since the first release.
+    falls: u64,
+    /// Steps recorded.
+    steps: u64,
+    /// [`TruthTracker::steps`] when [`TruthTracker::second_passed`] last said so.
+    steps_at_last_second: u64,
+    /// The report as of the newest command; `None` before the first recorded step.
+    as_of_command: Option<SimTruth>,
+}
+
+impl TruthTracker {
+    /// An empty tracker for steps of `step_s` (its second's buffer allocated now).
+    fn new(step_s: f64) -> Self {
+        let steps_per_second = (1.0 / step_s).round().max(1.0) as usize;
+        Self {
+            last_second_rad: VecDeque::with_capacity(steps_per_second),
+            steps_per_second,
+            step_s,
+            peak_rad: 0.0,
+            falls: 0,
+            steps: 0,
+            steps_at_last_second: 0,
+            as_of_command: None,
+        }
+    }
+
+    /// One step's roll, rad; one not finite (the integration blew up, which is a fall)
+    /// counts as lying on the ground, and none goes beyond the ground's 80 deg.
+    fn record(&mut self, roll_rad: f64) {
+        let roll = if roll_rad.is_finite() {
+            roll_rad.clamp(-ON_THE_GROUND_RAD, ON_THE_GROUND_RAD)
+        } else {
+            ON_THE_GROUND_RAD
+        };
+        if self.last_second_rad.len() == self.steps_per_second {
+            self.last_second_rad.pop_front();
+        }
+        self.last_second_rad.push_back(roll);
+        self.peak_rad = self.peak_rad.max(roll.abs());
+        self.steps += 1;
+    }
+
+    /// Whether a second of steps was recorded since it last said so (the periodic
+    /// `truth` event is due).
+    fn second_passed(&mut self) -> bool {
+        let due = self.steps - self.steps_at_last_second >= self.steps_per_second as u64;
+        if due {
+            self.steps_at_last_second = self.steps;
+        }
+        due
+    }
+
+    /// The bicycle fell.
+    fn fell(&mut self) {
+        self.falls += 1;
+    }
+
+    /// The report now (`now_ns`, simulated time `t_s`); `None` before any step.
+    fn report(&self, now_ns: u64, t_s: f64) -> Option<SimTruth> {
+        let last = *self.last_second_rad.back()?;
+        let n = self.last_second_rad.len();
+        let mean_square = self.last_second_rad.iter().map(|r| r * r).sum::<f64>() / n as f64;
+        Some(SimTruth {
+            as_of_ns: now_ns,
+            as_of_t_s: t_s,
+            peak_roll_deg: self.peak_rad.to_degrees(),
+            rms_roll_last_second_deg: mean_square.sqrt().to_degrees(),
+            rms_window_s: n as f64 * self.step_s,
+            final_roll_deg: last.to_degrees(),
+            falls: self.falls,
+            fell: self.falls > 0,
+            at_stop: false,
+        })
+    }
+
+    /// A command arrived at `now_ns`: the report as of it is the one to give.
+    fn command_arrived(&mut self, now_ns: u64, t_s: f64) {
+        if let Some(report) = self.report(now_ns, t_s) {
+            self.as_of_command = Some(report);
+        }
+    }
+}
+
+/// Prints a `truth` event, when there is a report to give.
+fn emit_truth(truth: Option<SimTruth>, now_ns: u64, t_s: f64) {
+    if let Some(truth) = truth {
+        emit(
+            "truth",
+            now_ns,
+            t_s,
+            serde_json::to_value(truth).unwrap_or_default(),
+        );
+    }
+}
+
 /// The sensor publisher of the configured `sensors.mode`.
 enum SimPublisher {
     /// The exact state on `<prefix>/sensor`.
@@ -392,6 +543,8 @@ struct Driver {
     released_once: bool,
     respawns: u64,
     steps_since_release: u64,
+    /// The true roll since the first release, for the `truth` events.
+    truth: TruthTracker,
     step_count: u64,
     seq: u64,
     motor: Motor,
@@ -468,6 +621,7 @@ impl Driver {
             released_once: false,
             respawns: 0,
             steps_since_release: 0,
+            truth: TruthTracker::new(step_s),
             step_count: 0,
             seq: 0,
             motor: Motor::default(),
@@ -530,6 +684,9 @@ impl Driver {
     /// stamp.
     fn take_command(&mut self, now_ns: u64, t_s: f64) -> Option<u64> {
         let command = ipc::drain_newest(&self.subscriber)?;
+        if self.released_once {
+            self.truth.command_arrived(now_ns, t_s);
+        }
         let motor = &mut self.motor;
         motor.last_command_ns = Some(now_ns);
         motor.valid_until_ns = command.valid_until_ns;
@@ -674,7 +831,8 @@ impl Driver {
 
     /// The `due` steps: a free bicycle integrated one step at a time with the voltage
     /// of each (a fall ends it on the ground); each step recorded for the sensors'
-    /// delay, whatever the bicycle does.
+    /// delay, whatever the bicycle does, and each step since the first release for the
+    /// truth (a `truth` event whenever a second of them has passed).
     fn integrate(&mut self, due: u64, voltage_of_step: impl Fn(u64) -> f64, now_ns: u64, t_s: f64) {
         let model = &self.model;
         if self.bicycle == Bicycle::Free {
@@ -683,6 +841,7 @@ impl Driver {
             for j in 0..due {
                 let u = SVector::<f64, 1>::new(voltage_of_step(j));
                 self.x = rk4_step(model, &self.x, &u, self.step_s);
+                self.truth.record(self.x[state::ROLL]);
                 if j + 1 < due {
                     self.sensors.record(self.x, model.f(&self.x, &u));
                 }
@@ -698,6 +857,7 @@ impl Driver {
                 };
                 *x = SVector::<f64, 5>::zeros();
                 x[state::ROLL] = roll;
+                self.truth.fell();
                 emit(
                     "fell",
                     now_ns,
@@ -705,9 +865,19 @@ impl Driver {
                     serde_json::json!({ "roll_deg": roll.to_degrees() }),
                 );
             }
-        } else if self.released_once && self.respawn.is_some() {
-            // Held again or on the ground: with `--respawn` the clock of the faults runs on.
-            self.steps_since_release += due;
+        } else if self.released_once {
+            // On the ground (or held again after a respawn): the truth's last second is
+            // of the driver's steps, so a bicycle lying there counts at its roll.
+            for _ in 0..due {
+                self.truth.record(self.x[state::ROLL]);
+            }
+            // With `--respawn` the clock of the faults runs on.
+            if self.respawn.is_some() {
+                self.steps_since_release += due;
+            }
+        }
+        if self.truth.second_passed() {
+            emit_truth(self.truth.as_of_command, now_ns, self.t_s());
         }
         // This iteration's last step (a held or fallen bicycle: one record per step too,
         // it does not move).
@@ -758,11 +928,18 @@ impl Driver {
         }
     }
 
-    /// The `stop` event, with the bicycle's last state.
+    /// The last `truth` event (`at_stop`), then the `stop` event, with the bicycle's
+    /// last state.
     fn finish(self, reason: &'static str) {
+        let now_ns = rt::monotonic_ns();
+        let truth = self.truth.as_of_command.map(|truth| SimTruth {
+            at_stop: true,
+            ..truth
+        });
+        emit_truth(truth, now_ns, self.t_s());
         emit(
             "stop",
-            rt::monotonic_ns(),
+            now_ns,
             self.t_s(),
             serde_json::json!({
                 "reason": reason,
@@ -881,6 +1058,45 @@ mod tests {
             [Bicycle::Held.name(), Bicycle::Free.name(), fell.name()],
             ["held", "free", "on_ground"]
         );
+    }
+
+    #[test]
+    fn the_truth_keeps_the_peak_and_the_rms_of_the_last_second() {
+        // Steps of 0.25 s: a second is 4 steps.
+        let mut truth = TruthTracker::new(0.25);
+        assert_eq!(truth.report(0, 0.0), None, "no step, no report");
+        for deg in [10.0_f64, -20.0, 2.0, 2.0, -2.0, 2.0] {
+            truth.record(deg.to_radians());
+        }
+        let report = truth.report(7, 1.5).expect("a report");
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-9;
+        // The peak is since the first step; the RMS over the last 4 steps (all 2 deg).
+        assert!(close(report.peak_roll_deg, 20.0), "{report:?}");
+        assert!(close(report.rms_roll_last_second_deg, 2.0), "{report:?}");
+        assert!(close(report.rms_window_s, 1.0), "{report:?}");
+        assert!(close(report.final_roll_deg, 2.0), "{report:?}");
+        assert_eq!((report.as_of_ns, report.falls, report.fell), (7, 0, false));
+        // A blown-up state lies on the ground, 80 deg, and a fall is counted.
+        truth.record(f64::NAN);
+        truth.fell();
+        let report = truth.report(8, 1.75).expect("a report");
+        assert!(close(report.peak_roll_deg, 80.0), "{report:?}");
+        assert!(close(report.final_roll_deg, 80.0), "{report:?}");
+        let rms = ((3.0 * 4.0 + 6400.0) / 4.0_f64).sqrt();
+        assert!(close(report.rms_roll_last_second_deg, rms), "{report:?}");
+        assert_eq!((report.falls, report.fell), (1, true));
+        // The report the events give is the one of the newest command.
+        truth.command_arrived(9, 2.0);
+        assert_eq!(truth.as_of_command.map(|t| t.as_of_ns), Some(9));
+        // 7 steps: a second passed (once), the next one after 4 more.
+        assert!(truth.second_passed());
+        assert!(!truth.second_passed());
+        truth.record(0.0);
+        assert!(!truth.second_passed());
+        for _ in 0..3 {
+            truth.record(0.0);
+        }
+        assert!(truth.second_passed());
     }
 
     #[test]
