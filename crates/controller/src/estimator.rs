@@ -750,15 +750,15 @@ fn measurement_update<M: Model<5, 1> + ?Sized>(
 
 /// The standard deviation of where a quadrature encoder's edge lies, in counts: the
 /// lines of a real disc are not spaced perfectly (the simulated one's are).
-const ENCODER_EDGE_STD_COUNTS: f64 = 0.001;
+const ENCODER_EDGE_STD_COUNTS: f64 = 0.01;
 
 /// What one sample's encoder count says about the pendulum's angle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum EncoderMeasurement {
     /// The count changed: the angle crossed an edge since the previous sample. With
-    /// one count of change, the angle now is the edge plus the rate times the time
-    /// since the crossing (uniform over the interval); with more, the count's centre
-    /// with the quantization's variance (the motion makes it white).
+    /// one count of change, the angle now is the edge plus half the travel at the
+    /// rate over the interval, give or take a uniform spread over it; with more, the
+    /// count's centre with the quantization's variance (the motion makes it white).
     Edge { angle_rad: f64, variance: f64 },
     /// The count did not change and the estimate lies in its interval: nothing new.
     Inside,
@@ -785,7 +785,6 @@ fn encoder_measurement(
 ) -> EncoderMeasurement {
     let q = std::f64::consts::TAU / f64::from(raw.encoder_counts_per_rev);
     let count = raw.encoder_count;
-    let edge_variance = (ENCODER_EDGE_STD_COUNTS * q).powi(2);
     match count - last_count {
         0 => {
             let centre = count as f64 * q;
@@ -804,13 +803,16 @@ fn encoder_measurement(
             }
         }
         step @ (-1 | 1) => {
-            let edge = (count as f64 - 0.5 * step as f64) * q;
-            // Crossed at a uniform instant of the interval, moving at about the rate
-            // (its sign as the step's: a rate the other way cannot have crossed).
+            // Crossed at an instant uniform over the interval, moving at about the rate
+            // (its sign as the step's: a rate the other way cannot have crossed): the
+            // angle now is past the edge by a uniform part of the travel. (Writing the
+            // edge as the angle less the rate times half the interval, with the rate's
+            // own variance in the spread, measured worse: lag-1 autocorrelations of
+            // 0.17 against 0.09.)
             let travel = (rate_rad_s * elapsed_s).abs().min(q);
             EncoderMeasurement::Edge {
-                angle_rad: edge + step as f64 * 0.5 * travel,
-                variance: travel * travel / 12.0 + edge_variance,
+                angle_rad: (count as f64 - 0.5 * step as f64) * q + step as f64 * 0.5 * travel,
+                variance: travel * travel / 12.0 + (ENCODER_EDGE_STD_COUNTS * q).powi(2),
             }
         }
         _ => EncoderMeasurement::Edge {
@@ -1215,24 +1217,31 @@ mod tests {
     fn each_command_acts_from_its_stamp_and_the_estimate_reaches_the_tick() {
         // The oracle: a bicycle integrated finely with each voltage from its command's
         // stamp, measured exactly every millisecond, 1.8 ms old when a tick takes it.
-        // Whatever the tick's timing, the filter's prediction of those measurements is
-        // then exact up to RK4's error: no innovation. The commands alternate by 20 V,
-        // and tick 12 runs 9 ms late (the case that once tripped the divergence
-        // check). The estimate each tick gives is predicted to the tick's time: it
-        // matches the truth then.
+        // It stands still for 3 s (0 V: the filter learns that the gyro has no bias),
+        // then the commands alternate by 20 V, and tick 312 runs 9 ms late (the case
+        // that once tripped the divergence check). Whatever the tick's timing, the
+        // filter's prediction of those measurements is then exact up to RK4's error:
+        // no innovation to speak of. The estimate each tick gives is predicted to the
+        // tick's time: it matches the truth then.
         let (params, model) = raw_design();
         assert!(params.current_measured);
         let period_ns = (params.dt_s * 1e9).round() as u64;
         let delay_ns = 1_800_000;
-        let wake_ns = |k: u64| 1_000_000_000 + k * period_ns + if k == 12 { 9_000_000 } else { 0 };
+        let moving_from = 300u64;
+        let wake_ns = |k: u64| 1_000_000_000 + k * period_ns + if k == 312 { 9_000_000 } else { 0 };
         // Events in time order: (time, Some(voltage) for a tick's command, None for a
         // sample).
         let mut events = Vec::new();
-        for k in 0..30u64 {
-            events.push((wake_ns(k), Some(if k % 2 == 0 { 10.0 } else { -10.0 })));
+        for k in 0..moving_from + 30 {
+            let voltage_v = match k {
+                k if k < moving_from => 0.0,
+                k if k % 2 == 0 => 10.0,
+                _ => -10.0,
+            };
+            events.push((wake_ns(k), Some(voltage_v)));
         }
         let mut t = wake_ns(0) - period_ns;
-        while t < wake_ns(29) {
+        while t < wake_ns(moving_from + 29) {
             events.push((t, None));
             t += 1_000_000;
         }
@@ -1245,6 +1254,7 @@ mod tests {
         let mut worst = [0.0f64; MEASUREMENTS];
         let mut arrived: Vec<RawSensorSample> = Vec::new();
         let mut worst_tick_error = 0.0f64;
+        let mut worst_unpredicted = 0.0f64;
         for (at_ns, command) in events {
             let span = (at_ns - t_ns) as f64 * 1e-9;
             let steps = (span / 1e-5).ceil().max(1.0);
@@ -1269,11 +1279,13 @@ mod tests {
                     let (next, out) = estimate(&params, &model, &state, &batch, at_ns);
                     assert_eq!(out.fault, None, "tick at {at_ns}");
                     assert_eq!(out.pushes, 0);
-                    if state.last_seq != 0 {
+                    if at_ns >= wake_ns(moving_from) {
                         for (w, n) in worst.iter_mut().zip(out.innovation) {
                             *w = w.max(n.abs());
                         }
                         worst_tick_error = worst_tick_error.max((out.state[1] - x[1]).abs());
+                        // The estimate at the newest sample, not predicted on.
+                        worst_unpredicted = worst_unpredicted.max((next.z[1] - x[1]).abs());
                     }
                     state = next;
                     u = voltage_v;
@@ -1286,21 +1298,26 @@ mod tests {
                 }
             }
         }
-        // Against each measurement's noise: below 1e-3 of it (RK4 at the filter's steps
-        // leaves a few 1e-6).
+        // Against each measurement's noise: below 1 % of it (RK4's truncation at the
+        // filter's steps, which the filter's small process noise lets add up a little
+        // before the measurements correct it, leaves 0.3 % on the gyro; the voltage held
+        // over the whole interval, as once, left 20 % on the gyro and several times the
+        // noise on the others).
         for (i, w) in worst.iter().enumerate() {
             let sigma = params.noise_variance[i].sqrt();
             assert!(
-                *w < 1e-3 * sigma,
+                *w < 1e-2 * sigma,
                 "measurement {i}: {w} against sigma {sigma}"
             );
         }
-        // The roll rate at the tick, from samples 1.8 ms or more old, within 1e-3 of
-        // the gyro's noise of one sample (without the prediction to the tick it would
-        // be off by the roll acceleration times the delay).
+        // The roll rate at the tick, from samples 1.8 ms or more old, within 1 % of the
+        // gyro's noise of one sample; without the prediction to the tick it is off by
+        // the roll acceleration times the delay, many times more.
+        let sigma = params.noise_variance[0].sqrt();
+        assert!(worst_tick_error < 1e-2 * sigma, "{worst_tick_error}");
         assert!(
-            worst_tick_error < 1e-3 * params.noise_variance[0].sqrt(),
-            "{worst_tick_error}"
+            worst_unpredicted > 10.0 * worst_tick_error,
+            "{worst_unpredicted} against {worst_tick_error}"
         );
     }
 

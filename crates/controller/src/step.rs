@@ -28,7 +28,8 @@
 //! saturated or non-finite), a non-finite value, an implausible rate
 //! or current, roll beyond its limit, pendulum angle beyond its limit, a frozen sensor
 //! (bit-identical values on more than `frozen_ticks` consecutive new samples while
-//! balancing; at rest, disarmed, identical readings are normal), and more
+//! balancing; at rest, disarmed, identical readings are normal, and so is an exact
+//! simulation at its equilibrium), and more
 //! than `max_consecutive_overruns` consecutive ticks that overran their deadline.
 //! In `Waiting` and `Safe` the command is zero volts with mode off, starting with the
 //! tick in which the condition is seen.
@@ -37,7 +38,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::contract::{
     COMMAND_MODE_OFF, COMMAND_MODE_VOLTAGE, MotorCommand, STATUS_ARM_SWITCH, STATUS_FAULT_MASK,
-    SensorSample,
+    STATUS_SIMULATED, SensorSample,
 };
 use crate::estimator::EstimatorFault;
 use crate::law::{FallbackReason, Law, Proposal};
@@ -290,9 +291,18 @@ pub fn step(
         // noisy, so a sensor that repeats itself bit for bit then is stuck. Disarmed or
         // safe, a bicycle held still with a quantized encoder reads the same values
         // again and again, and that is no fault.
+        //
+        // One exception: an exact simulation (the driver flags itself simulated) of a
+        // bicycle at its equilibrium (every value exactly 0: upright, still, the
+        // pendulum centred, no current) stays there bit for bit, because the gain
+        // commands exactly 0 V to it. That is no frozen sensor; a real driver's values
+        // are never exactly 0, and any other state of the simulation changes.
+        let exact_equilibrium =
+            sample.status_flags & STATUS_SIMULATED != 0 && bits.iter().all(|&b| b == 0);
         next.repeated_samples = if state.mode == Mode::Balancing
             && state.last_seq.is_some()
             && bits == state.last_values_bits
+            && !exact_equilibrium
         {
             state.repeated_samples.saturating_add(1)
         } else {
@@ -927,6 +937,32 @@ mod tests {
         let out = run_requests(&samples, &requests, &params());
         assert!(out.iter().all(|(s, _, _)| s.condition.is_none()));
         assert_eq!(out[samples.len() - 1].0.mode, Mode::Balancing);
+    }
+
+    #[test]
+    fn an_exact_simulation_at_its_equilibrium_is_not_a_frozen_sensor_but_zeros_from_hardware_are() {
+        // Balancing on samples that are exactly 0, bit for bit: from the simulator
+        // (its flag set) that is the bicycle at rest; from a driver of real hardware it
+        // is a stuck sensor, and the tolerated repeats run out.
+        let frozen = params().limits.frozen_ticks as u64;
+        let zeros = |seq, flags| SensorSample {
+            seq,
+            stamp_ns: sample(seq).stamp_ns,
+            status_flags: flags,
+            ..SensorSample::default()
+        };
+        for (flags, goes_safe) in [(STATUS_SIMULATED, false), (0, true)] {
+            let samples: Vec<_> = (1..=3 * frozen).map(|s| zeros(s, flags)).collect();
+            let mut requests = vec![ArmAction::None; samples.len()];
+            requests[0] = ArmAction::Arm;
+            let out = run_requests(&samples, &requests, &params());
+            let last = out.last().expect("ticks").0.mode;
+            assert_eq!(
+                matches!(last, Mode::Safe(_)),
+                goes_safe,
+                "flags {flags}: {last:?}"
+            );
+        }
     }
 
     #[test]
