@@ -36,7 +36,7 @@
 #define STANDSTILL_SENSOR_SERVICE_SUFFIX "/sensor"
 #define STANDSTILL_RAW_SERVICE_SUFFIX "/raw"
 #define STANDSTILL_COMMAND_SERVICE_SUFFIX "/command"
-#define STANDSTILL_SUBSCRIBER_BUFFER_SIZE 16
+#define STANDSTILL_SUBSCRIBER_BUFFER_SIZE 32 /* the daemon takes every raw sample since its last tick */
 
 /* SensorSample.status_flags */
 #define STANDSTILL_STATUS_SENSOR_FAULT (1u << 0)    /* values unusable */

@@ -46,7 +46,8 @@
 //!   number of measurements as its expected value; above `innovation_limit` times that,
 //!   or with more than [`MAX_PUSHES_IN_WINDOW`] pushes within the window (a filter that
 //!   needs a push every few samples does not describe the bicycle),
-//!   [`EstimatorFault::Diverged`] latches the safe state.
+//!   [`EstimatorFault::Diverged`] latches the safe state, and the filter starts over
+//!   from the next sample (it must converge again before an arm).
 //! - A stuck IMU (every gyro and accelerometer value bit-for-bit the same for
 //!   `imu_stuck_samples` new samples: a live MEMS sensor's noise never repeats), a
 //!   saturated one (a reading at or beyond its full-scale range) and non-finite values
@@ -301,9 +302,20 @@ pub struct EstimatorState {
     pub pushes: u64,
     /// The stamps of the newest pushes, newest last (0: none).
     pub push_stamps_ns: [u64; MAX_PUSHES_IN_WINDOW],
+    /// Times the filter started over after it diverged.
+    pub restarts: u64,
 }
 
 impl EstimatorState {
+    /// Forgets the estimate: the next sample starts the filter again as the first one
+    /// did (its counts of dropped samples and pushes stay).
+    fn restart(&mut self) {
+        self.last_seq = 0;
+        self.stuck_samples = 0;
+        self.push_stamps_ns = [0; MAX_PUSHES_IN_WINDOW];
+        self.restarts = self.restarts.saturating_add(1);
+    }
+
     /// Records the voltage the tick commanded (0 when the motor is off), acting from
     /// the command's stamp: the next sample is usually stamped after it, so the
     /// prediction to that sample holds the previous voltage up to the stamp and this
@@ -573,6 +585,12 @@ pub fn estimate<M: Model<5, 1> + ?Sized>(
                 nis_sum += nis;
                 if diverged(params, &next) {
                     out.fault = out.fault.or(Some(EstimatorFault::Diverged));
+                    // The step latches the safe state on the fault; the filter starts
+                    // over from the next sample, and must converge again before an
+                    // arm. (A covariance as small as a converged filter's never lets
+                    // the estimate back from a gross error: a bicycle stood up again
+                    // after a fall would stay "diverged" for good.)
+                    next.restart();
                 }
             }
         }
@@ -1381,6 +1399,55 @@ mod tests {
             errors[5..].iter().all(|e| *e < 0.01 * 10f64.to_radians()),
             "{:?}",
             &errors[..10]
+        );
+    }
+
+    #[test]
+    fn a_diverged_filter_starts_over_and_converges_again() {
+        // A still bicycle, then an accelerometer that reads a 20 deg lean the gyro never
+        // saw (nothing the model explains): diverged, and the filter starts over; back
+        // on consistent readings it converges again without another fault.
+        let (params, model) = raw_design();
+        let still = |k: u64, lean: f64| RawSensorSample {
+            seq: k,
+            stamp_ns: 1_000_000 * k,
+            imu_stamp_ns: 1_000_000 * k,
+            gyro_rad_s: [1e-9 * (k % 7) as f64, 0.0, 0.0],
+            accel_m_s2: [0.0, 9.81 * lean.sin(), 9.81 * lean.cos()],
+            encoder_counts_per_rev: 4096,
+            raw_flags: RAW_CURRENT_MEASURED,
+            ..RawSensorSample::default()
+        };
+        let mut state = EstimatorState::default();
+        let mut faults = Vec::new();
+        let mut converged_after_restart = None;
+        for k in 1..=6000u64 {
+            let lean = if (2000..2200).contains(&k) {
+                20f64.to_radians()
+            } else {
+                0.0
+            };
+            let (next, out) = run(&params, &model, &state, &[still(k, lean)]);
+            state = next;
+            if let Some(fault) = out.fault {
+                faults.push((k, fault));
+            }
+            if k > 2200 && out.converged && converged_after_restart.is_none() {
+                converged_after_restart = Some(k);
+            }
+        }
+        assert!(
+            faults
+                .iter()
+                .all(|(k, f)| *f == EstimatorFault::Diverged && (2000..2300).contains(k)),
+            "{faults:?}"
+        );
+        assert!(!faults.is_empty());
+        assert!(state.restarts >= 1);
+        let at = converged_after_restart.expect("converged again");
+        assert!(
+            (at - 2200) as f64 * 1e-3 < 3.0,
+            "converged again at sample {at}"
         );
     }
 

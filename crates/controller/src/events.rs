@@ -250,7 +250,7 @@ impl LogEvent for ModeEvent {
 
 /// An operator's arm or disarm request and what the controller made of it, in the
 /// tick that handled it: kind `request` when it was accepted, `refusal` when not.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RequestEvent {
     /// The tick.
     pub tick: u64,
@@ -258,6 +258,10 @@ pub struct RequestEvent {
     pub action: ArmAction,
     /// What became of it.
     pub result: RequestResult,
+    /// Refused because the estimator had not converged: its gyro bias's and current
+    /// offset's standard deviations then, deg/s and A.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub not_converged: Option<(f64, f64)>,
 }
 
 impl RequestEvent {
@@ -512,6 +516,7 @@ mod tests {
             tick: 4,
             action: ArmAction::Arm,
             result: RequestResult::RefusedFault,
+            not_converged: None,
         };
         assert_eq!(
             (refused.kind(), refused.level()),
@@ -525,7 +530,19 @@ mod tests {
             (accepted.kind(), accepted.level()),
             ("request", EventLevel::Info)
         );
+        // A refusal for the estimator carries its sigmas, and reads back.
+        let waiting = RequestEvent {
+            result: RequestResult::RefusedNotConverged,
+            not_converged: Some((0.18, 0.004)),
+            ..refused
+        };
+        let json = serde_json::to_string(&waiting).expect("json");
+        assert_eq!(
+            Event::decode("refusal", &json).expect("decodes"),
+            Event::Request(waiting)
+        );
         let json = serde_json::to_string(&accepted).expect("json");
+        assert!(!json.contains("not_converged"), "{json}");
         assert_eq!(
             Event::decode("request", &json).expect("decodes"),
             Event::Request(accepted)

@@ -563,6 +563,15 @@ impl Daemon {
                 tick: self.tick,
                 action,
                 result,
+                not_converged: out
+                    .estimate
+                    .filter(|_| result == RequestResult::RefusedNotConverged)
+                    .map(|e| {
+                        (
+                            e.gyro_bias_std_rad_s().to_degrees(),
+                            e.current_offset_std_a(),
+                        )
+                    }),
             };
             if self
                 .log
@@ -798,6 +807,8 @@ fn estimator_json(design: &EstimatorDesign) -> serde_json::Value {
         "params": serde_json::to_value(&design.params).ok(),
         "noise_std": design.noise_std,
         "posterior_std": design.posterior_std,
+        "samples_per_tick": design.samples_per_tick,
+        "convergence_time_s": design.convergence_time_s,
         "estimator_eigenvalues": pairs(&design.estimator_eigenvalues),
         "closed_loop_eigenvalues": pairs(&design.closed_loop_eigenvalues),
         "spectral_radius": design.spectral_radius,

@@ -216,3 +216,75 @@ fn nothing_moves_unarmed_and_a_fault_latches_until_disarm() {
     assert_eq!(replay.mismatches, 0);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn on_raw_sensors_an_arm_waits_for_the_estimator_and_says_why() {
+    // The estimator's covariance settles slowly here (within 10 % of its steady state,
+    // and no good-enough shortcut), so that the first arm is refused whatever the
+    // machine's load; the default settles in about a second.
+    let dir = scratch_dir("arm-estimator");
+    let prefix = format!("standstill-test-estimator-{}", std::process::id());
+    let config = dir.join("raw.toml");
+    let log = dir.join("run.mcap");
+    std::fs::write(
+        &config,
+        format!(
+            "[sensors]\nmode = \"raw\"\narm_settled_ratio = 1.1\narm_gyro_bias_std_deg_s = 1e-6\narm_current_offset_std_a = 1e-6\n[log]\npath = \"{}\"\n",
+            log.display()
+        ),
+    )
+    .expect("write");
+    let mut sim = start(&["sim"], &prefix, &config);
+    let mut run = start(&["run"], &prefix, &config);
+    wait_for_status(&prefix, WITHIN, "fed by the driver", has_sim_sample);
+    let s = status(&prefix);
+    assert_eq!(s["estimator_converged"], false, "{s}");
+    let (code, out) = tool(&["arm"], &prefix);
+    assert_eq!(code, Some(5), "{out}");
+    assert!(
+        out.contains("estimator not converged: gyro bias sigma"),
+        "{out}"
+    );
+    let converged = wait_for_status(&prefix, WITHIN, "the estimator converged", |s| {
+        s["estimator_converged"] == true
+    });
+    assert_eq!(converged["mode"], "waiting", "{converged}");
+    let (code, out) = tool(&["arm"], &prefix);
+    assert_eq!(code, Some(0), "{out}");
+    stop([&mut run, &mut sim]);
+
+    let log = read_log(&log).expect("log");
+    // The refusal is on /events with the estimator's sigmas.
+    let refusal = log
+        .events
+        .iter()
+        .find(|e| e.kind == "refusal")
+        .expect("a refusal event");
+    let detail: serde_json::Value = serde_json::from_str(&refusal.json).expect("json");
+    assert_eq!(detail["result"], "refused_not_converged", "{detail}");
+    let sigmas = detail["not_converged"].as_array().expect("sigmas");
+    assert!(sigmas[0].as_f64().is_some_and(|s| s > 0.0), "{detail}");
+    // The log's estimator converged about when the design says, by the log's own
+    // stamps: from the first tick with a sample to the first converged one. (The
+    // design's recursion leaves out what a still pendulum's encoder adds when the
+    // estimate strays from its count, and the first tick takes the samples the driver
+    // published before the daemon started: 8 % apart measured.)
+    let estimate = channel(&log, "/estimate");
+    let stamps = ints(channel(&log, "/command"), "stamp_ns");
+    let samples = ints(estimate, "samples");
+    let flags = ints(estimate, "converged");
+    let first = samples.iter().position(|&n| n > 0).expect("samples");
+    let at = flags.iter().position(|&c| c == 1).expect("converged");
+    let measured_s = (stamps[at] - stamps[first]) as f64 * 1e-9;
+    let startup = standstill_controller::events::StartupEvent::of(&log).expect("start-up");
+    let design_s = startup
+        .estimator
+        .as_ref()
+        .and_then(|e| e["convergence_time_s"].as_f64())
+        .expect("the design's convergence time");
+    assert!(
+        (measured_s - design_s).abs() < 0.15 * design_s + 0.05,
+        "converged after {measured_s} s, the design says {design_s} s"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

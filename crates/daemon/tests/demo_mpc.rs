@@ -47,28 +47,16 @@ fn the_mpc_balances_from_10_deg_s_logs_its_solves_and_replays_bit_for_bit() {
     // 6 s after the push: the recovery is over in about 2 s (the main demo test has the
     // long run); the suite runs on two cores.
     //
-    // On the exact state (`--ideal`), as the budget test below: on raw sensors this
-    // debug build, under the suite's load, drifted into a lean of 1-1.6 deg (pendulum
-    // 4-6 deg, a steady current) in about 1 run in 5, at 9a0fe43 as now, outside the
-    // main demo's 1 deg band; the release build did not in 14 runs, nor did the DLQR
-    // demo. Until that is understood, this test checks what it is about (the MPC's
-    // solves, their accounting and the replay) where the estimator's slow bias mode is
-    // not in the loop; the main demo test covers raw sensors.
+    // On raw sensors, the demo's default. (It ran on the exact state for a while: the
+    // old estimator, which ignored the current sense's offset, drifted into a lean of
+    // 1-1.6 deg in about 1 run in 5 of this debug build under the suite's load.)
     let dir = scratch_dir("demo-mpc");
     let config = mpc_config(&dir, "");
     let log_path = dir.join("demo.mcap");
     let config_arg = config.to_str().expect("a UTF-8 path");
     let (output, summary) = run_demo(
         &log_path,
-        &[
-            "--config",
-            config_arg,
-            "--duration",
-            "6",
-            "--kick",
-            "10",
-            "--ideal",
-        ],
+        &["--config", config_arg, "--duration", "6", "--kick", "10"],
     );
     assert!(
         output.status.success(),
@@ -91,11 +79,18 @@ fn the_mpc_balances_from_10_deg_s_logs_its_solves_and_replays_bit_for_bit() {
 
     let log = read_log(&log_path).expect("the demo's log reads back");
     assert!(log.recovery.complete, "{}", log.recovery);
-    // On the exact state the push is gone within about 2 s: the last second is still
-    // (the main demo's band, 1 deg on raw sensors, would hide a law that only hovers).
+    // The push is gone within about 2 s: the bicycle's true roll over the last second
+    // (the simulator's, in the summary) is still (the "balanced" band, 1 deg, would
+    // hide a law that only hovers), and so is the estimate the step saw.
+    let true_rms_deg = summary["final_rms_roll_deg"].as_f64().expect("the truth");
+    assert_eq!(summary["roll_source"], "simulator", "{summary}");
+    assert!(
+        true_rms_deg < 0.15,
+        "true RMS roll over the last second {true_rms_deg} deg"
+    );
     let rms_deg = last_second_rms_roll_deg(&log);
     assert!(
-        rms_deg < 0.05,
+        rms_deg < 0.15,
         "RMS roll over the last second {rms_deg} deg"
     );
     let startup = log

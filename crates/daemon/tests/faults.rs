@@ -142,8 +142,10 @@ fn a_nan_from_the_imu_goes_safe_in_its_own_tick() {
 fn a_stuck_imu_goes_safe_after_the_tolerated_repeats() {
     // Once the push has settled: frozen readings of a bicycle in full recovery would
     // also make the estimator's innovation diverge within a tick or two, and the test
-    // is of the stuck check.
-    let log = demo_with_fault("raw-freeze", "freeze@2.5:0.4");
+    // is of the stuck check. At 1 kHz, so that each tick takes one raw sample and the
+    // log's `/raw` (the newest sample of each tick) holds every sample the estimator
+    // counted: at 100 Hz a tick takes ten, and the count of repeats is inside a tick.
+    let log = demo_with_fault_in("raw-freeze", "freeze@2.5:0.4", &["--rate", "1000"]);
     let limit = standstill_controller::config::SensorsConfig::default().imu_stuck_samples;
     let raw = channel(&log, "/raw");
     let imu: Vec<[u64; 6]> = (0..raw.len())
