@@ -35,6 +35,9 @@ use crate::safety::{ArmAction, Mode};
 use crate::step::{ControllerParams, ControllerState, TickInput, step};
 
 /// What reached the controller for a tick.
+// A raw batch is 3.3 kB inline: boxing it would allocate every tick, and the tick is
+// allocation-free; it is built once a tick and moved once.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum Measurement {
     /// No new sample: the newest one is used again (and ages).

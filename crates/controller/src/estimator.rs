@@ -513,19 +513,6 @@ impl Estimate {
     pub fn normalized_innovations(&self) -> &[[f64; MEASUREMENTS]] {
         &self.normalized_innovations[..self.samples as usize]
     }
-
-    /// Why an arm would wait for the estimator, for the operator: `None` when it has
-    /// converged.
-    pub fn not_converged_reason(&self) -> Option<String> {
-        (!self.converged).then(|| {
-            format!(
-                "estimator not converged: gyro bias sigma {:.3} deg/s, current offset sigma {:.1} mA, innovation average {:.2}",
-                self.gyro_bias_std_rad_s().to_degrees(),
-                1e3 * self.current_offset_std_a(),
-                self.nis_average
-            )
-        })
-    }
 }
 
 /// The encoder's angle of a raw sample, rad.
@@ -1360,12 +1347,10 @@ mod tests {
             state = next;
             if out.converged && converged_at.is_none() {
                 converged_at = Some(k);
-                assert!(out.not_converged_reason().is_none());
             }
             if k == 100 {
                 assert!(!out.converged, "converged after 0.1 s");
-                let reason = out.not_converged_reason().expect("a reason");
-                assert!(reason.contains("gyro bias sigma"), "{reason}");
+                assert!(out.gyro_bias_std_rad_s() > params.arm_gyro_bias_std_rad_s);
             }
         }
         let at = converged_at.expect("converged within 3 s") as f64 * 1e-3;
