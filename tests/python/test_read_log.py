@@ -23,11 +23,11 @@ def demo_log(tmp_path_factory, standstilld):
 
 
 def _official(path):
-    by_topic = {t: [] for t in PER_TICK + ["/stats", "/raw", "/estimate"]}
+    by_topic = {t: [] for t in PER_TICK + ["/stats", "/raw", "/estimate", "/raw_samples"]}
     with open(path, "rb") as stream:
         reader = mcap_reader.make_reader(
             stream, decoder_factories=[mcap_protobuf_decoder.DecoderFactory()])
-        topics = PER_TICK + ["/stats", "/raw", "/estimate"]
+        topics = PER_TICK + ["/stats", "/raw", "/estimate", "/raw_samples"]
         for _, channel, message, decoded in reader.iter_decoded_messages(topics=topics):
             by_topic[channel.topic].append((message.log_time, decoded))
     return by_topic
@@ -85,6 +85,14 @@ def test_every_tick_is_present_and_equal_to_the_official_reader(demo_log):
             # column (exact to 2^53); everything else keeps its kind.
             np.testing.assert_array_equal(column, expected, err_msg=f"{topic}.{field.name}")
         total += len(messages)
+    # Every raw sample the estimator was given, at its tick's log time: as many in each
+    # tick as the estimate says it used, or more (a sample it dropped as a duplicate).
+    samples = official["/raw_samples"]
+    assert len(samples) >= log["/estimate"]["samples"].sum() > 5 * len(ticks)
+    np.testing.assert_array_equal(log["/raw_samples"]["log_time_ns"], [t for t, _ in samples])
+    np.testing.assert_array_equal(log["/raw_samples"]["seq"], [d.seq for _, d in samples])
+    assert set(log["/raw_samples"]["log_time_ns"]) <= set(log["/timing"]["log_time_ns"])
+    total += len(samples)
     estimate = log["/estimate"]
     assert (estimate["fault"] == 0).all()
     # The estimate is what the step used: /sensor's roll is the estimated roll.

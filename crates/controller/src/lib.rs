@@ -20,7 +20,8 @@
 //! - [`estimator`], [`estimator_design`]: raw mode's estimator and its design;
 //! - [`records`]: the payloads as the log records them;
 //! - [`events`]: the log's events as types, written and read back the same way;
-//! - [`replay()`]: a log's samples through the same controller.
+//! - [`replay()`]: a log's samples through the same controller; [`reestimate()`]: its raw
+//!   samples through the estimator again.
 //!
 //! The daemon (`standstill-daemon`) adds the iceoryx2 transport, the fixed-rate loop,
 //! the logger thread and the CLI; the Python wheel links this crate to replay logs.
@@ -57,6 +58,7 @@ pub mod gains;
 mod law;
 mod mpc;
 pub mod records;
+mod reestimate;
 mod replay;
 mod safety;
 mod step;
@@ -67,6 +69,7 @@ pub use controller::{
 pub use error::ControllerError;
 pub use law::{FallbackReason, Law, Proposal, ProposalKind};
 pub use mpc::MpcController;
+pub use reestimate::{Reestimate, logged_estimator, reestimate};
 pub use replay::{Replay, ReplayedTick, logged_inputs, logged_params, replay, replay_ticks};
 pub use safety::{
     ArmAction, Mode, ModeKind, RequestResult, SafeReason, SafeReasonKind, SafetyLimits, SensorField,

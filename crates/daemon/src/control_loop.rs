@@ -57,7 +57,7 @@ use crate::config::{DaemonConfig, LogConfig, RealtimeConfig, RealtimeMode};
 use crate::ipc;
 use crate::live::{LiveQueues, LiveReport, LiveView};
 use crate::log_files::{self, LogSink, LogTarget};
-use crate::logger::{Logger, LoggerQueues, LoopEvent, ModeChange};
+use crate::logger::{Logger, LoggerQueues, LoopEvent, ModeChange, RawSampleEntry};
 use crate::notify::Notifier;
 use crate::operator::{Operator, OperatorQueues};
 use crate::rt;
@@ -336,7 +336,16 @@ impl Daemon {
         // to SCHED_FIFO (threads inherit the policy of their creator). Its first job is
         // the start-up event, which waits for the real-time report.
         let (startup_tx, startup_rx) = std::sync::mpsc::channel::<StartupEvent>();
-        let (logger, log) = Logger::spawn(sink, daemon.log.queue_capacity, startup_rx)?;
+        // Raw mode: every raw sample goes to the log too, ten a tick at 1 kHz; the queue
+        // holds as many ticks' worth as the tick queue (at about 110 bytes a sample).
+        let raw_capacity = match config.sensors.mode {
+            SensorMode::Raw => daemon.log.queue_capacity.saturating_mul(
+                ((config.sensors.sample_rate_hz / config.rate_hz).ceil() as usize).clamp(1, 32),
+            ),
+            SensorMode::Ideal => 1,
+        };
+        let (logger, log) =
+            Logger::spawn(sink, daemon.log.queue_capacity, raw_capacity, startup_rx)?;
         let rt_report = enable_realtime(&daemon.realtime);
         let startup = StartupEvent {
             period_ns: Some(period_ns),
@@ -412,6 +421,10 @@ impl Daemon {
         }
         let allocations_at_wake = allocations();
         let measurement = self.sensors.receive();
+        let batch = match &measurement {
+            Measurement::Raw(batch) => Some(*batch),
+            _ => None,
+        };
         // One arm request per tick, oldest first, so that each gets its own tick,
         // result and status.
         let request = self.arm_requests.pop().ok();
@@ -468,6 +481,17 @@ impl Daemon {
         };
         if let Some((_, live)) = &mut self.live {
             live.offer_tick(&record);
+        }
+        // Every raw sample the estimator was given, before the tick's record.
+        for raw in batch.iter().flat_map(|b| b.samples()) {
+            let entry = RawSampleEntry {
+                tick: self.tick,
+                deadline_ns: self.deadline_ns,
+                raw: raw_record(raw),
+            };
+            if self.log.raw_samples.push(entry).is_err() {
+                self.counters.dropped_records += 1;
+            }
         }
         if self.log.ticks.push(record).is_err() {
             self.counters.dropped_records += 1;

@@ -235,6 +235,18 @@ impl LogSink {
         }
     }
 
+    /// Writes one raw sample the estimator was given (after its tick's record, in the
+    /// same file); a failure is counted with the records, never returned.
+    pub fn write_raw_sample(&mut self, entry: &crate::logger::RawSampleEntry) {
+        if let Err(e) = self
+            .writer
+            .write_raw_sample(entry.tick, entry.deadline_ns, &entry.raw)
+        {
+            self.counts.dropped_records += 1;
+            self.note_error(e);
+        }
+    }
+
     /// Writes one event ([`write_event`]); a failure is counted, never returned.
     pub fn write<E: LogEvent>(&mut self, stamp_ns: u64, event: &E) {
         if let Err(e) = write_event(&mut self.writer, stamp_ns, event) {

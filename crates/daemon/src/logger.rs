@@ -52,11 +52,25 @@ pub enum LoopEvent {
     Request(u64, RequestEvent),
 }
 
+/// One raw sample the estimator was given, with the tick that took it.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RawSampleEntry {
+    /// The tick.
+    pub tick: u64,
+    /// Its deadline, `CLOCK_MONOTONIC`, ns (the log time of its records).
+    pub deadline_ns: u64,
+    /// The sample.
+    pub raw: standstill_log::RawRecord,
+}
+
 /// The loop's side of the logger's queues.
 #[derive(Debug)]
 pub struct LoggerQueues {
     /// One record per tick.
     pub ticks: rtrb::Producer<TickRecord>,
+    /// Raw mode: every raw sample the estimator was given, pushed before its tick's
+    /// record.
+    pub raw_samples: rtrb::Producer<RawSampleEntry>,
     /// One event per change of the safety mode and per request.
     pub events: rtrb::Producer<LoopEvent>,
     /// The loop's timing, once a second.
@@ -66,6 +80,7 @@ pub struct LoggerQueues {
 /// The logger's side of the queues.
 struct Consumers {
     ticks: rtrb::Consumer<TickRecord>,
+    raw_samples: rtrb::Consumer<RawSampleEntry>,
     events: rtrb::Consumer<LoopEvent>,
     stats: rtrb::Consumer<StatsRecord>,
 }
@@ -74,6 +89,7 @@ struct Consumers {
 fn logger_thread(sink: &mut LogSink, queues: &mut Consumers, done: &AtomicBool) {
     let Consumers {
         ticks,
+        raw_samples,
         events,
         stats,
     } = queues;
@@ -95,6 +111,14 @@ fn logger_thread(sink: &mut LogSink, queues: &mut Consumers, done: &AtomicBool) 
         while let Ok(record) = ticks.pop() {
             idle = false;
             sink.write_tick(&record);
+            // Its raw samples after it, in its file (they were pushed before it).
+            while let Ok(entry) = raw_samples.peek()
+                && entry.tick <= record.timing.tick
+            {
+                let entry = *entry;
+                let _ = raw_samples.pop();
+                sink.write_raw_sample(&entry);
+            }
         }
         // After the ticks, so that a window's summary follows its last tick.
         while let Ok(record) = stats.pop() {
@@ -157,8 +181,8 @@ pub struct Logger {
 }
 
 impl Logger {
-    /// Starts the thread on `sink`, with queues of `tick_capacity` tick records, and
-    /// returns it with the loop's ends of the queues. Its first job is the start-up
+    /// Starts the thread on `sink`, with queues of `tick_capacity` tick records and
+    /// `raw_capacity` raw samples, and returns it with the loop's ends of the queues. Its first job is the start-up
     /// event: it waits for its detail on `startup`, then for the first tick (or the end
     /// of the run) to add the first tick's wall-clock time; then it drains the queues.
     ///
@@ -170,15 +194,18 @@ impl Logger {
     pub fn spawn(
         mut sink: LogSink,
         tick_capacity: usize,
+        raw_capacity: usize,
         startup: std::sync::mpsc::Receiver<StartupEvent>,
     ) -> Result<(Self, LoggerQueues), DaemonError> {
         let (tick_tx, tick_rx) = rtrb::RingBuffer::<TickRecord>::new(tick_capacity);
+        let (raw_tx, raw_rx) = rtrb::RingBuffer::<RawSampleEntry>::new(raw_capacity.max(1));
         let (event_tx, event_rx) = rtrb::RingBuffer::<LoopEvent>::new(256);
         // A minute of summaries: the logger never falls that far behind unless the
         // disk hangs, and then the tick queue overflows first.
         let (stats_tx, stats_rx) = rtrb::RingBuffer::<StatsRecord>::new(64);
         let mut consumers = Consumers {
             ticks: tick_rx,
+            raw_samples: raw_rx,
             events: event_rx,
             stats: stats_rx,
         };
@@ -207,6 +234,7 @@ impl Logger {
         };
         let queues = LoggerQueues {
             ticks: tick_tx,
+            raw_samples: raw_tx,
             events: event_tx,
             stats: stats_tx,
         };

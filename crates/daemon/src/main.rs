@@ -18,7 +18,7 @@ use standstill_daemon::arming::{self, Action, StatusReport};
 use standstill_daemon::config::DaemonConfig;
 use standstill_daemon::control_loop::{self, RunOptions};
 use standstill_daemon::demo::{DemoOptions, demo};
-use standstill_daemon::replay_log::{ReplayOptions, replay_log};
+use standstill_daemon::replay_log::{ReplayOptions, reestimate_log, replay_log};
 use standstill_daemon::simulated_driver::{RespawnDelay, SimOptions, parse_fault, sim};
 
 /// Counts each thread's allocations, so that the loop reports its own (none, by design).
@@ -167,13 +167,19 @@ enum Cmd {
         json: bool,
     },
     /// Replay a log: its samples through the controller it records (every command must
-    /// match, bit for bit; exit 4 otherwise), or through another configuration's.
+    /// match, bit for bit; exit 4 otherwise), or through another configuration's. With
+    /// --reestimate, its raw samples through the estimator instead (every estimate must
+    /// match the logged one, bit for bit; exit 4 otherwise, and with another
+    /// configuration's estimator).
     Replay {
         /// The MCAP log.
         log: PathBuf,
-        /// Run this configuration's controller instead of the log's own.
+        /// Run this configuration's controller (or estimator) instead of the log's own.
         #[arg(long)]
         config: Option<PathBuf>,
+        /// Run the estimator again on the logged raw samples, not the controller.
+        #[arg(long, conflicts_with = "out")]
+        reestimate: bool,
         /// Write the replay as a new log here.
         #[arg(long)]
         out: Option<PathBuf>,
@@ -354,8 +360,28 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
         Cmd::Replay {
             log,
             config,
+            reestimate: true,
+            json,
+            ..
+        } => {
+            let report = reestimate_log(&log, config.as_deref())?;
+            if json {
+                println!("{}", serde_json::to_string(&report)?);
+            } else {
+                print!("{}", report.to_text());
+            }
+            Ok(if report.confirms_the_log() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(4)
+            })
+        }
+        Cmd::Replay {
+            log,
+            config,
             out,
             json,
+            ..
         } => {
             let report = replay_log(&ReplayOptions { log, config, out })?;
             if json {

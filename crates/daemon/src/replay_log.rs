@@ -274,3 +274,106 @@ pub fn replay_log(options: &ReplayOptions) -> Result<ReplayReport, DaemonError> 
         written,
     })
 }
+
+/// The outcome of `standstilld replay --reestimate`: the log's raw samples through the
+/// estimator again.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReestimateReport {
+    /// The log re-estimated.
+    pub log: String,
+    /// `log` (the estimator its start-up event records) or the configuration file.
+    pub estimator: String,
+    /// Whether that estimator is the log's own (always with `log`).
+    pub same_estimator: bool,
+    /// Whether the log holds every raw sample the estimator was given.
+    pub every_sample_logged: bool,
+    /// Ticks re-estimated.
+    pub ticks: usize,
+    /// Ticks whose estimate differs from the logged one (bit for bit).
+    pub mismatches: usize,
+    /// The index of the first of them.
+    pub first_mismatch: Option<usize>,
+    /// The largest |re-estimated - logged| roll, rad.
+    pub max_roll_difference_rad: f64,
+}
+
+impl ReestimateReport {
+    /// Whether the re-estimate confirms the log: its own estimator on every sample it
+    /// was given, and no mismatch.
+    pub fn confirms_the_log(&self) -> bool {
+        self.same_estimator && self.every_sample_logged && self.mismatches == 0
+    }
+
+    /// The report as text, one fact a line.
+    pub fn to_text(&self) -> String {
+        let verdict = match (
+            self.same_estimator,
+            self.every_sample_logged,
+            self.mismatches,
+        ) {
+            (false, _, 0) => "the configuration's estimator (not the log's) estimates the same",
+            (false, _, _) => "the configuration's estimator (not the log's) estimates differently",
+            (true, false, _) => {
+                "the log lacks raw samples the estimator was given (its queue dropped some): no bit-for-bit check"
+            }
+            (true, true, 0) => "CONFIRMED: the logged estimates, bit for bit",
+            (true, true, _) => "MISMATCH: the log's own estimator does not reproduce it",
+        };
+        format!(
+            "standstilld replay --reestimate: {} through the estimator of {}\n  ticks           {}\n  mismatches      {}{}\n  max |d roll|    {:.3e} rad\n  result          {verdict}\n",
+            self.log,
+            if self.estimator == "log" {
+                "the log"
+            } else {
+                &self.estimator
+            },
+            self.ticks,
+            self.mismatches,
+            self.first_mismatch
+                .map_or(String::new(), |i| format!(" (the first at index {i})")),
+            self.max_roll_difference_rad,
+        )
+    }
+}
+
+/// Runs the estimator of the log (or of `config`, designed as `run` would, on raw
+/// sensors) again over the log's raw samples ([`standstill_controller::reestimate`]).
+///
+/// # Errors
+/// An unreadable log or configuration, a log without raw samples or estimator (ideal
+/// mode, or older than `/raw_samples`), an estimator that cannot be designed.
+pub fn reestimate_log(
+    log_path: &Path,
+    config: Option<&Path>,
+) -> Result<ReestimateReport, DaemonError> {
+    let log = read_log(log_path)?;
+    let (logged, model) = standstill_controller::logged_estimator(&log)?;
+    let (params, estimator) = match config {
+        None => (logged.clone(), "log".to_owned()),
+        Some(path) => {
+            let mut loaded = Config::load(Some(path))?;
+            loaded.config.sensors.mode = standstill_controller::config::SensorMode::Raw;
+            let synthesis = gains::synthesize(&loaded)?;
+            let design =
+                standstill_controller::estimator_design::design_estimator(&loaded, &synthesis)?;
+            (design.params, loaded.origin)
+        }
+    };
+    let run = standstill_controller::reestimate(&log, &params, &model)?;
+    let max_roll_difference_rad = run
+        .state
+        .iter()
+        .zip(&run.logged_state)
+        .map(|(a, b)| (a[0] - b[0]).abs())
+        .fold(0.0, f64::max);
+    Ok(ReestimateReport {
+        log: log_path.display().to_string(),
+        estimator,
+        same_estimator: params == logged,
+        every_sample_logged: run.complete,
+        ticks: run.stamp_ns.len(),
+        mismatches: run.mismatches,
+        first_mismatch: run.first_mismatch,
+        max_roll_difference_rad,
+    })
+}

@@ -125,3 +125,66 @@ fn a_demo_log_replays_bit_for_bit_and_through_another_controller() {
     assert!(String::from_utf8_lossy(&missing.stderr).contains("missing.mcap"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_raw_demo_log_reestimates_bit_for_bit_and_through_another_estimator() {
+    let dir = scratch_dir("reestimate");
+    let log_path = dir.join("demo.mcap");
+    let (output, summary) = run_demo(&log_path, &["--duration", "3", "--kick", "5"]);
+    assert!(output.status.success(), "demo failed: {summary}");
+    let ticks = summary["ticks"].as_u64().expect("ticks");
+
+    // The log holds every raw sample the estimator was given, in its tick: ten a tick
+    // at 1 kHz, more in the first (the driver's backlog).
+    let log = read_log(&log_path).expect("demo log");
+    let samples = channel(&log, "/raw_samples").len() as u64;
+    let used: u64 = ints(channel(&log, "/estimate"), "samples").iter().sum();
+    assert!(
+        samples >= used && samples > 5 * ticks,
+        "{samples} samples, {used} used"
+    );
+
+    // Its own estimator: every estimate, bit for bit, exit 0.
+    let (code, report) = replay(&[path(&log_path), "--reestimate"]);
+    assert_eq!(code, Some(0), "{report}");
+    assert_eq!(report["estimator"], "log");
+    assert_eq!(report["ticks"].as_u64(), Some(ticks));
+    assert_eq!(report["mismatches"], 0, "{report}");
+    assert_eq!(report["every_sample_logged"], true, "{report}");
+    assert_eq!(report["max_roll_difference_rad"], 0.0, "{report}");
+
+    // Another estimator (a model noise thirty times the default's): other estimates,
+    // exit 4, as for any configuration that is not the log's.
+    let other = dir.join("other.toml");
+    std::fs::write(
+        &other,
+        "[sensors]\nmode = \"raw\"\nmodel_roll_acc_noise_rad_s2_rt_hz = 0.01\n",
+    )
+    .expect("write");
+    let (code, report) = replay(&[path(&log_path), "--reestimate", "--config", path(&other)]);
+    assert_eq!(code, Some(4), "{report}");
+    assert_eq!(report["same_estimator"], false, "{report}");
+    assert!(
+        report["mismatches"].as_u64().is_some_and(|m| m > 0),
+        "{report}"
+    );
+    // The demo's own configuration, given as a file, is the log's estimator: exit 0.
+    let same = dir.join("same.toml");
+    std::fs::write(&same, "[sensors]\nmode = \"raw\"\n").expect("write");
+    let (code, report) = replay(&[path(&log_path), "--reestimate", "--config", path(&same)]);
+    assert_eq!(code, Some(0), "{report}");
+    assert_eq!(report["same_estimator"], true, "{report}");
+
+    // An ideal-mode log has no raw samples: a clear error, never a pass.
+    let ideal = dir.join("ideal.mcap");
+    let (output, summary) = run_demo(&ideal, &["--duration", "2", "--ideal"]);
+    assert!(output.status.success(), "demo failed: {summary}");
+    let refused = Command::new(BIN)
+        .args(["replay", "--reestimate", path(&ideal)])
+        .output()
+        .expect("start standstilld replay");
+    assert!(!refused.status.success());
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(stderr.contains("estimator"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -15,6 +15,7 @@
 //! | [`CHANNEL_TIMING`] `/timing` | protobuf | `standstill.log.Timing` (protobuf) |
 //! | [`CHANNEL_RAW`] `/raw` | protobuf | `standstill.log.RawSensorSample` (protobuf), raw mode |
 //! | [`CHANNEL_ESTIMATE`] `/estimate` | protobuf | `standstill.log.Estimate` (protobuf), raw mode |
+//! | [`CHANNEL_RAW_SAMPLES`] `/raw_samples` | protobuf | `standstill.log.RawSensorSample` (protobuf), raw mode: every sample, at its tick's log time |
 //! | [`CHANNEL_STATS`] `/stats` | protobuf | `standstill.log.Stats` (protobuf), one a second |
 //! | [`CHANNEL_EVENTS`] `/events` | json | `standstill.log.Event` (jsonschema) |
 //! | [`CHANNEL_LOG`] `/log` | protobuf | `foxglove.Log` (protobuf), one per event |
@@ -72,8 +73,9 @@ pub use foxglove;
 pub use reader::{ChannelColumns, EventRecord, LogContents, Recovery, read_log, read_log_bytes};
 pub use record::{
     CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_ESTIMATE, CHANNEL_EVENTS, CHANNEL_RAW,
-    CHANNEL_SENSOR, CHANNEL_STATS, CHANNEL_TIMING, CommandRecord, ControllerRecord, EstimateRecord,
-    Percentiles, RawRecord, SensorRecord, StatsRecord, TickRecord, TimingRecord,
+    CHANNEL_RAW_SAMPLES, CHANNEL_SENSOR, CHANNEL_STATS, CHANNEL_TIMING, CommandRecord,
+    ControllerRecord, EstimateRecord, Percentiles, RawRecord, SensorRecord, StatsRecord,
+    TickRecord, TimingRecord,
 };
 pub use scene::{
     CHANNEL_LOG, CHANNEL_SCENE, EventLevel, LOG_NAME, PendulumKind, SCENE_ENTITY_ID, SCENE_FRAME,

@@ -13,6 +13,10 @@ pub const CHANNEL_TIMING: &str = "/timing";
 pub const CHANNEL_RAW: &str = "/raw";
 /// Channel of [`EstimateRecord`]s, raw mode (protobuf `standstill.log.Estimate`).
 pub const CHANNEL_ESTIMATE: &str = "/estimate";
+/// Channel of every raw sample the estimator was given, raw mode (protobuf
+/// `standstill.log.RawSensorSample`, as `/raw`): each at the log time of the tick that
+/// took it, in the order it took them ([`CHANNEL_RAW`] holds only each tick's newest).
+pub const CHANNEL_RAW_SAMPLES: &str = "/raw_samples";
 /// Channel of [`StatsRecord`]s, one a second (protobuf `standstill.log.Stats`).
 pub const CHANNEL_STATS: &str = "/stats";
 /// Channel of low-rate events (JSON with a JSON schema): start-up info with the gains

@@ -16,7 +16,8 @@ use crate::{
     LogError,
     record::{
         CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_ESTIMATE, CHANNEL_EVENTS, CHANNEL_RAW,
-        CHANNEL_SENSOR, CHANNEL_STATS, CHANNEL_TIMING, Percentiles, StatsRecord, TickRecord,
+        CHANNEL_RAW_SAMPLES, CHANNEL_SENSOR, CHANNEL_STATS, CHANNEL_TIMING, Percentiles, RawRecord,
+        StatsRecord, TickRecord,
     },
     scene::{
         CHANNEL_LOG, CHANNEL_SCENE, EventLevel, SceneGeometry, bicycle_scene, event_log,
@@ -220,8 +221,9 @@ const CHANNEL_ORDER: [&str; CHANNELS] = [
     CHANNEL_ESTIMATE,
     CHANNEL_SCENE,
     CHANNEL_LOG,
+    CHANNEL_RAW_SAMPLES,
 ];
-const CHANNELS: usize = 10;
+const CHANNELS: usize = 11;
 const SENSOR: usize = 0;
 const COMMAND: usize = 1;
 const CONTROLLER: usize = 2;
@@ -232,6 +234,7 @@ const RAW: usize = 6;
 const ESTIMATE: usize = 7;
 const SCENE: usize = 8;
 const LOG: usize = 9;
+const RAW_SAMPLES: usize = 10;
 
 /// The `/events` message as written: borrowed, so writing one copies nothing.
 #[derive(Serialize)]
@@ -402,6 +405,7 @@ impl LogWriter {
             (STATS, CHANNEL_STATS, SCHEMA_STATS),
             (RAW, CHANNEL_RAW, SCHEMA_RAW),
             (ESTIMATE, CHANNEL_ESTIMATE, SCHEMA_ESTIMATE),
+            (RAW_SAMPLES, CHANNEL_RAW_SAMPLES, SCHEMA_RAW),
         ] {
             let schema_id = writer
                 .add_schema(schema, SCHEMA_ENCODING_PROTOBUF, FILE_DESCRIPTOR_SET)
@@ -577,6 +581,30 @@ impl LogWriter {
         }
 
         self.close_chunk_if_due(log_time)
+    }
+
+    /// Writes one raw sample the estimator was given on [`CHANNEL_RAW_SAMPLES`], at the
+    /// log time of the tick that took it (its `deadline_ns`), its MCAP sequence the
+    /// tick's (modulo 2^32).
+    ///
+    /// # Errors
+    ///
+    /// [`LogError::Mcap`] when writing fails.
+    pub fn write_raw_sample(
+        &mut self,
+        tick: u64,
+        deadline_ns: u64,
+        raw: &RawRecord,
+    ) -> Result<(), LogError> {
+        let message = proto::RawSensorSample::from(raw);
+        // Truncation intended, as for the ticks.
+        self.write_proto(
+            RAW_SAMPLES,
+            &message,
+            tick as u32,
+            deadline_ns,
+            raw.stamp_ns,
+        )
     }
 
     /// Writes one [`StatsRecord`] on [`CHANNEL_STATS`], at log time

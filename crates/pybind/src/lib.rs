@@ -16,6 +16,7 @@ mod batch;
 mod closed_loop;
 pub mod convert;
 pub mod errors;
+mod estimate;
 mod executor;
 mod linalg;
 mod log;
@@ -74,6 +75,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(optimize::paper_claims, m)?)?;
     m.add_class::<log::PyLog>()?;
     m.add_function(wrap_pyfunction!(log::read_log, m)?)?;
+    m.add_class::<estimate::PyEstimate>()?;
+    m.add_function(wrap_pyfunction!(estimate::estimate, m)?)?;
     m.add_class::<replay::PyReplay>()?;
     m.add_function(wrap_pyfunction!(replay::replay, m)?)?;
     m.add_class::<report::PyReport>()?;
