@@ -76,6 +76,7 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
             CHANNEL_CONTROLLER,
             "/estimate",
             "/raw",
+            "/raw_samples",
             CHANNEL_SENSOR,
             CHANNEL_STATS,
             CHANNEL_TIMING
@@ -83,6 +84,7 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
     );
     // Raw mode only: declared, empty here.
     assert!(log.channels["/raw"].is_empty() && log.channels["/estimate"].is_empty());
+    assert!(log.channels["/raw_samples"].is_empty());
 
     let deadlines: Vec<u64> = (0..n).map(|i| wall(BASE_NS + i * PERIOD_NS)).collect();
     let per_tick = [

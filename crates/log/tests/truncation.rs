@@ -34,7 +34,7 @@ fn assert_exact_prefix(log: &LogContents, n: u64, context: &str) {
     let wall = |monotonic: u64| monotonic.saturating_add_signed(offset);
     for (topic, columns) in &log.channels {
         let k = columns.len() as u64;
-        if topic == "/raw" || topic == "/estimate" {
+        if topic == "/raw" || topic == "/estimate" || topic == "/raw_samples" {
             // Raw mode only: the pattern has none.
             assert_eq!(k, 0, "{context}: {topic}");
             continue;
@@ -244,7 +244,7 @@ fn a_writer_that_dies_without_finishing_leaves_its_closed_chunks_readable() {
         // The stats records follow ticks 99, 199 and 299.
         let expected = match topic.as_str() {
             CHANNEL_STATS => 3,
-            "/raw" | "/estimate" => 0,
+            "/raw" | "/estimate" | "/raw_samples" => 0,
             _ => 303,
         };
         assert_eq!(columns.len(), expected, "{topic}: {r}");
@@ -270,7 +270,7 @@ fn a_writer_killed_before_its_first_chunk_leaves_an_empty_readable_log() {
     assert!(!log.recovery.complete);
     assert_eq!(log.recovery.messages, 0);
     // The channels were declared in the first chunk, written by `create`.
-    assert_eq!(log.channels.len(), 7);
+    assert_eq!(log.channels.len(), 8);
     assert!(log.channels.values().all(|c| c.is_empty()));
     std::fs::remove_dir_all(&dir).ok();
 }
