@@ -310,8 +310,8 @@ impl EstimatorState {
     /// Forgets the estimate: the next sample starts the filter again as the first one
     /// did (its counts of dropped samples and pushes stay).
     fn restart(&mut self) {
+        // The IMU's stuck count is the sensor's, not the estimate's: it goes on.
         self.last_seq = 0;
-        self.stuck_samples = 0;
         self.push_stamps_ns = [0; MAX_PUSHES_IN_WINDOW];
         self.restarts = self.restarts.saturating_add(1);
     }
@@ -864,7 +864,9 @@ fn imu_fault(
         return Some(EstimatorFault::NonFinite);
     }
     let bits = imu.map(f64::to_bits);
-    next.stuck_samples = if state.last_seq != 0 && bits == state.last_imu_bits {
+    // Against the previous good sample's readings, across a restart of the filter too.
+    let seen_one = state.last_seq != 0 || state.last_stamp_ns != 0;
+    next.stuck_samples = if seen_one && bits == state.last_imu_bits {
         state.stuck_samples + 1
     } else {
         0

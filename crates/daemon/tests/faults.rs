@@ -127,27 +127,40 @@ fn a_push_beyond_recovery_goes_safe_at_the_roll_limit() {
     assert_safe_at(&log, index, "roll_limit");
 }
 
+/// The tick (its index in the log) that took the raw sample at `sample` of
+/// `/raw_samples`: the one at the same log time.
+fn tick_of_raw_sample(log: &standstill_log::LogContents, sample: usize) -> usize {
+    let at = channel(log, "/raw_samples").log_time_ns[sample];
+    channel(log, "/timing")
+        .log_time_ns
+        .iter()
+        .position(|&t| t == at)
+        .expect("the sample's tick is logged")
+}
+
 #[test]
 fn a_nan_from_the_imu_goes_safe_in_its_own_tick() {
     let log = demo_with_fault("raw-nan", "nan@1.0");
-    let gyro = floats(channel(&log, "/raw"), "gyro_x_rad_s");
-    let index = gyro
+    // Every raw sample the estimator was given, in its tick (a loaded machine's late
+    // tick takes more than ten, and the newest of them may be past the NaN).
+    let gyro = floats(channel(&log, "/raw_samples"), "gyro_x_rad_s");
+    let sample = gyro
         .iter()
         .position(|r| r.is_nan())
         .expect("the loop saw the NaN");
-    assert_safe_at(&log, index, "raw_non_finite");
+    assert_safe_at(&log, tick_of_raw_sample(&log, sample), "raw_non_finite");
 }
 
 #[test]
 fn a_stuck_imu_goes_safe_after_the_tolerated_repeats() {
     // Once the push has settled: frozen readings of a bicycle in full recovery would
     // also make the estimator's innovation diverge within a tick or two, and the test
-    // is of the stuck check. At 1 kHz, so that each tick takes one raw sample and the
-    // log's `/raw` (the newest sample of each tick) holds every sample the estimator
-    // counted: at 100 Hz a tick takes ten, and the count of repeats is inside a tick.
-    let log = demo_with_fault_in("raw-freeze", "freeze@2.5:0.4", &["--rate", "1000"]);
+    // is of the stuck check. The oracle counts the repeats on every raw sample the
+    // estimator was given (`/raw_samples`), and finds the tick that took the one that
+    // made the count.
+    let log = demo_with_fault("raw-freeze", "freeze@2.5:0.4");
     let limit = standstill_controller::config::SensorsConfig::default().imu_stuck_samples;
-    let raw = channel(&log, "/raw");
+    let raw = channel(&log, "/raw_samples");
     let imu: Vec<[u64; 6]> = (0..raw.len())
         .map(|i| {
             [
@@ -175,7 +188,7 @@ fn a_stuck_imu_goes_safe_after_the_tolerated_repeats() {
             break;
         }
     }
-    let index = index.expect("the loop saw the stuck IMU");
+    let index = tick_of_raw_sample(&log, index.expect("the loop saw the stuck IMU"));
     // The balancing bicycle's rates move by several standard deviations of the gyro's
     // noise a tick, so frozen readings make the innovation diverge first (within two
     // ticks, measured): the safe state starts no later than the stuck check's tick, for
