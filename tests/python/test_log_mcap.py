@@ -75,6 +75,7 @@ def _special(i: int) -> float | None:
 def expected_tick(i: int) -> dict[str, dict[str, float | int]]:
     """Tick ``i`` of the pattern, per channel and protobuf field."""
     x = float(i)
+    mpc_ns = 150_000 + (i % 17) * 1_000 if i % 4 == 1 else 0
     deadline = BASE_NS + i * PERIOD_NS
     special = _special(i)
     return {
@@ -123,7 +124,8 @@ def expected_tick(i: int) -> dict[str, dict[str, float | int]]:
             "ipc_ns": 1_500 + (i * 613) % 4_000,
             "controller_ns": U64_MAX if i % 50 == 47 else 40 + i % 23,
             "sample_age_ns": (i % 11) * 90_000,
-            "mpc_ns": 150_000 + (i % 17) * 1_000 if i % 4 == 1 else 0,
+            "mpc_ns": mpc_ns,
+            "command_latency_ns": U64_MAX if i % 50 == 46 else mpc_ns + 30_000 + i % 29,
         },
     }
 

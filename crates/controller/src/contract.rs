@@ -37,7 +37,8 @@
 //!
 //! `stamp_ns` is `CLOCK_MONOTONIC` in nanoseconds, the clock both processes share on
 //! one machine: the sensor sample's stamp is the time the values were measured, the
-//! command's the time it was published.
+//! command's the time it was formed, just before it is published (its tick's time plus
+//! the time the tick took: the estimator lets its voltage act from then).
 
 #[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
@@ -258,7 +259,9 @@ pub struct RawSensorSample {
 pub struct MotorCommand {
     /// The daemon's tick number; it advances by one per tick (skipped ticks included).
     pub seq: u64,
-    /// Publication time, `CLOCK_MONOTONIC`, ns.
+    /// The time the command was formed, just before its publication (its tick's time
+    /// plus what the tick took), `CLOCK_MONOTONIC`, ns: the estimator lets its voltage
+    /// act from then.
     pub stamp_ns: u64,
     /// The command holds until this time, `CLOCK_MONOTONIC`, ns; after it the driver
     /// zeroes the motor (0: no limit, for commands that switch the motor off).

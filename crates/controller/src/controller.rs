@@ -71,13 +71,15 @@ pub struct LoggedTick {
 pub struct TickTime {
     /// Tick number (advances over skipped ticks too).
     pub tick: u64,
-    /// The tick's time, `CLOCK_MONOTONIC`, ns (the command's stamp).
+    /// The tick's time, `CLOCK_MONOTONIC`, ns (the command's stamp is this plus the
+    /// time the tick took to form it, [`TickOutput::latency_ns`]).
     pub now_ns: u64,
     /// Ticks skipped before this one because the loop overran.
     pub missed_ticks: u32,
 }
 
-/// The clock that times the MPC's solve against its budget.
+/// The clock that times the MPC's solve against its budget, and the tick up to its
+/// command (the time from which the estimator lets the voltage act).
 pub trait Clock {
     /// Now, ns (any fixed origin).
     fn now_ns(&self) -> u64;
@@ -113,6 +115,11 @@ pub struct TickOutput {
     pub state: ControllerState,
     /// The MPC's solve time, ns (at least 1 when it was solved, 0 when not).
     pub mpc_ns: u64,
+    /// From the tick's start to the command's being formed, by the tick's clock, ns (0
+    /// with [`NoClock`]): the command is stamped at the tick's time plus this, and its
+    /// voltage acts from then. The log keeps it (`/timing`'s `command_latency_ns`), so
+    /// that a replay finds the tick's time again.
+    pub latency_ns: u64,
 }
 
 /// What the configuration's design produced beside the controller: the gains'
@@ -226,6 +233,7 @@ impl Controller {
         time: TickTime,
         clock: &impl Clock,
     ) -> TickOutput {
+        let entered_ns = clock.now_ns();
         let mut logged = None;
         let mut batch_of_tick = RawBatch::default();
         match measurement {
@@ -285,8 +293,13 @@ impl Controller {
             proposal,
         };
         let previous_mode = self.state.mode;
-        let (next, command, record) = step(&self.state, &self.sample, input, &self.params);
+        let (next, mut command, record) = step(&self.state, &self.sample, input, &self.params);
         self.state = next;
+        // Stamped when it is formed, after the estimate, the MPC's solve (about 1 ms) and
+        // the step: its voltage reaches the motor no sooner, and the estimator lets it
+        // act from then (from the tick's time it was wrong by the solve).
+        let latency_ns = clock.now_ns().saturating_sub(entered_ns);
+        command.stamp_ns = time.now_ns.saturating_add(latency_ns);
         if let Some(estimator) = &mut self.estimator {
             estimator.commanded(&command);
         }
@@ -299,6 +312,7 @@ impl Controller {
             previous_mode,
             state: next,
             mpc_ns,
+            latency_ns,
         }
     }
 }
@@ -437,6 +451,58 @@ mod tests {
             (out.sample.seq, out.sample.status_flags),
             (7, STATUS_ARM_SWITCH)
         );
+    }
+
+    /// A clock that moves on by `step_ns` each time it is read.
+    struct SteppingClock {
+        now_ns: std::cell::Cell<u64>,
+        step_ns: u64,
+    }
+
+    impl Clock for SteppingClock {
+        fn now_ns(&self) -> u64 {
+            let now = self.now_ns.get() + self.step_ns;
+            self.now_ns.set(now);
+            now
+        }
+    }
+
+    /// The command is stamped when it is formed: the tick's time plus what the tick's
+    /// clock measured from its start, the MPC's solve among it.
+    #[test]
+    fn a_command_is_stamped_when_it_is_formed() {
+        for (text, reads) in [("", 2), ("controller = \"mpc\"", 4)] {
+            let (mut controller, _) = Controller::from_config(&loaded(text)).expect("controller");
+            let clock = SteppingClock {
+                now_ns: std::cell::Cell::new(5),
+                step_ns: 300_000,
+            };
+            controller.tick(
+                Measurement::State(sample(0)),
+                ArmAction::None,
+                at(0),
+                &clock,
+            );
+            let out = controller.tick(Measurement::State(sample(1)), ArmAction::Arm, at(1), &clock);
+            // Read at the start and at the command, and around the solve.
+            assert_eq!(out.latency_ns, (reads - 1) * 300_000, "{text}");
+            assert!(out.latency_ns >= out.mpc_ns, "{text}");
+            assert_eq!(
+                out.command.stamp_ns,
+                at(1).now_ns + out.latency_ns,
+                "{text}"
+            );
+            assert_eq!(out.command.mode, COMMAND_MODE_VOLTAGE, "{text}");
+        }
+        // Without a clock the command is stamped at the tick's time.
+        let (mut controller, _) = Controller::from_config(&loaded("")).expect("controller");
+        let out = controller.tick(
+            Measurement::State(sample(0)),
+            ArmAction::None,
+            at(0),
+            &NoClock,
+        );
+        assert_eq!((out.latency_ns, out.command.stamp_ns), (0, at(0).now_ns));
     }
 
     /// A logged tick is stepped as logged: its proposal is used, nothing is solved.

@@ -317,12 +317,18 @@ impl EstimatorState {
     }
 
     /// Records the voltage the tick commanded (0 when the motor is off), acting from
-    /// the command's stamp: the next sample is usually stamped after it, so the
-    /// prediction to that sample holds the previous voltage up to the stamp and this
-    /// one after it. (Holding the new voltage over the whole interval was wrong by a
-    /// sensor delay every tick, and by a whole period when a tick ran late: with the
-    /// command alternating by 15 V from tick to tick on the sensors' noise, that alone
-    /// once drove the averaged innovation past its limit and dropped the bicycle.)
+    /// the command's stamp: the time it was formed and published, its tick's time plus
+    /// the time the controller took. The next sample is usually stamped after it, so
+    /// the prediction to that sample holds the previous voltage up to the stamp and
+    /// this one after it.
+    ///
+    /// (Holding the new voltage over the whole interval was wrong by a sensor delay
+    /// every tick, and by a whole period when a tick ran late: with the command
+    /// alternating by 15 V from tick to tick on the sensors' noise, that alone once
+    /// drove the averaged innovation past its limit and dropped the bicycle. Letting it
+    /// act from the tick's time instead was wrong by the MPC's solve, about 1 ms: in a
+    /// recovery at 15-20 V the innovation grew with the voltage until the filter was
+    /// declared diverged, 1 run in 5 on a loaded machine.)
     pub fn commanded(&mut self, command: &MotorCommand) {
         let voltage_v = if command.mode == COMMAND_MODE_VOLTAGE {
             command.voltage_v
@@ -1221,38 +1227,50 @@ mod tests {
     }
 
     #[test]
-    fn each_command_acts_from_its_stamp_and_the_estimate_reaches_the_tick() {
+    fn each_command_acts_from_when_it_was_formed_and_the_estimate_reaches_the_tick() {
         // The oracle: a bicycle integrated finely with each voltage from its command's
-        // stamp, measured exactly every millisecond, 1.8 ms old when a tick takes it.
-        // It stands still for 3 s (0 V: the filter learns that the gyro has no bias),
-        // then the commands alternate by 20 V, and tick 312 runs 9 ms late (the case
-        // that once tripped the divergence check). Whatever the tick's timing, the
-        // filter's prediction of those measurements is then exact up to RK4's error:
-        // no innovation to speak of. The estimate each tick gives is predicted to the
-        // tick's time: it matches the truth then.
+        // stamp, the time it was formed (the tick's time plus a compute time of
+        // 0.1-1.3 ms, as the MPC's solve takes), measured exactly every millisecond, 1.8 ms old when
+        // a tick takes it. It stands still for 3 s (0 V: the filter learns that the
+        // gyro has no bias), then the commands alternate by 20 V, and tick 312 runs
+        // 9 ms late (the case that once tripped the divergence check). Whatever the
+        // tick's timing, the filter's prediction of those measurements is then exact up
+        // to RK4's error: no innovation to speak of. The estimate each tick gives is
+        // predicted to the tick's time: it matches the truth then.
         let (params, model) = raw_design();
         assert!(params.current_measured);
         let period_ns = (params.dt_s * 1e9).round() as u64;
         let delay_ns = 1_800_000;
         let moving_from = 300u64;
         let wake_ns = |k: u64| 1_000_000_000 + k * period_ns + if k == 312 { 9_000_000 } else { 0 };
-        // Events in time order: (time, Some(voltage) for a tick's command, None for a
-        // sample).
+        let compute_ns = |k: u64| 100_000 + (k * 373_000) % 1_200_000;
+        /// What happens at an event's time.
+        #[derive(Clone, Copy, PartialEq)]
+        enum Event {
+            /// The driver measures.
+            Sample,
+            /// Tick `k` wakes, estimates and commands.
+            Tick(u64),
+            /// Tick `k`'s voltage reaches the motor.
+            Acts(f64),
+        }
+        let voltage_of = |k: u64| match k {
+            k if k < moving_from => 0.0,
+            k if k % 2 == 0 => 10.0,
+            _ => -10.0,
+        };
         let mut events = Vec::new();
         for k in 0..moving_from + 30 {
-            let voltage_v = match k {
-                k if k < moving_from => 0.0,
-                k if k % 2 == 0 => 10.0,
-                _ => -10.0,
-            };
-            events.push((wake_ns(k), Some(voltage_v)));
+            events.push((wake_ns(k), Event::Tick(k)));
+            events.push((wake_ns(k) + compute_ns(k), Event::Acts(voltage_of(k))));
         }
         let mut t = wake_ns(0) - period_ns;
         while t < wake_ns(moving_from + 29) {
-            events.push((t, None));
+            events.push((t, Event::Sample));
             t += 1_000_000;
         }
-        events.sort_by_key(|e| (e.0, e.1.is_some()));
+        // A sample at a tick's time is measured before the tick takes its batch.
+        events.sort_by_key(|e| (e.0, e.1 != Event::Sample));
         let mut x = SVector::<f64, 5>::zeros();
         let mut u = 0.0;
         let mut t_ns = events[0].0;
@@ -1262,19 +1280,20 @@ mod tests {
         let mut arrived: Vec<RawSensorSample> = Vec::new();
         let mut worst_tick_error = 0.0f64;
         let mut worst_unpredicted = 0.0f64;
-        for (at_ns, command) in events {
+        for (at_ns, event) in events {
             let span = (at_ns - t_ns) as f64 * 1e-9;
             let steps = (span / 1e-5).ceil().max(1.0);
             for _ in 0..steps as u32 {
                 x = rk4_step(&model, &x, &Vector1::new(u), span / steps);
             }
             t_ns = at_ns;
-            match command {
-                None => {
+            match event {
+                Event::Sample => {
                     seq += 1;
                     arrived.push(exact_sample(&params, &model, &x, u, seq, at_ns));
                 }
-                Some(voltage_v) => {
+                Event::Acts(voltage_v) => u = voltage_v,
+                Event::Tick(k) => {
                     // The tick takes the samples at least the delay old.
                     let (ready, later): (Vec<_>, Vec<_>) =
                         arrived.iter().partition(|s| s.stamp_ns + delay_ns <= at_ns);
@@ -1295,10 +1314,10 @@ mod tests {
                         worst_unpredicted = worst_unpredicted.max((next.z[1] - x[1]).abs());
                     }
                     state = next;
-                    u = voltage_v;
+                    // Stamped when it was formed, as the controller stamps it.
                     state.commanded(&MotorCommand {
-                        stamp_ns: at_ns,
-                        voltage_v,
+                        stamp_ns: at_ns + compute_ns(k),
+                        voltage_v: voltage_of(k),
                         mode: COMMAND_MODE_VOLTAGE,
                         ..MotorCommand::default()
                     });

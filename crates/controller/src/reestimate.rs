@@ -29,7 +29,7 @@ use standstill_log::RawRecord;
 /// says the step used.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Reestimate {
-    /// The tick's time (its command's stamp), ns.
+    /// The tick's time (its command's stamp less the tick's command latency), ns.
     pub stamp_ns: Vec<u64>,
     /// The estimated state at the tick's time `[roll, roll_rate, pendulum_angle,
     /// pendulum_rate, motor_torque]`.
@@ -174,6 +174,10 @@ pub fn reestimate(
     let (raw, raw_times) = raw_samples(log)?;
     let ticks = channel(log, CHANNEL_TIMING)?;
     let tick_times = &ticks.log_time_ns;
+    // A command is stamped when it was formed, this long after its tick's time (0 in
+    // logs from before it was recorded, whose commands were stamped at the tick's
+    // time).
+    let latencies = column(&ticks.integers, CHANNEL_TIMING, "command_latency_ns")?;
     let command = channel(log, CHANNEL_COMMAND)?;
     let stamps = column(&command.integers, CHANNEL_COMMAND, "stamp_ns")?;
     let modes = column(&command.integers, CHANNEL_COMMAND, "mode")?;
@@ -195,7 +199,8 @@ pub fn reestimate(
         .len()
         .min(stamps.len())
         .min(sensor.len())
-        .min(voltages.len());
+        .min(voltages.len())
+        .min(latencies.len());
     let kt = params.torque_constant_nm_per_a;
     let mut estimator = Estimator::new(params.clone(), *model);
     let mut out = Reestimate {
@@ -220,7 +225,8 @@ pub fn reestimate(
             next_raw += 1;
         }
         let sample = newest;
-        let e = estimator.update(&batch, stamps[k]);
+        let tick_ns = stamps[k].saturating_sub(latencies[k]);
+        let e = estimator.update(&batch, tick_ns);
         // The estimator counts a dropped sample among neither; a sample the logger's
         // queue dropped leaves the log with fewer than the tick used.
         let given = batch.samples().len() as u64;
@@ -246,7 +252,7 @@ pub fn reestimate(
             out.mismatches += 1;
             out.first_mismatch.get_or_insert(k);
         }
-        out.stamp_ns.push(stamps[k]);
+        out.stamp_ns.push(tick_ns);
         out.state.push(e.state);
         out.gyro_bias_rad_s.push(e.gyro_bias_rad_s);
         out.current_offset_a.push(e.current_offset_a);

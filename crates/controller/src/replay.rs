@@ -135,7 +135,11 @@ pub fn logged_inputs(log: &LogContents) -> Result<Vec<(SensorSample, TickInput)>
     );
     let tick = ints(timing, CHANNEL_TIMING, "tick")?;
     let missed = ints(timing, CHANNEL_TIMING, "missed_ticks")?;
-    let now = ints(command, CHANNEL_COMMAND, "stamp_ns")?;
+    // The tick's time: its command's stamp less the time the tick took to form it (0
+    // in logs from before that was recorded, whose commands were stamped at the
+    // tick's time).
+    let stamped = ints(command, CHANNEL_COMMAND, "stamp_ns")?;
+    let latency = ints(timing, CHANNEL_TIMING, "command_latency_ns")?;
     // The arm requests the loop handled; a log written before arming existed has none.
     let requests = log
         .channels
@@ -179,7 +183,7 @@ pub fn logged_inputs(log: &LogContents) -> Result<Vec<(SensorSample, TickInput)>
             };
             let input = TickInput {
                 tick: tick[i],
-                now_ns: now[i],
+                now_ns: stamped[i].saturating_sub(latency[i]),
                 missed_ticks: u32::try_from(missed[i]).unwrap_or(u32::MAX),
                 request: requests
                     .and_then(|r| r.get(i))
@@ -231,9 +235,15 @@ pub fn replay_ticks(
     params: &ControllerParams,
 ) -> Result<Vec<ReplayedTick>, ControllerError> {
     let mut controller = Controller::for_replay(*params);
+    let latency = ints(
+        channel(log, CHANNEL_TIMING)?,
+        CHANNEL_TIMING,
+        "command_latency_ns",
+    )?;
     Ok(logged_inputs(log)?
         .into_iter()
-        .map(|(sample, input)| {
+        .zip(latency)
+        .map(|((sample, input), &latency_ns)| {
             let logged = LoggedTick {
                 sample,
                 estimator_fault: input.estimator_fault,
@@ -245,7 +255,10 @@ pub fn replay_ticks(
                 now_ns: input.now_ns,
                 missed_ticks: input.missed_ticks,
             };
-            let out = controller.tick(Measurement::Logged(logged), input.request, time, &NoClock);
+            let mut out =
+                controller.tick(Measurement::Logged(logged), input.request, time, &NoClock);
+            // Stamped as the loop stamped it: the replay takes no time of its own.
+            out.command.stamp_ns = input.now_ns.saturating_add(latency_ns);
             ReplayedTick {
                 sample,
                 input,

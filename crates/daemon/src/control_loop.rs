@@ -477,6 +477,7 @@ impl Daemon {
                 controller_ns,
                 sample_age_ns: sample_age_ns.unwrap_or(0),
                 mpc_ns: out.mpc_ns,
+                command_latency_ns: out.latency_ns,
             },
         };
         if let Some((_, live)) = &mut self.live {

@@ -152,11 +152,12 @@ fn logged_timing(log: &LogContents, ticks: usize) -> Result<Vec<TimingRecord>, D
     );
     // The recorded run's timing split (zeros in logs older than the split: the reader
     // fills absent protobuf fields with 0).
-    let (ipc, controller, sample_age, mpc) = (
+    let (ipc, controller, sample_age, mpc, latency) = (
         column("ipc_ns")?,
         column("controller_ns")?,
         column("sample_age_ns")?,
         column("mpc_ns")?,
+        column("command_latency_ns")?,
     );
     Ok((0..ticks.min(timing.len()))
         .map(|i| TimingRecord {
@@ -170,6 +171,7 @@ fn logged_timing(log: &LogContents, ticks: usize) -> Result<Vec<TimingRecord>, D
             controller_ns: controller[i],
             sample_age_ns: sample_age[i],
             mpc_ns: mpc[i],
+            command_latency_ns: latency[i],
         })
         .collect())
 }

@@ -41,11 +41,11 @@ fn demo_with_fault_in(name: &str, fault: &str, extra: &[&str]) -> standstill_log
 }
 
 /// The first tick whose sample, by its own stamp, is older than `max_sample_age_ms` at
-/// the tick's time (the command's stamp).
+/// the tick's time.
 fn first_stale_tick(log: &standstill_log::LogContents) -> usize {
     let limit_ns = (LimitsConfig::default().max_sample_age_ms * 1e6).round() as u64;
     let measured = ints(channel(log, "/sensor"), "stamp_ns");
-    let now = ints(channel(log, "/command"), "stamp_ns");
+    let now = tick_times_ns(log);
     let seq = ints(channel(log, "/sensor"), "seq");
     (0..now.len())
         .find(|&i| seq[i] != 0 && now[i].saturating_sub(measured[i]) > limit_ns)

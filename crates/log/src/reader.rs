@@ -35,7 +35,7 @@ use crate::{
 /// | `/sensor` | `roll_rad`, `roll_rate_rad_s`, `pendulum_angle_rad`, `pendulum_rate_rad_s`, `motor_current_a` | `seq`, `stamp_ns`, `status_flags` |
 /// | `/command` | `voltage_v` | `seq`, `stamp_ns`, `mode` |
 /// | `/controller` | `roll_rad`, `roll_rate_rad_s`, `pendulum_angle_rad`, `pendulum_rate_rad_s`, `motor_torque_n_m`, `voltage_unsaturated_v`, `proposed_voltage_v` | `tick`, `mode`, `sample_age_ticks`, `request`, `request_result`, `seq_regressions`, `law`, `proposal` |
-/// | `/timing` | (none) | `tick`, `deadline_ns`, `wake_latency_ns`, `compute_ns`, `missed_ticks`, `dropped_records`, `ipc_ns`, `controller_ns`, `sample_age_ns`, `mpc_ns` |
+/// | `/timing` | (none) | `tick`, `deadline_ns`, `wake_latency_ns`, `compute_ns`, `missed_ticks`, `dropped_records`, `ipc_ns`, `controller_ns`, `sample_age_ns`, `mpc_ns`, `command_latency_ns` |
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ChannelColumns {
     /// The MCAP log time of each message, ns: for per-tick channels the tick's
@@ -457,6 +457,7 @@ impl Kind {
                     "controller_ns",
                     "sample_age_ns",
                     "mpc_ns",
+                    "command_latency_ns",
                 ],
             ),
             Kind::Stats => (&[], &STATS_COLUMNS),
@@ -659,6 +660,7 @@ impl Builder {
                         m.controller_ns,
                         m.sample_age_ns,
                         m.mpc_ns,
+                        m.command_latency_ns,
                     ],
                 )
             }

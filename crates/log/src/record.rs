@@ -115,6 +115,10 @@ pub struct TimingRecord {
     pub sample_age_ns: u64,
     /// Time in the MPC's solve (`controller = "mpc"`), ns; 0 when no MPC ran.
     pub mpc_ns: u64,
+    /// From the controller's start on the tick to its command's being formed, ns: the
+    /// estimator lets the command's voltage act from the tick's time plus this (0 in
+    /// logs from before it was recorded, and in the offline loop).
+    pub command_latency_ns: u64,
 }
 
 /// The distribution of one timing figure over a window of ticks: percentiles as the

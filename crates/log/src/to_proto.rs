@@ -71,6 +71,7 @@ impl From<&TimingRecord> for proto::Timing {
             controller_ns: t.controller_ns,
             sample_age_ns: t.sample_age_ns,
             mpc_ns: t.mpc_ns,
+            command_latency_ns: t.command_latency_ns,
         }
     }
 }

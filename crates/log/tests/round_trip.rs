@@ -223,7 +223,7 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
 
     let timing = &log.channels[CHANNEL_TIMING];
     assert!(timing.fields.is_empty());
-    assert_eq!(timing.integers.len(), 10);
+    assert_eq!(timing.integers.len(), 11);
     assert_eq!(timing.integers["tick"], expected_ints(n, |r| r.timing.tick));
     assert_eq!(
         timing.integers["deadline_ns"],
@@ -260,6 +260,10 @@ fn round_trip(name: &str, options: &WriterOptions, n: u64) {
     assert_eq!(
         timing.integers["mpc_ns"],
         expected_ints(n, |r| r.timing.mpc_ns)
+    );
+    assert_eq!(
+        timing.integers["command_latency_ns"],
+        expected_ints(n, |r| r.timing.command_latency_ns)
     );
 
     let stats = &log.channels[CHANNEL_STATS];

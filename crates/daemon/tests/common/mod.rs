@@ -186,6 +186,17 @@ pub fn ints<'a>(c: &'a ChannelColumns, name: &str) -> &'a [u64] {
         .unwrap_or_else(|| panic!("no field {name}"))
 }
 
+/// Each tick's time, ns: the deadline it slept to plus how late it woke, both on
+/// `/timing` (the command's stamp is later by the time the tick took to form it).
+pub fn tick_times_ns(log: &LogContents) -> Vec<u64> {
+    let timing = channel(log, "/timing");
+    ints(timing, "deadline_ns")
+        .iter()
+        .zip(ints(timing, "wake_latency_ns"))
+        .map(|(deadline, late)| deadline + late)
+        .collect()
+}
+
 /// The channel `name` of a log.
 pub fn channel<'a>(log: &'a LogContents, name: &str) -> &'a ChannelColumns {
     log.channels

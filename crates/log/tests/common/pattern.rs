@@ -91,6 +91,11 @@ pub fn tick_record(i: u64) -> TickRecord {
     } else {
         0
     };
+    r.timing.command_latency_ns = if i % 50 == 46 {
+        u64::MAX
+    } else {
+        r.timing.mpc_ns + 30_000 + i % 29
+    };
     r
 }
 
