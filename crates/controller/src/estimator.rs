@@ -326,9 +326,8 @@ impl EstimatorState {
     /// every tick, and by a whole period when a tick ran late: with the command
     /// alternating by 15 V from tick to tick on the sensors' noise, that alone once
     /// drove the averaged innovation past its limit and dropped the bicycle. Letting it
-    /// act from the tick's time instead was wrong by the MPC's solve, about 1 ms: in a
-    /// recovery at 15-20 V the innovation grew with the voltage until the filter was
-    /// declared diverged, 1 run in 5 on a loaded machine.)
+    /// act from the tick's time would be wrong by the controller's time on a driver
+    /// that applies a command when it arrives: about 1 ms with the MPC.)
     pub fn commanded(&mut self, command: &MotorCommand) {
         let voltage_v = if command.mode == COMMAND_MODE_VOLTAGE {
             command.voltage_v

@@ -1,9 +1,10 @@
 //! `standstilld sim`: the simulated motor driver.
 //!
 //! It integrates the nonlinear `WithMotor<LateralBike>` of the configured preset in
-//! real time with RK4 (step `sim.step_s`, the voltage held over each step), publishes a
-//! sample every `1 / sim.sensor_rate_hz`, and applies the newest
-//! `MotorCommand`. Like a real driver it zeroes the motor once the newest command's
+//! real time with RK4 (step `sim.step_s`), publishes a sample every
+//! `1 / sim.sensor_rate_hz`, and applies the newest `MotorCommand` from its stamp on
+//! (the step it falls in is integrated in two pieces, the old voltage up to the stamp
+//! and the new one after, as a driver that applies a command on arrival would). Like a real driver it zeroes the motor once the newest command's
 //! `valid_until_ns` has passed (about two control periods), and, as a last resort,
 //! when no command has arrived for `sim.dead_man_s`.
 //!
@@ -516,6 +517,54 @@ struct ActiveFaults {
     switch_open: bool,
 }
 
+/// The voltage over one integration step: `before_v` up to `switch_s` into it (the
+/// stamp of the command that arrived), `after_v` from then.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct StepVoltage {
+    before_v: f64,
+    after_v: f64,
+    switch_s: f64,
+}
+
+impl StepVoltage {
+    /// The step of `step_ns` from `start_ns`, with the voltage `before_v` held until a
+    /// command stamped `command_stamp_ns` set `after_v` (none: `after_v` throughout).
+    fn of_step(
+        start_ns: u64,
+        step_ns: u64,
+        command_stamp_ns: Option<u64>,
+        before_v: f64,
+        after_v: f64,
+    ) -> Self {
+        let switch_ns =
+            command_stamp_ns.map_or(0, |stamp| stamp.saturating_sub(start_ns).min(step_ns));
+        StepVoltage {
+            before_v,
+            after_v,
+            switch_s: switch_ns as f64 * 1e-9,
+        }
+    }
+
+    /// `x` after the step of `step_s`: one RK4 step on each side of the switch.
+    fn integrate(
+        &self,
+        model: &WithMotor<LateralBike>,
+        x: &SVector<f64, 5>,
+        step_s: f64,
+    ) -> SVector<f64, 5> {
+        let before_s = self.switch_s.min(step_s);
+        let mut x = *x;
+        if before_s > 0.0 {
+            x = rk4_step(model, &x, &SVector::<f64, 1>::new(self.before_v), before_s);
+        }
+        if step_s - before_s > 0.0 {
+            let u = SVector::<f64, 1>::new(self.after_v);
+            x = rk4_step(model, &x, &u, step_s - before_s);
+        }
+        x
+    }
+}
+
 /// The running simulated driver: the plant, the sensors, the motor, the faults, the
 /// services.
 struct Driver {
@@ -653,10 +702,13 @@ impl Driver {
         // The first due step began a step before the deadline slept to.
         let first_step_start_ns = self.deadline_ns.saturating_sub(self.step_ns);
         self.deadline_ns += due * self.step_ns;
-        // The voltage held before this iteration's command, and that command's stamp:
-        // after a late wake-up the steps caught up on began before the command was sent,
-        // and are driven by the voltage then (to the nearest step boundary), as the
-        // motor was.
+        // The voltage held before this iteration's command, and that command's stamp
+        // (the time it was formed, just before it was sent): the steps integrated now
+        // began before it arrived, and are driven by the voltage before it up to its
+        // stamp and by its own after, as the motor was. (Rounding the switch to the
+        // nearest step boundary put it up to half a step off the time the estimator
+        // lets the voltage act from; with the MPC's steps of 10-20 V a tick, that
+        // mismatch drove its innovations past their limit.)
         let previous_voltage_v = self.motor.voltage_v;
         let t_s = self.t_s();
         let command_stamp_ns = self.take_command(now_ns, t_s);
@@ -668,11 +720,13 @@ impl Driver {
         let voltage_v = self.motor.voltage_v;
         let step_ns = self.step_ns;
         let voltage_of_step = |j: u64| {
-            let start_ns = first_step_start_ns + j * step_ns;
-            match command_stamp_ns {
-                Some(stamp) if start_ns + step_ns / 2 < stamp => previous_voltage_v,
-                _ => voltage_v,
-            }
+            StepVoltage::of_step(
+                first_step_start_ns + j * step_ns,
+                step_ns,
+                command_stamp_ns,
+                previous_voltage_v,
+                voltage_v,
+            )
         };
         self.integrate(due, voltage_of_step, now_ns, t_s);
         self.publish_if_due(due, now_ns, &active);
@@ -833,14 +887,21 @@ impl Driver {
     /// of each (a fall ends it on the ground); each step recorded for the sensors'
     /// delay, whatever the bicycle does, and each step since the first release for the
     /// truth (a `truth` event whenever a second of them has passed).
-    fn integrate(&mut self, due: u64, voltage_of_step: impl Fn(u64) -> f64, now_ns: u64, t_s: f64) {
+    fn integrate(
+        &mut self,
+        due: u64,
+        voltage_of_step: impl Fn(u64) -> StepVoltage,
+        now_ns: u64,
+        t_s: f64,
+    ) {
         let model = &self.model;
         if self.bicycle == Bicycle::Free {
             // One step at a time, each recorded: the sensors' delay is in steps of
             // simulated time, also across a catch-up.
             for j in 0..due {
-                let u = SVector::<f64, 1>::new(voltage_of_step(j));
-                self.x = rk4_step(model, &self.x, &u, self.step_s);
+                let voltage = voltage_of_step(j);
+                self.x = voltage.integrate(model, &self.x, self.step_s);
+                let u = SVector::<f64, 1>::new(voltage.after_v);
                 self.truth.record(self.x[state::ROLL]);
                 if j + 1 < due {
                     self.sensors.record(self.x, model.f(&self.x, &u));
@@ -956,6 +1017,41 @@ impl Driver {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A command stamped inside a step switches the voltage there, not at the nearest
+    /// step boundary: the step matches a fine integration with the voltage switched at
+    /// the stamp, and a command stamped before or after the step drives it whole.
+    #[test]
+    fn a_step_switches_the_voltage_at_the_commands_stamp() {
+        let config = DaemonConfig::from_toml_str("", "test.toml").expect("the default");
+        let preset = gains::load_preset(&config.controller).expect("preset");
+        let model = gains::plant(&preset, "test.toml").expect("plant");
+        let x0 = SVector::<f64, 5>::from([0.02, 0.1, 0.05, -0.3, 0.2]);
+        let (start_ns, step_ns) = (5_000_000, 1_000_000);
+        let fine = |switch_us: u32| {
+            let mut x = x0;
+            for k in 0..1000 {
+                let u = if k < switch_us { -20.0 } else { 20.0 };
+                x = rk4_step(&model, &x, &SVector::<f64, 1>::new(u), 1e-6);
+            }
+            x
+        };
+        for (stamp_ns, switch_us) in [(5_300_000, 300), (4_900_000, 0), (6_200_000, 1000)] {
+            let voltage = StepVoltage::of_step(start_ns, step_ns, Some(stamp_ns), -20.0, 20.0);
+            let stepped = voltage.integrate(&model, &x0, 1e-3);
+            let error = (stepped - fine(switch_us)).amax();
+            assert!(error < 1e-9, "stamp {stamp_ns}: {error}");
+        }
+        // Rounded to the nearest boundary, as before, the 0.3 ms switch is 0.3 ms
+        // early, and far from the fine integration: the oracle tells the two apart.
+        let rounded = StepVoltage::of_step(start_ns, step_ns, None, -20.0, 20.0);
+        let error = (rounded.integrate(&model, &x0, 1e-3) - fine(300)).amax();
+        assert!(error > 1e-4, "{error}");
+        // No command: the held voltage throughout.
+        let held = StepVoltage::of_step(start_ns, step_ns, None, 20.0, 20.0);
+        let whole = rk4_step(&model, &x0, &SVector::<f64, 1>::new(20.0), 1e-3);
+        assert_eq!(held.integrate(&model, &x0, 1e-3), whole);
+    }
 
     #[test]
     fn parses_every_documented_form() {
