@@ -230,3 +230,52 @@ pub fn settling_time(t: &[f64], roll: &[f64], band: f64) -> Option<f64> {
         Some(_) => None,
     }
 }
+
+/// How much a run of consecutive commands drives the motor: the one definition of the
+/// command at rest for the offline loop and the demo's summary.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CommandSpread {
+    /// RMS of the voltage, V.
+    pub rms_v: f64,
+    /// Its largest minus its smallest, V.
+    pub peak_to_peak_v: f64,
+    /// RMS of its change from one command to the next, V: the tick-to-tick chatter
+    /// (the estimate's noise through the gains) rather than a slow lean.
+    pub tick_to_tick_rms_v: f64,
+}
+
+/// The spread of `voltages_v`, consecutive commands (all zero for none; no change for
+/// one).
+///
+/// ```
+/// use standstill_control::metrics::command_spread;
+/// // 0, 3, 4, 1 V: RMS sqrt(26 / 4), peak to peak 4, the changes 3, 1, -3.
+/// let c = command_spread(&[0.0, 3.0, 4.0, 1.0]);
+/// assert!((c.rms_v - 6.5_f64.sqrt()).abs() < 1e-12);
+/// assert_eq!(c.peak_to_peak_v, 4.0);
+/// assert!((c.tick_to_tick_rms_v - (19.0_f64 / 3.0).sqrt()).abs() < 1e-12);
+/// assert_eq!(command_spread(&[]).rms_v, 0.0);
+/// ```
+pub fn command_spread(voltages_v: &[f64]) -> CommandSpread {
+    let rms = |values: &mut dyn Iterator<Item = f64>, n: usize| {
+        if n == 0 {
+            0.0
+        } else {
+            (values.map(|v| v * v).sum::<f64>() / n as f64).sqrt()
+        }
+    };
+    let (lo, hi) = voltages_v
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
+    let n = voltages_v.len();
+    CommandSpread {
+        rms_v: rms(&mut voltages_v.iter().copied(), n),
+        peak_to_peak_v: if n == 0 { 0.0 } else { hi - lo },
+        tick_to_tick_rms_v: rms(
+            &mut voltages_v.windows(2).map(|w| w[1] - w[0]),
+            n.saturating_sub(1),
+        ),
+    }
+}

@@ -297,7 +297,7 @@ impl Controller {
         self.state = next;
         // Stamped when it is formed, after the estimate, the MPC's solve (about 1 ms) and
         // the step: its voltage reaches the motor no sooner, and the estimator lets it
-        // act from then (from the tick's time it was wrong by the solve).
+        // act from then (stamped at the tick's time, it would be early by the solve).
         let latency_ns = clock.now_ns().saturating_sub(entered_ns);
         command.stamp_ns = time.now_ns.saturating_add(latency_ns);
         if let Some(estimator) = &mut self.estimator {

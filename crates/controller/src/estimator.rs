@@ -279,7 +279,7 @@ pub struct EstimatorState {
     /// each acts from its stamp on. The first [`pending_commands`](Self::pending_commands)
     /// entries are in use.
     pub pending: [(u64, f64); PENDING_COMMANDS],
-    /// How many entries of [`pending`](Self::pending) are in use.
+    /// How many entries of `pending` are in use.
     pub pending_commands: usize,
     /// The averaged normalized innovation squared.
     pub nis_average: f64,
@@ -289,8 +289,8 @@ pub struct EstimatorState {
     pub last_stamp_ns: u64,
     /// The encoder's count at the newest sample used.
     pub last_count: i64,
-    /// Samples whose estimate the encoder's interval had to pull back (see
-    /// [`encoder_measurement`]).
+    /// Samples whose estimate the encoder's interval had to pull back (the encoder's
+    /// measurement `Outside` its count).
     pub encoder_clips: u64,
     /// The IMU's readings of the newest sample, as bits (for the stuck check).
     pub last_imu_bits: [u64; 6],
@@ -1229,13 +1229,13 @@ mod tests {
     fn each_command_acts_from_when_it_was_formed_and_the_estimate_reaches_the_tick() {
         // The oracle: a bicycle integrated finely with each voltage from its command's
         // stamp, the time it was formed (the tick's time plus a compute time of
-        // 0.1-1.3 ms, as the MPC's solve takes), measured exactly every millisecond, 1.8 ms old when
-        // a tick takes it. It stands still for 3 s (0 V: the filter learns that the
-        // gyro has no bias), then the commands alternate by 20 V, and tick 312 runs
-        // 9 ms late (the case that once tripped the divergence check). Whatever the
-        // tick's timing, the filter's prediction of those measurements is then exact up
-        // to RK4's error: no innovation to speak of. The estimate each tick gives is
-        // predicted to the tick's time: it matches the truth then.
+        // 0.1-1.3 ms, as the MPC's solve takes), measured exactly every millisecond,
+        // 1.8 ms old when a tick takes it. It stands still for 3 s (0 V: the filter
+        // learns that the gyro has no bias), then the commands alternate by 20 V, and
+        // tick 312 runs 9 ms late (the case that once tripped the divergence check).
+        // Whatever the tick's timing, the filter's prediction of those measurements is
+        // then exact up to RK4's error: no innovation to speak of. The estimate each
+        // tick gives is predicted to the tick's time: it matches the truth then.
         let (params, model) = raw_design();
         assert!(params.current_measured);
         let period_ns = (params.dt_s * 1e9).round() as u64;

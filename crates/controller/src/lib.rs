@@ -4,8 +4,8 @@
 //! decides what the motor does, and nothing that moves bytes between processes.
 //!
 //! - [`contract`]: the plain `#[repr(C)]` payloads the motor driver and the daemon
-//!   exchange ([`SensorSample`], [`MotorCommand`]) and their flags, mirrored for C in
-//!   `include/standstill_ipc.h`;
+//!   exchange ([`contract::SensorSample`], [`contract::MotorCommand`]) and their flags,
+//!   mirrored for C in `include/standstill_ipc.h`;
 //! - [`config`]: the daemon's TOML configuration, parsed and validated (errors name the
 //!   file and the key);
 //! - [`gains`]: the gains synthesized from the configured preset and weights by the
@@ -69,7 +69,7 @@ pub use controller::{
 pub use error::ControllerError;
 pub use law::{FallbackReason, Law, Proposal, ProposalKind};
 pub use mpc::MpcController;
-pub use reestimate::{Reestimate, logged_estimator, reestimate};
+pub use reestimate::{Reestimate, configured_estimator, logged_estimator, reestimate};
 pub use replay::{Replay, ReplayedTick, logged_inputs, logged_params, replay, replay_ticks};
 pub use safety::{
     ArmAction, Mode, ModeKind, RequestResult, SafeReason, SafeReasonKind, SafetyLimits, SensorField,

@@ -11,6 +11,8 @@
 //! The estimator's parameters and the plant of the log are in its start-up event
 //! (`estimator.params` and `preset`: [`logged_estimator`]).
 
+use std::path::Path;
+
 use standstill_dynamics::{LateralBike, Preset, WithMotor};
 use standstill_log::{
     CHANNEL_COMMAND, CHANNEL_ESTIMATE, CHANNEL_RAW_SAMPLES, CHANNEL_SENSOR, CHANNEL_TIMING,
@@ -18,8 +20,10 @@ use standstill_log::{
 };
 
 use crate::ControllerError;
+use crate::config::{Config, SensorMode};
 use crate::contract::MotorCommand;
 use crate::estimator::{ESTIMATED_STATES, Estimator, EstimatorParams, MEASUREMENTS, RawBatch};
+use crate::estimator_design::design_estimator;
 use crate::events::startup_of;
 use crate::gains;
 use crate::records::raw_sample_of_record;
@@ -97,6 +101,24 @@ pub fn logged_estimator(
         })?;
     let model = gains::plant(&preset, "the log's preset")?;
     Ok((params, model))
+}
+
+/// The estimator a configuration file deploys on raw sensors (whatever its
+/// `sensors.mode` says): its parameters, the plant of its preset, and the file's name as
+/// the configuration gives it. What a log's [`logged_estimator`] is to the log.
+///
+/// # Errors
+/// The configuration's own: a file that does not read or validate, gains or an
+/// estimator that cannot be designed.
+pub fn configured_estimator(
+    path: &Path,
+) -> Result<(EstimatorParams, WithMotor<LateralBike>, String), ControllerError> {
+    let mut loaded = Config::load(Some(path))?;
+    loaded.config.sensors.mode = SensorMode::Raw;
+    let synthesis = gains::synthesize(&loaded)?;
+    let params = design_estimator(&loaded, &synthesis)?.params;
+    let model = gains::plant(&synthesis.preset, &loaded.origin)?;
+    Ok((params, model, loaded.origin))
 }
 
 /// One channel of the log, or the error naming it.

@@ -1,7 +1,9 @@
 //! The daemon's configuration: the controller's sections
 //! ([`standstill_controller::config`], which decide what the motor does) and the
-//! daemon's own ([`DAEMON_SECTIONS`]: its transport, its log, its real-time set-up, its
-//! simulated driver), read from one TOML file.
+//! daemon's own
+//! ([`DAEMON_SECTIONS`](standstill_controller::config::DAEMON_SECTIONS): its
+//! transport, its log, its real-time set-up, its simulated driver), read from one TOML
+//! file.
 //!
 //! The controller's parser accepts the daemon's sections unread; this module parses
 //! them from the same text, so that each key is checked once, by the crate that acts on

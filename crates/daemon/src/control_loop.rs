@@ -5,18 +5,18 @@
 //! The loop sleeps to absolute deadlines on `CLOCK_MONOTONIC`; each tick it takes the
 //! newest sensor sample and at most one arm request, runs the [`Controller`]'s tick
 //! (the one the offline loop, a replay and the Python wheel run), publishes the
-//! command, hands its status to the [`operator`](crate::operator) thread (which owns
+//! command, hands its status to the `operator` thread (which owns
 //! the arm and status services, so that a tool connecting never costs a tick) and
 //! pushes one [`TickRecord`] (and any mode change or request outcome) into a bounded
 //! lock-free queue. A tick that overruns its period
 //! makes the loop skip the deadlines it missed (counted in the next record's
 //! `missed_ticks`) instead of running late ticks in a burst. The loop's path
-//! allocates nothing, takes no lock and does no file I/O; the [`logger`](crate::logger)
+//! allocates nothing, takes no lock and does no file I/O; the `logger`
 //! thread drains the queues into the MCAP file, as typed events, and prints the mode
 //! changes.
 //!
 //! Each tick is timed in parts (wake latency, IPC, the controller's step, the sample's
-//! age) into the fixed-size histograms of [`timing`](crate::timing); once a second
+//! age) into the fixed-size histograms of `timing`; once a second
 //! their summary goes to the `/stats` channel, and at exit the whole run's is printed
 //! and written into the shutdown event. Under `standstilld`'s counting allocator the
 //! loop also counts its allocations, tick by tick, in two parts: its own (none, by
@@ -27,7 +27,7 @@
 //! loop connects to a driver that is already up before its first tick.
 //!
 //! With `--live ADDR:PORT` ([`RunOptions::live`]) the loop also offers every few ticks'
-//! record and every mode change to the [`live`](crate::live) thread's bounded queues
+//! record and every mode change to the `live` thread's bounded queues
 //! (dropped and counted when full), which serves them over the Foxglove WebSocket
 //! protocol.
 

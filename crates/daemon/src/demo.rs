@@ -24,7 +24,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
-use standstill_control::metrics::settling_time;
+use standstill_control::metrics::{command_spread, settling_time};
 use standstill_controller::config::SensorMode;
 use standstill_controller::events::{FaultEvent, ModeEvent, ShutdownEvent, StartupEvent};
 use standstill_controller::{ModeKind, SafeReasonKind};
@@ -171,23 +171,13 @@ impl CommandAtRest {
         if voltages_v.len() < 2 {
             return None;
         }
-        let rms = |values: &mut dyn Iterator<Item = f64>, n: usize| {
-            (values.map(|v| v * v).sum::<f64>() / n as f64).sqrt()
-        };
-        let (min, max) = voltages_v
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
-                (lo.min(v), hi.max(v))
-            });
+        let spread = command_spread(voltages_v);
         Some(Self {
             from_stamp_ns,
             commands: voltages_v.len() as u64,
-            rms_v: rms(&mut voltages_v.iter().copied(), voltages_v.len()),
-            peak_to_peak_v: max - min,
-            tick_to_tick_rms_v: rms(
-                &mut voltages_v.windows(2).map(|w| w[1] - w[0]),
-                voltages_v.len() - 1,
-            ),
+            rms_v: spread.rms_v,
+            peak_to_peak_v: spread.peak_to_peak_v,
+            tick_to_tick_rms_v: spread.tick_to_tick_rms_v,
         })
     }
 }

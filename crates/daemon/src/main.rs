@@ -105,7 +105,7 @@ enum Cmd {
         /// Override `sim.initial_roll_rate_deg_s`: the push when the bicycle is let go.
         #[arg(long)]
         kick: Option<f64>,
-        /// A fault to inject (repeatable): dropout@T:D, nan@T[:D], freeze@T:D,
+        /// A fault to inject (repeatable): dropout@T:D, nan@T or nan@T:D, freeze@T:D,
         /// kick@T:DEG_PER_S, switch@T:D, exit@T (T, D in seconds after the push).
         #[arg(long = "fault")]
         faults: Vec<String>,

@@ -4,7 +4,7 @@
 //! `examples/estimator_table.rs` run; the daemon and the simulated driver run the same
 //! pieces across two processes.
 //!
-//! Each tick (at `rate_hz`): the [`sensor_chain`](crate::sensor_chain) the simulated
+//! Each tick (at `rate_hz`): the `sensor_chain` the simulated
 //! driver uses samples the plant as it was `sim.sensor_delay_ms` earlier (the sample
 //! the driver would have published last before the tick); the [`Controller`] the
 //! daemon's loop runs makes the command of it (in raw mode through its estimator); the
@@ -20,7 +20,7 @@
 //! [`largest_recovered_kick`] bisects the largest push a configuration recovers from.
 
 use nalgebra::{SVector, Vector1};
-use standstill_control::metrics::settling_time;
+use standstill_control::metrics::{CommandSpread, command_spread, settling_time};
 use standstill_control::recovery::{RecoverableLimit, RecoverySearch, search_recoverable};
 use standstill_controller::config::SensorMode;
 use standstill_controller::contract::{COMMAND_MODE_VOLTAGE, STATUS_ARM_SWITCH, STATUS_SIMULATED};
@@ -101,16 +101,8 @@ pub struct OfflineTick {
     pub law: Law,
 }
 
-/// What the motor was told at rest.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CommandAtRest {
-    /// RMS of the voltage, V.
-    pub rms_v: f64,
-    /// Its largest minus its smallest, V.
-    pub peak_to_peak_v: f64,
-    /// RMS of its change from one tick to the next, V.
-    pub tick_to_tick_rms_v: f64,
-}
+/// What the motor was told at rest (the demo's summary computes the same, from a log).
+pub type CommandAtRest = CommandSpread;
 
 /// A whole offline run.
 #[derive(Debug, Clone, PartialEq)]
@@ -153,24 +145,7 @@ impl OfflineRun {
             .filter(|t| t.t_s >= from_s)
             .map(|t| t.voltage_v)
             .collect();
-        let rms = |values: &[f64]| {
-            if values.is_empty() {
-                0.0
-            } else {
-                (values.iter().map(|x| x * x).sum::<f64>() / values.len() as f64).sqrt()
-            }
-        };
-        let changes: Vec<f64> = v.windows(2).map(|w| w[1] - w[0]).collect();
-        let (lo, hi) = v
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
-                (lo.min(*x), hi.max(*x))
-            });
-        CommandAtRest {
-            rms_v: rms(&v),
-            peak_to_peak_v: if v.is_empty() { 0.0 } else { hi - lo },
-            tick_to_tick_rms_v: rms(&changes),
-        }
+        command_spread(&v)
     }
 
     /// The first safe state's reason kind, if any.

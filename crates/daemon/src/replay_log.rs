@@ -349,17 +349,10 @@ pub fn reestimate_log(
     config: Option<&Path>,
 ) -> Result<ReestimateReport, DaemonError> {
     let log = read_log(log_path)?;
-    let (logged, model) = standstill_controller::logged_estimator(&log)?;
-    let (params, estimator) = match config {
-        None => (logged.clone(), "log".to_owned()),
-        Some(path) => {
-            let mut loaded = Config::load(Some(path))?;
-            loaded.config.sensors.mode = standstill_controller::config::SensorMode::Raw;
-            let synthesis = gains::synthesize(&loaded)?;
-            let design =
-                standstill_controller::estimator_design::design_estimator(&loaded, &synthesis)?;
-            (design.params, loaded.origin)
-        }
+    let (logged, logged_model) = standstill_controller::logged_estimator(&log)?;
+    let (params, model, estimator) = match config {
+        None => (logged.clone(), logged_model, "log".to_owned()),
+        Some(path) => standstill_controller::configured_estimator(path)?,
     };
     let run = standstill_controller::reestimate(&log, &params, &model)?;
     let max_roll_difference_rad = run

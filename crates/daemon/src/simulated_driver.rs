@@ -4,15 +4,16 @@
 //! real time with RK4 (step `sim.step_s`), publishes a sample every
 //! `1 / sim.sensor_rate_hz`, and applies the newest `MotorCommand` from its stamp on
 //! (the step it falls in is integrated in two pieces, the old voltage up to the stamp
-//! and the new one after, as a driver that applies a command on arrival would). Like a real driver it zeroes the motor once the newest command's
-//! `valid_until_ns` has passed (about two control periods), and, as a last resort,
-//! when no command has arrived for `sim.dead_man_s`.
+//! and the new one after, as a driver that applies a command on arrival would). Like a
+//! real driver it zeroes the motor once the newest command's `valid_until_ns` has passed
+//! (about two control periods), and, as a last resort, when no command has arrived for
+//! `sim.dead_man_s`.
 //!
-//! The sample ([`crate::sensor_chain`], shared with the offline loop) is the plant as
+//! The sample (`sensor_chain`, shared with the offline loop) is the plant as
 //! it was `sim.sensor_delay_ms` ago: the exact state ([`SensorSample`] on
 //! `<prefix>/sensor`) with `sensors.mode = "ideal"`, or with `"raw"` what a bike
 //! computer measures ([`RawSensorSample`] on `<prefix>/raw`, from
-//! [`crate::raw_sensors`]): the IMU on the frame with the datasheet noise, the gyro's
+//! `raw_sensors`): the IMU on the frame with the datasheet noise, the gyro's
 //! drifting bias, the quantized encoder, the current sense with its offset, the IMU's
 //! instant jittered by up to `sim.sensor_jitter_us`. In raw mode `nan` makes the gyro's
 //! roll axis NaN and `freeze` repeats the IMU's readings (a stuck IMU; the encoder and
@@ -545,6 +546,15 @@ impl StepVoltage {
         }
     }
 
+    /// The voltage at the end of a step of `step_s`.
+    fn end_v(&self, step_s: f64) -> f64 {
+        if self.switch_s >= step_s {
+            self.before_v
+        } else {
+            self.after_v
+        }
+    }
+
     /// `x` after the step of `step_s`: one RK4 step on each side of the switch.
     fn integrate(
         &self,
@@ -729,7 +739,11 @@ impl Driver {
             )
         };
         self.integrate(due, voltage_of_step, now_ns, t_s);
-        self.publish_if_due(due, now_ns, &active);
+        // The plant is now at the end of the last step integrated, not at the time this
+        // iteration woke: a sample is stamped by the plant's time (stamped by the wake, it
+        // was late by the wake's latency, which a loaded machine makes hundreds of us).
+        let plant_ns = first_step_start_ns + due * step_ns;
+        self.publish_if_due(due, plant_ns, &active);
         Progress::Continue
     }
 
@@ -901,7 +915,7 @@ impl Driver {
             for j in 0..due {
                 let voltage = voltage_of_step(j);
                 self.x = voltage.integrate(model, &self.x, self.step_s);
-                let u = SVector::<f64, 1>::new(voltage.after_v);
+                let u = SVector::<f64, 1>::new(voltage.end_v(self.step_s));
                 self.truth.record(self.x[state::ROLL]);
                 if j + 1 < due {
                     self.sensors.record(self.x, model.f(&self.x, &u));
@@ -951,10 +965,10 @@ impl Driver {
         self.sensors.record(self.x, model.f(&self.x, &u));
     }
 
-    /// A sample, when the steps just integrated crossed a publishing instant and no
-    /// dropout blocks it. A failed send (no subscriber yet) is not an error for a
-    /// driver.
-    fn publish_if_due(&mut self, due: u64, now_ns: u64, active: &ActiveFaults) {
+    /// A sample of the plant as it is at `plant_ns` (less the sensors' delay), when the
+    /// steps just integrated crossed a publishing instant and no dropout blocks it. A
+    /// failed send (no subscriber yet) is not an error for a driver.
+    fn publish_if_due(&mut self, due: u64, plant_ns: u64, active: &ActiveFaults) {
         let previous_count = self.step_count;
         self.step_count += due;
         let publish = previous_count / self.publish_every != self.step_count / self.publish_every;
@@ -976,7 +990,7 @@ impl Driver {
         };
         match (
             &self.publisher,
-            self.sensors.measure(now_ns, status, faults),
+            self.sensors.measure(plant_ns, status, faults),
         ) {
             (SimPublisher::Ideal(publisher), SimSample::State(sample)) => {
                 let _ = publisher.send_copy(sample);

@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 use numpy::IntoPyArray;
 use numpy::ndarray::{Array1, Array2};
 use pyo3::prelude::*;
-use standstill_controller::config::{Config, SensorMode};
-use standstill_controller::estimator_design::design_estimator;
-use standstill_controller::{ControllerError, Reestimate, gains, logged_estimator, reestimate};
+use standstill_controller::{
+    ControllerError, Reestimate, configured_estimator, logged_estimator, reestimate,
+};
 
 use crate::errors::controller_error;
 use crate::log::log_path;
@@ -146,15 +146,12 @@ impl PyEstimate {
 /// The re-estimate in Rust, without the GIL.
 fn run(log: &Path, config: Option<&Path>) -> Result<(Reestimate, String), ControllerError> {
     let contents = standstill_log::read_log(log)?;
-    let (logged, model) = logged_estimator(&contents)?;
-    let (params, source) = match config {
-        None => (logged, "log".to_owned()),
-        Some(path) => {
-            let mut loaded = Config::load(Some(path))?;
-            loaded.config.sensors.mode = SensorMode::Raw;
-            let synthesis = gains::synthesize(&loaded)?;
-            (design_estimator(&loaded, &synthesis)?.params, loaded.origin)
+    let (params, model, source) = match config {
+        None => {
+            let (params, model) = logged_estimator(&contents)?;
+            (params, model, "log".to_owned())
         }
+        Some(path) => configured_estimator(path)?,
     };
     Ok((reestimate(&contents, &params, &model)?, source))
 }
