@@ -233,7 +233,8 @@ pub struct SensorsConfig {
     pub initial_gyro_bias_deg_s: f64,
     /// The standard deviation of the current sense's offset before the first sample, A.
     pub initial_current_offset_a: f64,
-    /// A gyro innovation beyond this many of its standard deviations is a push.
+    /// A gyro innovation beyond this many of its standard deviations is a push; an
+    /// encoder's beyond it widens the angle's covariance by a count's.
     pub push_gate_sigma: f64,
     /// The standard deviation of a push's change of roll rate, deg/s: what the filter
     /// adds to the rates' covariance when it detects one.

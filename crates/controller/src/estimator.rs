@@ -292,6 +292,9 @@ pub struct EstimatorState {
     /// Samples whose estimate the encoder's interval had to pull back (the encoder's
     /// measurement `Outside` its count).
     pub encoder_clips: u64,
+    /// Samples whose encoder disagreed beyond the push gate, so that the angle's and
+    /// the pendulum rate's covariance were widened by a count's.
+    pub encoder_resets: u64,
     /// The IMU's readings of the newest sample, as bits (for the stuck check).
     pub last_imu_bits: [u64; 6],
     /// New samples in a row with the same IMU readings.
@@ -731,6 +734,21 @@ fn measurement_update<M: Model<5, 1> + ?Sized>(
         };
         let mut ph = p * h;
         let mut s = h.dot(&ph) + noise_variance;
+        if i == measurement::ENCODER && statistical && v * v > params.push_gate_sigma.powi(2) * s {
+            // The encoder disagrees beyond the push gate: the filter is surer of the
+            // angle than it has reason to be (its model noise is small, for a quiet
+            // motor at rest, and an edge is trusted to 0.01 counts). The angle may be
+            // off by a count, and the rate by a count over the interval. (Without it,
+            // after the simulated driver stalled for 3-5 ms in the MPC's 200 deg/s swing,
+            // the encoder's innovation stayed at about a count for the whole swing, the
+            // gyro bias wandered by 0.003 rad/s, and the averaged innovation reached 8-13.)
+            let q = std::f64::consts::TAU / f64::from(raw.encoder_counts_per_rev);
+            p[(2, 2)] += q * q;
+            p[(3, 3)] += (q / elapsed_s.max(params.sample_period_s)).powi(2);
+            ph = p * h;
+            s = h.dot(&ph) + noise_variance;
+            state.encoder_resets = state.encoder_resets.saturating_add(1);
+        }
         if i == measurement::GYRO && v * v > params.push_gate_sigma.powi(2) * s {
             // A push: the rates may have changed by anything like a push's size.
             let push = params.push_roll_rate_rad_s.powi(2);
@@ -1405,6 +1423,38 @@ mod tests {
             "{:?}",
             &errors[..10]
         );
+    }
+
+    #[test]
+    fn an_encoder_beyond_the_gate_is_followed_within_a_few_samples() {
+        // A still bicycle for 3 s (the filter grows sure of the angle: never beyond the
+        // gate at rest), then its pendulum angle jumps by 4 counts, which the model
+        // cannot explain: the encoder's innovation is far beyond the gate, the angle's
+        // covariance widens, and the estimate follows the encoder within a few samples.
+        let (params, model) = raw_design();
+        let q = std::f64::consts::TAU / 4096.0;
+        let mut state = EstimatorState::default();
+        let mut x = SVector::<f64, 5>::zeros();
+        let mut errors = Vec::new();
+        for k in 1..=3100u64 {
+            if k == 3000 {
+                assert_eq!(state.encoder_resets, 0, "at rest");
+                x[2] = 4.0 * q;
+            }
+            let mut raw = exact_sample(&params, &model, &x, 0.0, k, 1_000_000 * k);
+            raw.encoder_counts_per_rev = 4096;
+            raw.encoder_count = standstill_dynamics::sensors::encoder_count(x[2], 4096);
+            let (next, out) = run(&params, &model, &state, &[raw]);
+            assert_eq!(out.fault, None, "sample {k}");
+            state = next;
+            if k >= 3000 {
+                errors.push((out.state[2] - x[2]).abs() / q);
+            }
+            x = rk4_step(&model, &x, &Vector1::new(0.0), 1e-3);
+        }
+        assert!(state.encoder_resets >= 1);
+        // From the 5th sample after the jump on, within half a count.
+        assert!(errors[5..].iter().all(|e| *e < 0.5), "{:?}", &errors[..12]);
     }
 
     #[test]

@@ -96,10 +96,10 @@ fn the_mpc_balances_from_10_deg_s_logs_its_solves_and_replays_bit_for_bit() {
     // And the filter stays well inside its divergence limit through the recovery: its
     // averaged normalized innovation squared, whose expectation is the number of
     // measurements (4) and whose limit is ten times that, stays below half the limit.
-    // Measured: 3.6-4.0 on an idle machine, up to 8.5 beside `stress-ng --cpu 2` and
-    // 13 in a loaded clean-clone CI run (the simulated driver then stalls for up to
-    // 5 ms); 14-40 at idle, and twice diverged in 29 runs, before the driver switched
-    // voltages at the command's stamp.
+    // Measured: 3.5-4.0 on an idle machine, up to 4.4 beside `stress-ng --cpu 2` (8.5
+    // there, and 13 in a loaded clean-clone CI run, before the encoder's gate: the
+    // simulated driver then stalls for up to 5 ms); 14-40 at idle, and twice diverged
+    // in 29 runs, before the driver switched voltages at the command's stamp.
     let nis = floats(channel(&log, "/estimate"), "nis_average");
     let worst = nis.iter().copied().fold(0.0, f64::max);
     assert!(worst < 20.0, "averaged NIS up to {worst}");
