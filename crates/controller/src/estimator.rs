@@ -734,31 +734,40 @@ fn measurement_update<M: Model<5, 1> + ?Sized>(
         };
         let mut ph = p * h;
         let mut s = h.dot(&ph) + noise_variance;
-        if i == measurement::ENCODER && statistical && v * v > params.push_gate_sigma.powi(2) * s {
-            // The encoder disagrees beyond the push gate: the filter is surer of the
-            // angle than it has reason to be (its model noise is small, for a quiet
-            // motor at rest, and an edge is trusted to 0.01 counts). The angle may be
-            // off by a count, and the rate by a count over the interval. (Without it,
-            // after the simulated driver stalled for 3-5 ms in the MPC's 200 deg/s swing,
-            // the encoder's innovation stayed at about a count for the whole swing, the
-            // gyro bias wandered by 0.003 rad/s, and the averaged innovation reached 8-13.)
-            let q = std::f64::consts::TAU / f64::from(raw.encoder_counts_per_rev);
-            p[(2, 2)] += q * q;
-            p[(3, 3)] += (q / elapsed_s.max(params.sample_period_s)).powi(2);
-            ph = p * h;
-            s = h.dot(&ph) + noise_variance;
-            state.encoder_resets = state.encoder_resets.saturating_add(1);
-        }
-        if i == measurement::GYRO && v * v > params.push_gate_sigma.powi(2) * s {
-            // A push: the rates may have changed by anything like a push's size.
-            let push = params.push_roll_rate_rad_s.powi(2);
-            p[(1, 1)] += push;
-            p[(3, 3)] += push;
-            ph = p * h;
-            s = h.dot(&ph) + noise_variance;
-            state.pushes = state.pushes.saturating_add(1);
-            state.push_stamps_ns.copy_within(1.., 0);
-            state.push_stamps_ns[MAX_PUSHES_IN_WINDOW - 1] = raw.stamp_ns;
+        if statistical && v * v > params.push_gate_sigma.powi(2) * s {
+            // Beyond the gate the filter is surer than it has reason to be: widen the
+            // states the measurement says moved, and count it.
+            let widening = match i {
+                measurement::GYRO => {
+                    // A push: the rates may have changed by anything like a push's size.
+                    state.pushes = state.pushes.saturating_add(1);
+                    state.push_stamps_ns.copy_within(1.., 0);
+                    state.push_stamps_ns[MAX_PUSHES_IN_WINDOW - 1] = raw.stamp_ns;
+                    let push = params.push_roll_rate_rad_s.powi(2);
+                    Some([(1, push), (3, push)])
+                }
+                measurement::ENCODER => {
+                    // Its model noise is small, for a quiet motor at rest, and an edge is
+                    // trusted to 0.01 counts: the angle may be off by a count, and the
+                    // rate by a count over the interval. (Without it, after the simulated
+                    // driver stalled for 3-5 ms in the MPC's 200 deg/s swing, the
+                    // encoder's innovation stayed at about a count for the whole swing,
+                    // the gyro bias wandered by 0.003 rad/s, and the averaged innovation
+                    // reached 8-13.)
+                    state.encoder_resets = state.encoder_resets.saturating_add(1);
+                    let q = std::f64::consts::TAU / f64::from(raw.encoder_counts_per_rev);
+                    let dt = elapsed_s.max(params.sample_period_s);
+                    Some([(2, q * q), (3, (q / dt).powi(2))])
+                }
+                _ => None,
+            };
+            if let Some(widening) = widening {
+                for (j, variance) in widening {
+                    p[(j, j)] += variance;
+                }
+                ph = p * h;
+                s = h.dot(&ph) + noise_variance;
+            }
         }
         let k = ph / s;
         z += k * v;

@@ -3,8 +3,9 @@
 //! wheel's `standstill.estimate`).
 //!
 //! A raw-mode log holds every raw sample the estimator was given (`/raw_samples`, each
-//! at the log time of the tick that took it), the command with the tick's time as its
-//! stamp (`/command`) and the estimate the step used (`/sensor`). Fed the same samples
+//! at the log time of the tick that took it), the command stamped when it was formed
+//! (`/command`; the tick's time is that stamp less `/timing`'s `command_latency_ns`)
+//! and the estimate the step used (`/sensor`). Fed the same samples
 //! in the same ticks, the same parameters reproduce `/sensor` bit for bit; other
 //! parameters show what another estimator would have made of the same ride.
 //!
@@ -27,6 +28,7 @@ use crate::estimator_design::design_estimator;
 use crate::events::startup_of;
 use crate::gains;
 use crate::records::raw_sample_of_record;
+use crate::replay::{floats, ints};
 use standstill_log::RawRecord;
 
 /// The estimator run again over a log: per tick, what it estimates, beside what the log
@@ -134,26 +136,11 @@ fn channel<'a>(log: &'a LogContents, name: &str) -> Result<&'a ChannelColumns, C
         })
 }
 
-/// A column of a channel, or the error naming it.
-fn column<'a, T>(
-    columns: &'a std::collections::BTreeMap<String, Vec<T>>,
-    channel: &str,
-    field: &str,
-) -> Result<&'a [T], ControllerError> {
-    columns
-        .get(field)
-        .map(Vec::as_slice)
-        .ok_or_else(|| ControllerError::Replay {
-            what: "the log".into(),
-            reason: format!("channel {channel} has no field {field}"),
-        })
-}
-
 /// Every logged raw sample, with its log time (its tick's).
 fn raw_samples(log: &LogContents) -> Result<(Vec<RawRecord>, &[u64]), ControllerError> {
     let raw = channel(log, CHANNEL_RAW_SAMPLES)?;
-    let f = |name| column(&raw.fields, CHANNEL_RAW_SAMPLES, name);
-    let i = |name| column(&raw.integers, CHANNEL_RAW_SAMPLES, name);
+    let f = |name| floats(raw, CHANNEL_RAW_SAMPLES, name);
+    let i = |name| ints(raw, CHANNEL_RAW_SAMPLES, name);
     let (gx, gy, gz) = (f("gyro_x_rad_s")?, f("gyro_y_rad_s")?, f("gyro_z_rad_s")?);
     let (ax, ay, az) = (f("accel_x_m_s2")?, f("accel_y_m_s2")?, f("accel_z_m_s2")?);
     let (current, encoder) = (f("motor_current_a")?, f("encoder_count")?);
@@ -199,11 +186,11 @@ pub fn reestimate(
     // A command is stamped when it was formed, this long after its tick's time (0 in
     // logs from before it was recorded, whose commands were stamped at the tick's
     // time).
-    let latencies = column(&ticks.integers, CHANNEL_TIMING, "command_latency_ns")?;
+    let latencies = ints(ticks, CHANNEL_TIMING, "command_latency_ns")?;
     let command = channel(log, CHANNEL_COMMAND)?;
-    let stamps = column(&command.integers, CHANNEL_COMMAND, "stamp_ns")?;
-    let modes = column(&command.integers, CHANNEL_COMMAND, "mode")?;
-    let voltages = column(&command.fields, CHANNEL_COMMAND, "voltage_v")?;
+    let stamps = ints(command, CHANNEL_COMMAND, "stamp_ns")?;
+    let modes = ints(command, CHANNEL_COMMAND, "mode")?;
+    let voltages = floats(command, CHANNEL_COMMAND, "voltage_v")?;
     let sensor = channel(log, CHANNEL_SENSOR)?;
     let logged: Vec<&[f64]> = [
         "roll_rad",
@@ -213,16 +200,15 @@ pub fn reestimate(
         "motor_current_a",
     ]
     .iter()
-    .map(|name| column(&sensor.fields, CHANNEL_SENSOR, name))
+    .map(|name| floats(sensor, CHANNEL_SENSOR, name))
     .collect::<Result<_, _>>()?;
     let estimate = channel(log, CHANNEL_ESTIMATE)?;
-    let used = column(&estimate.integers, CHANNEL_ESTIMATE, "samples")?;
+    let used = ints(estimate, CHANNEL_ESTIMATE, "samples")?;
     let n = tick_times
         .len()
         .min(stamps.len())
         .min(sensor.len())
-        .min(voltages.len())
-        .min(latencies.len());
+        .min(voltages.len());
     let kt = params.torque_constant_nm_per_a;
     let mut estimator = Estimator::new(params.clone(), *model);
     let mut out = Reestimate {

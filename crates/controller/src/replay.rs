@@ -83,7 +83,7 @@ fn channel<'a>(log: &'a LogContents, name: &str) -> Result<&'a ChannelColumns, C
 }
 
 /// A float column, or the error naming it.
-fn floats<'a>(
+pub(crate) fn floats<'a>(
     c: &'a ChannelColumns,
     channel: &str,
     field: &str,
@@ -98,7 +98,7 @@ fn floats<'a>(
 }
 
 /// An integer column, or the error naming it.
-fn ints<'a>(
+pub(crate) fn ints<'a>(
     c: &'a ChannelColumns,
     channel: &str,
     field: &str,

@@ -182,9 +182,10 @@ pub struct Logger {
 
 impl Logger {
     /// Starts the thread on `sink`, with queues of `tick_capacity` tick records and
-    /// `raw_capacity` raw samples, and returns it with the loop's ends of the queues. Its first job is the start-up
-    /// event: it waits for its detail on `startup`, then for the first tick (or the end
-    /// of the run) to add the first tick's wall-clock time; then it drains the queues.
+    /// `raw_capacity` raw samples, and returns it with the loop's ends of the queues.
+    /// Its first job is the start-up event: it waits for its detail on `startup`, then
+    /// for the first tick (or the end of the run) to add the first tick's wall-clock
+    /// time; then it drains the queues.
     ///
     /// Spawn it before the loop's thread switches to `SCHED_FIFO`: threads inherit the
     /// policy of their creator, and the logger must keep the normal scheduler.

@@ -19,7 +19,8 @@ use crate::log::log_path;
 /// Attributes
 /// ----------
 /// stamp_ns : numpy.ndarray of uint64
-///     The tick's time (its command's stamp), ``CLOCK_MONOTONIC`` ns.
+///     The tick's time (its command's stamp less the tick's ``command_latency_ns``),
+///     ``CLOCK_MONOTONIC`` ns.
 /// state : numpy.ndarray of float64, shape (ticks, 5)
 ///     The estimate at the tick's time: roll, roll rate, pendulum angle, pendulum rate
 ///     (rad, rad/s), motor torque (N m).
@@ -98,42 +99,34 @@ impl PyEstimate {
 
 /// Rows of fixed-size arrays as a 2-D array.
 fn rows<const N: usize>(py: Python<'_>, rows: &[[f64; N]]) -> Py<PyAny> {
-    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
-    Array2::from_shape_vec((rows.len(), N), flat).map_or_else(
-        |_| {
-            Array2::<f64>::zeros((0, N))
-                .into_pyarray(py)
-                .into_any()
-                .unbind()
-        },
-        |a| a.into_pyarray(py).into_any().unbind(),
-    )
+    Array2::from_shape_fn((rows.len(), N), |(i, j)| rows[i][j])
+        .into_pyarray(py)
+        .into_any()
+        .unbind()
+}
+
+/// A column as a 1-D array, taking over the buffer.
+fn column<T: numpy::Element>(py: Python<'_>, values: Vec<T>) -> Py<PyAny> {
+    Array1::from_vec(values)
+        .into_pyarray(py)
+        .into_any()
+        .unbind()
 }
 
 impl PyEstimate {
     fn new(py: Python<'_>, run: Reestimate, source: String) -> Self {
-        let array_f = |v: Vec<f64>| Array1::from_vec(v).into_pyarray(py).into_any().unbind();
         Self {
-            stamp_ns: Array1::from_vec(run.stamp_ns)
-                .into_pyarray(py)
-                .into_any()
-                .unbind(),
+            stamp_ns: column(py, run.stamp_ns),
             state: rows(py, &run.state),
-            gyro_bias_rad_s: array_f(run.gyro_bias_rad_s),
-            current_offset_a: array_f(run.current_offset_a),
+            gyro_bias_rad_s: column(py, run.gyro_bias_rad_s),
+            current_offset_a: column(py, run.current_offset_a),
             std: rows(py, &run.std),
             innovation: rows(py, &run.innovation),
             normalized_innovation: rows(py, &run.normalized_innovation),
-            nis: array_f(run.nis),
-            nis_average: array_f(run.nis_average),
-            converged: Array1::from_vec(run.converged)
-                .into_pyarray(py)
-                .into_any()
-                .unbind(),
-            fault: Array1::from_vec(run.fault)
-                .into_pyarray(py)
-                .into_any()
-                .unbind(),
+            nis: column(py, run.nis),
+            nis_average: column(py, run.nis_average),
+            converged: column(py, run.converged),
+            fault: column(py, run.fault),
             logged_state: rows(py, &run.logged_state),
             mismatches: run.mismatches,
             first_mismatch: run.first_mismatch,
