@@ -3,12 +3,15 @@
 //!
 //! This module is the one place that defines them. A motor driver written in C or C++
 //! includes `include/standstill_ipc.h` (same layout, checked by a test). The transport
-//! (the iceoryx2 services `<prefix>/sensor`, `/raw`, `/command`, `/arm` and `/status`,
-//! their buffer sizes) belongs to the daemon (`standstill-daemon`'s `ipc` module); with
-//! the cargo feature `ipc` these types also derive iceoryx2's `ZeroCopySend` under the
-//! type names `standstill.SensorSample.v1`, `standstill.RawSensorSample.v1`,
-//! `standstill.MotorCommand.v2`, `standstill.ArmRequest.v1` and
-//! `standstill.DaemonStatus.v3`, which the C side must use too.
+//! (the iceoryx2 services `<prefix>/sensor`, `/raw` and `/command`, their buffer sizes)
+//! belongs to the daemon (`standstill-daemon`'s `ipc` module); with the cargo feature
+//! `ipc` these types also derive iceoryx2's `ZeroCopySend` under the type names
+//! `standstill.SensorSample.v1`, `standstill.RawSensorSample.v1` and
+//! `standstill.MotorCommand.v2`, which the C side must use too.
+//!
+//! [`ArmRequest`] and [`DaemonStatus`] are the operators' tools', not the driver's:
+//! they travel between a tool and the daemon's operator thread over its Unix socket
+//! (as JSON, `standstill-daemon`'s `operator` module), never over shared memory.
 //!
 //! A driver publishes either the exact state ([`SensorSample`], on `<prefix>/sensor`:
 //! the simulator's ideal mode, or a driver that estimates on its own) or its raw
@@ -71,16 +74,12 @@ pub const ARM_ACTION_ARM: u32 = 1;
 /// Arm request action: disengage (motor off) and clear a latched safe state.
 pub const ARM_ACTION_DISARM: u32 = 2;
 
-/// One operator's request to arm or disarm, published on `<prefix>/arm` by
-/// `standstilld arm` / `standstilld disarm` (or any local tool).
+/// One operator's request to arm or disarm, as the daemon's operator thread hands it
+/// to the loop: what `standstilld arm` / `standstilld disarm` asked on the operators'
+/// socket, with who asked (the socket's peer credentials).
 ///
-/// 24 bytes, 8-byte aligned, no implicit padding.
+/// 32 bytes, 8-byte aligned, no implicit padding.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-#[cfg_attr(
-    feature = "ipc",
-    derive(ZeroCopySend),
-    type_name("standstill.ArmRequest.v1")
-)]
 #[repr(C)]
 pub struct ArmRequest {
     /// The requester's identifier of this request (non-zero); the status service
@@ -92,23 +91,21 @@ pub struct ArmRequest {
     pub action: u32,
     /// The requesting process.
     pub pid: u32,
+    /// The requesting user (the socket's peer credentials, not the tool's word).
+    pub uid: u32,
+    /// Zero.
+    pub reserved: u32,
 }
 
-/// The daemon's state after a tick, published on `<prefix>/status` (the newest, every
-/// millisecond), for
-/// `standstilld status` and any local tool.
+/// The daemon's state after a tick, as the operators' socket answers it (the newest
+/// the loop handed its operator thread, as JSON) to `standstilld status`, `arm`,
+/// `disarm` and any tool of an operator's.
 ///
 /// 128 bytes, 8-byte aligned, no implicit padding. Version 2 added the log's health
 /// (`dropped_records`, `log_errors`, `log_lost`), version 3 the estimator's
 /// (`dropped_samples`, the bias's and the offset's standard deviations, whether it has
-/// converged); iceoryx2 refuses to connect a tool of one version to a daemon of
-/// another by the type name.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-#[cfg_attr(
-    feature = "ipc",
-    derive(ZeroCopySend),
-    type_name("standstill.DaemonStatus.v3")
-)]
+/// converged).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 #[repr(C)]
 pub struct DaemonStatus {
     /// The tick this status is of.
@@ -289,7 +286,7 @@ mod tests {
         assert_eq!(offset_of!(SensorSample, status_flags), 56);
         assert_eq!(offset_of!(MotorCommand, valid_until_ns), 16);
         assert_eq!(offset_of!(MotorCommand, mode), 32);
-        assert_eq!(size_of::<ArmRequest>(), 2 * 8 + 2 * 4);
+        assert_eq!(size_of::<ArmRequest>(), 2 * 8 + 4 * 4);
         assert_eq!(size_of::<DaemonStatus>(), 13 * 8 + 6 * 4);
         assert_eq!(size_of::<RawSensorSample>(), 3 * 8 + 6 * 8 + 8 + 8 + 4 * 4);
         assert_eq!(align_of::<RawSensorSample>(), 8);

@@ -134,6 +134,10 @@ pub struct StartupEvent {
     /// The real-time set-up.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub realtime: Option<RealtimeReport>,
+    /// Who can reach the daemon: its runtime directory and iceoryx2's root in it,
+    /// whether `/dev/shm` is private, the operators' socket, its mode and group.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub access: Option<Value>,
     /// The process.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pid: Option<u32>,
@@ -262,6 +266,13 @@ pub struct RequestEvent {
     /// offset's standard deviations then, deg/s and A.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub not_converged: Option<(f64, f64)>,
+    /// Who asked: the user id the operators' socket saw (its peer credentials); absent
+    /// in logs from before the socket.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uid: Option<u32>,
+    /// The asking process.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pid: Option<u32>,
 }
 
 impl RequestEvent {
@@ -517,6 +528,8 @@ mod tests {
             action: ArmAction::Arm,
             result: RequestResult::RefusedFault,
             not_converged: None,
+            uid: Some(1001),
+            pid: Some(4242),
         };
         assert_eq!(
             (refused.kind(), refused.level()),
@@ -543,6 +556,13 @@ mod tests {
         );
         let json = serde_json::to_string(&accepted).expect("json");
         assert!(!json.contains("not_converged"), "{json}");
+        assert!(json.contains(r#""uid":1001"#), "{json}");
+        // A request of a log from before the socket reads, without a uid.
+        let old = r#"{"tick":4,"action":"arm","result":"accepted"}"#;
+        match Event::decode("request", old).expect("decodes") {
+            Event::Request(e) => assert_eq!((e.uid, e.pid), (None, None)),
+            other => panic!("{other:?}"),
+        }
         assert_eq!(
             Event::decode("request", &json).expect("decodes"),
             Event::Request(accepted)

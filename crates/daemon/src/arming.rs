@@ -1,22 +1,19 @@
 //! The operator's side of arming: `standstilld arm`, `disarm` and `status`.
 //!
-//! A request is an [`ArmRequest`] published on `<prefix>/arm`; the daemon's operator
-//! thread hands it to the loop, which handles one per tick, and the result comes back
-//! on `<prefix>/status` ([`DaemonStatus`], the newest every millisecond) under the
-//! request's identifier. So a tool subscribes to the status first, then
-//! publishes, then waits for the status that names its request.
+//! Each is one question on the daemon's operators' socket (`crate::operator`): the
+//! daemon's operator thread checks who asks, hands an arm or disarm to the loop, which
+//! handles one per tick, and answers with the result and the [`DaemonStatus`] of the
+//! tick that handled it; a status question gets the newest status.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use serde::Serialize;
-use standstill_controller::contract::{
-    ARM_ACTION_ARM, ARM_ACTION_DISARM, ArmRequest, DaemonStatus, STATUS_ARM_SWITCH,
-};
+use standstill_controller::contract::{DaemonStatus, STATUS_ARM_SWITCH};
 use standstill_controller::{Mode, RequestResult, SafeReasonKind};
 
 use crate::DaemonError;
-use crate::ipc;
-use crate::rt;
+use crate::config::IpcConfig;
+use crate::operator::{self, Ask};
 
 /// What the operator asks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -147,76 +144,45 @@ fn mode_name(code: u32) -> &'static str {
     }
 }
 
-/// The newest status the daemon on `prefix` publishes, waiting up to `timeout`.
+/// The newest status of the daemon of `ipc`, waiting up to `timeout`.
 ///
 /// # Errors
-/// IPC set-up, or [`DaemonError::NoDaemon`] when no status arrives in time.
-pub fn status(prefix: &str, timeout: Duration) -> Result<DaemonStatus, DaemonError> {
-    let endpoint = ipc::create_node("standstilld-status")?;
-    let subscriber = ipc::STATUS.subscriber(&endpoint.node, prefix)?;
-    let start = Instant::now();
-    loop {
-        if let Some(status) = ipc::drain_newest(&subscriber) {
-            return Ok(status);
-        }
-        if start.elapsed() >= timeout {
-            return Err(no_daemon(prefix, timeout));
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
+/// [`DaemonError::PermissionDenied`] for a user outside the operators,
+/// [`DaemonError::NoDaemon`] when no answer arrives in time.
+pub fn status(ipc: &IpcConfig, timeout: Duration) -> Result<DaemonStatus, DaemonError> {
+    let answer = operator::ask(
+        &ipc.operator_socket(),
+        &ipc.operators_group,
+        Ask::Status,
+        timeout,
+    )?;
+    answer
+        .status
+        .ok_or_else(|| DaemonError::OperatorRefused("an answer without a status".into()))
 }
 
-fn no_daemon(prefix: &str, timeout: Duration) -> DaemonError {
-    DaemonError::NoDaemon {
-        service: ipc::STATUS.service_name(prefix),
-        waited_ms: u64::try_from(timeout.as_millis()).unwrap_or(u64::MAX),
-    }
-}
-
-/// Asks the daemon on `prefix` to arm or disarm, and waits up to `timeout` for its
+/// Asks the daemon of `ipc` to arm or disarm, and waits up to `timeout` for its
 /// answer: the result and the status of the tick that handled the request.
 ///
 /// # Errors
-/// IPC set-up, or [`DaemonError::NoDaemon`] when no answer arrives in time.
+/// As [`status`].
 pub fn request(
-    prefix: &str,
+    ipc: &IpcConfig,
     action: Action,
     timeout: Duration,
 ) -> Result<(RequestResult, DaemonStatus), DaemonError> {
-    let endpoint = ipc::create_node("standstilld-arm")?;
-    // Subscribe first: the answer is a status published after the request.
-    let subscriber = ipc::STATUS.subscriber(&endpoint.node, prefix)?;
-    let publisher = ipc::ARM.publisher(&endpoint.node, prefix)?;
-    let stamp_ns = rt::monotonic_ns();
-    // Unique enough among a handful of tools on one machine: the pid in the high bits,
-    // the time in the low ones, never 0.
-    let id = (u64::from(std::process::id()) << 40) | (stamp_ns & ((1 << 40) - 1)) | 1;
-    let message = ArmRequest {
-        id,
-        stamp_ns,
-        action: match action {
-            Action::Arm => ARM_ACTION_ARM,
-            Action::Disarm => ARM_ACTION_DISARM,
-        },
-        pid: std::process::id(),
+    let ask = match action {
+        Action::Arm => Ask::Arm,
+        Action::Disarm => Ask::Disarm,
     };
-    publisher
-        .send_copy(message)
-        .map_err(|e| DaemonError::ipc("sending the arm request", e))?;
-    let start = Instant::now();
-    loop {
-        while let Ok(Some(sample)) = subscriber.receive() {
-            if sample.last_request_id == id {
-                return Ok((
-                    RequestResult::from_code(sample.last_request_result).unwrap_or_default(),
-                    *sample,
-                ));
-            }
+    let answer = operator::ask(&ipc.operator_socket(), &ipc.operators_group, ask, timeout)?;
+    match (answer.result, answer.status) {
+        (Some(code), Some(status)) => {
+            Ok((RequestResult::from_code(code).unwrap_or_default(), status))
         }
-        if start.elapsed() >= timeout {
-            return Err(no_daemon(prefix, timeout));
-        }
-        std::thread::sleep(Duration::from_millis(1));
+        _ => Err(DaemonError::OperatorRefused(
+            "an answer without a result and its status".into(),
+        )),
     }
 }
 

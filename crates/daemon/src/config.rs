@@ -156,6 +156,36 @@ impl DaemonConfig {
                 format!("`{prefix}` must be 1-200 characters of [A-Za-z0-9/_.-]"),
             ));
         }
+        if let Some(dir) = &self.ipc.runtime_dir
+            && !dir.is_absolute()
+        {
+            return Err(bad(
+                "ipc.runtime_dir",
+                format!("`{}` must be an absolute path", dir.display()),
+            ));
+        }
+        let socket = self.ipc.operator_socket();
+        if socket.as_os_str().len() > MAX_SOCKET_PATH {
+            return Err(bad(
+                "ipc.runtime_dir",
+                format!(
+                    "the operators' socket `{}` would be longer than a Unix socket's {MAX_SOCKET_PATH} bytes (a shorter runtime_dir or service_prefix)",
+                    socket.display()
+                ),
+            ));
+        }
+        let group = &self.ipc.operators_group;
+        if group.is_empty()
+            || group.len() > 32
+            || !group
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "_-.".contains(c))
+        {
+            return Err(bad(
+                "ipc.operators_group",
+                format!("`{group}` must be 1-32 characters of [A-Za-z0-9_.-]"),
+            ));
+        }
         let log = &self.log;
         if log.path.as_ref().is_some_and(|p| p.as_os_str().is_empty()) {
             return Err(bad("log.path", "must not be empty".into()));
@@ -218,19 +248,68 @@ impl DaemonConfig {
     }
 }
 
-/// Shared-memory service names.
+/// Where the daemon, its driver and its operators meet: the iceoryx2 services' names and
+/// root, the operators' socket and who may use it.
+///
+/// Everything lives in one runtime directory of the service's user: iceoryx2's root
+/// (`<runtime_dir>/iceoryx2`, mode 0750) and the operators' socket
+/// (`<runtime_dir>/<prefix>.sock`, mode 0660, group `operators_group`). Both are
+/// checked at start-up ([`crate::ipc::prepare_runtime`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IpcConfig {
     /// Prefix of the iceoryx2 service names (`<prefix>/sensor`, `<prefix>/command`).
     pub service_prefix: String,
+    /// The runtime directory: owned by the daemon's user, writable by nobody else
+    /// (`/run/standstill` in the shipped file, the unit's `RuntimeDirectory=`). The
+    /// default, `/tmp/standstill-<uid>`, is for a developer's machine: any local user
+    /// can create that name first (the daemon then refuses to start, naming it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub runtime_dir: Option<PathBuf>,
+    /// The group whose members may arm, disarm and ask the status (besides the
+    /// daemon's own user and root). When the system has no such group the socket is
+    /// the daemon's user's alone (mode 0600), and the start-up event says so.
+    pub operators_group: String,
+    /// Refuse to start unless `/dev/shm` is private to the daemon's user (owned by it,
+    /// writable by nobody else), as the units make it: on the shared `/dev/shm`
+    /// iceoryx2's node counter is writable by every user, and any of them can make a
+    /// new node hang.
+    pub require_private_shm: bool,
 }
 
 impl Default for IpcConfig {
     fn default() -> Self {
         Self {
             service_prefix: "standstill".to_owned(),
+            runtime_dir: None,
+            operators_group: "standstill-operators".to_owned(),
+            require_private_shm: false,
         }
+    }
+}
+
+/// Longest path of a Unix socket (`sun_path`, 108 bytes with its terminating zero).
+const MAX_SOCKET_PATH: usize = 107;
+
+impl IpcConfig {
+    /// The runtime directory: `runtime_dir`, or `/tmp/standstill-<uid>` (the effective
+    /// user's).
+    pub fn runtime_dir(&self) -> PathBuf {
+        self.runtime_dir.clone().unwrap_or_else(|| {
+            PathBuf::from(format!("/tmp/standstill-{}", nix::unistd::Uid::effective()))
+        })
+    }
+
+    /// iceoryx2's root directory: `<runtime_dir>/iceoryx2`.
+    pub fn iceoryx2_root(&self) -> PathBuf {
+        self.runtime_dir().join("iceoryx2")
+    }
+
+    /// The operators' socket: `<runtime_dir>/<prefix>.sock`, each `/` of the prefix
+    /// turned into `_`.
+    pub fn operator_socket(&self) -> PathBuf {
+        let name = self.service_prefix.trim_end_matches('/').replace('/', "_");
+        self.runtime_dir().join(format!("{name}.sock"))
     }
 }
 
@@ -423,11 +502,21 @@ mod tests {
         };
         assert_eq!(loaded.realtime, expected);
         assert_eq!(
-            (&loaded.ipc, &loaded.log, &loaded.sim),
+            (&loaded.log, &loaded.sim),
+            (&LogConfig::default(), &SimConfig::default())
+        );
+        // Its shared memory and socket as the units set them up, the rest the defaults.
+        let deployed = IpcConfig {
+            runtime_dir: Some(PathBuf::from("/run/standstill")),
+            require_private_shm: true,
+            ..IpcConfig::default()
+        };
+        assert_eq!(loaded.ipc, deployed);
+        assert_eq!(
+            (loaded.ipc.iceoryx2_root(), loaded.ipc.operator_socket()),
             (
-                &IpcConfig::default(),
-                &LogConfig::default(),
-                &SimConfig::default()
+                PathBuf::from("/run/standstill/iceoryx2"),
+                PathBuf::from("/run/standstill/standstill.sock")
             )
         );
         let e = err_text("[realtime]\nmode = \"sometimes\"");
@@ -438,6 +527,15 @@ mod tests {
     fn out_of_range_values_are_named() {
         let cases = [
             ("[ipc]\nservice_prefix = \"a b\"", "ipc.service_prefix"),
+            ("[ipc]\nruntime_dir = \"run/here\"", "ipc.runtime_dir"),
+            (
+                "[ipc]\nruntime_dir = \"/a/very/long/path/that/goes/on/and/on/and/on/past/what/a/unix/socket/can/hold/in/its/sun_path\"",
+                "ipc.runtime_dir",
+            ),
+            (
+                "[ipc]\noperators_group = \"wheel; rm\"",
+                "ipc.operators_group",
+            ),
             ("[realtime]\npriority = 120", "realtime.priority"),
             ("[sim]\nsensor_rate_hz = 5000.0", "sim.sensor_rate_hz"),
             ("[log]\npath = \"\"", "log.path"),

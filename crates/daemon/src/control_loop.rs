@@ -304,7 +304,7 @@ impl Daemon {
         let (controller, design) = Controller::from_config(loaded)?;
         announce(loaded, &controller, &design);
 
-        let endpoint = ipc::create_node("standstilld-run")?;
+        let endpoint = ipc::create_node("standstilld-run", &daemon.ipc)?;
         eprintln!(
             "standstilld: cleaned up {} dead iceoryx2 node(s) at start-up ({} could not be)",
             endpoint.dead_nodes_cleaned, endpoint.dead_nodes_failed
@@ -329,7 +329,8 @@ impl Daemon {
         let sink = open_log(&daemon.log, clock, geometry)?;
         // After the command publisher, so that a second daemon on the prefix has
         // already been refused; the thread needs the sink's health for the status.
-        let (operator, operator_queues) = Operator::spawn(prefix, sink.health())?;
+        let (operator, operator_queues, operator_access) =
+            Operator::spawn(&daemon.ipc, sink.health())?;
         let period_ns = (1e9 / config.rate_hz).round() as u64;
 
         // Logger first, so that it keeps the normal scheduler when this thread switches
@@ -353,6 +354,10 @@ impl Daemon {
             dead_nodes_cleaned: Some(endpoint.dead_nodes_cleaned),
             dead_nodes_failed: Some(endpoint.dead_nodes_failed),
             realtime: Some(rt_report.clone()),
+            access: Some(serde_json::json!({
+                "runtime": endpoint.runtime,
+                "operators": operator_access,
+            })),
             wall_clock_start: Some(log_files::clock_reading(start_unix_ns, start_monotonic_ns)),
             ..startup_event(daemon, &controller, &design)
         };
@@ -374,8 +379,10 @@ impl Daemon {
         sensors.connect_now();
         ipc::connect_now(&publisher);
         eprintln!(
-            "standstilld: running at {} Hz on services `{prefix}/sensor`, `{prefix}/command`, `{prefix}/arm` and `{prefix}/status`; disarmed until `standstilld arm`",
-            config.rate_hz
+            "standstilld: running at {} Hz on services `{prefix}/sensor`, `{prefix}/command` (iceoryx2 root `{}`), operators' socket `{}`; disarmed until `standstilld arm`",
+            config.rate_hz,
+            endpoint.runtime.iceoryx2_root.display(),
+            operator_access.socket.display()
         );
         let start_ns = rt::monotonic_ns();
         let OperatorQueues {
@@ -452,7 +459,7 @@ impl Daemon {
         if out.mpc_ns > 0 {
             self.mpc_timing.record(out.mpc_ns);
         }
-        self.log_events(&out, request.map(|_| action), wake_ns);
+        self.log_events(&out, request.map(|r| (action, r)), wake_ns);
         let sample_age_ns =
             (out.sample.seq != 0).then(|| wake_ns.saturating_sub(out.sample.stamp_ns));
         let ipc_ns = received_ns.saturating_sub(wake_ns) + done_ns.saturating_sub(stepped_ns);
@@ -581,8 +588,13 @@ impl Daemon {
 
     /// The tick's events for the log (and the live view): a request's outcome, a
     /// change of the safety mode.
-    fn log_events(&mut self, out: &TickOutput, request: Option<ArmAction>, wake_ns: u64) {
-        if let Some(action) = request {
+    fn log_events(
+        &mut self,
+        out: &TickOutput,
+        request: Option<(ArmAction, ArmRequest)>,
+        wake_ns: u64,
+    ) {
+        if let Some((action, asked)) = request {
             let result = RequestResult::from_code(out.record.request_result).unwrap_or_default();
             let event = RequestEvent {
                 tick: self.tick,
@@ -597,6 +609,8 @@ impl Daemon {
                             e.current_offset_std_a(),
                         )
                     }),
+                uid: Some(asked.uid),
+                pid: Some(asked.pid),
             };
             if self
                 .log

@@ -523,7 +523,7 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
         context: format!("writing {}", config_path.display()),
         source,
     })?;
-    let result = demo_with_config(options, &exe, &config_path, &unique, &log);
+    let result = demo_with_config(options, &exe, &config_path, &daemon.ipc, &log);
     let _ = std::fs::remove_file(&config_path);
     result
 }
@@ -591,9 +591,10 @@ fn demo_with_config(
     options: &DemoOptions,
     exe: &Path,
     config_path: &Path,
-    unique: &str,
+    ipc: &crate::config::IpcConfig,
     log: &Path,
 ) -> Result<DemoSummary, DaemonError> {
+    let unique = &ipc.service_prefix;
     let safety_net_s = options.duration_s + 60.0;
     let common = [
         "--config".to_owned(),
@@ -664,7 +665,7 @@ fn demo_with_config(
         }
     };
 
-    let result = supervise(options, unique, &mut run_child, &mut sim_child, &events_rx);
+    let result = supervise(options, ipc, &mut run_child, &mut sim_child, &events_rx);
     // Whatever happened, stop both: the daemon first, then the driver.
     let run_status = terminate(&mut run_child, RUN, Duration::from_secs(15));
     let sim_status = terminate(&mut sim_child, SIM, Duration::from_secs(5));
@@ -707,7 +708,7 @@ const RAW_HOLD: Duration = Duration::from_secs(3);
 /// duration, watching both children.
 fn supervise(
     options: &DemoOptions,
-    prefix: &str,
+    ipc: &crate::config::IpcConfig,
     run_child: &mut Child,
     sim_child: &mut Child,
     events: &mpsc::Receiver<SimEvent>,
@@ -727,7 +728,7 @@ fn supervise(
     };
     loop {
         if !armed && started.elapsed() >= hold {
-            match arming::request(prefix, Action::Arm, Duration::from_millis(200)) {
+            match arming::request(ipc, Action::Arm, Duration::from_millis(200)) {
                 Ok((RequestResult::Accepted, _)) => {
                     eprintln!("standstill demo: armed");
                     armed = true;

@@ -29,15 +29,46 @@ pub enum DaemonError {
         /// Who publishes there (`standstilld run`, `motor driver`).
         role: &'static str,
     },
-    /// No daemon answered on its status service in time.
+    /// No daemon answered on its operators' socket in time.
     #[error(
-        "no standstilld answered on `{service}` within {waited_ms} ms (is `standstilld run` running with this prefix?)"
+        "no standstilld answered on `{}` within {waited_ms} ms{}",
+        socket.display(),
+        reason.as_ref().map_or(
+            " (is `standstilld run` running with this prefix and runtime directory?)".to_string(),
+            |r| format!(" ({r}; is `standstilld run` running with this prefix and runtime directory?)")
+        )
     )]
     NoDaemon {
-        /// The status service.
-        service: String,
+        /// The operators' socket.
+        socket: std::path::PathBuf,
         /// How long the tool waited, ms.
         waited_ms: u64,
+        /// What the connection said, when it was refused rather than unanswered.
+        reason: Option<String>,
+    },
+    /// The operators' socket refused this user.
+    #[error(
+        "permission denied: `{}` is for the daemon's user and the group `{group}`, and this user (uid {uid}) is in neither (an administrator adds you with `usermod -aG {group} USER`; then log in again)",
+        socket.display()
+    )]
+    PermissionDenied {
+        /// The operators' socket.
+        socket: std::path::PathBuf,
+        /// The operators' group (`ipc.operators_group`).
+        group: String,
+        /// The caller's uid.
+        uid: u32,
+    },
+    /// The daemon answered a tool's request with an error of its own.
+    #[error("standstilld refused the request: {0}")]
+    OperatorRefused(String),
+    /// The runtime directory, iceoryx2's root or `/dev/shm` would let another user in.
+    #[error("unsafe runtime `{}`: {problem}", path.display())]
+    UnsafeRuntime {
+        /// The directory or file at fault.
+        path: std::path::PathBuf,
+        /// What is wrong with it, and what to do.
+        problem: String,
     },
     /// The control crate refused a computation (e.g. a recovery search's settings).
     #[error(transparent)]
@@ -134,7 +165,11 @@ impl DaemonError {
         match self {
             Self::Controller(e) => e.is_config_error(),
             // Restarting cannot help: the machine does not grant what the file requires.
-            Self::FaultSpec { .. } | Self::RealtimeRequired { .. } => true,
+            // Restarting cannot help either: the directory stays another user's (or
+            // open) until an administrator changes it.
+            Self::FaultSpec { .. } | Self::RealtimeRequired { .. } | Self::UnsafeRuntime { .. } => {
+                true
+            }
             _ => false,
         }
     }

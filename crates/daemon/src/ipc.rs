@@ -1,25 +1,36 @@
 //! The transport of the contract: its iceoryx2 (0.10) services, each described once by
-//! a [`Channel`] and opened the same way on both sides.
+//! a [`Channel`] and opened the same way on both sides, in a root directory of the
+//! service's user's own ([`prepare_runtime`]).
 //!
-//! | service                          | payload               | publisher                                                            | subscriber                             |
-//! |----------------------------------|-----------------------|----------------------------------------------------------------------|----------------------------------------|
-//! | `<prefix>/sensor` ([`SENSOR`])   | [`SensorSample`]      | the motor driver                                                     | `standstilld run`                      |
-//! | `<prefix>/raw` ([`RAW`])         | [`RawSensorSample`]   | the motor driver, in raw mode                                        | `standstilld run`, in raw mode         |
-//! | `<prefix>/command` ([`COMMAND`]) | [`MotorCommand`]      | `standstilld run`                                                    | the motor driver                       |
-//! | `<prefix>/arm` ([`ARM`])         | [`ArmRequest`]        | `standstilld arm`, `disarm` (up to [`MAX_ARM_PUBLISHERS`] at once)   | `standstilld run`'s operator thread    |
-//! | `<prefix>/status` ([`STATUS`])   | [`DaemonStatus`]      | `standstilld run`'s operator thread, every millisecond               | `standstilld arm`, `disarm`, `status`  |
+//! | service                          | payload               | publisher                     | subscriber                      |
+//! |----------------------------------|-----------------------|-------------------------------|---------------------------------|
+//! | `<prefix>/sensor` ([`SENSOR`])   | [`SensorSample`]      | the motor driver              | `standstilld run`               |
+//! | `<prefix>/raw` ([`RAW`])         | [`RawSensorSample`]   | the motor driver, in raw mode | `standstilld run`, in raw mode  |
+//! | `<prefix>/command` ([`COMMAND`]) | [`MotorCommand`]      | `standstilld run`             | the motor driver                |
 //!
 //! The payloads, their layout, frames and signs are `standstill_controller::contract`
-//! (the sensor, raw and command services are mirrored for C in
-//! `include/standstill_ipc.h`). `<prefix>` is the configured service prefix
-//! (`standstill` by default); the demo and the tests use a unique one per run so that
-//! parallel instances never collide. Every service is publish-subscribe with safe
+//! (mirrored for C in `include/standstill_ipc.h`). `<prefix>` is the configured service
+//! prefix (`standstill` by default); the demo and the tests use a unique one per run so
+//! that parallel instances never collide. Every service is publish-subscribe with safe
 //! overflow (the oldest unread sample is overwritten, so a reader always finds the
 //! newest), a subscriber buffer of [`SUBSCRIBER_BUFFER_SIZE`] and no history: a late
 //! joiner waits for the next sample. Either side opens the service, or creates it when
-//! it is the first. All but the arm service admit one publisher: a second `run`, or a
-//! second driver, on the same prefix fails to start with
-//! [`DaemonError::AlreadyRunning`]; several operators' tools may ask to arm at once.
+//! it is the first. Each admits one publisher: a second `run`, or a second driver, on
+//! the same prefix fails to start with [`DaemonError::AlreadyRunning`].
+//!
+//! Operators do not use iceoryx2: `arm`, `disarm` and `status` speak to the daemon on
+//! its Unix socket (`crate::operator`), which checks who asks; nothing an operator's
+//! tool does touches the shared memory.
+//!
+//! **Who can reach the services.** iceoryx2 keeps its service and node files under its
+//! root and its memory in `/dev/shm`. The root is `<runtime_dir>/iceoryx2`: at start-up
+//! [`prepare_runtime`] creates it (mode 0750) or refuses to run when it, or the runtime
+//! directory, is not the user's own or is writable by anyone else, or when anything
+//! below it belongs to another user; so every service found there was made by the
+//! daemon's user, and no other user can create, block or join one. iceoryx2's node
+//! counter is a world-writable segment of `/dev/shm`; the units give the daemon and its
+//! driver a private `/dev/shm` of their own (`BindPaths=`), which
+//! `ipc.require_private_shm` makes a condition of running.
 
 use core::fmt::Debug;
 use core::marker::PhantomData;
@@ -28,19 +39,18 @@ use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
-use standstill_controller::contract::{
-    ArmRequest, DaemonStatus, MotorCommand, RawSensorSample, SensorSample,
-};
+use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+use std::path::{Path as FsPath, PathBuf};
+
+use standstill_controller::contract::{MotorCommand, RawSensorSample, SensorSample};
 
 use crate::DaemonError;
+use crate::config::IpcConfig;
 
 /// Depth of each subscriber's buffer; with safe overflow the newest samples are kept.
 /// As deep as the estimator's batch: at 1 kHz a 100 Hz tick takes 10 raw samples, a
 /// late one more, and the estimator uses every one.
 pub const SUBSCRIBER_BUFFER_SIZE: usize = standstill_controller::estimator::RAW_BATCH;
-
-/// How many tools may hold an arm publisher at once.
-pub const MAX_ARM_PUBLISHERS: usize = 4;
 
 /// How many nodes may use one service at once.
 const MAX_NODES: usize = 8;
@@ -54,8 +64,7 @@ pub(crate) type Sub<T> = Subscriber<IpcService, T, ()>;
 
 /// One of the contract's services, described once for both sides: its payload `T`, its
 /// name under the prefix, who publishes and who subscribes, and how many of each it
-/// admits. The five are the constants [`SENSOR`], [`RAW`], [`COMMAND`], [`ARM`] and
-/// [`STATUS`]; each side opens its port with `publisher` or `subscriber` (crate-only,
+/// admits. The three are the constants [`SENSOR`], [`RAW`] and [`COMMAND`]; each side opens its port with `publisher` or `subscriber` (crate-only,
 /// as the ports' types are), which set the same service up (safe overflow,
 /// [`SUBSCRIBER_BUFFER_SIZE`], no history), opening it or creating it when first.
 #[derive(Debug)]
@@ -65,7 +74,7 @@ pub struct Channel<T> {
     /// What it carries, as error messages name its ports (`sensor`, `raw-sensor`).
     pub what: &'static str,
     /// Who publishes (`motor driver`, `standstilld run`); named by
-    /// [`DaemonError::AlreadyRunning`] when the service is `exclusive`.
+    /// [`DaemonError::AlreadyRunning`].
     pub publisher_role: &'static str,
     /// Who subscribes.
     pub subscriber_role: &'static str,
@@ -73,10 +82,6 @@ pub struct Channel<T> {
     pub max_publishers: usize,
     /// How many subscribers the service admits at once.
     pub max_subscribers: usize,
-    /// Whether a publisher beyond `max_publishers` is a second process in the same
-    /// role (one daemon and one driver per bike), refused with
-    /// [`DaemonError::AlreadyRunning`]; otherwise it is an ordinary IPC error.
-    pub exclusive: bool,
     payload: PhantomData<fn() -> T>,
 }
 
@@ -96,7 +101,6 @@ pub const SENSOR: Channel<SensorSample> = Channel {
     subscriber_role: "standstilld run",
     max_publishers: 1,
     max_subscribers: 4,
-    exclusive: true,
     payload: PhantomData,
 };
 
@@ -108,7 +112,6 @@ pub const RAW: Channel<RawSensorSample> = Channel {
     subscriber_role: "standstilld run",
     max_publishers: 1,
     max_subscribers: 4,
-    exclusive: true,
     payload: PhantomData,
 };
 
@@ -120,33 +123,6 @@ pub const COMMAND: Channel<MotorCommand> = Channel {
     subscriber_role: "motor driver",
     max_publishers: 1,
     max_subscribers: 4,
-    exclusive: true,
-    payload: PhantomData,
-};
-
-/// Arm and disarm requests from the operator's tools to the daemon's operator thread;
-/// several tools may ask at once.
-pub const ARM: Channel<ArmRequest> = Channel {
-    suffix: "/arm",
-    what: "arm",
-    publisher_role: "standstilld arm / disarm",
-    subscriber_role: "standstilld run",
-    max_publishers: MAX_ARM_PUBLISHERS,
-    max_subscribers: 4,
-    exclusive: false,
-    payload: PhantomData,
-};
-
-/// The daemon's status (the loop's newest, published every millisecond by its operator
-/// thread), for `arm`, `disarm` and `status`.
-pub const STATUS: Channel<DaemonStatus> = Channel {
-    suffix: "/status",
-    what: "status",
-    publisher_role: "standstilld run",
-    subscriber_role: "standstilld arm / disarm / status",
-    max_publishers: 1,
-    max_subscribers: 4,
-    exclusive: true,
     payload: PhantomData,
 };
 
@@ -185,8 +161,8 @@ impl<T: Debug + ZeroCopySend> Channel<T> {
     /// This side's publisher on the service under `prefix`.
     ///
     /// # Errors
-    /// [`DaemonError::AlreadyRunning`] when the service is `exclusive` and another
-    /// process publishes there already; [`DaemonError::Ipc`] otherwise.
+    /// [`DaemonError::AlreadyRunning`] when another process publishes there already
+    /// (one daemon and one driver per bike); [`DaemonError::Ipc`] otherwise.
     pub(crate) fn publisher(
         &self,
         node: &Node<IpcService>,
@@ -198,7 +174,7 @@ impl<T: Debug + ZeroCopySend> Channel<T> {
             .map_err(|error| {
                 let service = self.service_name(prefix);
                 match error {
-                    PublisherCreateError::ExceedsMaxSupportedPublishers if self.exclusive => {
+                    PublisherCreateError::ExceedsMaxSupportedPublishers => {
                         DaemonError::AlreadyRunning {
                             service,
                             role: self.publisher_role,
@@ -243,28 +219,203 @@ pub(crate) struct Endpoint {
     pub(crate) dead_nodes_cleaned: u64,
     /// Dead nodes that could not be removed (no permission, or being removed).
     pub(crate) dead_nodes_failed: u64,
+    /// Where its files are and whether `/dev/shm` is private, for the start-up event.
+    pub(crate) runtime: RuntimeReport,
 }
 
-/// Creates this process's node. Signal handling stays with the daemon (its own
-/// SIGTERM/SIGINT flag), so iceoryx2 installs none.
-pub(crate) fn create_node(name: &str) -> Result<Endpoint, DaemonError> {
+/// Creates this process's node in the runtime's iceoryx2 root, after
+/// [`prepare_runtime`]. Signal handling stays with the daemon (its own SIGTERM/SIGINT
+/// flag), so iceoryx2 installs none.
+///
+/// # Errors
+/// [`DaemonError::UnsafeRuntime`] from [`prepare_runtime`]; [`DaemonError::Ipc`].
+pub(crate) fn create_node(name: &str, ipc: &IpcConfig) -> Result<Endpoint, DaemonError> {
+    let runtime = prepare_runtime(ipc)?;
     // iceoryx2 warns that it found no config file and uses its defaults, which is what
-    // standstilld wants; keep its errors.
+    // standstilld wants but for the root; keep its errors.
     set_log_level(LogLevel::Error);
     let node_name: NodeName = name
         .try_into()
         .map_err(|e| DaemonError::ipc(format!("node name `{name}`"), e))?;
+    let mut root = runtime
+        .iceoryx2_root
+        .as_os_str()
+        .as_encoded_bytes()
+        .to_vec();
+    root.push(b'/');
+    let root = Path::new(&root).map_err(|e| {
+        DaemonError::ipc(
+            format!("iceoryx2 root `{}`", runtime.iceoryx2_root.display()),
+            e,
+        )
+    })?;
+    let mut config = Config::default();
+    config.global.set_root_path(&root);
     let node = NodeBuilder::new()
         .name(&node_name)
+        .config(&config)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<IpcService>()
-        .map_err(|e| DaemonError::ipc("creating the node", e))?;
+        .map_err(|e| {
+            DaemonError::ipc(
+                format!("creating the node in `{}`", runtime.iceoryx2_root.display()),
+                e,
+            )
+        })?;
     let cleanup = node.try_cleanup_dead_nodes();
     Ok(Endpoint {
         node,
         dead_nodes_cleaned: cleanup.cleanups,
         dead_nodes_failed: cleanup.failed_cleanups,
+        runtime,
     })
+}
+
+/// The runtime directory as [`prepare_runtime`] found it.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct RuntimeReport {
+    /// The runtime directory.
+    pub runtime_dir: PathBuf,
+    /// iceoryx2's root in it.
+    pub iceoryx2_root: PathBuf,
+    /// `/dev/shm`'s owner.
+    pub shm_owner: u32,
+    /// `/dev/shm`'s mode bits (`0o1777` when shared with every user).
+    pub shm_mode: u32,
+    /// Whether `/dev/shm` is private: owned by this user, writable by nobody else.
+    pub shm_private: bool,
+}
+
+/// How deep below iceoryx2's root [`prepare_runtime`] looks for another user's
+/// files (iceoryx2 0.10 keeps them two levels down).
+const ROOT_SCAN_DEPTH: usize = 4;
+
+/// Makes sure that the runtime directory and iceoryx2's root in it are this user's
+/// alone before any node is created there: each is created when missing (the runtime
+/// directory 0755, as the operators' socket in it must be reachable; the root 0750),
+/// must be a directory (not a link) owned by the effective user and not writable by
+/// group or others (the root not open to others at all), and nothing below the root
+/// may belong to another user. With `ipc.require_private_shm`, `/dev/shm` must be
+/// private too.
+///
+/// # Errors
+/// [`DaemonError::UnsafeRuntime`] naming the path and what is wrong with it;
+/// [`DaemonError::Os`] when a directory cannot be created or read.
+pub fn prepare_runtime(ipc: &IpcConfig) -> Result<RuntimeReport, DaemonError> {
+    let uid = nix::unistd::Uid::effective().as_raw();
+    let runtime_dir = ipc.runtime_dir();
+    let iceoryx2_root = ipc.iceoryx2_root();
+    ensure_private_dir(&runtime_dir, 0o755, 0o022, uid)?;
+    ensure_private_dir(&iceoryx2_root, 0o750, 0o027, uid)?;
+    refuse_foreign_entries(&iceoryx2_root, uid, ROOT_SCAN_DEPTH)?;
+    let shm = std::fs::metadata("/dev/shm").map_err(|source| DaemonError::Os {
+        context: "reading /dev/shm".into(),
+        source,
+    })?;
+    let shm_mode = shm.permissions().mode() & 0o7777;
+    let shm_private = shm.uid() == uid && shm_mode & 0o022 == 0;
+    if ipc.require_private_shm && !shm_private {
+        return Err(DaemonError::UnsafeRuntime {
+            path: PathBuf::from("/dev/shm"),
+            problem: format!(
+                "it is shared (owner uid {}, mode {shm_mode:04o}) but ipc.require_private_shm is set: any local user can write iceoryx2's node counter there and make a new node hang (run under the units, which give the daemon and its driver a private /dev/shm, or set ipc.require_private_shm = false on a machine of your own)",
+                shm.uid()
+            ),
+        });
+    }
+    Ok(RuntimeReport {
+        runtime_dir,
+        iceoryx2_root,
+        shm_owner: shm.uid(),
+        shm_mode,
+        shm_private,
+    })
+}
+
+/// Creates `dir` with `mode` when missing (the parent must exist), then checks that it
+/// is a directory owned by `uid` without any of the `forbidden` mode bits.
+fn ensure_private_dir(
+    dir: &FsPath,
+    mode: u32,
+    forbidden: u32,
+    uid: u32,
+) -> Result<(), DaemonError> {
+    match std::fs::DirBuilder::new().mode(mode).create(dir) {
+        // The umask may have taken bits away that the directory needs (the runtime
+        // directory's search bit for the operators' socket).
+        Ok(()) => std::fs::set_permissions(dir, std::fs::Permissions::from_mode(mode)).map_err(
+            |source| DaemonError::Os {
+                context: format!("setting the mode of `{}`", dir.display()),
+                source,
+            },
+        )?,
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
+        Err(source) => {
+            return Err(DaemonError::Os {
+                context: format!("creating `{}`", dir.display()),
+                source,
+            });
+        }
+    }
+    let meta = std::fs::symlink_metadata(dir).map_err(|source| DaemonError::Os {
+        context: format!("reading `{}`", dir.display()),
+        source,
+    })?;
+    let unsafe_because = |problem: String| DaemonError::UnsafeRuntime {
+        path: dir.to_path_buf(),
+        problem,
+    };
+    if !meta.file_type().is_dir() {
+        return Err(unsafe_because(
+            "it is not a directory (a link or a file is refused)".into(),
+        ));
+    }
+    if meta.uid() != uid {
+        return Err(unsafe_because(format!(
+            "it belongs to uid {}, not to this daemon's user (uid {uid}); another user may have made it first: remove it, or set ipc.runtime_dir to a directory of this user's",
+            meta.uid()
+        )));
+    }
+    let bits = meta.permissions().mode() & 0o7777;
+    if bits & forbidden != 0 {
+        return Err(unsafe_because(format!(
+            "its mode {bits:04o} lets other users in (at most {:04o}): `chmod {:o} {}`",
+            0o777 & !forbidden,
+            bits & 0o777 & !forbidden,
+            dir.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Refuses when an entry below `dir`, down to `depth` levels, belongs to another user.
+fn refuse_foreign_entries(dir: &FsPath, uid: u32, depth: usize) -> Result<(), DaemonError> {
+    if depth == 0 {
+        return Ok(());
+    }
+    let entries = std::fs::read_dir(dir).map_err(|source| DaemonError::Os {
+        context: format!("reading `{}`", dir.display()),
+        source,
+    })?;
+    for entry in entries.flatten() {
+        let Ok(meta) = entry.metadata() else {
+            // Gone since it was listed (another process of this user cleaning up).
+            continue;
+        };
+        if meta.uid() != uid {
+            return Err(DaemonError::UnsafeRuntime {
+                path: entry.path(),
+                problem: format!(
+                    "it belongs to uid {}, not to this daemon's user (uid {uid}), so a service there may not be this bike's: remove it",
+                    meta.uid()
+                ),
+            });
+        }
+        if meta.is_dir() {
+            refuse_foreign_entries(&entry.path(), uid, depth - 1)?;
+        }
+    }
+    Ok(())
 }
 
 /// Sets up the port's connections to the other side's ports that exist now (iceoryx2
@@ -272,18 +423,6 @@ pub(crate) fn create_node(name: &str) -> Result<Endpoint, DaemonError> {
 /// allocates). A failure is left for that next call to report.
 pub(crate) fn connect_now(port: &impl iceoryx2::port::update_connections::UpdateConnections) {
     let _ = port.update_connections();
-}
-
-/// The oldest pending sample, if any: the loop handles one arm request per tick, so
-/// that each gets its own tick, result and status (a person cannot ask faster than the
-/// loop runs). A receive error counts as nothing received.
-pub(crate) fn receive_oldest<T: Copy + core::fmt::Debug + ZeroCopySend>(
-    subscriber: &Sub<T>,
-) -> Option<T> {
-    match subscriber.receive() {
-        Ok(Some(sample)) => Some(*sample),
-        _ => None,
-    }
 }
 
 /// Every sample waiting on `subscriber`, oldest first, into a raw batch (a full batch
@@ -314,44 +453,124 @@ pub(crate) fn drain_newest<T: Copy + core::fmt::Debug + ZeroCopySend>(
 mod tests {
     use super::*;
 
+    /// A configuration whose runtime directory is a fresh one under the system's
+    /// temporary directory.
+    fn scratch(name: &str) -> (IpcConfig, PathBuf) {
+        let dir =
+            std::env::temp_dir().join(format!("standstill-unit-ipc-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let ipc = IpcConfig {
+            service_prefix: format!("standstill-unit-ipc-{name}-{}", std::process::id()),
+            runtime_dir: Some(dir.clone()),
+            ..IpcConfig::default()
+        };
+        (ipc, dir)
+    }
+
     #[test]
     fn service_names_sit_under_the_prefix() {
         assert_eq!(SENSOR.service_name("standstill"), "standstill/sensor");
         assert_eq!(COMMAND.service_name("a/b/"), "a/b/command");
-        let names = [
-            RAW.service_name("p"),
-            ARM.service_name("p"),
-            STATUS.service_name("p"),
-        ];
-        assert_eq!(names, ["p/raw", "p/arm", "p/status"]);
+        assert_eq!(RAW.service_name("p"), "p/raw");
     }
 
     #[test]
-    fn a_second_publisher_is_refused_by_role_except_among_the_arm_tools() {
-        let prefix = format!("standstill-unit-ipc-{}", std::process::id());
-        let endpoint = create_node("standstilld-ipc-test").expect("a node");
+    fn a_second_publisher_is_refused_by_role() {
+        let (ipc, dir) = scratch("second");
+        let prefix = ipc.service_prefix.clone();
+        let endpoint = create_node("standstilld-ipc-test", &ipc).expect("a node");
         let node = &endpoint.node;
-        let _status = STATUS
+        let _command = COMMAND
             .publisher(node, &prefix)
-            .expect("the status publisher");
-        match STATUS.publisher(node, &prefix).map(|_| ()) {
+            .expect("the command publisher");
+        match COMMAND.publisher(node, &prefix).map(|_| ()) {
             Err(DaemonError::AlreadyRunning { service, role }) => {
-                assert_eq!(service, format!("{prefix}/status"));
+                assert_eq!(service, format!("{prefix}/command"));
                 assert_eq!(role, "standstilld run");
             }
-            other => panic!("a second status publisher: {other:?}"),
+            other => panic!("a second command publisher: {other:?}"),
         }
-        let _subscriber = STATUS
-            .subscriber(node, &prefix)
-            .expect("a status subscriber");
-        let _tools: Vec<Pub<ArmRequest>> = (0..MAX_ARM_PUBLISHERS)
-            .map(|_| ARM.publisher(node, &prefix).expect("an arm tool"))
-            .collect();
-        // One tool too many is an IPC error, not another daemon.
-        match ARM.publisher(node, &prefix).map(|_| ()) {
-            Err(DaemonError::Ipc { context, .. }) => assert!(context.contains("arm"), "{context}"),
-            other => panic!("one arm tool too many: {other:?}"),
+        let _subscriber = COMMAND.subscriber(node, &prefix).expect("a subscriber");
+        // The node's files are in the runtime's own root, not in iceoryx2's default.
+        let root = ipc.iceoryx2_root();
+        assert!(
+            std::fs::read_dir(&root).expect("the root").next().is_some(),
+            "nothing in {}",
+            root.display()
+        );
+        assert_eq!(endpoint.runtime.iceoryx2_root, root);
+        drop(_subscriber);
+        drop(_command);
+        drop(endpoint);
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn the_runtime_is_made_private_and_an_open_one_is_refused() {
+        let (ipc, dir) = scratch("modes");
+        let report = prepare_runtime(&ipc).expect("a fresh runtime");
+        let mode = |p: &FsPath| std::fs::metadata(p).expect("exists").permissions().mode() & 0o777;
+        assert_eq!(mode(&dir), 0o755);
+        assert_eq!(mode(&report.iceoryx2_root), 0o750);
+        // Writable by the group: refused, naming the directory and the mode.
+        std::fs::set_permissions(
+            &report.iceoryx2_root,
+            std::fs::Permissions::from_mode(0o770),
+        )
+        .expect("chmod");
+        match prepare_runtime(&ipc) {
+            Err(DaemonError::UnsafeRuntime { path, problem }) => {
+                assert_eq!(path, report.iceoryx2_root);
+                assert!(problem.contains("0770"), "{problem}");
+            }
+            other => panic!("a group-writable root: {other:?}"),
         }
-        let _requests = ARM.subscriber(node, &prefix).expect("the arm subscriber");
+        std::fs::set_permissions(
+            &report.iceoryx2_root,
+            std::fs::Permissions::from_mode(0o750),
+        )
+        .expect("chmod");
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o1777)).expect("chmod");
+        let error = prepare_runtime(&ipc).expect_err("a world-writable runtime directory");
+        assert!(error.is_config_error(), "{error}");
+        assert!(
+            error.to_string().contains(&dir.display().to_string()),
+            "{error}"
+        );
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o755)).expect("chmod");
+        // A link in the runtime directory's place is refused too.
+        let (linked, link) = scratch("link");
+        std::os::unix::fs::symlink(&dir, &link).expect("a link");
+        match prepare_runtime(&linked) {
+            Err(DaemonError::UnsafeRuntime { path, problem }) => {
+                assert_eq!(path, link);
+                assert!(problem.contains("not a directory"), "{problem}");
+            }
+            other => panic!("a link: {other:?}"),
+        }
+        let _ = std::fs::remove_file(link);
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn a_shared_dev_shm_is_refused_only_when_a_private_one_is_required() {
+        let (mut ipc, dir) = scratch("shm");
+        let shm = std::fs::metadata("/dev/shm").expect("/dev/shm");
+        let report = prepare_runtime(&ipc).expect("not required");
+        assert_eq!(report.shm_mode, shm.permissions().mode() & 0o7777);
+        ipc.require_private_shm = true;
+        let required = prepare_runtime(&ipc);
+        if report.shm_private {
+            assert!(required.is_ok(), "{required:?}");
+        } else {
+            match required {
+                Err(DaemonError::UnsafeRuntime { path, problem }) => {
+                    assert_eq!(path, PathBuf::from("/dev/shm"));
+                    assert!(problem.contains("require_private_shm"), "{problem}");
+                }
+                other => panic!("a shared /dev/shm: {other:?}"),
+            }
+        }
+        let _ = std::fs::remove_dir_all(dir);
     }
 }

@@ -15,7 +15,7 @@ use standstill_controller::{ControllerError, gains};
 use standstill_daemon::DaemonError;
 use standstill_daemon::alloc_count::CountingAllocator;
 use standstill_daemon::arming::{self, Action, StatusReport};
-use standstill_daemon::config::DaemonConfig;
+use standstill_daemon::config::{DaemonConfig, IpcConfig};
 use standstill_daemon::control_loop::{self, RunOptions};
 use standstill_daemon::demo::{DemoOptions, demo};
 use standstill_daemon::replay_log::{ReplayOptions, reestimate_log, replay_log};
@@ -57,7 +57,8 @@ struct Overrides {
 /// Which daemon a tool talks to.
 #[derive(clap::Args, Debug)]
 struct Target {
-    /// The daemon's configuration file, for its `ipc.service_prefix`.
+    /// The daemon's configuration file, for its `[ipc]` (the prefix and the runtime
+    /// directory, where its operators' socket is).
     #[arg(long)]
     config: Option<PathBuf>,
     /// The service prefix (overrides the configuration's).
@@ -69,13 +70,13 @@ struct Target {
 }
 
 impl Target {
-    fn prefix(&self) -> Result<String, DaemonError> {
+    /// The daemon's `[ipc]`, with the prefix given on the command line.
+    fn ipc(&self) -> Result<IpcConfig, DaemonError> {
+        let mut ipc = DaemonConfig::load(self.config.as_deref())?.ipc;
         if let Some(prefix) = &self.prefix {
-            return Ok(prefix.clone());
+            ipc.service_prefix = prefix.clone();
         }
-        Ok(DaemonConfig::load(self.config.as_deref())?
-            .ipc
-            .service_prefix)
+        Ok(ipc)
     }
 
     fn timeout(&self) -> std::time::Duration {
@@ -231,7 +232,7 @@ fn validate(config: &DaemonConfig) -> Result<(), ControllerError> {
 
 /// `arm` / `disarm`: the request, the daemon's answer printed, exit 5 when refused.
 fn arm_or_disarm(action: Action, target: &Target) -> anyhow::Result<ExitCode> {
-    let (result, status) = arming::request(&target.prefix()?, action, target.timeout())?;
+    let (result, status) = arming::request(&target.ipc()?, action, target.timeout())?;
     println!("{}", arming::describe(action, result, &status));
     Ok(if result.is_refusal() {
         ExitCode::from(5)
@@ -348,7 +349,7 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
         Cmd::Arm { target } => arm_or_disarm(Action::Arm, &target),
         Cmd::Disarm { target } => arm_or_disarm(Action::Disarm, &target),
         Cmd::Status { target, json } => {
-            let status = arming::status(&target.prefix()?, target.timeout())?;
+            let status = arming::status(&target.ipc()?, target.timeout())?;
             let report = StatusReport::of(&status);
             if json {
                 println!("{}", serde_json::to_string(&report)?);

@@ -624,7 +624,7 @@ impl Driver {
         let model: WithMotor<LateralBike> = gains::plant(&preset, &loaded.origin)?;
         let torque_constant = preset.motor.torque_constant_nm_per_a;
 
-        let endpoint = ipc::create_node("standstilld-sim")?;
+        let endpoint = ipc::create_node("standstilld-sim", &config.ipc)?;
         eprintln!(
             "standstilld sim: cleaned up {} dead iceoryx2 node(s) at start-up",
             endpoint.dead_nodes_cleaned
@@ -649,6 +649,7 @@ impl Driver {
             serde_json::json!({
                 "preset": preset.name,
                 "service_prefix": prefix,
+                "runtime": endpoint.runtime,
                 "step_s": step_s,
                 "sensor_rate_hz": sim.sensor_rate_hz,
                 "dead_man_s": sim.dead_man_s,

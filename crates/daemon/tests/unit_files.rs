@@ -1,8 +1,10 @@
 //! The systemd files in `deploy/`: each unit verifies clean with `systemd-analyze verify`
 //! (pointed at the binary under test and the shipped configuration), its exposure by
-//! `systemd-analyze security --offline=yes` is at most 2.5, and the settings the daemon
-//! depends on are there (real time by resource limits, shared memory kept); the
-//! sysusers.d and tmpfiles.d entries create the user and the directories. The test
+//! `systemd-analyze security --offline=yes` is at most 1.0 (2.5 with the live view's
+//! drop-in), and the settings the daemon depends on are there (real time by resource
+//! limits; a runtime directory and a private `/dev/shm` shared with the driver alone);
+//! the sysusers.d and tmpfiles.d entries create the user, the operators' group and the
+//! directories. The test
 //! command (`scripts/test`) installs systemd's tools when the machine lacks them.
 
 mod common;
@@ -74,14 +76,76 @@ fn the_units_verify_clean_and_are_hardened() {
             "{unit}: systemd-analyze verify: {stderr}"
         );
         let score = exposure(&path);
-        assert!(score <= 2.5, "{unit}: exposure {score} > 2.5");
+        eprintln!("{unit}: exposure {score}");
+        assert!(score <= 1.0, "{unit}: exposure {score} > 1.0");
 
-        // iceoryx2's shared memory and node registry must stay shared with the driver.
+        // The daemon and its driver share a runtime directory (iceoryx2's root, the
+        // socket) and a private /dev/shm, and nothing in the machine's /tmp.
         let text = std::fs::read_to_string(&path).expect("read");
-        assert_eq!(setting(&text, "PrivateTmp"), Some("no"), "{unit}");
-        assert_eq!(setting(&text, "RemoveIPC"), Some("no"), "{unit}");
         assert_eq!(setting(&text, "User"), Some("standstill"), "{unit}");
+        assert_eq!(setting(&text, "PrivateTmp"), Some("yes"), "{unit}");
+        assert_eq!(
+            setting(&text, "RuntimeDirectory"),
+            Some("standstill"),
+            "{unit}"
+        );
+        assert_eq!(
+            setting(&text, "RuntimeDirectoryPreserve"),
+            Some("yes"),
+            "{unit}"
+        );
+        assert_eq!(
+            setting(&text, "BindPaths"),
+            Some("/run/standstill-shm:/dev/shm"),
+            "{unit}"
+        );
+        assert_eq!(
+            setting(&text, "RequiresMountsFor"),
+            Some("/run/standstill-shm"),
+            "{unit}"
+        );
+        assert!(
+            setting(&text, "ReadWritePaths")
+                .is_none_or(|p| !p.split_whitespace().any(|p| p == "/tmp" || p == "/dev/shm")),
+            "{unit}"
+        );
     }
+    // The daemon's socket must see its callers' real uids: no user namespace.
+    let daemon = std::fs::read_to_string(deploy().join("standstilld.service")).expect("read");
+    assert_ne!(setting(&daemon, "PrivateUsers"), Some("yes"));
+
+    // The private /dev/shm: the mount unit is named for its path and verifies, and the
+    // shipped configuration asks for it and for the units' runtime directory.
+    let mount = "run-standstill\\x2dshm.mount";
+    let path = dir.join(mount);
+    std::fs::copy(deploy().join(mount), &path).expect("copy the mount unit");
+    let verify = analyze(&["verify", &path.display().to_string()]);
+    let stderr = String::from_utf8_lossy(&verify.stderr);
+    assert!(
+        verify.status.success() && stderr.trim().is_empty(),
+        "{mount}: systemd-analyze verify: {stderr}"
+    );
+    let text = std::fs::read_to_string(&path).expect("read");
+    assert_eq!(setting(&text, "Where"), Some("/run/standstill-shm"));
+    let options = setting(&text, "Options").expect("Options");
+    for option in [
+        "mode=0750",
+        "uid=standstill",
+        "gid=standstill",
+        "size=",
+        "nosuid",
+        "nodev",
+    ] {
+        assert!(options.contains(option), "{options} lacks {option}");
+    }
+    let shipped =
+        standstill_daemon::config::DaemonConfig::load(Some(&deploy().join("standstilld.toml")))
+            .expect("the shipped configuration loads");
+    assert_eq!(
+        shipped.ipc.runtime_dir.as_deref(),
+        Some(Path::new("/run/standstill"))
+    );
+    assert!(shipped.ipc.require_private_shm);
 
     // The daemon gets SCHED_FIFO and mlockall by resource limits, so its configured
     // priority must fit, and nothing may forbid real time.
@@ -173,6 +237,19 @@ fn sysusers_and_tmpfiles_create_the_user_and_the_directories() {
             .get(6)
             .is_some_and(|shell| shell.ends_with("nologin")),
         "a system user without a login shell: {user}"
+    );
+    // The operators' group, with the daemon's user in it (so that it may give the
+    // socket to the group).
+    let group = std::fs::read_to_string(root.join("etc/group")).expect("group written");
+    let operators = group
+        .lines()
+        .find(|l| l.starts_with("standstill-operators:"))
+        .unwrap_or_else(|| panic!("no standstill-operators group in {group}"));
+    // name:password:gid:members
+    let members = operators.split(':').nth(3).unwrap_or_default();
+    assert!(
+        members.split(',').any(|m| m == "standstill"),
+        "the daemon's user is not an operator: {operators}"
     );
 
     let tmpfiles = deploy().join("tmpfiles.d/standstill.conf");
