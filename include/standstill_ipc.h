@@ -12,7 +12,10 @@
  * STANDSTILL_RAW_SENSOR_SAMPLE_TYPE_NAME) instead of "<prefix>/sensor". All with safe overflow, no history and a subscriber buffer of
  * STANDSTILL_SUBSCRIBER_BUFFER_SIZE, and at most one publisher each: one driver and one
  * daemon per bike (a second of either fails to create its publisher). The default
- * prefix is "standstill".
+ * prefix is "standstill". Create the iceoryx2 node with the root path
+ * "<runtime_dir>/iceoryx2/" (iceoryx2's config global.root-path; "/run/standstill" is
+ * the shipped runtime_dir), as the daemon's user and in the units' private /dev/shm
+ * (docs/daemon/contract.md, "Where the services live"): the daemon opens no other root.
  *
  * Frame (ISO 8855): x forward along the rear-wheel ground line, y left, z up.
  *   roll            rotation of the frame about +x (right-handed): positive = top of the

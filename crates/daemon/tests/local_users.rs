@@ -380,22 +380,25 @@ fn another_user_cannot_block_fool_arm_or_watch_the_daemon_and_an_operator_can_ar
             text(&output)
         );
     }
-    // A driver of its own on the daemon's services is refused before it opens any.
-    let output = shell(
-        Some(shm.pid()),
-        OTHER,
-        &format!(
-            "{} sim --config {} --stop-after-s 5",
-            site.binary.display(),
-            site.config.display()
-        ),
-    );
-    assert_eq!(output.status.code(), Some(2), "{}", text(&output));
-    assert!(
-        text(&output).contains(&runtime.display().to_string()),
-        "{}",
-        text(&output)
-    );
+    // A driver (samples) or a daemon (commands) of its own on the daemon's services is
+    // refused before it opens any.
+    for role in ["sim", "run"] {
+        let output = shell(
+            Some(shm.pid()),
+            OTHER,
+            &format!(
+                "{} {role} --config {} --stop-after-s 5",
+                site.binary.display(),
+                site.config.display()
+            ),
+        );
+        assert_eq!(output.status.code(), Some(2), "{role}: {}", text(&output));
+        assert!(
+            text(&output).contains(&runtime.display().to_string()),
+            "{role}: {}",
+            text(&output)
+        );
+    }
 
     // The operator arms and disarms.
     let output = shell(None, OPERATOR, &site.tool("arm"));
