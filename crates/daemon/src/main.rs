@@ -58,7 +58,9 @@ struct Overrides {
 #[derive(clap::Args, Debug)]
 struct Target {
     /// The daemon's configuration file, for its `[ipc]` (the prefix and the runtime
-    /// directory, where its operators' socket is).
+    /// directory, where its operators' socket is). Default: the installed
+    /// `/etc/standstill/standstilld.toml` when there is one, else the built-in
+    /// configuration.
     #[arg(long)]
     config: Option<PathBuf>,
     /// The service prefix (overrides the configuration's).
@@ -69,10 +71,19 @@ struct Target {
     timeout_ms: u64,
 }
 
+/// Where `deploy/README.md` installs the configuration: what a person at the bike's
+/// `standstilld arm` means without `--config`.
+const INSTALLED_CONFIG: &str = "/etc/standstill/standstilld.toml";
+
 impl Target {
     /// The daemon's `[ipc]`, with the prefix given on the command line.
     fn ipc(&self) -> Result<IpcConfig, DaemonError> {
-        let mut ipc = DaemonConfig::load(self.config.as_deref())?.ipc;
+        let installed = std::path::Path::new(INSTALLED_CONFIG);
+        let config = self
+            .config
+            .as_deref()
+            .or_else(|| installed.is_file().then_some(installed));
+        let mut ipc = DaemonConfig::load(config)?.ipc;
         if let Some(prefix) = &self.prefix {
             ipc.service_prefix = prefix.clone();
         }
