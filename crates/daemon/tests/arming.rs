@@ -288,3 +288,95 @@ fn on_raw_sensors_an_arm_waits_for_the_estimator_and_says_why() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// One raw exchange on the daemon's operators' socket: `bytes` written, the answer line
+/// read (empty when the daemon closed without one).
+fn raw_exchange(socket: &std::path::Path, bytes: &[u8]) -> String {
+    use std::io::{BufRead, Write};
+    let mut stream = std::os::unix::net::UnixStream::connect(socket).expect("connect");
+    stream
+        .set_read_timeout(Some(Duration::from_secs(10)))
+        .expect("timeout");
+    stream.write_all(bytes).expect("write");
+    let mut line = String::new();
+    let _ = std::io::BufReader::new(stream).read_line(&mut line);
+    line
+}
+
+#[test]
+fn bad_questions_on_the_operators_socket_get_errors_and_idle_tools_hold_no_one_up() {
+    let dir = scratch_dir("socket");
+    let prefix = format!("standstill-test-socket-{}", std::process::id());
+    let config = dir.join("run.toml");
+    let log_path = dir.join("run.mcap");
+    std::fs::write(
+        &config,
+        format!("[log]\npath = \"{}\"\n", log_path.display()),
+    )
+    .expect("write");
+    let mut sim = start(&["sim"], &prefix, &config);
+    let mut run = start(&["run"], &prefix, &config);
+    let before = wait_for_status(&prefix, WITHIN, "fed by the driver", has_sim_sample);
+    let socket = standstill_daemon::config::IpcConfig {
+        service_prefix: prefix.clone(),
+        ..Default::default()
+    }
+    .operator_socket();
+
+    // Malformed, unknown, over-long: each gets an error naming what is wrong, and the
+    // connection is closed.
+    let answer = raw_exchange(&socket, b"arm please\n");
+    assert!(answer.contains("malformed question"), "{answer}");
+    let answer = raw_exchange(&socket, b"{\"action\":\"fire\"}\n");
+    assert!(answer.contains("malformed question"), "{answer}");
+    let answer = raw_exchange(&socket, b"{\"action\":\"arm\",\"uid\":0}\n");
+    assert!(
+        answer.contains("malformed question"),
+        "a tool cannot claim a uid: {answer}"
+    );
+    let answer = raw_exchange(&socket, &[b'x'; 600]);
+    assert!(answer.contains("too long"), "{answer}");
+    // Tools that connect and say nothing: up to the thread's limit of 16 they hold no
+    // one up (the next question is answered at once); beyond it one more is told the
+    // thread is busy; once one goes, there is room again.
+    let mut idle: Vec<_> = (0..15)
+        .map(|_| std::os::unix::net::UnixStream::connect(&socket).expect("connect"))
+        .collect();
+    let answer = raw_exchange(&socket, b"{\"action\":\"status\"}\n");
+    assert!(
+        answer.contains("\"status\""),
+        "with 15 idle tools: {answer}"
+    );
+    idle.push(std::os::unix::net::UnixStream::connect(&socket).expect("connect"));
+    let answer = raw_exchange(&socket, b"{\"action\":\"status\"}\n");
+    assert!(answer.contains("busy"), "with 16 idle tools: {answer}");
+    idle.pop();
+    let s = wait_for_status(&prefix, WITHIN, "a status with room again", |s| {
+        status_tick(s) > status_tick(&before)
+    });
+    assert_eq!(s["mode"], "waiting", "{s}");
+    drop(idle);
+    // A well-formed question on a raw connection works as the tools' do.
+    let answer = raw_exchange(&socket, b"{\"action\":\"status\"}\n");
+    let answer: serde_json::Value = serde_json::from_str(&answer).expect("JSON");
+    assert!(answer["status"]["tick"].as_u64() > Some(0), "{answer}");
+    stop([&mut run, &mut sim]);
+    // The socket is gone with the daemon, and nothing was ever commanded.
+    assert!(!socket.exists(), "{} left behind", socket.display());
+    let log = read_log(&log_path).expect("log");
+    assert!(
+        ints(channel(&log, "/command"), "mode")
+            .iter()
+            .all(|&m| m == 0)
+    );
+    let shutdown = log
+        .events
+        .iter()
+        .find(|e| e.kind == "shutdown")
+        .expect("shutdown event");
+    let detail: serde_json::Value = serde_json::from_str(&shutdown.json).expect("json");
+    let operator = &detail["operator"];
+    assert!(operator["refused"].as_u64() >= Some(5), "{operator}");
+    assert_eq!(operator["requests"].as_u64(), Some(0), "{operator}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -314,7 +314,12 @@ fn the_running_daemon_allocates_nothing_in_thousands_of_ticks() {
     // operator thread.
     let answers = detail["operator"]["answers"].as_u64().expect("answers");
     assert!(answers > 1, "{}", detail["operator"]);
-    assert_eq!(detail["operator"]["refused"].as_u64(), Some(0), "{}", detail["operator"]);
+    assert_eq!(
+        detail["operator"]["refused"].as_u64(),
+        Some(0),
+        "{}",
+        detail["operator"]
+    );
 
     // The exit report says the same, in the format `bench/latency` reads.
     assert!(
