@@ -1,5 +1,6 @@
 //! Watches a daemon's live view from the command line: connects to `standstilld run
-//! --live ADDR:PORT` over the Foxglove WebSocket protocol, subscribes to every channel
+//! --live ADDR:PORT` over the Foxglove WebSocket protocol (behind a token: give
+//! `ADDR:PORT/?token=TOKEN`), subscribes to every channel
 //! and prints, once a second, the messages and bytes received per topic and how long
 //! after its time stamp (wall clock, so on the same machine or a synchronized one) the
 //! newest message arrived. A check that the view works without Foxglove, and the client
@@ -62,6 +63,12 @@ fn main() -> Result<(), String> {
         client.topics().join(" "),
         summary(&counts)
     );
+    // The live view declares none: it is read-only.
+    match client.capabilities() {
+        Some([]) => println!("server capabilities: none"),
+        Some(capabilities) => println!("server capabilities: {}", capabilities.join(" ")),
+        None => println!("server capabilities: no serverInfo received"),
+    }
     Ok(())
 }
 

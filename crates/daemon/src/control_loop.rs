@@ -26,13 +26,16 @@
 //! while the loop runs costs the tick that sees it iceoryx2's connection set-up; the
 //! loop connects to a driver that is already up before its first tick.
 //!
-//! With `--live ADDR:PORT` ([`RunOptions::live`]) the loop also offers every few ticks'
-//! record and every mode change to the `live` thread's bounded queues
+//! With `--live [ADDR:PORT]` ([`RunOptions::live`]) the loop also offers every few
+//! ticks' record and every mode change to the `live` thread's bounded queues
 //! (dropped and counted when full), which serves them over the Foxglove WebSocket
-//! protocol.
+//! protocol; beyond loopback, or with `--live-token-file`
+//! ([`RunOptions::live_token_file`]), behind a gate that admits only the clients that
+//! give the token.
 
 use std::io::Write as _;
 use std::net::SocketAddr;
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use standstill_controller::config::{LoadedConfig, SensorMode};
@@ -56,6 +59,7 @@ use crate::alloc_count;
 use crate::config::{DaemonConfig, LogConfig, RealtimeConfig, RealtimeMode};
 use crate::ipc;
 use crate::live::{LiveQueues, LiveReport, LiveView};
+use crate::live_gate::{self, LiveToken};
 use crate::log_files::{self, LogSink, LogTarget};
 use crate::logger::{Logger, LoggerQueues, LoopEvent, ModeChange, RawSampleEntry};
 use crate::notify::Notifier;
@@ -71,14 +75,22 @@ fn allocations() -> u64 {
     alloc_count::thread_allocations().unwrap_or(0)
 }
 
+/// Where `run --live` without an address serves the live view: this machine's
+/// loopback only, on Foxglove's usual port.
+pub const DEFAULT_LIVE_ADDRESS: &str = crate::live::DEFAULT_ADDRESS;
+
 /// How `run` runs, beyond the configuration.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct RunOptions {
     /// Stop after this many seconds (a safety net for the demo; normally SIGTERM stops).
     pub stop_after_s: Option<f64>,
     /// Serve the live view over the Foxglove WebSocket protocol on this address (off
-    /// when `None`).
+    /// when `None`). An address that is not a loopback one needs
+    /// [`RunOptions::live_token_file`].
     pub live: Option<SocketAddr>,
+    /// The live view's token file (its first line the token, the file private to its
+    /// owner): clients must give the token, on any address.
+    pub live_token_file: Option<PathBuf>,
 }
 
 /// Counters of a finished run.
@@ -129,8 +141,9 @@ pub fn next_deadline(deadline_ns: u64, period_ns: u64, now_ns: u64) -> (u64, u32
 /// the demo).
 ///
 /// # Errors
-/// A bad configuration or unstable gains (before anything starts), IPC set-up, the
-/// log file, the live view's address.
+/// A bad configuration or unstable gains (before anything starts), a live view beyond
+/// loopback without a token or with a refused token file (before anything starts, as
+/// configuration errors), IPC set-up, the log file, the live view's address.
 pub fn run(config: &DaemonConfig, options: &RunOptions) -> Result<RunStats, DaemonError> {
     let mut daemon = Daemon::start(config, options)?;
     while daemon.tick() {}
@@ -293,6 +306,15 @@ impl Daemon {
     /// start-up event, the real-time set-up.
     fn start(daemon: &DaemonConfig, options: &RunOptions) -> Result<Self, DaemonError> {
         let (loaded, config) = (&daemon.controller, daemon.config());
+        // Whether the live view may start, and with which token, is the command line's
+        // question: settled before anything else starts.
+        let live_access = match options.live {
+            Some(address) => Some((
+                address,
+                live_gate::live_token(address, options.live_token_file.as_deref())?,
+            )),
+            None => None,
+        };
         // One reading of both clocks: the start-up event's `wall_clock_start` and the
         // log's clock anchor (every MCAP log time = monotonic + this one offset) agree
         // exactly.
@@ -322,8 +344,10 @@ impl Daemon {
         // stops the start-up without leaving a log behind; and, like the logger, before
         // this thread switches to SCHED_FIFO (its server's runtime threads are created
         // by its thread, and inherit the normal scheduler from it).
-        let live = match options.live {
-            Some(address) => Some(open_live(address, geometry, clock, config.rate_hz)?),
+        let live = match live_access {
+            Some((address, token)) => {
+                Some(open_live(address, token, geometry, clock, config.rate_hz)?)
+            }
             None => None,
         };
         let sink = open_log(&daemon.log, clock, geometry)?;
@@ -697,18 +721,27 @@ impl Daemon {
     }
 }
 
-/// The live view on `address` (`run --live`).
+/// The live view on `address` (`run --live`), behind the gate when there is a token.
 fn open_live(
     address: SocketAddr,
+    token: Option<LiveToken>,
     geometry: SceneGeometry,
     clock: ClockAnchor,
     rate_hz: f64,
 ) -> Result<(LiveView, LiveQueues), DaemonError> {
-    let (view, queues) = LiveView::spawn(address, geometry, clock, rate_hz)?;
-    eprintln!(
-        "standstilld: live view on ws://{} (Foxglove: open connection, Foxglove WebSocket)",
-        view.address()
-    );
+    let (view, queues) = LiveView::spawn(address, token, geometry, clock, rate_hz)?;
+    if view.requires_token() {
+        eprintln!(
+            "standstilld: live view on ws://{}, token required (Foxglove: open connection, Foxglove WebSocket, ws://HOST:{}/?token=TOKEN)",
+            view.address(),
+            view.address().port()
+        );
+    } else {
+        eprintln!(
+            "standstilld: live view on ws://{} (Foxglove: open connection, Foxglove WebSocket)",
+            view.address()
+        );
+    }
     Ok((view, queues))
 }
 
@@ -867,6 +900,12 @@ fn print_summary(stats: &RunStats, log_files: &[std::path::PathBuf], mpc: Option
             "standstilld: live view: {} frames, {} events, at most {} client(s), {} dropped",
             live.frames, live.events, live.clients_max, live.dropped
         );
+        if let Some(gate) = &live.gate {
+            eprintln!(
+                "standstilld: live view's gate: {} connection(s) admitted, {} refused ({} busy)",
+                gate.accepted, gate.refused, gate.busy
+            );
+        }
     }
     match (stats.loop_allocations, stats.send_allocations) {
         (Some(ours), Some(sends)) => eprintln!(

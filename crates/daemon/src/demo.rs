@@ -62,6 +62,9 @@ pub struct DemoOptions {
     pub sensors: SensorMode,
     /// Serve the daemon's live view on this address (`run --live`); `None`: off.
     pub live: Option<std::net::SocketAddr>,
+    /// The live view's token file (`run --live-token-file`): required when `live` is
+    /// not a loopback address.
+    pub live_token_file: Option<PathBuf>,
 }
 
 impl Default for DemoOptions {
@@ -75,6 +78,7 @@ impl Default for DemoOptions {
             faults: Vec::new(),
             sensors: SensorMode::Raw,
             live: None,
+            live_token_file: None,
         }
     }
 }
@@ -504,6 +508,11 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
     for spec in &options.faults {
         crate::simulated_driver::parse_fault(spec)?;
     }
+    // The daemon child checks the same, but a refusal here is the demo's configuration
+    // error (exit 2) rather than a child that exited early.
+    if let Some(address) = options.live {
+        crate::live_gate::live_token(address, options.live_token_file.as_deref())?;
+    }
 
     let unique = format!(
         "standstill-demo-{}-{}",
@@ -605,6 +614,12 @@ fn demo_with_config(
     run_args.extend(common.iter().cloned());
     if let Some(live) = options.live {
         run_args.extend(["--live".to_owned(), live.to_string()]);
+        if let Some(token_file) = &options.live_token_file {
+            run_args.extend([
+                "--live-token-file".to_owned(),
+                token_file.display().to_string(),
+            ]);
+        }
     }
     let mut sim_args = vec!["sim".to_owned()];
     sim_args.extend(common.iter().cloned());

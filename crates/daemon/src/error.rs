@@ -117,6 +117,27 @@ pub enum DaemonError {
     /// The logger thread panicked; the log may be incomplete.
     #[error("the logger thread panicked; the log may be incomplete")]
     LoggerPanicked,
+    /// `--live` on an address beyond loopback without `--live-token-file`: anyone who
+    /// can reach the address could watch (exit status 2).
+    #[error(
+        "live view on {address}: not a loopback address, so clients must give a token: pass --live-token-file PATH (a file of mode 0600 whose first line is the token, at least {min} characters), or serve on 127.0.0.1",
+        min = crate::live_gate::TOKEN_MIN_CHARS
+    )]
+    LiveTokenRequired {
+        /// The address asked for.
+        address: String,
+    },
+    /// The live view's token file is refused: unreadable, readable or writable by
+    /// others, or not holding a token long enough (exit status 2).
+    #[error("live view on {address}: token file {}: {reason}", path.display())]
+    LiveTokenFile {
+        /// The address asked for.
+        address: String,
+        /// The token file, as given.
+        path: std::path::PathBuf,
+        /// What is wrong with it (never the token).
+        reason: String,
+    },
     /// The live view (`--live`) could not start.
     #[error("live view on {address}: {reason}")]
     Live {
@@ -135,6 +156,8 @@ impl DaemonError {
             Self::Controller(e) => e.is_config_error(),
             // Restarting cannot help: the machine does not grant what the file requires.
             Self::FaultSpec { .. } | Self::RealtimeRequired { .. } => true,
+            // Restarting cannot help either: the command line or the file must change.
+            Self::LiveTokenRequired { .. } | Self::LiveTokenFile { .. } => true,
             _ => false,
         }
     }

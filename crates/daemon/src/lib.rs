@@ -20,6 +20,8 @@
 //! - [`log_files`]: where the log goes (one file, or a rotated directory with
 //!   retention) and what a write error costs;
 //! - `live`: the live view over the Foxglove WebSocket protocol;
+//! - `live_gate`: the live view's token: its file, and the gate that admits only the
+//!   clients that give it;
 //! - [`simulated_driver`]: `standstilld sim`, the simulated motor driver, with fault
 //!   injection;
 //! - `sensor_chain` and `raw_sensors`: the simulated sensors from the plant to a sample
@@ -44,6 +46,7 @@ pub mod demo;
 mod error;
 pub mod ipc;
 pub(crate) mod live;
+pub(crate) mod live_gate;
 pub mod log_files;
 pub(crate) mod logger;
 pub(crate) mod notify;

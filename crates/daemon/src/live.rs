@@ -1,4 +1,4 @@
-//! The live view of a ride: `standstilld run --live ADDR:PORT` serves the bicycle's
+//! The live view of a ride: `standstilld run --live [ADDR:PORT]` serves the bicycle's
 //! scene and the daemon's events over the Foxglove WebSocket protocol, so that a laptop
 //! on the bike's network watches the bicycle roll and the pendulum swing in Foxglove.
 //!
@@ -20,8 +20,18 @@
 //! first tick that carries them. So the layout in `docs/foxglove-layout.json` works
 //! on a live daemon as on a log file, and a live message is byte for byte the log's
 //! message of the same tick.
+//!
+//! The view is read-only: the server declares no capability (no client publishing, no
+//! parameters, no services, no assets), so a client can subscribe and nothing else.
+//!
+//! Who may watch: `--live` alone serves on [`DEFAULT_ADDRESS`], this machine's loopback
+//! only. An address beyond loopback needs a token (`--live-token-file`, checked by
+//! [`crate::live_gate::live_token`] before anything starts); with a token, on any
+//! address, the SDK's server listens on an ephemeral loopback port and the gate
+//! ([`crate::live_gate`]) listens on the address asked for, admitting only the clients
+//! that give the token. The token is not encrypted on the way (no TLS).
 
-use std::net::SocketAddr;
+use std::net::{Ipv4Addr, SocketAddr};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
@@ -43,7 +53,12 @@ use standstill_log::{
 };
 
 use crate::DaemonError;
+use crate::live_gate::{GateReport, LiveGate, LiveToken};
 use crate::logger::ModeChange;
+
+/// Where `--live` without an address serves: this machine's loopback only, Foxglove's
+/// usual port.
+pub const DEFAULT_ADDRESS: &str = "127.0.0.1:8765";
 
 /// The live view's frame rate, Hz: enough for the eye (the bicycle's fastest mode is a
 /// few hertz), and it keeps the WebSocket traffic at a few tens of kB/s whatever the
@@ -92,7 +107,8 @@ impl LiveQueues {
 /// What the live view did, for the shutdown event and the exit lines.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct LiveReport {
-    /// The address the server listened on (the real port when 0 was asked for).
+    /// The address clients connected to (the real port when 0 was asked for): the
+    /// gate's when a token was required, the server's otherwise.
     pub address: String,
     /// Scene frames published.
     pub frames: u64,
@@ -102,6 +118,8 @@ pub struct LiveReport {
     pub clients_max: usize,
     /// Frames and events the loop dropped because the live thread was behind.
     pub dropped: u64,
+    /// What the gate admitted and refused, when a token was required.
+    pub gate: Option<GateReport>,
 }
 
 impl LiveReport {
@@ -113,6 +131,7 @@ impl LiveReport {
             "events": self.events,
             "clients_max": self.clients_max,
             "dropped": self.dropped,
+            "gate": self.gate.map(GateReport::to_json),
         })
     }
 }
@@ -123,21 +142,26 @@ pub struct LiveView {
     thread: JoinHandle<LiveReport>,
     done: Arc<AtomicBool>,
     address: SocketAddr,
+    /// In front of the server when a token is required.
+    gate: Option<LiveGate>,
 }
 
 impl LiveView {
     /// Starts the server on `address` and the live thread; returns once the server
     /// listens, so that a port in use is an error at start-up (exit 1), not a silent
-    /// missing view.
+    /// missing view. With a `token` the server listens on an ephemeral loopback port
+    /// instead and the gate on `address`, in front of it.
     ///
     /// `clock` is the log's anchor (one reading of both clocks at start): the messages
     /// carry the same wall-clock times as the log's, so that Foxglove shows the time of
     /// day and a live frame has the log time of the tick it draws.
     ///
     /// # Errors
-    /// [`DaemonError::Live`] when the server cannot bind or the thread cannot start.
+    /// [`DaemonError::Live`] when the server or the gate cannot bind or a thread
+    /// cannot start.
     pub fn spawn(
         address: SocketAddr,
+        token: Option<LiveToken>,
         geometry: SceneGeometry,
         clock: ClockAnchor,
         rate_hz: f64,
@@ -149,13 +173,21 @@ impl LiveView {
         let (ticks_tx, ticks_rx) = rtrb::RingBuffer::<TickRecord>::new(QUEUE_CAPACITY);
         let (modes_tx, modes_rx) = rtrb::RingBuffer::<ModeChange>::new(QUEUE_CAPACITY);
         let done = Arc::new(AtomicBool::new(false));
+        // Behind the gate the server must be off the network: on loopback, on a port the
+        // kernel picks (this machine's other users can still reach it there; the SDK
+        // has no way to listen for one process only).
+        let server_address = if token.is_some() {
+            SocketAddr::from((Ipv4Addr::LOCALHOST, 0))
+        } else {
+            address
+        };
         let (bound_tx, bound_rx) = mpsc::channel::<Result<SocketAddr, String>>();
         let thread_done = Arc::clone(&done);
         let thread = std::thread::Builder::new()
             .name("standstilld-live".into())
             .spawn(move || {
                 live_thread(
-                    address,
+                    server_address,
                     geometry,
                     clock,
                     ticks_rx,
@@ -179,12 +211,24 @@ impl LiveView {
                 )));
             }
         };
+        let gate = match token {
+            Some(token) => match LiveGate::spawn(address, bound, token) {
+                Ok(gate) => Some(gate),
+                Err(e) => {
+                    done.store(true, Ordering::Release);
+                    let _ = thread.join();
+                    return Err(live_error(format!("cannot listen for clients: {e}")));
+                }
+            },
+            None => None,
+        };
         let decimation = (rate_hz / LIVE_RATE_HZ).round().max(1.0) as u64;
         Ok((
             LiveView {
                 thread,
                 done,
-                address: bound,
+                address: gate.as_ref().map_or(bound, LiveGate::address),
+                gate,
             },
             LiveQueues {
                 ticks: ticks_tx,
@@ -195,18 +239,27 @@ impl LiveView {
         ))
     }
 
-    /// The address the server listens on (with the real port when 0 was asked for).
+    /// The address clients connect to (with the real port when 0 was asked for): the
+    /// gate's when a token is required, the server's otherwise.
     pub fn address(&self) -> SocketAddr {
         self.address
     }
 
-    /// Stops the live thread and the server once the queues are drained; `dropped` is
-    /// the loop's count ([`LiveQueues::dropped`]).
+    /// Whether clients must give a token (the gate is in front of the server).
+    pub fn requires_token(&self) -> bool {
+        self.gate.is_some()
+    }
+
+    /// Stops the gate, then the live thread and the server once the queues are
+    /// drained; `dropped` is the loop's count ([`LiveQueues::dropped`]).
     pub fn finish(self, dropped: u64) -> LiveReport {
+        // The gate first, so that no client comes in while the server stops.
+        let gate = self.gate.map(LiveGate::finish);
         self.done.store(true, Ordering::Release);
         let mut report = self.thread.join().unwrap_or_default();
         report.address = self.address.to_string();
         report.dropped = dropped;
+        report.gate = gate;
         report
     }
 }
@@ -333,7 +386,8 @@ fn live_thread(
     bound: &mpsc::Sender<Result<SocketAddr, String>>,
 ) -> LiveReport {
     // A context of our own rather than the SDK's global one: only these channels, only
-    // this server.
+    // this server. No capability is declared (and no handler given, which would declare
+    // one): clients may subscribe, never publish, set parameters or call services.
     let context = Context::new();
     let server = WebSocketServer::new()
         .name(concat!("standstilld ", env!("CARGO_PKG_VERSION")))

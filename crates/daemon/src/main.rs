@@ -21,6 +21,9 @@ use standstill_daemon::demo::{DemoOptions, demo};
 use standstill_daemon::replay_log::{ReplayOptions, reestimate_log, replay_log};
 use standstill_daemon::simulated_driver::{RespawnDelay, SimOptions, parse_fault, sim};
 
+/// Where `--live` without an address serves (the live view's default).
+const DEFAULT_LIVE_ADDRESS: &str = standstill_daemon::control_loop::DEFAULT_LIVE_ADDRESS;
+
 /// Counts each thread's allocations, so that the loop reports its own (none, by design).
 #[global_allocator]
 static ALLOCATOR: CountingAllocator = CountingAllocator;
@@ -93,10 +96,25 @@ enum Cmd {
         /// new file in `log.dir`.
         #[arg(long)]
         log: Option<PathBuf>,
-        /// Serve the live view (the bicycle's scene and the events) over the Foxglove
-        /// WebSocket protocol on this address, e.g. `0.0.0.0:8765`. Off by default.
-        #[arg(long, value_name = "ADDR:PORT")]
+        /// Serve the live view over the Foxglove WebSocket protocol, read-only: the
+        /// bicycle's scene, the events and the per-tick messages (on raw sensors also
+        /// the raw samples and the estimate). `--live` alone serves on 127.0.0.1:8765,
+        /// this machine only; `--live ADDR:PORT` on that address, e.g. `0.0.0.0:8765`,
+        /// which needs --live-token-file unless it is a loopback address. Off by
+        /// default.
+        #[arg(
+            long,
+            value_name = "ADDR:PORT",
+            num_args = 0..=1,
+            default_missing_value = DEFAULT_LIVE_ADDRESS
+        )]
         live: Option<SocketAddr>,
+        /// The live view's token: the first line of this file (at least 16 printable
+        /// characters; the file readable by its owner only, mode 0600). Clients then
+        /// give it, on any address, as `ws://BIKE:8765/?token=TOKEN` or the header
+        /// `Authorization: Bearer TOKEN`. It is not encrypted on the way (no TLS).
+        #[arg(long, value_name = "PATH", requires = "live")]
+        live_token_file: Option<PathBuf>,
     },
     /// The simulated motor driver, with fault injection.
     Sim {
@@ -143,9 +161,18 @@ enum Cmd {
         /// Balance on the exact state instead of raw sensors and the estimator.
         #[arg(long)]
         ideal: bool,
-        /// Serve the daemon's live view on this address (see `run --live`).
-        #[arg(long, value_name = "ADDR:PORT")]
+        /// Serve the daemon's live view (see `run --live`): `--live` alone on
+        /// 127.0.0.1:8765, `--live ADDR:PORT` on that address.
+        #[arg(
+            long,
+            value_name = "ADDR:PORT",
+            num_args = 0..=1,
+            default_missing_value = DEFAULT_LIVE_ADDRESS
+        )]
         live: Option<SocketAddr>,
+        /// The live view's token file (see `run --live-token-file`).
+        #[arg(long, value_name = "PATH", requires = "live")]
+        live_token_file: Option<PathBuf>,
     },
     /// Arm the running daemon: it engages if the bicycle is inside the engage envelope
     /// and nothing is latched, and says why not otherwise (exit 5).
@@ -265,6 +292,7 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
             overrides,
             log,
             live,
+            live_token_file,
         } => {
             let mut loaded = load(&overrides)?;
             if let Some(log) = log {
@@ -276,6 +304,7 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
                 &RunOptions {
                     stop_after_s: overrides.stop_after_s,
                     live,
+                    live_token_file,
                 },
             )?;
             Ok(ExitCode::SUCCESS)
@@ -315,6 +344,7 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
             faults,
             ideal,
             live,
+            live_token_file,
         } => {
             if !(duration.is_finite() && duration > 0.0 && duration <= 3600.0) {
                 anyhow::bail!("--duration {duration} must be in (0, 3600] s");
@@ -332,6 +362,7 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
                     SensorMode::Raw
                 },
                 live,
+                live_token_file,
             };
             let summary = demo(&options)?;
             if json {

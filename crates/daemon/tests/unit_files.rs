@@ -141,6 +141,15 @@ fn the_live_view_drop_in_verifies_and_opens_only_what_the_server_needs() {
     assert_eq!(families, "AF_UNIX AF_INET AF_INET6");
     let exec = setting(&merged, "ExecStart").expect("ExecStart");
     assert!(exec.contains(" run ") && exec.contains("--live "), "{exec}");
+    // Beyond loopback the daemon needs its token: systemd hands it over as a credential.
+    assert_eq!(
+        setting(&merged, "LoadCredential"),
+        Some("live-token:/etc/standstill/live.token")
+    );
+    assert!(
+        exec.contains("--live-token-file ${CREDENTIALS_DIRECTORY}/live-token"),
+        "{exec}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -1,6 +1,7 @@
 //! A minimal client of the Foxglove WebSocket protocol, for the live view's test and
 //! the `live_watch` example: it connects, subscribes to every channel the server
-//! advertises and hands over each message with its topic and time.
+//! advertises and hands over each message with its topic and time, and keeps the
+//! capabilities the server declares.
 
 use std::collections::HashMap;
 use std::io::ErrorKind;
@@ -40,10 +41,12 @@ pub enum Received {
 pub struct LiveClient {
     socket: WebSocket<MaybeTlsStream<TcpStream>>,
     subscriptions: HashMap<u32, String>,
+    capabilities: Option<Vec<String>>,
 }
 
 impl LiveClient {
     /// Connects to `ws://address`, retrying for `within` while nothing listens yet.
+    /// `address` may go on with a path and a query (`127.0.0.1:8765/?token=TOKEN`).
     pub fn connect(address: &str, within: Duration) -> Result<LiveClient, String> {
         let start = Instant::now();
         let socket = loop {
@@ -70,12 +73,18 @@ impl LiveClient {
         Ok(LiveClient {
             socket,
             subscriptions: HashMap::new(),
+            capabilities: None,
         })
     }
 
     /// The topics subscribed so far (every one advertised).
     pub fn topics(&self) -> Vec<String> {
         self.subscriptions.values().cloned().collect()
+    }
+
+    /// The capabilities the server declared in its `serverInfo`, once received.
+    pub fn capabilities(&self) -> Option<&[String]> {
+        self.capabilities.as_deref()
     }
 
     /// Reads one message; subscribes to the channels of an advertisement.
@@ -118,6 +127,17 @@ impl LiveClient {
         let Ok(json) = serde_json::from_str::<serde_json::Value>(text) else {
             return;
         };
+        if json["op"] == "serverInfo" {
+            self.capabilities = Some(
+                json["capabilities"]
+                    .as_array()
+                    .into_iter()
+                    .flatten()
+                    .filter_map(|c| c.as_str().map(str::to_owned))
+                    .collect(),
+            );
+            return;
+        }
         if json["op"] != "advertise" {
             return;
         }
