@@ -148,6 +148,27 @@ pub enum DaemonError {
     /// The logger thread panicked; the log may be incomplete.
     #[error("the logger thread panicked; the log may be incomplete")]
     LoggerPanicked,
+    /// `--live` on an address beyond loopback without `--live-token-file`: anyone who
+    /// can reach the address could watch (exit status 2).
+    #[error(
+        "live view on {address}: not a loopback address, so clients must give a token: pass --live-token-file PATH (a file of mode 0600 whose first line is the token, at least {min} characters), or serve on 127.0.0.1",
+        min = crate::live_gate::TOKEN_MIN_CHARS
+    )]
+    LiveTokenRequired {
+        /// The address asked for.
+        address: String,
+    },
+    /// The live view's token file is refused: unreadable, readable or writable by
+    /// others, or not holding a token long enough (exit status 2).
+    #[error("live view on {address}: token file {}: {reason}", path.display())]
+    LiveTokenFile {
+        /// The address asked for.
+        address: String,
+        /// The token file, as given.
+        path: std::path::PathBuf,
+        /// What is wrong with it (never the token).
+        reason: String,
+    },
     /// The live view (`--live`) could not start.
     #[error("live view on {address}: {reason}")]
     Live {
@@ -166,10 +187,13 @@ impl DaemonError {
             Self::Controller(e) => e.is_config_error(),
             // Restarting cannot help: the machine does not grant what the file requires.
             // Restarting cannot help either: the directory stays another user's (or
-            // open) until an administrator changes it.
-            Self::FaultSpec { .. } | Self::RealtimeRequired { .. } | Self::UnsafeRuntime { .. } => {
-                true
-            }
+            // open) until an administrator changes it, and the live view's command line
+            // or token file must change.
+            Self::FaultSpec { .. }
+            | Self::RealtimeRequired { .. }
+            | Self::UnsafeRuntime { .. }
+            | Self::LiveTokenRequired { .. }
+            | Self::LiveTokenFile { .. } => true,
             _ => false,
         }
     }
