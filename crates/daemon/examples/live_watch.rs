@@ -63,6 +63,16 @@ fn main() -> Result<(), String> {
         client.topics().join(" "),
         summary(&counts)
     );
+    for topic in client.topics() {
+        if let Some(channel) = client.advertised(&topic) {
+            println!(
+                "{topic}: {} ({}, schema {})",
+                channel["schemaName"].as_str().unwrap_or("?"),
+                channel["encoding"].as_str().unwrap_or("?"),
+                channel["schemaEncoding"].as_str().unwrap_or("?")
+            );
+        }
+    }
     // The live view declares none: it is read-only.
     match client.capabilities() {
         Some([]) => println!("server capabilities: none"),

@@ -30,8 +30,8 @@
 //! ticks' record and every mode change to the `live` thread's bounded queues
 //! (dropped and counted when full), which serves them over the Foxglove WebSocket
 //! protocol; beyond loopback, or with `--live-token-file`
-//! ([`RunOptions::live_token_file`]), behind a gate that admits only the clients that
-//! give the token.
+//! ([`RunOptions::live_token_file`]), only to the clients that give the token in their
+//! handshake.
 
 use std::io::Write as _;
 use std::net::SocketAddr;
@@ -735,7 +735,8 @@ impl Daemon {
     }
 }
 
-/// The live view on `address` (`run --live`), behind the gate when there is a token.
+/// The live view on `address` (`run --live`), for the clients with the token when there
+/// is one.
 fn open_live(
     address: SocketAddr,
     token: Option<LiveToken>,
@@ -911,15 +912,21 @@ fn print_summary(stats: &RunStats, log_files: &[std::path::PathBuf], mpc: Option
     }
     if let Some(live) = &stats.live {
         eprintln!(
-            "standstilld: live view: {} frames, {} events, at most {} client(s), {} dropped",
-            live.frames, live.events, live.clients_max, live.dropped
+            "standstilld: live view: {} frames, {} events, at most {} client(s), {} dropped ({} more by slow clients)",
+            live.frames, live.events, live.clients_max, live.dropped, live.dropped_to_clients
         );
-        if let Some(gate) = &live.gate {
-            eprintln!(
-                "standstilld: live view's gate: {} connection(s) admitted, {} refused ({} busy)",
-                gate.accepted, gate.refused, gate.busy
-            );
-        }
+        let gate = &live.gate;
+        eprintln!(
+            "standstilld: live view's clients: {} admitted, {} refused{}, {} turned away busy",
+            gate.accepted,
+            gate.refused,
+            if live.requires_token {
+                " (no or a wrong token, or not Foxglove's protocol)"
+            } else {
+                ""
+            },
+            gate.busy
+        );
     }
     match (stats.loop_allocations, stats.send_allocations) {
         (Some(ours), Some(sends)) => eprintln!(

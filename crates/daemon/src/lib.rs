@@ -20,8 +20,10 @@
 //! - [`log_files`]: where the log goes (one file, or a rotated directory with
 //!   retention) and what a write error costs;
 //! - `live`: the live view over the Foxglove WebSocket protocol;
-//! - `live_gate`: the live view's token: its file, and the gate that admits only the
-//!   clients that give it;
+//! - `live_gate`: who may watch: the live view's token file and the check of a
+//!   client's handshake;
+//! - `live_server`: the live view's Foxglove WebSocket server, with the token checked
+//!   in the handshake;
 //! - [`simulated_driver`]: `standstilld sim`, the simulated motor driver, with fault
 //!   injection;
 //! - `sensor_chain` and `raw_sensors`: the simulated sensors from the plant to a sample
@@ -47,6 +49,7 @@ mod error;
 pub mod ipc;
 pub(crate) mod live;
 pub(crate) mod live_gate;
+pub(crate) mod live_server;
 pub mod log_files;
 pub(crate) mod logger;
 pub(crate) mod notify;

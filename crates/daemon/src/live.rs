@@ -2,13 +2,14 @@
 //! scene and the daemon's events over the Foxglove WebSocket protocol, so that a laptop
 //! on the bike's network watches the bicycle roll and the pendulum swing in Foxglove.
 //!
-//! The server is the Foxglove SDK's (`foxglove::WebSocketServer`, on its own tokio
-//! runtime). Nothing of it runs on the control thread: the loop pushes a copy of every
+//! The server is our own ([`crate::live_server`]: the protocol on std threads and
+//! `tungstenite`, so that the token is checked in the handshake, on the one port
+//! there is). Nothing of it runs on the control thread: the loop pushes a copy of every
 //! `decimation`-th [`TickRecord`] and every [`ModeChange`] into bounded lock-free queues
 //! (rtrb) and counts what does not fit, exactly as it feeds the logger; the live thread
 //! (normal scheduler, spawned before the loop switches to `SCHED_FIFO`, so that it and
-//! the runtime's threads inherit the normal policy) turns them into Foxglove messages.
-//! A slow client costs the SDK's per-client backlog (oldest messages dropped), never a
+//! the server's threads inherit the normal policy) turns them into Foxglove messages.
+//! A slow client costs its own bounded queue (messages dropped and counted), never a
 //! tick.
 //!
 //! The channels are the log's own, with the log's schemas and encodings: the scene
@@ -25,26 +26,22 @@
 //! parameters, no services, no assets), so a client can subscribe and nothing else.
 //!
 //! Who may watch: `--live` alone serves on [`DEFAULT_ADDRESS`], this machine's loopback
-//! only. An address beyond loopback needs a token (`--live-token-file`, checked by
+//! only (where every local user may watch, unless a token is given). An address beyond
+//! loopback needs a token (`--live-token-file`, checked by
 //! [`crate::live_gate::live_token`] before anything starts); with a token, on any
-//! address, the SDK's server listens on an ephemeral loopback port and the gate
-//! ([`crate::live_gate`]) listens on the address asked for, admitting only the clients
-//! that give the token. The token is not encrypted on the way (no TLS).
+//! address, the server admits only the handshakes that give it
+//! ([`crate::live_gate::admits`]). The token is not encrypted on the way (no TLS).
 
-use std::net::{Ipv4Addr, SocketAddr};
+use std::net::SocketAddr;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
 use prost::Message as _;
 use standstill_controller::events::LogEvent as _;
-use standstill_log::foxglove::FoxgloveError;
+use standstill_log::foxglove::Encode;
 use standstill_log::foxglove::messages::{Log, SceneUpdate};
-use standstill_log::foxglove::{
-    Channel, Context, PartialMetadata, RawChannel, Schema, WebSocketServer,
-};
 use standstill_log::{
     CHANNEL_COMMAND, CHANNEL_CONTROLLER, CHANNEL_ESTIMATE, CHANNEL_LOG, CHANNEL_RAW, CHANNEL_SCENE,
     CHANNEL_SENSOR, CHANNEL_TIMING, ClockAnchor, FILE_DESCRIPTOR_SET, MESSAGE_ENCODING_PROTOBUF,
@@ -53,7 +50,8 @@ use standstill_log::{
 };
 
 use crate::DaemonError;
-use crate::live_gate::{GateReport, LiveGate, LiveToken};
+use crate::live_gate::{GateReport, LiveToken};
+use crate::live_server::{ChannelSpec, LiveServer};
 use crate::logger::ModeChange;
 
 /// Where `--live` without an address serves: this machine's loopback only, Foxglove's
@@ -70,9 +68,6 @@ const QUEUE_CAPACITY: usize = 256;
 
 /// How often the live thread drains its queues.
 const POLL: Duration = Duration::from_millis(5);
-
-/// How long `spawn` waits for the server to bind before it gives up.
-const BIND_TIMEOUT: Duration = Duration::from_secs(10);
 
 /// The loop's side of the live view.
 #[derive(Debug)]
@@ -107,8 +102,7 @@ impl LiveQueues {
 /// What the live view did, for the shutdown event and the exit lines.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct LiveReport {
-    /// The address clients connected to (the real port when 0 was asked for): the
-    /// gate's when a token was required, the server's otherwise.
+    /// The address clients connected to (the real port when 0 was asked for).
     pub address: String,
     /// Scene frames published.
     pub frames: u64,
@@ -118,8 +112,12 @@ pub struct LiveReport {
     pub clients_max: usize,
     /// Frames and events the loop dropped because the live thread was behind.
     pub dropped: u64,
-    /// What the gate admitted and refused, when a token was required.
-    pub gate: Option<GateReport>,
+    /// Messages dropped because a client was behind (its queue full).
+    pub dropped_to_clients: u64,
+    /// Who was let in and who was not (with `requires_token`, the token's check).
+    pub gate: GateReport,
+    /// Whether a client had to give a token.
+    pub requires_token: bool,
 }
 
 impl LiveReport {
@@ -131,7 +129,9 @@ impl LiveReport {
             "events": self.events,
             "clients_max": self.clients_max,
             "dropped": self.dropped,
-            "gate": self.gate.map(GateReport::to_json),
+            "dropped_to_clients": self.dropped_to_clients,
+            "requires_token": self.requires_token,
+            "gate": self.gate.to_json(),
         })
     }
 }
@@ -139,26 +139,23 @@ impl LiveReport {
 /// The running live view.
 #[derive(Debug)]
 pub struct LiveView {
-    thread: JoinHandle<LiveReport>,
+    thread: JoinHandle<(LiveReport, LiveServer)>,
     done: Arc<AtomicBool>,
     address: SocketAddr,
-    /// In front of the server when a token is required.
-    gate: Option<LiveGate>,
+    requires_token: bool,
 }
 
 impl LiveView {
-    /// Starts the server on `address` and the live thread; returns once the server
-    /// listens, so that a port in use is an error at start-up (exit 1), not a silent
-    /// missing view. With a `token` the server listens on an ephemeral loopback port
-    /// instead and the gate on `address`, in front of it.
+    /// Starts the server on `address` (a client must give `token` when there is one)
+    /// and the live thread; returns once the server listens, so that a port in use is
+    /// an error at start-up (exit 1), not a silent missing view.
     ///
     /// `clock` is the log's anchor (one reading of both clocks at start): the messages
     /// carry the same wall-clock times as the log's, so that Foxglove shows the time of
     /// day and a live frame has the log time of the tick it draws.
     ///
     /// # Errors
-    /// [`DaemonError::Live`] when the server or the gate cannot bind or a thread
-    /// cannot start.
+    /// [`DaemonError::Live`] when the server cannot bind or a thread cannot start.
     pub fn spawn(
         address: SocketAddr,
         token: Option<LiveToken>,
@@ -170,65 +167,29 @@ impl LiveView {
             address: address.to_string(),
             reason,
         };
+        let requires_token = token.is_some();
+        let server = LiveServer::bind(
+            address,
+            token,
+            concat!("standstilld ", env!("CARGO_PKG_VERSION")),
+        )
+        .map_err(|e| live_error(format!("cannot serve the live view: {e}")))?;
+        let bound = server.address();
         let (ticks_tx, ticks_rx) = rtrb::RingBuffer::<TickRecord>::new(QUEUE_CAPACITY);
         let (modes_tx, modes_rx) = rtrb::RingBuffer::<ModeChange>::new(QUEUE_CAPACITY);
         let done = Arc::new(AtomicBool::new(false));
-        // Behind the gate the server must be off the network: on loopback, on a port the
-        // kernel picks (this machine's other users can still reach it there; the SDK
-        // has no way to listen for one process only).
-        let server_address = if token.is_some() {
-            SocketAddr::from((Ipv4Addr::LOCALHOST, 0))
-        } else {
-            address
-        };
-        let (bound_tx, bound_rx) = mpsc::channel::<Result<SocketAddr, String>>();
         let thread_done = Arc::clone(&done);
         let thread = std::thread::Builder::new()
             .name("standstilld-live".into())
-            .spawn(move || {
-                live_thread(
-                    server_address,
-                    geometry,
-                    clock,
-                    ticks_rx,
-                    modes_rx,
-                    &thread_done,
-                    &bound_tx,
-                )
-            })
+            .spawn(move || live_thread(server, geometry, clock, ticks_rx, modes_rx, &thread_done))
             .map_err(|e| live_error(format!("cannot start the live thread: {e}")))?;
-        let bound = match bound_rx.recv_timeout(BIND_TIMEOUT) {
-            Ok(Ok(bound)) => bound,
-            Ok(Err(reason)) => {
-                let _ = thread.join();
-                return Err(live_error(reason));
-            }
-            Err(_) => {
-                done.store(true, Ordering::Release);
-                return Err(live_error(format!(
-                    "the server did not start within {} s",
-                    BIND_TIMEOUT.as_secs()
-                )));
-            }
-        };
-        let gate = match token {
-            Some(token) => match LiveGate::spawn(address, bound, token) {
-                Ok(gate) => Some(gate),
-                Err(e) => {
-                    done.store(true, Ordering::Release);
-                    let _ = thread.join();
-                    return Err(live_error(format!("cannot listen for clients: {e}")));
-                }
-            },
-            None => None,
-        };
         let decimation = (rate_hz / LIVE_RATE_HZ).round().max(1.0) as u64;
         Ok((
             LiveView {
                 thread,
                 done,
-                address: gate.as_ref().map_or(bound, LiveGate::address),
-                gate,
+                address: bound,
+                requires_token,
             },
             LiveQueues {
                 ticks: ticks_tx,
@@ -239,178 +200,168 @@ impl LiveView {
         ))
     }
 
-    /// The address clients connect to (with the real port when 0 was asked for): the
-    /// gate's when a token is required, the server's otherwise.
+    /// The address clients connect to (with the real port when 0 was asked for).
     pub fn address(&self) -> SocketAddr {
         self.address
     }
 
-    /// Whether clients must give a token (the gate is in front of the server).
+    /// Whether clients must give a token.
     pub fn requires_token(&self) -> bool {
-        self.gate.is_some()
+        self.requires_token
     }
 
-    /// Stops the gate, then the live thread and the server once the queues are
-    /// drained; `dropped` is the loop's count ([`LiveQueues::dropped`]).
+    /// Stops the live thread once the queues are drained, then the server (its port
+    /// and every connection closed); `dropped` is the loop's count
+    /// ([`LiveQueues::dropped`]).
     pub fn finish(self, dropped: u64) -> LiveReport {
-        // The gate first, so that no client comes in while the server stops.
-        let gate = self.gate.map(LiveGate::finish);
         self.done.store(true, Ordering::Release);
-        let mut report = self.thread.join().unwrap_or_default();
+        let Ok((mut report, server)) = self.thread.join() else {
+            return LiveReport {
+                address: self.address.to_string(),
+                dropped,
+                requires_token: self.requires_token,
+                ..LiveReport::default()
+            };
+        };
+        let counts = server.stop();
         report.address = self.address.to_string();
         report.dropped = dropped;
-        report.gate = gate;
+        report.dropped_to_clients = counts.dropped;
+        report.gate = counts.gate;
+        report.requires_token = self.requires_token;
         report
     }
 }
 
-/// A per-tick channel of the log on `context`: protobuf, with the log's schema.
-fn per_tick_channel(
-    context: &Arc<Context>,
-    topic: &str,
-    schema: &str,
-) -> Result<Arc<RawChannel>, FoxgloveError> {
-    context
-        .channel_builder(topic)
-        .message_encoding(MESSAGE_ENCODING_PROTOBUF)
-        .schema(Schema::new(
-            schema,
-            SCHEMA_ENCODING_PROTOBUF,
-            FILE_DESCRIPTOR_SET,
-        ))
-        .build_raw()
+/// A per-tick channel of the log: protobuf, with the log's schema.
+fn per_tick_channel(server: &LiveServer, topic: &str, schema: &str) -> Option<u32> {
+    server.add_channel(ChannelSpec {
+        topic: topic.to_owned(),
+        encoding: MESSAGE_ENCODING_PROTOBUF.to_owned(),
+        schema_name: schema.to_owned(),
+        schema_encoding: SCHEMA_ENCODING_PROTOBUF.to_owned(),
+        schema: FILE_DESCRIPTOR_SET.to_vec(),
+    })
 }
 
-/// The channel in `slot`, opened on `context` first if it is not yet (`None` when that
-/// fails; it is tried again next time).
-fn opened<'a>(
-    slot: &'a mut Option<Arc<RawChannel>>,
-    context: &Arc<Context>,
-    topic: &str,
-    schema: &str,
-) -> Option<&'a Arc<RawChannel>> {
-    if slot.is_none() {
-        *slot = per_tick_channel(context, topic, schema).ok();
-    }
-    slot.as_ref()
+/// A channel of one of the SDK's well-known messages (the scene, the events), with
+/// the SDK's schema and encoding.
+fn well_known_channel<T: Encode>(server: &LiveServer, topic: &str) -> Option<u32> {
+    let schema = T::get_schema()?;
+    server.add_channel(ChannelSpec {
+        topic: topic.to_owned(),
+        encoding: T::get_message_encoding(),
+        schema_name: schema.name,
+        schema_encoding: schema.encoding,
+        schema: schema.data.into_owned(),
+    })
 }
 
 /// The per-tick channels of the log, served at the view's rate.
 struct TickChannels {
-    sensor: Arc<RawChannel>,
-    command: Arc<RawChannel>,
-    controller: Arc<RawChannel>,
-    timing: Arc<RawChannel>,
-    /// Raw mode's `/raw` and `/estimate`, opened by the first tick that has them (a
+    sensor: Option<u32>,
+    command: Option<u32>,
+    controller: Option<u32>,
+    timing: Option<u32>,
+    /// Raw mode's `/raw` and `/estimate`, added by the first tick that has them (a
     /// daemon on the exact state never advertises them).
-    raw: Option<Arc<RawChannel>>,
-    estimate: Option<Arc<RawChannel>>,
+    raw: Option<u32>,
+    estimate: Option<u32>,
 }
 
 impl TickChannels {
     /// The four channels every tick has.
-    fn open(context: &Arc<Context>) -> Result<Self, FoxgloveError> {
-        Ok(Self {
-            sensor: per_tick_channel(context, CHANNEL_SENSOR, SCHEMA_SENSOR)?,
-            command: per_tick_channel(context, CHANNEL_COMMAND, SCHEMA_COMMAND)?,
-            controller: per_tick_channel(context, CHANNEL_CONTROLLER, SCHEMA_CONTROLLER)?,
-            timing: per_tick_channel(context, CHANNEL_TIMING, SCHEMA_TIMING)?,
+    fn open(server: &LiveServer) -> Self {
+        Self {
+            sensor: per_tick_channel(server, CHANNEL_SENSOR, SCHEMA_SENSOR),
+            command: per_tick_channel(server, CHANNEL_COMMAND, SCHEMA_COMMAND),
+            controller: per_tick_channel(server, CHANNEL_CONTROLLER, SCHEMA_CONTROLLER),
+            timing: per_tick_channel(server, CHANNEL_TIMING, SCHEMA_TIMING),
             raw: None,
             estimate: None,
-        })
+        }
     }
 
-    /// Sends one tick's messages, encoded as the log writer encodes them. A raw-mode
-    /// channel that cannot be opened is skipped (and tried again next tick): the view
-    /// then lacks it, the loop and the log are untouched.
+    /// Sends one tick's messages, encoded as the log writer encodes them, to the
+    /// clients subscribed to each.
     fn send(
         &mut self,
-        context: &Arc<Context>,
+        server: &LiveServer,
         record: &TickRecord,
         stamp_ns: u64,
         scratch: &mut Vec<u8>,
     ) {
-        let mut send = |channel: &RawChannel, message: &dyn Fn(&mut Vec<u8>)| {
+        let mut send = |channel: Option<u32>, message: &dyn Fn(&mut Vec<u8>)| {
             // No client subscribed: nothing to encode.
-            if !channel.has_sinks() {
+            let Some(channel) = channel.filter(|&c| server.has_subscribers(c)) else {
                 return;
-            }
+            };
             scratch.clear();
             message(scratch);
-            channel.log_with_meta(scratch, PartialMetadata::with_log_time(stamp_ns));
+            server.publish(channel, stamp_ns, scratch);
         };
         // Encoding into a Vec cannot fail (it grows); the results are ignored for that.
-        send(&self.sensor, &|buf| {
+        send(self.sensor, &|buf| {
             let _ = proto::SensorSample::from(&record.sensor).encode(buf);
         });
-        send(&self.command, &|buf| {
+        send(self.command, &|buf| {
             let _ = proto::MotorCommand::from(&record.command).encode(buf);
         });
-        send(&self.controller, &|buf| {
+        send(self.controller, &|buf| {
             let _ = proto::ControllerState::from(&record.controller).encode(buf);
         });
-        send(&self.timing, &|buf| {
+        send(self.timing, &|buf| {
             let _ = proto::Timing::from(&record.timing).encode(buf);
         });
-        if let Some(raw) = &record.raw
-            && let Some(channel) = opened(&mut self.raw, context, CHANNEL_RAW, SCHEMA_RAW)
-        {
-            send(channel, &|buf| {
+        if let Some(raw) = &record.raw {
+            if self.raw.is_none() {
+                self.raw = per_tick_channel(server, CHANNEL_RAW, SCHEMA_RAW);
+            }
+            send(self.raw, &|buf| {
                 let _ = proto::RawSensorSample::from(raw).encode(buf);
             });
         }
-        if let Some(estimate) = &record.estimate
-            && let Some(channel) = opened(
-                &mut self.estimate,
-                context,
-                CHANNEL_ESTIMATE,
-                SCHEMA_ESTIMATE,
-            )
-        {
-            send(channel, &|buf| {
+        if let Some(estimate) = &record.estimate {
+            if self.estimate.is_none() {
+                self.estimate = per_tick_channel(server, CHANNEL_ESTIMATE, SCHEMA_ESTIMATE);
+            }
+            send(self.estimate, &|buf| {
                 let _ = proto::Estimate::from(estimate).encode(buf);
             });
         }
     }
 }
 
-/// The live thread: binds the server, reports the bound address (or why not), then
-/// publishes what the loop hands over until `done`.
+/// Encodes a well-known message into `scratch` and publishes it on `channel`.
+fn send_well_known<T: Encode>(
+    server: &LiveServer,
+    channel: Option<u32>,
+    message: &T,
+    stamp_ns: u64,
+    scratch: &mut Vec<u8>,
+) {
+    let Some(channel) = channel.filter(|&c| server.has_subscribers(c)) else {
+        return;
+    };
+    scratch.clear();
+    if message.encode(scratch).is_ok() {
+        server.publish(channel, stamp_ns, scratch);
+    }
+}
+
+/// The live thread: publishes what the loop hands over until `done`, then hands the
+/// server back to be stopped.
 fn live_thread(
-    address: SocketAddr,
+    server: LiveServer,
     geometry: SceneGeometry,
     clock: ClockAnchor,
     mut ticks: rtrb::Consumer<TickRecord>,
     mut modes: rtrb::Consumer<ModeChange>,
     done: &AtomicBool,
-    bound: &mpsc::Sender<Result<SocketAddr, String>>,
-) -> LiveReport {
-    // A context of our own rather than the SDK's global one: only these channels, only
-    // this server. No capability is declared (and no handler given, which would declare
-    // one): clients may subscribe, never publish, set parameters or call services.
-    let context = Context::new();
-    let server = WebSocketServer::new()
-        .name(concat!("standstilld ", env!("CARGO_PKG_VERSION")))
-        .context(&context)
-        .bind(address.ip().to_string(), address.port())
-        .start_blocking();
-    let server = match server {
-        Ok(server) => server,
-        Err(e) => {
-            let _ = bound.send(Err(format!("cannot serve the live view: {e}")));
-            return LiveReport::default();
-        }
-    };
-    let scene_channel: Channel<SceneUpdate> = context.channel_builder(CHANNEL_SCENE).build();
-    let log_channel: Channel<Log> = context.channel_builder(CHANNEL_LOG).build();
-    let mut channels = match TickChannels::open(&context) {
-        Ok(channels) => channels,
-        Err(e) => {
-            let _ = bound.send(Err(format!("cannot open the live channels: {e}")));
-            return LiveReport::default();
-        }
-    };
-    let _ = bound.send(Ok(SocketAddr::new(address.ip(), server.port())));
+) -> (LiveReport, LiveServer) {
+    let scene_channel = well_known_channel::<SceneUpdate>(&server, CHANNEL_SCENE);
+    let log_channel = well_known_channel::<Log>(&server, CHANNEL_LOG);
+    let mut channels = TickChannels::open(&server);
     let mut scratch = Vec::with_capacity(256);
     let wall = |monotonic_ns: u64| clock.wall_clock_ns(monotonic_ns);
 
@@ -423,8 +374,8 @@ fn live_thread(
             let [roll, _, pendulum_angle, _, _] = record.controller.state;
             let stamp = wall(record.timing.deadline_ns);
             let scene = bicycle_scene(&geometry, roll, pendulum_angle, stamp);
-            scene_channel.log_with_time(&scene, stamp);
-            channels.send(&context, &record, stamp, &mut scratch);
+            send_well_known(&server, scene_channel, &scene, stamp, &mut scratch);
+            channels.send(&server, &record, stamp, &mut scratch);
             report.frames += 1;
         }
         while let Ok(change) = modes.pop() {
@@ -432,7 +383,7 @@ fn live_thread(
             let event = change.event();
             if let Ok(detail) = serde_json::to_value(&event) {
                 let line = event_log(stamp, event.kind(), event.level(), &detail);
-                log_channel.log_with_time(&line, stamp);
+                send_well_known(&server, log_channel, &line, stamp, &mut scratch);
             }
             report.events += 1;
         }
@@ -442,7 +393,5 @@ fn live_thread(
         }
         std::thread::sleep(POLL);
     }
-    // Stops accepting clients and closes the open connections.
-    server.stop().wait_blocking();
-    report
+    (report, server)
 }

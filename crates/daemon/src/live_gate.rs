@@ -1,36 +1,22 @@
-//! The live view's gate: a token in front of the Foxglove SDK's server.
+//! Who may watch the live view: its token, and the check of a client's handshake.
 //!
-//! The SDK's `WebSocketServer` has no authentication hook, so when the live view needs
-//! a token (`--live-token-file`, required on any address that is not a loopback one,
-//! see [`live_token`]) the SDK's server listens on an ephemeral loopback port and this
-//! gate listens on the configured address. For each connection it reads the HTTP
-//! request head of the WebSocket handshake (at most [`HEAD_LIMIT`] bytes, complete
-//! within [`HEAD_TIMEOUT`]) and admits it only when the head carries the token: as the
-//! query parameter `token` of the request target (`ws://BIKE:8765/?token=TOKEN`, a URL
-//! Foxglove's connection dialog takes as it is) or as `Authorization: Bearer TOKEN`,
-//! compared in constant time. Otherwise it answers `401 Unauthorized` (a head it cannot
-//! read: `400`, one too large: `431`) and closes. An admitted connection is forwarded
-//! to the SDK's port: the head, without the token, then bytes both ways until either
-//! side closes. At most [`MAX_CONNECTIONS`] connections are open at once, those still
-//! sending their head included; beyond that the gate answers `503`, so that a flood of
-//! connections costs a bounded number of threads (two per connection).
-//!
-//! Only std threads and blocking sockets: the gate is spawned with the live view,
-//! before the loop switches to `SCHED_FIFO`, and its connection threads are spawned by
-//! its own thread, so all of them keep the normal scheduler. Its accept loop polls a
-//! stop flag, so that stopping the daemon closes the gate's port.
+//! A token is required on any address that is not a loopback one (see [`live_token`]),
+//! and on any address when a token file is given (`--live-token-file`): a private
+//! file whose first line is the token. The live view's server
+//! ([`crate::live_server`]) admits a WebSocket handshake only when it carries the token
+//! ([`admits`]): as the query parameter `token` of the request target
+//! (`ws://BIKE:8765/?token=TOKEN`, a URL Foxglove's connection dialog takes as it is)
+//! or as `Authorization: Bearer TOKEN`, compared in constant time; otherwise it answers
+//! `401 Unauthorized` and closes.
 //!
 //! The token travels in clear text (there is no TLS): it keeps out whoever does not
 //! know it, not whoever can read the network's traffic.
 
 use std::fmt;
-use std::io::{ErrorKind, Read, Write};
-use std::net::{Shutdown, SocketAddr, TcpListener, TcpStream};
+use std::io::{Read, Write};
+use std::net::{Shutdown, SocketAddr, TcpStream};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use crate::DaemonError;
 
@@ -39,21 +25,6 @@ pub const TOKEN_MIN_CHARS: usize = 16;
 
 /// The most bytes of the token file read: its first line must fit.
 const TOKEN_FILE_MAX_BYTES: u64 = 4096;
-
-/// The most connections open at once, through the gate or still sending their head.
-pub const MAX_CONNECTIONS: usize = 8;
-
-/// The longest request head read, bytes.
-pub const HEAD_LIMIT: usize = 8 * 1024;
-
-/// How long a client has to send its whole request head.
-pub const HEAD_TIMEOUT: Duration = Duration::from_secs(5);
-
-/// How often the accept loop looks at its stop flag while no one connects.
-const ACCEPT_POLL: Duration = Duration::from_millis(20);
-
-/// How long the gate waits for the SDK's server to take a forwarded connection.
-const UPSTREAM_CONNECT_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// How long writing an answer to a refused client may take.
 const ANSWER_TIMEOUT: Duration = Duration::from_secs(1);
@@ -194,13 +165,12 @@ pub fn live_token(
 /// What the gate did, for the shutdown event and the exit line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct GateReport {
-    /// Connections that gave the token and were forwarded to the server.
+    /// Handshakes admitted (with the token, when one is required).
     pub accepted: u64,
-    /// Connections turned away: no token or a wrong one (401), a head that could not
-    /// be read (400, 431, or not complete in time), too many connections at once (503,
-    /// counted in `busy` too).
+    /// Handshakes turned away: no token or a wrong one (401), no Foxglove
+    /// subprotocol offered (400).
     pub refused: u64,
-    /// Of the refused, those turned away because [`MAX_CONNECTIONS`] were open.
+    /// Connections turned away because every client slot was taken (503).
     pub busy: u64,
 }
 
@@ -215,409 +185,96 @@ impl GateReport {
     }
 }
 
-/// The gate's counts, shared by its threads.
-#[derive(Debug, Default)]
-struct Counts {
-    accepted: AtomicU64,
-    refused: AtomicU64,
-    busy: AtomicU64,
-    /// Connections open now (each holds a slot until its threads end).
-    open: AtomicUsize,
-}
-
-impl Counts {
-    fn count(counter: &AtomicU64) {
-        counter.fetch_add(1, Ordering::Relaxed);
-    }
-
-    fn report(&self) -> GateReport {
-        GateReport {
-            accepted: self.accepted.load(Ordering::Relaxed),
-            refused: self.refused.load(Ordering::Relaxed),
-            busy: self.busy.load(Ordering::Relaxed),
-        }
-    }
-}
-
-/// One of the [`MAX_CONNECTIONS`] slots, given back when dropped (so also when its
-/// thread panics or cannot start).
-struct Slot(Arc<Counts>);
-
-impl Drop for Slot {
-    fn drop(&mut self) {
-        self.0.open.fetch_sub(1, Ordering::AcqRel);
-    }
-}
-
-/// The running gate.
-#[derive(Debug)]
-pub struct LiveGate {
-    thread: JoinHandle<()>,
-    stop: Arc<AtomicBool>,
-    counts: Arc<Counts>,
-    address: SocketAddr,
-}
-
-impl LiveGate {
-    /// Listens on `address` (bound before it returns, so that a port in use is an
-    /// error at start-up) and forwards the connections that give `token` to
-    /// `upstream`, the SDK server's loopback address.
-    ///
-    /// # Errors
-    /// The address cannot be bound, or the gate's thread cannot start.
-    pub fn spawn(
-        address: SocketAddr,
-        upstream: SocketAddr,
-        token: LiveToken,
-    ) -> std::io::Result<LiveGate> {
-        let listener = TcpListener::bind(address)?;
-        // Non-blocking, so that the accept loop sees the stop flag without a client.
-        listener.set_nonblocking(true)?;
-        let address = listener.local_addr()?;
-        let stop = Arc::new(AtomicBool::new(false));
-        let counts = Arc::new(Counts::default());
-        let (thread_stop, thread_counts) = (Arc::clone(&stop), Arc::clone(&counts));
-        let token = Arc::new(token);
-        let thread = std::thread::Builder::new()
-            .name("standstilld-gate".into())
-            .spawn(move || {
-                accept_loop(&listener, upstream, &token, &thread_stop, &thread_counts)
-            })?;
-        Ok(LiveGate {
-            thread,
-            stop,
-            counts,
-            address,
-        })
-    }
-
-    /// The address the gate listens on (with the real port when 0 was asked for).
-    pub fn address(&self) -> SocketAddr {
-        self.address
-    }
-
-    /// Stops accepting connections and closes the gate's port; the connections
-    /// already forwarded end when the server closes them. Returns the counts.
-    pub fn finish(self) -> GateReport {
-        self.stop.store(true, Ordering::Release);
-        let _ = self.thread.join();
-        self.counts.report()
-    }
-}
-
-/// The gate's thread: accepts connections until `stop`, each handed to a thread of
-/// its own while a slot is free. The listener is dropped, and its port closed, on
-/// return.
-fn accept_loop(
-    listener: &TcpListener,
-    upstream: SocketAddr,
-    token: &Arc<LiveToken>,
-    stop: &AtomicBool,
-    counts: &Arc<Counts>,
-) {
-    while !stop.load(Ordering::Acquire) {
-        match listener.accept() {
-            Ok((stream, _)) => admit(stream, upstream, token, counts),
-            Err(e) if e.kind() == ErrorKind::Interrupted => {}
-            // Nobody waiting, or an error such as too many open files: wait rather
-            // than spin, and try again.
-            Err(_) => std::thread::sleep(ACCEPT_POLL),
-        }
-    }
-}
-
-/// A new connection: a thread of its own reads its head, or a `503` when every slot
-/// is taken.
-fn admit(stream: TcpStream, upstream: SocketAddr, token: &Arc<LiveToken>, counts: &Arc<Counts>) {
-    // Linux's accepted sockets do not inherit the listener's O_NONBLOCK; set it rather
-    // than rely on it: the connection's reads block, with timeouts.
-    let _ = stream.set_nonblocking(false);
-    if counts.open.fetch_add(1, Ordering::AcqRel) >= MAX_CONNECTIONS {
-        counts.open.fetch_sub(1, Ordering::AcqRel);
-        Counts::count(&counts.refused);
-        Counts::count(&counts.busy);
-        answer_busy(stream);
-        return;
-    }
-    let slot = Slot(Arc::clone(counts));
-    let (token, thread_counts) = (Arc::clone(token), Arc::clone(counts));
-    let spawned = std::thread::Builder::new()
-        .name("standstilld-gate".into())
-        .spawn(move || {
-            let _slot = slot;
-            serve(stream, upstream, &token, &thread_counts);
-        });
-    if spawned.is_err() {
-        // The closure, and with it the connection and its slot, is dropped: the client
-        // sees the connection closed.
-        Counts::count(&counts.refused);
-    }
-}
-
-/// `503` on the accept thread, which must not wait on the client: what the client
-/// has sent so far is read without waiting (so that closing the socket does not reset
-/// the connection before the answer is read), then the answer is written.
-fn answer_busy(mut stream: TcpStream) {
-    let mut scratch = [0u8; 1024];
-    if stream.set_nonblocking(true).is_ok() {
-        for _ in 0..HEAD_LIMIT / scratch.len() {
-            if !matches!(stream.read(&mut scratch), Ok(n) if n > 0) {
-                break;
-            }
-        }
-    }
-    let _ = stream.set_nonblocking(false);
-    let _ = stream.set_write_timeout(Some(Duration::from_millis(100)));
-    let _ = stream.write_all(Refusal::Busy.response().as_bytes());
-    let _ = stream.shutdown(Shutdown::Write);
-}
-
-/// One connection: its head read and judged, then forwarded or refused.
-fn serve(mut client: TcpStream, upstream: SocketAddr, token: &LiveToken, counts: &Counts) {
-    let (buffer, end) = match read_head(&mut client, Instant::now() + HEAD_TIMEOUT) {
-        Ok(head) => head,
-        Err(HeadError::TooLarge) => return refuse(client, Refusal::TooLarge, counts),
-        // The client went away, or was too slow: nobody to answer.
-        Err(HeadError::Incomplete) => return Counts::count(&counts.refused),
-    };
-    let judged = std::str::from_utf8(&buffer[..end])
-        .map_err(|_| Refusal::BadRequest)
-        .and_then(|head| judge(head, token));
-    let forwarded = match judged {
-        Ok(forwarded) => forwarded,
-        Err(refusal) => return refuse(client, refusal, counts),
-    };
-    Counts::count(&counts.accepted);
-    let Ok(mut server) = TcpStream::connect_timeout(&upstream, UPSTREAM_CONNECT_TIMEOUT) else {
-        answer(&mut client, Refusal::Unavailable);
-        return;
-    };
-    // What the client sent after its head (nothing, normally: a WebSocket client waits
-    // for the handshake's answer) follows it.
-    let rest = &buffer[end + HEAD_END.len()..];
-    if server.write_all(forwarded.as_bytes()).is_err() || server.write_all(rest).is_err() {
-        return;
-    }
-    // A watcher may be idle for as long as it likes once admitted.
-    let _ = client.set_read_timeout(None);
-    let _ = client.set_write_timeout(None);
-    // The live view's frames are small and should not wait for more.
-    let _ = client.set_nodelay(true);
-    let _ = server.set_nodelay(true);
-    pipe(client, server);
-}
-
-/// Copies bytes both ways until either side closes, then closes both.
-fn pipe(client: TcpStream, server: TcpStream) {
-    let (Ok(mut from_client), Ok(mut to_server)) = (client.try_clone(), server.try_clone()) else {
-        return;
-    };
-    let upward = std::thread::Builder::new()
-        .name("standstilld-gate".into())
-        .spawn(move || {
-            let _ = std::io::copy(&mut from_client, &mut to_server);
-            close(&from_client, &to_server);
-        });
-    let Ok(upward) = upward else {
-        return;
-    };
-    let (mut from_server, mut to_client) = (server, client);
-    let _ = std::io::copy(&mut from_server, &mut to_client);
-    // Shutting the sockets down also ends the other direction's copy.
-    close(&from_server, &to_client);
-    let _ = upward.join();
-}
-
-/// Shuts both sockets down, both ways.
-fn close(a: &TcpStream, b: &TcpStream) {
-    let _ = a.shutdown(Shutdown::Both);
-    let _ = b.shutdown(Shutdown::Both);
-}
-
-/// The end of a request head.
-const HEAD_END: &[u8] = b"\r\n\r\n";
-
-/// Why a head could not be had.
-#[derive(Debug, PartialEq, Eq)]
-enum HeadError {
-    /// More than [`HEAD_LIMIT`] bytes without the head's end.
-    TooLarge,
-    /// The client closed, failed or was not done by the deadline.
-    Incomplete,
-}
-
-/// Reads until the end of the request head (an empty line) or [`HEAD_LIMIT`] bytes,
-/// whatever comes first, by `deadline`; returns what was read and where the head ends
-/// (the index of its closing `\r\n\r\n`).
-fn read_head(stream: &mut TcpStream, deadline: Instant) -> Result<(Vec<u8>, usize), HeadError> {
-    let mut buffer = Vec::with_capacity(1024);
-    let mut chunk = [0u8; 1024];
-    loop {
-        let left = deadline.saturating_duration_since(Instant::now());
-        // A zero timeout would mean "none"; the deadline is checked here instead.
-        if left.is_zero() {
-            return Err(HeadError::Incomplete);
-        }
-        stream
-            .set_read_timeout(Some(left))
-            .map_err(|_| HeadError::Incomplete)?;
-        let room = chunk.len().min(HEAD_LIMIT - buffer.len());
-        let read = match stream.read(&mut chunk[..room]) {
-            Ok(0) => return Err(HeadError::Incomplete),
-            Ok(read) => read,
-            Err(e) if e.kind() == ErrorKind::Interrupted => continue,
-            Err(_) => return Err(HeadError::Incomplete),
-        };
-        // The end may straddle two reads.
-        let from = buffer.len().saturating_sub(HEAD_END.len() - 1);
-        buffer.extend_from_slice(&chunk[..read]);
-        if let Some(at) = buffer[from..]
-            .windows(HEAD_END.len())
-            .position(|w| w == HEAD_END)
-        {
-            return Ok((buffer, from + at));
-        }
-        if buffer.len() >= HEAD_LIMIT {
-            return Err(HeadError::TooLarge);
-        }
-    }
-}
-
 /// Why a connection is refused, and so what it is answered.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Refusal {
-    /// Not an HTTP request head the gate can read.
+pub enum Refusal {
+    /// Not a handshake of the Foxglove WebSocket protocol.
     BadRequest,
     /// No token, or a wrong one.
     Unauthorized,
-    /// A head longer than [`HEAD_LIMIT`].
-    TooLarge,
     /// Every slot taken.
     Busy,
-    /// The SDK's server did not take the forwarded connection.
-    Unavailable,
 }
 
 impl Refusal {
-    /// The whole HTTP answer.
-    fn response(self) -> String {
-        let (status, extra, body) = match self {
-            Self::BadRequest => ("400 Bad Request", "", "not an HTTP request\n"),
+    /// The HTTP status and the body that says why.
+    pub fn status_and_body(self) -> (u16, &'static str) {
+        match self {
+            Self::BadRequest => (
+                400,
+                "not a Foxglove WebSocket handshake (Sec-WebSocket-Protocol: foxglove.sdk.v1)\n",
+            ),
             Self::Unauthorized => (
-                "401 Unauthorized",
-                "WWW-Authenticate: Bearer realm=\"standstilld live view\"\r\n",
+                401,
                 "the live view needs its token: ws://HOST:PORT/?token=TOKEN, or the header Authorization: Bearer TOKEN\n",
             ),
-            Self::TooLarge => (
-                "431 Request Header Fields Too Large",
-                "",
-                "the request head is longer than 8 KiB\n",
-            ),
             Self::Busy => (
-                "503 Service Unavailable",
-                "Retry-After: 5\r\n",
+                503,
                 "too many connections to the live view; try again later\n",
             ),
-            Self::Unavailable => (
-                "502 Bad Gateway",
-                "",
-                "the live view's server did not answer\n",
-            ),
+        }
+    }
+
+    /// The whole HTTP answer, for a connection refused before its handshake.
+    fn response(self) -> String {
+        let (status, body) = self.status_and_body();
+        let reason = match status {
+            400 => "Bad Request",
+            401 => "Unauthorized",
+            _ => "Service Unavailable",
+        };
+        let extra = if self == Self::Busy {
+            "Retry-After: 5\r\n"
+        } else {
+            ""
         };
         format!(
-            "HTTP/1.1 {status}\r\nContent-Type: text/plain; charset=utf-8\r\nContent-Length: {}\r\nConnection: close\r\n{extra}\r\n{body}",
+            "HTTP/1.1 {status} {reason}\r\nContent-Type: text/plain; charset=utf-8\r\nContent-Length: {}\r\nConnection: close\r\n{extra}\r\n{body}",
             body.len()
         )
     }
 }
 
-/// Answers `refusal`, counts it, and closes.
-fn refuse(mut client: TcpStream, refusal: Refusal, counts: &Counts) {
-    Counts::count(&counts.refused);
-    answer(&mut client, refusal);
-}
-
-/// Writes the answer and closes the connection once the client has had it: reading
-/// to its end (briefly, boundedly) before closing keeps unread bytes from turning the
-/// close into a reset that could reach the client before the answer.
-fn answer(client: &mut TcpStream, refusal: Refusal) {
-    let _ = client.set_write_timeout(Some(ANSWER_TIMEOUT));
-    if client.write_all(refusal.response().as_bytes()).is_err() {
-        return;
-    }
-    let _ = client.shutdown(Shutdown::Write);
-    let _ = client.set_read_timeout(Some(ANSWER_TIMEOUT));
+/// Writes the answer to a connection refused before its handshake (on the accept
+/// thread, which must not wait on the client: what the client sent so far is read
+/// without waiting, so that closing does not reset the connection before the answer
+/// is read), then closes it.
+pub fn answer(mut client: TcpStream, refusal: Refusal) {
     let mut scratch = [0u8; 1024];
-    for _ in 0..64 {
-        if !matches!(client.read(&mut scratch), Ok(n) if n > 0) {
-            break;
+    if client.set_nonblocking(true).is_ok() {
+        for _ in 0..8 {
+            if !matches!(client.read(&mut scratch), Ok(n) if n > 0) {
+                break;
+            }
         }
     }
+    let _ = client.set_nonblocking(false);
+    let _ = client.set_write_timeout(Some(ANSWER_TIMEOUT));
+    let _ = client.write_all(refusal.response().as_bytes());
+    let _ = client.shutdown(Shutdown::Write);
 }
 
-/// Judges a request head (without its closing empty line): the head to forward,
-/// without the token (neither its query parameter nor the `Authorization` header), or
-/// why not.
-fn judge(head: &str, token: &LiveToken) -> Result<String, Refusal> {
-    let mut lines = head.split("\r\n");
-    let mut request_line = lines.next().unwrap_or_default().split(' ');
-    let (Some(method), Some(target), Some(version), None) = (
-        request_line.next(),
-        request_line.next(),
-        request_line.next(),
-        request_line.next(),
-    ) else {
-        return Err(Refusal::BadRequest);
-    };
-    if method.is_empty() || target.is_empty() || !version.starts_with("HTTP/") {
-        return Err(Refusal::BadRequest);
-    }
-    let (path, query) = target.split_once('?').unwrap_or((target, ""));
-    let mut in_query = None;
-    let mut kept = Vec::new();
-    for parameter in query.split('&').filter(|p| !p.is_empty()) {
-        match parameter.split_once('=') {
-            // The first one counts; none goes on to the server.
-            Some(("token", value)) => {
-                if in_query.is_none() {
-                    in_query = Some(percent_decoded(value));
-                }
-            }
-            _ => kept.push(parameter),
-        }
-    }
-    let mut bearer = None;
-    let mut headers = Vec::new();
-    for line in lines {
-        let Some((name, value)) = line.split_once(':') else {
-            return Err(Refusal::BadRequest);
-        };
-        if name.trim().eq_ignore_ascii_case("authorization") {
-            if bearer.is_none() {
-                bearer = bearer_credentials(value);
-            }
-            continue;
-        }
-        headers.push(line);
-    }
-    // Both are compared, whichever is there, so that the time does not say which.
+/// Whether a WebSocket handshake carries `token`: the first `token` query parameter of
+/// its target (`%XX` escapes decoded), or the first `Authorization: Bearer` header.
+/// Both are compared, whichever is there, so that the time does not say which.
+pub fn admits(request: &tungstenite::handshake::server::Request, token: &LiveToken) -> bool {
+    let in_query = request
+        .uri()
+        .query()
+        .unwrap_or_default()
+        .split('&')
+        .find_map(|parameter| match parameter.split_once('=') {
+            Some(("token", value)) => Some(percent_decoded(value)),
+            _ => None,
+        });
+    let bearer = request
+        .headers()
+        .get("authorization")
+        .and_then(|v| v.to_str().ok())
+        .and_then(bearer_credentials);
     let query_matches = in_query.is_some_and(|t| token.matches(&t));
     let bearer_matches = bearer.is_some_and(|t| token.matches(t.as_bytes()));
-    if !(query_matches | bearer_matches) {
-        return Err(Refusal::Unauthorized);
-    }
-    let path = if path.is_empty() { "/" } else { path };
-    let mut forwarded = if kept.is_empty() {
-        format!("{method} {path} {version}\r\n")
-    } else {
-        format!("{method} {path}?{} {version}\r\n", kept.join("&"))
-    };
-    for line in headers {
-        forwarded.push_str(line);
-        forwarded.push_str("\r\n");
-    }
-    forwarded.push_str("\r\n");
-    Ok(forwarded)
+    query_matches | bearer_matches
 }
 
 /// The credentials of an `Authorization: Bearer ...` header's value (the scheme's
@@ -755,223 +412,61 @@ mod tests {
         assert_eq!(format!("{token:?}"), "LiveToken(..)");
     }
 
-    fn head(target: &str, extra: &str) -> String {
-        format!(
-            "GET {target} HTTP/1.1\r\nHost: bike:8765\r\nUpgrade: websocket\r\n{extra}Sec-WebSocket-Protocol: foxglove.sdk.v1"
-        )
+    fn request(
+        target: &str,
+        authorization: Option<&str>,
+    ) -> tungstenite::handshake::server::Request {
+        let mut builder = tungstenite::http::Request::builder().uri(target);
+        if let Some(value) = authorization {
+            builder = builder.header("Authorization", value);
+        }
+        builder.body(()).expect("a request")
     }
 
     #[test]
-    fn a_head_is_admitted_with_the_token_in_its_query_or_as_a_bearer() {
+    fn a_handshake_is_admitted_with_the_token_in_its_query_or_as_a_bearer() {
         let token = token();
         let escaped = TOKEN.replace('+', "%2B").replace('/', "%2f");
         for target in [
             format!("/?token={TOKEN}"),
             format!("/?token={escaped}"),
             format!("/?a=1&token={TOKEN}&b=2"),
-            format!("?token={TOKEN}"),
         ] {
-            let forwarded =
-                judge(&head(&target, ""), &token).unwrap_or_else(|r| panic!("{target}: {r:?}"));
-            assert!(!forwarded.contains("token"), "{forwarded}");
-            assert!(
-                forwarded.ends_with("foxglove.sdk.v1\r\n\r\n"),
-                "{forwarded}"
-            );
+            assert!(admits(&request(&target, None), &token), "{target}");
         }
-        let forwarded = judge(
-            &head(
-                "/?a=1&token=x&b=2",
-                &format!("authorization: bearer {TOKEN}\r\n"),
-            ),
-            &token,
-        )
-        .expect("a bearer token");
-        assert!(
-            forwarded.starts_with("GET /?a=1&b=2 HTTP/1.1\r\n"),
-            "{forwarded}"
-        );
-        assert!(
-            !forwarded.contains(TOKEN) && !forwarded.to_ascii_lowercase().contains("authorization")
-        );
+        assert!(admits(
+            &request("/?a=1&token=x&b=2", Some(&format!("bearer {TOKEN}"))),
+            &token
+        ));
     }
 
     #[test]
-    fn a_head_without_the_token_is_unauthorized() {
+    fn a_handshake_without_the_token_is_refused() {
         let token = token();
-        for (target, extra) in [
-            ("/".to_owned(), String::new()),
-            ("/?token=".to_owned(), String::new()),
-            (
-                "/?token=wrong-but-long-enough-token".to_owned(),
-                String::new(),
-            ),
-            (format!("/?tok={TOKEN}"), String::new()),
-            (
-                format!("/?token={}", &TOKEN[..TOKEN.len() - 1]),
-                String::new(),
-            ),
-            ("/".to_owned(), format!("Authorization: Basic {TOKEN}\r\n")),
+        for (target, authorization) in [
+            ("/".to_owned(), None),
+            ("/?token=".to_owned(), None),
+            ("/?token=wrong-but-long-enough-token".to_owned(), None),
+            (format!("/?tok={TOKEN}"), None),
+            (format!("/?token={}", &TOKEN[..TOKEN.len() - 1]), None),
+            ("/".to_owned(), Some(format!("Basic {TOKEN}"))),
             (
                 "/".to_owned(),
-                "Authorization: Bearer wrong-but-long-enough\r\n".to_owned(),
+                Some("Bearer wrong-but-long-enough".to_owned()),
             ),
             // The first token in the query counts.
-            (format!("/?token=wrong&token={TOKEN}"), String::new()),
+            (format!("/?token=wrong&token={TOKEN}"), None),
         ] {
-            assert_eq!(
-                judge(&head(&target, &extra), &token),
-                Err(Refusal::Unauthorized),
-                "{target} {extra}"
-            );
-        }
-        for bad in [
-            "",
-            "GET /",
-            "GET / HTTP/1.1 extra",
-            "GET / SPDY",
-            "GET / HTTP/1.1\r\nno colon",
-        ] {
-            assert_eq!(judge(bad, &token), Err(Refusal::BadRequest), "{bad:?}");
-        }
-    }
-
-    /// A gate on an ephemeral loopback port in front of an echo server.
-    fn echo_gate() -> (LiveGate, JoinHandle<Vec<u8>>) {
-        let upstream = TcpListener::bind("127.0.0.1:0").expect("bind the upstream");
-        let upstream_address = upstream.local_addr().expect("its address");
-        // The upstream takes one connection: it echoes every byte, and returns the
-        // head it received.
-        let server = std::thread::spawn(move || {
-            let (mut stream, _) = upstream.accept().expect("the forwarded connection");
-            let mut received = Vec::new();
-            let mut chunk = [0u8; 1024];
-            while let Ok(n) = stream.read(&mut chunk) {
-                if n == 0 {
-                    break;
-                }
-                received.extend_from_slice(&chunk[..n]);
-                if stream.write_all(&chunk[..n]).is_err() {
-                    break;
-                }
-            }
-            received
-        });
-        let gate = LiveGate::spawn(
-            "127.0.0.1:0".parse().expect("an address"),
-            upstream_address,
-            token(),
-        )
-        .expect("the gate starts");
-        (gate, server)
-    }
-
-    fn connect(gate: &LiveGate) -> TcpStream {
-        let stream = TcpStream::connect(gate.address()).expect("connect to the gate");
-        stream
-            .set_read_timeout(Some(Duration::from_secs(20)))
-            .expect("a read timeout");
-        stream
-    }
-
-    fn read_to_close(stream: &mut TcpStream) -> String {
-        let mut text = String::new();
-        let _ = stream.read_to_string(&mut text);
-        text
-    }
-
-    #[test]
-    fn the_gate_refuses_without_the_token_forwards_with_it_and_closes_its_port_at_the_end() {
-        let (gate, server) = echo_gate();
-        let mut refused = connect(&gate);
-        refused
-            .write_all(b"GET /?token=wrong HTTP/1.1\r\nHost: x\r\n\r\n")
-            .expect("send a head");
-        let answer = read_to_close(&mut refused);
-        assert!(
-            answer.starts_with("HTTP/1.1 401 Unauthorized\r\n"),
-            "{answer}"
-        );
-
-        let mut admitted = connect(&gate);
-        let sent = format!("GET /?token={TOKEN} HTTP/1.1\r\nHost: x\r\n\r\nafter the head");
-        admitted.write_all(sent.as_bytes()).expect("send a head");
-        let expected = "GET / HTTP/1.1\r\nHost: x\r\n\r\nafter the head";
-        let mut echoed = vec![0u8; expected.len()];
-        admitted.read_exact(&mut echoed).expect("the echo");
-        assert_eq!(String::from_utf8_lossy(&echoed), expected);
-        admitted.write_all(b" and more").expect("send more");
-        let mut more = [0u8; 9];
-        admitted.read_exact(&mut more).expect("the echo");
-        assert_eq!(&more, b" and more");
-        // The client closes: the gate closes the server's side too.
-        admitted.shutdown(Shutdown::Both).expect("close");
-        let received = server.join().expect("the echo server");
-        assert_eq!(
-            String::from_utf8_lossy(&received),
-            format!("{expected} and more")
-        );
-
-        let address = gate.address();
-        let report = gate.finish();
-        assert_eq!(
-            report,
-            GateReport {
-                accepted: 1,
-                refused: 1,
-                busy: 0
-            }
-        );
-        assert!(
-            TcpStream::connect(address).is_err(),
-            "the gate's port is still open after finish"
-        );
-    }
-
-    #[test]
-    fn an_oversized_or_unfinished_head_is_refused() {
-        let (gate, _server) = echo_gate();
-        let mut oversized = connect(&gate);
-        let mut long = b"GET / HTTP/1.1\r\nX-Filler: ".to_vec();
-        long.resize(HEAD_LIMIT + 100, b'a');
-        // The gate may answer and close before it has read all of it.
-        let _ = oversized.write_all(&long);
-        let answer = read_to_close(&mut oversized);
-        assert!(answer.starts_with("HTTP/1.1 431 "), "{answer}");
-
-        // A head that never ends: closed without an answer after the head timeout.
-        let mut silent = connect(&gate);
-        silent
-            .write_all(b"GET / HTTP/1.1\r\n")
-            .expect("send part of a head");
-        let start = Instant::now();
-        assert_eq!(read_to_close(&mut silent), "");
-        assert!(start.elapsed() >= HEAD_TIMEOUT - Duration::from_millis(500));
-        let report = gate.finish();
-        assert_eq!((report.accepted, report.refused), (0, 2), "{report:?}");
-    }
-
-    #[test]
-    fn beyond_its_connections_the_gate_answers_busy() {
-        let (gate, _server) = echo_gate();
-        // MAX_CONNECTIONS clients that send nothing hold every slot; each is known to
-        // hold one once the gate has taken it (the count of open connections).
-        let holders: Vec<TcpStream> = (0..MAX_CONNECTIONS).map(|_| connect(&gate)).collect();
-        let deadline = Instant::now() + Duration::from_secs(20);
-        while gate.counts.open.load(Ordering::Acquire) < MAX_CONNECTIONS {
             assert!(
-                Instant::now() < deadline,
-                "the gate did not take the connections"
+                !admits(&request(&target, authorization.as_deref()), &token),
+                "{target} {authorization:?}"
             );
-            std::thread::sleep(Duration::from_millis(10));
         }
-        // It is answered without being read: it need not send anything (what it sent
-        // after the gate closed would only make its kernel reset the connection).
-        let mut turned_away = connect(&gate);
-        let answer = read_to_close(&mut turned_away);
-        assert!(answer.starts_with("HTTP/1.1 503 "), "{answer}");
-        drop(holders);
-        let report = gate.finish();
-        assert_eq!(report.busy, 1, "{report:?}");
+        assert!(
+            Refusal::Unauthorized
+                .response()
+                .starts_with("HTTP/1.1 401 Unauthorized\r\n")
+        );
+        assert!(Refusal::Busy.response().contains("Retry-After"));
     }
 }

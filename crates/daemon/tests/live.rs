@@ -93,6 +93,40 @@ fn a_websocket_client_receives_the_bicycles_scene_while_the_demo_runs() {
     }
     let topics = client.topics();
     let capabilities = client.capabilities().map(<[String]>::to_vec);
+    // Each channel is advertised with the schema a client decodes it by: the SDK's
+    // own for the scene and the events, the log's descriptor set for the per-tick
+    // messages, base64 as the protocol wants for binary schemas.
+    let schema_of = |topic: &str| {
+        let channel = client
+            .advertised(topic)
+            .unwrap_or_else(|| panic!("{topic} not advertised"));
+        assert_eq!(channel["encoding"], "protobuf", "{channel}");
+        assert_eq!(channel["schemaEncoding"], "protobuf", "{channel}");
+        let schema = channel["schema"].as_str().expect("a schema");
+        (
+            channel["schemaName"]
+                .as_str()
+                .unwrap_or_default()
+                .to_owned(),
+            data_encoding::BASE64
+                .decode(schema.as_bytes())
+                .expect("base64"),
+        )
+    };
+    let scene_schema =
+        <SceneUpdate as standstill_log::foxglove::Encode>::get_schema().expect("the SDK's schema");
+    assert_eq!(
+        schema_of("/scene"),
+        (scene_schema.name.clone(), scene_schema.data.to_vec())
+    );
+    assert_eq!(schema_of("/log").0, "foxglove.Log");
+    assert_eq!(
+        schema_of("/sensor"),
+        (
+            standstill_log::SCHEMA_SENSOR.to_owned(),
+            standstill_log::FILE_DESCRIPTOR_SET.to_vec()
+        )
+    );
     let output = demo.wait_with_output().expect("the demo finishes");
     assert!(
         output.status.success(),
@@ -181,8 +215,10 @@ fn a_websocket_client_receives_the_bicycles_scene_while_the_demo_runs() {
     let live = &event_detail(&log, "shutdown")["live"];
     assert_eq!(live["dropped"], 0, "{live}");
     assert!(live["clients_max"].as_u64() >= Some(1), "{live}");
-    // On loopback without a token file there is no gate.
-    assert_eq!(live["gate"], serde_json::Value::Null, "{live}");
+    // On loopback without a token file every handshake is admitted.
+    assert_eq!(live["requires_token"], false, "{live}");
+    assert_eq!(live["gate"]["refused"], 0, "{live}");
+    assert!(live["gate"]["accepted"].as_u64() >= Some(1), "{live}");
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -42,6 +42,8 @@ pub struct LiveClient {
     socket: WebSocket<MaybeTlsStream<TcpStream>>,
     subscriptions: HashMap<u32, String>,
     capabilities: Option<Vec<String>>,
+    /// Every channel advertised, as the server described it.
+    advertised: HashMap<String, serde_json::Value>,
 }
 
 impl LiveClient {
@@ -74,12 +76,19 @@ impl LiveClient {
             socket,
             subscriptions: HashMap::new(),
             capabilities: None,
+            advertised: HashMap::new(),
         })
     }
 
     /// The topics subscribed so far (every one advertised).
     pub fn topics(&self) -> Vec<String> {
         self.subscriptions.values().cloned().collect()
+    }
+
+    /// The advertisement of the channel of `topic` (its id, encoding, schema name,
+    /// schema encoding and schema), once received.
+    pub fn advertised(&self, topic: &str) -> Option<&serde_json::Value> {
+        self.advertised.get(topic)
     }
 
     /// The capabilities the server declared in its `serverInfo`, once received.
@@ -147,6 +156,7 @@ impl LiveClient {
             else {
                 continue;
             };
+            self.advertised.insert(topic.to_owned(), channel.clone());
             let Ok(subscription) = u32::try_from(self.subscriptions.len() + 1) else {
                 continue;
             };
