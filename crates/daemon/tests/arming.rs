@@ -369,12 +369,7 @@ fn bad_questions_on_the_operators_socket_get_errors_and_idle_tools_hold_no_one_u
             .iter()
             .all(|&m| m == 0)
     );
-    let shutdown = log
-        .events
-        .iter()
-        .find(|e| e.kind == "shutdown")
-        .expect("shutdown event");
-    let detail: serde_json::Value = serde_json::from_str(&shutdown.json).expect("json");
+    let detail = event_detail(&log, "shutdown");
     let operator = &detail["operator"];
     assert!(operator["refused"].as_u64() >= Some(5), "{operator}");
     assert_eq!(operator["requests"].as_u64(), Some(0), "{operator}");

@@ -222,16 +222,6 @@ fn a_websocket_client_receives_the_bicycles_scene_while_the_demo_runs() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// The JSON detail of the log's first event of `kind`.
-fn event_detail(log: &LogContents, kind: &str) -> serde_json::Value {
-    let event = log
-        .events
-        .iter()
-        .find(|e| e.kind == kind)
-        .unwrap_or_else(|| panic!("no {kind} event"));
-    serde_json::from_str(&event.json).expect("JSON detail")
-}
-
 /// Every scene received is the one the log's tick at its time draws (through the log's
 /// wall-clock anchor), and the pendulum moved in them.
 fn assert_scenes_are_the_logs(log: &LogContents, scenes: &[(u64, SceneUpdate)]) {

@@ -16,7 +16,7 @@ use std::process::{Child, Command, Output, Stdio};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
-use common::BIN;
+use common::{BIN, run_checked};
 use standstill_controller::events::RequestEvent;
 use standstill_log::read_log;
 
@@ -37,18 +37,6 @@ fn is_root() -> bool {
     nix::unistd::Uid::effective().is_root()
 }
 
-fn run_ok(program: &str, args: &[&str]) {
-    let output = Command::new(program)
-        .args(args)
-        .output()
-        .unwrap_or_else(|e| panic!("{program}: {e}"));
-    assert!(
-        output.status.success(),
-        "{program} {args:?}: {}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-}
-
 /// The three accounts and the group, made once per test binary (kept between runs:
 /// system accounts without a home or a shell).
 fn accounts() {
@@ -62,11 +50,11 @@ fn accounts() {
                 .is_ok_and(|s| s.success())
         };
         if !exists("group", OPERATORS) {
-            run_ok("groupadd", ["--system", OPERATORS].as_slice());
+            run_checked("groupadd", &["--system", OPERATORS]);
         }
         for user in [SERVICE, OPERATOR, OTHER] {
             if !exists("passwd", user) {
-                run_ok(
+                run_checked(
                     "useradd",
                     &[
                         "--system",
@@ -80,7 +68,7 @@ fn accounts() {
             }
         }
         for user in [SERVICE, OPERATOR] {
-            run_ok("usermod", &["-aG", OPERATORS, user]);
+            run_checked("usermod", &["-aG", OPERATORS, user]);
         }
     });
 }

@@ -21,7 +21,9 @@ use std::io::{BufRead, BufReader, Read as _};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use common::{BIN, arm, channel, ints, log_seconds, scratch_dir, status_tick, wait_for_status};
+use common::{
+    BIN, arm, channel, event_detail, ints, log_seconds, scratch_dir, status_tick, wait_for_status,
+};
 use standstill_daemon::alloc_count::{CountingAllocator, thread_allocations};
 
 use standstill_controller::config::LimitsConfig;
@@ -296,12 +298,7 @@ fn the_running_daemon_allocates_nothing_in_thousands_of_ticks() {
     }
     assert!(window_ticks.iter().sum::<u64>() <= ticks);
 
-    let shutdown = log
-        .events
-        .iter()
-        .find(|e| e.kind == "shutdown")
-        .expect("shutdown event");
-    let detail: serde_json::Value = serde_json::from_str(&shutdown.json).expect("json");
+    let detail = event_detail(&log, "shutdown");
     let timing = &detail["timing"];
     assert_eq!(detail["allocation_counting"], true);
     assert_eq!(timing["ticks"].as_u64(), Some(ticks));

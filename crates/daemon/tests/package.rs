@@ -18,24 +18,10 @@ fn repository() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-fn run(program: &str, args: &[&str]) -> String {
-    let output = Command::new(program)
-        .args(args)
-        .output()
-        .unwrap_or_else(|e| panic!("{program}: {e}"));
-    assert!(
-        output.status.success(),
-        "{program} {args:?}: {}{}",
-        String::from_utf8_lossy(&output.stdout),
-        String::from_utf8_lossy(&output.stderr)
-    );
-    String::from_utf8_lossy(&output.stdout).into_owned()
-}
-
 /// Every path of the package with its mode and owner, as `dpkg-deb --contents` lists
 /// them (`-rw-r--r-- root/root 8598 2026-12-25 08:59 ./etc/standstill/standstilld.toml`).
 fn contents(deb: &str) -> BTreeMap<String, (String, String)> {
-    run("dpkg-deb", &["--contents", deb])
+    run_checked("dpkg-deb", &["--contents", deb])
         .lines()
         .filter_map(|line| {
             let fields: Vec<&str> = line.split_whitespace().collect();
@@ -60,7 +46,7 @@ fn id_in(file: &Path, name: &str) -> u32 {
 #[test]
 fn the_package_installs_its_files_with_their_modes_and_sets_up_a_scratch_root() {
     let dir = scratch_dir("package");
-    let printed = run(
+    let printed = run_checked(
         "python3",
         &[
             &repository().join("scripts/build-deb").display().to_string(),
@@ -118,7 +104,7 @@ fn the_package_installs_its_files_with_their_modes_and_sets_up_a_scratch_root() 
     for (path, _) in expected_files {
         assert!(listed.contains_key(path), "{path} not packaged: {listed:?}");
     }
-    let fields = run(
+    let fields = run_checked(
         "dpkg-deb",
         &["--field", &deb, "Package", "Version", "Depends"],
     );
@@ -127,7 +113,7 @@ fn the_package_installs_its_files_with_their_modes_and_sets_up_a_scratch_root() 
         fields.contains(&format!("Version: {}", env!("CARGO_PKG_VERSION"))),
         "{fields}"
     );
-    let conffiles = run("dpkg-deb", &["--info", &deb, "conffiles"]);
+    let conffiles = run_checked("dpkg-deb", &["--info", &deb, "conffiles"]);
     assert_eq!(conffiles.trim(), "/etc/standstill/standstilld.toml");
     // The drop-in that opens the network is an example, not installed where systemd
     // would apply it.
@@ -136,13 +122,13 @@ fn the_package_installs_its_files_with_their_modes_and_sets_up_a_scratch_root() 
     // Unpacked into a scratch root as dpkg would, then set up as the maintainer
     // scripts do.
     let root = dir.join("root");
-    run(
+    run_checked(
         "dpkg-deb",
         &["--extract", &deb, &root.display().to_string()],
     );
     let root_arg = format!("--root={}", root.display());
-    run("systemd-sysusers", &[&root_arg]);
-    run("systemd-tmpfiles", &[&root_arg, "--create"]);
+    run_checked("systemd-sysusers", &[&root_arg]);
+    run_checked("systemd-tmpfiles", &[&root_arg, "--create"]);
     let uid = id_in(&root.join("etc/passwd"), "standstill");
     let gid = id_in(&root.join("etc/group"), "standstill");
     let group = std::fs::read_to_string(root.join("etc/group")).expect("group");
@@ -199,7 +185,7 @@ fn the_package_installs_its_files_with_their_modes_and_sets_up_a_scratch_root() 
     assert!(!service.contains("/usr/local/bin"), "{service}");
 
     // The packaged binary checks the packaged configuration.
-    run(
+    run_checked(
         &root.join("usr/bin/standstilld").display().to_string(),
         &[
             "check",

@@ -261,3 +261,29 @@ pub fn assert_safe_at(log: &LogContents, oracle_index: usize, reason_kind: &str)
     assert_eq!(event["tick"].as_u64(), Some(ticks[oracle_index]), "{event}");
     assert!(event["reason"].as_str().is_some_and(|r| !r.is_empty()));
 }
+
+/// Runs `program` with `args`, panics with its output unless it succeeds, and returns
+/// its standard output.
+pub fn run_checked(program: &str, args: &[&str]) -> String {
+    let output = Command::new(program)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("{program}: {e}"));
+    assert!(
+        output.status.success(),
+        "{program} {args:?}: {}{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+/// The JSON detail of the log's first event of `kind`.
+pub fn event_detail(log: &LogContents, kind: &str) -> serde_json::Value {
+    let event = log
+        .events
+        .iter()
+        .find(|e| e.kind == kind)
+        .unwrap_or_else(|| panic!("no {kind} event"));
+    serde_json::from_str(&event.json).expect("JSON detail")
+}
