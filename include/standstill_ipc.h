@@ -1,7 +1,7 @@
 /*
  * standstill_ipc.h - the shared-memory contract between standstilld and a motor driver.
  *
- * Mirrors crates/controller/src/contract.rs (the payloads) and crates/daemon/src/ipc.rs
+ * Mirrors crates/contract/src/lib.rs (the payloads) and crates/driver/src/transport.rs
  * (the services) (the reference; a test compiles this header and compares every size
  * and offset with the Rust layout). Open the iceoryx2 (0.10)
  * publish-subscribe services "<prefix>/sensor" (payload StandstillSensorSample, type
@@ -99,5 +99,48 @@ typedef struct StandstillMotorCommand {
     uint32_t mode;      /* STANDSTILL_COMMAND_MODE_* */
     uint32_t reserved;  /* padding, always 0 */
 } StandstillMotorCommand;
+
+/* StandstillArmRequest.action */
+#define STANDSTILL_ARM_ACTION_ARM 1u
+#define STANDSTILL_ARM_ACTION_DISARM 2u
+
+/* An operator's request to arm or disarm, as the daemon's operator thread hands it to
+ * the loop (with the socket's peer credentials) and logs it. Operators' tools do not
+ * send it over shared memory: they ask on the daemon's Unix socket
+ * ("<runtime_dir>/<prefix>.sock") with one JSON line, {"action":"arm"}, "disarm" or
+ * "status"; the answer is one JSON line with "result" and "status" (a
+ * StandstillDaemonStatus's fields by name) or "error". 32 bytes. */
+typedef struct StandstillArmRequest {
+    uint64_t id;        /* the request's identifier (non-zero) */
+    uint64_t stamp_ns;  /* time of the request, CLOCK_MONOTONIC, ns */
+    uint32_t action;    /* STANDSTILL_ARM_ACTION_* */
+    uint32_t pid;       /* the requesting process */
+    uint32_t uid;       /* the requesting user (the socket's peer credentials) */
+    uint32_t reserved;  /* 0 */
+} StandstillArmRequest;
+
+/* The daemon's state after a tick, as the operators' socket answers it (as JSON, by
+ * field name). 128 bytes. */
+typedef struct StandstillDaemonStatus {
+    uint64_t tick;                 /* the tick this status is of */
+    uint64_t stamp_ns;             /* its time, CLOCK_MONOTONIC, ns */
+    uint64_t last_request_id;      /* the last arm request handled (0: none) */
+    uint64_t safe_ticks;           /* ticks in the safe state since the start */
+    uint64_t faults;               /* transitions into the safe state */
+    uint64_t missed_ticks;         /* deadlines skipped after overruns */
+    uint64_t seq_regressions;      /* new samples whose seq went back */
+    uint64_t dropped_records;      /* tick records the logger dropped */
+    uint64_t log_errors;           /* errors writing, syncing, rotating the log */
+    uint64_t log_lost;             /* records, events and stats lost to them */
+    uint32_t mode;                 /* 0 disarmed, 1 balancing, 2 safe */
+    uint32_t reason;               /* the safe state's reason code, or the fault present */
+    uint32_t last_request_result;  /* the result code of the last arm request */
+    uint32_t driver_flags;         /* the newest sample's STANDSTILL_STATUS_* bits */
+    uint64_t dropped_samples;      /* raw mode: samples the estimator dropped */
+    double gyro_bias_std_rad_s;    /* raw mode: the gyro bias estimate's std, rad/s */
+    double current_offset_std_a;   /* raw mode: the current offset estimate's std, A */
+    uint32_t estimator_converged;  /* 1 converged (or ideal mode), 0 converging */
+    uint32_t reserved;             /* 0 */
+} StandstillDaemonStatus;
 
 #endif /* STANDSTILL_IPC_H */

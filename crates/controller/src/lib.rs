@@ -48,7 +48,9 @@
 
 mod codes;
 pub mod config;
-pub mod contract;
+/// The contract's payloads, from their own crate (`standstill-contract`), which a
+/// motor driver uses without the controller.
+pub use standstill_contract as contract;
 mod controller;
 mod error;
 pub mod estimator;

@@ -11,6 +11,10 @@ pub enum DaemonError {
     /// [`ControllerError::is_config_error`]).
     #[error(transparent)]
     Controller(#[from] ControllerError),
+    /// The driver kit refused something that is not a transport failure (its settings,
+    /// a sample of the wrong kind).
+    #[error(transparent)]
+    Driver(standstill_driver::DriverError),
     /// An iceoryx2 operation failed.
     #[error("iceoryx2: {context}: {source}")]
     Ipc {
@@ -185,6 +189,7 @@ impl DaemonError {
     pub fn is_config_error(&self) -> bool {
         match self {
             Self::Controller(e) => e.is_config_error(),
+            Self::Driver(e) => matches!(e, standstill_driver::DriverError::Settings { .. }),
             // Restarting cannot help: the machine does not grant what the file requires.
             // Restarting cannot help either: the directory stays another user's (or
             // open) until an administrator changes it, and the live view's command line

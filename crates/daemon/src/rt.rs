@@ -1,5 +1,5 @@
 //! The crate's only `unsafe` code: thin wrappers over the POSIX calls the loop needs
-//! (the monotonic clock, absolute sleeps, real-time scheduling, memory locking,
+//! (absolute sleeps, real-time scheduling, memory locking,
 //! signal handlers, sending signals). Each call is one libc function with plain
 //! arguments; the wrappers turn their status into `io::Error`s.
 #![allow(unsafe_code)]
@@ -7,19 +7,9 @@
 use std::io;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-/// `CLOCK_MONOTONIC` now, ns.
-pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux,
-    // so the call cannot fail and writes only `ts`.
-    unsafe {
-        libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts);
-    }
-    (ts.tv_sec as u64) * 1_000_000_000 + ts.tv_nsec as u64
-}
+/// `CLOCK_MONOTONIC` now, ns: the driver kit's clock, the one every stamp of the
+/// contract is in.
+pub use standstill_driver::monotonic_ns;
 
 /// Sleeps until `CLOCK_MONOTONIC` reaches `deadline_ns` (absolute, so a late wake-up
 /// does not shift later deadlines); returns at once if it has passed. Interruptions by

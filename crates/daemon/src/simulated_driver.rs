@@ -79,16 +79,13 @@ use serde::{Deserialize, Serialize};
 use standstill_dynamics::{LateralBike, Model, WithMotor, rk4_step, state};
 
 use standstill_controller::config::SensorMode;
-use standstill_controller::contract::{
-    COMMAND_MODE_VOLTAGE, MotorCommand, RawSensorSample, STATUS_ARM_SWITCH, STATUS_DEAD_MAN_ACTIVE,
-    STATUS_SIMULATED, SensorSample,
-};
+use standstill_controller::contract::{COMMAND_MODE_VOLTAGE, STATUS_SIMULATED};
 use standstill_controller::events::{FaultEvent, LogEvent as _};
 use standstill_controller::gains;
+use standstill_driver::{DriverLink, DriverSettings, SampleKind};
 
 use crate::DaemonError;
 use crate::config::DaemonConfig;
-use crate::ipc;
 use crate::rt;
 use crate::sensor_chain::{SensorChain, SensorFaults, SimSample};
 
@@ -454,14 +451,6 @@ fn emit_truth(truth: Option<SimTruth>, now_ns: u64, t_s: f64) {
     }
 }
 
-/// The sensor publisher of the configured `sensors.mode`.
-enum SimPublisher {
-    /// The exact state on `<prefix>/sensor`.
-    Ideal(ipc::Pub<SensorSample>),
-    /// Raw measurements on `<prefix>/raw`.
-    Raw(ipc::Pub<RawSensorSample>),
-}
-
 /// Roll at which the bicycle lies on the ground and the simulation stops moving it.
 const ON_THE_GROUND_RAD: f64 = 80.0 * std::f64::consts::PI / 180.0;
 
@@ -492,21 +481,6 @@ enum Progress {
     Stop(&'static str),
     /// An `exit` fault fired.
     Exited,
-}
-
-/// The motor's side of the driver: the newest command, what it may do, and the dead-man.
-#[derive(Debug, Default)]
-struct Motor {
-    /// The voltage applied now, V.
-    voltage_v: f64,
-    /// When the newest command arrived, `CLOCK_MONOTONIC` ns.
-    last_command_ns: Option<u64>,
-    /// No command for `sim.dead_man_s`: the motor is held at zero.
-    dead_man_active: bool,
-    /// The newest command's own limit (`valid_until_ns`; 0 = none).
-    valid_until_ns: u64,
-    /// It ran out.
-    expired: bool,
 }
 
 /// The faults in effect in one iteration.
@@ -579,14 +553,13 @@ impl StepVoltage {
 /// services.
 struct Driver {
     model: WithMotor<LateralBike>,
-    voltage_limit_v: f64,
-    publisher: SimPublisher,
-    subscriber: ipc::Sub<MotorCommand>,
+    /// The driver kit's link to the daemon: the services, the commands with their
+    /// dead-man and validity, the samples' numbers and flags.
+    link: DriverLink,
     sensors: SensorChain,
     step_s: f64,
     step_ns: u64,
     publish_every: u64,
-    dead_man_ns: u64,
     control_period_s: f64,
     kick_deg_s: f64,
     arm_switch: bool,
@@ -605,10 +578,6 @@ struct Driver {
     /// The true roll since the first release, for the `truth` events.
     truth: TruthTracker,
     step_count: u64,
-    seq: u64,
-    motor: Motor,
-    /// The node the services were opened on, kept for the whole run.
-    _endpoint: ipc::Endpoint,
 }
 
 impl Driver {
@@ -624,21 +593,25 @@ impl Driver {
         let model: WithMotor<LateralBike> = gains::plant(&preset, &loaded.origin)?;
         let torque_constant = preset.motor.torque_constant_nm_per_a;
 
-        let endpoint = ipc::create_node("standstilld-sim", &config.ipc)?;
+        let mode = loaded.config.sensors.mode;
+        let sim = &config.sim;
+        let settings = DriverSettings {
+            ipc: config.ipc.clone(),
+            samples: match mode {
+                SensorMode::Ideal => SampleKind::State,
+                SensorMode::Raw => SampleKind::Raw,
+            },
+            voltage_limit_v: preset.motor.voltage_limit_v,
+            dead_man_s: sim.dead_man_s,
+            node_name: "standstilld-sim".to_owned(),
+        };
+        let mut link = DriverLink::open(&settings)?;
+        link.set_flag(STATUS_SIMULATED, true);
         eprintln!(
             "standstilld sim: cleaned up {} dead iceoryx2 node(s) at start-up",
-            endpoint.dead_nodes_cleaned
+            link.dead_nodes_cleaned()
         );
         let prefix = &config.ipc.service_prefix;
-        let mode = loaded.config.sensors.mode;
-        let publisher = match mode {
-            SensorMode::Ideal => {
-                SimPublisher::Ideal(ipc::SENSOR.publisher(&endpoint.node, prefix)?)
-            }
-            SensorMode::Raw => SimPublisher::Raw(ipc::RAW.publisher(&endpoint.node, prefix)?),
-        };
-        let subscriber = ipc::COMMAND.subscriber(&endpoint.node, prefix)?;
-        let sim = &config.sim;
         let step_s = sim.step_s;
         let step_ns = (step_s * 1e9).round() as u64;
         let start_ns = rt::monotonic_ns();
@@ -649,7 +622,7 @@ impl Driver {
             serde_json::json!({
                 "preset": preset.name,
                 "service_prefix": prefix,
-                "runtime": endpoint.runtime,
+                "runtime": link.runtime(),
                 "step_s": step_s,
                 "sensor_rate_hz": sim.sensor_rate_hz,
                 "dead_man_s": sim.dead_man_s,
@@ -658,15 +631,12 @@ impl Driver {
             }),
         );
         Ok(Self {
-            voltage_limit_v: preset.motor.voltage_limit_v,
-            publisher,
-            subscriber,
+            link,
             // The bike computer's sensors, with their delay in whole integration steps.
             sensors: SensorChain::new(config, mode, step_s, torque_constant),
             step_s,
             step_ns,
             publish_every: ((1.0 / sim.sensor_rate_hz) / step_s).round().max(1.0) as u64,
-            dead_man_ns: (sim.dead_man_s * 1e9).round() as u64,
             control_period_s: 1.0 / loaded.config.rate_hz,
             kick_deg_s: sim.initial_roll_rate_deg_s,
             arm_switch: sim.arm_switch,
@@ -683,10 +653,7 @@ impl Driver {
             steps_since_release: 0,
             truth: TruthTracker::new(step_s),
             step_count: 0,
-            seq: 0,
-            motor: Motor::default(),
             model,
-            _endpoint: endpoint,
         })
     }
 
@@ -720,15 +687,14 @@ impl Driver {
         // nearest step boundary put it up to half a step off the time the estimator
         // lets the voltage act from; with the MPC's steps of 10-20 V a tick, that
         // mismatch drove its innovations past their limit.)
-        let previous_voltage_v = self.motor.voltage_v;
+        let previous_voltage_v = self.link.voltage_v();
         let t_s = self.t_s();
-        let command_stamp_ns = self.take_command(now_ns, t_s);
-        self.watch_the_command(now_ns, t_s);
+        let command_stamp_ns = self.follow_commands(now_ns, t_s);
         let Some(active) = self.apply_faults(now_ns, t_s) else {
             return Progress::Exited;
         };
         self.respawn_if_due(now_ns, t_s);
-        let voltage_v = self.motor.voltage_v;
+        let voltage_v = self.link.voltage_v();
         let step_ns = self.step_ns;
         let voltage_of_step = |j: u64| {
             StepVoltage::of_step(
@@ -748,83 +714,56 @@ impl Driver {
         Progress::Continue
     }
 
-    /// The newest command, if one arrived: its voltage (clamped; zero unless in voltage
-    /// mode), its limit; the first in voltage mode lets a held bicycle go. Returns its
-    /// stamp.
-    fn take_command(&mut self, now_ns: u64, t_s: f64) -> Option<u64> {
-        let command = ipc::drain_newest(&self.subscriber)?;
-        if self.released_once {
-            self.truth.command_arrived(now_ns, t_s);
+    /// The newest command, if one arrived, and the driver's obligations (the driver
+    /// kit's [`DriverLink::poll`]): its voltage (clamped; zero unless in voltage mode),
+    /// zeroed when it runs out (`valid_until_ns`) or when none came for
+    /// `sim.dead_man_s`, each with its event. The first command in voltage mode lets a
+    /// held bicycle go. Returns the command's stamp.
+    fn follow_commands(&mut self, now_ns: u64, t_s: f64) -> Option<u64> {
+        let poll = self.link.poll(now_ns);
+        if let Some(command) = poll.command {
+            if self.released_once {
+                self.truth.command_arrived(now_ns, t_s);
+            }
+            if poll.events.dead_man_cleared {
+                emit("dead_man_cleared", now_ns, t_s, serde_json::json!({}));
+            }
+            if self.bicycle == Bicycle::Held && command.mode == COMMAND_MODE_VOLTAGE {
+                self.bicycle = Bicycle::Free;
+                self.released_once = true;
+                self.x[state::ROLL_RATE] = self.kick_deg_s.to_radians();
+                emit(
+                    "released",
+                    now_ns,
+                    t_s,
+                    serde_json::json!({ "roll_rate_deg_s": self.kick_deg_s }),
+                );
+            }
         }
-        let motor = &mut self.motor;
-        motor.last_command_ns = Some(now_ns);
-        motor.valid_until_ns = command.valid_until_ns;
-        motor.expired = false;
-        motor.voltage_v = if command.mode == COMMAND_MODE_VOLTAGE && command.voltage_v.is_finite() {
-            command
-                .voltage_v
-                .clamp(-self.voltage_limit_v, self.voltage_limit_v)
-        } else {
-            0.0
-        };
-        if motor.dead_man_active {
-            motor.dead_man_active = false;
-            emit("dead_man_cleared", now_ns, t_s, serde_json::json!({}));
-        }
-        if self.bicycle == Bicycle::Held && command.mode == COMMAND_MODE_VOLTAGE {
-            self.bicycle = Bicycle::Free;
-            self.released_once = true;
-            self.x[state::ROLL_RATE] = self.kick_deg_s.to_radians();
-            emit(
-                "released",
-                now_ns,
-                t_s,
-                serde_json::json!({ "roll_rate_deg_s": self.kick_deg_s }),
-            );
-        }
-        Some(command.stamp_ns)
-    }
-
-    /// The driver's obligations: the dead-man (no command for `sim.dead_man_s`) and the
-    /// command's own limit (`valid_until_ns`) each zero the motor.
-    fn watch_the_command(&mut self, now_ns: u64, t_s: f64) {
-        let motor = &mut self.motor;
-        if let Some(last) = motor.last_command_ns
-            && !motor.dead_man_active
-            && now_ns.saturating_sub(last) > self.dead_man_ns
-        {
-            motor.dead_man_active = true;
-            motor.voltage_v = 0.0;
+        if let Some(dead_man) = poll.events.dead_man {
             emit(
                 "dead_man",
                 now_ns,
                 t_s,
                 serde_json::json!({
-                    "last_command_stamp_ns": last,
-                    "since_last_command_s": (now_ns - last) as f64 * 1e-9,
-                    "voltage_v": motor.voltage_v,
+                    "last_command_stamp_ns": dead_man.last_command_ns,
+                    "since_last_command_s": dead_man.since_last_command_s,
+                    "voltage_v": poll.voltage_v,
                 }),
             );
         }
-        if motor.dead_man_active {
-            motor.voltage_v = 0.0;
+        if let Some(expired) = poll.events.expired {
+            emit(
+                "command_expired",
+                now_ns,
+                t_s,
+                serde_json::json!({
+                    "valid_until_ns": expired.valid_until_ns,
+                    "since_last_command_s": expired.since_last_command_s,
+                }),
+            );
         }
-        if motor.valid_until_ns != 0 && now_ns > motor.valid_until_ns {
-            if !motor.expired {
-                motor.expired = true;
-                emit(
-                    "command_expired",
-                    now_ns,
-                    t_s,
-                    serde_json::json!({
-                        "valid_until_ns": motor.valid_until_ns,
-                        "since_last_command_s": motor.last_command_ns
-                            .map_or(0.0, |last| now_ns.saturating_sub(last) as f64 * 1e-9),
-                    }),
-                );
-            }
-            motor.voltage_v = 0.0;
-        }
+        poll.command.map(|command| command.stamp_ns)
     }
 
     /// The faults by simulated time: each starts with its event (a kick pushes a free
@@ -957,7 +896,7 @@ impl Driver {
         }
         // This iteration's last step (a held or fallen bicycle: one record per step too,
         // it does not move).
-        let u = SVector::<f64, 1>::new(self.motor.voltage_v);
+        let u = SVector::<f64, 1>::new(self.link.voltage_v());
         if self.bicycle != Bicycle::Free {
             for _ in 1..due {
                 self.sensors.record(self.x, model.f(&self.x, &u));
@@ -976,32 +915,21 @@ impl Driver {
         if !publish || active.publish_blocked {
             return;
         }
-        self.seq += 1;
-        let mut status = STATUS_SIMULATED;
-        if self.motor.dead_man_active {
-            status |= STATUS_DEAD_MAN_ACTIVE;
-        }
-        if self.arm_switch && !active.switch_open {
-            status |= STATUS_ARM_SWITCH;
-        }
+        self.link
+            .set_arm_switch(self.arm_switch && !active.switch_open);
         let faults = SensorFaults {
             nan_roll_rate: active.nan_roll_rate,
             frozen: active.freeze,
             gyro_saturated: false,
         };
-        match (
-            &self.publisher,
-            self.sensors.measure(plant_ns, status, faults),
-        ) {
-            (SimPublisher::Ideal(publisher), SimSample::State(sample)) => {
-                let _ = publisher.send_copy(sample);
-            }
-            (SimPublisher::Raw(publisher), SimSample::Raw(raw)) => {
-                let _ = publisher.send_copy(raw);
-            }
-            // The chain measures in the publisher's mode.
-            _ => {}
-        }
+        let status = self.link.status_flags();
+        // The kit numbers the sample and adds the flags again (the chain measures in
+        // the link's kind). A failed send (no subscriber yet) is not an error for a
+        // driver.
+        let _ = match self.sensors.measure(plant_ns, status, faults) {
+            SimSample::State(sample) => self.link.publish_state(sample),
+            SimSample::Raw(raw) => self.link.publish_raw(raw),
+        };
     }
 
     /// The last `truth` event (`at_stop`), then the `stop` event, with the bicycle's
@@ -1020,8 +948,8 @@ impl Driver {
             serde_json::json!({
                 "reason": reason,
                 "roll_deg": self.x[state::ROLL].to_degrees(),
-                "voltage_v": self.motor.voltage_v,
-                "samples": self.seq,
+                "voltage_v": self.link.voltage_v(),
+                "samples": self.link.published(),
                 "energy_j": self.model.energy(&self.x),
                 "respawns": self.respawns,
             }),

@@ -1,10 +1,15 @@
-//! The payloads of the contract between `standstilld run` and the motor driver: what
-//! crosses the process boundary, as plain `#[repr(C)]` data.
+//! # standstill-contract
 //!
-//! This module is the one place that defines them. A motor driver written in C or C++
+//! The payloads of the contract between `standstilld run` and the motor driver: what
+//! crosses the process boundary, as plain `#[repr(C)]` data. The controller re-exports
+//! them as `standstill_controller::contract`; a driver uses this crate without the
+//! controller.
+//!
+//! This crate is the one place that defines them. A motor driver written in C or C++
 //! includes `include/standstill_ipc.h` (same layout, checked by a test). The transport
 //! (the iceoryx2 services `<prefix>/sensor`, `/raw` and `/command`, their buffer sizes)
-//! belongs to the daemon (`standstill-daemon`'s `ipc` module); with the cargo feature
+//! belongs to the driver kit (`standstill-driver`'s `transport` module), which the
+//! daemon uses too; with the cargo feature
 //! `ipc` these types also derive iceoryx2's `ZeroCopySend` under the type names
 //! `standstill.SensorSample.v1`, `standstill.RawSensorSample.v1` and
 //! `standstill.MotorCommand.v2`, which the C side must use too.
@@ -42,6 +47,8 @@
 //! one machine: the sensor sample's stamp is the time the values were measured, the
 //! command's the time it was formed, just before it is published (its tick's time plus
 //! the time the tick took: the estimator lets its voltage act from then).
+
+#![forbid(unsafe_code)]
 
 #[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
