@@ -10,9 +10,9 @@
 //! `sim.dead_man_s`.
 //!
 //! The sample (`sensor_chain`, shared with the offline loop) is the plant as
-//! it was `sim.sensor_delay_ms` ago: the exact state ([`SensorSample`] on
+//! it was `sim.sensor_delay_ms` ago: the exact state ([`SensorSample`](standstill_controller::contract::SensorSample) on
 //! `<prefix>/sensor`) with `sensors.mode = "ideal"`, or with `"raw"` what a bike
-//! computer measures ([`RawSensorSample`] on `<prefix>/raw`, from
+//! computer measures ([`RawSensorSample`](standstill_controller::contract::RawSensorSample) on `<prefix>/raw`, from
 //! `raw_sensors`): the IMU on the frame with the datasheet noise, the gyro's
 //! drifting bias, the quantized encoder, the current sense with its offset, the IMU's
 //! instant jittered by up to `sim.sensor_jitter_us`. In raw mode `nan` makes the gyro's
