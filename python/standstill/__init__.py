@@ -19,6 +19,7 @@ Examples
 True
 """
 
+from ._errors import ArgumentError, DimensionError
 from ._core import (
     BatchTrajectory,
     ClosedLoopResult,
@@ -70,9 +71,11 @@ from ._core import (
 )
 
 __all__ = [
+    "ArgumentError",
     "BatchTrajectory",
     "ClosedLoopResult",
     "DesignProblem",
+    "DimensionError",
     "Log",
     "Model",
     "OptimizeResult",

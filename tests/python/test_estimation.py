@@ -392,7 +392,8 @@ def test_covariance_errors_name_the_argument():
         with pytest.raises(ValueError, match="NN.*joint noise covariance") as caught:
             fn(a, g, c, qn, rn, 10.0 * np.sqrt(qn[0, 0] * rn[0, 0]) * np.ones((1, 2)))
         # Bad arguments, not a failed solver.
-        assert caught.type is ValueError
+        assert issubclass(caught.type, ss.ArgumentError)
+        assert not issubclass(caught.type, ss.SolverError)
 
 
 def test_an_unobservable_unstable_mode_is_a_solver_error():

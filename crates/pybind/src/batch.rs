@@ -19,7 +19,9 @@ use standstill_dynamics::DopriStats;
 
 use crate::closed_loop::{loop_args, outcome_text, search_args, status_text};
 use crate::convert::{matrix_to_py, positive_scalar, real_array, shape_text, vec_to_py, vector};
-use crate::errors::{SolverError, control_error, dynamics_error, value_error};
+use crate::errors::{
+    SolverError, argument_error, control_error, dimension_error, dynamics_error, value_error,
+};
 use crate::models::{PyModel, PyTrajectory, parse_method, sample_count};
 use crate::plant::{pad, with_plant};
 use crate::settings::overlay;
@@ -37,7 +39,7 @@ fn pool(threads: Option<i64>) -> PyResult<Option<rayon::ThreadPool>> {
     let n = usize::try_from(threads)
         .ok()
         .filter(|n| *n >= 1)
-        .ok_or_else(|| value_error(format!("threads must be >= 1 or None, got {threads}")))?;
+        .ok_or_else(|| argument_error(format!("threads must be >= 1 or None, got {threads}")))?;
     rayon::ThreadPoolBuilder::new()
         .num_threads(n)
         .build()
@@ -66,7 +68,7 @@ fn rows_arg(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<Vec<f6
     match shape.as_slice() {
         [_, cols] if *cols == n => {}
         _ => {
-            return Err(value_error(format!(
+            return Err(dimension_error(format!(
                 "{name} must have shape (N, {n}), got shape {}",
                 shape_text(&shape)
             )));
@@ -103,7 +105,7 @@ fn gains_arg(
         [count, rows, cols]
             if *rows == nu && *cols == nx && expected.is_none_or(|n| n == *count) => {}
         _ => {
-            return Err(value_error(format!(
+            return Err(dimension_error(format!(
                 "{name} must have shape {}, got shape {}",
                 wanted(expected.map_or_else(|| "N".to_owned(), |n| n.to_string())),
                 shape_text(&shape)
@@ -330,7 +332,7 @@ pub fn simulate_batch(
                 Gains::PerRun(gains_arg(k, "K", nu, nx, Some(n_runs))?)
             } else {
                 let k = crate::convert::matrix(k, "K").map_err(|_| {
-                    value_error(format!(
+                    dimension_error(format!(
                         "K must have shape ({nu}, {nx}) or ({n_runs}, {nu}, {nx}), got {ndim} \
                          dimensions"
                     ))
@@ -345,7 +347,7 @@ pub fn simulate_batch(
         .checked_mul(per_x + per_u)
         .filter(|t| *t <= MAX_BATCH_VALUES)
         .ok_or_else(|| {
-            value_error(format!(
+            argument_error(format!(
                 "{n_runs} runs of {n_samples} samples are more than the limit of \
                  {MAX_BATCH_VALUES} values"
             ))
@@ -613,7 +615,7 @@ fn axis_index(model: &PyModel, key: &Bound<'_, PyAny>) -> PyResult<(usize, Strin
             .position(|s| *s == name)
             .map(|i| (i, name.clone()))
             .ok_or_else(|| {
-                value_error(format!(
+                argument_error(format!(
                     "grid: unknown state {name:?}; the model's states are {}",
                     model.state_names.join(", ")
                 ))
@@ -624,7 +626,7 @@ fn axis_index(model: &PyModel, key: &Bound<'_, PyAny>) -> PyResult<(usize, Strin
     {
         return Ok((i, model.state_names[i].clone()));
     }
-    Err(value_error(format!(
+    Err(argument_error(format!(
         "grid: keys must be state names ({}) or indices below {}",
         model.state_names.join(", "),
         model.nx
@@ -721,7 +723,7 @@ pub fn recovery_map(
         recovery,
     )?;
     if grid.len() != 2 {
-        return Err(value_error(format!(
+        return Err(argument_error(format!(
             "grid must have two entries {{state: values}}, got {}",
             grid.len()
         )));
@@ -735,10 +737,10 @@ pub fn recovery_map(
         names.push(name);
     }
     let (Some(axis1), Some(axis0)) = (axes.pop(), axes.pop()) else {
-        return Err(value_error("grid must have two entries"));
+        return Err(argument_error("grid must have two entries"));
     };
     if axis0.state == axis1.state {
-        return Err(value_error(format!(
+        return Err(argument_error(format!(
             "grid must name two different states, got {:?} twice",
             names[0]
         )));

@@ -14,7 +14,7 @@ use standstill_control::simulation::{
 };
 
 use crate::convert::{expect_shape, json_to_py, matrix, positive_scalar, vec_to_py, vector};
-use crate::errors::{control_error, value_error};
+use crate::errors::{argument_error, control_error};
 use crate::models::{PyModel, PyTrajectory};
 use crate::plant::{Plant, pad, with_plant};
 use crate::settings::overlay;
@@ -86,7 +86,7 @@ pub(crate) fn loop_args(
     recovery: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<LoopArgs> {
     if matches!(model.plant, Plant::Linear(_)) {
-        return Err(value_error(
+        return Err(argument_error(
             "the closed-loop simulator needs a bicycle model (its metrics read roll, \
              pendulum and torque); simulate a linear model with Model.simulate(K=...)",
         ));
@@ -105,7 +105,7 @@ pub(crate) fn loop_args(
     if let Some(std) = &noise_std
         && std.iter().any(|v| *v < 0.0)
     {
-        return Err(value_error("noise_std must be >= 0 in every entry"));
+        return Err(argument_error("noise_std must be >= 0 in every entry"));
     }
     let degrees = |v: Option<f64>, what: &str| -> PyResult<Option<f64>> {
         v.map(|d| positive_scalar(d, what).map(f64::to_radians))
@@ -451,13 +451,13 @@ pub fn max_recoverable<'py>(
         "settled" => false,
         "converges" => true,
         other => {
-            return Err(value_error(format!(
+            return Err(argument_error(format!(
                 "criterion must be \"settled\" or \"converges\", got {other:?}"
             )));
         }
     };
     if converges && input_limit.is_none() {
-        return Err(value_error(
+        return Err(argument_error(
             "criterion=\"converges\" needs input_limit: the certified region is the one of the saturated loop",
         ));
     }
@@ -556,7 +556,7 @@ pub(crate) fn search_args(
         "roll_rate" => Disturbance::RollRate,
         "roll" => Disturbance::Roll,
         other => {
-            return Err(value_error(format!(
+            return Err(argument_error(format!(
                 "direction must be \"roll_rate\" or \"roll\", got {other:?}"
             )));
         }

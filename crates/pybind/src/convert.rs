@@ -12,7 +12,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyFloat, PyInt, PyList};
 
-use crate::errors::value_error;
+use crate::errors::{argument_error, dimension_error, value_error};
 
 /// A shape as Python prints it: `(3, 2)`, `(4,)`, `()`.
 pub fn shape_text(shape: &[usize]) -> String {
@@ -108,7 +108,7 @@ pub fn matrix(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<DMatrix<f64>> {
     match *view.shape() {
         [] => Ok(DMatrix::from_element(1, 1, view[[].as_slice()])),
         [rows, cols] => Ok(DMatrix::from_fn(rows, cols, |i, j| view[[i, j].as_slice()])),
-        ref other => Err(value_error(format!(
+        ref other => Err(dimension_error(format!(
             "{name} must be a 2-D array, got shape {}",
             shape_text(other)
         ))),
@@ -127,7 +127,7 @@ pub fn vector(obj: &Bound<'_, PyAny>, name: &str, expected: Option<usize>) -> Py
         [_] => view.iter().copied().collect(),
         ref other => {
             let wanted = expected.map_or_else(|| "(n,)".to_owned(), |n| shape_text(&[n]));
-            return Err(value_error(format!(
+            return Err(dimension_error(format!(
                 "{name} must be a 1-D array of shape {wanted}, got shape {}",
                 shape_text(other)
             )));
@@ -136,7 +136,7 @@ pub fn vector(obj: &Bound<'_, PyAny>, name: &str, expected: Option<usize>) -> Py
     if let Some(n) = expected
         && values.len() != n
     {
-        return Err(value_error(format!(
+        return Err(dimension_error(format!(
             "{name} must have shape {}, got shape {}",
             shape_text(&[n]),
             shape_text(&[values.len()])
@@ -159,7 +159,7 @@ pub fn positive_scalar(value: f64, name: &str) -> PyResult<f64> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(value_error(format!(
+        Err(argument_error(format!(
             "{name} must be positive and finite, got {value}"
         )))
     }
@@ -170,7 +170,7 @@ pub fn expect_shape(m: &DMatrix<f64>, name: &str, rows: usize, cols: usize) -> P
     if m.shape() == (rows, cols) {
         Ok(())
     } else {
-        Err(value_error(format!(
+        Err(dimension_error(format!(
             "{name} must have shape {}, got shape {}",
             shape_text(&[rows, cols]),
             shape_text(&[m.nrows(), m.ncols()])
@@ -183,7 +183,7 @@ pub fn expect_square(m: &DMatrix<f64>, name: &str) -> PyResult<usize> {
     if m.is_square() && m.nrows() > 0 {
         Ok(m.nrows())
     } else {
-        Err(value_error(format!(
+        Err(dimension_error(format!(
             "{name} must be square and non-empty, got shape {}",
             shape_text(&[m.nrows(), m.ncols()])
         )))
@@ -238,7 +238,7 @@ pub fn complex_vector(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<Comple
     };
     let shape: Vec<usize> = array.getattr("shape")?.extract()?;
     if shape.len() != 1 {
-        return Err(value_error(format!(
+        return Err(dimension_error(format!(
             "{name} must be a 1-D array, got shape {}",
             shape_text(&shape)
         )));

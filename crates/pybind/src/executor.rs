@@ -12,7 +12,7 @@ use std::ops::Range;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
-use crate::errors::value_error;
+use crate::errors::{argument_error, value_error};
 use crate::models::PyModel;
 
 /// The ranges of `n` items in `chunks` nearly equal, consecutive pieces (none empty).
@@ -36,7 +36,9 @@ pub(crate) fn chunk_count(chunks: Option<i64>, items: usize) -> PyResult<usize> 
     match chunks {
         None => Ok(items.clamp(1, 32)),
         Some(c) if c >= 1 => Ok(usize::try_from(c).unwrap_or(usize::MAX)),
-        Some(c) => Err(value_error(format!("chunks must be at least 1, got {c}"))),
+        Some(c) => Err(argument_error(format!(
+            "chunks must be at least 1, got {c}"
+        ))),
     }
 }
 
@@ -50,7 +52,7 @@ pub(crate) fn run_chunks<'py>(
 ) -> PyResult<Vec<Bound<'py, PyAny>>> {
     let py = executor.py();
     if !executor.hasattr("submit")? {
-        return Err(value_error(
+        return Err(argument_error(
             "executor must be a concurrent.futures.Executor (an object with submit())",
         ));
     }

@@ -15,7 +15,7 @@ use crate::convert::{
     MatrixPair, complex_to_py, complex_vector, expect_shape, expect_square, matrix, matrix_to_py,
     positive_scalar, shape_text,
 };
-use crate::errors::{control_error, dynamics_error, value_error};
+use crate::errors::{argument_error, control_error, dimension_error, dynamics_error};
 
 /// `A` (n, n) and `B` (n, m), checked together.
 fn system_args(
@@ -26,7 +26,7 @@ fn system_args(
     let n = expect_square(&a, "A")?;
     let b = matrix(b, "B")?;
     if b.nrows() != n || b.ncols() == 0 {
-        return Err(value_error(format!(
+        return Err(dimension_error(format!(
             "B must have shape ({n}, m) with m >= 1 to match A of shape ({n}, {n}), got shape {}",
             shape_text(&[b.nrows(), b.ncols()])
         )));
@@ -51,7 +51,7 @@ fn system_dt(sys: &Bound<'_, PyAny>) -> PyResult<Option<f64>> {
     match sys.getattr("dt") {
         Ok(dt) if !dt.is_none() => {
             Ok(Some(dt.extract().map_err(|_| {
-                value_error(format!("the system's dt must be a number, got {dt}"))
+                argument_error(format!("the system's dt must be a number, got {dt}"))
             })?))
         }
         _ => Ok(None),
@@ -64,7 +64,7 @@ fn system_matrices(sys: &Bound<'_, PyAny>) -> PyResult<(DMatrix<f64>, DMatrix<f6
     let n = expect_square(&a, "sys.A")?;
     let b = matrix(&sys.getattr("B")?, "sys.B")?;
     if b.nrows() != n || b.ncols() == 0 {
-        return Err(value_error(format!(
+        return Err(dimension_error(format!(
             "sys.B must have shape ({n}, m) with m >= 1 to match sys.A of shape ({n}, {n}), \
              got shape {}",
             shape_text(&[b.nrows(), b.ncols()])
@@ -150,7 +150,7 @@ fn design<'py>(
     if let Some(c) = integral_action {
         let c = matrix(c, "integral_action")?;
         if c.nrows() == 0 || c.ncols() != nx {
-            return Err(value_error(format!(
+            return Err(dimension_error(format!(
                 "integral_action must have shape (p, {nx}) with p >= 1 (one row per \
                  integrated output) to match A of shape ({nx}, {nx}), got shape {}",
                 shape_text(&[c.nrows(), c.ncols()])
@@ -163,7 +163,7 @@ fn design<'py>(
     }
     let size = nx + integrators;
     if integrators > 0 && args.q.shape() != (size, size) {
-        return Err(value_error(format!(
+        return Err(dimension_error(format!(
             "Q must have shape {} (the {nx} states and the {integrators} integral(s) of \
              integral_action), got shape {}",
             shape_text(&[size, size]),
@@ -384,7 +384,7 @@ pub fn dlqr<'py>(
 ) -> PyResult<Gains<'py>> {
     let args = regulator_args("dlqr", A, B, Q, R, N)?;
     if args.dt == Some(0.0) {
-        return Err(value_error(
+        return Err(argument_error(
             "dlqr needs a discrete-time system, got one with dt = 0 (use lqr)",
         ));
     }
@@ -547,7 +547,7 @@ fn place_args(
     let (a, b) = system_args(a, b)?;
     let poles = complex_vector(poles, "poles")?;
     if poles.len() != a.nrows() {
-        return Err(value_error(format!(
+        return Err(dimension_error(format!(
             "poles must have shape ({},) (one per state), got shape ({},)",
             a.nrows(),
             poles.len()
@@ -653,7 +653,7 @@ pub fn place_poles(
     maxiter: usize,
 ) -> PyResult<PyPlacePolesResult> {
     if method != "KNV0" {
-        return Err(value_error(format!(
+        return Err(argument_error(format!(
             "method must be \"KNV0\" (the one implemented; scipy's \"YT\" is not), got {method:?}"
         )));
     }
@@ -721,7 +721,7 @@ pub fn c2d<'py>(
     Ts: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<MatrixPair<'py>> {
     if method != "zoh" {
-        return Err(value_error(format!(
+        return Err(argument_error(format!(
             "c2d supports method=\"zoh\" only, got {method:?}"
         )));
     }
@@ -730,7 +730,7 @@ pub fn c2d<'py>(
         if let Some(sys_dt) = system_dt(A)?
             && sys_dt != 0.0
         {
-            return Err(value_error(format!(
+            return Err(argument_error(format!(
                 "c2d needs a continuous-time system, got one with dt = {sys_dt}"
             )));
         }
@@ -765,7 +765,7 @@ pub fn c2d<'py>(
     };
     let period: f64 = period
         .extract()
-        .map_err(|_| value_error(format!("dt must be a number, got {period}")))?;
+        .map_err(|_| argument_error(format!("dt must be a number, got {period}")))?;
     let dt = positive_scalar(period, "dt")?;
     let (ad, bd) = standstill_dynamics::c2d(&a, &b, dt).map_err(dynamics_error)?;
     Ok((matrix_to_py(py, &ad), matrix_to_py(py, &bd)))
@@ -899,13 +899,12 @@ fn estimator_args(
                  state-space system"
             )));
         }
-        let dt: Option<f64> =
-            match a.getattr("dt") {
-                Ok(dt) if !dt.is_none() => Some(dt.extract().map_err(|_| {
-                    value_error(format!("the system's dt must be a number, got {dt}"))
-                })?),
-                _ => None,
-            };
+        let dt: Option<f64> = match a.getattr("dt") {
+            Ok(dt) if !dt.is_none() => Some(dt.extract().map_err(|_| {
+                argument_error(format!("the system's dt must be a number, got {dt}"))
+            })?),
+            _ => None,
+        };
         (
             matrix(&a.getattr("A")?, "sys.A")?,
             matrix(&a.getattr("B")?, "sys.B")?,
@@ -934,14 +933,14 @@ fn estimator_args(
     };
     let nx = expect_square(&a, "A")?;
     if g.nrows() != nx || g.ncols() == 0 {
-        return Err(value_error(format!(
+        return Err(dimension_error(format!(
             "G must have shape ({nx}, k) with k >= 1 to match A of shape ({nx}, {nx}), got \
              shape {}",
             shape_text(&[g.nrows(), g.ncols()])
         )));
     }
     if c.ncols() != nx || c.nrows() == 0 {
-        return Err(value_error(format!(
+        return Err(dimension_error(format!(
             "C must have shape (p, {nx}) with p >= 1 to match A of shape ({nx}, {nx}), got \
              shape {}",
             shape_text(&[c.nrows(), c.ncols()])
@@ -1056,7 +1055,7 @@ pub fn dlqe<'py>(
 ) -> PyResult<Estimator<'py>> {
     let args = estimator_args("dlqe", A, G, C, QN, RN, NN)?;
     if args.dt == Some(0.0) {
-        return Err(value_error(
+        return Err(argument_error(
             "dlqe needs a discrete-time system, got one with dt = 0 (use lqe)",
         ));
     }

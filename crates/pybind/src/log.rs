@@ -241,7 +241,7 @@ pub(crate) fn log_path(log: &Bound<'_, PyAny>) -> PyResult<PathBuf> {
         return Ok(PathBuf::from(read.get().file()));
     }
     log.extract::<PathBuf>().map_err(|_| {
-        crate::errors::value_error(format!(
+        crate::errors::argument_error(format!(
             "log must be a path (str or os.PathLike) or a standstill.Log, got {}",
             log.get_type()
                 .name()

@@ -14,7 +14,7 @@ use crate::convert::{
     MatrixPair, finite_scalar, json_to_py, matrix, matrix_to_py, positive_scalar, real_array,
     shape_text, vec_to_py, vector,
 };
-use crate::errors::{SolverError, dynamics_error, value_error};
+use crate::errors::{SolverError, argument_error, dimension_error, dynamics_error, value_error};
 use crate::plant::{LINEAR_MAX_INPUTS, LINEAR_MAX_STATES, PaddedLinear, Plant, pad, with_plant};
 use crate::simulate::{self, CallableFailure, Failure, Feedforward, Method, Request};
 
@@ -103,7 +103,7 @@ pub(crate) fn parse_method(method: &str) -> PyResult<Method> {
     match method {
         "rk4" => Ok(Method::Rk4),
         "dopri5" => Ok(Method::Dopri5),
-        other => Err(value_error(format!(
+        other => Err(argument_error(format!(
             "method must be \"rk4\" or \"dopri5\", got {other:?}"
         ))),
     }
@@ -113,13 +113,15 @@ pub(crate) fn parse_method(method: &str) -> PyResult<Method> {
 pub(crate) fn sample_count(t_final: f64, dt: f64) -> PyResult<usize> {
     let t_final = finite_scalar(t_final, "t_final")?;
     if t_final < 0.0 {
-        return Err(value_error(format!("t_final must be >= 0, got {t_final}")));
+        return Err(argument_error(format!(
+            "t_final must be >= 0, got {t_final}"
+        )));
     }
     let dt = positive_scalar(dt, "dt")?;
     // A relative tolerance so that t_final = 10, dt = 0.001 gives 10001 samples.
     let steps = (t_final / dt * (1.0 + 1e-12)).floor();
     if steps.is_nan() || steps + 1.0 > MAX_SAMPLES as f64 {
-        return Err(value_error(format!(
+        return Err(argument_error(format!(
             "t_final / dt = {} steps is more than the limit of {MAX_SAMPLES} samples",
             t_final / dt
         )));
@@ -628,7 +630,7 @@ impl PyModel {
                     .to_owned();
                 Ok(Feedforward::Samples(samples))
             }
-            _ => Err(value_error(format!(
+            _ => Err(dimension_error(format!(
                 "u must have shape {} (constant) or {} (one column per sample), got shape {}",
                 shape_text(&[self.nu]),
                 shape_text(&[self.nu, n_samples]),
@@ -647,7 +649,7 @@ pub(crate) fn linear_from(
 ) -> PyResult<PyModel> {
     let (nx, nu) = (a.nrows(), b.ncols());
     if nx > LINEAR_MAX_STATES || nu > LINEAR_MAX_INPUTS {
-        return Err(value_error(format!(
+        return Err(dimension_error(format!(
             "a linear model may have at most {LINEAR_MAX_STATES} states and \
              {LINEAR_MAX_INPUTS} inputs, got A of shape {} and B of shape {}",
             shape_text(&[a.nrows(), a.ncols()]),
@@ -811,7 +813,7 @@ pub fn linear_model(
     let n = crate::convert::expect_square(&a, "A")?;
     let b = matrix(B, "B")?;
     if b.nrows() != n || b.ncols() == 0 {
-        return Err(value_error(format!(
+        return Err(dimension_error(format!(
             "B must have shape ({n}, m) with m >= 1 to match A, got shape {}",
             shape_text(&[b.nrows(), b.ncols()])
         )));
@@ -830,7 +832,7 @@ fn names_arg(
 ) -> PyResult<Vec<String>> {
     match names {
         Some(names) if names.len() == count => Ok(names),
-        Some(names) => Err(value_error(format!(
+        Some(names) => Err(dimension_error(format!(
             "{what} must have {count} entries, got {}",
             names.len()
         ))),

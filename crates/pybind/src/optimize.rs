@@ -21,7 +21,7 @@ use standstill_paper::ClaimsSettings;
 
 use crate::closed_loop::{PyClosedLoop, run_data};
 use crate::convert::{VectorPair, json_to_py, positive_scalar, vec_to_py, vector};
-use crate::errors::{control_error, value_error};
+use crate::errors::{argument_error, control_error, value_error};
 use crate::models::PyModel;
 use crate::settings::{overlay, to_dict};
 
@@ -106,7 +106,7 @@ impl PyDesignProblem {
             Problem::Dlqr(_) => {
                 let d = preset
                     .dlqr
-                    .ok_or_else(|| value_error("the preset has no DLQR study"))?;
+                    .ok_or_else(|| argument_error("the preset has no DLQR study"))?;
                 d.q_diag
                     .iter()
                     .chain(std::iter::once(&d.r))
@@ -400,16 +400,17 @@ fn run_for(objective: &Bound<'_, PyAny>, bounds: Option<&Bound<'_, PyAny>>) -> P
     };
     let bounds = match (bounds, default_bounds) {
         (Some(b), _) => {
-            let (lower, upper): (Bound<'_, PyAny>, Bound<'_, PyAny>) = b
-                .extract()
-                .map_err(|_| value_error("bounds must be a pair (lower, upper) of 1-D arrays"))?;
+            let (lower, upper): (Bound<'_, PyAny>, Bound<'_, PyAny>) =
+                b.extract().map_err(|_| {
+                    argument_error("bounds must be a pair (lower, upper) of 1-D arrays")
+                })?;
             let lower = vector(&lower, "bounds[0] (lower)", None)?;
             let upper = vector(&upper, "bounds[1] (upper)", Some(lower.len()))?;
             Bounds::new(lower, upper).map_err(control_error)?
         }
         (None, Some(b)) => b,
         (None, None) => {
-            return Err(value_error(
+            return Err(argument_error(
                 "bounds are required with a callable objective: bounds=(lower, upper)",
             ));
         }

@@ -8,7 +8,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 use serde_json::Value;
 
-use crate::errors::value_error;
+use crate::errors::{argument_error, value_error};
 
 /// A Python value (numbers, bools, strings, lists, dicts, None) as JSON.
 pub fn py_to_json(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Value> {
@@ -36,7 +36,7 @@ pub fn py_to_json(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Value> {
         for (key, value) in dict.iter() {
             let key: String = key
                 .extract()
-                .map_err(|_| value_error(format!("{what}: keys must be strings")))?;
+                .map_err(|_| argument_error(format!("{what}: keys must be strings")))?;
             let inner = format!("{what}.{key}");
             map.insert(key, py_to_json(&value, &inner)?);
         }
@@ -61,7 +61,7 @@ pub fn py_to_json(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Value> {
     if let Ok(v) = obj.extract::<f64>() {
         return py_to_json(&PyFloat::new(obj.py(), v).into_any(), what);
     }
-    Err(value_error(format!(
+    Err(argument_error(format!(
         "{what}: cannot use a value of type {}",
         obj.get_type().name()?
     )))
@@ -79,17 +79,17 @@ pub fn overlay<T: Serialize + DeserializeOwned>(
     let Value::Object(mut base) =
         serde_json::to_value(&default).map_err(|e| value_error(e.to_string()))?
     else {
-        return Err(value_error(format!("{what}: not a settings struct")));
+        return Err(argument_error(format!("{what}: not a settings struct")));
     };
     for (key, value) in overrides.iter() {
         let key: String = key
             .extract()
-            .map_err(|_| value_error(format!("{what}: keys must be strings")))?;
+            .map_err(|_| argument_error(format!("{what}: keys must be strings")))?;
         if !base.contains_key(&key) {
             let mut known: Vec<&String> = base.keys().collect();
             known.sort();
             let known: Vec<&str> = known.iter().map(|s| s.as_str()).collect();
-            return Err(value_error(format!(
+            return Err(argument_error(format!(
                 "{what}: unknown key {key:?}; known keys: {}",
                 known.join(", ")
             )));
@@ -97,7 +97,7 @@ pub fn overlay<T: Serialize + DeserializeOwned>(
         let inner = format!("{what}[{key:?}]");
         base.insert(key, py_to_json(&value, &inner)?);
     }
-    serde_json::from_value(Value::Object(base)).map_err(|e| value_error(format!("{what}: {e}")))
+    serde_json::from_value(Value::Object(base)).map_err(|e| argument_error(format!("{what}: {e}")))
 }
 
 /// The settings as a Python dict (for showing the defaults).
