@@ -19,11 +19,12 @@ Examples
 True
 """
 
-from ._errors import ArgumentError, DimensionError
 from ._core import (
+    ArgumentError,
     BatchTrajectory,
     ClosedLoopResult,
     DesignProblem,
+    DimensionError,
     Log,
     Model,
     OptimizeResult,

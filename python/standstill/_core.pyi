@@ -17,6 +17,20 @@ __version__: str
 class SolverError(ValueError):
     """A solver found no solution or did not converge (the message says why)."""
 
+class DimensionError(ValueError):
+    """An array argument has the wrong shape or number of dimensions.
+
+    Defined in ``standstill._errors``. While python-control is imported, the instance
+    raised also derives from ``control.ControlDimension``.
+    """
+
+class ArgumentError(ValueError):
+    """An argument is not one of the accepted values or combinations.
+
+    Defined in ``standstill._errors``. While python-control is imported, the instance
+    raised also derives from ``control.ControlArgument`` (a ``TypeError``).
+    """
+
 class Model:
     """A continuous-time model ``x' = f(x, u)``: a bicycle or a linear model."""
 

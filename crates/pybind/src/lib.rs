@@ -36,6 +36,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("SolverError", py.get_type::<errors::SolverError>())?;
+    // The bad-input classes are Python classes (they take python-control's types on
+    // while `control` is imported, see `errors`); exported here with the rest.
+    let classes = py.import("standstill._errors")?;
+    m.add("DimensionError", classes.getattr("DimensionError")?)?;
+    m.add("ArgumentError", classes.getattr("ArgumentError")?)?;
     m.add_class::<models::PyModel>()?;
     m.add_class::<models::PyTrajectory>()?;
     m.add_function(wrap_pyfunction!(models::presets, m)?)?;
