@@ -20,9 +20,11 @@ True
 """
 
 from ._core import (
+    ArgumentError,
     BatchTrajectory,
     ClosedLoopResult,
     DesignProblem,
+    DimensionError,
     Log,
     Model,
     OptimizeResult,
@@ -70,9 +72,11 @@ from ._core import (
 )
 
 __all__ = [
+    "ArgumentError",
     "BatchTrajectory",
     "ClosedLoopResult",
     "DesignProblem",
+    "DimensionError",
     "Log",
     "Model",
     "OptimizeResult",
