@@ -24,10 +24,20 @@ fn deploy() -> PathBuf {
 fn localized(unit: &str, dir: &Path) -> PathBuf {
     let text = std::fs::read_to_string(deploy().join(unit)).expect("read the unit");
     let config = deploy().join("standstilld.toml");
-    let text = text.replace("/usr/local/bin/standstilld", BIN).replace(
-        "/etc/standstill/standstilld.toml",
-        &config.display().to_string(),
-    );
+    // `verify` checks that each ExecStart= program exists: the daemon's binary stands
+    // in for the VESC driver's, which this crate's tests cannot name (another
+    // package's binary), and the shipped vesc.toml for its file.
+    let text = text
+        .replace("/usr/local/bin/standstill-vesc", BIN)
+        .replace("/usr/local/bin/standstilld", BIN)
+        .replace(
+            "/etc/standstill/standstilld.toml",
+            &config.display().to_string(),
+        )
+        .replace(
+            "/etc/standstill/vesc.toml",
+            &deploy().join("vesc.toml").display().to_string(),
+        );
     let path = dir.join(unit);
     std::fs::write(&path, text).expect("write the unit copy");
     path
@@ -66,7 +76,11 @@ fn setting<'a>(text: &'a str, key: &str) -> Option<&'a str> {
 #[test]
 fn the_units_verify_clean_and_are_hardened() {
     let dir = scratch_dir("units");
-    for unit in ["standstilld.service", "standstill-sim.service"] {
+    for unit in [
+        "standstilld.service",
+        "standstill-sim.service",
+        "standstill-vesc.service",
+    ] {
         let path = localized(unit, &dir);
         let verify = analyze(&["verify", &path.display().to_string()]);
         let stderr = String::from_utf8_lossy(&verify.stderr);

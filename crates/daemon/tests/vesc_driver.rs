@@ -42,7 +42,12 @@ impl Plant for Bicycle {
         self.voltage_v = voltage_v;
         self.free |= voltage_v != 0.0;
         if self.free && self.x[state::ROLL].abs() < 80f64.to_radians() {
-            self.x = rk4_step(&self.model, &self.x, &SVector::<f64, 1>::new(voltage_v), dt_s);
+            self.x = rk4_step(
+                &self.model,
+                &self.x,
+                &SVector::<f64, 1>::new(voltage_v),
+                dt_s,
+            );
         }
     }
     fn pendulum_angle_rad(&self) -> f64 {
@@ -53,8 +58,14 @@ impl Plant for Bicycle {
         self.x[4] / self.torque_constant_nm_per_a
     }
     fn imu(&self) -> ([f64; 3], [f64; 3]) {
-        let x_dot = self.model.f(&self.x, &SVector::<f64, 1>::new(self.voltage_v));
-        let r = self.imu.reading(self.x[state::ROLL], self.x[state::ROLL_RATE], x_dot[state::ROLL_RATE]);
+        let x_dot = self
+            .model
+            .f(&self.x, &SVector::<f64, 1>::new(self.voltage_v));
+        let r = self.imu.reading(
+            self.x[state::ROLL],
+            self.x[state::ROLL_RATE],
+            x_dot[state::ROLL_RATE],
+        );
         (r.gyro_rad_s, r.accel_m_s2)
     }
 }
@@ -132,26 +143,53 @@ fn the_vesc_driver_is_armed_commanded_and_zeroed_when_the_daemon_dies() {
     wait_for_status(&prefix, Duration::from_secs(20), "estimating", |s| {
         s["estimator_converged"] == true
     });
-    assert!(vesc.duties().iter().all(|&(_, d)| d == 0.0), "it moved before the arm");
+    assert!(
+        vesc.duties().iter().all(|&(_, d)| d == 0.0),
+        "it moved before the arm"
+    );
     arm(&prefix);
     let armed = daemon_status(&prefix).expect("the daemon answers");
     let from = status_tick(&armed);
-    wait_for_status(&prefix, Duration::from_secs(20), "balancing for 0.5 s", |s| {
-        assert_eq!(s["faults"], 0, "the daemon went safe: {s}");
-        s["mode"] == "balancing" && status_tick(s) > from + 50
-    });
-    let moving: Vec<f64> = vesc.duties().iter().map(|&(_, d)| d).filter(|d| *d != 0.0).collect();
-    assert!(!moving.is_empty(), "the daemon's voltage never reached the VESC");
-    assert!(moving.iter().all(|d| d.abs() <= 24.0 / SUPPLY_V), "beyond the limit: {moving:?}");
+    wait_for_status(
+        &prefix,
+        Duration::from_secs(20),
+        "balancing for 0.5 s",
+        |s| {
+            assert_eq!(s["faults"], 0, "the daemon went safe: {s}");
+            s["mode"] == "balancing" && status_tick(s) > from + 50
+        },
+    );
+    let moving: Vec<f64> = vesc
+        .duties()
+        .iter()
+        .map(|&(_, d)| d)
+        .filter(|d| *d != 0.0)
+        .collect();
+    assert!(
+        !moving.is_empty(),
+        "the daemon's voltage never reached the VESC"
+    );
+    assert!(
+        moving.iter().all(|d| d.abs() <= 24.0 / SUPPLY_V),
+        "beyond the limit: {moving:?}"
+    );
 
     run.kill().expect("SIGKILL run"); // no last command
     let _ = run.wait();
     let deadline = std::time::Instant::now() + Duration::from_secs(10);
     let expired = loop {
-        if let Some(&e) = expiries.lock().ok().and_then(|e| e.first().copied()).as_ref() {
+        if let Some(&e) = expiries
+            .lock()
+            .ok()
+            .and_then(|e| e.first().copied())
+            .as_ref()
+        {
             break e;
         }
-        assert!(std::time::Instant::now() < deadline, "the command never ran out");
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the command never ran out"
+        );
         std::thread::sleep(Duration::from_millis(20));
     };
     let (noticed_ns, valid_until_ns, duty) = expired;
@@ -164,16 +202,33 @@ fn the_vesc_driver_is_armed_commanded_and_zeroed_when_the_daemon_dies() {
     );
     // The VESC got the zero duty then, and nothing but zero after.
     let duties = vesc.duties();
-    let after: Vec<f64> = duties.iter().filter(|&&(t, _)| t >= noticed_ns).map(|&(_, d)| d).collect();
+    let after: Vec<f64> = duties
+        .iter()
+        .filter(|&&(t, _)| t >= noticed_ns)
+        .map(|&(_, d)| d)
+        .collect();
     assert!(!after.is_empty(), "no duty after the expiry");
-    assert!(after.iter().all(|&d| d == 0.0), "it moved after the daemon died: {after:?}");
-    let first_zero = duties.iter().find(|&&(t, d)| t >= valid_until_ns && d == 0.0).expect("a zero");
-    assert!(first_zero.0 - valid_until_ns < 60_000_000, "the VESC got zero late");
+    assert!(
+        after.iter().all(|&d| d == 0.0),
+        "it moved after the daemon died: {after:?}"
+    );
+    let first_zero = duties
+        .iter()
+        .find(|&&(t, d)| t >= valid_until_ns && d == 0.0)
+        .expect("a zero");
+    assert!(
+        first_zero.0 - valid_until_ns < 60_000_000,
+        "the VESC got zero late"
+    );
 
     stop.store(true, Ordering::Relaxed);
     let missed = driver.join().expect("the driver's thread");
     assert_eq!(missed, 0, "the VESC always replied");
-    assert_eq!(vesc.duties().last().map(|&(_, d)| d), Some(0.0), "stopped at zero");
+    assert_eq!(
+        vesc.duties().last().map(|&(_, d)| d),
+        Some(0.0),
+        "stopped at zero"
+    );
     drop(imu);
     let _ = std::fs::remove_dir_all(&dir);
 }

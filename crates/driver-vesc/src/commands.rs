@@ -31,7 +31,9 @@ pub fn set_duty(duty: f64) -> Vec<u8> {
 /// The duty cycle a `COMM_SET_DUTY` payload asks for, if it is one.
 pub fn parse_set_duty(payload: &[u8]) -> Option<f64> {
     match payload {
-        [COMM_SET_DUTY, a, b, c, d] => Some(f64::from(i32::from_be_bytes([*a, *b, *c, *d])) / 100_000.0),
+        [COMM_SET_DUTY, a, b, c, d] => {
+            Some(f64::from(i32::from_be_bytes([*a, *b, *c, *d])) / 100_000.0)
+        }
         _ => None,
     }
 }
@@ -84,7 +86,12 @@ impl Values {
         let temp_fet_c = i16_of(10.0);
         let temp_motor_c = i16_of(10.0);
         let i32_at = |at: &mut usize| {
-            let v = i32::from_be_bytes([payload[*at], payload[*at + 1], payload[*at + 2], payload[*at + 3]]);
+            let v = i32::from_be_bytes([
+                payload[*at],
+                payload[*at + 1],
+                payload[*at + 2],
+                payload[*at + 3],
+            ]);
             *at += 4;
             v
         };
@@ -171,8 +178,15 @@ mod tests {
         assert_eq!(v.input_voltage_v, 24.1);
         assert_eq!(v.tachometer, -77);
         assert_eq!(v.fault_code, 3);
-        assert!(Values::parse(&p[..VALUES_LENGTH - 1]).is_none(), "too short");
-        assert_eq!(Values::parse(&v.encode()), Some(v), "what encode writes parses back");
+        assert!(
+            Values::parse(&p[..VALUES_LENGTH - 1]).is_none(),
+            "too short"
+        );
+        assert_eq!(
+            Values::parse(&v.encode()),
+            Some(v),
+            "what encode writes parses back"
+        );
     }
 
     #[test]

@@ -84,12 +84,7 @@ impl VescConfig {
         };
         let text = std::fs::read_to_string(path).map_err(|e| error("(file)", e.to_string()))?;
         let mut config: Self = toml::from_str(&text).map_err(|e| {
-            let key = e
-                .message()
-                .split('`')
-                .nth(1)
-                .unwrap_or("(file)")
-                .to_owned();
+            let key = e.message().split('`').nth(1).unwrap_or("(file)").to_owned();
             error(&key, e.message().to_owned())
         })?;
         let base = path.parent().unwrap_or(Path::new("."));
@@ -103,33 +98,57 @@ impl VescConfig {
                 *p = base.join(&*p);
             }
         }
-        config.validate().map_err(|(key, problem)| error(key, problem))?;
+        config
+            .validate()
+            .map_err(|(key, problem)| error(key, problem))?;
         Ok(config)
     }
 
     fn validate(&self) -> Result<(), (&'static str, String)> {
         if !crate::serial::BAUD_RATES.contains(&self.baud) {
-            return Err(("baud", format!("{} is not one of {:?}", self.baud, crate::serial::BAUD_RATES)));
+            return Err((
+                "baud",
+                format!(
+                    "{} is not one of {:?}",
+                    self.baud,
+                    crate::serial::BAUD_RATES
+                ),
+            ));
         }
         if self.counts_per_rev == 0 {
             return Err(("counts_per_rev", "must be positive".into()));
         }
-        for (key, sign) in [("encoder_sign", self.encoder_sign), ("motor_sign", self.motor_sign)] {
+        for (key, sign) in [
+            ("encoder_sign", self.encoder_sign),
+            ("motor_sign", self.motor_sign),
+        ] {
             if sign != 1.0 && sign != -1.0 {
                 return Err((key, format!("must be 1 or -1, not {sign}")));
             }
         }
         if self.imu_axis_signs.iter().any(|&s| s != 1.0 && s != -1.0) {
-            return Err(("imu_axis_signs", format!("each must be 1 or -1, not {:?}", self.imu_axis_signs)));
+            return Err((
+                "imu_axis_signs",
+                format!("each must be 1 or -1, not {:?}", self.imu_axis_signs),
+            ));
         }
         if !(self.voltage_limit_v.is_finite() && self.voltage_limit_v > 0.0) {
-            return Err(("voltage_limit_v", format!("must be positive, not {}", self.voltage_limit_v)));
+            return Err((
+                "voltage_limit_v",
+                format!("must be positive, not {}", self.voltage_limit_v),
+            ));
         }
         if !(self.rate_hz.is_finite() && (10.0..=5000.0).contains(&self.rate_hz)) {
-            return Err(("rate_hz", format!("must be within [10, 5000], not {}", self.rate_hz)));
+            return Err((
+                "rate_hz",
+                format!("must be within [10, 5000], not {}", self.rate_hz),
+            ));
         }
         if !(1..=1000).contains(&self.reply_timeout_ms) {
-            return Err(("reply_timeout_ms", format!("must be within [1, 1000], not {}", self.reply_timeout_ms)));
+            return Err((
+                "reply_timeout_ms",
+                format!("must be within [1, 1000], not {}", self.reply_timeout_ms),
+            ));
         }
         Ok(())
     }

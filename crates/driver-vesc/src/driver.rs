@@ -7,11 +7,11 @@ use standstill_driver::contract::{
 };
 use standstill_driver::{DriverLink, DriverSettings, SampleKind, monotonic_ns};
 
+use crate::VescError;
 use crate::commands::{self, COMM_GET_VALUES, Values};
 use crate::config::VescConfig;
 use crate::imu::IioImu;
 use crate::serial::SerialLine;
-use crate::VescError;
 
 /// Below this supply voltage the VESC's duty cannot be computed: the motor gets none.
 const MIN_SUPPLY_V: f64 = 1.0;
@@ -89,7 +89,9 @@ impl VescDriver {
     /// known), with the motor's sign.
     fn duty_of(&self, voltage_v: f64) -> f64 {
         match self.supply_v {
-            Some(supply_v) if supply_v >= MIN_SUPPLY_V => self.config.motor_sign * voltage_v / supply_v,
+            Some(supply_v) if supply_v >= MIN_SUPPLY_V => {
+                self.config.motor_sign * voltage_v / supply_v
+            }
             _ => 0.0,
         }
     }
@@ -106,7 +108,9 @@ impl VescDriver {
         self.line.send(&commands::set_duty(duty))?;
         let asked_ns = monotonic_ns();
         self.line.send(&commands::get_values())?;
-        let reply = self.line.receive(COMM_GET_VALUES, self.config.reply_timeout_ms)?;
+        let reply = self
+            .line
+            .receive(COMM_GET_VALUES, self.config.reply_timeout_ms)?;
         let answered_ns = monotonic_ns();
         let values = reply.as_deref().and_then(Values::parse);
         let imu_ns = monotonic_ns();

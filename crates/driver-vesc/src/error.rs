@@ -41,8 +41,7 @@ impl VescError {
     pub fn is_config_error(&self) -> bool {
         matches!(
             self,
-            Self::Config { .. }
-                | Self::Driver(standstill_driver::DriverError::Settings { .. })
+            Self::Config { .. } | Self::Driver(standstill_driver::DriverError::Settings { .. })
         )
     }
 }

@@ -15,7 +15,7 @@
 //! - [`commands`]: the commands and the telemetry reply;
 //! - [`serial`]: the tty in raw mode;
 //! - [`imu`]: the IIO IMU;
-//! - [`config`]: `vesc.toml`;
+//! - [`config`]: the driver's file, `vesc.toml`;
 //! - [`driver`]: the loop's period;
 //! - [`simulated`]: a simulated VESC on a pty pair, for the tests and for trying the
 //!   driver without hardware.

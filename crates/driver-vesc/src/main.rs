@@ -46,11 +46,15 @@ fn run(cli: &Cli) -> Result<(), VescError> {
     let mut signals = SigSet::empty();
     signals.add(Signal::SIGTERM);
     signals.add(Signal::SIGINT);
-    let os = |context: &str, e: nix::errno::Errno| VescError::Driver(standstill_driver::DriverError::Os {
-        context: context.into(),
-        source: e.into(),
-    });
-    signals.thread_block().map_err(|e| os("blocking SIGTERM/SIGINT", e))?;
+    let os = |context: &str, e: nix::errno::Errno| {
+        VescError::Driver(standstill_driver::DriverError::Os {
+            context: context.into(),
+            source: e.into(),
+        })
+    };
+    signals
+        .thread_block()
+        .map_err(|e| os("blocking SIGTERM/SIGINT", e))?;
     let signal_fd = SignalFd::with_flags(&signals, SfdFlags::SFD_NONBLOCK)
         .map_err(|e| os("creating the signal descriptor", e))?;
 
@@ -92,11 +96,17 @@ fn run(cli: &Cli) -> Result<(), VescError> {
             emit("dead_man_cleared", serde_json::json!({}));
         }
         if period.missed_reply && !silent {
-            emit("vesc_silent", serde_json::json!({ "missed_replies": driver.missed_replies() }));
+            emit(
+                "vesc_silent",
+                serde_json::json!({ "missed_replies": driver.missed_replies() }),
+            );
         }
         silent = period.missed_reply;
         if period.fault_code != 0 {
-            emit("vesc_fault", serde_json::json!({ "fault_code": period.fault_code }));
+            emit(
+                "vesc_fault",
+                serde_json::json!({ "fault_code": period.fault_code }),
+            );
         }
         deadline_ns += period_ns;
         let now_ns = monotonic_ns();
@@ -108,7 +118,10 @@ fn run(cli: &Cli) -> Result<(), VescError> {
         }
     }
     driver.stop_motor()?;
-    emit("stop", serde_json::json!({ "reason": reason, "missed_replies": driver.missed_replies() }));
+    emit(
+        "stop",
+        serde_json::json!({ "reason": reason, "missed_replies": driver.missed_replies() }),
+    );
     Ok(())
 }
 

@@ -30,7 +30,9 @@ fn baud_rate(baud: u32) -> Option<BaudRate> {
 }
 
 /// The speeds [`SerialLine::open`] accepts.
-pub const BAUD_RATES: [u32; 9] = [9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600, 1000000];
+pub const BAUD_RATES: [u32; 9] = [
+    9600, 19200, 38400, 57600, 115200, 230400, 460800, 921600, 1000000,
+];
 
 /// An open serial line with its decoder.
 #[derive(Debug)]
@@ -52,9 +54,8 @@ impl SerialLine {
             path: path.to_path_buf(),
             problem,
         };
-        let speed = baud_rate(baud).ok_or_else(|| {
-            error(format!("{baud} baud is not one of {BAUD_RATES:?}"))
-        })?;
+        let speed = baud_rate(baud)
+            .ok_or_else(|| error(format!("{baud} baud is not one of {BAUD_RATES:?}")))?;
         let file = OpenOptions::new()
             .read(true)
             .write(true)
@@ -145,7 +146,8 @@ impl SerialLine {
     /// Waits up to `timeout_ms` for the line to be ready for `what`.
     fn wait(&self, what: PollFlags, timeout_ms: u64) -> Result<bool, VescError> {
         let mut fds = [PollFd::new(self.file.as_fd(), what)];
-        let timeout = PollTimeout::try_from(timeout_ms.min(60_000) as i32).unwrap_or(PollTimeout::MAX);
+        let timeout =
+            PollTimeout::try_from(timeout_ms.min(60_000) as i32).unwrap_or(PollTimeout::MAX);
         match poll(&mut fds, timeout) {
             Ok(n) => Ok(n > 0),
             Err(nix::errno::Errno::EINTR) => Ok(false),

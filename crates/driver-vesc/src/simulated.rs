@@ -104,7 +104,15 @@ impl SimulatedVesc {
             let (seen, requests, stop) = (seen.clone(), requests.clone(), stop.clone());
             let master = File::from(pty.master);
             std::thread::spawn(move || {
-                serve(master, &plant, supply_v, counts_per_rev, &seen, &requests, &stop)
+                serve(
+                    master,
+                    &plant,
+                    supply_v,
+                    counts_per_rev,
+                    &seen,
+                    &requests,
+                    &stop,
+                )
             })
         };
         Ok(Self {
@@ -124,7 +132,10 @@ impl SimulatedVesc {
 
     /// Every duty cycle received, with its arrival (`CLOCK_MONOTONIC` ns).
     pub fn duties(&self) -> Vec<(u64, f64)> {
-        self.seen.lock().map(|s| s.duties.clone()).unwrap_or_default()
+        self.seen
+            .lock()
+            .map(|s| s.duties.clone())
+            .unwrap_or_default()
     }
 
     /// Telemetry requests answered.

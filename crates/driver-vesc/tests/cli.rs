@@ -29,13 +29,33 @@ fn vesc_toml(serial: &std::path::Path, iio: &std::path::Path, extra: &str) -> St
 fn a_wrong_key_or_a_daemon_in_ideal_mode_exits_2_naming_it() {
     let dir = scratch("bad");
     let cases = [
-        (vesc_toml("/dev/null".as_ref(), "iio".as_ref(), "counts_per_turn = 3\n"), "counts_per_turn", "sensors.mode = \"raw\"\n"),
-        (vesc_toml("/dev/null".as_ref(), "iio".as_ref(), "motor_sign = 2.0\n"), "motor_sign", "sensors.mode = \"raw\"\n"),
-        (vesc_toml("/dev/null".as_ref(), "iio".as_ref(), ""), "sensors.mode", "sensors.mode = \"ideal\"\n"),
+        (
+            vesc_toml(
+                "/dev/null".as_ref(),
+                "iio".as_ref(),
+                "counts_per_turn = 3\n",
+            ),
+            "counts_per_turn",
+            "sensors.mode = \"raw\"\n",
+        ),
+        (
+            vesc_toml("/dev/null".as_ref(), "iio".as_ref(), "motor_sign = 2.0\n"),
+            "motor_sign",
+            "sensors.mode = \"raw\"\n",
+        ),
+        (
+            vesc_toml("/dev/null".as_ref(), "iio".as_ref(), ""),
+            "sensors.mode",
+            "sensors.mode = \"ideal\"\n",
+        ),
     ];
     for (text, key, sensors) in cases {
         std::fs::write(dir.join("vesc.toml"), &text).expect("write");
-        std::fs::write(dir.join("standstilld.toml"), format!("[sensors]\n{sensors}")).expect("write");
+        std::fs::write(
+            dir.join("standstilld.toml"),
+            format!("[sensors]\n{sensors}"),
+        )
+        .expect("write");
         let output = Command::new(BIN)
             .arg("--config")
             .arg(dir.join("vesc.toml"))
@@ -63,7 +83,11 @@ fn without_a_daemon_it_polls_the_vesc_and_never_moves_the_motor() {
         ),
     )
     .expect("daemon config");
-    std::fs::write(dir.join("vesc.toml"), vesc_toml(vesc.serial_port(), imu.dir(), "")).expect("write");
+    std::fs::write(
+        dir.join("vesc.toml"),
+        vesc_toml(vesc.serial_port(), imu.dir(), ""),
+    )
+    .expect("write");
     let output = Command::new(BIN)
         .arg("--config")
         .arg(dir.join("vesc.toml"))
@@ -71,20 +95,46 @@ fn without_a_daemon_it_polls_the_vesc_and_never_moves_the_motor() {
         .output()
         .expect("run standstill-vesc");
     let stdout = String::from_utf8_lossy(&output.stdout);
-    assert!(output.status.success(), "{stdout} {}", String::from_utf8_lossy(&output.stderr));
-    let events: Vec<serde_json::Value> =
-        stdout.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
-    let start = events.iter().find(|e| e["event"] == "start").expect("a start event");
-    let stop = events.iter().find(|e| e["event"] == "stop").expect("a stop event");
+    assert!(
+        output.status.success(),
+        "{stdout} {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let events: Vec<serde_json::Value> = stdout
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect();
+    let start = events
+        .iter()
+        .find(|e| e["event"] == "start")
+        .expect("a start event");
+    let stop = events
+        .iter()
+        .find(|e| e["event"] == "stop")
+        .expect("a stop event");
     assert_eq!(stop["missed_replies"], 0, "{stdout}");
     // Its rate, by its own stamps: 200 Hz over the second it ran (less a margin for a
     // loaded machine, which makes it late, never early).
-    let ran_s = (stop["stamp_ns"].as_u64().unwrap_or(0) - start["stamp_ns"].as_u64().unwrap_or(0)) as f64 * 1e-9;
+    let ran_s = (stop["stamp_ns"].as_u64().unwrap_or(0) - start["stamp_ns"].as_u64().unwrap_or(0))
+        as f64
+        * 1e-9;
     let requests = vesc.requests() as f64;
-    assert!(requests <= 200.0 * ran_s + 2.0, "{requests} requests in {ran_s} s");
-    assert!(requests >= 0.5 * 200.0 * ran_s, "{requests} requests in {ran_s} s");
+    assert!(
+        requests <= 200.0 * ran_s + 2.0,
+        "{requests} requests in {ran_s} s"
+    );
+    assert!(
+        requests >= 0.5 * 200.0 * ran_s,
+        "{requests} requests in {ran_s} s"
+    );
     let duties = vesc.duties();
-    assert!(duties.len() as f64 >= requests, "a duty before each request");
-    assert!(duties.iter().all(|&(_, d)| d == 0.0), "nothing commanded it, yet it moved");
+    assert!(
+        duties.len() as f64 >= requests,
+        "a duty before each request"
+    );
+    assert!(
+        duties.iter().all(|&(_, d)| d == 0.0),
+        "nothing commanded it, yet it moved"
+    );
     let _ = std::fs::remove_dir_all(dir);
 }
