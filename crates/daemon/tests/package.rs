@@ -2,8 +2,9 @@
 //! path it installs, with its mode and owner; the configuration a conffile; unpacked
 //! into a scratch root, `systemd-sysusers --root` and `systemd-tmpfiles --root --create`
 //! make the user, the operators' group and the directories there, `systemd-analyze
-//! verify --root` finds the units clean (the packaged binary in their `ExecStart=`), and
-//! the packaged binary checks the packaged configuration.
+//! verify --root` finds the units clean (the packaged binary in their `ExecStart=`),
+//! the packaged binary checks the packaged configuration, and the C example driver
+//! builds with pkg-config's flags against the packaged driver kit and runs on it.
 
 mod common;
 
@@ -46,12 +47,22 @@ fn id_in(file: &Path, name: &str) -> u32 {
 #[test]
 fn the_package_installs_its_files_with_their_modes_and_sets_up_a_scratch_root() {
     let dir = scratch_dir("package");
+    // The driver kit's C library, built next to this test (the daemon's tests depend on
+    // standstill-driver-c).
+    let exe = std::env::current_exe().expect("the test's path");
+    let libraries = exe
+        .parent()
+        .expect("the deps directory")
+        .display()
+        .to_string();
     let printed = run_checked(
         "python3",
         &[
             &repository().join("scripts/build-deb").display().to_string(),
             "--binary",
             BIN,
+            "--driver-lib",
+            &libraries,
             "--out",
             &dir.display().to_string(),
             "--compression",
@@ -66,6 +77,26 @@ fn the_package_installs_its_files_with_their_modes_and_sets_up_a_scratch_root() 
 
     // Exactly these files, root's, with these modes; directories 0755.
     let listed = contents(&deb);
+    let libdir = listed
+        .keys()
+        .find_map(|p| p.strip_suffix("/libstandstill_driver.so"))
+        .unwrap_or_else(|| panic!("no libstandstill_driver.so in {listed:?}"))
+        .to_owned();
+    assert!(
+        libdir.starts_with("/usr/lib/") && libdir.ends_with("-linux-gnu"),
+        "{libdir}"
+    );
+    let kit_files = [
+        format!("{libdir}/libstandstill_driver.so"),
+        format!("{libdir}/libstandstill_driver.a"),
+        format!("{libdir}/pkgconfig/standstill-driver.pc"),
+        "/usr/include/standstill/standstill_ipc.h".to_owned(),
+        "/usr/include/standstill/standstill_driver.h".to_owned(),
+    ];
+    let kit: Vec<(&str, &str)> = kit_files
+        .iter()
+        .map(|p| (p.as_str(), "-rw-r--r--"))
+        .collect();
     let expected_files = [
         ("/usr/bin/standstilld", "-rwxr-xr-x"),
         ("/usr/lib/systemd/system/standstilld.service", "-rw-r--r--"),
@@ -88,6 +119,7 @@ fn the_package_installs_its_files_with_their_modes_and_sets_up_a_scratch_root() 
             "-rw-r--r--",
         ),
     ];
+    let expected_files: Vec<(&str, &str)> = expected_files.into_iter().chain(kit).collect();
     for (path, (mode, owner)) in &listed {
         assert_eq!(owner, "root/root", "{path}");
         if mode.starts_with('d') {
@@ -101,8 +133,11 @@ fn the_package_installs_its_files_with_their_modes_and_sets_up_a_scratch_root() 
             );
         }
     }
-    for (path, _) in expected_files {
-        assert!(listed.contains_key(path), "{path} not packaged: {listed:?}");
+    for (path, _) in &expected_files {
+        assert!(
+            listed.contains_key(*path),
+            "{path} not packaged: {listed:?}"
+        );
     }
     let fields = run_checked(
         "dpkg-deb",
@@ -183,6 +218,51 @@ fn the_package_installs_its_files_with_their_modes_and_sets_up_a_scratch_root() 
         "{service}"
     );
     assert!(!service.contains("/usr/local/bin"), "{service}");
+
+    // A C driver builds against the installed kit as pkg-config says (the scratch root
+    // as the system root), and runs on its library.
+    let pc_dir = root.join(libdir.trim_start_matches('/')).join("pkgconfig");
+    let flags = Command::new("pkg-config")
+        .args(["--cflags", "--libs", "standstill-driver"])
+        .env("PKG_CONFIG_LIBDIR", &pc_dir)
+        .env("PKG_CONFIG_SYSROOT_DIR", &root)
+        .output()
+        .expect("pkg-config");
+    let flags = String::from_utf8_lossy(&flags.stdout).into_owned();
+    assert!(flags.contains("-lstandstill_driver"), "{flags}");
+    let driver = dir.join("example_driver");
+    let mut cc = Command::new(std::env::var("CC").unwrap_or_else(|_| "cc".to_owned()));
+    cc.args(["-std=c11", "-Wall", "-Werror", "-o"])
+        .arg(&driver)
+        .arg(repository().join("crates/driver-c/examples/example_driver.c"))
+        .args(flags.split_whitespace())
+        .arg("-lm")
+        .arg(format!(
+            "-Wl,-rpath,{}",
+            root.join(libdir.trim_start_matches('/')).display()
+        ));
+    let built = cc.output().expect("cc");
+    assert!(
+        built.status.success(),
+        "{}",
+        String::from_utf8_lossy(&built.stderr)
+    );
+    let alone = Command::new(&driver)
+        .args([
+            "--prefix",
+            &format!("standstill-test-package-{}", std::process::id()),
+            "--seconds",
+            "0.05",
+        ])
+        .output()
+        .expect("run the example");
+    assert!(
+        alone.status.success()
+            && String::from_utf8_lossy(&alone.stdout).contains("\"event\":\"stop\""),
+        "{} {}",
+        String::from_utf8_lossy(&alone.stdout),
+        String::from_utf8_lossy(&alone.stderr)
+    );
 
     // The packaged binary checks the packaged configuration.
     run_checked(
