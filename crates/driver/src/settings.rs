@@ -172,13 +172,14 @@ impl DriverSettings {
         }
         let prefix = &self.ipc.service_prefix;
         if prefix.is_empty()
+            || prefix.len() > 200
             || !prefix
                 .chars()
                 .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '/' | '.'))
         {
             return Err(error(
                 "ipc.service_prefix",
-                format!("`{prefix}`: use letters, digits and `_ - / .` only"),
+                format!("`{prefix}` must be 1-200 characters of [A-Za-z0-9/_.-]"),
             ));
         }
         if let Some(dir) = &self.ipc.runtime_dir
