@@ -2,10 +2,10 @@
 fresh virtualenv (pip builds it from source with cargo), imports and solves a Riccati
 equation whose solution is checked by its residual.
 
-It takes minutes the first time (a release build of the Rust workspace from the sdist's
-sources); the build's target directory is kept in target/sdist-test/cargo, so that a
-later run rebuilds only what changed (measured on the 2-core development machine,
-shared: 4 min 50 s with an empty target/sdist-test, 17 s again). STANDSTILL_SKIP_SDIST_TEST=1
+It builds in the workspace's target directory, after scripts/setup-python's release
+build of the wheel: the registry's crates are reused and only the sdist's own crates
+(at the sdist's paths) are compiled again (measured on the 2-core development machine:
+75 s; with a target directory of its own it took 4 min 50 s). STANDSTILL_SKIP_SDIST_TEST=1
 skips it locally; scripts/test (CI) runs it.
 """
 
@@ -142,7 +142,11 @@ def test_the_sdist_builds_installs_and_solves(tmp_path):
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)
     python = venv / "bin" / "python"
-    env = dict(os.environ, CARGO_TARGET_DIR=str(WORK / "cargo"))
+    # The workspace's own target directory: the dependencies from the registry were
+    # built there for the same profile and features by `maturin develop --release`
+    # (scripts/setup-python) and are reused; only the sdist's own crates (at other
+    # paths) and what depends on the interpreter are compiled again.
+    env = dict(os.environ, CARGO_TARGET_DIR=str(REPO / "target"))
     env.pop("VIRTUAL_ENV", None)
     # pip builds the sdist's tree with maturin (fetched into an isolated build
     # environment) and installs the wheel and numpy into the fresh venv.
