@@ -204,17 +204,7 @@ fn the_c_example_driver_is_armed_commanded_and_zeroed_when_the_daemon_dies() {
     );
     // Balancing goes on, without a fault: the daemon keeps commanding (its own count
     // of ticks).
-    let armed = daemon_status(&prefix).expect("the daemon answers");
-    let from = status_tick(&armed);
-    wait_for_status(
-        &prefix,
-        Duration::from_secs(20),
-        "balancing for 0.5 s",
-        |s| {
-            assert_eq!(s["faults"], 0, "the daemon went safe: {s}");
-            s["mode"] == "balancing" && status_tick(s) > from + 50
-        },
-    );
+    wait_for_balancing_ticks(&prefix, 50);
 
     run.kill().expect("SIGKILL run"); // no last command, no clean shutdown
     let _ = run.wait();

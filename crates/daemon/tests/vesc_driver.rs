@@ -100,11 +100,14 @@ fn the_vesc_driver_is_armed_commanded_and_zeroed_when_the_daemon_dies() {
     std::fs::write(
         dir.join("vesc.toml"),
         format!(
-            "daemon_config = \"standstilld.toml\"\nserial_port = \"{}\"\niio_device = \"iio\"\ncounts_per_rev = 2100\nvoltage_limit_v = 24.0\narm_switch_file = \"switch\"\nrate_hz = 500.0\n",
+            "daemon_config = \"standstilld.toml\"\nserial_port = \"{}\"\niio_device = \"iio\"\ncounts_per_rev = 2100\nvoltage_limit_v = 24.0\narm_switch_file = \"switch\"\nrate_hz = 500.0\nreply_timeout_ms = 100\n",
             vesc.serial_port().display()
         ),
     )
     .expect("vesc.toml");
+    // The simulated VESC is a thread of this process: on a loaded machine its reply can
+    // come later than a real VESC's 5 ms (the default), and the test asserts every one
+    // came.
     let config = VescConfig::load(&dir.join("vesc.toml")).expect("a valid vesc.toml");
 
     // The driver's loop, as the binary runs it; its kit's expiries kept.
@@ -148,17 +151,7 @@ fn the_vesc_driver_is_armed_commanded_and_zeroed_when_the_daemon_dies() {
         "it moved before the arm"
     );
     arm(&prefix);
-    let armed = daemon_status(&prefix).expect("the daemon answers");
-    let from = status_tick(&armed);
-    wait_for_status(
-        &prefix,
-        Duration::from_secs(20),
-        "balancing for 0.5 s",
-        |s| {
-            assert_eq!(s["faults"], 0, "the daemon went safe: {s}");
-            s["mode"] == "balancing" && status_tick(s) > from + 50
-        },
-    );
+    wait_for_balancing_ticks(&prefix, 50);
     let moving: Vec<f64> = vesc
         .duties()
         .iter()

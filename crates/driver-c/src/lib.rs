@@ -367,6 +367,41 @@ pub unsafe extern "C" fn standstill_driver_poll(
     })
 }
 
+/// One sample through `publish` (the link's `publish_state` or `publish_raw`), for the
+/// two C entry points: the null checks, the copy, the sequence number out.
+///
+/// # Safety
+/// As `standstill_driver_publish_state`.
+unsafe fn publish_sample<T>(
+    driver: *mut StandstillDriver,
+    sample: *const T,
+    seq: *mut u64,
+    call: &str,
+    publish: impl FnOnce(&mut DriverLink, T) -> Result<u64, DriverError>,
+) -> c_int {
+    // SAFETY: as the caller promises.
+    let link = match unsafe { link_of(driver, call) } {
+        Ok(link) => link,
+        Err(code) => return code,
+    };
+    if sample.is_null() {
+        remember(format!("{call}: sample is null"));
+        return STANDSTILL_ERR_NULL;
+    }
+    // SAFETY: non-null and valid, as the caller promises.
+    let sample = unsafe { sample.read() };
+    guarded(|| match publish(link, sample) {
+        Ok(number) => {
+            if !seq.is_null() {
+                // SAFETY: non-null and writable, as the caller promises.
+                unsafe { seq.write(number) };
+            }
+            STANDSTILL_OK
+        }
+        Err(error) => fail(error),
+    })
+}
+
 /// Publishes the exact state (`seq` is the kit's; the link's flags are added); the
 /// sequence number goes to `*seq` when it is not null.
 ///
@@ -379,27 +414,16 @@ pub unsafe extern "C" fn standstill_driver_publish_state(
     sample: *const SensorSample,
     seq: *mut u64,
 ) -> c_int {
-    // SAFETY: as the caller promises.
-    let link = match unsafe { link_of(driver, "standstill_driver_publish_state") } {
-        Ok(link) => link,
-        Err(code) => return code,
-    };
-    if sample.is_null() {
-        remember("standstill_driver_publish_state: sample is null".into());
-        return STANDSTILL_ERR_NULL;
+    // SAFETY: forwarded from the caller.
+    unsafe {
+        publish_sample(
+            driver,
+            sample,
+            seq,
+            "standstill_driver_publish_state",
+            |link, s| link.publish_state(s),
+        )
     }
-    // SAFETY: non-null and valid, as the caller promises.
-    let sample = unsafe { sample.read() };
-    guarded(|| match link.publish_state(sample) {
-        Ok(number) => {
-            if !seq.is_null() {
-                // SAFETY: non-null and writable, as the caller promises.
-                unsafe { seq.write(number) };
-            }
-            STANDSTILL_OK
-        }
-        Err(error) => fail(error),
-    })
 }
 
 /// Publishes raw measurements, as `standstill_driver_publish_state`.
@@ -412,27 +436,16 @@ pub unsafe extern "C" fn standstill_driver_publish_raw(
     sample: *const RawSensorSample,
     seq: *mut u64,
 ) -> c_int {
-    // SAFETY: as the caller promises.
-    let link = match unsafe { link_of(driver, "standstill_driver_publish_raw") } {
-        Ok(link) => link,
-        Err(code) => return code,
-    };
-    if sample.is_null() {
-        remember("standstill_driver_publish_raw: sample is null".into());
-        return STANDSTILL_ERR_NULL;
+    // SAFETY: forwarded from the caller.
+    unsafe {
+        publish_sample(
+            driver,
+            sample,
+            seq,
+            "standstill_driver_publish_raw",
+            |link, s| link.publish_raw(s),
+        )
     }
-    // SAFETY: non-null and valid, as the caller promises.
-    let sample = unsafe { sample.read() };
-    guarded(|| match link.publish_raw(sample) {
-        Ok(number) => {
-            if !seq.is_null() {
-                // SAFETY: non-null and writable, as the caller promises.
-                unsafe { seq.write(number) };
-            }
-            STANDSTILL_OK
-        }
-        Err(error) => fail(error),
-    })
 }
 
 /// The bicycle's arming switch: non-zero = closed (the daemon may arm); opening it

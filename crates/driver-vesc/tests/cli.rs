@@ -19,7 +19,7 @@ fn scratch(name: &str) -> std::path::PathBuf {
 
 fn vesc_toml(serial: &std::path::Path, iio: &std::path::Path, extra: &str) -> String {
     format!(
-        "daemon_config = \"standstilld.toml\"\nserial_port = \"{}\"\niio_device = \"{}\"\ncounts_per_rev = 2100\nvoltage_limit_v = 24.0\narm_switch_file = \"switch\"\nrate_hz = 200.0\n{extra}",
+        "daemon_config = \"standstilld.toml\"\nserial_port = \"{}\"\niio_device = \"{}\"\ncounts_per_rev = 2100\nvoltage_limit_v = 24.0\narm_switch_file = \"switch\"\nrate_hz = 200.0\n# The simulated VESC is a thread of the test, late on a loaded machine.\nreply_timeout_ms = 100\n{extra}",
         serial.display(),
         iio.display()
     )

@@ -175,24 +175,20 @@ impl DriverLink {
     /// # Errors
     /// [`DriverError::WrongSampleKind`] on a raw link; [`DriverError::Ipc`].
     pub fn publish_state(&mut self, mut sample: SensorSample) -> Result<u64, DriverError> {
+        let (seq, flags) = (self.seq + 1, self.status_flags());
         let Samples::State(publisher) = &self.samples else {
             return Err(DriverError::WrongSampleKind {
                 publishes: "raw",
                 given: "state",
             });
         };
-        self.seq += 1;
-        sample.seq = self.seq;
-        sample.status_flags |= self.flags
-            | if self.watch.dead_man_active() {
-                STATUS_DEAD_MAN_ACTIVE
-            } else {
-                0
-            };
+        self.seq = seq;
+        sample.seq = seq;
+        sample.status_flags |= flags;
         publisher
             .send_copy(sample)
             .map_err(|e| DriverError::ipc("publishing a sensor sample", e))?;
-        Ok(self.seq)
+        Ok(seq)
     }
 
     /// Publishes raw measurements (the encoder's and current's stamp `stamp_ns`, the
@@ -201,23 +197,19 @@ impl DriverLink {
     /// # Errors
     /// [`DriverError::WrongSampleKind`] on a state link; [`DriverError::Ipc`].
     pub fn publish_raw(&mut self, mut sample: RawSensorSample) -> Result<u64, DriverError> {
+        let (seq, flags) = (self.seq + 1, self.status_flags());
         let Samples::Raw(publisher) = &self.samples else {
             return Err(DriverError::WrongSampleKind {
                 publishes: "state",
                 given: "raw",
             });
         };
-        self.seq += 1;
-        sample.seq = self.seq;
-        sample.status_flags |= self.flags
-            | if self.watch.dead_man_active() {
-                STATUS_DEAD_MAN_ACTIVE
-            } else {
-                0
-            };
+        self.seq = seq;
+        sample.seq = seq;
+        sample.status_flags |= flags;
         publisher
             .send_copy(sample)
             .map_err(|e| DriverError::ipc("publishing a raw sample", e))?;
-        Ok(self.seq)
+        Ok(seq)
     }
 }

@@ -150,6 +150,21 @@ pub fn wait_for_status(
     panic!("the daemon on {prefix}: not {what} within {within:?}; last status {last:?}");
 }
 
+/// Waits until the daemon on `prefix` has balanced `ticks` more of its own ticks
+/// (counted from its status now), panicking as soon as a status shows a fault.
+pub fn wait_for_balancing_ticks(prefix: &str, ticks: u64) {
+    let from = status_tick(&daemon_status(prefix).expect("the daemon answers"));
+    wait_for_status(
+        prefix,
+        std::time::Duration::from_secs(20),
+        &format!("balancing for {ticks} ticks"),
+        |s| {
+            assert_eq!(s["faults"], 0, "the daemon went safe: {s}");
+            s["mode"] == "balancing" && status_tick(s) > from + ticks
+        },
+    );
+}
+
 /// The `tick` of a status.
 pub fn status_tick(status: &serde_json::Value) -> u64 {
     status["tick"]
