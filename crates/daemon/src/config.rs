@@ -17,6 +17,8 @@ use standstill_controller::config::{Config, LoadedConfig};
 /// The `[ipc]` section, shared with every driver (`standstill-driver`).
 pub use standstill_driver::IpcConfig;
 
+pub use crate::plant_config::PlantConfig;
+
 /// The daemon's sections of a configuration file; the controller's keys pass (they are
 /// the controller's to check), the daemon's are checked here.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -246,6 +248,7 @@ impl DaemonConfig {
         in_range("sim.current_offset_a", s.current_offset_a, -10.0, 10.0)?;
         in_range("sim.sensor_delay_ms", s.sensor_delay_ms, 0.0, 100.0)?;
         in_range("sim.sensor_jitter_us", s.sensor_jitter_us, 0.0, 10_000.0)?;
+        s.plant.validate(origin, "sim.plant.")?;
         Ok(())
     }
 }
@@ -381,6 +384,9 @@ pub struct SimConfig {
     pub sensor_jitter_us: f64,
     /// Seed of the noise (the same seed, the same noise).
     pub seed: u64,
+    /// The simulated bicycle's true make-up where it is not the preset's model
+    /// (`[sim.plant]`, [`PlantConfig`]); the default is the model.
+    pub plant: PlantConfig,
 }
 
 impl Default for SimConfig {
@@ -397,6 +403,7 @@ impl Default for SimConfig {
             sensor_delay_ms: 1.0,
             sensor_jitter_us: 50.0,
             seed: 1,
+            plant: PlantConfig::default(),
         }
     }
 }

@@ -65,6 +65,10 @@ pub struct DemoOptions {
     /// The live view's token file (`run --live-token-file`): required when `live` is
     /// not a loopback address.
     pub live_token_file: Option<PathBuf>,
+    /// The simulated bicycle's own make-up (`sim --plant`), in place of the
+    /// configuration's `[sim.plant]`; the daemon balances with the configuration's
+    /// model regardless.
+    pub plant: Option<PathBuf>,
 }
 
 impl Default for DemoOptions {
@@ -79,6 +83,7 @@ impl Default for DemoOptions {
             sensors: SensorMode::Raw,
             live: None,
             live_token_file: None,
+            plant: None,
         }
     }
 }
@@ -495,6 +500,9 @@ pub fn demo(options: &DemoOptions) -> Result<DemoSummary, DaemonError> {
     // Check the configuration here, so that a bad one fails before any child starts.
     let mut daemon = DaemonConfig::load(options.config.as_deref())?;
     daemon.sim.initial_roll_rate_deg_s = options.kick_deg_s;
+    if let Some(path) = &options.plant {
+        daemon.sim.plant = crate::plant_config::PlantConfig::load(path)?;
+    }
     let loaded = &mut daemon.controller;
     let config = &mut loaded.config;
     config.rate_hz = options.rate_hz;

@@ -15,7 +15,7 @@ use standstill_controller::{ControllerError, gains};
 use standstill_daemon::DaemonError;
 use standstill_daemon::alloc_count::CountingAllocator;
 use standstill_daemon::arming::{self, Action, StatusReport};
-use standstill_daemon::config::{DaemonConfig, IpcConfig};
+use standstill_daemon::config::{DaemonConfig, IpcConfig, PlantConfig};
 use standstill_daemon::control_loop::{self, RunOptions};
 use standstill_daemon::demo::{DemoOptions, demo};
 use standstill_daemon::replay_log::{ReplayOptions, reestimate_log, replay_log};
@@ -144,6 +144,11 @@ enum Cmd {
         /// runs on from the first release. Off by default: a fallen bicycle stays down.
         #[arg(long, value_name = "S")]
         respawn: Option<RespawnDelay>,
+        /// The simulated bicycle's true make-up: a file of `[sim.plant]`'s keys at its
+        /// top level, in place of the configuration's `[sim.plant]` (other parameters,
+        /// the IMU's mounting, flipped signs, friction, backlash, delay).
+        #[arg(long, value_name = "FILE")]
+        plant: Option<PathBuf>,
     },
     /// The main job: sim and run as two processes, a push, a summary.
     Demo {
@@ -185,6 +190,9 @@ enum Cmd {
         /// The live view's token file (see `run --live-token-file`).
         #[arg(long, value_name = "PATH", requires = "live")]
         live_token_file: Option<PathBuf>,
+        /// The simulated bicycle's true make-up (see `sim --plant`).
+        #[arg(long, value_name = "FILE")]
+        plant: Option<PathBuf>,
     },
     /// Arm the running daemon: it engages if the bicycle is inside the engage envelope
     /// and nothing is latched, and says why not otherwise (exit 5).
@@ -326,10 +334,14 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
             kick,
             faults,
             respawn,
+            plant,
         } => {
             let mut loaded = load(&overrides)?;
             if let Some(kick) = kick {
                 loaded.sim.initial_roll_rate_deg_s = kick;
+            }
+            if let Some(path) = plant {
+                loaded.sim.plant = PlantConfig::load(&path)?;
             }
             validate(&loaded)?;
             let faults = faults
@@ -357,6 +369,7 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
             ideal,
             live,
             live_token_file,
+            plant,
         } => {
             if !(duration.is_finite() && duration > 0.0 && duration <= 3600.0) {
                 anyhow::bail!("--duration {duration} must be in (0, 3600] s");
@@ -375,6 +388,7 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
                 },
                 live,
                 live_token_file,
+                plant,
             };
             let summary = demo(&options)?;
             if json {

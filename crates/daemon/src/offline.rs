@@ -19,19 +19,19 @@
 //! offline run shows what the law does, not what the machine's timing does.
 //! [`largest_recovered_kick`] bisects the largest push a configuration recovers from.
 
-use nalgebra::{SVector, Vector1};
 use standstill_control::metrics::{CommandSpread, command_spread, settling_time};
 use standstill_control::recovery::{RecoverableLimit, RecoverySearch, search_recoverable};
 use standstill_controller::config::SensorMode;
 use standstill_controller::contract::{COMMAND_MODE_VOLTAGE, STATUS_ARM_SWITCH, STATUS_SIMULATED};
 use standstill_controller::estimator::Estimate;
 use standstill_controller::estimator_design::EstimatorDesign;
-use standstill_controller::{ArmAction, Controller, Law, Mode, NoClock, TickTime, gains};
-use standstill_dynamics::{Model, rk4_step, state};
+use standstill_controller::{ArmAction, Controller, Law, Mode, NoClock, TickTime};
+use standstill_dynamics::state;
 
 use crate::DaemonError;
 use crate::config::DaemonConfig;
 use crate::sensor_chain::{PublishedSamples, SensorChain, SensorFaults};
+use crate::sim_plant::SimPlant;
 
 /// Roll at which the bicycle lies on the ground and the run ends.
 const ON_THE_GROUND_RAD: f64 = 80.0 * std::f64::consts::PI / 180.0;
@@ -368,16 +368,19 @@ pub fn run_offline(
     let loaded = &config.controller;
     let mode = options.mode.unwrap_or(loaded.config.sensors.mode);
     let (mut controller, design) = Controller::with_sensor_mode(loaded, mode)?;
-    let model = gains::plant(&design.synthesis.preset, &loaded.origin)?;
+    // The bicycle: the preset's model, or what `[sim.plant]` makes of it.
+    let mut plant = SimPlant::new(&design.synthesis.preset, &config.sim.plant, &loaded.origin)?;
+    // The controller's torque constant, for what it used; the sensors measure the
+    // plant's own current.
     let kt = design.synthesis.torque_constant_nm_per_a();
     let dt = design.synthesis.dt_s;
     let substeps = (dt / config.sim.step_s).round().max(1.0) as usize;
     let step_s = dt / substeps as f64;
-    let mut sensors = SensorChain::new(config, mode, step_s, kt);
+    let step_ns = (step_s * 1e9).round() as u64;
+    let mut sensors = SensorChain::new(config, mode, step_s, plant.torque_constant_nm_per_a());
     let dt_ns = (dt * 1e9).round() as u64;
     let base_ns = 1_000_000_000u64;
 
-    let mut x = SVector::<f64, 5>::zeros();
     let mut released_at: Option<u64> = None;
     let mut ticks = Vec::new();
     let mut fell = false;
@@ -449,9 +452,11 @@ pub fn run_offline(
         };
         if released_at.is_none() && out.state.mode == Mode::Balancing {
             released_at = Some(tick);
-            x[state::ROLL_RATE] = options.kick_deg_s.to_radians();
-            sensors.overwrite_newest(x, model.f(&x, &Vector1::new(voltage)));
+            plant.push(options.kick_deg_s.to_radians());
+            let (x, x_dot) = plant.sensed();
+            sensors.overwrite_newest(x, x_dot);
         }
+        let x = plant.state();
         if released_at.is_some() {
             let used = &out.sample;
             ticks.push(OfflineTick {
@@ -474,17 +479,21 @@ pub fn run_offline(
         if released_at.is_some_and(|r| tick - r >= total_ticks - 1) {
             break;
         }
-        let u = Vector1::new(voltage);
+        // The voltage from this tick on, held until the next (the plant's actuation
+        // delay and sign act on it).
+        plant.schedule(now_ns, voltage);
         for substep in 1..=substeps {
-            x = rk4_step(&model, &x, &u, step_s);
-            sensors.record(x, model.f(&x, &u));
+            let start_ns = now_ns + (substep as u64 - 1) * step_ns;
+            plant.step(start_ns, step_ns, step_s);
+            let (x, x_dot) = plant.sensed();
+            sensors.record(x, x_dot);
             step_index += 1;
             if step_index % publish_every == 0 {
                 let at_ns = now_ns + (substep as f64 * step_s * 1e9).round() as u64;
                 published.push(sensors.measure(at_ns, flags, faults));
             }
         }
-        if x[state::ROLL].abs() >= ON_THE_GROUND_RAD {
+        if plant.state()[state::ROLL].abs() >= ON_THE_GROUND_RAD {
             fell = true;
             break;
         }

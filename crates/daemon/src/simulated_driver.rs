@@ -1,7 +1,9 @@
 //! `standstilld sim`: the simulated motor driver.
 //!
-//! It integrates the nonlinear `WithMotor<LateralBike>` of the configured preset in
-//! real time with RK4 (step `sim.step_s`), publishes a sample every
+//! It integrates the simulated bicycle ([`SimPlant`]: the nonlinear
+//! `WithMotor<LateralBike>` of the configured preset, as `[sim.plant]` or `--plant`
+//! changes it; the default is the preset's model) in real time with RK4 (step
+//! `sim.step_s`), publishes a sample every
 //! `1 / sim.sensor_rate_hz`, and applies the newest `MotorCommand` from its stamp on
 //! (the step it falls in is integrated in two pieces, the old voltage up to the stamp
 //! and the new one after, as a driver that applies a command on arrival would). Like a
@@ -74,9 +76,8 @@ use std::collections::VecDeque;
 use std::str::FromStr;
 use std::sync::atomic::Ordering;
 
-use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
-use standstill_dynamics::{LateralBike, Model, WithMotor, rk4_step, state};
+use standstill_dynamics::state;
 
 use standstill_controller::config::SensorMode;
 use standstill_controller::contract::{COMMAND_MODE_VOLTAGE, STATUS_SIMULATED};
@@ -88,6 +89,7 @@ use crate::DaemonError;
 use crate::config::DaemonConfig;
 use crate::rt;
 use crate::sensor_chain::{SensorChain, SensorFaults, SimSample};
+use crate::sim_plant::SimPlant;
 
 /// What a fault does.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -492,67 +494,11 @@ struct ActiveFaults {
     switch_open: bool,
 }
 
-/// The voltage over one integration step: `before_v` up to `switch_s` into it (the
-/// stamp of the command that arrived), `after_v` from then.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct StepVoltage {
-    before_v: f64,
-    after_v: f64,
-    switch_s: f64,
-}
-
-impl StepVoltage {
-    /// The step of `step_ns` from `start_ns`, with the voltage `before_v` held until a
-    /// command stamped `command_stamp_ns` set `after_v` (none: `after_v` throughout).
-    fn of_step(
-        start_ns: u64,
-        step_ns: u64,
-        command_stamp_ns: Option<u64>,
-        before_v: f64,
-        after_v: f64,
-    ) -> Self {
-        let switch_ns =
-            command_stamp_ns.map_or(0, |stamp| stamp.saturating_sub(start_ns).min(step_ns));
-        StepVoltage {
-            before_v,
-            after_v,
-            switch_s: switch_ns as f64 * 1e-9,
-        }
-    }
-
-    /// The voltage at the end of a step of `step_s`.
-    fn end_v(&self, step_s: f64) -> f64 {
-        if self.switch_s >= step_s {
-            self.before_v
-        } else {
-            self.after_v
-        }
-    }
-
-    /// `x` after the step of `step_s`: one RK4 step on each side of the switch.
-    fn integrate(
-        &self,
-        model: &WithMotor<LateralBike>,
-        x: &SVector<f64, 5>,
-        step_s: f64,
-    ) -> SVector<f64, 5> {
-        let before_s = self.switch_s.min(step_s);
-        let mut x = *x;
-        if before_s > 0.0 {
-            x = rk4_step(model, &x, &SVector::<f64, 1>::new(self.before_v), before_s);
-        }
-        if step_s - before_s > 0.0 {
-            let u = SVector::<f64, 1>::new(self.after_v);
-            x = rk4_step(model, &x, &u, step_s - before_s);
-        }
-        x
-    }
-}
-
 /// The running simulated driver: the plant, the sensors, the motor, the faults, the
 /// services.
 struct Driver {
-    model: WithMotor<LateralBike>,
+    /// The bicycle itself: the preset's model as `[sim.plant]` changes it.
+    plant: SimPlant,
     /// The driver kit's link to the daemon: the services, the commands with their
     /// dead-man and validity, the samples' numbers and flags.
     link: DriverLink,
@@ -569,7 +515,6 @@ struct Driver {
     stop: &'static std::sync::atomic::AtomicBool,
     stop_at_ns: Option<u64>,
     deadline_ns: u64,
-    x: SVector<f64, 5>,
     bicycle: Bicycle,
     /// Simulated time starts at the first release (and, with `--respawn`, never stops).
     released_once: bool,
@@ -590,8 +535,9 @@ impl Driver {
             source,
         })?;
         let preset = gains::load_preset(loaded)?;
-        let model: WithMotor<LateralBike> = gains::plant(&preset, &loaded.origin)?;
-        let torque_constant = preset.motor.torque_constant_nm_per_a;
+        let plant = SimPlant::new(&preset, &config.sim.plant, &loaded.origin)?;
+        // The sensors measure the plant's own current.
+        let torque_constant = plant.torque_constant_nm_per_a();
 
         let mode = loaded.config.sensors.mode;
         let sim = &config.sim;
@@ -628,6 +574,9 @@ impl Driver {
                 "dead_man_s": sim.dead_man_s,
                 "faults": options.faults.iter().map(|f| f.name()).collect::<Vec<_>>(),
                 "respawn_after_s": options.respawn.map(RespawnDelay::seconds),
+                // The bicycle simulated, where it is not the controller's model.
+                "plant_is_model": config.sim.plant.is_model(),
+                "plant": serde_json::to_value(&config.sim.plant).unwrap_or_default(),
             }),
         );
         Ok(Self {
@@ -646,14 +595,13 @@ impl Driver {
             stop: rt::termination_flag(),
             stop_at_ns: options.stop_after_s.map(|s| start_ns + (s * 1e9) as u64),
             deadline_ns: start_ns + step_ns,
-            x: SVector::zeros(),
             bicycle: Bicycle::Held,
             released_once: false,
             respawns: 0,
             steps_since_release: 0,
             truth: TruthTracker::new(step_s),
             step_count: 0,
-            model,
+            plant,
         })
     }
 
@@ -695,21 +643,19 @@ impl Driver {
         };
         self.respawn_if_due(now_ns, t_s);
         let voltage_v = self.link.voltage_v();
-        let step_ns = self.step_ns;
-        let voltage_of_step = |j: u64| {
-            StepVoltage::of_step(
-                first_step_start_ns + j * step_ns,
-                step_ns,
-                command_stamp_ns,
-                previous_voltage_v,
-                voltage_v,
-            )
-        };
-        self.integrate(due, voltage_of_step, now_ns, t_s);
+        match command_stamp_ns {
+            Some(stamp_ns) => self.plant.schedule(stamp_ns, voltage_v),
+            // Zeroed (expired, dead-man) without a command: for every step due now.
+            None if voltage_v != previous_voltage_v => {
+                self.plant.schedule(first_step_start_ns, voltage_v);
+            }
+            None => {}
+        }
+        self.integrate(due, first_step_start_ns, now_ns, t_s);
         // The plant is now at the end of the last step integrated, not at the time this
         // iteration woke: a sample is stamped by the plant's time (stamped by the wake, it
         // was late by the wake's latency, which a loaded machine makes hundreds of us).
-        let plant_ns = first_step_start_ns + due * step_ns;
+        let plant_ns = first_step_start_ns + due * self.step_ns;
         self.publish_if_due(due, plant_ns, &active);
         Progress::Continue
     }
@@ -731,7 +677,7 @@ impl Driver {
             if self.bicycle == Bicycle::Held && command.mode == COMMAND_MODE_VOLTAGE {
                 self.bicycle = Bicycle::Free;
                 self.released_once = true;
-                self.x[state::ROLL_RATE] = self.kick_deg_s.to_radians();
+                self.plant.push(self.kick_deg_s.to_radians());
                 emit(
                     "released",
                     now_ns,
@@ -790,7 +736,7 @@ impl Driver {
                 );
                 match fault.kind {
                     FaultKind::Kick { roll_rate_deg_s } if self.bicycle == Bicycle::Free => {
-                        self.x[state::ROLL_RATE] += roll_rate_deg_s.to_radians();
+                        self.plant.push(roll_rate_deg_s.to_radians());
                     }
                     FaultKind::Exit => {
                         emit(
@@ -827,7 +773,7 @@ impl Driver {
             _ => 0.0,
         };
         self.bicycle = Bicycle::Held;
-        self.x = SVector::<f64, 5>::zeros();
+        self.plant.rest_at(0.0);
         self.respawns += 1;
         emit(
             "respawned",
@@ -837,32 +783,27 @@ impl Driver {
         );
     }
 
-    /// The `due` steps: a free bicycle integrated one step at a time with the voltage
-    /// of each (a fall ends it on the ground); each step recorded for the sensors'
-    /// delay, whatever the bicycle does, and each step since the first release for the
-    /// truth (a `truth` event whenever a second of them has passed).
-    fn integrate(
-        &mut self,
-        due: u64,
-        voltage_of_step: impl Fn(u64) -> StepVoltage,
-        now_ns: u64,
-        t_s: f64,
-    ) {
-        let model = &self.model;
+    /// The `due` steps from `first_step_start_ns`: a free bicycle integrated one step
+    /// at a time, each with the voltages at its terminals (a fall ends it on the
+    /// ground); each step recorded for the sensors' delay, whatever the bicycle does,
+    /// and each step since the first release for the truth (a `truth` event whenever a
+    /// second of them has passed).
+    fn integrate(&mut self, due: u64, first_step_start_ns: u64, now_ns: u64, t_s: f64) {
+        let step_ns = self.step_ns;
         if self.bicycle == Bicycle::Free {
             // One step at a time, each recorded: the sensors' delay is in steps of
             // simulated time, also across a catch-up.
             for j in 0..due {
-                let voltage = voltage_of_step(j);
-                self.x = voltage.integrate(model, &self.x, self.step_s);
-                let u = SVector::<f64, 1>::new(voltage.end_v(self.step_s));
-                self.truth.record(self.x[state::ROLL]);
+                self.plant
+                    .step(first_step_start_ns + j * step_ns, step_ns, self.step_s);
+                self.truth.record(self.plant.state()[state::ROLL]);
                 if j + 1 < due {
-                    self.sensors.record(self.x, model.f(&self.x, &u));
+                    let (x, x_dot) = self.plant.sensed();
+                    self.sensors.record(x, x_dot);
                 }
             }
             self.steps_since_release += due;
-            let x = &mut self.x;
+            let x = self.plant.state();
             if !x.iter().all(|v| v.is_finite()) || x[state::ROLL].abs() >= ON_THE_GROUND_RAD {
                 self.bicycle = Bicycle::OnGround { since_ns: now_ns };
                 let roll = if x[state::ROLL].is_finite() {
@@ -870,8 +811,7 @@ impl Driver {
                 } else {
                     ON_THE_GROUND_RAD
                 };
-                *x = SVector::<f64, 5>::zeros();
-                x[state::ROLL] = roll;
+                self.plant.rest_at(roll);
                 self.truth.fell();
                 emit(
                     "fell",
@@ -880,15 +820,21 @@ impl Driver {
                     serde_json::json!({ "roll_deg": roll.to_degrees() }),
                 );
             }
-        } else if self.released_once {
-            // On the ground (or held again after a respawn): the truth's last second is
-            // of the driver's steps, so a bicycle lying there counts at its roll.
-            for _ in 0..due {
-                self.truth.record(self.x[state::ROLL]);
-            }
-            // With `--respawn` the clock of the faults runs on.
-            if self.respawn.is_some() {
-                self.steps_since_release += due;
+        } else {
+            // Held or on the ground, it does not move; the terminals still follow the
+            // voltage.
+            self.plant.hold_until(first_step_start_ns + due * step_ns);
+            if self.released_once {
+                // On the ground (or held again after a respawn): the truth's last
+                // second is of the driver's steps, so a bicycle lying there counts at
+                // its roll.
+                for _ in 0..due {
+                    self.truth.record(self.plant.state()[state::ROLL]);
+                }
+                // With `--respawn` the clock of the faults runs on.
+                if self.respawn.is_some() {
+                    self.steps_since_release += due;
+                }
             }
         }
         if self.truth.second_passed() {
@@ -896,13 +842,13 @@ impl Driver {
         }
         // This iteration's last step (a held or fallen bicycle: one record per step too,
         // it does not move).
-        let u = SVector::<f64, 1>::new(self.link.voltage_v());
+        let (x, x_dot) = self.plant.sensed();
         if self.bicycle != Bicycle::Free {
             for _ in 1..due {
-                self.sensors.record(self.x, model.f(&self.x, &u));
+                self.sensors.record(x, x_dot);
             }
         }
-        self.sensors.record(self.x, model.f(&self.x, &u));
+        self.sensors.record(x, x_dot);
     }
 
     /// A sample of the plant as it is at `plant_ns` (less the sensors' delay), when the
@@ -947,10 +893,10 @@ impl Driver {
             self.t_s(),
             serde_json::json!({
                 "reason": reason,
-                "roll_deg": self.x[state::ROLL].to_degrees(),
+                "roll_deg": self.plant.state()[state::ROLL].to_degrees(),
                 "voltage_v": self.link.voltage_v(),
                 "samples": self.link.published(),
-                "energy_j": self.model.energy(&self.x),
+                "energy_j": self.plant.energy(),
                 "respawns": self.respawns,
             }),
         );
@@ -960,41 +906,6 @@ impl Driver {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A command stamped inside a step switches the voltage there, not at the nearest
-    /// step boundary: the step matches a fine integration with the voltage switched at
-    /// the stamp, and a command stamped before or after the step drives it whole.
-    #[test]
-    fn a_step_switches_the_voltage_at_the_commands_stamp() {
-        let config = DaemonConfig::from_toml_str("", "test.toml").expect("the default");
-        let preset = gains::load_preset(&config.controller).expect("preset");
-        let model = gains::plant(&preset, "test.toml").expect("plant");
-        let x0 = SVector::<f64, 5>::from([0.02, 0.1, 0.05, -0.3, 0.2]);
-        let (start_ns, step_ns) = (5_000_000, 1_000_000);
-        let fine = |switch_us: u32| {
-            let mut x = x0;
-            for k in 0..1000 {
-                let u = if k < switch_us { -20.0 } else { 20.0 };
-                x = rk4_step(&model, &x, &SVector::<f64, 1>::new(u), 1e-6);
-            }
-            x
-        };
-        for (stamp_ns, switch_us) in [(5_300_000, 300), (4_900_000, 0), (6_200_000, 1000)] {
-            let voltage = StepVoltage::of_step(start_ns, step_ns, Some(stamp_ns), -20.0, 20.0);
-            let stepped = voltage.integrate(&model, &x0, 1e-3);
-            let error = (stepped - fine(switch_us)).amax();
-            assert!(error < 1e-9, "stamp {stamp_ns}: {error}");
-        }
-        // Rounded to the nearest boundary, as before, the 0.3 ms switch is 0.3 ms
-        // early, and far from the fine integration: the oracle tells the two apart.
-        let rounded = StepVoltage::of_step(start_ns, step_ns, None, -20.0, 20.0);
-        let error = (rounded.integrate(&model, &x0, 1e-3) - fine(300)).amax();
-        assert!(error > 1e-4, "{error}");
-        // No command: the held voltage throughout.
-        let held = StepVoltage::of_step(start_ns, step_ns, None, 20.0, 20.0);
-        let whole = rk4_step(&model, &x0, &SVector::<f64, 1>::new(20.0), 1e-3);
-        assert_eq!(held.integrate(&model, &x0, 1e-3), whole);
-    }
 
     #[test]
     fn parses_every_documented_form() {
