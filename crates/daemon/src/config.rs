@@ -17,7 +17,8 @@ use standstill_controller::config::{Config, LoadedConfig};
 /// The `[ipc]` section, shared with every driver (`standstill-driver`).
 pub use standstill_driver::IpcConfig;
 
-pub use crate::plant_config::PlantConfig;
+/// `[sim.plant]`: the simulated bicycle's true make-up.
+pub use crate::plant_config::{BikeOverrides, MotorOverrides, PlantConfig};
 
 /// The daemon's sections of a configuration file; the controller's keys pass (they are
 /// the controller's to check), the daemon's are checked here.

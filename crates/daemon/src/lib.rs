@@ -26,7 +26,7 @@
 //!   in the handshake;
 //! - [`simulated_driver`]: `standstilld sim`, the simulated motor driver, with fault
 //!   injection;
-//! - [`plant_config`] and [`sim_plant`]: the simulated bicycle itself (`[sim.plant]`),
+//! - `plant_config` and `sim_plant`: the simulated bicycle itself (`[sim.plant]`),
 //!   apart from the controller's model: its parameters, the joint's friction, the
 //!   gearbox's backlash, the actuation's delay and sign, the sensors' mounting;
 //! - `sensor_chain` and `raw_sensors`: the simulated sensors from the plant to a sample
@@ -58,12 +58,12 @@ pub(crate) mod logger;
 pub(crate) mod notify;
 pub mod offline;
 pub(crate) mod operator;
-pub mod plant_config;
+pub(crate) mod plant_config;
 pub(crate) mod raw_sensors;
 pub mod replay_log;
 pub mod rt;
 pub(crate) mod sensor_chain;
-pub mod sim_plant;
+pub(crate) mod sim_plant;
 pub mod simulated_driver;
 pub(crate) mod timing;
 

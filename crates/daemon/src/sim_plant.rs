@@ -3,7 +3,7 @@
 //! pendulum's joint, backlash in the gearbox, a swapped motor lead, an actuation
 //! delay), integrated with RK4. The simulated driver and the offline loop both drive
 //! it; the sensors' side of the plant (the IMU's mounting, the signs of the readings,
-//! the encoder's zero) is [`raw_sensors`](crate::raw_sensors)'.
+//! the encoder's zero) is `raw_sensors`'.
 //!
 //! # The drive
 //!
@@ -401,6 +401,7 @@ impl SimPlant {
     }
 
     /// The voltage at the motor's terminals now, V.
+    #[cfg(test)]
     pub fn terminal_voltage_v(&self) -> f64 {
         self.terminals.voltage_v
     }

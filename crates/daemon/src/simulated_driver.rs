@@ -1,6 +1,6 @@
 //! `standstilld sim`: the simulated motor driver.
 //!
-//! It integrates the simulated bicycle ([`SimPlant`]: the nonlinear
+//! It integrates the simulated bicycle (`sim_plant`'s `SimPlant`: the nonlinear
 //! `WithMotor<LateralBike>` of the configured preset, as `[sim.plant]` or `--plant`
 //! changes it; the default is the preset's model) in real time with RK4 (step
 //! `sim.step_s`), publishes a sample every
