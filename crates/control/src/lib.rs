@@ -5,6 +5,7 @@
 //! the root holds only the error type [`ControlError`] and [`Complex64`]:
 //!
 //! - [`analysis`]: eigenvalues, spectral radius, controllability, stabilizability;
+//! - [`margins`]: a SISO loop's gain, phase, delay, stability and disk margins;
 //! - [`riccati`]: `dare`/`dlqr`, `care`/`lqr`, descriptor forms, integral augmentation;
 //! - [`placement`]: pole placement, `place` and the robust multi-input `place_robust`;
 //! - [`bounds`]: the null-controllable region under an input limit, which nothing beats;
@@ -21,7 +22,7 @@
 //! The paper's claims are reproduced in the `standstill-paper` crate, on these tools.
 //!
 //! **Module dependencies** run one way, each module using only those before it:
-//! `error` → `linalg` (private) → `analysis` → `riccati` → `placement` →
+//! `error` → `linalg` (private) → `analysis` → `margins` → `riccati` → `placement` →
 //! `bounds` → `estimation` → `digital` → `constrained` → `simulation` →
 //! `metrics` → `recovery` → `batch` → `optimize` → `design`. In particular the
 //! simulator knows nothing of how its runs are scored or judged.
@@ -50,6 +51,7 @@ pub mod constrained;
 pub mod design;
 pub mod digital;
 pub mod estimation;
+pub mod margins;
 pub mod metrics;
 pub mod optimize;
 pub mod placement;
