@@ -13,6 +13,7 @@ use nalgebra::{DMatrix, SMatrix, Vector1, Vector5};
 use standstill_control::Complex64;
 use standstill_control::analysis::{eigenvalues, spectral_radius};
 use standstill_control::estimation::dlqe;
+use standstill_control::margins::LoopTransfer;
 use standstill_dynamics::{GRAVITY_M_S2, expm, linearize};
 
 use crate::ControllerError;
@@ -57,6 +58,9 @@ pub struct EstimatorDesign {
     pub closed_loop_eigenvalues: Vec<Complex64>,
     /// Their largest modulus (< 1: stable).
     pub spectral_radius: f64,
+    /// The steady-state filter's update gain per sample (7 x the measurements used),
+    /// from which [`EstimatorDesign::input_loop`] builds the loop at the plant input.
+    pub update_gain: DMatrix<f64>,
 }
 
 /// The standard deviation of one sample of a sensor with white-noise density
@@ -236,6 +240,7 @@ pub fn design_estimator(
         posterior_std: kalman.posterior_std,
         closed_loop_eigenvalues,
         spectral_radius: rho,
+        update_gain: kalman.gain,
     })
 }
 
@@ -388,7 +393,90 @@ fn whole_loop(
     columns
 }
 
+/// The loop broken at the plant's input, the motor voltage, over one tick: the plant
+/// gets the voltage `v` from outside, the estimator (told the voltage it commanded,
+/// `u = -K z[..5]`) and the gain make `u`, and the loop transfer's output is `-u`, so
+/// that closing it by `v = -(-u)` is the loop that runs. States: the plant's five and
+/// the estimator's seven, as in [`whole_loop`]; the input's column is the tick with
+/// `v = 1` from rest, the states' columns the tick with `v = 0`.
+fn input_loop(
+    params: &EstimatorParams,
+    model: &DiscreteModel,
+    gain: &DMatrix<f64>,
+    gains: &[f64; 5],
+    samples: usize,
+) -> Result<LoopTransfer, standstill_control::ControlError> {
+    let n = ESTIMATED_STATES;
+    let ny = params.measurements_used();
+    let c = DMatrix::from_fn(ny, n, |i, j| params.c[i][j]);
+    let d = DMatrix::from_fn(ny, 1, |i, _| params.d[i]);
+    // One tick from plant state `x`, estimate `z` with the plant's voltage `v`.
+    let tick = |mut x: DMatrix<f64>, mut z: DMatrix<f64>, v: f64| {
+        let u: f64 = -(0..5).map(|i| gains[i] * z[i]).sum::<f64>();
+        for _ in 0..samples {
+            x = &model.f * &x + &model.g * v;
+            x[BIAS] = 0.0;
+            x[CURRENT_OFFSET] = 0.0;
+            let prior = &model.f * &z + &model.g * u;
+            let y = &c * &x + &d * v;
+            z = &prior + gain * (y - &c * &prior - &d * u);
+        }
+        let mut out = DMatrix::zeros(5 + n, 1);
+        for i in 0..5 {
+            out[i] = x[i];
+        }
+        for i in 0..n {
+            out[5 + i] = z[i];
+        }
+        out
+    };
+    let mut a = DMatrix::zeros(5 + n, 5 + n);
+    for k in 0..5 + n {
+        let mut x = DMatrix::zeros(n, 1);
+        let mut z = DMatrix::zeros(n, 1);
+        if k < 5 {
+            x[k] = 1.0;
+        } else {
+            z[k - 5] = 1.0;
+        }
+        a.set_column(k, &tick(x, z, 0.0).column(0));
+    }
+    let b = tick(DMatrix::zeros(n, 1), DMatrix::zeros(n, 1), 1.0);
+    let c_loop = DMatrix::from_fn(1, 5 + n, |_, j| {
+        if (5..10).contains(&j) {
+            gains[j - 5]
+        } else {
+            0.0
+        }
+    });
+    LoopTransfer::new(a, b, c_loop, 0.0, Some(params.dt_s))
+}
+
 impl EstimatorDesign {
+    /// The loop at the plant's input with this estimator and the gain row `gains` (the
+    /// DLQR's, or the MPC's unconstrained law near upright), over one tick: `L(z)` of
+    /// the compensator (estimator and gain) times the plant, SISO, period `dt`.
+    ///
+    /// # Errors
+    /// [`ControllerError::Synthesis`] when the discrete model cannot be made.
+    pub fn input_loop(&self, gains: &[f64; 5]) -> Result<LoopTransfer, ControllerError> {
+        let step = "the loop at the plant input";
+        let model = DiscreteModel::of(&self.params, self.params.sample_period_s).map_err(|e| {
+            ControllerError::Synthesis {
+                step,
+                source: e.into(),
+            }
+        })?;
+        input_loop(
+            &self.params,
+            &model,
+            &self.update_gain,
+            gains,
+            self.samples_per_tick,
+        )
+        .map_err(|source| ControllerError::Synthesis { step, source })
+    }
+
     /// A human-readable report: the assumed noise, the estimator's poles, its
     /// convergence and the whole loop's poles.
     pub fn report(&self) -> String {
@@ -426,5 +514,91 @@ impl EstimatorDesign {
             self.spectral_radius
         ));
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Config, SensorMode};
+    use crate::gains::{margin_lines, synthesize};
+    use standstill_control::margins::stability_margins;
+    use standstill_control::riccati::dlqr;
+
+    fn loaded() -> LoadedConfig {
+        let mut config = Config::default();
+        config.sensors.mode = SensorMode::Raw;
+        LoadedConfig {
+            config,
+            origin: "test".into(),
+            base_dir: ".".into(),
+        }
+    }
+
+    /// Every eigenvalue of `a` has one of `b` within `tol` (relative to 1), and the
+    /// counts agree.
+    fn same_spectrum(a: &[Complex64], b: &[Complex64], tol: f64) -> bool {
+        a.len() == b.len()
+            && a.iter().all(|z| b.iter().any(|w| (z - w).norm() <= tol))
+            && b.iter().all(|z| a.iter().any(|w| (z - w).norm() <= tol))
+    }
+
+    #[test]
+    fn the_loop_at_the_plant_input_closes_to_the_whole_loop() {
+        // An independent oracle: the whole loop of the start-up check, built with one
+        // voltage for plant and estimator, has the eigenvalues of L's realization closed
+        // by negative unit feedback.
+        let loaded = loaded();
+        let synthesis = synthesize(&loaded).expect("gains");
+        let design = design_estimator(&loaded, &synthesis).expect("estimator");
+        let l = design.input_loop(&synthesis.gains).expect("loop");
+        assert_eq!(l.order(), 12);
+        assert_eq!(l.dt, Some(synthesis.dt_s));
+        let closed = eigenvalues(&l.closed_loop_matrix().expect("well posed")).expect("eig");
+        assert!(
+            same_spectrum(&closed, &design.closed_loop_eigenvalues, 1e-9),
+            "{closed:?}\nvs\n{:?}",
+            design.closed_loop_eigenvalues
+        );
+        // The open loop is the unstable bicycle (and the estimator): not the closed one.
+        assert!(spectral_radius(&l.a).expect("rho") > 1.0);
+        let report = margin_lines(&l).expect("margins");
+        assert!(report.contains("phase margin") && report.contains("disk margin"));
+    }
+
+    #[test]
+    fn the_state_feedback_loop_keeps_the_dlqr_return_difference() {
+        // |1 + K (zI - A)^-1 B| >= sqrt(R / (R + B'SB)) for the DLQR's gain (the
+        // return-difference identity), with S solved again here from the weights.
+        let loaded = loaded();
+        let synthesis = synthesize(&loaded).expect("gains");
+        let l = synthesis
+            .state_feedback_loop(&synthesis.gains)
+            .expect("loop");
+        let closed = eigenvalues(&l.closed_loop_matrix().expect("well posed")).expect("eig");
+        assert!(same_spectrum(
+            &closed,
+            &synthesis.closed_loop_eigenvalues,
+            1e-9
+        ));
+        let q = loaded.config.gains.q_diag.expect("default weights");
+        let r = loaded.config.gains.r.expect("default weights");
+        let lqr = dlqr(
+            &synthesis.a_discrete,
+            &synthesis.b_discrete,
+            &DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&q)),
+            &DMatrix::from_element(1, 1, r),
+            None,
+        )
+        .expect("dlqr");
+        let bsb = (synthesis.b_discrete.transpose() * &lqr.s * &synthesis.b_discrete)[(0, 0)];
+        let bound = (r / (r + bsb)).sqrt();
+        let margins = stability_margins(&l).expect("margins");
+        let sm = margins.summary().stability_margin;
+        assert!(sm >= bound * (1.0 - 1e-9), "sm {sm} < {bound}");
+        // The unstable bicycle: Nyquist must encircle -1, so the gain can shrink only so
+        // far (a lower gain margin) and a delay margin is finite.
+        assert!(margins.lower_gain_margin() > 0.0 && margins.lower_gain_margin() < 1.0);
+        assert!(margins.delay_margin_s().is_finite());
     }
 }

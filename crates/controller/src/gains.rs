@@ -6,6 +6,7 @@ use nalgebra::{DMatrix, SMatrix, SVector, Vector1, Vector5};
 use standstill_control::Complex64;
 use standstill_control::analysis::{eigenvalues, spectral_radius};
 use standstill_control::digital::digital_lqr;
+use standstill_control::margins::{LoopTransfer, stability_margins, worst_disk_margin};
 use standstill_dynamics::{LateralBike, Preset, WithMotor, builtin_preset, discrete_linearization};
 use std::path::Path;
 
@@ -178,6 +179,25 @@ impl Synthesis {
         out
     }
 
+    /// The loop at the plant's input with ideal sensors (state feedback): `L(z) = K
+    /// (zI - A)^-1 B` on the discrete plant, for the gain row `gains`.
+    ///
+    /// # Errors
+    /// [`ControllerError::Synthesis`] for a plant the margins refuse (not finite).
+    pub fn state_feedback_loop(&self, gains: &[f64; 5]) -> Result<LoopTransfer, ControllerError> {
+        LoopTransfer::new(
+            self.a_discrete.clone(),
+            self.b_discrete.clone(),
+            DMatrix::from_row_slice(1, 5, gains),
+            0.0,
+            Some(self.dt_s),
+        )
+        .map_err(|source| ControllerError::Synthesis {
+            step: "the state-feedback loop at the plant input",
+            source,
+        })
+    }
+
     /// The same as JSON, for the start-up event of the log.
     pub fn to_json(&self) -> serde_json::Value {
         serde_json::json!({
@@ -225,6 +245,61 @@ pub fn eigenvalue_lines(eigenvalues: &[Complex64]) -> String {
         .iter()
         .map(|z| format!("  {:+.6} {:+.6}i  |z| = {:.6}\n", z.re, z.im, z.norm()))
         .collect()
+}
+
+/// The margins of the loop `l` (broken at the plant input, closed by negative unit
+/// feedback) for a report, one figure a line: the gain margins (the largest factor
+/// below 1 and the least above 1 on the loop gain, and every crossing of -180 degrees),
+/// the phase margin and its crossover, the delay margin, the stability margin
+/// `min |1 + L|` and the balanced disk margin.
+///
+/// # Errors
+/// [`ControllerError::Synthesis`] when an eigenvalue computation for the frequency grid
+/// fails.
+pub fn margin_lines(l: &LoopTransfer) -> Result<String, ControllerError> {
+    let step = "the loop's margins";
+    let error = |source| ControllerError::Synthesis { step, source };
+    let margins = stability_margins(l).map_err(error)?;
+    let (disk, disk_w) = worst_disk_margin(l, 0.0).map_err(error)?;
+    let summary = margins.summary();
+    let db = |g: f64| 20.0 * g.log10();
+    let crossings = margins
+        .gain_crossings
+        .iter()
+        .map(|g| format!("{:.4} at {:.3} rad/s", g.gain_margin, g.frequency))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let lower = margins.lower_gain_margin();
+    let upper = margins.upper_gain_margin();
+    let mut out = format!(
+        "  gain margin: lower {lower:.4} ({:+.2} dB), upper {upper:.4} ({:+.2} dB); crossings of -180 deg: {}\n",
+        db(lower),
+        db(upper),
+        if crossings.is_empty() {
+            "none".to_owned()
+        } else {
+            crossings
+        },
+    );
+    out.push_str(&format!(
+        "  phase margin: {:.2} deg at {:.3} rad/s ({} crossings of unit gain)\n",
+        summary.phase_margin_deg,
+        summary.gain_crossover_frequency,
+        margins.phase_crossings.len()
+    ));
+    out.push_str(&format!(
+        "  delay margin: {:.3} ms\n",
+        1e3 * margins.delay_margin_s()
+    ));
+    out.push_str(&format!(
+        "  stability margin: min |1 + L| = {:.4} at {:.3} rad/s\n",
+        summary.stability_margin, summary.stability_margin_frequency
+    ));
+    out.push_str(&format!(
+        "  disk margin (balanced): alpha = {:.4} at {disk_w:.3} rad/s: gain {:+.2} dB, phase +-{:.2} deg",
+        disk.alpha, disk.gain_margin_db, disk.phase_margin_deg
+    ));
+    Ok(out)
 }
 
 /// The state names of the model, for messages.

@@ -133,6 +133,14 @@ impl MpcController {
         self.mpc.horizon()
     }
 
+    /// The MPC's law where no constraint is active (near upright): `u = -K x` with the
+    /// DLQR gain of its own weights, its terminal law, since its terminal weight is the
+    /// Riccati solution.
+    pub fn unconstrained_gains(&self) -> [f64; 5] {
+        let k = self.mpc.terminal_gain();
+        std::array::from_fn(|i| k[(0, i)])
+    }
+
     /// One line for the operator: horizon, budget, boxes, weights.
     pub fn describe(&self) -> String {
         let bound = match self.mpc.state_bounds().first() {

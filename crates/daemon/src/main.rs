@@ -461,16 +461,23 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
             println!("{}: configuration is valid", loaded.origin);
             println!("{}", synthesis.report());
             // The law: with `controller = "mpc"` the MPC's problem is set up, and so
-            // checked, as `run` sets it up.
-            if loaded.config.controller == standstill_controller::config::ControllerKind::Mpc {
-                let mpc = standstill_controller::MpcController::new(&loaded, &synthesis)?;
-                println!("controller = mpc; {}", mpc.describe());
-            } else {
-                println!(
-                    "controller = dlqr: V = -K x, saturated at +-{} V",
-                    synthesis.voltage_limit_v()
-                );
-            }
+            // checked, as `run` sets it up. Its margins are those of its law near upright,
+            // where no constraint is active: its terminal DLQR law.
+            let (law_gains, law) =
+                if loaded.config.controller == standstill_controller::config::ControllerKind::Mpc {
+                    let mpc = standstill_controller::MpcController::new(&loaded, &synthesis)?;
+                    println!("controller = mpc; {}", mpc.describe());
+                    (
+                        mpc.unconstrained_gains(),
+                        "the MPC's unconstrained law near upright (the DLQR law of its weights)",
+                    )
+                } else {
+                    println!(
+                        "controller = dlqr: V = -K x, saturated at +-{} V",
+                        synthesis.voltage_limit_v()
+                    );
+                    (synthesis.gains, "the DLQR law K")
+                };
             // The estimator of raw mode, designed and checked with the whole loop
             // whatever `sensors.mode` says, so that a configuration can be checked
             // before the bicycle's driver is switched to raw samples.
@@ -484,6 +491,12 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
                     .as_str()
                     .unwrap_or("?"),
                 design.report()
+            );
+            println!(
+                "margins at the plant input (the motor voltage), loop broken there and closed by -1, for {law}:\nwith ideal sensors (state feedback, L = K (zI - A)^-1 B):\n{}\nwith the raw-mode estimator ({} samples a tick):\n{}",
+                gains::margin_lines(&synthesis.state_feedback_loop(&law_gains)?)?,
+                design.samples_per_tick,
+                gains::margin_lines(&design.input_loop(&law_gains)?)?,
             );
             Ok(ExitCode::SUCCESS)
         }
