@@ -4,7 +4,8 @@ The paper's bicycle models, gain synthesis (``dlqr``, ``lqr``, ``place``, ``c2d`
 and steady-state Kalman filters (``dlqe``, ``lqe``) with python-control's arguments and
 return order (a ``control.StateSpace`` or any object with ``A``, ``B`` in place of
 ``A, B``; indefinite weights, descriptor ``E`` and ``integral_action=`` as
-python-control has them), simulation, and the daemon's logs, all computed in Rust and returned as
+python-control has them), the loop's ``stability_margins`` and ``disk_margins`` (python-control's
+signatures and results), simulation, and the daemon's logs, all computed in Rust and returned as
 numpy arrays; ``report(log)`` is the page ``standstilld report`` writes.
 
 Examples
@@ -40,6 +41,7 @@ from ._core import (
     care,
     closed_loop,
     dare,
+    disk_margins,
     dlqe,
     dlqr,
     dlqr_design_problem,
@@ -52,6 +54,7 @@ from ._core import (
     is_controllable,
     is_stabilizable,
     linear_model,
+    loop_at_plant_input,
     lqe,
     lqr,
     max_recoverable,
@@ -69,6 +72,7 @@ from ._core import (
     replay,
     report,
     simulate_batch,
+    stability_margins,
 )
 
 __all__ = [
@@ -92,6 +96,7 @@ __all__ = [
     "care",
     "closed_loop",
     "dare",
+    "disk_margins",
     "dlqe",
     "dlqr",
     "dlqr_design_problem",
@@ -104,6 +109,7 @@ __all__ = [
     "is_controllable",
     "is_stabilizable",
     "linear_model",
+    "loop_at_plant_input",
     "lqe",
     "lqr",
     "max_recoverable",
@@ -121,4 +127,5 @@ __all__ = [
     "replay",
     "report",
     "simulate_batch",
+    "stability_margins",
 ]

@@ -300,6 +300,33 @@ impl StabilityMargins {
         }
     }
 
+    /// Only the crossings python-control's `epsw` keeps: those of -180 degrees at
+    /// frequencies `>= epsw`, of unit gain at `> epsw`, and for a continuous loop
+    /// (`discrete` false) the minima at `> epsw` (python-control does not filter a
+    /// discrete loop's).
+    pub fn above(&self, epsw: f64, discrete: bool) -> Self {
+        Self {
+            gain_crossings: self
+                .gain_crossings
+                .iter()
+                .filter(|g| g.frequency >= epsw)
+                .copied()
+                .collect(),
+            phase_crossings: self
+                .phase_crossings
+                .iter()
+                .filter(|p| p.frequency > epsw)
+                .copied()
+                .collect(),
+            stability_minima: self
+                .stability_minima
+                .iter()
+                .filter(|m| discrete || m.frequency > epsw)
+                .copied()
+                .collect(),
+        }
+    }
+
     /// The least gain margin above 1 (the factor by which the gain may grow), infinite
     /// when none.
     pub fn upper_gain_margin(&self) -> f64 {

@@ -20,6 +20,7 @@ mod estimate;
 mod executor;
 mod linalg;
 mod log;
+mod margins;
 mod models;
 mod optimize;
 mod plant;
@@ -60,6 +61,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(linalg::eigvals, m)?)?;
     m.add_function(wrap_pyfunction!(linalg::is_controllable, m)?)?;
     m.add_function(wrap_pyfunction!(linalg::is_stabilizable, m)?)?;
+    m.add_function(wrap_pyfunction!(margins::stability_margins, m)?)?;
+    m.add_function(wrap_pyfunction!(margins::disk_margins, m)?)?;
+    m.add_function(wrap_pyfunction!(margins::loop_at_plant_input, m)?)?;
     m.add_class::<closed_loop::PyClosedLoop>()?;
     m.add_function(wrap_pyfunction!(closed_loop::closed_loop, m)?)?;
     m.add_function(wrap_pyfunction!(closed_loop::max_recoverable, m)?)?;
