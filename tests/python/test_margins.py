@@ -6,8 +6,9 @@ share): with the loop gain just inside a gain margin the closed loop is stable, 
 outside it is not.
 
 Tolerances: python-control finds the crossings as roots of transfer-function
-polynomials, standstill by bisection on the state-space frequency response; both are
-exact up to rounding, so the margins and their frequencies agree to ``MARGIN_REL``
+polynomials (``method="poly"``: its default ``"best"`` switches a discrete loop with a
+small numerator to a sampled response, with a warning), standstill by bisection on the
+state-space frequency response; both are exact up to rounding, so the margins and their frequencies agree to ``MARGIN_REL``
 (1e-6, relative) where the polynomials are well conditioned. python-control minimizes
 ``|1 + L|`` of a discrete loop numerically (scipy's L-BFGS-B from the best of 100 grid
 points): there the value agrees to ``SM_REL`` (1e-6) and its frequency only to
@@ -48,7 +49,7 @@ def _continuous_cases():
 
 def _discrete_cases():
     cases = {name: control.c2d(sys, 0.1) for name, sys in _continuous_cases().items()}
-    z = control.tf("z", dt=0.05)
+    z = control.tf([1, 0], [1], 0.05)
     cases["two-sample delay"] = 0.5 / z**2
     cases["first order z"] = 1.0 / (z - 0.5)
     return cases
@@ -71,8 +72,8 @@ def _assert_same_crossings(ours, ref, rel, what):
 def _compare_returnall(sys):
     gm, pm, sm, wpc, wgc, wms = ss.stability_margins(sys, returnall=True)
     with warnings.catch_warnings():
-        warnings.simplefilter("error")  # no fallback to python-control's 'frd' method
-        ref = control.stability_margins(sys, returnall=True)
+        warnings.simplefilter("error")
+        ref = control.stability_margins(sys, returnall=True, method="poly")
     gm_r, pm_r, sm_r, wpc_r, wgc_r, wms_r = (np.atleast_1d(np.asarray(v)) for v in ref)
     _assert_same_crossings(wpc, wpc_r, MARGIN_REL, "wpc")
     _assert_same_crossings(_sorted(gm, wpc), _sorted(gm_r, wpc_r), MARGIN_REL, "gm")
@@ -91,7 +92,7 @@ def _compare_summary(sys):
     ours = ss.stability_margins(sys)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        ref = control.stability_margins(sys)
+        ref = control.stability_margins(sys, method="poly")
     names = ["gm", "pm", "sm", "wpc", "wgc", "wms"]
     for name, a, b in zip(names, ours, ref):
         b = float(b)
@@ -138,7 +139,7 @@ def test_epsw_drops_the_low_crossings_as_python_control_does():
     _, _, _, wpc, _, _ = control.stability_margins(sys, returnall=True)
     cut = float(np.mean(np.sort(wpc)[:2]))
     ours = ss.stability_margins(sys, returnall=True, epsw=cut)
-    ref = control.stability_margins(sys, returnall=True, epsw=cut)
+    ref = control.stability_margins(sys, returnall=True, epsw=cut, method="poly")
     _assert_same_crossings(ours[3], ref[3], MARGIN_REL, "wpc above epsw")
     _assert_same_crossings(ours[4], ref[4], MARGIN_REL, "wgc above epsw")
 

@@ -43,6 +43,9 @@ const POINTS_PER_DECADE: f64 = 500.0;
 const MARGIN_DECADES: f64 = 3.0;
 /// Bisection steps of a crossing (a bracket of 0.5 % shrinks below 1e-15).
 const BISECTIONS: usize = 60;
+/// Relative differences below this are rounding (of a response computed to about
+/// 1e-13): no crossing, no local minimum, is made of them.
+const NOISE: f64 = 1e-9;
 /// A refined crossing is accepted when its residual is below this (relative): a sign
 /// change across a pole on the axis refines to the pole, where it is not small.
 const CROSSING_TOLERANCE: f64 = 1e-6;
@@ -413,9 +416,14 @@ fn golden_minimum(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
 }
 
 /// Whether `f` changes sign strictly between two samples (a zero at the right end
-/// counts, at the left end it was counted by the previous pair).
+/// counts, at the left end it was counted by the previous pair), and not only in its
+/// rounding: where `L` is real (or of unit gain) to the last digits over a band, as a
+/// loop with a large gain at low frequency is, the samples' signs are noise.
 fn sign_change(left: f64, right: f64) -> bool {
-    left.is_finite() && right.is_finite() && (left * right < 0.0 || (right == 0.0 && left != 0.0))
+    left.is_finite()
+        && right.is_finite()
+        && (left * right < 0.0 || (right == 0.0 && left != 0.0))
+        && left.abs().max(right.abs()) > NOISE
 }
 
 /// The gain, phase, delay and stability margins of the loop `l` closed by `u = -y`.
@@ -478,7 +486,8 @@ pub fn stability_margins(l: &LoopTransfer) -> Result<StabilityMargins, ControlEr
         }
     }
     // Local minima of |1 + L|: interior ones, and for a discrete system the ends of
-    // [0, Nyquist] too (python-control minimizes over the whole circle there).
+    // [0, Nyquist] too (python-control minimizes over the whole circle there); each
+    // rising on both sides by more than rounding.
     let d: Vec<f64> = values.iter().map(|v| (v + 1.0).norm()).collect();
     let last = grid.len() - 1;
     for i in 0..=last {
@@ -488,7 +497,8 @@ pub fn stability_margins(l: &LoopTransfer) -> Result<StabilityMargins, ControlEr
         if end && l.dt.is_none() {
             continue;
         }
-        if d[i].is_finite() && d[i] < left && d[i] <= right {
+        let rise = d[i] * (1.0 + NOISE);
+        if d[i].is_finite() && left > rise && right >= rise {
             let w = if end {
                 grid[i]
             } else {

@@ -268,3 +268,42 @@ fn bad_arguments_are_named() {
     let err = disk_margins(&l, &[1.0, -2.0], 0.0).expect_err("negative frequency");
     assert!(err.to_string().contains("omega"), "{err}");
 }
+
+#[test]
+fn a_large_low_frequency_gain_makes_no_crossings_of_its_rounding() {
+    // (s + 1)^2 / ((s + 0.01)^3 (s + 100)) sampled at 0.1 s: |L| near 1e4 at low
+    // frequency, where |1 + L| is flat to the last digits: two -180 degree crossings
+    // (conditionally stable), one unit-gain crossing, and a single minimum of |1 + L|
+    // (the one of the continuous loop's shape, |1 + L| < 1), not one per rounding
+    // wiggle.
+    let dt = 0.1;
+    // State space of the continuous loop in companion form, then zero-order hold.
+    let den = [1.0, 100.03, 3.0003, 0.030001, 0.0001];
+    let num = [0.0, 1.0, 2.0, 1.0];
+    let n = 4;
+    let mut a = DMatrix::zeros(n, n);
+    for i in 0..n - 1 {
+        a[(i, i + 1)] = 1.0;
+    }
+    for j in 0..n {
+        a[(n - 1, j)] = -den[n - j];
+    }
+    let mut b = DMatrix::zeros(n, 1);
+    b[n - 1] = 1.0;
+    let c = DMatrix::from_fn(1, n, |_, j| num[n - 1 - j]);
+    let continuous = LoopTransfer::new(a.clone(), b.clone(), c.clone(), 0.0, None).expect("L");
+    // The continuous loop's DC gain: 1 / 0.01^3 / 100 = 1e4.
+    assert!(close(continuous.response(0.0).re, 1e4, 1e-9));
+    let (ad, bd) = standstill_dynamics::c2d(&a, &b, dt).expect("c2d");
+    let l = LoopTransfer::new(ad, bd, c, 0.0, Some(dt)).expect("L");
+    let margins = stability_margins(&l).expect("margins");
+    assert_eq!(margins.gain_crossings.len(), 2, "{margins:?}");
+    assert_eq!(margins.phase_crossings.len(), 1, "{margins:?}");
+    assert_eq!(
+        margins.stability_minima.len(),
+        1,
+        "{:?}",
+        margins.stability_minima
+    );
+    assert!(margins.stability_minima[0].distance < 1.0);
+}
