@@ -13,7 +13,9 @@ state-space frequency response; both are exact up to rounding, so the margins an
 ``|1 + L|`` of a discrete loop numerically (scipy's L-BFGS-B from the best of 100 grid
 points): there the value agrees to ``SM_REL`` (1e-6) and its frequency only to
 ``W_SM_REL`` (1e-3), the minimum being flat. The disk margins are one formula on the
-same frequency response: ``DISK_REL`` (1e-9).
+same frequency response: ``DISK_REL`` (1e-9). On the bicycle's loop, whose polynomials
+are useless, python-control on a dense sampled response is the oracle: ``FRD_REL``
+(1e-5, its interpolation's).
 """
 
 import warnings
@@ -28,6 +30,7 @@ MARGIN_REL = 1e-6
 SM_REL = 1e-6
 W_SM_REL = 1e-3
 DISK_REL = 1e-9
+FRD_REL = 1e-5
 
 s = control.tf("s")
 
@@ -38,12 +41,14 @@ def _continuous_cases():
         "cubic lag": 2.0 / (s + 1) ** 3,
         # An integrator: L(0) infinite, no crossing at 0.
         "integrator": 10.0 * (s + 2) / (s * (s + 1) * (s + 5)),
-        # A lightly damped resonance: several unit-gain crossings.
-        "resonance": 3.0 * (s + 0.5) / ((s**2 + 0.1 * s + 4) * (s + 1)),
+        # A lightly damped resonance: several unit-gain crossings (relative degree 1:
+        # the phase does not tend to -180 degrees, which python-control's polynomial
+        # roots report as a crossing near infinite frequency).
+        "resonance": 3.0 * (s + 0.5) * (s + 2) / ((s**2 + 0.1 * s + 4) * (s + 1)),
         # Phase never reaches -180 degrees: gm infinite.
         "first order": 2.0 / (s + 1),
-        # Conditionally stable: two -180 degree crossings.
-        "conditional": 40.0 * (s + 1) ** 2 / ((s + 0.1) ** 2 * (s + 10) * (s + 20)),
+        # Conditionally stable: two -180 degree crossings, |L| = 1e4 at low frequency.
+        "conditional": (s + 1) ** 2 / ((s + 0.01) ** 3 * (s + 100)),
     }
 
 
@@ -69,16 +74,40 @@ def _assert_same_crossings(ours, ref, rel, what):
     np.testing.assert_allclose(ours[finite], ref[finite], rtol=rel, atol=1e-12, err_msg=what)
 
 
+def _response(sys, w):
+    w = np.asarray(w, dtype=float)
+    return sys(np.exp(1j * w * sys.dt)) if sys.isdtime(strict=True) else sys(1j * w)
+
+
+def _more_accurate_where_different(sys, ours, ref, residual, what):
+    """Each crossing agrees to MARGIN_REL, or ours has the smaller residual there (the
+    polynomials' roots of a discrete loop with poles near z = 1 lose digits)."""
+    ours = np.sort(np.asarray(ours, dtype=float))
+    ref = np.sort(np.asarray(ref, dtype=float))
+    assert ours.shape == ref.shape, (what, ours, ref)
+    for a, b in zip(ours, ref):
+        if abs(a - b) > MARGIN_REL * max(abs(b), 1e-12):
+            mine, theirs = residual(_response(sys, a)), residual(_response(sys, b))
+            assert mine < theirs, (what, a, b, mine, theirs)
+    return ours, ref
+
+
 def _compare_returnall(sys):
     gm, pm, sm, wpc, wgc, wms = ss.stability_margins(sys, returnall=True)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         ref = control.stability_margins(sys, returnall=True, method="poly")
     gm_r, pm_r, sm_r, wpc_r, wgc_r, wms_r = (np.atleast_1d(np.asarray(v)) for v in ref)
-    _assert_same_crossings(wpc, wpc_r, MARGIN_REL, "wpc")
-    _assert_same_crossings(_sorted(gm, wpc), _sorted(gm_r, wpc_r), MARGIN_REL, "gm")
-    _assert_same_crossings(wgc, wgc_r, MARGIN_REL, "wgc")
-    _assert_same_crossings(_sorted(pm, wgc), _sorted(pm_r, wgc_r), MARGIN_REL, "pm")
+    real = lambda v: np.abs(v.imag) / np.abs(v)  # noqa: E731
+    unit = lambda v: np.abs(np.abs(v) - 1.0)  # noqa: E731
+    _more_accurate_where_different(sys, wpc, wpc_r, real, "wpc")
+    _more_accurate_where_different(sys, wgc, wgc_r, unit, "wgc")
+    # The margins where the frequencies agree; where python-control's are off, its
+    # margins are off by as much (a frequency off by 1e-5 moves them by about that).
+    gm_rel = MARGIN_REL if np.allclose(np.sort(wpc), np.sort(wpc_r), rtol=MARGIN_REL) else 1e-4
+    pm_rel = MARGIN_REL if np.allclose(np.sort(wgc), np.sort(wgc_r), rtol=MARGIN_REL) else 1e-4
+    _assert_same_crossings(_sorted(gm, wpc), _sorted(gm_r, wpc_r), gm_rel, "gm")
+    _assert_same_crossings(_sorted(pm, wgc), _sorted(pm_r, wgc_r), pm_rel, "pm")
     if sys.isctime():
         _assert_same_crossings(wms, wms_r, MARGIN_REL, "wms")
         _assert_same_crossings(_sorted(sm, wms), _sorted(sm_r, wms_r), MARGIN_REL, "sm")
@@ -89,6 +118,7 @@ def _compare_returnall(sys):
 
 
 def _compare_summary(sys):
+    """python-control's pick of one crossing of each kind is ours."""
     ours = ss.stability_margins(sys)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -104,8 +134,11 @@ def _compare_summary(sys):
             # mirror image above the Nyquist frequency.
             b = min(b, 2 * np.pi / sys.dt - b)
             np.testing.assert_allclose(a, b, rtol=W_SM_REL, err_msg=name)
+        elif name in ("gm", "wpc", "pm", "wgc"):
+            # Checked crossing by crossing (with residuals) by _compare_returnall.
+            np.testing.assert_allclose(a, b, rtol=1e-4, err_msg=name)
         else:
-            np.testing.assert_allclose(a, b, rtol=SM_REL if name == "sm" else MARGIN_REL, err_msg=name)
+            np.testing.assert_allclose(a, b, rtol=SM_REL, err_msg=name)
 
 
 @pytest.mark.parametrize("name", sorted(_continuous_cases()))
@@ -140,6 +173,7 @@ def test_epsw_drops_the_low_crossings_as_python_control_does():
     cut = float(np.mean(np.sort(wpc)[:2]))
     ours = ss.stability_margins(sys, returnall=True, epsw=cut)
     ref = control.stability_margins(sys, returnall=True, epsw=cut, method="poly")
+    assert len(wpc) == 2 and len(ours[3]) == 1, (wpc, ours)
     _assert_same_crossings(ours[3], ref[3], MARGIN_REL, "wpc above epsw")
     _assert_same_crossings(ours[4], ref[4], MARGIN_REL, "wgc above epsw")
 
@@ -156,29 +190,28 @@ def test_the_bicycles_loop_matches_python_control_and_its_closed_loop(sensors):
     assert a.shape == (n, n) and b.shape == (n, 1) and c.shape == (1, n) and dt == 0.01
     sys = control.ss(a, b, c, d, dt)
     gm, pm, sm, wpc, wgc, wms = ss.stability_margins(sys, returnall=True)
-    # The polynomials of this loop (poles near z = 1) lose their digits: python-control
-    # falls back to its sampled response and warns. Against that, on its own grid, to
-    # its interpolation's accuracy (1e-3); and exactly against the closed loop.
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        ref = control.stability_margins(sys, returnall=True)
+    # The polynomials of this loop (poles near z = 1) lose their digits: python-control's
+    # "poly" method is off and its "best" one falls back to a sampled response of its
+    # own choosing. The oracle is python-control on a dense sampled response
+    # (20000 frequencies from 1e-3 rad/s to the Nyquist frequency, refined by brentq on
+    # its interpolation): its crossings, which start above 0, agree to FRD_REL.
+    omega = np.geomspace(1e-3, np.pi / dt, 20_000)[:-1]
+    ref = control.stability_margins(control.frd(sys, omega), returnall=True)
     gm_r, pm_r, sm_r, wpc_r, wgc_r, wms_r = (np.atleast_1d(np.asarray(v)) for v in ref)
-    for ours, theirs in ((wpc, wpc_r), (wgc, wgc_r)):
-        theirs = theirs[theirs > 0]  # the sampled response starts above 0
-        for w in theirs:
-            assert np.min(np.abs(ours - w)) <= 1e-3 * w, (ours, theirs)
-    for w, g in zip(wpc_r, gm_r):
-        if w > 0:
-            assert np.min(np.abs(gm - g)) <= 1e-3 * g, (gm, gm_r)
-    for w, p in zip(wgc_r, pm_r):
-        assert np.min(np.abs(pm - p)) <= 1e-2 * max(abs(p), 1.0), (pm, pm_r)
-    # The closed loop with the gain scaled: stable at 1; at each printed crossing of
-    # -180 degrees a pole on the unit circle; the lower margin the edge of stability.
+    above = wpc > omega[0]
+    _assert_same_crossings(wpc[above], wpc_r, FRD_REL, "wpc")
+    _assert_same_crossings(_sorted(gm[above], wpc[above]), _sorted(gm_r, wpc_r), FRD_REL, "gm")
+    _assert_same_crossings(wgc, wgc_r, FRD_REL, "wgc")
+    _assert_same_crossings(_sorted(pm, wgc), _sorted(pm_r, wgc_r), FRD_REL, "pm")
+    for value in sm_r:  # the sampled response's interior minima are among ours
+        assert np.min(np.abs(sm - value)) <= FRD_REL * value, (sm, sm_r)
+    # The closed loop with the gain scaled (an oracle python-control does not share):
+    # stable at 1; a pole on the unit circle at each crossing of -180 degrees, the one
+    # at frequency 0 too; the lower margin the edge of stability.
     assert _closed_loop_radius(a, b, c, 1.0, True) < 1.0
     for g in gm[np.isfinite(gm)]:
-        assert abs(_closed_loop_radius(a, b, c, g, True) - 1.0) < 1e-6 or np.any(
-            np.abs(np.abs(np.linalg.eigvals(a - g * b @ c)) - 1.0) < 1e-6
-        ), g
+        moduli = np.abs(np.linalg.eigvals(a - g * b @ c))
+        assert np.min(np.abs(moduli - 1.0)) < 1e-7, g
     lower = np.max(gm[gm < 1])
     assert _closed_loop_radius(a, b, c, lower * 1.001, True) < 1.0
     assert _closed_loop_radius(a, b, c, lower * 0.999, True) > 1.0
