@@ -490,25 +490,49 @@ pub fn stability_margins(l: &LoopTransfer) -> Result<StabilityMargins, ControlEr
     // rising on both sides by more than rounding.
     let d: Vec<f64> = values.iter().map(|v| (v + 1.0).norm()).collect();
     let last = grid.len() - 1;
+    // Samples equal to rounding are one run (where |1 + L| is flat to the last digits,
+    // as near frequency 0, their order is noise): (first, last, least) indices.
+    let mut runs: Vec<(usize, usize, usize)> = Vec::new();
     for i in 0..=last {
-        let left = if i == 0 { f64::INFINITY } else { d[i - 1] };
-        let right = if i == last { f64::INFINITY } else { d[i + 1] };
-        let end = i == 0 || i == last;
-        if end && l.dt.is_none() {
+        match runs.last_mut() {
+            Some((first, end, least)) if (d[i] - d[*first]).abs() <= NOISE * d[*first] => {
+                *end = i;
+                if d[i] < d[*least] {
+                    *least = i;
+                }
+            }
+            _ => runs.push((i, i, i)),
+        }
+    }
+    for (k, &(first, end, least)) in runs.iter().enumerate() {
+        let left = if k == 0 {
+            f64::INFINITY
+        } else {
+            d[runs[k - 1].2]
+        };
+        let right = runs.get(k + 1).map_or(f64::INFINITY, |r| d[r.2]);
+        let at_end = first == 0 || end == last;
+        if (at_end && l.dt.is_none())
+            || !d[least].is_finite()
+            || left <= d[least]
+            || right <= d[least]
+        {
             continue;
         }
-        let rise = d[i] * (1.0 + NOISE);
-        if d[i].is_finite() && left > rise && right >= rise {
-            let w = if end {
-                grid[i]
-            } else {
-                golden_minimum(distance, grid[i - 1], grid[i + 1])
-            };
-            stability_minima.push(StabilityMinimum {
-                distance: distance(w).min(d[i]),
-                frequency: if distance(w) <= d[i] { w } else { grid[i] },
-            });
-        }
+        let w = if least == 0 || least == last {
+            grid[least]
+        } else {
+            golden_minimum(distance, grid[least - 1], grid[least + 1])
+        };
+        let (distance, frequency) = if distance(w) <= d[least] {
+            (distance(w), w)
+        } else {
+            (d[least], grid[least])
+        };
+        stability_minima.push(StabilityMinimum {
+            distance,
+            frequency,
+        });
     }
     Ok(StabilityMargins {
         gain_crossings,

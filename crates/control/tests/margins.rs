@@ -307,3 +307,23 @@ fn a_large_low_frequency_gain_makes_no_crossings_of_its_rounding() {
     );
     assert!(margins.stability_minima[0].distance < 1.0);
 }
+
+#[test]
+fn a_discrete_minimum_at_frequency_zero_is_found() {
+    // L(z) = -1 / (2z): |1 + L| = |1 - exp(-j w dt) / 2|, least (1/2) at w = 0, where
+    // L = -1/2 is also a crossing of -180 degrees with gm = 2; flat there to the last
+    // digits over the grid's first points.
+    let l = LoopTransfer::new(
+        DMatrix::zeros(1, 1),
+        DMatrix::from_element(1, 1, 1.0),
+        DMatrix::from_element(1, 1, -0.5),
+        0.0,
+        Some(0.1),
+    )
+    .expect("valid");
+    let summary = stability_margins(&l).expect("margins").summary();
+    assert!(close(summary.stability_margin, 0.5, 1e-12), "{summary:?}");
+    assert_eq!(summary.stability_margin_frequency, 0.0);
+    assert!(close(summary.gain_margin, 2.0, 1e-12));
+    assert_eq!(summary.phase_crossover_frequency, 0.0);
+}

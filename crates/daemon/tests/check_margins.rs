@@ -105,6 +105,8 @@ fn gain_margins_bound_stability(l: &LoopTransfer, p: &Printed) {
 /// `(-1/(1 - sm), -1/(1 + sm))`; the disk of the balanced margin lies inside
 /// the region the curve avoids, and its phase margin is `2 atan(alpha / 2)`.
 fn consistent(p: &Printed) {
+    // A discrete loop's |1 + L| has its least value on [0, Nyquist].
+    assert!(p.sm.is_finite() && p.sm > 0.0, "{p:?}");
     let tol = 2e-3;
     assert!(
         p.pm_deg.abs() >= 2.0 * (p.sm / 2.0).asin().to_degrees() * (1.0 - tol),
