@@ -282,7 +282,7 @@ pub fn margin_lines(l: &LoopTransfer) -> Result<String, ControllerError> {
         },
     );
     out.push_str(&format!(
-        "  phase margin: {:.2} deg at {:.3} rad/s ({} crossings of unit gain)\n",
+        "  phase margin: {:.2} deg at {:.3} rad/s (unit gain crossed {} times)\n",
         summary.phase_margin_deg,
         summary.gain_crossover_frequency,
         margins.phase_crossings.len()
