@@ -46,6 +46,7 @@ pub mod config;
 pub mod control_loop;
 pub mod demo;
 mod error;
+pub mod identify_log;
 pub mod ipc;
 pub(crate) mod live;
 pub(crate) mod live_gate;

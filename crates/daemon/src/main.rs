@@ -18,6 +18,7 @@ use standstill_daemon::arming::{self, Action, StatusReport};
 use standstill_daemon::config::{DaemonConfig, IpcConfig};
 use standstill_daemon::control_loop::{self, RunOptions};
 use standstill_daemon::demo::{DemoOptions, demo};
+use standstill_daemon::identify_log::{IdentifyLogOptions, identify_logs};
 use standstill_daemon::replay_log::{ReplayOptions, reestimate_log, replay_log};
 use standstill_daemon::simulated_driver::{RespawnDelay, SimOptions, parse_fault, sim};
 
@@ -240,6 +241,30 @@ enum Cmd {
         #[arg(long)]
         compare: Option<PathBuf>,
     },
+    /// Fit the bicycle's model to logged rides (raw sensors): write the fitted preset
+    /// (a file `check` and `run` accept as `preset = "PATH"`) and print which
+    /// combinations of parameters the rides determine, with 95 % intervals, and the
+    /// residuals. Exit 6 when the rides do not excite the bicycle enough (the message
+    /// says what to do; docs/identification.md).
+    Identify {
+        /// The MCAP logs of rides on raw sensors.
+        #[arg(required = true)]
+        logs: Vec<PathBuf>,
+        /// Where to write the fitted preset (a new file).
+        #[arg(short = 'o', long = "out")]
+        out: PathBuf,
+        /// The preset to start from (a built-in name or a .toml path); by default the
+        /// one the first log names.
+        #[arg(long)]
+        preset: Option<String>,
+        /// The IMU's height above the ground line, m; by default the logs' own
+        /// configuration's `sensors.imu_height_m`.
+        #[arg(long)]
+        imu_height_m: Option<f64>,
+        /// Print the report as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Validate a configuration, synthesize the gains, print them with the closed-loop
     /// eigenvalues, and the raw mode's estimator with its eigenvalues and those of
     /// plant, estimator and gain together (exit 2 when that loop is unstable).
@@ -453,6 +478,40 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
                 println!("  missing: {missing}");
             }
             Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Identify {
+            logs,
+            out,
+            preset,
+            imu_height_m,
+            json,
+        } => {
+            let options = IdentifyLogOptions {
+                logs,
+                out,
+                preset,
+                imu_height_m,
+            };
+            match identify_logs(&options) {
+                Ok(outcome) => {
+                    if json {
+                        println!("{}", serde_json::to_string(&outcome)?);
+                    } else {
+                        println!(
+                            "standstilld identify: {} (from {})",
+                            outcome.preset_file.display(),
+                            outcome.start
+                        );
+                        print!("{}", outcome.identification.text());
+                    }
+                    Ok(ExitCode::SUCCESS)
+                }
+                Err(error @ standstill_identify::IdentifyError::NotExciting(_)) => {
+                    eprintln!("standstilld identify: {error}");
+                    Ok(ExitCode::from(6))
+                }
+                Err(error) => Err(error.into()),
+            }
         }
         Cmd::Check { config } => {
             // The whole file, the daemon's sections too.

@@ -1,0 +1,128 @@
+//! `standstilld identify` on logs of simulated rides: a bicycle off the preset gives a
+//! preset file that `check` accepts, and a still ride exits 6 with what to do.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use nalgebra::{SMatrix, SVector, Vector1, Vector5};
+use standstill_control::digital::digital_lqr;
+use standstill_dynamics::{BikeParams, LateralBike, Preset, WithMotor, builtin_preset};
+use standstill_identify::{RidePlan, simulate_ride, write_ride_log};
+
+const BIN: &str = env!("CARGO_BIN_EXE_standstilld");
+
+fn scratch_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("standstill-identify-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    dir
+}
+
+/// The preset's own DLQR gain, as the daemon would run it on the preset's bicycle.
+fn gain(preset: &Preset) -> [f64; 5] {
+    let BikeParams::Lateral(bike) = preset.bike else {
+        panic!("lateral")
+    };
+    let model = WithMotor::new(LateralBike::new(bike), preset.motor);
+    let dlqr = preset.dlqr.as_ref().expect("[dlqr]");
+    let q = SMatrix::<f64, 5, 5>::from_diagonal(&SVector::from_column_slice(&dlqr.q_diag));
+    let r = SMatrix::<f64, 1, 1>::new(dlqr.r);
+    let k = digital_lqr(&model, &Vector5::zeros(), &Vector1::new(0.0), dlqr.dt_s, &q, &r)
+        .expect("dlqr")
+        .k;
+    std::array::from_fn(|i| k[(0, i)])
+}
+
+fn ride_log(dir: &Path, truth: &Preset, gain_of: &Preset, plan: &RidePlan) -> PathBuf {
+    let ride = simulate_ride(truth, &gain(gain_of), plan).expect("ride");
+    let path = dir.join("ride.mcap");
+    write_ride_log(&ride, &path, plan.counts_per_rev, 1_000_000_000).expect("log");
+    path
+}
+
+#[test]
+fn a_ride_off_the_preset_gives_a_preset_that_check_accepts() {
+    let dir = scratch_dir("fit");
+    let nominal = builtin_preset("small-bike-lateral").expect("preset");
+    let mut truth = nominal.clone();
+    let BikeParams::Lateral(b) = &mut truth.bike else {
+        panic!("lateral")
+    };
+    b.bike_com_height_m *= 0.9;
+    b.pendulum_mass_kg *= 0.88;
+    truth.motor.resistance_ohm *= 1.12;
+    let plan = RidePlan {
+        duration_s: 16.0,
+        push_deg_s: 6.0,
+        ..RidePlan::default()
+    };
+    let log = ride_log(&dir, &truth, &nominal, &plan);
+    let out = dir.join("bike.toml");
+    let output = Command::new(BIN)
+        .args(["identify", "--preset", "small-bike-lateral", "--imu-height-m", "0.5", "--json", "-o"])
+        .arg(&out)
+        .arg(&log)
+        .output()
+        .expect("identify");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(output.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&output.stderr));
+    let report: serde_json::Value = serde_json::from_str(&stdout).expect("one JSON object");
+    let combinations = report["identification"]["combinations"].as_array().expect("combinations");
+    assert!(combinations.iter().any(|c| c["name"] == "unstable_pole_locked_1_s"));
+    // The file is a preset the configuration can name, and `check` accepts it.
+    let config = dir.join("standstilld.toml");
+    std::fs::write(&config, "preset = \"bike.toml\"\n").expect("config");
+    let check = Command::new(BIN)
+        .args(["check", "--config"])
+        .arg(&config)
+        .output()
+        .expect("check");
+    assert!(
+        check.status.success(),
+        "{}\n{}",
+        String::from_utf8_lossy(&check.stdout),
+        String::from_utf8_lossy(&check.stderr)
+    );
+    // Never over a file.
+    let again = Command::new(BIN)
+        .args(["identify", "--preset", "small-bike-lateral", "--imu-height-m", "0.5", "-o"])
+        .arg(&out)
+        .arg(&log)
+        .output()
+        .expect("identify");
+    assert_eq!(again.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("exists"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_still_ride_exits_6_saying_to_push() {
+    let dir = scratch_dir("still");
+    let nominal = builtin_preset("small-bike-lateral").expect("preset");
+    let plan = RidePlan {
+        duration_s: 4.0,
+        push_deg_s: 0.0,
+        ..RidePlan::default()
+    };
+    let log = ride_log(&dir, &nominal, &nominal, &plan);
+    let output = Command::new(BIN)
+        .args(["identify", "--preset", "small-bike-lateral", "--imu-height-m", "0.5", "-o"])
+        .arg(dir.join("bike.toml"))
+        .arg(&log)
+        .output()
+        .expect("identify");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(6), "{stderr}");
+    assert!(stderr.contains("do not excite") && stderr.contains("push"), "{stderr}");
+    assert!(!dir.join("bike.toml").exists());
+    // A log without a height and no configuration recorded: the option is named.
+    let output = Command::new(BIN)
+        .args(["identify", "--preset", "small-bike-lateral", "-o"])
+        .arg(dir.join("bike.toml"))
+        .arg(&log)
+        .output()
+        .expect("identify");
+    assert_eq!(output.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("imu_height_m"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
