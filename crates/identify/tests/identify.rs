@@ -2,8 +2,10 @@
 //! the simulated plant's true parameters.
 
 use standstill_control::digital::digital_lqr;
+use standstill_control::recovery::{Disturbance, RecoveryCriteria, RecoverySearch, max_recoverable};
+use standstill_control::simulation::{SimSettings, StateFeedback};
 use standstill_dynamics::nalgebra::{SMatrix, SVector, Vector1, Vector5};
-use standstill_dynamics::{BikeParams, LateralBike, Preset, WithMotor, builtin_preset};
+use standstill_dynamics::{BikeParams, Preset, builtin_preset};
 use standstill_identify::{
     COMBINATIONS, IdentifyError, IdentifyOptions, Physical, RidePlan, fitted_preset, identify,
     preset_toml, ride_from_log, simulate_ride, write_ride_log,
@@ -14,8 +16,13 @@ fn nominal_gain(preset: &Preset) -> [f64; 5] {
     let BikeParams::Lateral(bike) = preset.bike else {
         panic!("a lateral preset")
     };
-    let model = WithMotor::new(LateralBike::new(bike), preset.motor);
-    let dlqr = preset.dlqr.as_ref().expect("the preset has [dlqr]");
+    gain_for(&Physical { bike, motor: preset.motor }, preset)
+}
+
+/// The DLQR gain of `weights`' `[dlqr]` synthesized for `bike`.
+fn gain_for(bike: &Physical, weights: &Preset) -> [f64; 5] {
+    let model = bike.model();
+    let dlqr = weights.dlqr.as_ref().expect("the preset has [dlqr]");
     let q = SMatrix::<f64, 5, 5>::from_diagonal(&SVector::from_column_slice(&dlqr.q_diag));
     let r = SMatrix::<f64, 1, 1>::new(dlqr.r);
     let k = digital_lqr(&model, &Vector5::zeros(), &Vector1::new(0.0), dlqr.dt_s, &q, &r)
@@ -76,6 +83,34 @@ fn a_ride_of_a_bicycle_off_the_preset_is_fitted_back_within_its_intervals() {
         "{:?}",
         fit.unidentifiable
     );
+    // The gains synthesized for the fitted bicycle recover the true bicycle from at
+    // least 90 % of the largest push the gains synthesized for the true one recover
+    // from (the largest initial roll rate balanced, on the nonlinear true plant).
+    let largest_push = |gain: [f64; 5]| {
+        let k = SMatrix::<f64, 1, 5>::from_row_slice(&gain);
+        max_recoverable(
+            &true_bike.model(),
+            &StateFeedback::discrete(k, 0.01),
+            &Vector5::zeros(),
+            Disturbance::RollRate,
+            // 15 s: this DLQR brings the pendulum home slowly, and a run counts only
+            // when it is upright over its last second.
+            &SimSettings::motor_model(15.0, truth.motor.voltage_limit_v),
+            &RecoveryCriteria::default(),
+            &RecoverySearch::default(),
+        )
+        .expect("search")
+        .recovered
+    };
+    let with_true = largest_push(gain_for(&true_bike, &nominal));
+    let with_fitted = largest_push(gain_for(&fit.fitted, &nominal));
+    println!(
+        "largest push recovered: {:.2} deg/s with the true gains, {:.2} deg/s with the fitted",
+        with_true.to_degrees(),
+        with_fitted.to_degrees()
+    );
+    assert!(with_true > 0.0);
+    assert!(with_fitted >= 0.9 * with_true, "{with_fitted} < 0.9 * {with_true}");
     // The fitted preset reads back as a preset.
     let preset = fitted_preset(&nominal, &fit, "fitted");
     let text = preset_toml(&preset, &fit).expect("toml");
