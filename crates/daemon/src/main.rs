@@ -18,7 +18,7 @@ use standstill_daemon::arming::{self, Action, StatusReport};
 use standstill_daemon::config::{DaemonConfig, IpcConfig};
 use standstill_daemon::control_loop::{self, RunOptions};
 use standstill_daemon::demo::{DemoOptions, demo};
-use standstill_daemon::identify_log::{IdentifyLogOptions, identify_logs};
+use standstill_daemon::identify_log::{IdentifyLogOptions, run_identify};
 use standstill_daemon::replay_log::{ReplayOptions, reestimate_log, replay_log};
 use standstill_daemon::simulated_driver::{RespawnDelay, SimOptions, parse_fault, sim};
 
@@ -492,7 +492,7 @@ fn dispatch(command: Cmd) -> anyhow::Result<ExitCode> {
                 preset,
                 imu_height_m,
             };
-            match identify_logs(&options) {
+            match run_identify(&options) {
                 Ok(outcome) => {
                     if json {
                         println!("{}", serde_json::to_string(&outcome)?);

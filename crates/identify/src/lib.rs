@@ -30,7 +30,7 @@ mod segments;
 mod simulate;
 
 pub use error::IdentifyError;
-pub use logfile::{ride_from_log, write_ride_log};
+pub use logfile::{identify_logs, load_preset, logged_preset, ride_from_log, write_ride_log};
 pub use params::{COMBINATIONS, CombinationDef, FITTED, Physical};
 pub use report::{
     ChannelResidual, CombinationEstimate, Direction, Identification, ParameterEstimate, Z95,

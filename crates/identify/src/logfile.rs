@@ -2,7 +2,9 @@
 //! the command on a simulated ride).
 
 use std::f64::consts::TAU;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+use standstill_dynamics::{Preset, builtin_preset};
 
 use standstill_log::{
     CHANNEL_COMMAND, CHANNEL_RAW, CHANNEL_RAW_SAMPLES, ChannelColumns, CommandRecord,
@@ -179,4 +181,70 @@ pub fn write_ride_log(
     }
     writer.finish()?;
     Ok(())
+}
+
+/// The preset a log's start-up event records (the one its plant came from), read back
+/// and validated as a preset file is; else the built-in preset it names.
+pub fn logged_preset(log: &LogContents) -> Option<Preset> {
+    let startup = log.event_detail("startup")?;
+    let recorded = startup
+        .get("preset")
+        .cloned()
+        .and_then(|v| serde_json::from_value::<Preset>(v).ok())
+        .and_then(|p| toml::to_string(&p).ok())
+        .and_then(|text| Preset::from_toml_str(&text, "the log's preset").ok());
+    recorded.or_else(|| {
+        let name = startup.get("synthesis")?.get("preset")?.as_str()?;
+        builtin_preset(name).ok()
+    })
+}
+
+/// A preset by a built-in name or a `.toml` path.
+///
+/// # Errors
+/// The preset loader's, naming the file or the unknown name.
+pub fn load_preset(name: &str) -> Result<Preset, IdentifyError> {
+    Ok(if name.ends_with(".toml") {
+        Preset::load(Path::new(name))?
+    } else {
+        builtin_preset(name)?
+    })
+}
+
+/// Reads the logs at `paths` and fits them from `preset` (a built-in name or a
+/// `.toml` path; `None`: the preset the first log records), the IMU at
+/// `imu_height_m` (`None`: the logs' configuration). Returns the start and the fit.
+///
+/// # Errors
+/// A log that does not read or is not a raw ride, a preset that does not load, and
+/// [`identify`](crate::identify)'s errors; each named.
+pub fn identify_logs(
+    paths: &[PathBuf],
+    preset: Option<&str>,
+    imu_height_m: Option<f64>,
+    options: &crate::IdentifyOptions,
+) -> Result<(Preset, crate::Identification), IdentifyError> {
+    if paths.is_empty() {
+        return Err(IdentifyError::input("logs", "give at least one log"));
+    }
+    let mut rides = Vec::with_capacity(paths.len());
+    let mut start = preset.map(load_preset).transpose()?;
+    for path in paths {
+        let log = standstill_log::read_log(path)?;
+        if start.is_none() {
+            start = Some(logged_preset(&log).ok_or_else(|| {
+                IdentifyError::input(
+                    "preset",
+                    format!(
+                        "log {} records no preset in a start-up event; give the one to start from",
+                        path.display()
+                    ),
+                )
+            })?);
+        }
+        rides.push(ride_from_log(&log, &path.display().to_string(), imu_height_m)?);
+    }
+    let start = start.ok_or_else(|| IdentifyError::input("logs", "give at least one log"))?;
+    let fit = crate::identify(&rides, &start, options)?;
+    Ok((start, fit))
 }
