@@ -17,6 +17,7 @@ mod closed_loop;
 pub mod convert;
 pub mod errors;
 mod estimate;
+mod identify;
 mod executor;
 mod linalg;
 mod log;
@@ -82,6 +83,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(log::read_log, m)?)?;
     m.add_class::<estimate::PyEstimate>()?;
     m.add_function(wrap_pyfunction!(estimate::estimate, m)?)?;
+    m.add_function(wrap_pyfunction!(identify::identify, m)?)?;
+    m.add_function(wrap_pyfunction!(identify::_simulated_ride_log, m)?)?;
     m.add_class::<replay::PyReplay>()?;
     m.add_function(wrap_pyfunction!(replay::replay, m)?)?;
     m.add_class::<report::PyReport>()?;
