@@ -489,6 +489,20 @@ def estimate(
     config: Optional[Union[str, "os.PathLike[str]"]] = None,
 ) -> EstimateResult: ...
 
+def identify(
+    logs: Union[str, "os.PathLike[str]", Sequence[Union[str, "os.PathLike[str]"]]],
+    preset: Optional[str] = None,
+    imu_height_m: Optional[float] = None,
+) -> dict[str, Any]: ...
+def _simulated_ride_log(
+    path: Union[str, "os.PathLike[str]"],
+    truth: str,
+    gains_from: str,
+    duration_s: float = 20.0,
+    push_deg_s: float = 10.0,
+    seed: int = 1,
+) -> None: ...
+
 class ReplayResult:
     """A log replayed through the deployed controller's step."""
 

@@ -62,7 +62,10 @@ pub fn run_identify(options: &IdentifyLogOptions) -> Result<IdentifyOutcome, Ide
         .and_then(|s| s.to_str())
         .unwrap_or("identified")
         .to_owned();
-    let text = preset_toml(&fitted_preset(&start, &identification, &name), &identification)?;
+    let text = preset_toml(
+        &fitted_preset(&start, &identification, &name),
+        &identification,
+    )?;
     // `create_new`: a file that appeared since the check above is not written over.
     std::fs::File::options()
         .write(true)

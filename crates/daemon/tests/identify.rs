@@ -12,7 +12,8 @@ use standstill_identify::{RidePlan, simulate_ride, write_ride_log};
 const BIN: &str = env!("CARGO_BIN_EXE_standstilld");
 
 fn scratch_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("standstill-identify-{name}-{}", std::process::id()));
+    let dir =
+        std::env::temp_dir().join(format!("standstill-identify-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("scratch dir");
     dir
@@ -27,9 +28,16 @@ fn gain(preset: &Preset) -> [f64; 5] {
     let dlqr = preset.dlqr.as_ref().expect("[dlqr]");
     let q = SMatrix::<f64, 5, 5>::from_diagonal(&SVector::from_column_slice(&dlqr.q_diag));
     let r = SMatrix::<f64, 1, 1>::new(dlqr.r);
-    let k = digital_lqr(&model, &Vector5::zeros(), &Vector1::new(0.0), dlqr.dt_s, &q, &r)
-        .expect("dlqr")
-        .k;
+    let k = digital_lqr(
+        &model,
+        &Vector5::zeros(),
+        &Vector1::new(0.0),
+        dlqr.dt_s,
+        &q,
+        &r,
+    )
+    .expect("dlqr")
+    .k;
     std::array::from_fn(|i| k[(0, i)])
 }
 
@@ -59,16 +67,34 @@ fn a_ride_off_the_preset_gives_a_preset_that_check_accepts() {
     let log = ride_log(&dir, &truth, &nominal, &plan);
     let out = dir.join("bike.toml");
     let output = Command::new(BIN)
-        .args(["identify", "--preset", "small-bike-lateral", "--imu-height-m", "0.5", "--json", "-o"])
+        .args([
+            "identify",
+            "--preset",
+            "small-bike-lateral",
+            "--imu-height-m",
+            "0.5",
+            "--json",
+            "-o",
+        ])
         .arg(&out)
         .arg(&log)
         .output()
         .expect("identify");
     let stdout = String::from_utf8_lossy(&output.stdout);
-    assert!(output.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&output.stderr));
+    assert!(
+        output.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
     let report: serde_json::Value = serde_json::from_str(&stdout).expect("one JSON object");
-    let combinations = report["identification"]["combinations"].as_array().expect("combinations");
-    assert!(combinations.iter().any(|c| c["name"] == "unstable_pole_locked_1_s"));
+    let combinations = report["identification"]["combinations"]
+        .as_array()
+        .expect("combinations");
+    assert!(
+        combinations
+            .iter()
+            .any(|c| c["name"] == "unstable_pole_locked_1_s")
+    );
     // The file is a preset the configuration can name, and `check` accepts it.
     let config = dir.join("standstilld.toml");
     std::fs::write(&config, "preset = \"bike.toml\"\n").expect("config");
@@ -85,7 +111,14 @@ fn a_ride_off_the_preset_gives_a_preset_that_check_accepts() {
     );
     // Never over a file.
     let again = Command::new(BIN)
-        .args(["identify", "--preset", "small-bike-lateral", "--imu-height-m", "0.5", "-o"])
+        .args([
+            "identify",
+            "--preset",
+            "small-bike-lateral",
+            "--imu-height-m",
+            "0.5",
+            "-o",
+        ])
         .arg(&out)
         .arg(&log)
         .output()
@@ -106,14 +139,24 @@ fn a_still_ride_exits_6_saying_to_push() {
     };
     let log = ride_log(&dir, &nominal, &nominal, &plan);
     let output = Command::new(BIN)
-        .args(["identify", "--preset", "small-bike-lateral", "--imu-height-m", "0.5", "-o"])
+        .args([
+            "identify",
+            "--preset",
+            "small-bike-lateral",
+            "--imu-height-m",
+            "0.5",
+            "-o",
+        ])
         .arg(dir.join("bike.toml"))
         .arg(&log)
         .output()
         .expect("identify");
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(6), "{stderr}");
-    assert!(stderr.contains("do not excite") && stderr.contains("push"), "{stderr}");
+    assert!(
+        stderr.contains("do not excite") && stderr.contains("push"),
+        "{stderr}"
+    );
     assert!(!dir.join("bike.toml").exists());
     // A log without a height and no configuration recorded: the option is named.
     let output = Command::new(BIN)

@@ -103,9 +103,7 @@ impl Problem<'_> {
             residuals: Vec::new(),
         };
         outer.solve_states();
-        let (outer, report) = LevenbergMarquardt::new()
-            .with_patience(20)
-            .minimize(outer);
+        let (outer, report) = LevenbergMarquardt::new().with_patience(20).minimize(outer);
         let mut theta = [0.0; N_THETA];
         theta.copy_from_slice(outer.theta.as_slice());
         Fitted {
@@ -202,7 +200,9 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for StateFit<'_> {
     fn residuals(&self) -> Option<LmVector<f64>> {
         let mut r = vec![0.0; 4 * self.segment.measured.len()];
         self.sim.residuals(self.segment, &self.state(), &mut r);
-        r.iter().all(|v| v.is_finite()).then(|| LmVector::from_vec(r))
+        r.iter()
+            .all(|v| v.is_finite())
+            .then(|| LmVector::from_vec(r))
     }
 
     fn jacobian(&self) -> Option<LmMatrix<f64>> {
@@ -259,7 +259,9 @@ impl LeastSquaresProblem<f64, Dyn, Dyn> for Outer<'_, '_> {
     fn residuals(&self) -> Option<LmVector<f64>> {
         let mut all: Vec<f64> = self.residuals.iter().flatten().copied().collect();
         all.extend((0..params::FITTED.len()).map(|i| self.prior(i)));
-        all.iter().all(|v| v.is_finite()).then(|| LmVector::from_vec(all))
+        all.iter()
+            .all(|v| v.is_finite())
+            .then(|| LmVector::from_vec(all))
     }
 
     fn jacobian(&self) -> Option<LmMatrix<f64>> {

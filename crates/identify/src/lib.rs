@@ -87,7 +87,10 @@ impl IdentifyOptions {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(IdentifyError::input(name, format!("{v} is not a positive number")))
+                Err(IdentifyError::input(
+                    name,
+                    format!("{v} is not a positive number"),
+                ))
             }
         };
         positive("segment_s", self.segment_s)?;
@@ -153,7 +156,9 @@ pub fn identify(
         .enumerate()
         .flat_map(|(i, r)| segments::cut(i, r, &coarse_cutting, kt, g))
         .collect();
-    let coarse = if coarse.len() == segments.len() && coarse.iter().zip(&segments).all(|(a, b)| a.t0 == b.t0) {
+    let coarse = if coarse.len() == segments.len()
+        && coarse.iter().zip(&segments).all(|(a, b)| a.t0 == b.t0)
+    {
         coarse
     } else {
         segments.clone()
@@ -238,7 +243,10 @@ pub fn identify(
     let vague: Vec<String> = identification
         .combinations
         .iter()
-        .filter(|c| c.relative_width.is_none_or(|w| w > options.max_relative_width))
+        .filter(|c| {
+            c.relative_width
+                .is_none_or(|w| w > options.max_relative_width)
+        })
         .map(|c| c.name.clone())
         .collect();
     if !vague.is_empty() {
@@ -261,7 +269,9 @@ fn inliers(residuals: &[Vec<f64>], factor: f64) -> Vec<usize> {
     let mut sorted = rms.clone();
     sorted.sort_by(f64::total_cmp);
     let median = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
-    (0..rms.len()).filter(|&k| rms[k] <= factor * median).collect()
+    (0..rms.len())
+        .filter(|&k| rms[k] <= factor * median)
+        .collect()
 }
 
 /// Refuses rides that hardly move, before any fit, in words a person can act on.
@@ -369,7 +379,10 @@ pub fn fitted_preset(start: &Preset, identification: &Identification, name: &str
 ///
 /// # Errors
 /// [`IdentifyError::Fit`] if the preset does not serialize (it always does).
-pub fn preset_toml(preset: &Preset, identification: &Identification) -> Result<String, IdentifyError> {
+pub fn preset_toml(
+    preset: &Preset,
+    identification: &Identification,
+) -> Result<String, IdentifyError> {
     let body = toml::to_string(preset).map_err(|e| IdentifyError::Fit(e.to_string()))?;
     let mut out = String::from("# Written by `standstilld identify`. What the rides determine:\n");
     for line in identification.text().lines() {
@@ -381,4 +394,3 @@ pub fn preset_toml(preset: &Preset, identification: &Identification) -> Result<S
     out.push_str(&body);
     Ok(out)
 }
-

@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use standstill_dynamics::{Preset, builtin_preset};
 
 use standstill_log::{
-    CHANNEL_COMMAND, CHANNEL_RAW, CHANNEL_RAW_SAMPLES, ChannelColumns, CommandRecord,
-    FsyncPolicy, LogContents, LogWriter, RawRecord, TickRecord, WriterOptions,
+    CHANNEL_COMMAND, CHANNEL_RAW, CHANNEL_RAW_SAMPLES, ChannelColumns, CommandRecord, FsyncPolicy,
+    LogContents, LogWriter, RawRecord, TickRecord, WriterOptions,
 };
 
 use crate::{IdentifyError, Ride, RideSample, VoltageStep};
@@ -48,7 +48,12 @@ pub fn ride_from_log(
         Some(h) => h,
         None => log
             .event_detail("startup")
-            .and_then(|d| d.get("config")?.get("sensors")?.get("imu_height_m")?.as_f64())
+            .and_then(|d| {
+                d.get("config")?
+                    .get("sensors")?
+                    .get("imu_height_m")?
+                    .as_f64()
+            })
             .ok_or_else(|| {
                 IdentifyError::input(
                     what("imu_height_m"),
@@ -242,7 +247,11 @@ pub fn identify_logs(
                 )
             })?);
         }
-        rides.push(ride_from_log(&log, &path.display().to_string(), imu_height_m)?);
+        rides.push(ride_from_log(
+            &log,
+            &path.display().to_string(),
+            imu_height_m,
+        )?);
     }
     let start = start.ok_or_else(|| IdentifyError::input("logs", "give at least one log"))?;
     let fit = crate::identify(&rides, &start, options)?;

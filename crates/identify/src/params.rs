@@ -5,10 +5,10 @@
 //! nuisances: the gyro's bias and the current sense's offset. Gravity and the supply
 //! limit are not fitted: gravity is known, and a voltage limit is the supply's.
 
+use standstill_dynamics::nalgebra::{Vector1, Vector5};
 use standstill_dynamics::{
     BikeParams, LateralBike, LateralParams, Model, MotorParams, Preset, WithMotor, linearize,
 };
-use standstill_dynamics::nalgebra::{Vector1, Vector5};
 
 use crate::IdentifyError;
 

@@ -136,10 +136,17 @@ impl Identification {
             &mut out,
             format!(
                 "fitted {} segments ({} rows; {} left out as not the model's), variance factor {:.2}, {}",
-                self.segments_used, self.rows, self.segments_dropped, self.variance_factor, self.termination
+                self.segments_used,
+                self.rows,
+                self.segments_dropped,
+                self.variance_factor,
+                self.termination
             ),
         );
-        push(&mut out, "identifiable combinations (95 % intervals):".into());
+        push(
+            &mut out,
+            "identifiable combinations (95 % intervals):".into(),
+        );
         for c in &self.combinations {
             match (c.interval, c.relative_width) {
                 (Some([lo, hi]), Some(w)) => push(
@@ -168,18 +175,27 @@ impl Identification {
             };
             push(
                 &mut out,
-                format!("  {:<36} {:>12.6} {what} (start {:.6})", p.name, p.value, p.start),
+                format!(
+                    "  {:<36} {:>12.6} {what} (start {:.6})",
+                    p.name, p.value, p.start
+                ),
             );
         }
         if !self.unidentifiable.is_empty() {
-            push(&mut out, "not seen by these rides (any value of these products fits):".into());
+            push(
+                &mut out,
+                "not seen by these rides (any value of these products fits):".into(),
+            );
             for d in &self.unidentifiable {
                 push(&mut out, format!("  {}", d.product()));
             }
         }
         push(&mut out, "residual RMS:".into());
         for r in &self.residuals {
-            push(&mut out, format!("  {:<8} {:.3e} {}", r.channel, r.rms, r.unit));
+            push(
+                &mut out,
+                format!("  {:<8} {:.3e} {}", r.channel, r.rms, r.unit),
+            );
         }
         push(
             &mut out,
@@ -223,7 +239,11 @@ impl Information {
         Self {
             seen,
             unseen,
-            variance_factor: if dof > 0.0 { sum_of_squares / dof } else { f64::NAN },
+            variance_factor: if dof > 0.0 {
+                sum_of_squares / dof
+            } else {
+                f64::NAN
+            },
         }
     }
 
@@ -234,7 +254,12 @@ impl Information {
         if norm == 0.0 {
             return None;
         }
-        let unseen: f64 = self.unseen.iter().map(|v| v.dot(g).powi(2)).sum::<f64>().sqrt();
+        let unseen: f64 = self
+            .unseen
+            .iter()
+            .map(|v| v.dot(g).powi(2))
+            .sum::<f64>()
+            .sqrt();
         if unseen > NULL_FRACTION * norm {
             return None;
         }
@@ -250,7 +275,10 @@ impl Information {
                 let phys = v.rows(0, params::FITTED.len()).into_owned();
                 let norm = phys.norm().max(f64::MIN_POSITIVE);
                 // A sign that makes the largest exponent positive, for a stable text.
-                let largest = phys.iter().copied().fold(0.0f64, |a, b| if b.abs() > a.abs() { b } else { a });
+                let largest = phys
+                    .iter()
+                    .copied()
+                    .fold(0.0f64, |a, b| if b.abs() > a.abs() { b } else { a });
                 let sign = if largest < 0.0 { -1.0 } else { 1.0 };
                 Direction {
                     components: params::FITTED
@@ -267,7 +295,11 @@ impl Information {
 }
 
 /// The gradient of `ln c(theta)` by central differences.
-fn log_gradient(base: &Physical, theta: &[f64; N_THETA], c: impl Fn(&Physical) -> f64) -> DVector<f64> {
+fn log_gradient(
+    base: &Physical,
+    theta: &[f64; N_THETA],
+    c: impl Fn(&Physical) -> f64,
+) -> DVector<f64> {
     let step = 1e-6;
     DVector::from_fn(N_THETA, |j, _| {
         let mut up = *theta;

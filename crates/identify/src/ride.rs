@@ -64,7 +64,10 @@ impl Ride {
             return Err(bad("has no motor command (`/command`)".into()));
         }
         if !(self.imu_height_m.is_finite() && self.imu_height_m >= 0.0) {
-            return Err(bad(format!("imu_height_m {} is not a height", self.imu_height_m)));
+            return Err(bad(format!(
+                "imu_height_m {} is not a height",
+                self.imu_height_m
+            )));
         }
         if !(self.encoder_resolution_rad.is_finite() && self.encoder_resolution_rad > 0.0) {
             return Err(bad(format!(

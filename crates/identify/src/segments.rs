@@ -64,7 +64,9 @@ pub fn cut(ride_index: usize, ride: &Ride, cutting: &Cutting, kt: f64, g: f64) -
         let mut start = from + cutting.settle_s;
         while start + cutting.segment_s <= to {
             let end = start + cutting.segment_s;
-            let first = ride.samples.partition_point(|s| s.imu_t_s.min(s.t_s) < start);
+            let first = ride
+                .samples
+                .partition_point(|s| s.imu_t_s.min(s.t_s) < start);
             let mut rows = Vec::new();
             let mut last_t = f64::NEG_INFINITY;
             for s in ride.samples[first..]
@@ -112,7 +114,14 @@ fn segment(
     events.sort_by(|a, b| a.0.total_cmp(&b.0));
     let measured = rows
         .iter()
-        .map(|r| [r.gyro_x_rad_s, r.accel_y_m_s2, r.pendulum_angle_rad, r.current_a])
+        .map(|r| {
+            [
+                r.gyro_x_rad_s,
+                r.accel_y_m_s2,
+                r.pendulum_angle_rad,
+                r.current_a,
+            ]
+        })
         .collect();
     // The first guess: roll from the lateral specific force (ignoring the roll
     // acceleration), rates from the gyro and the encoder's slope, torque from the
@@ -190,8 +199,7 @@ impl Simulator {
                     let m = &segment.measured[row];
                     let w = &self.weights;
                     out[4 * row] = (x[1] + self.gyro_bias_rad_s - m[0]) * w[0];
-                    out[4 * row + 1] =
-                        (g * x[0].sin() - segment.imu_height_m * acc - m[1]) * w[1];
+                    out[4 * row + 1] = (g * x[0].sin() - segment.imu_height_m * acc - m[1]) * w[1];
                 }
                 Event::Encoder(row) => {
                     let m = &segment.measured[row];

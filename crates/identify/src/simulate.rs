@@ -65,7 +65,11 @@ impl Default for RidePlan {
 ///
 /// # Errors
 /// [`IdentifyError::Input`] for a vertical preset or a plan out of range (named).
-pub fn simulate_ride(truth: &Preset, gain: &[f64; 5], plan: &RidePlan) -> Result<Ride, IdentifyError> {
+pub fn simulate_ride(
+    truth: &Preset,
+    gain: &[f64; 5],
+    plan: &RidePlan,
+) -> Result<Ride, IdentifyError> {
     let physical = Physical::of(truth)?;
     let ratio = plan.sample_hz / plan.control_hz;
     if !(plan.control_hz > 0.0 && ratio >= 1.0 && (ratio - ratio.round()).abs() < 1e-9) {

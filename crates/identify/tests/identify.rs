@@ -2,7 +2,9 @@
 //! the simulated plant's true parameters.
 
 use standstill_control::digital::digital_lqr;
-use standstill_control::recovery::{Disturbance, RecoveryCriteria, RecoverySearch, max_recoverable};
+use standstill_control::recovery::{
+    Disturbance, RecoveryCriteria, RecoverySearch, max_recoverable,
+};
 use standstill_control::simulation::{SimSettings, StateFeedback};
 use standstill_dynamics::nalgebra::{SMatrix, SVector, Vector1, Vector5};
 use standstill_dynamics::{BikeParams, Preset, builtin_preset};
@@ -16,7 +18,13 @@ fn nominal_gain(preset: &Preset) -> [f64; 5] {
     let BikeParams::Lateral(bike) = preset.bike else {
         panic!("a lateral preset")
     };
-    gain_for(&Physical { bike, motor: preset.motor }, preset)
+    gain_for(
+        &Physical {
+            bike,
+            motor: preset.motor,
+        },
+        preset,
+    )
 }
 
 /// The DLQR gain of `weights`' `[dlqr]` synthesized for `bike`.
@@ -25,9 +33,16 @@ fn gain_for(bike: &Physical, weights: &Preset) -> [f64; 5] {
     let dlqr = weights.dlqr.as_ref().expect("the preset has [dlqr]");
     let q = SMatrix::<f64, 5, 5>::from_diagonal(&SVector::from_column_slice(&dlqr.q_diag));
     let r = SMatrix::<f64, 1, 1>::new(dlqr.r);
-    let k = digital_lqr(&model, &Vector5::zeros(), &Vector1::new(0.0), dlqr.dt_s, &q, &r)
-        .expect("the nominal DLQR")
-        .k;
+    let k = digital_lqr(
+        &model,
+        &Vector5::zeros(),
+        &Vector1::new(0.0),
+        dlqr.dt_s,
+        &q,
+        &r,
+    )
+    .expect("the nominal DLQR")
+    .k;
     std::array::from_fn(|i| k[(0, i)])
 }
 
@@ -73,7 +88,10 @@ fn a_ride_of_a_bicycle_off_the_preset_is_fitted_back_within_its_intervals() {
     // Mass and centre-of-mass height enter only as their product: neither alone is
     // identifiable, and a direction the ride does not see moves them oppositely.
     for name in ["bike.bike_mass_kg", "bike.bike_com_height_m"] {
-        assert!(!fit.parameter(name).expect("reported").identifiable, "{name}");
+        assert!(
+            !fit.parameter(name).expect("reported").identifiable,
+            "{name}"
+        );
     }
     assert!(
         fit.unidentifiable.iter().any(|d| {
@@ -110,7 +128,10 @@ fn a_ride_of_a_bicycle_off_the_preset_is_fitted_back_within_its_intervals() {
         with_fitted.to_degrees()
     );
     assert!(with_true > 0.0);
-    assert!(with_fitted >= 0.9 * with_true, "{with_fitted} < 0.9 * {with_true}");
+    assert!(
+        with_fitted >= 0.9 * with_true,
+        "{with_fitted} < 0.9 * {with_true}"
+    );
     // The fitted preset reads back as a preset.
     let preset = fitted_preset(&nominal, &fit, "fitted");
     let text = preset_toml(&preset, &fit).expect("toml");

@@ -24,6 +24,7 @@ use pyo3::{PyErrArguments, PyTypeInfo};
 use standstill_control::ControlError;
 use standstill_controller::ControllerError;
 use standstill_dynamics::DynamicsError;
+use standstill_identify::IdentifyError;
 use standstill_log::LogError;
 use standstill_report::ReportError;
 
@@ -184,5 +185,15 @@ pub fn controller_error(error: ControllerError) -> PyErr {
             SolverError::new_err(error.to_string())
         }
         _ => PyValueError::new_err(error.to_string()),
+    }
+}
+
+/// An identification error as Python's: a log that cannot be read is an `OSError`,
+/// anything else (bad input, a ride that does not excite, a fit that fails) a
+/// `ValueError` whose message names it.
+pub fn identify_error(e: IdentifyError) -> PyErr {
+    match e {
+        IdentifyError::Log(LogError::Io { .. }) => PyOSError::new_err(e.to_string()),
+        other => value_error(other.to_string()),
     }
 }

@@ -9,23 +9,11 @@ use pyo3::types::PyDict;
 use standstill_control::digital::digital_lqr;
 use standstill_dynamics::nalgebra::{SMatrix, SVector, Vector1, Vector5};
 use standstill_identify::{
-    IdentifyError, IdentifyOptions, Physical, RidePlan, fitted_preset, identify_logs,
-    load_preset, preset_toml, simulate_ride, write_ride_log,
+    IdentifyError, IdentifyOptions, Physical, RidePlan, fitted_preset, identify_logs, load_preset,
+    preset_toml, simulate_ride, write_ride_log,
 };
 
-use crate::errors::value_error;
-
-/// An identification error as Python's: a log or preset that cannot be read is an
-/// `OSError` where the file is the problem, anything else (bad input, a ride that does
-/// not excite, a fit that fails) a `ValueError` with the message naming it.
-fn identify_error(e: IdentifyError) -> PyErr {
-    match e {
-        IdentifyError::Log(standstill_log::LogError::Io { .. }) => {
-            pyo3::exceptions::PyOSError::new_err(e.to_string())
-        }
-        other => value_error(other.to_string()),
-    }
-}
+use crate::errors::{identify_error, value_error};
 
 /// Fits the bicycle's model to logged rides.
 ///
@@ -96,8 +84,8 @@ pub fn identify<'py>(
             )
         })
         .map_err(identify_error)?;
-    let text = preset_toml(&fitted_preset(&start, &fit, "identified"), &fit)
-        .map_err(identify_error)?;
+    let text =
+        preset_toml(&fitted_preset(&start, &fit, "identified"), &fit).map_err(identify_error)?;
     let json = serde_json::to_string(&fit).map_err(|e| value_error(e.to_string()))?;
     let out = py.import("json")?.call_method1("loads", (json,))?;
     let dict = out.cast::<PyDict>()?;
@@ -132,9 +120,16 @@ pub fn _simulated_ride_log(
         let model = Physical::of(&nominal)?.model();
         let q = SMatrix::<f64, 5, 5>::from_diagonal(&SVector::from_column_slice(&dlqr.q_diag));
         let r = SMatrix::<f64, 1, 1>::new(dlqr.r);
-        let k = digital_lqr(&model, &Vector5::zeros(), &Vector1::new(0.0), dlqr.dt_s, &q, &r)
-            .map_err(|e| IdentifyError::input("gains_from", e.to_string()))?
-            .k;
+        let k = digital_lqr(
+            &model,
+            &Vector5::zeros(),
+            &Vector1::new(0.0),
+            dlqr.dt_s,
+            &q,
+            &r,
+        )
+        .map_err(|e| IdentifyError::input("gains_from", e.to_string()))?
+        .k;
         let plan = RidePlan {
             duration_s,
             push_deg_s,
