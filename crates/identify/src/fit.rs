@@ -103,7 +103,15 @@ impl Problem<'_> {
             residuals: Vec::new(),
         };
         outer.solve_states();
-        let (outer, report) = LevenbergMarquardt::new().with_patience(20).minimize(outer);
+        // Tolerances of 1e-6: with thousands of residual rows, a relative change of the
+        // sum of squares below that is far below one unit of chi-square, and a relative
+        // step of the parameters below it far inside any interval; the inner solves'
+        // own tolerance makes the objective no smoother than that anyway.
+        let (outer, report) = LevenbergMarquardt::new()
+            .with_ftol(1e-6)
+            .with_xtol(1e-6)
+            .with_patience(20)
+            .minimize(outer);
         let mut theta = [0.0; N_THETA];
         theta.copy_from_slice(outer.theta.as_slice());
         Fitted {
