@@ -364,3 +364,63 @@ pub fn estimates(
         .collect();
     (parameters, combinations)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A Jacobian whose first two columns are equal (the residuals see only the sum of
+    /// those two logarithms, as they see only `M H`) and the others independent.
+    fn product_only() -> DMatrix<f64> {
+        DMatrix::from_fn(200, N_THETA, |i, j| {
+            let t = i as f64 * 0.05;
+            match j {
+                0 | 1 => t.sin(),
+                _ => (t * (j as f64 + 1.3)).cos() + 0.1 * j as f64,
+            }
+        })
+    }
+
+    #[test]
+    fn a_product_is_seen_and_its_factors_are_not() {
+        let j = product_only();
+        let info = Information::of(
+            &j,
+            200.0 - N_THETA as f64 + 1.0,
+            200.0 - N_THETA as f64 + 1.0,
+        );
+        assert_eq!(info.unseen.len(), 1);
+        let mut alone = DVector::zeros(N_THETA);
+        alone[0] = 1.0;
+        assert!(info.variance(&alone).is_none());
+        // The product's logarithm is seen; its variance is that of a fit of one column
+        // `a` = the shared one, whose coefficient is the sum: the oracle by least
+        // squares on the independent columns with the two merged.
+        let mut sum = DVector::zeros(N_THETA);
+        sum[0] = 1.0;
+        sum[1] = 1.0;
+        let var = info.variance(&sum).expect("seen");
+        let merged = j.clone().remove_column(1);
+        let inverse = (merged.transpose() * &merged)
+            .try_inverse()
+            .expect("full rank");
+        assert!(
+            (var - inverse[(0, 0)]).abs() < 1e-9 * inverse[(0, 0)],
+            "{var} {}",
+            inverse[(0, 0)]
+        );
+        // The direction is reported with opposite exponents on the two.
+        let d = &info.directions()[0];
+        let w: Vec<f64> = d.components.iter().map(|(_, w)| *w).collect();
+        assert_eq!(d.components.len(), 2);
+        assert!((w[0] + w[1]).abs() < 1e-9 && (w[0].abs() - 0.5f64.sqrt()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn an_interval_is_symmetric_in_the_logarithm() {
+        let ([lo, hi], width) = interval(2.0, 0.01f64.powi(2));
+        assert!(((hi / 2.0).ln() - Z95 * 0.01).abs() < 1e-12);
+        assert!(((2.0 / lo).ln() - Z95 * 0.01).abs() < 1e-12);
+        assert!((width - (hi - lo) / 2.0).abs() < 1e-15);
+    }
+}

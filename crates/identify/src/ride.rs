@@ -134,3 +134,93 @@ impl Ride {
         spans
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ride() -> Ride {
+        let sample = |t: f64| RideSample {
+            t_s: t,
+            imu_t_s: t,
+            gyro_x_rad_s: 0.0,
+            accel_y_m_s2: 0.0,
+            pendulum_angle_rad: 0.0,
+            current_a: 0.0,
+        };
+        Ride {
+            name: "r".into(),
+            samples: (0..10).map(|i| sample(i as f64 * 0.1)).collect(),
+            commands: vec![
+                VoltageStep {
+                    t_s: 0.0,
+                    voltage_v: 0.0,
+                    balancing: false,
+                },
+                VoltageStep {
+                    t_s: 0.2,
+                    voltage_v: 1.0,
+                    balancing: true,
+                },
+                VoltageStep {
+                    t_s: 0.5,
+                    voltage_v: 2.0,
+                    balancing: true,
+                },
+                VoltageStep {
+                    t_s: 0.7,
+                    voltage_v: 0.0,
+                    balancing: false,
+                },
+            ],
+            imu_height_m: 0.5,
+            encoder_resolution_rad: 1e-3,
+        }
+    }
+
+    #[test]
+    fn the_voltage_is_the_newest_commands_and_the_spans_are_the_balancing_ones() {
+        let r = ride();
+        assert_eq!(r.voltage_at(-1.0), 0.0);
+        assert_eq!(r.voltage_at(0.2), 1.0);
+        assert_eq!(r.voltage_at(0.69), 2.0);
+        assert_eq!(r.balancing_spans(), vec![(0.2, 0.7)]);
+        r.validate().expect("valid");
+    }
+
+    #[test]
+    fn a_bad_ride_is_named_with_what_is_wrong() {
+        let mut r = ride();
+        r.samples[3].current_a = f64::NAN;
+        assert!(
+            r.validate()
+                .expect_err("nan")
+                .to_string()
+                .contains("sample 3")
+        );
+        let mut r = ride();
+        r.samples[4].t_s = 0.0;
+        assert!(
+            r.validate()
+                .expect_err("order")
+                .to_string()
+                .contains("sample 4 is not after")
+        );
+        let mut r = ride();
+        r.imu_height_m = -1.0;
+        assert!(
+            r.validate()
+                .expect_err("height")
+                .to_string()
+                .contains("imu_height_m")
+        );
+        let mut r = ride();
+        r.commands.clear();
+        assert!(
+            r.validate()
+                .expect_err("none")
+                .to_string()
+                .contains("/command")
+        );
+    }
+}
