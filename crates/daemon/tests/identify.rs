@@ -1,23 +1,17 @@
 //! `standstilld identify` on logs of simulated rides: a bicycle off the preset gives a
 //! preset file that `check` accepts, and a still ride exits 6 with what to do.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+use common::{BIN, run_demo, scratch_dir};
 
 use nalgebra::{SMatrix, SVector, Vector1, Vector5};
 use standstill_control::digital::digital_lqr;
 use standstill_dynamics::{BikeParams, LateralBike, Preset, WithMotor, builtin_preset};
-use standstill_identify::{RidePlan, simulate_ride, write_ride_log};
-
-const BIN: &str = env!("CARGO_BIN_EXE_standstilld");
-
-fn scratch_dir(name: &str) -> PathBuf {
-    let dir =
-        std::env::temp_dir().join(format!("standstill-identify-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
-}
+use standstill_identify::{COMBINATIONS, Physical, RidePlan, simulate_ride, write_ride_log};
 
 /// The preset's own DLQR gain, as the daemon would run it on the preset's bicycle.
 fn gain(preset: &Preset) -> [f64; 5] {
@@ -167,5 +161,51 @@ fn a_still_ride_exits_6_saying_to_push() {
         .expect("identify");
     assert_eq!(output.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&output.stderr).contains("imu_height_m"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The real chain: `standstilld demo`'s log (the simulated driver's raw samples through
+/// its sensor chain, the daemon's commands, its start-up event) read with the preset
+/// and the IMU height the log records. The demo's bicycle is its preset, so the fit
+/// must land on the preset's own combinations. Within 5 %, not within the intervals:
+/// the simulated driver's sensor delay and stamp jitter are not in the fitted model.
+#[test]
+fn a_demo_log_is_fitted_with_the_preset_and_height_it_records() {
+    let dir = scratch_dir("identify-demo");
+    let log = dir.join("demo.mcap");
+    let (output, summary) = run_demo(&log, &["--duration", "10", "--kick", "10"]);
+    assert!(output.status.success(), "{summary}");
+    let out = dir.join("bike.toml");
+    let fit = Command::new(BIN)
+        .args(["identify", "--json", "-o"])
+        .arg(&out)
+        .arg(&log)
+        .output()
+        .expect("identify");
+    let stdout = String::from_utf8_lossy(&fit.stdout);
+    assert!(
+        fit.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&fit.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_str(&stdout).expect("one JSON object");
+    assert_eq!(report["start"], "small-bike-lateral");
+    let truth =
+        Physical::of(&builtin_preset("small-bike-lateral").expect("preset")).expect("lateral");
+    for c in COMBINATIONS {
+        let reported = report["identification"]["combinations"]
+            .as_array()
+            .expect("combinations")
+            .iter()
+            .find(|r| r["name"] == c.name)
+            .unwrap_or_else(|| panic!("{} reported", c.name));
+        let value = reported["value"].as_f64().expect("value");
+        let true_value = (c.value)(&truth);
+        assert!(
+            (value / true_value - 1.0).abs() < 0.05,
+            "{}: {value} against the demo's own {true_value}",
+            c.name
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
