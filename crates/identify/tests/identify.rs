@@ -9,7 +9,7 @@ use standstill_control::simulation::{SimSettings, StateFeedback};
 use standstill_dynamics::nalgebra::{SMatrix, SVector, Vector1, Vector5};
 use standstill_dynamics::{BikeParams, Preset, builtin_preset};
 use standstill_identify::{
-    COMBINATIONS, IdentifyError, IdentifyOptions, Physical, RidePlan, fitted_preset, identify,
+    COMBINATIONS, IdentifyError, IdentifyOptions, Physical, RidePlan, Z95, fitted_preset, identify,
     preset_toml, ride_from_log, simulate_ride, write_ride_log,
 };
 
@@ -65,6 +65,10 @@ fn off_by_ten_to_twenty_percent(nominal: &Preset) -> Preset {
     truth
 }
 
+/// One 30 s ride (the plan's seed 1). Each interval is a marginal 95 % one, so another
+/// seed's noise may put one of the ten just outside (seeds 3 and 4 do, by 2.2 and 2.5
+/// standard deviations); how often is what
+/// `the_intervals_cover_the_truth_as_often_as_they_say` checks.
 #[test]
 fn a_ride_of_a_bicycle_off_the_preset_is_fitted_back_within_its_intervals() {
     let nominal = builtin_preset("small-bike-lateral").expect("preset");
@@ -182,4 +186,46 @@ fn a_ride_survives_its_log_and_a_log_without_raw_samples_is_named() {
     let err = ride_from_log(&log, "ride.mcap", None).expect_err("no height");
     assert!(err.to_string().contains("imu_height_m"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The intervals say 95 %: over rides that differ only in their sensor noise, the true
+/// combinations fall outside about one time in twenty, and the fitted values scatter
+/// about the truth by the standard deviations the intervals imply. Eight 10 s rides of
+/// the bicycle off the preset, ten combinations each: 80 checks, 4 misses expected
+/// (binomially; the ten of a ride are correlated, so the bound is loose).
+#[test]
+fn the_intervals_cover_the_truth_as_often_as_they_say() {
+    let nominal = builtin_preset("small-bike-lateral").expect("preset");
+    let truth = off_by_ten_to_twenty_percent(&nominal);
+    let true_bike = Physical::of(&truth).expect("lateral");
+    let gain = nominal_gain(&nominal);
+    let (mut misses, mut checks, mut sum_z2) = (0, 0, 0.0);
+    for seed in 1..=8 {
+        let plan = RidePlan {
+            duration_s: 10.0,
+            seed,
+            ..RidePlan::default()
+        };
+        let ride = simulate_ride(&truth, &gain, &plan).expect("ride");
+        let fit = identify(&[ride], &nominal, &IdentifyOptions::default()).expect("fit");
+        for c in COMBINATIONS {
+            let estimate = fit.combination(c.name).expect("reported");
+            let [lo, hi] = estimate.interval.expect("identifiable");
+            let truth_value = (c.value)(&true_bike);
+            // The interval is symmetric in the logarithm: its standard deviation.
+            let std = (hi / lo).ln() / (2.0 * Z95);
+            sum_z2 += ((estimate.value / truth_value).ln() / std).powi(2);
+            checks += 1;
+            if !(lo <= truth_value && truth_value <= hi) {
+                misses += 1;
+            }
+        }
+    }
+    let rms_z = (sum_z2 / f64::from(checks)).sqrt();
+    println!("{misses} of {checks} outside; RMS z {rms_z:.2}");
+    assert!(
+        misses <= 10,
+        "{misses} of {checks} outside their 95 % intervals"
+    );
+    assert!((0.6..1.5).contains(&rms_z), "RMS z {rms_z}");
 }
