@@ -207,7 +207,14 @@ pub fn identify(
         ..problem
     };
     let second = problem2.fit(first.theta, keep.iter().map(|&k| x1[k]).collect());
-    if !second.converged && second.residuals.is_empty() {
+    if keep.len() < 4 {
+        return Err(IdentifyError::NotExciting(format!(
+            "only {} of {} segments fit the model (the rest had a hand or a push in them); ride longer, hands off between pushes",
+            keep.len(),
+            segments.len()
+        )));
+    }
+    if !second.theta.iter().all(|v| v.is_finite()) {
         return Err(IdentifyError::Fit(second.termination));
     }
     let jacobian = problem2.projected_jacobian(&second.theta, &second.x0);
@@ -238,6 +245,7 @@ pub fn identify(
         variance_factor: info.variance_factor,
         evaluations: first.evaluations + second.evaluations,
         termination: second.termination,
+        converged: second.converged,
         fitted: base.at(&second.theta),
     };
     let vague: Vec<String> = identification

@@ -109,6 +109,9 @@ pub struct Identification {
     pub evaluations: usize,
     /// How the last pass stopped.
     pub termination: String,
+    /// Whether the optimizer counts that as converged (when not, the values are where
+    /// it stopped, and the intervals are those of that point).
+    pub converged: bool,
     /// The fitted bicycle, as a preset (see [`crate::fitted_preset`]).
     #[serde(skip)]
     pub fitted: Physical,

@@ -79,7 +79,7 @@ pub fn cut(ride_index: usize, ride: &Ride, cutting: &Cutting, kt: f64, g: f64) -
                 }
             }
             if rows.len() >= 8 {
-                out.push(segment(ride_index, ride, &rows, start, end, kt, g));
+                out.push(segment(ride_index, ride, &rows, end, kt, g));
             }
             start = end;
         }
@@ -91,7 +91,6 @@ fn segment(
     ride_index: usize,
     ride: &Ride,
     rows: &[crate::RideSample],
-    start: f64,
     end: f64,
     kt: f64,
     g: f64,
@@ -105,7 +104,7 @@ fn segment(
     let first_command = ride.commands.partition_point(|c| c.t_s <= t0);
     for c in ride.commands[first_command..]
         .iter()
-        .take_while(|c| c.t_s < end.max(start))
+        .take_while(|c| c.t_s < end)
     {
         events.push((c.t_s, Event::Voltage(c.voltage_v)));
     }
