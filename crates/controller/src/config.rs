@@ -226,6 +226,11 @@ pub struct SensorsConfig {
     pub model_roll_acc_noise_rad_s2_rt_hz: f64,
     /// The same for the pendulum's acceleration (friction, cogging), rad/s^2/sqrt(Hz).
     pub model_pendulum_acc_noise_rad_s2_rt_hz: f64,
+    /// The filter's trust in the motor's law from the commanded voltage to the torque,
+    /// N m/sqrt(s): larger, it takes the torque more from the current sense and less
+    /// from the command, which is what keeps the loop's margins at the plant input (a
+    /// driver or supply a few percent off) at the cost of a busier motor at rest.
+    pub model_torque_noise_nm_rt_s: f64,
     /// The current sense's offset random walk, A/sqrt(s) (the filter estimates the
     /// offset).
     pub current_offset_walk_a_rt_s: f64,
@@ -278,6 +283,7 @@ impl Default for SensorsConfig {
             sample_rate_hz: 1000.0,
             model_roll_acc_noise_rad_s2_rt_hz: 0.0003,
             model_pendulum_acc_noise_rad_s2_rt_hz: 0.0003,
+            model_torque_noise_nm_rt_s: 0.001,
             current_offset_walk_a_rt_s: 1e-4,
             initial_gyro_bias_deg_s: 1.0,
             initial_current_offset_a: 0.05,
@@ -721,6 +727,11 @@ impl Config {
                 "sensors.model_pendulum_acc_noise_rad_s2_rt_hz",
                 n.model_pendulum_acc_noise_rad_s2_rt_hz,
                 1e5,
+            ),
+            (
+                "sensors.model_torque_noise_nm_rt_s",
+                n.model_torque_noise_nm_rt_s,
+                100.0,
             ),
             (
                 "sensors.current_offset_walk_a_rt_s",

@@ -23,9 +23,6 @@ use crate::estimator::{
 };
 use crate::gains::{Synthesis, eigenvalue_lines, plant};
 
-/// The motor torque's process noise, N m/sqrt(s): the motor model is good (a current
-/// sense measures its torque directly), so a little, for what it leaves out.
-const TORQUE_NOISE_DENSITY: f64 = 0.001;
 /// The pendulum rate's standard deviation at the first sample, rad/s (the bicycle is
 /// near rest when the daemon starts).
 const INITIAL_PENDULUM_RATE_STD: f64 = 0.2;
@@ -145,7 +142,7 @@ pub fn design_estimator(
     let mut process_noise = [0.0; ESTIMATED_STATES];
     process_noise[1] = sensors.model_roll_acc_noise_rad_s2_rt_hz.powi(2);
     process_noise[3] = sensors.model_pendulum_acc_noise_rad_s2_rt_hz.powi(2);
-    process_noise[4] = TORQUE_NOISE_DENSITY.powi(2);
+    process_noise[4] = sensors.model_torque_noise_nm_rt_s.powi(2);
     process_noise[BIAS] = sensors.gyro_bias_walk_deg_s_rt_s.to_radians().powi(2);
     process_noise[CURRENT_OFFSET] = if sensors.current_measured {
         sensors.current_offset_walk_a_rt_s.powi(2)

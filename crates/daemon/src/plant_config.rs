@@ -20,6 +20,7 @@
 //! encoder_zero_deg = 4.0                # what the encoder reads with the pendulum centred
 //! motor_sign = 1                        # -1: the motor's leads are swapped
 //! current_sign = 1                      # -1: the current sense is reversed
+//! voltage_gain = 1.02                   # the motor sees the driver's voltage 2 % high
 //! joint_coulomb_friction_nm = 0.05
 //! joint_viscous_friction_nm_s = 0.01
 //! gearbox_backlash_deg = 1.0
@@ -108,6 +109,10 @@ pub struct PlantConfig {
     pub motor_sign: i8,
     /// The current sense's direction against the driver's voltage (1 or -1).
     pub current_sign: i8,
+    /// The motor's terminals see the driver's voltage times this (a driver whose
+    /// output, or whose supply, is off by a few percent): the loop's gain at the
+    /// plant's input, which `check`'s gain margins are about.
+    pub voltage_gain: f64,
     /// Coulomb (dry) friction torque at the pendulum's joint, N m.
     pub joint_coulomb_friction_nm: f64,
     /// Viscous friction at the pendulum's joint, N m s/rad.
@@ -135,6 +140,7 @@ impl Default for PlantConfig {
             encoder_zero_deg: 0.0,
             motor_sign: 1,
             current_sign: 1,
+            voltage_gain: 1.0,
             joint_coulomb_friction_nm: 0.0,
             joint_viscous_friction_nm_s: 0.0,
             gearbox_backlash_deg: 0.0,
@@ -250,6 +256,7 @@ impl PlantConfig {
         sign("motor_sign", self.motor_sign)?;
         sign("current_sign", self.current_sign)?;
         in_range("encoder_zero_deg", self.encoder_zero_deg, -180.0, 180.0)?;
+        in_range("voltage_gain", self.voltage_gain, 0.1, 10.0)?;
         in_range(
             "joint_coulomb_friction_nm",
             self.joint_coulomb_friction_nm,

@@ -25,7 +25,8 @@
 //! # The voltage
 //!
 //! The driver [`schedule`](SimPlant::schedule)s the voltage it applies from an instant
-//! on; the motor's terminals see it `actuation_delay_ms` later and times `motor_sign`.
+//! on; the motor's terminals see it `actuation_delay_ms` later, times `motor_sign` and
+//! `voltage_gain`.
 //! A [`step`](SimPlant::step) integrates each piece between two changes with its own
 //! voltage (a command that arrives inside a step acts from its instant, not from the
 //! step's boundary).
@@ -280,7 +281,8 @@ struct Terminals {
     /// Changes to come: (instant, voltage), in order.
     pending: VecDeque<(u64, f64)>,
     delay_ns: u64,
-    sign: f64,
+    /// The motor's sign times the voltage's gain.
+    gain: f64,
 }
 
 /// The simulated bicycle (see the module docs).
@@ -329,7 +331,7 @@ impl SimPlant {
                 voltage_v: 0.0,
                 pending: VecDeque::new(),
                 delay_ns: (plant.actuation_delay_ms * 1e6).round() as u64,
-                sign: f64::from(plant.motor_sign),
+                gain: f64::from(plant.motor_sign) * plant.voltage_gain,
             },
             torque_constant_nm_per_a: motor.torque_constant_nm_per_a,
         })
@@ -349,7 +351,7 @@ impl SimPlant {
         if let Some(&(last, _)) = t.pending.back() {
             at = at.max(last);
         }
-        t.pending.push_back((at, t.sign * voltage_v));
+        t.pending.push_back((at, t.gain * voltage_v));
     }
 
     /// Integrates the step from `start_ns` of `step_ns` (`step_s` seconds), each piece
@@ -531,20 +533,21 @@ mod tests {
         assert!(error > 1e-4, "{error}");
     }
 
-    /// The actuation delay and the motor's sign act on the terminals.
+    /// The actuation delay, the motor's sign and the voltage's gain act on the
+    /// terminals.
     #[test]
     fn the_terminals_see_the_voltage_late_and_signed() {
-        let mut sim = plant("actuation_delay_ms = 3.0\nmotor_sign = -1");
+        let mut sim = plant("actuation_delay_ms = 3.0\nmotor_sign = -1\nvoltage_gain = 1.5");
         sim.schedule(0, 10.0);
         for k in 0..3 {
             sim.step(k * 1_000_000, 1_000_000, 1e-3);
             assert_eq!(sim.state()[state::MOTOR_TORQUE], 0.0, "step {k}");
             // The change is due at 3 ms, the end of the third step.
-            let expected = if k < 2 { 0.0 } else { -10.0 };
+            let expected = if k < 2 { 0.0 } else { -15.0 };
             assert_eq!(sim.terminal_voltage_v(), expected, "step {k}");
         }
         sim.step(3_000_000, 1_000_000, 1e-3);
-        assert_eq!(sim.terminal_voltage_v(), -10.0);
+        assert_eq!(sim.terminal_voltage_v(), -15.0);
         assert!(sim.state()[state::MOTOR_TORQUE] < 0.0);
     }
 

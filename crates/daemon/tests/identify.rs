@@ -1,5 +1,7 @@
 //! `standstilld identify` on logs of simulated rides: a bicycle off the preset gives a
-//! preset file that `check` accepts, and a still ride exits 6 with what to do.
+//! preset file that `check` accepts, and a still ride exits 6 with what to do; a demo's
+//! log is fitted back to its preset, and a demo of a bicycle apart from its preset
+//! (`demo --plant`) to that bicycle.
 
 mod common;
 
@@ -206,6 +208,96 @@ fn a_demo_log_is_fitted_with_the_preset_and_height_it_records() {
             "{}: {value} against the demo's own {true_value}",
             c.name
         );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The whole chain on a bicycle that is not its preset: `standstilld demo --plant` (the
+/// simulated driver's bicycle 10-15 % off `small-bike-lateral` in four parameters, the
+/// daemon balancing it with the preset's gains) and `standstilld identify` on its log,
+/// from the preset. Every combination comes back within 5 % of the *plant's* value and
+/// with an interval at most 5 % wide; those the plant changed by more than 3 % are told
+/// apart from the preset's (closer to the plant's than to the preset's). Not that each
+/// true value is inside its 95 % interval: the simulated driver's sensor delay and stamp
+/// jitter are not in the fitted model, and one or two of the ten fall just outside
+/// (the identify crate's own coverage test is on rides without them).
+#[test]
+fn a_demo_of_a_bicycle_off_its_preset_is_fitted_back_to_that_bicycle() {
+    let dir = scratch_dir("identify-plant");
+    let plant = dir.join("plant.toml");
+    let preset = builtin_preset("small-bike-lateral").expect("preset");
+    let mut true_preset = preset.clone();
+    let BikeParams::Lateral(b) = &mut true_preset.bike else {
+        panic!("lateral")
+    };
+    b.bike_mass_kg *= 0.9;
+    b.bike_roll_inertia_kg_m2 *= 1.15;
+    true_preset.motor.torque_constant_nm_per_a *= 1.1;
+    true_preset.motor.resistance_ohm *= 1.1;
+    std::fs::write(
+        &plant,
+        format!(
+            "bike = {{ bike_mass_kg = {}, bike_roll_inertia_kg_m2 = {} }}\nmotor = {{ torque_constant_nm_per_a = {}, resistance_ohm = {} }}\n",
+            b.bike_mass_kg,
+            b.bike_roll_inertia_kg_m2,
+            true_preset.motor.torque_constant_nm_per_a,
+            true_preset.motor.resistance_ohm
+        ),
+    )
+    .expect("plant");
+    let log = dir.join("demo.mcap");
+    let plant_arg = plant.display().to_string();
+    let (output, summary) = run_demo(
+        &log,
+        &["--duration", "12", "--kick", "10", "--plant", &plant_arg],
+    );
+    assert!(output.status.success(), "{summary}");
+    let fit = Command::new(BIN)
+        .args(["identify", "--json", "-o"])
+        .arg(dir.join("bike.toml"))
+        .arg(&log)
+        .output()
+        .expect("identify");
+    let stdout = String::from_utf8_lossy(&fit.stdout);
+    assert!(
+        fit.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&fit.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_str(&stdout).expect("one JSON object");
+    let truth = Physical::of(&true_preset).expect("lateral");
+    let start = Physical::of(&preset).expect("lateral");
+    for c in COMBINATIONS {
+        let reported = report["identification"]["combinations"]
+            .as_array()
+            .expect("combinations")
+            .iter()
+            .find(|r| r["name"] == c.name)
+            .unwrap_or_else(|| panic!("{} reported", c.name));
+        let value = reported["value"].as_f64().expect("value");
+        let interval = &reported["interval"];
+        let (lo, hi) = (
+            interval[0].as_f64().expect("an interval"),
+            interval[1].as_f64().expect("an interval"),
+        );
+        let (true_value, start_value) = ((c.value)(&truth), (c.value)(&start));
+        eprintln!(
+            "{}: fitted {value:.6} in [{lo:.6}, {hi:.6}], the plant's {true_value:.6}, the preset's {start_value:.6}",
+            c.name
+        );
+        assert!(
+            (value / true_value - 1.0).abs() < 0.05,
+            "{}: {value} against the plant's {true_value}",
+            c.name
+        );
+        assert!((hi - lo) / value <= 0.05, "{}: [{lo}, {hi}]", c.name);
+        if (true_value / start_value - 1.0).abs() > 0.03 {
+            assert!(
+                (value - true_value).abs() < (value - start_value).abs(),
+                "{}: {value} is nearer the preset's {start_value} than the plant's {true_value}",
+                c.name
+            );
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
