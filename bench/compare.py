@@ -190,6 +190,28 @@ def main():
         "control.place (Tits-Yang)",
     ))
 
+    # The loop's margins at the plant input (what `standstilld check` prints): the
+    # ideal-sensor loop (5 states) and the raw-mode loop with the filter (12 states),
+    # as python-control takes them. Its default method on the 12-state loop falls back
+    # to a sampled response (and finds crossings that are not there; tests/python/
+    # test_margins.py): timed as called, not as right.
+    for sensors in ("ideal", "raw"):
+        la, lb, lc, ld, ldt = ss.loop_at_plant_input(sensors=sensors)
+        loop = control.ss(la, lb, lc, ld, ldt)
+        rows.append((
+            f"stability_margins, the bicycle's {sensors}-sensor loop ({la.shape[0]} states)",
+            *side_by_side(lambda: ss.stability_margins(loop),
+                          lambda: control.stability_margins(loop), slow),
+            "control.stability_margins",
+        ))
+    omega = np.logspace(-2, 2.49, 200)
+    rows.append((
+        "disk_margins, the raw-sensor loop, 200 frequencies",
+        *side_by_side(lambda: ss.disk_margins(loop, omega),
+                      lambda: control.disk_margins(loop, omega), slow),
+        "control.disk_margins",
+    ))
+
     # 10 s of the nonlinear motor model at 1 kHz, constant 1 V input, from a small tilt.
     f_torque, f_motor = numpy_models("small-bike-lateral")
     x0 = np.array([0.02, 0.1, 0.0, 0.0, 0.0])
