@@ -5,7 +5,9 @@ equation whose solution is checked by its residual.
 It builds in the workspace's target directory, after scripts/setup-python's release
 build of the wheel: the registry's crates are reused and only the sdist's own crates
 (at the sdist's paths) are compiled again (measured on the 2-core development machine:
-75 s; with a target directory of its own it took 4 min 50 s). STANDSTILL_SKIP_SDIST_TEST=1
+75 s; with a target directory of its own it took 4 min 50 s), and forgets, after, the
+fingerprints of what it compiled from the sdist's sources (`forget_sdist_builds`), which
+the workspace's next build would otherwise take for its own. STANDSTILL_SKIP_SDIST_TEST=1
 skips it locally; scripts/test (CI) runs it.
 """
 
@@ -150,10 +152,13 @@ def test_the_sdist_builds_installs_and_solves(tmp_path):
     env.pop("VIRTUAL_ENV", None)
     # pip builds the sdist's tree with maturin (fetched into an isolated build
     # environment) and installs the wheel and numpy into the fresh venv.
-    build = subprocess.run(
-        [str(python), "-m", "pip", "install", "--no-cache-dir", str(source)],
-        env=env, capture_output=True, text=True, timeout=3600,
-    )
+    try:
+        build = subprocess.run(
+            [str(python), "-m", "pip", "install", "--no-cache-dir", str(source)],
+            env=env, capture_output=True, text=True, timeout=3600,
+        )
+    finally:
+        forget_sdist_builds(REPO / "target")
     assert build.returncode == 0, build.stdout[-5000:] + build.stderr[-5000:]
 
     # From a directory outside the repository, so that python/ cannot be imported.
@@ -162,6 +167,21 @@ def test_the_sdist_builds_installs_and_solves(tmp_path):
     )
     assert run.returncode == 0, run.stdout + run.stderr
     assert run.stdout.startswith("_core.abi3.so ")
+
+
+def forget_sdist_builds(target):
+    """Deletes the fingerprints of what the sdist's build compiled from the sdist's
+    own sources. The sdist's crates have the workspace's names, versions and layout,
+    so cargo gives them the workspace crates' hashes: left in place, the next build of
+    the workspace takes their output, compiled from the sdist's (unchanged) files, as
+    fresh, and links a stale crate (found when a merged module was "not found").
+    Without its fingerprint a unit is compiled again; the registry's are not touched."""
+    # The dep-info files name their sources relative to the target directory.
+    marker = f"{WORK.relative_to(target).as_posix()}/"
+    for fingerprint in (target / "release" / ".fingerprint").glob("standstill-*"):
+        if any(marker in f.read_text(errors="replace")
+               for f in fingerprint.glob("dep-*") if f.is_file()):
+            shutil.rmtree(fingerprint, ignore_errors=True)
 
 
 def make_archive(path, files):
