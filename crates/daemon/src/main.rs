@@ -274,8 +274,9 @@ enum Cmd {
         json: bool,
     },
     /// Validate a configuration, synthesize the gains, print them with the closed-loop
-    /// eigenvalues, and the raw mode's estimator with its eigenvalues and those of
-    /// plant, estimator and gain together (exit 2 when that loop is unstable).
+    /// eigenvalues, the raw mode's estimator with its eigenvalues and those of plant,
+    /// estimator and gain together (exit 2 when that loop is unstable), and the loop's
+    /// margins at the motor's input with ideal sensors and with the estimator.
     Check {
         /// The configuration file (TOML).
         #[arg(long)]
