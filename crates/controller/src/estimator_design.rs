@@ -344,23 +344,52 @@ fn convergence_time(params: &EstimatorParams, model: &DiscreteModel) -> Option<f
     None
 }
 
-/// The linear loop of plant `x`, estimator `z` and gain over one tick: the voltage
-/// `u = -K z[..5]` held, then `samples` times the plant advances one sample period and
-/// the estimator predicts and updates with the steady-state gain. Built column by
-/// column from the same update the estimator runs, so it checks the loop that runs.
-fn whole_loop(
+/// One tick of the linear loop from plant state `x` and estimate `z`: the command
+/// `u = -K z[..5]`, then `samples` times the plant advances one sample period with the
+/// voltage `v` (`None`: the command itself, the loop closed) and the estimator, told
+/// the command, predicts and updates with the steady-state gain. Returns `[x[..5]; z]`.
+/// Built from the same update the estimator runs, so it checks the loop that runs.
+#[allow(clippy::too_many_arguments)]
+fn loop_tick(
     params: &EstimatorParams,
     model: &DiscreteModel,
     gain: &DMatrix<f64>,
     gains: &[f64; 5],
     samples: usize,
+    mut x: DMatrix<f64>,
+    mut z: DMatrix<f64>,
+    v: Option<f64>,
 ) -> DMatrix<f64> {
     let n = ESTIMATED_STATES;
     let ny = params.measurements_used();
-    let f = &model.f;
-    let g = &model.g;
     let c = DMatrix::from_fn(ny, n, |i, j| params.c[i][j]);
     let d = DMatrix::from_fn(ny, 1, |i, _| params.d[i]);
+    let u: f64 = -(0..5).map(|i| gains[i] * z[i]).sum::<f64>();
+    let v = v.unwrap_or(u);
+    for _ in 0..samples {
+        // The plant (its bias and offset stay 0: the truth is a constant offset).
+        x = &model.f * &x + &model.g * v;
+        x[BIAS] = 0.0;
+        x[CURRENT_OFFSET] = 0.0;
+        let prior = &model.f * &z + &model.g * u;
+        let y = &c * &x + &d * v;
+        z = &prior + gain * (y - &c * &prior - &d * u);
+    }
+    DMatrix::from_fn(5 + n, 1, |i, _| if i < 5 { x[i] } else { z[i - 5] })
+}
+
+/// The tick's matrix over the loop's states (the plant's five, the estimator's
+/// seven): column `k` is [`loop_tick`] from the `k`-th unit state, with the plant's
+/// voltage `v` (`None`: the loop closed).
+fn loop_columns(
+    params: &EstimatorParams,
+    model: &DiscreteModel,
+    gain: &DMatrix<f64>,
+    gains: &[f64; 5],
+    samples: usize,
+    v: Option<f64>,
+) -> DMatrix<f64> {
+    let n = ESTIMATED_STATES;
     let mut columns = DMatrix::zeros(5 + n, 5 + n);
     for k in 0..5 + n {
         let mut x = DMatrix::zeros(n, 1);
@@ -370,24 +399,23 @@ fn whole_loop(
         } else {
             z[k - 5] = 1.0;
         }
-        let u: f64 = -(0..5).map(|i| gains[i] * z[i]).sum::<f64>();
-        for _ in 0..samples {
-            // The plant (its bias and offset stay 0: the truth is a constant offset).
-            x = f * &x + g * u;
-            x[BIAS] = 0.0;
-            x[CURRENT_OFFSET] = 0.0;
-            let prior = f * &z + g * u;
-            let y = &c * &x + &d * u;
-            z = &prior + gain * (y - &c * &prior - &d * u);
-        }
-        for i in 0..5 {
-            columns[(i, k)] = x[i];
-        }
-        for i in 0..n {
-            columns[(5 + i, k)] = z[i];
-        }
+        let column = loop_tick(params, model, gain, gains, samples, x, z, v);
+        columns.set_column(k, &column.column(0));
     }
     columns
+}
+
+/// The linear loop of plant `x`, estimator `z` and gain over one tick, closed: the
+/// voltage `u = -K z[..5]` held while the plant and the estimator advance `samples`
+/// sample periods.
+fn whole_loop(
+    params: &EstimatorParams,
+    model: &DiscreteModel,
+    gain: &DMatrix<f64>,
+    gains: &[f64; 5],
+    samples: usize,
+) -> DMatrix<f64> {
+    loop_columns(params, model, gain, gains, samples, None)
 }
 
 /// The loop broken at the plant's input, the motor voltage, over one tick: the plant
@@ -404,41 +432,18 @@ fn input_loop(
     samples: usize,
 ) -> Result<LoopTransfer, standstill_control::ControlError> {
     let n = ESTIMATED_STATES;
-    let ny = params.measurements_used();
-    let c = DMatrix::from_fn(ny, n, |i, j| params.c[i][j]);
-    let d = DMatrix::from_fn(ny, 1, |i, _| params.d[i]);
-    // One tick from plant state `x`, estimate `z` with the plant's voltage `v`.
-    let tick = |mut x: DMatrix<f64>, mut z: DMatrix<f64>, v: f64| {
-        let u: f64 = -(0..5).map(|i| gains[i] * z[i]).sum::<f64>();
-        for _ in 0..samples {
-            x = &model.f * &x + &model.g * v;
-            x[BIAS] = 0.0;
-            x[CURRENT_OFFSET] = 0.0;
-            let prior = &model.f * &z + &model.g * u;
-            let y = &c * &x + &d * v;
-            z = &prior + gain * (y - &c * &prior - &d * u);
-        }
-        let mut out = DMatrix::zeros(5 + n, 1);
-        for i in 0..5 {
-            out[i] = x[i];
-        }
-        for i in 0..n {
-            out[5 + i] = z[i];
-        }
-        out
-    };
-    let mut a = DMatrix::zeros(5 + n, 5 + n);
-    for k in 0..5 + n {
-        let mut x = DMatrix::zeros(n, 1);
-        let mut z = DMatrix::zeros(n, 1);
-        if k < 5 {
-            x[k] = 1.0;
-        } else {
-            z[k - 5] = 1.0;
-        }
-        a.set_column(k, &tick(x, z, 0.0).column(0));
-    }
-    let b = tick(DMatrix::zeros(n, 1), DMatrix::zeros(n, 1), 1.0);
+    let a = loop_columns(params, model, gain, gains, samples, Some(0.0));
+    let rest = DMatrix::zeros(n, 1);
+    let b = loop_tick(
+        params,
+        model,
+        gain,
+        gains,
+        samples,
+        rest.clone(),
+        rest,
+        Some(1.0),
+    );
     let c_loop = DMatrix::from_fn(1, 5 + n, |_, j| {
         if (5..10).contains(&j) {
             gains[j - 5]

@@ -433,27 +433,26 @@ impl SimPlant {
         }
     }
 
+    /// The whole state, the drive's own (five or seven values): its first five are
+    /// the model's.
+    fn state_mut(&mut self) -> &mut [f64] {
+        match &mut self.drive {
+            Drive::Rigid(_, x) => x.as_mut_slice(),
+            Drive::Geared(_, x) => x.as_mut_slice(),
+        }
+    }
+
     /// Changes the roll rate by `delta_rad_s` (a push).
     pub fn push(&mut self, delta_rad_s: f64) {
-        match &mut self.drive {
-            Drive::Rigid(_, x) => x[state::ROLL_RATE] += delta_rad_s,
-            Drive::Geared(_, x) => x[state::ROLL_RATE] += delta_rad_s,
-        }
+        self.state_mut()[state::ROLL_RATE] += delta_rad_s;
     }
 
     /// Puts the bicycle at rest at `roll_rad` (upright: 0; on the ground: its roll),
     /// the pendulum centred and the motor without torque.
     pub fn rest_at(&mut self, roll_rad: f64) {
-        match &mut self.drive {
-            Drive::Rigid(_, x) => {
-                *x = SVector::zeros();
-                x[state::ROLL] = roll_rad;
-            }
-            Drive::Geared(_, x) => {
-                *x = SVector::zeros();
-                x[state::ROLL] = roll_rad;
-            }
-        }
+        let x = self.state_mut();
+        x.fill(0.0);
+        x[state::ROLL] = roll_rad;
     }
 
     /// The mechanical energy (frame, pendulum, and the gearbox's motor side), J.

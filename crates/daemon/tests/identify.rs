@@ -6,7 +6,7 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Output};
 
 use common::{BIN, run_demo, scratch_dir};
 
@@ -44,6 +44,40 @@ fn ride_log(dir: &Path, truth: &Preset, gain_of: &Preset, plan: &RidePlan) -> Pa
     path
 }
 
+/// `standstilld identify ARGS -o OUT LOG`.
+fn identify(args: &[&str], out: &Path, log: &Path) -> Output {
+    Command::new(BIN)
+        .arg("identify")
+        .args(args)
+        .arg("-o")
+        .arg(out)
+        .arg(log)
+        .output()
+        .expect("identify")
+}
+
+/// [`identify`] with `--json`, which must succeed: its report.
+fn fitted(args: &[&str], out: &Path, log: &Path) -> serde_json::Value {
+    let output = identify(&[args, &["--json"]].concat(), out, log);
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_str(&stdout).expect("one JSON object")
+}
+
+/// The report's entry for the combination `name`.
+fn reported<'a>(report: &'a serde_json::Value, name: &str) -> &'a serde_json::Value {
+    report["identification"]["combinations"]
+        .as_array()
+        .expect("combinations")
+        .iter()
+        .find(|r| r["name"] == name)
+        .unwrap_or_else(|| panic!("{name} reported"))
+}
+
 #[test]
 fn a_ride_off_the_preset_gives_a_preset_that_check_accepts() {
     let dir = scratch_dir("fit");
@@ -62,35 +96,9 @@ fn a_ride_off_the_preset_gives_a_preset_that_check_accepts() {
     };
     let log = ride_log(&dir, &truth, &nominal, &plan);
     let out = dir.join("bike.toml");
-    let output = Command::new(BIN)
-        .args([
-            "identify",
-            "--preset",
-            "small-bike-lateral",
-            "--imu-height-m",
-            "0.5",
-            "--json",
-            "-o",
-        ])
-        .arg(&out)
-        .arg(&log)
-        .output()
-        .expect("identify");
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    assert!(
-        output.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_str(&stdout).expect("one JSON object");
-    let combinations = report["identification"]["combinations"]
-        .as_array()
-        .expect("combinations");
-    assert!(
-        combinations
-            .iter()
-            .any(|c| c["name"] == "unstable_pole_locked_1_s")
-    );
+    let given = ["--preset", "small-bike-lateral", "--imu-height-m", "0.5"];
+    let report = fitted(&given, &out, &log);
+    reported(&report, "unstable_pole_locked_1_s");
     // The file is a preset the configuration can name, and `check` accepts it.
     let config = dir.join("standstilld.toml");
     std::fs::write(&config, "preset = \"bike.toml\"\n").expect("config");
@@ -106,19 +114,7 @@ fn a_ride_off_the_preset_gives_a_preset_that_check_accepts() {
         String::from_utf8_lossy(&check.stderr)
     );
     // Never over a file.
-    let again = Command::new(BIN)
-        .args([
-            "identify",
-            "--preset",
-            "small-bike-lateral",
-            "--imu-height-m",
-            "0.5",
-            "-o",
-        ])
-        .arg(&out)
-        .arg(&log)
-        .output()
-        .expect("identify");
+    let again = identify(&given, &out, &log);
     assert_eq!(again.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&again.stderr).contains("exists"));
     let _ = std::fs::remove_dir_all(&dir);
@@ -134,19 +130,11 @@ fn a_still_ride_exits_6_saying_to_push() {
         ..RidePlan::default()
     };
     let log = ride_log(&dir, &nominal, &nominal, &plan);
-    let output = Command::new(BIN)
-        .args([
-            "identify",
-            "--preset",
-            "small-bike-lateral",
-            "--imu-height-m",
-            "0.5",
-            "-o",
-        ])
-        .arg(dir.join("bike.toml"))
-        .arg(&log)
-        .output()
-        .expect("identify");
+    let output = identify(
+        &["--preset", "small-bike-lateral", "--imu-height-m", "0.5"],
+        &dir.join("bike.toml"),
+        &log,
+    );
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert_eq!(output.status.code(), Some(6), "{stderr}");
     assert!(
@@ -155,12 +143,11 @@ fn a_still_ride_exits_6_saying_to_push() {
     );
     assert!(!dir.join("bike.toml").exists());
     // A log without a height and no configuration recorded: the option is named.
-    let output = Command::new(BIN)
-        .args(["identify", "--preset", "small-bike-lateral", "-o"])
-        .arg(dir.join("bike.toml"))
-        .arg(&log)
-        .output()
-        .expect("identify");
+    let output = identify(
+        &["--preset", "small-bike-lateral"],
+        &dir.join("bike.toml"),
+        &log,
+    );
     assert_eq!(output.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&output.stderr).contains("imu_height_m"));
     let _ = std::fs::remove_dir_all(&dir);
@@ -178,29 +165,12 @@ fn a_demo_log_is_fitted_with_the_preset_and_height_it_records() {
     let (output, summary) = run_demo(&log, &["--duration", "10", "--kick", "10"]);
     assert!(output.status.success(), "{summary}");
     let out = dir.join("bike.toml");
-    let fit = Command::new(BIN)
-        .args(["identify", "--json", "-o"])
-        .arg(&out)
-        .arg(&log)
-        .output()
-        .expect("identify");
-    let stdout = String::from_utf8_lossy(&fit.stdout);
-    assert!(
-        fit.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&fit.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_str(&stdout).expect("one JSON object");
+    let report = fitted(&[], &out, &log);
     assert_eq!(report["start"], "small-bike-lateral");
     let truth =
         Physical::of(&builtin_preset("small-bike-lateral").expect("preset")).expect("lateral");
     for c in COMBINATIONS {
-        let reported = report["identification"]["combinations"]
-            .as_array()
-            .expect("combinations")
-            .iter()
-            .find(|r| r["name"] == c.name)
-            .unwrap_or_else(|| panic!("{} reported", c.name));
+        let reported = reported(&report, c.name);
         let value = reported["value"].as_f64().expect("value");
         let true_value = (c.value)(&truth);
         assert!(
@@ -252,28 +222,11 @@ fn a_demo_of_a_bicycle_off_its_preset_is_fitted_back_to_that_bicycle() {
         &["--duration", "12", "--kick", "10", "--plant", &plant_arg],
     );
     assert!(output.status.success(), "{summary}");
-    let fit = Command::new(BIN)
-        .args(["identify", "--json", "-o"])
-        .arg(dir.join("bike.toml"))
-        .arg(&log)
-        .output()
-        .expect("identify");
-    let stdout = String::from_utf8_lossy(&fit.stdout);
-    assert!(
-        fit.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&fit.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_str(&stdout).expect("one JSON object");
+    let report = fitted(&[], &dir.join("bike.toml"), &log);
     let truth = Physical::of(&true_preset).expect("lateral");
     let start = Physical::of(&preset).expect("lateral");
     for c in COMBINATIONS {
-        let reported = report["identification"]["combinations"]
-            .as_array()
-            .expect("combinations")
-            .iter()
-            .find(|r| r["name"] == c.name)
-            .unwrap_or_else(|| panic!("{} reported", c.name));
+        let reported = reported(&report, c.name);
         let value = reported["value"].as_f64().expect("value");
         let interval = &reported["interval"];
         let (lo, hi) = (

@@ -37,6 +37,37 @@ fn push(config: &DaemonConfig, kick_deg_s: f64) -> OfflineRun {
     .expect("runs")
 }
 
+/// The parameters the tests put off, as `(section, key, the preset's value)`: the
+/// frame's and the pendulum's of `[bike]`, the motor's of `[motor]`.
+fn parameters() -> Vec<(&'static str, &'static str, f64)> {
+    let preset = standstill_dynamics::builtin_preset("small-bike-lateral").expect("preset");
+    let standstill_dynamics::BikeParams::Lateral(bike) = preset.bike else {
+        panic!("lateral");
+    };
+    vec![
+        ("bike", "bike_mass_kg", bike.bike_mass_kg),
+        ("bike", "bike_com_height_m", bike.bike_com_height_m),
+        (
+            "bike",
+            "bike_roll_inertia_kg_m2",
+            bike.bike_roll_inertia_kg_m2,
+        ),
+        ("bike", "pendulum_mass_kg", bike.pendulum_mass_kg),
+        ("bike", "pendulum_length_m", bike.pendulum_length_m),
+        (
+            "motor",
+            "torque_constant_nm_per_a",
+            preset.motor.torque_constant_nm_per_a,
+        ),
+        ("motor", "resistance_ohm", preset.motor.resistance_ohm),
+    ]
+}
+
+/// The plant with `key` of `section` at `value` times `factor`.
+fn one_off((section, key, value): (&str, &str, f64), factor: f64) -> String {
+    format!("{section} = {{ {key} = {} }}", value * factor)
+}
+
 fn peak_roll_deg(run: &OfflineRun) -> f64 {
     run.peak(|t| t.truth[0].abs()).to_degrees()
 }
@@ -54,30 +85,10 @@ fn a_model_20_percent_wrong_is_balanced_or_made_safe_never_dropped_unnoticed() {
     let nominal = push(&config_with(""), 10.0);
     assert!(nominal.recovered(), "{:?}", nominal.safe_reason());
     let nominal_peak = peak_roll_deg(&nominal);
-    let preset = standstill_dynamics::builtin_preset("small-bike-lateral").expect("preset");
-    let standstill_dynamics::BikeParams::Lateral(bike) = preset.bike else {
-        panic!("lateral");
-    };
-    let cases = [
-        ("bike", "bike_mass_kg", bike.bike_mass_kg),
-        ("bike", "bike_com_height_m", bike.bike_com_height_m),
-        (
-            "bike",
-            "bike_roll_inertia_kg_m2",
-            bike.bike_roll_inertia_kg_m2,
-        ),
-        ("bike", "pendulum_mass_kg", bike.pendulum_mass_kg),
-        ("bike", "pendulum_length_m", bike.pendulum_length_m),
-        (
-            "motor",
-            "torque_constant_nm_per_a",
-            preset.motor.torque_constant_nm_per_a,
-        ),
-        ("motor", "resistance_ohm", preset.motor.resistance_ohm),
-    ];
-    for (table, key, value) in cases {
+    for parameter in parameters() {
+        let key = parameter.1;
         for factor in [0.8, 1.2] {
-            let plant = format!("{table} = {{ {key} = {} }}", value * factor);
+            let plant = one_off(parameter, factor);
             let run = push(&config_with(&plant), 10.0);
             let peak = peak_roll_deg(&run);
             eprintln!(
@@ -104,23 +115,18 @@ fn a_model_20_percent_wrong_is_balanced_or_made_safe_never_dropped_unnoticed() {
 /// trips; see BENCHMARKS.md.)
 #[test]
 fn the_frame_or_the_motor_10_percent_off_is_balanced_on_raw_sensors() {
-    let preset = standstill_dynamics::builtin_preset("small-bike-lateral").expect("preset");
-    let standstill_dynamics::BikeParams::Lateral(bike) = preset.bike else {
-        panic!("lateral");
-    };
-    let cases = [
-        ("bike", "bike_mass_kg", bike.bike_mass_kg),
-        ("bike", "bike_com_height_m", bike.bike_com_height_m),
-        (
-            "motor",
-            "torque_constant_nm_per_a",
-            preset.motor.torque_constant_nm_per_a,
-        ),
-        ("motor", "resistance_ohm", preset.motor.resistance_ohm),
+    let frame_or_motor = [
+        "bike_mass_kg",
+        "bike_com_height_m",
+        "torque_constant_nm_per_a",
+        "resistance_ohm",
     ];
-    for (table, key, value) in cases {
+    for parameter in parameters()
+        .into_iter()
+        .filter(|(_, key, _)| frame_or_motor.contains(key))
+    {
         for factor in [0.9, 1.1] {
-            let plant = format!("{table} = {{ {key} = {} }}", value * factor);
+            let plant = one_off(parameter, factor);
             let run = push(&config_with(&plant), 10.0);
             assert!(run.recovered(), "{plant}: {:?}", run.safe_reason());
         }
